@@ -1,0 +1,33 @@
+//! Errors of the control crate.
+
+/// What can go wrong when building or evaluating a law.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A gain is non-finite or outside the range Theorem 1 requires.
+    #[error("gain `{name}` = {value} is invalid: expected {expected}")]
+    InvalidGain {
+        /// The gain's name, e.g. `c_prime`.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What Theorem 1 (or the law) requires.
+        expected: &'static str,
+    },
+    /// `B̂ B̂ᵀ` is singular or too ill-conditioned for the pseudo-inverse of (9).
+    #[error(
+        "estimated control matrix B̂ is rank deficient: λ_min/λ_max of B̂B̂ᵀ = {ratio:e} (need > {tol:e})"
+    )]
+    RankDeficient {
+        /// Ratio of the smallest to the largest squared pivot of the Cholesky factor.
+        ratio: f64,
+        /// The threshold.
+        tol: f64,
+    },
+    /// An input of the law is not finite.
+    #[error("non-finite input to the control law: {what}")]
+    NonFinite {
+        /// Which quantity.
+        what: &'static str,
+    },
+}

@@ -1,0 +1,459 @@
+//! The TSM surface (12), the bound (14), the laws (15)/(20) and the allocation (9).
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::Error;
+
+/// Which law of the paper turns `s` into `u`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Law {
+    /// Eq. (15): `u = −(c/a)(W + c0) s/‖s‖` for `s ≠ 0`, else 0. Chatters (Remark 1).
+    Sign,
+    /// Eq. (20): as (15) for `‖s‖ ≥ ε`, `−(c/a)(W + c0) s/ε` inside the boundary layer.
+    /// The default, and what the paper simulates.
+    #[default]
+    BoundaryLayer,
+}
+
+/// Gains and estimates of the controller (9), (12), (14), (20). [`Gains::paper`] holds the
+/// values of Section 4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// `ω0` in (12) `[1/s²]`-scaled weight on `sig(e)^α1`. Paper: 2.
+    pub omega0: f64,
+    /// `ω1` in (12), weight on `sig(ė)^α2`. Paper: 6.
+    pub omega1: f64,
+    /// `α1 = a1/a2 ∈ (0, 1)`; `α2 = 2α1/(1 + α1)` is derived. Paper: 3/5.
+    pub alpha1: f64,
+    /// Boundary-layer width `ε` of (20). Paper: 0.01.
+    pub eps: f64,
+    /// `c' > 1` of Theorem 1. Paper: 2.4.
+    pub c_prime: f64,
+    /// `c0 > 0` of (15). Paper: 0.77.
+    pub c0: f64,
+    /// Lower bound `a` of (7). Paper: 0.1.
+    pub a: f64,
+    /// Bound `b1` of (8). Paper: 0.03.
+    pub b1: f64,
+    /// Bound `b2` of (8). Paper: 0.06.
+    pub b2: f64,
+    /// Weight `w1` of `‖q̇‖²` in (14). Paper: 1.
+    pub w1: f64,
+    /// Weight `w2` of the disturbance bound `α` in (14). Paper: 0.02.
+    pub w2: f64,
+    /// Which law, (15) or (20). By default (20).
+    pub law: Law,
+}
+
+impl Gains {
+    /// The gains of the paper's Section 4 (`c = 2.4 / (1 − 0.9) = 24`).
+    pub const fn paper() -> Self {
+        Self {
+            omega0: 2.0,
+            omega1: 6.0,
+            alpha1: 0.6,
+            eps: 0.01,
+            c_prime: 2.4,
+            c0: 0.77,
+            a: 0.1,
+            b1: 0.03,
+            b2: 0.06,
+            w1: 1.0,
+            w2: 0.02,
+            law: Law::BoundaryLayer,
+        }
+    }
+
+    /// Checks Theorem 1's conditions and the law's: `ω0, ω1, c0 > 0`, `c' > 1`,
+    /// `a > 0`, `b1, b2 ≥ 0`, `0 ≤ b1 + b2 < a`, `ε > 0`, `0 < α1 < 1`, `w1, w2 ≥ 0`, all finite.
+    ///
+    /// # Errors
+    /// [`Error::InvalidGain`] naming the first offending gain.
+    pub fn validate(&self) -> Result<(), Error> {
+        let check = |name, value: f64, ok: bool, expected| {
+            if value.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(Error::InvalidGain {
+                    name,
+                    value,
+                    expected,
+                })
+            }
+        };
+        check("omega0", self.omega0, self.omega0 > 0.0, "> 0")?;
+        check("omega1", self.omega1, self.omega1 > 0.0, "> 0")?;
+        check(
+            "alpha1",
+            self.alpha1,
+            self.alpha1 > 0.0 && self.alpha1 < 1.0,
+            "0 < alpha1 < 1",
+        )?;
+        check("eps", self.eps, self.eps > 0.0, "> 0")?;
+        check("c_prime", self.c_prime, self.c_prime > 1.0, "> 1")?;
+        check("c0", self.c0, self.c0 > 0.0, "> 0")?;
+        check("a", self.a, self.a > 0.0, "> 0")?;
+        check("b1", self.b1, self.b1 >= 0.0, ">= 0")?;
+        check("b2", self.b2, self.b2 >= 0.0, ">= 0")?;
+        let sum = self.b1 + self.b2;
+        check("b1 + b2", sum, sum < self.a, "0 <= b1 + b2 < a")?;
+        check("w1", self.w1, self.w1 >= 0.0, ">= 0")?;
+        check("w2", self.w2, self.w2 >= 0.0, ">= 0")?;
+        Ok(())
+    }
+
+    /// The gain `c = c' / (1 − (b1 + b2)/a)` of Theorem 1.
+    pub fn c(&self) -> f64 {
+        self.c_prime / (1.0 - (self.b1 + self.b2) / self.a)
+    }
+
+    /// `α2 = 2α1 / (1 + α1)` of (12).
+    pub fn alpha2(&self) -> f64 {
+        2.0 * self.alpha1 / (1.0 + self.alpha1)
+    }
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// Element-wise sign-preserving power `sig(x)^a = sign(x) |x|^a` (SPEC: required, since
+/// `α2 = 3/4` has an even denominator). `sig(0)^a = 0`.
+pub fn sig<const N: usize>(x: &SVector<f64, N>, a: f64) -> SVector<f64, N> {
+    x.map(|xi| sig_scalar(xi, a))
+}
+
+/// Scalar `sig(x)^a`. The exponent `3/4` (the paper's `α2`) is taken through two square
+/// roots, which is exact to rounding and several times cheaper than `powf`.
+#[inline]
+fn sig_scalar(x: f64, a: f64) -> f64 {
+    if x == 0.0 {
+        return 0.0;
+    }
+    let m = x.abs();
+    let p = if a == 0.75 {
+        let r = m.sqrt();
+        r * r.sqrt()
+    } else {
+        m.powf(a)
+    };
+    p.copysign(x)
+}
+
+/// What the law needs from the plant at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawInput<const N: usize, const M: usize> {
+    /// Task error `e = f(q) − p_d(t)`, measured with the true kinematics.
+    pub e: SVector<f64, N>,
+    /// Its rate `ė = J(q) q̇ − ṗ_d(t)`.
+    pub e_dot: SVector<f64, N>,
+    /// Desired task acceleration `p̈_d(t)`.
+    pub pdd_d: SVector<f64, N>,
+    /// `‖q̇‖²` for the bound (14).
+    pub qd_norm_sq: f64,
+    /// Disturbance bound `α` of (2), `‖d‖ ≤ α`.
+    pub alpha: f64,
+    /// Estimated extended Jacobian `Ĵ` (N×N).
+    pub j_hat: SMatrix<f64, N, N>,
+    /// Estimated control matrix `B̂` (N×M), full row rank.
+    pub b_hat: SMatrix<f64, N, M>,
+}
+
+/// The law's memory: the integral `z` of (12) and the initial error rate `ė(0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TsmState<const N: usize> {
+    /// `z = ∫₀ᵗ (ω0 sig(e)^α1 + ω1 sig(ė)^α2) dτ`, `z(0) = 0`.
+    pub z: SVector<f64, N>,
+    /// `ė(0)`, fixed at the start of the run.
+    pub e_dot0: SVector<f64, N>,
+}
+
+/// Everything one evaluation of the law produces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawOutput<const N: usize, const M: usize> {
+    /// Sliding vector `s`, eq. (12).
+    pub s: SVector<f64, N>,
+    /// `‖s‖`.
+    pub s_norm: f64,
+    /// Bound `W`, eq. (14).
+    pub w_bound: f64,
+    /// Task-space control `u`, eq. (15) or (20).
+    pub u: SVector<f64, N>,
+    /// Commanded plant input `v = B̂⁺ Ĵᵀ u`, eq. (9).
+    pub v: SVector<f64, M>,
+    /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the rate of the law's state.
+    pub z_dot: SVector<f64, N>,
+    /// `‖s‖ < ε` (law (20) is in its linear region).
+    pub in_boundary_layer: bool,
+}
+
+/// The TSM controller (9), (12), (14), (15)/(20) with validated gains, for `N` task
+/// coordinates. Immutable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tsm<const N: usize> {
+    gains: Gains,
+    c: f64,
+    alpha2: f64,
+}
+
+impl<const N: usize> Tsm<N> {
+    /// Validates `gains` and derives `c` and `α2`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidGain`] as [`Gains::validate`].
+    pub fn new(gains: Gains) -> Result<Self, Error> {
+        gains.validate()?;
+        Ok(Self {
+            c: gains.c(),
+            alpha2: gains.alpha2(),
+            gains,
+        })
+    }
+
+    /// The gains.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// The derived gain `c` of Theorem 1.
+    pub fn c(&self) -> f64 {
+        self.c
+    }
+
+    /// The derived exponent `α2`.
+    pub fn alpha2(&self) -> f64 {
+        self.alpha2
+    }
+
+    /// The state at `t = 0`: `z = 0`, `ė(0)` as given, so that `s(0) = 0`.
+    pub fn initial_state(&self, e_dot0: &SVector<f64, N>) -> TsmState<N> {
+        TsmState {
+            z: SVector::zeros(),
+            e_dot0: *e_dot0,
+        }
+    }
+
+    /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the integrand of (12).
+    pub fn z_rate(&self, e: &SVector<f64, N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
+        sig(e, self.gains.alpha1) * self.gains.omega0 + sig(e_dot, self.alpha2) * self.gains.omega1
+    }
+
+    /// Sliding vector (12) `s = ė − ė(0) + z`.
+    pub fn sliding(&self, state: &TsmState<N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
+        e_dot - state.e_dot0 + state.z
+    }
+
+    /// Bound (14) `W = w1 ‖q̇‖² + w2 α + ‖ż − p̈_d‖`.
+    pub fn bound(&self, qd_norm_sq: f64, alpha: f64, z_dot: &SVector<f64, N>, pdd_d: &SVector<f64, N>) -> f64 {
+        self.gains.w1 * qd_norm_sq + self.gains.w2 * alpha + (z_dot - pdd_d).norm()
+    }
+
+    /// Task-space control `u(s, W)`, law (15) or (20) as the gains select.
+    pub fn task_control(&self, s: &SVector<f64, N>, w_bound: f64) -> SVector<f64, N> {
+        let g = &self.gains;
+        let s_norm = s.norm();
+        let denom = match g.law {
+            Law::Sign if s_norm == 0.0 => return SVector::zeros(),
+            Law::Sign => s_norm,
+            Law::BoundaryLayer => s_norm.max(g.eps),
+        };
+        s * (-(self.c / g.a) * (w_bound + g.c0) / denom)
+    }
+
+    /// One full evaluation: `s`, `W`, `u`, `v = B̂⁺ Ĵᵀ u` and `ż`.
+    ///
+    /// # Errors
+    /// [`Error::RankDeficient`] if `B̂` has no right inverse; [`Error::NonFinite`] if an
+    /// input is not finite.
+    pub fn evaluate<const M: usize>(
+        &self,
+        state: &TsmState<N>,
+        input: &LawInput<N, M>,
+    ) -> Result<LawOutput<N, M>, Error> {
+        if !(input.e.iter().chain(input.e_dot.iter()).all(|x| x.is_finite())
+            && input.qd_norm_sq.is_finite()
+            && input.alpha.is_finite())
+        {
+            return Err(Error::NonFinite {
+                what: "task error, its rate or the bound's ingredients",
+            });
+        }
+        let z_dot = self.z_rate(&input.e, &input.e_dot);
+        let s = self.sliding(state, &input.e_dot);
+        let w_bound = self.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
+        let u = self.task_control(&s, w_bound);
+        let v = allocate(&input.b_hat, &input.j_hat, &u)?;
+        let s_norm = s.norm();
+        Ok(LawOutput {
+            s,
+            s_norm,
+            w_bound,
+            u,
+            v,
+            z_dot,
+            in_boundary_layer: s_norm < self.gains.eps,
+        })
+    }
+
+    /// Evaluates the law on a plant: [`TaskSpacePlant::law_input`], then [`Tsm::evaluate`].
+    ///
+    /// # Errors
+    /// As [`Tsm::evaluate`].
+    pub fn control<const M: usize, P: crate::TaskSpacePlant<N, M>>(
+        &self,
+        plant: &P,
+        t: f64,
+        x: &P::State,
+        state: &TsmState<N>,
+    ) -> Result<LawOutput<N, M>, Error> {
+        self.evaluate(state, &plant.law_input(t, x))
+    }
+}
+
+/// Smallest admissible `λ_min/λ_max` of `B̂B̂ᵀ` (squared condition number `1e12`).
+const RANK_TOL: f64 = 1e-12;
+
+/// Allocation (9): `v = B̂⁺ Ĵᵀ u` with the Moore–Penrose pseudo-inverse of the full-row-rank
+/// `B̂` (N×M, M ≥ N), `B̂⁺ = B̂ᵀ (B̂ B̂ᵀ)⁻¹`, via a Cholesky factorisation of `B̂B̂ᵀ`.
+///
+/// # Errors
+/// [`Error::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its pivots span more
+/// than twelve orders of magnitude.
+pub fn allocate<const N: usize, const M: usize>(
+    b_hat: &SMatrix<f64, N, M>,
+    j_hat: &SMatrix<f64, N, N>,
+    u: &SVector<f64, N>,
+) -> Result<SVector<f64, M>, Error> {
+    let y = j_hat.tr_mul(u);
+    let chol = gram_cholesky(b_hat)?;
+    Ok(b_hat.tr_mul(&chol.solve(&y)))
+}
+
+/// The Moore–Penrose pseudo-inverse `B̂⁺ = B̂ᵀ (B̂B̂ᵀ)⁻¹` (M×N) of a full-row-rank `B̂`.
+///
+/// # Errors
+/// As [`allocate`].
+pub fn pseudo_inverse<const N: usize, const M: usize>(
+    b_hat: &SMatrix<f64, N, M>,
+) -> Result<SMatrix<f64, M, N>, Error> {
+    let chol = gram_cholesky(b_hat)?;
+    Ok(b_hat.transpose() * chol.inverse())
+}
+
+fn gram_cholesky<const N: usize, const M: usize>(
+    b_hat: &SMatrix<f64, N, M>,
+) -> Result<nalgebra::Cholesky<f64, nalgebra::Const<N>>, Error> {
+    let gram = b_hat * b_hat.transpose();
+    let chol = gram.cholesky().ok_or(Error::RankDeficient {
+        ratio: 0.0,
+        tol: RANK_TOL,
+    })?;
+    let diag = chol.l_dirty().diagonal();
+    let (lo, hi) = diag
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &d| (lo.min(d * d), hi.max(d * d)));
+    let ratio = lo / hi;
+    if !(ratio > RANK_TOL) {
+        return Err(Error::RankDeficient {
+            ratio,
+            tol: RANK_TOL,
+        });
+    }
+    Ok(chol)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    type V3 = SVector<f64, 3>;
+
+    #[test]
+    fn paper_gains_derive_c_and_alpha2() {
+        let g = Gains::paper();
+        assert_relative_eq!(g.c(), 24.0, epsilon = 1e-12);
+        assert_relative_eq!(g.alpha2(), 0.75, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn sig_is_sign_preserving() {
+        let x = V3::new(-8.0, 0.0, 4.0);
+        let y = sig(&x, 2.0 / 3.0);
+        assert_relative_eq!(y[0], -4.0, epsilon = 1e-12);
+        assert_eq!(y[1], 0.0);
+        assert_relative_eq!(y[2], 4.0f64.powf(2.0 / 3.0), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn law_20_by_hand() {
+        // c = 24, a = 0.1: gain (c/a)(W + c0) = 240 (W + 0.77).
+        let law: Tsm<3> = Tsm::new(Gains::paper()).unwrap();
+        let w = 0.23; // W + c0 = 1
+        // Outside the layer: ‖s‖ = 0.05 ≥ ε: u = −240 s/‖s‖.
+        let s = V3::new(0.03, 0.0, 0.04);
+        let u = law.task_control(&s, w);
+        assert_relative_eq!(u, V3::new(-144.0, 0.0, -192.0), epsilon = 1e-9);
+        // Inside: ‖s‖ = 0.005 < ε: u = −240 s/0.01.
+        let s = V3::new(0.003, 0.0, 0.004);
+        let u = law.task_control(&s, w);
+        assert_relative_eq!(u, V3::new(-72.0, 0.0, -96.0), epsilon = 1e-9);
+        // Law (15) at s = 0 is 0 and otherwise unit direction.
+        let sign: Tsm<3> = Tsm::new(Gains {
+            law: Law::Sign,
+            ..Gains::paper()
+        })
+        .unwrap();
+        assert_eq!(sign.task_control(&V3::zeros(), w), V3::zeros());
+        assert_relative_eq!(sign.task_control(&s, w), V3::new(-144.0, 0.0, -192.0), epsilon = 1e-9);
+    }
+
+    #[test]
+    fn bound_and_z_rate_by_hand() {
+        let law: Tsm<3> = Tsm::new(Gains::paper()).unwrap();
+        let e = V3::new(1.0, -1.0, 0.0);
+        let ed = V3::new(16.0, 0.0, -1.0);
+        // ż = 2 sig(e)^0.6 + 6 sig(ė)^0.75 = (2 + 6·8, −2, −6).
+        let zd = law.z_rate(&e, &ed);
+        assert_relative_eq!(zd, V3::new(50.0, -2.0, -6.0), epsilon = 1e-12);
+        let pdd = V3::new(50.0, 1.0, 2.0);
+        // W = 1·4 + 0.02·10 + ‖(0, −3, −8)‖.
+        let w = law.bound(4.0, 10.0, &zd, &pdd);
+        assert_relative_eq!(w, 4.2 + 73.0f64.sqrt(), epsilon = 1e-12);
+        // s = ė − ė(0) + z.
+        let st = TsmState {
+            z: V3::new(1.0, 2.0, 3.0),
+            e_dot0: V3::new(16.0, 1.0, 1.0),
+        };
+        assert_relative_eq!(law.sliding(&st, &ed), V3::new(1.0, 1.0, 1.0), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn gains_are_validated_by_name() {
+        let bad = |g: Gains, name: &str| {
+            let err = g.validate().unwrap_err().to_string();
+            assert!(err.contains(name), "{err}");
+        };
+        let p = Gains::paper();
+        bad(Gains { omega0: 0.0, ..p }, "omega0");
+        bad(Gains { c_prime: 1.0, ..p }, "c_prime");
+        bad(Gains { b2: 0.08, ..p }, "b1 + b2");
+        bad(Gains { eps: -1.0, ..p }, "eps");
+        bad(Gains { alpha1: 1.0, ..p }, "alpha1");
+        bad(Gains { c0: f64::NAN, ..p }, "c0");
+    }
+
+    #[test]
+    fn pseudo_inverse_is_a_right_inverse_and_rank_deficiency_is_named() {
+        let b = SMatrix::<f64, 2, 3>::new(1.0, 2.0, 0.0, 0.0, 1.0, 1.0);
+        let pinv = pseudo_inverse(&b).unwrap();
+        assert_relative_eq!(b * pinv, SMatrix::<f64, 2, 2>::identity(), epsilon = 1e-12);
+        // Moore–Penrose: B⁺ B is symmetric.
+        let p = pinv * b;
+        assert_relative_eq!(p, p.transpose(), epsilon = 1e-12);
+        let singular = SMatrix::<f64, 2, 3>::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0);
+        assert!(matches!(pseudo_inverse(&singular), Err(Error::RankDeficient { .. })));
+    }
+}

@@ -1,0 +1,333 @@
+//! End-effector disturbance forces for the space-manipulator simulations of
+//! "Robust Trajectory Tracking Control of Space Manipulators in Extended Task Space".
+//!
+//! The paper's force (24) is `F = (0.3 + η1, 0.5 + η2)` `[N]`, world frame, with `η` a
+//! Brownian-type process, `η(0) = 0`. It enters the plant through (23), `d = J_{e,xy}ᵀ F`
+//! (that map lives in the model crate; this crate knows nothing of the robot).
+//!
+//! A realisation lives on its **own time grid** of step `h_F` and is held constant within a
+//! cell (zero-order hold), so that it does not change with the integrator's step; an
+//! integrator that wants exact answers steps onto [`ForceSignal::next_breakpoint`].
+//!
+//! Generation is seeded by the caller: [`ForceProcess::realise`] takes `rng: &mut R`; the
+//! library never creates or seeds a generator.
+//!
+//! ```
+//! use rand::SeedableRng;
+//! use spacemanip_disturbance::{ForceProcess, Increment};
+//! let process = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3).unwrap();
+//! let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+//! let force = process.realise(25.0, &mut rng);
+//! assert_eq!(force.at(0.0), [0.3, 0.5]); // η(0) = 0
+//! ```
+
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// What can go wrong when building a force process.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A parameter is non-finite or out of range.
+    #[error("disturbance parameter `{name}` = {value} is invalid: expected {expected}")]
+    InvalidParameter {
+        /// The parameter's name.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What is admissible.
+        expected: &'static str,
+    },
+    /// A replayed series is empty, unordered or non-finite.
+    #[error("replayed force series is invalid at row {row}: {reason}")]
+    InvalidSeries {
+        /// 0-based row of the series.
+        row: usize,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// How the Brownian increments of (24) are read (SPEC, "Disturbance force"). With
+/// `X_k ~ N(0, 1)` independent per component and `t_k = k h_F`:
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Increment {
+    /// The printed `dη = √t X dt` taken literally: `η_{k+1} = η_k + √t_k X_k h_F`.
+    /// The spread depends on `h_F`. The default.
+    #[default]
+    Paper,
+    /// Standard Brownian motion: `η_{k+1} = η_k + √h_F X_k`.
+    Wiener,
+    /// `dη = √t dW`: `η_{k+1} = η_k + √t_k √h_F X_k`.
+    ScaledWiener,
+}
+
+/// A force process: how to produce a realisation [`ForceSignal`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum ForceProcess {
+    /// `F = mean + η(t)`, η Brownian with the given increment mode on a grid of step `h`.
+    Brownian {
+        /// The mean force `(0.3, 0.5)` `[N]` in the paper.
+        mean: [f64; 2],
+        /// Increment mode.
+        increment: Increment,
+        /// Grid step `h_F` `[s]`.
+        h: f64,
+    },
+    /// A constant force `[N]` (η ≡ 0).
+    Constant([f64; 2]),
+    /// Replay of a recorded series: at time `times[k]` the force becomes `values[k]` and is
+    /// held until `times[k + 1]` (and after the last sample).
+    Replay {
+        /// Sample times `[s]`, strictly increasing, the first ≤ 0 or the force before it is
+        /// `values[0]`.
+        times: Vec<f64>,
+        /// Forces `[N]`.
+        values: Vec<[f64; 2]>,
+    },
+}
+
+impl ForceProcess {
+    /// A Brownian process (24) around `mean` on a grid of step `h` `[s]`.
+    ///
+    /// # Errors
+    /// If `mean` is not finite or `h` is not finite and > 0.
+    pub fn brownian(mean: [f64; 2], increment: Increment, h: f64) -> Result<Self, Error> {
+        check_force("mean", mean)?;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "h_f",
+                value: h,
+                expected: "a finite grid step > 0 [s]",
+            });
+        }
+        Ok(Self::Brownian {
+            mean,
+            increment,
+            h,
+        })
+    }
+
+    /// A constant force.
+    ///
+    /// # Errors
+    /// If a component is not finite.
+    pub fn constant(f0: [f64; 2]) -> Result<Self, Error> {
+        check_force("f0", f0)?;
+        Ok(Self::Constant(f0))
+    }
+
+    /// A replayed series.
+    ///
+    /// # Errors
+    /// If the series is empty, its times are not strictly increasing, or a value is not
+    /// finite.
+    pub fn replay(times: Vec<f64>, values: Vec<[f64; 2]>) -> Result<Self, Error> {
+        let bad = |row, reason: &str| {
+            Err(Error::InvalidSeries {
+                row,
+                reason: reason.to_string(),
+            })
+        };
+        if times.is_empty() || times.len() != values.len() {
+            return bad(0, "expected at least one row, and as many times as forces");
+        }
+        for (k, (&t, f)) in times.iter().zip(&values).enumerate() {
+            if !t.is_finite() || !f.iter().all(|x| x.is_finite()) {
+                return bad(k, "expected finite t, F1, F2");
+            }
+            if k > 0 && t <= times[k - 1] {
+                return bad(k, "expected strictly increasing times");
+            }
+        }
+        Ok(Self::Replay { times, values })
+    }
+
+    /// Draws one realisation on `[0, t_end]` `[s]`. Only [`ForceProcess::Brownian`] draws
+    /// from `rng`: two standard normals per grid cell, component 1 then component 2.
+    pub fn realise<R: Rng + ?Sized>(&self, t_end: f64, rng: &mut R) -> ForceSignal {
+        match self {
+            Self::Brownian {
+                mean,
+                increment,
+                h,
+            } => {
+                let cells = (t_end / h).ceil().max(1.0) as usize + 1;
+                let mut values = Vec::with_capacity(cells);
+                let mut eta = [0.0f64; 2];
+                for k in 0..cells {
+                    values.push([mean[0] + eta[0], mean[1] + eta[1]]);
+                    let t = k as f64 * h;
+                    let scale = match increment {
+                        Increment::Paper => t.sqrt() * h,
+                        Increment::Wiener => h.sqrt(),
+                        Increment::ScaledWiener => (t * h).sqrt(),
+                    };
+                    for e in &mut eta {
+                        let x: f64 = StandardNormal.sample(rng);
+                        *e += scale * x;
+                    }
+                }
+                ForceSignal::Grid { h: *h, values }
+            }
+            Self::Constant(f) => ForceSignal::Constant(*f),
+            Self::Replay { times, values } => ForceSignal::Samples {
+                times: times.clone(),
+                values: values.clone(),
+            },
+        }
+    }
+}
+
+fn check_force(name: &'static str, f: [f64; 2]) -> Result<(), Error> {
+    for v in f {
+        if !v.is_finite() {
+            return Err(Error::InvalidParameter {
+                name,
+                value: v,
+                expected: "a finite force [N]",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// One realisation of the force, piecewise constant in time (zero-order hold). Immutable.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ForceSignal {
+    /// The same force at every time.
+    Constant([f64; 2]),
+    /// `values[k]` on `[k h, (k + 1) h)`; the last value is held after the grid ends.
+    Grid {
+        /// Grid step `[s]`.
+        h: f64,
+        /// One force per cell `[N]`.
+        values: Vec<[f64; 2]>,
+    },
+    /// `values[k]` on `[times[k], times[k + 1])`.
+    Samples {
+        /// Change times `[s]`.
+        times: Vec<f64>,
+        /// Forces `[N]`.
+        values: Vec<[f64; 2]>,
+    },
+}
+
+/// Relative tolerance used to decide on which side of a cell boundary a time lies: an
+/// integrator that lands on `k h` up to rounding is taken to be exactly there.
+const BOUNDARY_TOL: f64 = 1e-9;
+
+impl ForceSignal {
+    /// The force `[N]` at time `t` `[s]` (right-continuous: at a boundary, the new cell).
+    pub fn at(&self, t: f64) -> [f64; 2] {
+        match self {
+            Self::Constant(f) => *f,
+            Self::Grid { h, values } => {
+                let k = (t / h + BOUNDARY_TOL).floor().max(0.0) as usize;
+                values[k.min(values.len() - 1)]
+            }
+            Self::Samples { times, values } => {
+                let k = times.partition_point(|&tk| tk <= t + BOUNDARY_TOL * tk.abs().max(1.0));
+                values[k.saturating_sub(1)]
+            }
+        }
+    }
+
+    /// The force held over the interval `(t0, t1)`, if it is constant there, i.e. if no
+    /// breakpoint lies strictly inside it; `None` otherwise.
+    pub fn on_interval(&self, t0: f64, t1: f64) -> Option<[f64; 2]> {
+        match self.next_breakpoint(t0) {
+            Some(b) if b < t1 - BOUNDARY_TOL * t1.abs().max(1.0) => None,
+            _ => Some(self.at(0.5 * (t0 + t1))),
+        }
+    }
+
+    /// The first time `> t` `[s]` at which the force may jump, if any.
+    pub fn next_breakpoint(&self, t: f64) -> Option<f64> {
+        match self {
+            Self::Constant(_) => None,
+            Self::Grid { h, values } => {
+                let k = (t / h + BOUNDARY_TOL).floor().max(-1.0) + 1.0;
+                (k < values.len() as f64).then(|| k * h)
+            }
+            Self::Samples { times, .. } => {
+                let k = times.partition_point(|&tk| tk <= t + BOUNDARY_TOL * tk.abs().max(1.0));
+                times.get(k).copied()
+            }
+        }
+    }
+
+    /// `max ‖F(t)‖₂` over the realisation `[N]`.
+    pub fn max_norm(&self) -> f64 {
+        let norm = |f: &[f64; 2]| f[0].hypot(f[1]);
+        match self {
+            Self::Constant(f) => norm(f),
+            Self::Grid { values, .. } | Self::Samples { values, .. } => {
+                values.iter().map(norm).fold(0.0, f64::max)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64Mcg;
+
+    #[test]
+    fn zero_order_hold_and_breakpoints() {
+        let s = ForceSignal::Grid {
+            h: 0.1,
+            values: vec![[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]],
+        };
+        assert_eq!(s.at(0.05), [0.0, 0.0]);
+        assert_eq!(s.at(0.1), [1.0, 1.0]);
+        assert_eq!(s.at(0.3 - 1e-15), [2.0, 2.0]); // rounding at a boundary
+        assert_eq!(s.at(7.0), [2.0, 2.0]);
+        assert_eq!(s.next_breakpoint(0.0), Some(0.1));
+        assert_eq!(s.next_breakpoint(0.1), Some(0.2));
+        assert_eq!(s.next_breakpoint(0.25), None);
+        assert_eq!(s.on_interval(0.0, 0.1), Some([0.0, 0.0]));
+        assert_eq!(s.on_interval(0.05, 0.15), None);
+    }
+
+    #[test]
+    fn replay_holds_samples() {
+        let p = ForceProcess::replay(vec![0.0, 1.0], vec![[1.0, 2.0], [3.0, 4.0]]).unwrap();
+        let s = p.realise(5.0, &mut Pcg64Mcg::seed_from_u64(0));
+        assert_eq!(s.at(0.5), [1.0, 2.0]);
+        assert_eq!(s.at(1.0), [3.0, 4.0]);
+        assert_eq!(s.next_breakpoint(0.2), Some(1.0));
+        assert!(ForceProcess::replay(vec![0.0, 0.0], vec![[0.0; 2]; 2]).is_err());
+    }
+
+    #[test]
+    fn wiener_increments_have_unit_rate_variance() {
+        // Var η(T) = T for the standard Wiener mode: check with 400 realisations.
+        let p = ForceProcess::brownian([0.0, 0.0], Increment::Wiener, 1e-2).unwrap();
+        let mut rng = Pcg64Mcg::seed_from_u64(1);
+        let n = 400;
+        let var: f64 = (0..n)
+            .map(|_| p.realise(1.0, &mut rng).at(1.0)[0].powi(2))
+            .sum::<f64>()
+            / n as f64;
+        // Standard error of the variance estimate is √(2/n) ≈ 0.07.
+        assert!((var - 1.0).abs() < 0.25, "var = {var}");
+    }
+
+    #[test]
+    fn paper_increments_start_at_zero_and_scale_with_h() {
+        let p = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3).unwrap();
+        let s = p.realise(1.0, &mut Pcg64Mcg::seed_from_u64(2));
+        assert_eq!(s.at(0.0), [0.3, 0.5]);
+        assert_eq!(s.at(1e-3), [0.3, 0.5]); // the first increment is √0 · X · h = 0
+        assert_ne!(s.at(2e-3), [0.3, 0.5]);
+    }
+
+    #[test]
+    fn invalid_grid_step_is_named() {
+        let err = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 0.0).unwrap_err();
+        assert!(err.to_string().contains("h_f"), "{err}");
+    }
+}

@@ -1,0 +1,392 @@
+//! Kinematics and dynamics of the planar free-flying space manipulator of
+//! "Robust Trajectory Tracking Control of Space Manipulators in Extended Task Space",
+//! Section 4: a spacecraft driven by eight thrusters carrying a three-link revolute arm.
+//!
+//! Generalised coordinates `q = (x_c, y_c, θ, y1, y2, y3)` (n = 6): the spacecraft's centre
+//! of mass `[m]` and attitude `[rad]` in the world frame, and the relative joint angles
+//! `[rad]`. Absolute link angles are `φ_i = θ + y1 + … + y_i`. Controls
+//! `v = (v1..v8, v9..v11)` (m = 11): thruster forces `[N]` and joint torques `[N·m]`.
+//!
+//! The crate implements
+//! - the equations of motion (1) `M(q) q̈ + C(q, q̇) q̇ = B(q) v + d`,
+//! - the extended kinematics (5), (21)–(22) `p = f(q) = (x_e, y_e, φ_3, x_c, y_c, θ)`,
+//!   the extended Jacobian `J = ∂f/∂q` and the bias `J̇ q̇`,
+//! - the control matrix (25) `B(q)` and the disturbance map (23) `d = J_{e,xy}ᵀ F`,
+//! - linear and angular momentum and kinetic energy (for conservation checks),
+//! - the joint and end-effector points (for drawing the robot).
+//!
+//! # Algorithm
+//! Closed form, written as a sum over the four rigid bodies: each body's centre-of-mass
+//! Jacobian `J_b` (2×6) is assembled column by column from perpendiculars of the lever arms
+//! (`∂r/∂θ = (r − c)^⊥`, `∂r/∂y_j = (r − joint_j)^⊥`), then
+//! `M = Σ_b m_b J_bᵀ J_b + I_b j_ω j_ωᵀ` and `C q̇ = Σ_b m_b J_bᵀ (J̇_b q̇)`, where
+//! `J̇_b q̇ = −Σ_k φ̇_k² d_k` sums the centripetal terms of the segments `d_k` leading to
+//! the body. For a six-coordinate planar chain this is cheaper than a recursive algorithm
+//! (no spatial algebra, one `sin_cos` per body), allocation-free and easy to audit; it is
+//! checked against Pinocchio's CRBA and RNEA in the tests.
+//!
+//! ```
+//! use spacemanip_model::{Model, Params, Vec6};
+//! let model = Model::new(Params::default()).unwrap();
+//! let q = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
+//! let dynamics = model.evaluate(&q, &Vec6::zeros());
+//! let qdd = dynamics.acceleration(&spacemanip_model::Vec11::zeros(), &Vec6::zeros()).unwrap();
+//! assert!(qdd.norm() < 1e-12);
+//! ```
+
+mod error;
+pub mod math;
+mod params;
+
+pub use error::Error;
+pub use math::{M as NUM_CONTROLS, Mat2x6, Mat6, Mat6x11, N as NUM_COORDS, Vec2, Vec6, Vec11};
+pub use params::Params;
+
+use nalgebra::Matrix3;
+
+/// The perpendicular `(−v_y, v_x)`: `∂(R(φ)r)/∂φ = (R(φ)r)^⊥`.
+#[inline]
+fn perp(v: Vec2) -> Vec2 {
+    Vec2::new(-v.y, v.x)
+}
+
+/// Everything the closed loop needs from the plant at one state `(q, q̇)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_snake_case)] // M, J, B are the paper's names.
+pub struct Dynamics {
+    /// Mass matrix `M(q)` (6×6, symmetric positive definite) `[kg, kg·m, kg·m²]`.
+    pub M: Mat6,
+    /// Centrifugal and Coriolis forces `C(q, q̇) q̇` (6).
+    pub c_qd: Vec6,
+    /// Extended task vector `p = f(q)`, eqs (21)–(22): `(x_e, y_e, φ_3, x_c, y_c, θ)`.
+    pub p: Vec6,
+    /// Extended Jacobian `J(q) = ∂f/∂q` (6×6), eq. (5).
+    pub J: Mat6,
+    /// `J̇(q, q̇) q̇` (6), the velocity-product part of `p̈`.
+    pub jdot_qd: Vec6,
+    /// Control matrix `B(q)` (6×11), eq. (25).
+    pub B: Mat6x11,
+}
+
+impl Dynamics {
+    /// The disturbance's generalised force `d = J_{e,xy}ᵀ F`, eq. (23), for a world-frame
+    /// force `F` `[N]` on the end-effector.
+    pub fn disturbance(&self, force: &Vec2) -> Vec6 {
+        self.J.fixed_rows::<2>(0).tr_mul(force)
+    }
+
+    /// Solves (1) for `q̈ = M⁻¹ (B v + d − C q̇)`.
+    ///
+    /// Returns `None` if the Cholesky factorisation of `M` fails (M not positive definite).
+    pub fn acceleration(&self, v: &Vec11, d: &Vec6) -> Option<Vec6> {
+        let rhs = self.B * v + d - self.c_qd;
+        self.M.cholesky().map(|chol| chol.solve(&rhs))
+    }
+}
+
+/// Planar momentum of the whole system in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Momentum {
+    /// Linear momentum `Σ m_b v_b` `[kg·m/s]`.
+    pub linear: Vec2,
+    /// Angular momentum about the world origin `Σ (r_b × m_b v_b + I_b φ̇_b)` `[kg·m²/s]`.
+    pub angular: f64,
+}
+
+/// World-frame points of the robot at a configuration `q` `[m]`, for drawing it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Points {
+    /// Spacecraft centre `(x_c, y_c)`.
+    pub center: Vec2,
+    /// The four corners of the spacecraft body (square of half-diagonal = thruster arm),
+    /// counter-clockwise starting at the body-frame `(+, +)` corner.
+    pub corners: [Vec2; 4],
+    /// Joints 1, 2, 3 (joint 1 is the mounting point).
+    pub joints: [Vec2; 3],
+    /// End-effector (tip of link 3).
+    pub end_effector: Vec2,
+    /// Centres of mass of links 1, 2, 3.
+    pub link_coms: [Vec2; 3],
+}
+
+/// The geometry of one configuration, relative to the spacecraft centre (world axes).
+struct Geometry {
+    /// Absolute angles `(θ, φ1, φ2, φ3)`.
+    angles: [f64; 4],
+    /// Mount vector `R(θ)(p1, p2)`.
+    mount: Vec2,
+    /// Link direction unit vectors `u(φ_i)`.
+    dirs: [Vec2; 3],
+    /// Joints relative to the centre.
+    joints: [Vec2; 3],
+    /// Link centres of mass relative to the centre.
+    coms: [Vec2; 3],
+    /// End-effector relative to the centre.
+    tip: Vec2,
+}
+
+/// The model: validated [`Params`] and the algorithms over them. Immutable; share it freely
+/// between threads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    params: Params,
+}
+
+impl Model {
+    /// Builds a model after validating `params`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if any parameter is out of range.
+    pub fn new(params: Params) -> Result<Self, Error> {
+        params.validate()?;
+        Ok(Self { params })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    fn geometry(&self, q: &Vec6) -> Geometry {
+        let p = &self.params;
+        let theta = q[2];
+        let angles = [
+            theta,
+            theta + q[3],
+            theta + q[3] + q[4],
+            theta + q[3] + q[4] + q[5],
+        ];
+        let (s0, c0) = theta.sin_cos();
+        let mount = Vec2::new(
+            p.mount[0] * c0 - p.mount[1] * s0,
+            p.mount[0] * s0 + p.mount[1] * c0,
+        );
+        let mut dirs = [Vec2::zeros(); 3];
+        for (k, d) in dirs.iter_mut().enumerate() {
+            let (s, c) = angles[k + 1].sin_cos();
+            *d = Vec2::new(c, s);
+        }
+        let mut joints = [mount; 3];
+        for k in 1..3 {
+            joints[k] = joints[k - 1] + dirs[k - 1] * p.l[k - 1];
+        }
+        let tip = joints[2] + dirs[2] * p.l[2];
+        let mut coms = [Vec2::zeros(); 3];
+        for k in 0..3 {
+            coms[k] = joints[k] + dirs[k] * p.lc[k];
+        }
+        Geometry {
+            angles,
+            mount,
+            dirs,
+            joints,
+            coms,
+            tip,
+        }
+    }
+
+    /// Jacobian (2×6) of a point `r` (relative to the centre) fixed to link `body` (1..=3).
+    fn point_jacobian(g: &Geometry, r: Vec2, body: usize) -> Mat2x6 {
+        let mut jac = Mat2x6::zeros();
+        jac[(0, 0)] = 1.0;
+        jac[(1, 1)] = 1.0;
+        jac.set_column(2, &perp(r));
+        for j in 0..body {
+            jac.set_column(3 + j, &perp(r - g.joints[j]));
+        }
+        jac
+    }
+
+    /// `J̇ q̇` (2) of a point `r` (relative to the centre) fixed to link `body` (1..=3):
+    /// the centripetal accelerations `−φ̇_k² d_k` of the segments leading to it.
+    fn point_bias(&self, g: &Geometry, w: &[f64; 4], r: Vec2, body: usize) -> Vec2 {
+        let mut a = -g.mount * (w[0] * w[0]);
+        for k in 0..body - 1 {
+            a -= g.dirs[k] * (self.params.l[k] * w[k + 1] * w[k + 1]);
+        }
+        a - (r - g.joints[body - 1]) * (w[body] * w[body])
+    }
+
+    /// Absolute angular rates `(θ̇, φ̇1, φ̇2, φ̇3)` `[rad/s]`.
+    fn angular_rates(qd: &Vec6) -> [f64; 4] {
+        let w0 = qd[2];
+        let w1 = w0 + qd[3];
+        let w2 = w1 + qd[4];
+        [w0, w1, w2, w2 + qd[5]]
+    }
+
+    /// Evaluates `M`, `C q̇`, `p`, `J`, `J̇ q̇` and `B` at `(q, q̇)` in one pass.
+    ///
+    /// `q` `[m, m, rad, rad, rad, rad]`, `q̇` in the matching rates.
+    #[allow(non_snake_case)] // M, J, B are the paper's names.
+    pub fn evaluate(&self, q: &Vec6, qd: &Vec6) -> Dynamics {
+        let p = &self.params;
+        let g = self.geometry(q);
+        let w = Self::angular_rates(qd);
+
+        // Spacecraft: translational mass on (x_c, y_c), rotational inertia on θ.
+        let mut M = Mat6::zeros();
+        M[(0, 0)] = p.m0;
+        M[(1, 1)] = p.m0;
+        M[(2, 2)] = p.i0;
+        let mut c_qd = Vec6::zeros();
+        for k in 0..3 {
+            let body = k + 1;
+            let jac = Self::point_jacobian(&g, g.coms[k], body);
+            M += jac.tr_mul(&jac) * p.m[k];
+            // Angular Jacobian (0, 0, 1, 1.., 0..): adds I_k on the block [2..=2+body]².
+            for r in 2..=2 + body {
+                for c in 2..=2 + body {
+                    M[(r, c)] += p.i[k];
+                }
+            }
+            let bias = self.point_bias(&g, &w, g.coms[k], body);
+            c_qd += jac.tr_mul(&bias) * p.m[k];
+        }
+
+        let jac_e = Self::point_jacobian(&g, g.tip, 3);
+        let mut J = Mat6::zeros();
+        J.fixed_rows_mut::<2>(0).copy_from(&jac_e);
+        for c in 2..6 {
+            J[(2, c)] = 1.0;
+        }
+        J[(3, 0)] = 1.0;
+        J[(4, 1)] = 1.0;
+        J[(5, 2)] = 1.0;
+        let bias_e = self.point_bias(&g, &w, g.tip, 3);
+        let mut jdot_qd = Vec6::zeros();
+        jdot_qd[0] = bias_e.x;
+        jdot_qd[1] = bias_e.y;
+
+        let pos = Vec6::new(
+            q[0] + g.tip.x,
+            q[1] + g.tip.y,
+            g.angles[3],
+            q[0],
+            q[1],
+            q[2],
+        );
+        Dynamics {
+            M,
+            c_qd,
+            p: pos,
+            J,
+            jdot_qd,
+            B: self.control_matrix(q),
+        }
+    }
+
+    /// The thruster block `B_spacecraft` (3×8) of eq. (25) in the body frame: rows are the
+    /// body-frame force `(f_x, f_y)` `[N]` and the torque about the centre `[N·m]` per unit
+    /// thrust of each thruster.
+    pub fn thruster_matrix(&self) -> nalgebra::SMatrix<f64, 3, 8> {
+        let w = self.params.thruster_arm;
+        nalgebra::SMatrix::<f64, 3, 8>::from_row_slice(&[
+            -1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, -1.0, //
+            0.0, -1.0, -1.0, 0.0, 0.0, 1.0, 1.0, 0.0, //
+            w, -w, w, -w, w, -w, w, -w,
+        ])
+    }
+
+    /// Control matrix (25), read as
+    /// `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0_{3×3}], [0_{3×8}, I3]]` (SPEC).
+    pub fn control_matrix(&self, q: &Vec6) -> Mat6x11 {
+        let mut b = Mat6x11::zeros();
+        b.fixed_view_mut::<3, 8>(0, 0)
+            .copy_from(&(body_rotation(q[2]) * self.thruster_matrix()));
+        b.fixed_view_mut::<3, 3>(3, 8)
+            .copy_from(&Matrix3::identity());
+        b
+    }
+
+    /// Extended forward kinematics `p = f(q)`, eqs (21)–(22).
+    pub fn forward_kinematics(&self, q: &Vec6) -> Vec6 {
+        let g = self.geometry(q);
+        Vec6::new(
+            q[0] + g.tip.x,
+            q[1] + g.tip.y,
+            g.angles[3],
+            q[0],
+            q[1],
+            q[2],
+        )
+    }
+
+    /// Extended Jacobian `J(q) = ∂f/∂q`, eq. (5).
+    pub fn jacobian(&self, q: &Vec6) -> Mat6 {
+        self.evaluate(q, &Vec6::zeros()).J
+    }
+
+    /// The world-frame points of the robot at `q`.
+    pub fn points(&self, q: &Vec6) -> Points {
+        let g = self.geometry(q);
+        let center = Vec2::new(q[0], q[1]);
+        let (s, c) = q[2].sin_cos();
+        let h = self.params.thruster_arm / std::f64::consts::SQRT_2;
+        let body = |x: f64, y: f64| center + Vec2::new(c * x - s * y, s * x + c * y);
+        Points {
+            center,
+            corners: [body(h, h), body(-h, h), body(-h, -h), body(h, -h)],
+            joints: g.joints.map(|j| center + j),
+            end_effector: center + g.tip,
+            link_coms: g.coms.map(|j| center + j),
+        }
+    }
+
+    /// World-frame velocities of the link centres of mass, computed from the segment rates
+    /// (independently of the Jacobians): `v = v_c + Σ_k φ̇_k d_k^⊥`.
+    fn com_velocities(&self, g: &Geometry, qd: &Vec6) -> [Vec2; 3] {
+        let w = Self::angular_rates(qd);
+        let vc = Vec2::new(qd[0], qd[1]);
+        let mut base = vc + perp(g.mount) * w[0];
+        let mut out = [Vec2::zeros(); 3];
+        for k in 0..3 {
+            out[k] = base + perp(g.dirs[k]) * (self.params.lc[k] * w[k + 1]);
+            base += perp(g.dirs[k]) * (self.params.l[k] * w[k + 1]);
+        }
+        out
+    }
+
+    /// Total linear and angular momentum at `(q, q̇)`, from the body velocities directly
+    /// (not from `M`), so that conservation checks are independent of the mass matrix.
+    pub fn momentum(&self, q: &Vec6, qd: &Vec6) -> Momentum {
+        let p = &self.params;
+        let g = self.geometry(q);
+        let w = Self::angular_rates(qd);
+        let center = Vec2::new(q[0], q[1]);
+        let vc = Vec2::new(qd[0], qd[1]);
+        let vel = self.com_velocities(&g, qd);
+        let cross = |r: Vec2, v: Vec2| r.x * v.y - r.y * v.x;
+        let mut linear = vc * p.m0;
+        let mut angular = p.m0 * cross(center, vc) + p.i0 * w[0];
+        for k in 0..3 {
+            linear += vel[k] * p.m[k];
+            angular += p.m[k] * cross(center + g.coms[k], vel[k]) + p.i[k] * w[k + 1];
+        }
+        Momentum { linear, angular }
+    }
+
+    /// Kinetic energy `Σ ½ m_b |v_b|² + ½ I_b φ̇_b²` `[J]`, from the body velocities.
+    pub fn kinetic_energy(&self, q: &Vec6, qd: &Vec6) -> f64 {
+        let p = &self.params;
+        let g = self.geometry(q);
+        let w = Self::angular_rates(qd);
+        let vc = Vec2::new(qd[0], qd[1]);
+        let vel = self.com_velocities(&g, qd);
+        let mut ke = 0.5 * (p.m0 * vc.norm_squared() + p.i0 * w[0] * w[0]);
+        for k in 0..3 {
+            ke += 0.5 * (p.m[k] * vel[k].norm_squared() + p.i[k] * w[k + 1] * w[k + 1]);
+        }
+        ke
+    }
+}
+
+/// Rotation of the body-frame thruster wrench into the world frame (the `Tr(θ)` of eq. 25).
+pub fn body_rotation(theta: f64) -> Matrix3<f64> {
+    let (s, c) = theta.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// The eight thruster columns of `B_spacecraft` form four opposite pairs `(i, j)` with
+/// `b_i = −b_j` (0-based): a push-only thruster pair can produce either sign of its force.
+pub const THRUSTER_PAIRS: [(usize, usize); 4] = [(0, 3), (1, 6), (2, 5), (4, 7)];

@@ -1,0 +1,7 @@
+//! Integration tests of the model crate against independent references: Pinocchio's CRBA and
+//! RNEA on the same model, finite differences, the Christoffel form of `C q̇`, and the
+//! conservation laws of free flight.
+
+mod conservation;
+mod pinocchio;
+mod properties;
