@@ -1,1 +1,3 @@
+//! `spacemanip`: the command-line runner (scenarios, outputs). Work in progress.
+
 fn main() {}

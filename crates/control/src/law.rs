@@ -246,7 +246,13 @@ impl<const N: usize> Tsm<N> {
     }
 
     /// Bound (14) `W = w1 ‖q̇‖² + w2 α + ‖ż − p̈_d‖`.
-    pub fn bound(&self, qd_norm_sq: f64, alpha: f64, z_dot: &SVector<f64, N>, pdd_d: &SVector<f64, N>) -> f64 {
+    pub fn bound(
+        &self,
+        qd_norm_sq: f64,
+        alpha: f64,
+        z_dot: &SVector<f64, N>,
+        pdd_d: &SVector<f64, N>,
+    ) -> f64 {
         self.gains.w1 * qd_norm_sq + self.gains.w2 * alpha + (z_dot - pdd_d).norm()
     }
 
@@ -272,7 +278,11 @@ impl<const N: usize> Tsm<N> {
         state: &TsmState<N>,
         input: &LawInput<N, M>,
     ) -> Result<LawOutput<N, M>, Error> {
-        if !(input.e.iter().chain(input.e_dot.iter()).all(|x| x.is_finite())
+        if !(input
+            .e
+            .iter()
+            .chain(input.e_dot.iter())
+            .all(|x| x.is_finite())
             && input.qd_norm_sq.is_finite()
             && input.alpha.is_finite())
         {
@@ -351,9 +361,9 @@ fn gram_cholesky<const N: usize, const M: usize>(
         tol: RANK_TOL,
     })?;
     let diag = chol.l_dirty().diagonal();
-    let (lo, hi) = diag
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &d| (lo.min(d * d), hi.max(d * d)));
+    let (lo, hi) = diag.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &d| {
+        (lo.min(d * d), hi.max(d * d))
+    });
     let ratio = lo / hi;
     if !(ratio > RANK_TOL) {
         return Err(Error::RankDeficient {
@@ -407,7 +417,11 @@ mod tests {
         })
         .unwrap();
         assert_eq!(sign.task_control(&V3::zeros(), w), V3::zeros());
-        assert_relative_eq!(sign.task_control(&s, w), V3::new(-144.0, 0.0, -192.0), epsilon = 1e-9);
+        assert_relative_eq!(
+            sign.task_control(&s, w),
+            V3::new(-144.0, 0.0, -192.0),
+            epsilon = 1e-9
+        );
     }
 
     #[test]
@@ -427,7 +441,11 @@ mod tests {
             z: V3::new(1.0, 2.0, 3.0),
             e_dot0: V3::new(16.0, 1.0, 1.0),
         };
-        assert_relative_eq!(law.sliding(&st, &ed), V3::new(1.0, 1.0, 1.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            law.sliding(&st, &ed),
+            V3::new(1.0, 1.0, 1.0),
+            epsilon = 1e-12
+        );
     }
 
     #[test]
@@ -454,6 +472,9 @@ mod tests {
         let p = pinv * b;
         assert_relative_eq!(p, p.transpose(), epsilon = 1e-12);
         let singular = SMatrix::<f64, 2, 3>::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0);
-        assert!(matches!(pseudo_inverse(&singular), Err(Error::RankDeficient { .. })));
+        assert!(matches!(
+            pseudo_inverse(&singular),
+            Err(Error::RankDeficient { .. })
+        ));
     }
 }

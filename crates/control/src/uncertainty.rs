@@ -65,7 +65,12 @@ mod tests {
     fn draw_has_the_requested_spread_and_order() {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
         let u: Uncertainty<6, 11> = Uncertainty::draw(0.1, &mut rng);
-        let all: Vec<f64> = u.dj.transpose().iter().chain(u.db.transpose().iter()).copied().collect();
+        let all: Vec<f64> =
+            u.dj.transpose()
+                .iter()
+                .chain(u.db.transpose().iter())
+                .copied()
+                .collect();
         let n = all.len() as f64;
         let mean = all.iter().sum::<f64>() / n;
         let sd = (all.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();

@@ -101,11 +101,7 @@ impl ForceProcess {
                 expected: "a finite grid step > 0 [s]",
             });
         }
-        Ok(Self::Brownian {
-            mean,
-            increment,
-            h,
-        })
+        Ok(Self::Brownian { mean, increment, h })
     }
 
     /// A constant force.
@@ -147,11 +143,7 @@ impl ForceProcess {
     /// from `rng`: two standard normals per grid cell, component 1 then component 2.
     pub fn realise<R: Rng + ?Sized>(&self, t_end: f64, rng: &mut R) -> ForceSignal {
         match self {
-            Self::Brownian {
-                mean,
-                increment,
-                h,
-            } => {
+            Self::Brownian { mean, increment, h } => {
                 let cells = (t_end / h).ceil().max(1.0) as usize + 1;
                 let mut values = Vec::with_capacity(cells);
                 let mut eta = [0.0f64; 2];

@@ -123,8 +123,10 @@ mod tests {
         p.lc[2] = 0.5;
         let err = p.validate().unwrap_err().to_string();
         assert!(err.contains("lc[2]") && err.contains("0.5"), "{err}");
-        let mut p = Params::default();
-        p.i0 = f64::NAN;
+        let p = Params {
+            i0: f64::NAN,
+            ..Params::default()
+        };
         assert!(p.validate().unwrap_err().to_string().contains("i0"));
     }
 }

@@ -9,7 +9,10 @@ type X = nalgebra::SVector<f64, 12>;
 fn rhs(model: &Model, x: &X) -> X {
     let q: Vec6 = x.fixed_rows::<6>(0).into();
     let qd: Vec6 = x.fixed_rows::<6>(6).into();
-    let qdd = model.evaluate(&q, &qd).acceleration(&Vec11::zeros(), &Vec6::zeros()).unwrap();
+    let qdd = model
+        .evaluate(&q, &qd)
+        .acceleration(&Vec11::zeros(), &Vec6::zeros())
+        .unwrap();
     let mut out = X::zeros();
     out.fixed_rows_mut::<6>(0).copy_from(&qd);
     out.fixed_rows_mut::<6>(6).copy_from(&qdd);
@@ -24,7 +27,8 @@ fn free_floating_conserves_momentum_and_energy() {
     let mut x = X::zeros();
     x.fixed_rows_mut::<6>(0).copy_from(&q0);
     x.fixed_rows_mut::<6>(6).copy_from(&qd0);
-    let split = |x: &X| -> (Vec6, Vec6) { (x.fixed_rows::<6>(0).into(), x.fixed_rows::<6>(6).into()) };
+    let split =
+        |x: &X| -> (Vec6, Vec6) { (x.fixed_rows::<6>(0).into(), x.fixed_rows::<6>(6).into()) };
     let (q, qd) = split(&x);
     let p0 = model.momentum(&q, &qd);
     let e0 = model.kinetic_energy(&q, &qd);

@@ -8,8 +8,14 @@ const TOL: f64 = 1e-12;
 
 fn reference() -> serde_json::Value {
     // Prefer the shared reference beside the project; fall back on the vendored copy.
-    let shared = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/reference/dynamics_pinocchio.json");
-    let vendored = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/dynamics_pinocchio.json");
+    let shared = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/reference/dynamics_pinocchio.json"
+    );
+    let vendored = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/dynamics_pinocchio.json"
+    );
     let text = std::fs::read_to_string(shared)
         .or_else(|_| std::fs::read_to_string(vendored))
         .expect("reference file");
@@ -17,7 +23,11 @@ fn reference() -> serde_json::Value {
 }
 
 fn vec(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn rows(v: &serde_json::Value) -> Vec<Vec<f64>> {
@@ -64,7 +74,12 @@ fn dynamics_match_pinocchio_on_every_state() {
             for c in 0..6 {
                 let err = (dy.M[(r, c)] - m_ref[r][c]).abs();
                 worst = worst.max(err);
-                assert!(err <= TOL, "state {k}: M[{r},{c}] = {} vs {}", dy.M[(r, c)], m_ref[r][c]);
+                assert!(
+                    err <= TOL,
+                    "state {k}: M[{r},{c}] = {} vs {}",
+                    dy.M[(r, c)],
+                    m_ref[r][c]
+                );
             }
         }
         for (r, want) in vec(&st["c_qd"]).into_iter().enumerate() {
@@ -73,13 +88,22 @@ fn dynamics_match_pinocchio_on_every_state() {
             assert!(err <= TOL, "state {k}: Cqd[{r}] = {} vs {want}", dy.c_qd[r]);
         }
         for (r, want) in vec(&st["p_e_xy"]).into_iter().enumerate() {
-            assert!((dy.p[r] - want).abs() <= TOL, "state {k}: p_e[{r}] = {} vs {want}", dy.p[r]);
+            assert!(
+                (dy.p[r] - want).abs() <= TOL,
+                "state {k}: p_e[{r}] = {} vs {want}",
+                dy.p[r]
+            );
         }
         let je = rows(&st["J_e_xy"]);
         for r in 0..2 {
             for c in 0..6 {
                 let err = (dy.J[(r, c)] - je[r][c]).abs();
-                assert!(err <= TOL, "state {k}: J_e[{r},{c}] = {} vs {}", dy.J[(r, c)], je[r][c]);
+                assert!(
+                    err <= TOL,
+                    "state {k}: J_e[{r},{c}] = {} vs {}",
+                    dy.J[(r, c)],
+                    je[r][c]
+                );
             }
         }
     }

@@ -108,5 +108,9 @@ fn disturbance_is_end_effector_jacobian_transpose_times_force() {
     let dq = Vec6::new(1e-5, -2e-5, 3e-5, 1e-5, -1e-5, 2e-5);
     let dp = model.forward_kinematics(&(q + dq)) - model.forward_kinematics(&(q - dq));
     let work = force.x * dp[0] + force.y * dp[1];
-    assert!((d.dot(&(2.0 * dq)) - work).abs() < 1e-13 && work.abs() > 1e-6, "{} vs {work}", d.dot(&(2.0 * dq)));
+    assert!(
+        (d.dot(&(2.0 * dq)) - work).abs() < 1e-13 && work.abs() > 1e-6,
+        "{} vs {work}",
+        d.dot(&(2.0 * dq))
+    );
 }

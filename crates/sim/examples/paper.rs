@@ -1,0 +1,86 @@
+//! The paper's scenario through the library API alone (no TOML, no files): seeded force and
+//! model error, then ‖e‖ at 1, 3, 10, 25 s and the thrust range.
+//!
+//! `cargo run --release -p spacemanip-sim --example paper -- [rk4 DT | ros2 RTOL ATOL]`
+
+use rand::SeedableRng;
+use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_disturbance::{ForceProcess, Increment};
+use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_sim::*;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let method = match args.first().map(String::as_str) {
+        Some("rk4") => Method::Rk4 {
+            dt: args.get(1).map_or(5e-6, |s| s.parse().expect("dt")),
+            control_dt: None,
+        },
+        _ => Method::Rosenbrock {
+            rtol: args.get(1).map_or(1e-6, |s| s.parse().expect("rtol")),
+            atol: args.get(2).map_or(1e-10, |s| s.parse().expect("atol")),
+            h_max: 1e-3,
+            control_dt: None,
+            jacobian_reuse: 8,
+        },
+    };
+    let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));
+    // Separate streams, so that the model error does not depend on the horizon.
+    let uncertainty = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
+    let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
+        .unwrap()
+        .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
+    let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
+    let (cl, x0) = ClosedLoop::new(
+        Model::new(Params::default()).unwrap(),
+        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+        uncertainty,
+        PaperTrajectory::default(),
+        force,
+        1.0,
+        ThrusterMode::ClipAndDouble,
+        &q0,
+        &Vec6::zeros(),
+    );
+    let options = Options {
+        t_end,
+        stop_times: vec![1.0, 3.0, 10.0],
+        guard: StabilityGuard {
+            on_unstable: OnUnstable::Warn,
+            ..StabilityGuard::default()
+        },
+    };
+    let mut monitor = Monitor::new(MonitorConfig::default());
+    let start = std::time::Instant::now();
+    let result = simulate(&cl, &x0, &method, &options, &mut monitor);
+    let wall = start.elapsed().as_secs_f64();
+    let s = monitor.summary();
+    println!(
+        "{method:?}: {:?}",
+        result.as_ref().map(|st| (
+            st.steps,
+            st.rejected,
+            st.rhs_evaluations,
+            st.jacobians,
+            st.lambda_max,
+            st.dt_stable
+        ))
+    );
+    if let Err(e) = &result {
+        println!("error: {e}");
+    }
+    for (t, e) in &s.e_norm_at {
+        println!("  |e|({t}) = {e:.6e}");
+    }
+    println!(
+        "  max|e| after 3 s = {:.4e}, thrust [{:.4}, {:.4}] N, after 0.1 s max {:.4}, torque max {:.4}, mismatch {:.3e}, reach {:?}, chatter {:?}, wall {wall:.3} s",
+        s.e_norm_max_after_settle,
+        s.thrust_min,
+        s.thrust_max,
+        s.thrust_max_after,
+        s.joint_torque_absmax,
+        s.wrench_mismatch_max,
+        s.reaching_time,
+        s.chatter
+    );
+}

@@ -1,0 +1,388 @@
+//! The closed loop: plant (1), disturbance (23)–(24), controller (9), (12), (20) and the
+//! thruster post-processing, as one right-hand side `ẋ = f(t, x)` over `x = (q, q̇, z)`.
+
+use nalgebra::{SMatrix, SVector};
+use spacemanip_control::{LawInput, Tsm, TsmState, Uncertainty, allocate};
+use spacemanip_disturbance::ForceSignal;
+use spacemanip_model::{Dynamics, Model, Vec2, Vec6, Vec11};
+
+use crate::{Error, PaperTrajectory, Trajectory};
+
+/// Dimension of the closed-loop state `x = (q, q̇, z)`: 6 + 6 + 6.
+pub const STATE_DIM: usize = 18;
+/// The closed-loop state `x = (q, q̇, z)`: coordinates `[m, rad]`, rates, and the TSM
+/// integral `z` of (12).
+pub type State = SVector<f64, STATE_DIM>;
+
+/// How the commanded thruster forces `v1..v8` become applied forces (Section 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ThrusterMode {
+    /// The paper's post-processing: `v_i < 0 → 0`, else `v_i → 2 v_i` (push-only thrusters
+    /// in opposite pairs). The default.
+    #[default]
+    ClipAndDouble,
+    /// Apply the commanded forces unchanged (bidirectional thrusters).
+    Bidirectional,
+}
+
+impl ThrusterMode {
+    /// Applies the post-processing to a commanded `v` (joint torques `v9..v11` pass).
+    pub fn apply(self, v_cmd: &Vec11) -> Vec11 {
+        let mut v = *v_cmd;
+        if self == Self::ClipAndDouble {
+            for vi in v.iter_mut().take(8) {
+                *vi = if *vi < 0.0 { 0.0 } else { 2.0 * *vi };
+            }
+        }
+        v
+    }
+}
+
+/// The controller in the loop: the paper's law or a baseline on the same plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Controller {
+    /// The TSM estimated extended transposed-Jacobian law (9), (12), (15)/(20).
+    Tsm(Tsm<6>),
+    /// Classic transposed-Jacobian PD: `v = B̂⁺ Ĵᵀ (−K_p e − K_d ė)`.
+    TransposePd {
+        /// Proportional gain `K_p` `[1/s²]`-scaled.
+        kp: f64,
+        /// Derivative gain `K_d`.
+        kd: f64,
+    },
+    /// Inverse-Jacobian computed torque with the nominal `M`, `C` and the estimates `Ĵ`,
+    /// `B̂`: `q̈* = Ĵ⁻¹(p̈_d − K_d ė − K_p e − J̇q̇)`, `v = B̂⁺ (M q̈* + C q̇)`.
+    ComputedTorque {
+        /// Proportional gain `K_p` `[1/s²]`.
+        kp: f64,
+        /// Derivative gain `K_d` `[1/s]`.
+        kd: f64,
+    },
+}
+
+impl Controller {
+    /// Short name for tables and figures.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Tsm(_) => "tsm",
+            Self::TransposePd { .. } => "transpose-pd",
+            Self::ComputedTorque { .. } => "computed-torque",
+        }
+    }
+}
+
+/// Everything about the closed loop at one instant: state, task error, law diagnostics,
+/// commanded and applied inputs, and the state derivative.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eval {
+    /// Time `[s]`.
+    pub t: f64,
+    /// The state `(q, q̇, z)`.
+    pub x: State,
+    /// Its derivative `(q̇, q̈, ż)`.
+    pub x_dot: State,
+    /// Task error `e = f(q) − p_d(t)`.
+    pub e: Vec6,
+    /// Its rate `ė = J q̇ − ṗ_d`.
+    pub e_dot: Vec6,
+    /// Sliding vector `s` (12) (zero for the baselines).
+    pub s: Vec6,
+    /// Bound `W` (14) (zero for the baselines).
+    pub w_bound: f64,
+    /// Task-space control `u`.
+    pub u: Vec6,
+    /// Commanded input `v = B̂⁺ Ĵᵀ u` (9) `[N, N·m]`.
+    pub v_cmd: Vec11,
+    /// Applied input after thruster post-processing `[N, N·m]`.
+    pub v_applied: Vec11,
+    /// End-effector force `F` `[N]` (world frame).
+    pub force: [f64; 2],
+    /// Disturbance bound `α = ‖J_{e,xy}ᵀ‖₂ F_bound` of (2) `[N, N·m]`.
+    pub alpha: f64,
+    /// Wrench mismatch `‖B (v_applied − v_cmd)‖` of the post-processing.
+    pub wrench_mismatch: f64,
+    /// The end-effector position `(x_e, y_e)` `[m]`.
+    pub p: Vec6,
+}
+
+impl Eval {
+    /// `q`.
+    pub fn q(&self) -> Vec6 {
+        self.x.fixed_rows::<6>(0).into()
+    }
+    /// `q̇`.
+    pub fn qd(&self) -> Vec6 {
+        self.x.fixed_rows::<6>(6).into()
+    }
+    /// `‖e‖`.
+    pub fn e_norm(&self) -> f64 {
+        self.e.norm()
+    }
+    /// `‖s‖`.
+    pub fn s_norm(&self) -> f64 {
+        self.s.norm()
+    }
+}
+
+/// A control input held over a zero-order-hold interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Held {
+    /// The law's output at the start of the interval.
+    pub u: Vec6,
+    /// Commanded `v`.
+    pub v_cmd: Vec11,
+}
+
+/// The closed loop. Immutable: share one between threads; the state is a [`State`] value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoop {
+    /// The true plant.
+    pub model: Model,
+    /// The controller.
+    pub controller: Controller,
+    /// The model error the controller sees, eq. (27).
+    pub uncertainty: Uncertainty<6, 11>,
+    /// The desired trajectory (26).
+    pub trajectory: PaperTrajectory,
+    /// The end-effector force realisation.
+    pub force: ForceSignal,
+    /// The force bound `F_bound` `[N]` used in `α` of (2).
+    pub f_bound: f64,
+    /// Thruster post-processing.
+    pub thrusters: ThrusterMode,
+    /// `ė(0)` of (12), fixed by the initial state.
+    pub e_dot0: Vec6,
+}
+
+/// `‖Aᵀ‖₂` of the 2×6 end-effector Jacobian: `√λ_max(A Aᵀ)`, in closed form.
+fn spectral_norm_2x6(a: &SMatrix<f64, 2, 6>) -> f64 {
+    let g = a * a.transpose();
+    let half_tr = 0.5 * (g[(0, 0)] + g[(1, 1)]);
+    let half_diff = 0.5 * (g[(0, 0)] - g[(1, 1)]);
+    (half_tr + half_diff.hypot(g[(0, 1)])).sqrt()
+}
+
+impl ClosedLoop {
+    /// Builds the loop and its initial state from `q(0)`, `q̇(0)`; `ė(0)` is taken from them
+    /// so that `s(0) = 0` (12).
+    pub fn new(
+        model: Model,
+        controller: Controller,
+        uncertainty: Uncertainty<6, 11>,
+        trajectory: PaperTrajectory,
+        force: ForceSignal,
+        f_bound: f64,
+        thrusters: ThrusterMode,
+        q0: &Vec6,
+        qd0: &Vec6,
+    ) -> (Self, State) {
+        let dy = model.evaluate(q0, qd0);
+        let (_, pd, _) = trajectory.eval(0.0);
+        let e_dot0 = dy.J * qd0 - pd;
+        let mut x0 = State::zeros();
+        x0.fixed_rows_mut::<6>(0).copy_from(q0);
+        x0.fixed_rows_mut::<6>(6).copy_from(qd0);
+        (
+            Self {
+                model,
+                controller,
+                uncertainty,
+                trajectory,
+                force,
+                f_bound,
+                thrusters,
+                e_dot0,
+            },
+            x0,
+        )
+    }
+
+    /// The law input at `(t, x)` given the plant's `dynamics` there.
+    pub fn law_input(&self, t: f64, x: &State, dy: &Dynamics) -> LawInput<6, 11> {
+        let qd: Vec6 = x.fixed_rows::<6>(6).into();
+        let (p_d, pd_d, pdd_d) = self.trajectory.eval(t);
+        LawInput {
+            e: dy.p - p_d,
+            e_dot: dy.J * qd - pd_d,
+            pdd_d,
+            qd_norm_sq: qd.norm_squared(),
+            alpha: spectral_norm_2x6(&dy.J.fixed_rows::<2>(0).into_owned()) * self.f_bound,
+            j_hat: self.uncertainty.jacobian_estimate(&dy.J),
+            b_hat: self.uncertainty.control_matrix_estimate(&dy.B),
+        }
+    }
+
+    fn state_vec(x: &State) -> Vec<f64> {
+        x.iter().copied().collect()
+    }
+
+    /// The task-space control `u`, the commanded `v`, `s`, `W` and `ż` for the configured
+    /// controller.
+    fn control(
+        &self,
+        t: f64,
+        x: &State,
+        dy: &Dynamics,
+        input: &LawInput<6, 11>,
+    ) -> Result<(Vec6, Vec11, Vec6, f64, Vec6), Error> {
+        let fail = |source| Error::Control {
+            t,
+            source,
+            state: Self::state_vec(x),
+        };
+        match &self.controller {
+            Controller::Tsm(law) => {
+                let mem = TsmState {
+                    z: x.fixed_rows::<6>(12).into(),
+                    e_dot0: self.e_dot0,
+                };
+                let out = law.evaluate(&mem, input).map_err(fail)?;
+                Ok((out.u, out.v, out.s, out.w_bound, out.z_dot))
+            }
+            Controller::TransposePd { kp, kd } => {
+                let u = -input.e * *kp - input.e_dot * *kd;
+                let v = allocate(&input.b_hat, &input.j_hat, &u).map_err(fail)?;
+                Ok((u, v, Vec6::zeros(), 0.0, Vec6::zeros()))
+            }
+            Controller::ComputedTorque { kp, kd } => {
+                let a_task = input.pdd_d - input.e_dot * *kd - input.e * *kp - dy.jdot_qd;
+                let lu = input.j_hat.lu();
+                let qdd_star = lu.solve(&a_task).ok_or_else(|| Error::JacobianSingular {
+                    t,
+                    det: lu.determinant().abs(),
+                    state: Self::state_vec(x),
+                })?;
+                let tau = dy.M * qdd_star + dy.c_qd;
+                // v = B̂⁺ τ: `allocate` computes B̂⁺ Ĵᵀ u, so pass Ĵ = I and u = τ.
+                let v = allocate(&input.b_hat, &SMatrix::identity(), &tau).map_err(fail)?;
+                Ok((tau, v, Vec6::zeros(), 0.0, Vec6::zeros()))
+            }
+        }
+    }
+
+    /// Evaluates the closed loop at `(t, x)` with the end-effector force `force` `[N]`;
+    /// `held` replaces the law's `u`, `v` by a zero-order-held value (ż stays continuous).
+    ///
+    /// # Errors
+    /// [`Error::MassMatrixNotPositiveDefinite`], [`Error::Control`], or
+    /// [`Error::NonFinite`] if the derivative is not finite.
+    pub fn evaluate(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<Eval, Error> {
+        let q: Vec6 = x.fixed_rows::<6>(0).into();
+        let qd: Vec6 = x.fixed_rows::<6>(6).into();
+        let dy = self.model.evaluate(&q, &qd);
+        let input = self.law_input(t, x, &dy);
+        let (mut u, mut v_cmd, s, w_bound, z_dot) = self.control(t, x, &dy, &input)?;
+        if let Some(h) = held {
+            u = h.u;
+            v_cmd = h.v_cmd;
+        }
+        let v_applied = self.thrusters.apply(&v_cmd);
+        let d = dy.disturbance(&Vec2::from(force));
+        let qdd = dy.acceleration(&v_applied, &d).ok_or_else(|| {
+            Error::MassMatrixNotPositiveDefinite {
+                t,
+                state: Self::state_vec(x),
+            }
+        })?;
+        let mut x_dot = State::zeros();
+        x_dot.fixed_rows_mut::<6>(0).copy_from(&qd);
+        x_dot.fixed_rows_mut::<6>(6).copy_from(&qdd);
+        x_dot.fixed_rows_mut::<6>(12).copy_from(&z_dot);
+        if !x_dot.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "state derivative",
+                t,
+                state: Self::state_vec(x),
+            });
+        }
+        Ok(Eval {
+            t,
+            x: *x,
+            x_dot,
+            e: input.e,
+            e_dot: input.e_dot,
+            s,
+            w_bound,
+            u,
+            v_cmd,
+            v_applied,
+            force,
+            alpha: input.alpha,
+            wrench_mismatch: (dy.B * (v_applied - v_cmd)).norm(),
+            p: dy.p,
+        })
+    }
+
+    /// The state derivative `ẋ = f(t, x)` with the force held at `force`.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::evaluate`].
+    pub fn rhs(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<State, Error> {
+        self.evaluate(t, x, force, held).map(|e| e.x_dot)
+    }
+
+    /// Checks what a fast right-hand side does not: `Ĵ` non-singular (hypothesis (7)) and a
+    /// finite state. Called at every accepted step.
+    ///
+    /// # Errors
+    /// [`Error::JacobianSingular`] or [`Error::NonFinite`].
+    pub fn check_health(&self, t: f64, x: &State) -> Result<(), Error> {
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "state",
+                t,
+                state: Self::state_vec(x),
+            });
+        }
+        let q: Vec6 = x.fixed_rows::<6>(0).into();
+        let j_hat = self.uncertainty.jacobian_estimate(&self.model.jacobian(&q));
+        let det = j_hat.determinant();
+        // Scale-aware: |det Ĵ| against the product of its row norms (Hadamard's bound).
+        let hadamard: f64 = j_hat.row_iter().map(|r| r.norm()).product();
+        if !(det.abs() > 1e-12 * hadamard) {
+            return Err(Error::JacobianSingular {
+                t,
+                det: det.abs(),
+                state: Self::state_vec(x),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clip_and_double_keeps_signs_and_torques() {
+        let v = Vec11::from_fn(|i, _| if i % 2 == 0 { 0.5 } else { -0.25 });
+        let a = ThrusterMode::ClipAndDouble.apply(&v);
+        for i in 0..8 {
+            assert_eq!(a[i], if v[i] < 0.0 { 0.0 } else { 2.0 * v[i] });
+        }
+        for i in 8..11 {
+            assert_eq!(a[i], v[i]);
+        }
+        assert_eq!(ThrusterMode::Bidirectional.apply(&v), v);
+    }
+
+    #[test]
+    fn spectral_norm_matches_svd() {
+        let a = SMatrix::<f64, 2, 6>::from_fn(|r, c| ((r * 6 + c) as f64 * 0.37).sin());
+        let svd = a.svd(false, false);
+        assert!((spectral_norm_2x6(&a) - svd.singular_values.max()).abs() < 1e-12);
+    }
+}

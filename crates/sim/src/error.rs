@@ -1,0 +1,106 @@
+//! Errors of the sim crate: configuration errors and numerical faults with time and state.
+
+/// What can go wrong in a closed-loop simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A setting is out of range.
+    #[error("simulation setting `{name}` = {value} is invalid: expected {expected}")]
+    InvalidSetting {
+        /// The setting's name, e.g. `dt`.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What is admissible.
+        expected: &'static str,
+    },
+    /// A state or derivative became NaN or infinite.
+    #[error("non-finite {what} at t = {t} s; state (q, q̇, z) = {state:?}")]
+    NonFinite {
+        /// What was non-finite (`state`, `state derivative`, …).
+        what: &'static str,
+        /// Time `[s]`.
+        t: f64,
+        /// The last state `(q, q̇, z)`.
+        state: Vec<f64>,
+    },
+    /// The mass matrix lost positive definiteness.
+    #[error("mass matrix M(q) not positive definite at t = {t} s; state (q, q̇, z) = {state:?}")]
+    MassMatrixNotPositiveDefinite {
+        /// Time `[s]`.
+        t: f64,
+        /// The state.
+        state: Vec<f64>,
+    },
+    /// The control law failed (e.g. `B̂` rank deficient).
+    #[error("control law failed at t = {t} s: {source}; state (q, q̇, z) = {state:?}")]
+    Control {
+        /// Time `[s]`.
+        t: f64,
+        /// The law's error.
+        source: spacemanip_control::Error,
+        /// The state.
+        state: Vec<f64>,
+    },
+    /// The estimated Jacobian `Ĵ` is singular (hypothesis (7) cannot hold).
+    #[error(
+        "estimated Jacobian Ĵ is singular (|det| = {det:e}) at t = {t} s; state (q, q̇, z) = {state:?}"
+    )]
+    JacobianSingular {
+        /// Time `[s]`.
+        t: f64,
+        /// `|det Ĵ|`.
+        det: f64,
+        /// The state.
+        state: Vec<f64>,
+    },
+    /// The fixed step lies outside the integrator's stability region.
+    #[error(
+        "step dt = {dt:e} s is outside the stability region of {method} at t = {t} s: \
+         fastest closed-loop mode |λ| ≈ {lambda:.4e} 1/s, largest stable step ≈ {dt_max:.3e} s"
+    )]
+    Unstable {
+        /// The integrator.
+        method: &'static str,
+        /// The step `[s]`.
+        dt: f64,
+        /// The spectral-radius estimate `[1/s]`.
+        lambda: f64,
+        /// The largest stable step `[s]`.
+        dt_max: f64,
+        /// Time of the check `[s]`.
+        t: f64,
+    },
+    /// The adaptive integrator could not meet its tolerance.
+    #[error("step size underflow (h = {h:e} s) at t = {t} s; state (q, q̇, z) = {state:?}")]
+    StepSizeUnderflow {
+        /// Time `[s]`.
+        t: f64,
+        /// The rejected step `[s]`.
+        h: f64,
+        /// The state.
+        state: Vec<f64>,
+    },
+    /// The run was stopped by its observer (e.g. Ctrl-C).
+    #[error("run interrupted at t = {t} s")]
+    Interrupted {
+        /// Time `[s]`.
+        t: f64,
+    },
+}
+
+impl Error {
+    /// The simulated time at which a numerical fault happened, if this is one.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            Self::InvalidSetting { .. } => None,
+            Self::NonFinite { t, .. }
+            | Self::MassMatrixNotPositiveDefinite { t, .. }
+            | Self::Control { t, .. }
+            | Self::JacobianSingular { t, .. }
+            | Self::Unstable { t, .. }
+            | Self::StepSizeUnderflow { t, .. }
+            | Self::Interrupted { t } => Some(*t),
+        }
+    }
+}

@@ -1,0 +1,682 @@
+//! Integrators of the closed loop and the stability guard.
+//!
+//! - [`Method::Rk4`]: classic fixed-step RK4, the law evaluated at every stage
+//!   (continuous-time control, as the paper simulates it) or held over a control period
+//!   (zero-order hold). Explicit: stable only for `dt ≲ 2.785/|λ_max|`; the
+//!   [`StabilityGuard`] estimates `λ_max` from the closed loop's Jacobian and refuses or
+//!   flags a step outside the stability region.
+//! - [`Method::Rosenbrock`]: the L-stable two-stage Rosenbrock–W method ROS2 (Verwer, Spee,
+//!   Blom & Hundsdorfer 1999, `γ = 1 + 1/√2`, order 2 for any Jacobian approximation) with an
+//!   embedded first-order solution for error control. It steps exactly onto every
+//!   breakpoint of the force grid and of the control grid, so the piecewise-constant inputs
+//!   never jump inside a step, and reuses its finite-difference Jacobian across steps.
+//!
+//! Every accepted state is handed to an [`Observer`] together with its full [`Eval`], which
+//! the integrator computes anyway as its first stage (no extra right-hand-side evaluation).
+
+use std::ops::ControlFlow;
+
+use nalgebra::SMatrix;
+
+use crate::Error;
+use crate::closed_loop::{ClosedLoop, Eval, Held, STATE_DIM, State};
+
+type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
+type Lu = nalgebra::LU<f64, nalgebra::Const<STATE_DIM>, nalgebra::Const<STATE_DIM>>;
+
+/// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
+pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
+
+/// Which integrator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// Fixed-step RK4 with step `dt` `[s]`; `control_dt` `[s]`, if given, holds the law's
+    /// output over that period (zero-order hold), else the law is evaluated at every stage.
+    Rk4 {
+        /// Step `[s]`.
+        dt: f64,
+        /// Zero-order-hold period of the controller `[s]`.
+        control_dt: Option<f64>,
+    },
+    /// Adaptive ROS34PW2 Rosenbrock–W with error control.
+    Rosenbrock {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance (same units as the state).
+        atol: f64,
+        /// Largest step `[s]`.
+        h_max: f64,
+        /// Zero-order-hold period of the controller `[s]`, if any.
+        control_dt: Option<f64>,
+        /// Recompute the Jacobian after this many accepted steps (and after a rejection).
+        jacobian_reuse: u32,
+    },
+}
+
+impl Method {
+    /// Short name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Rk4 { .. } => "rk4",
+            Self::Rosenbrock { .. } => "ros34pw2",
+        }
+    }
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidSetting`] naming the setting.
+    pub fn validate(&self, t_end: f64) -> Result<(), Error> {
+        let bad = |name, value, expected| {
+            Err(Error::InvalidSetting {
+                name,
+                value,
+                expected,
+            })
+        };
+        if !(t_end.is_finite() && t_end > 0.0) {
+            return bad("t_end", t_end, "a finite time > 0 [s]");
+        }
+        let cdt = match *self {
+            Self::Rk4 { dt, control_dt } => {
+                if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
+                    return bad("dt", dt, "0 < dt <= t_end [s]");
+                }
+                control_dt
+            }
+            Self::Rosenbrock {
+                rtol,
+                atol,
+                h_max,
+                control_dt,
+                ..
+            } => {
+                if !(rtol.is_finite() && rtol > 0.0) {
+                    return bad("rtol", rtol, "a finite tolerance > 0");
+                }
+                if !(atol.is_finite() && atol > 0.0) {
+                    return bad("atol", atol, "a finite tolerance > 0");
+                }
+                if !(h_max.is_finite() && h_max > 0.0) {
+                    return bad("h_max", h_max, "a finite step > 0 [s]");
+                }
+                control_dt
+            }
+        };
+        if let Some(c) = cdt
+            && !(c.is_finite() && c > 0.0)
+        {
+            return bad("control_dt", c, "a finite period > 0 [s]");
+        }
+        Ok(())
+    }
+}
+
+/// What to do when a fixed step lies outside the stability region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnUnstable {
+    /// Refuse before the run / stop the run with [`Error::Unstable`]. The default.
+    #[default]
+    Error,
+    /// Run on and record a [`Warning`].
+    Warn,
+    /// Do not check.
+    Ignore,
+}
+
+/// The stability guard of explicit integrators: the fastest closed-loop mode is estimated
+/// from the eigenvalues of a finite-difference Jacobian of `f(t, x)` before the run and
+/// every `interval` seconds during it, and compared with RK4's stability region.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StabilityGuard {
+    /// Policy. By default [`OnUnstable::Error`].
+    pub on_unstable: OnUnstable,
+    /// Period of the checks during the run `[s]`. By default 0.25 s.
+    pub interval: f64,
+}
+
+impl Default for StabilityGuard {
+    fn default() -> Self {
+        Self {
+            on_unstable: OnUnstable::Error,
+            interval: 0.25,
+        }
+    }
+}
+
+/// A recorded, non-fatal finding of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warning {
+    /// Time `[s]`.
+    pub t: f64,
+    /// What happened.
+    pub message: String,
+}
+
+/// Run-time settings besides the method.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Options {
+    /// Final time `[s]`.
+    pub t_end: f64,
+    /// Times the adaptive integrator must land on exactly (e.g. the summary's 1, 3, 10 s).
+    pub stop_times: Vec<f64>,
+    /// Stability guard of the explicit integrator.
+    pub guard: StabilityGuard,
+}
+
+/// Receives every accepted state, in time order, starting with `t = 0`.
+pub trait Observer {
+    /// Called with the full evaluation at each accepted time; `Break` stops the run with
+    /// [`Error::Interrupted`].
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()>;
+}
+
+impl<F: FnMut(&Eval) -> ControlFlow<()>> Observer for F {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        self(ev)
+    }
+}
+
+/// Counters and findings of one run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps (adaptive method).
+    pub rejected: u64,
+    /// Right-hand-side evaluations, including those for Jacobians and guard checks.
+    pub rhs_evaluations: u64,
+    /// Finite-difference Jacobians formed.
+    pub jacobians: u64,
+    /// LU factorisations of the iteration matrix.
+    pub factorisations: u64,
+    /// Largest spectral-radius estimate `|λ|` of `∂f/∂x` seen by the guard `[1/s]`.
+    pub lambda_max: f64,
+    /// Smallest stable RK4 step implied by the guard's estimates `[s]` (∞ if not checked).
+    pub dt_stable: f64,
+    /// Guard checks performed.
+    pub guard_checks: u64,
+    /// Non-fatal findings.
+    pub warnings: Vec<Warning>,
+}
+
+/// The force over `(t0, t1)`, or `None` if it jumps inside.
+fn force_on(cl: &ClosedLoop, t0: f64, t1: f64) -> Option<[f64; 2]> {
+    cl.force.on_interval(t0, t1)
+}
+
+/// Forward-difference Jacobian `∂f/∂x` at `(t, x)` given `f0 = f(t, x)`.
+fn fd_jacobian(
+    cl: &ClosedLoop,
+    t: f64,
+    x: &State,
+    f0: &State,
+    force: [f64; 2],
+    held: Option<&Held>,
+    stats: &mut Stats,
+) -> Result<Jac, Error> {
+    let mut jac = Jac::zeros();
+    for j in 0..STATE_DIM {
+        let delta = 1e-8 * x[j].abs().max(1e-3);
+        let mut xp = *x;
+        xp[j] += delta;
+        let fp = cl.rhs(t, &xp, force, held)?;
+        stats.rhs_evaluations += 1;
+        jac.set_column(j, &((fp - f0) / delta));
+    }
+    stats.jacobians += 1;
+    Ok(jac)
+}
+
+/// The Jacobian `∂f/∂x` and the time derivative `∂f/∂t` (force held) by forward differences.
+fn fd_jacobian_t(
+    cl: &ClosedLoop,
+    t: f64,
+    x: &State,
+    f0: &State,
+    force: [f64; 2],
+    held: Option<&Held>,
+    stats: &mut Stats,
+) -> Result<(Jac, State), Error> {
+    let jac = fd_jacobian(cl, t, x, f0, force, held, stats)?;
+    let dt = 1e-7 * t.abs().max(1.0);
+    let f_t = (cl.rhs(t + dt, x, force, held)? - f0) / dt;
+    stats.rhs_evaluations += 1;
+    Ok((jac, f_t))
+}
+
+/// `|R(z)|` of classic RK4, `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24`.
+fn rk4_amplification(z: nalgebra::Complex<f64>) -> f64 {
+    let one = nalgebra::Complex::new(1.0, 0.0);
+    (one + z * (one + z * (one / 2.0 + z * (one / 6.0 + z / 24.0)))).norm()
+}
+
+/// Largest `h` such that `|R(hλ)| ≤ 1` for every eigenvalue `λ` that the integrator must
+/// damp (`Re λ < 0`, `|λ|` above a millionth of the spectral radius). Returns
+/// `(spectral radius, h_max)`.
+fn rk4_stable_step(jac: &Jac) -> (f64, f64) {
+    let eig = jac.complex_eigenvalues();
+    let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
+    let mut h_max = f64::INFINITY;
+    for l in eig.iter().filter(|l| l.re < 0.0 && l.norm() > 1e-6 * rho) {
+        // |R(hλ)| ≤ 1 holds on [0, h*] and fails just after: bisection for h*.
+        let (mut lo, mut hi) = (0.0, 3.0 / l.norm());
+        if rk4_amplification(l * hi) <= 1.0 {
+            continue;
+        }
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if rk4_amplification(l * mid) <= 1.0 {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        h_max = h_max.min(lo);
+    }
+    (rho, h_max)
+}
+
+/// Runs the stability guard at `(t, x)`; returns an error if the policy says so.
+fn guard_check(
+    cl: &ClosedLoop,
+    ev: &Eval,
+    dt: f64,
+    held: Option<&Held>,
+    guard: &StabilityGuard,
+    stats: &mut Stats,
+) -> Result<(), Error> {
+    if guard.on_unstable == OnUnstable::Ignore {
+        return Ok(());
+    }
+    let jac = fd_jacobian(cl, ev.t, &ev.x, &ev.x_dot, ev.force, held, stats)?;
+    let (rho, h_max) = rk4_stable_step(&jac);
+    stats.guard_checks += 1;
+    stats.lambda_max = stats.lambda_max.max(rho);
+    stats.dt_stable = stats.dt_stable.min(h_max);
+    if dt > h_max {
+        let err = Error::Unstable {
+            method: "rk4",
+            dt,
+            lambda: rho,
+            dt_max: h_max,
+            t: ev.t,
+        };
+        match guard.on_unstable {
+            OnUnstable::Error => return Err(err),
+            OnUnstable::Warn => {
+                if stats
+                    .warnings
+                    .iter()
+                    .all(|w| !w.message.starts_with("step dt"))
+                {
+                    stats.warnings.push(Warning {
+                        t: ev.t,
+                        message: err.to_string(),
+                    });
+                }
+            }
+            OnUnstable::Ignore => {}
+        }
+    }
+    Ok(())
+}
+
+/// Simulates the closed loop from `x0` at `t = 0` to `options.t_end`.
+///
+/// # Errors
+/// Invalid settings, numerical faults (with the time and the state), an unstable step
+/// under [`OnUnstable::Error`], or [`Error::Interrupted`] if the observer stops the run.
+pub fn simulate(
+    cl: &ClosedLoop,
+    x0: &State,
+    method: &Method,
+    options: &Options,
+    observer: &mut dyn Observer,
+) -> Result<Stats, Error> {
+    method.validate(options.t_end)?;
+    let mut stats = Stats {
+        dt_stable: f64::INFINITY,
+        ..Stats::default()
+    };
+    match *method {
+        Method::Rk4 { dt, control_dt } => {
+            rk4(cl, x0, dt, control_dt, options, observer, &mut stats)?;
+        }
+        Method::Rosenbrock {
+            rtol,
+            atol,
+            h_max,
+            control_dt,
+            jacobian_reuse,
+        } => {
+            let settings = RosSettings {
+                rtol,
+                atol,
+                h_max,
+                control_dt,
+                jacobian_reuse: jacobian_reuse.max(1),
+            };
+            ros2(cl, x0, &settings, options, observer, &mut stats)?;
+        }
+    }
+    Ok(stats)
+}
+
+/// The zero-order-held law output at `(t, x)`.
+fn hold_at(cl: &ClosedLoop, t: f64, x: &State, force: [f64; 2]) -> Result<Held, Error> {
+    let ev = cl.evaluate(t, x, force, None)?;
+    Ok(Held {
+        u: ev.u,
+        v_cmd: ev.v_cmd,
+    })
+}
+
+fn observe(observer: &mut dyn Observer, ev: &Eval) -> Result<(), Error> {
+    match observer.observe(ev) {
+        ControlFlow::Continue(()) => Ok(()),
+        ControlFlow::Break(()) => Err(Error::Interrupted { t: ev.t }),
+    }
+}
+
+fn rk4(
+    cl: &ClosedLoop,
+    x0: &State,
+    dt: f64,
+    control_dt: Option<f64>,
+    options: &Options,
+    observer: &mut dyn Observer,
+    stats: &mut Stats,
+) -> Result<(), Error> {
+    let t_end = options.t_end;
+    // Steps at t_k = k dt (no accumulated rounding); the last one may be shorter.
+    let n = (t_end / dt - 1e-9).ceil().max(1.0) as u64;
+    let mut x = *x0;
+    let mut held: Option<Held> = None;
+    let mut next_hold = 0.0;
+    let mut next_guard = 0.0;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let t1 = ((k + 1) as f64 * dt).min(t_end);
+        let h = t1 - t;
+        let steady = force_on(cl, t, t1);
+        let f_at = |s: f64| steady.unwrap_or_else(|| cl.force.at(s));
+        if let Some(c) = control_dt
+            && t >= next_hold - 1e-12 * c
+        {
+            held = Some(hold_at(cl, t, &x, f_at(t))?);
+            stats.rhs_evaluations += 1;
+            next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
+        }
+        let hd = held.as_ref();
+        let ev = cl.evaluate(t, &x, f_at(t), hd)?;
+        stats.rhs_evaluations += 4;
+        if t >= next_guard {
+            guard_check(cl, &ev, dt, hd, &options.guard, stats)?;
+            next_guard += options.guard.interval;
+        }
+        observe(observer, &ev)?;
+        let k1 = ev.x_dot;
+        let k2 = cl.rhs(t + 0.5 * h, &(x + k1 * (0.5 * h)), f_at(t + 0.5 * h), hd)?;
+        let k3 = cl.rhs(t + 0.5 * h, &(x + k2 * (0.5 * h)), f_at(t + 0.5 * h), hd)?;
+        // The last stage sits on t1: with a steady force it uses the cell's value.
+        let k4 = cl.rhs(
+            t1,
+            &(x + k3 * h),
+            steady.unwrap_or_else(|| cl.force.at(t1)),
+            hd,
+        )?;
+        x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        stats.steps += 1;
+        cl.check_health(t1, &x)?;
+    }
+    let ev = cl.evaluate(t_end, &x, cl.force.at(t_end), held.as_ref())?;
+    stats.rhs_evaluations += 1;
+    observe(observer, &ev)
+}
+
+struct RosSettings {
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+    control_dt: Option<f64>,
+    jacobian_reuse: u32,
+}
+
+/// ROS34PW2 (Rang & Angermann 2005): four stages, order 3, embedded order 2, L-stable,
+/// stiffly accurate, a W-method (order kept with an approximate Jacobian). In the form
+/// `(I − γhW) k_i = h f(t + c_i h, x + Σ a_ij k_j) + hW Σ g_ij k_j + γ_i h² f_t`,
+/// `x₁ = x + Σ b_i k_i`, error estimate `Σ (b_i − b̂_i) k_i`.
+const W_GAMMA: f64 = 4.358_665_215_084_590_0e-1;
+const W_A: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [8.717_330_430_169_180_1e-1, 0.0, 0.0],
+    [8.445_706_001_536_942_3e-1, -1.129_906_423_648_418_5e-1, 0.0],
+    [0.0, 0.0, 1.0],
+];
+const W_G: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [-8.717_330_430_169_180_1e-1, 0.0, 0.0],
+    [-9.033_805_701_304_408_2e-1, 5.418_067_238_809_532_6e-2, 0.0],
+    [
+        2.421_238_070_609_534_6e-1,
+        -1.223_250_583_904_514_7,
+        5.452_602_553_351_021_4e-1,
+    ],
+];
+const W_B: [f64; 4] = [
+    2.421_238_070_609_534_6e-1,
+    -1.223_250_583_904_514_7,
+    1.545_260_255_335_102_0,
+    4.358_665_215_084_590_0e-1,
+];
+const W_BHAT: [f64; 4] = [
+    3.781_090_314_581_936_9e-1,
+    -9.604_229_221_242_317_8e-2,
+    0.5,
+    2.179_332_607_542_295_0e-1,
+];
+
+/// One ROS34PW2 step of size `h` from `(t, x)`: the new state and the error estimate.
+fn ros34pw2_stages(
+    cl: &ClosedLoop,
+    t: f64,
+    x: &State,
+    f0: &State,
+    f_t: &State,
+    h: f64,
+    force: [f64; 2],
+    held: Option<&Held>,
+    jac: &Jac,
+    solve: &dyn Fn(&State) -> Result<State, Error>,
+    stats: &mut Stats,
+) -> Result<(State, State), Error> {
+    let mut k = [State::zeros(); 4];
+    for i in 0..4 {
+        let mut xi = *x;
+        let mut gsum = State::zeros();
+        let (mut c, mut gamma_i) = (0.0, W_GAMMA);
+        for j in 0..i {
+            xi += k[j] * W_A[i][j];
+            gsum += k[j] * W_G[i][j];
+            c += W_A[i][j];
+            gamma_i += W_G[i][j];
+        }
+        let fi = if i == 0 {
+            *f0
+        } else {
+            stats.rhs_evaluations += 1;
+            cl.rhs(t + c * h, &xi, force, held)?
+        };
+        let rhs = fi * h + (jac * gsum) * h + f_t * (gamma_i * h * h);
+        k[i] = solve(&rhs)?;
+    }
+    let mut x_new = *x;
+    let mut est = State::zeros();
+    for i in 0..4 {
+        x_new += k[i] * W_B[i];
+        est += k[i] * (W_B[i] - W_BHAT[i]);
+    }
+    Ok((x_new, est))
+}
+
+fn ros2(
+    cl: &ClosedLoop,
+    x0: &State,
+    s: &RosSettings,
+    options: &Options,
+    observer: &mut dyn Observer,
+    stats: &mut Stats,
+) -> Result<(), Error> {
+    let t_end = options.t_end;
+    let mut stops: Vec<f64> = options
+        .stop_times
+        .iter()
+        .copied()
+        .filter(|&t| t > 0.0 && t < t_end)
+        .collect();
+    stops.push(t_end);
+    stops.sort_by(f64::total_cmp);
+    let mut next_stop = 0usize;
+
+    let mut t = 0.0;
+    let mut x = *x0;
+    let mut h = s.h_max.min(1e-5);
+    let mut held: Option<Held> = None;
+    let mut next_hold = 0.0;
+    let mut jac = Jac::zeros();
+    let mut f_t = State::zeros();
+    let mut since_jac = u32::MAX;
+    let mut lu_cache: Option<(f64, Lu)> = None;
+    let mut err_prev: f64 = 1.0;
+
+    loop {
+        // Where this step must end: the next stop time, force breakpoint or control tick.
+        while next_stop < stops.len() && stops[next_stop] <= t * (1.0 + 1e-12) {
+            next_stop += 1;
+        }
+        let mut bound = stops.get(next_stop).copied().unwrap_or(t_end);
+        if let Some(b) = cl.force.next_breakpoint(t) {
+            bound = bound.min(b);
+        }
+        let force = cl.force.at(t);
+        if let Some(c) = s.control_dt {
+            if t >= next_hold - 1e-9 * c {
+                held = Some(hold_at(cl, t, &x, force)?);
+                stats.rhs_evaluations += 1;
+                next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
+            }
+            bound = bound.min(next_hold);
+        }
+        let hd = held.as_ref();
+        let ev = cl.evaluate(t, &x, force, hd)?;
+        stats.rhs_evaluations += 1;
+        observe(observer, &ev)?;
+        if t >= t_end * (1.0 - 1e-12) {
+            return Ok(());
+        }
+        let f0 = ev.x_dot;
+        if since_jac >= s.jacobian_reuse {
+            (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+            since_jac = 0;
+            lu_cache = None;
+        }
+        loop {
+            h = h.min(s.h_max);
+            // Land exactly on the bound, in two equal steps rather than a step and a sliver.
+            let to_bound = bound - t;
+            let (h_step, t1) = if h >= to_bound * (1.0 - 1e-9) {
+                (to_bound, bound)
+            } else if h > 0.5 * to_bound {
+                (0.5 * to_bound, t + 0.5 * to_bound)
+            } else {
+                (h, t + h)
+            };
+            if h_step < 1e-14 * t_end.max(1.0) {
+                return Err(Error::StepSizeUnderflow {
+                    t,
+                    h: h_step,
+                    state: x.iter().copied().collect(),
+                });
+            }
+            if lu_cache.as_ref().is_none_or(|(hh, _)| *hh != h_step) {
+                lu_cache = Some((h_step, (Jac::identity() - jac * (W_GAMMA * h_step)).lu()));
+                stats.factorisations += 1;
+            }
+            let lu = &lu_cache.as_ref().expect("factorised above").1;
+            let solve = |rhs: &State| -> Result<State, Error> {
+                lu.solve(rhs).ok_or_else(|| Error::NonFinite {
+                    what: "Rosenbrock iteration matrix (singular)",
+                    t,
+                    state: x.iter().copied().collect(),
+                })
+            };
+            let outcome =
+                ros34pw2_stages(cl, t, &x, &f0, &f_t, h_step, force, hd, &jac, &solve, stats);
+            let err = match &outcome {
+                Ok((x_new, est)) => {
+                    let sum: f64 = (0..STATE_DIM)
+                        .map(|i| {
+                            let sc = s.atol + s.rtol * x[i].abs().max(x_new[i].abs());
+                            (est[i] / sc).powi(2)
+                        })
+                        .sum();
+                    (sum / STATE_DIM as f64).sqrt()
+                }
+                // A trial point outside the model's domain counts as a failed step.
+                Err(_) => f64::INFINITY,
+            };
+            // PI step-size control (Gustafsson), exponents for an order-2 error estimate.
+            let fac = if err == 0.0 {
+                4.0
+            } else if err.is_finite() {
+                (0.9 * err.powf(-0.7 / 3.0) * err_prev.powf(0.4 / 3.0)).clamp(0.2, 4.0)
+            } else {
+                0.25
+            };
+            if err <= 1.0 {
+                let (x_new, _) = outcome.expect("finite error implies a step");
+                let truncated = h_step < h;
+                t = if t1 == bound { bound } else { t1 };
+                x = x_new;
+                cl.check_health(t, &x)?;
+                stats.steps += 1;
+                since_jac = since_jac.saturating_add(1);
+                err_prev = err.max(1e-4);
+                h = if truncated {
+                    h.max(h_step * fac)
+                } else {
+                    h_step * fac
+                };
+                break;
+            }
+            stats.rejected += 1;
+            h = h_step * fac.min(0.5);
+            if since_jac > 0 {
+                // A stale Jacobian may be the cause: refresh it before shrinking further.
+                (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+                since_jac = 0;
+                lu_cache = None;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rk4_real_stability_limit() {
+        let z = |x: f64| nalgebra::Complex::new(x, 0.0);
+        assert!(rk4_amplification(z(-RK4_REAL_STABILITY_LIMIT + 1e-9)) <= 1.0);
+        assert!(rk4_amplification(z(-RK4_REAL_STABILITY_LIMIT - 1e-6)) > 1.0);
+        // A diagonal Jacobian with λ = −1e5: h_max = 2.785e-5.
+        let mut jac = Jac::zeros();
+        jac[(0, 0)] = -1e5;
+        jac[(1, 1)] = -1.0;
+        let (rho, h) = rk4_stable_step(&jac);
+        assert_eq!(rho, 1e5);
+        assert!((h * 1e5 - RK4_REAL_STABILITY_LIMIT).abs() < 1e-9, "{h}");
+    }
+}

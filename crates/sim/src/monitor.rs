@@ -1,0 +1,254 @@
+//! Observers: the run summary ([`Monitor`], every accepted step) and the decimated time
+//! series ([`Recorder`]).
+
+use std::ops::ControlFlow;
+
+use crate::closed_loop::Eval;
+use crate::integrate::Observer;
+
+/// What the [`Monitor`] measures and when.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonitorConfig {
+    /// Times at which `‖e‖` is reported `[s]`. By default 1, 3, 10, 25.
+    pub checkpoints: Vec<f64>,
+    /// `‖e‖` is maximised over `t ≥ settle_time` `[s]`. By default 3 (the paper's claim).
+    pub settle_time: f64,
+    /// Thrust is maximised also over `t ≥ thrust_after` `[s]`. By default 0.1.
+    pub thrust_after: f64,
+    /// Boundary-layer width `ε` of the law (20), for the reaching time and chattering.
+    pub eps: f64,
+}
+
+impl Default for MonitorConfig {
+    fn default() -> Self {
+        Self {
+            checkpoints: vec![1.0, 3.0, 10.0, 25.0],
+            settle_time: 3.0,
+            thrust_after: 0.1,
+            eps: 0.01,
+        }
+    }
+}
+
+/// Chattering diagnostics, computed after the fact from consecutive accepted steps inside the
+/// boundary layer.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Chatter {
+    /// Fraction of (step, component) pairs in which `s_i` changed sign from one step to
+    /// the next, over the steps after the reaching time.
+    pub sign_flip_fraction: f64,
+    /// Median of `‖s‖/ε` over the second half of the run.
+    pub s_over_eps_median: f64,
+    /// Either indicator is at the level of a numerical limit cycle: more than 20 % sign
+    /// flips, or `‖s‖` stuck above a tenth of the boundary layer.
+    pub flagged: bool,
+}
+
+/// Summary statistics of one run, measured on every accepted step.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Summary {
+    /// `(t, ‖e(t)‖)` at each checkpoint reached (first accepted time ≥ the checkpoint).
+    pub e_norm_at: Vec<(f64, f64)>,
+    /// `max ‖e‖` over `t ≥ settle_time`.
+    pub e_norm_max_after_settle: f64,
+    /// Smallest applied thruster force `[N]`.
+    pub thrust_min: f64,
+    /// Largest applied thruster force `[N]`.
+    pub thrust_max: f64,
+    /// Largest applied thruster force over `t ≥ thrust_after` `[N]`.
+    pub thrust_max_after: f64,
+    /// Largest `|v9..v11|` `[N·m]`.
+    pub joint_torque_absmax: f64,
+    /// Largest `‖B (v_applied − v_cmd)‖`.
+    pub wrench_mismatch_max: f64,
+    /// First time `‖s‖ < ε` `[s]` (`s(0) = 0` by construction, so this is the first time
+    /// after `s` has left the layer, or 0 if it never did).
+    pub reaching_time: Option<f64>,
+    /// Largest increase of `V = ½‖s‖²` between consecutive accepted steps while `‖s‖ ≥ ε`,
+    /// relative to `V` (Theorem 1: `V̇ < 0` there).
+    pub v_increase_max: f64,
+    /// Chattering diagnostics.
+    pub chatter: Chatter,
+    /// Final time reached `[s]`.
+    pub t_final: f64,
+    /// `‖e‖` at the final time.
+    pub e_norm_final: f64,
+    /// Accepted observations.
+    pub observations: u64,
+}
+
+/// Observer computing a [`Summary`].
+#[derive(Debug, Clone)]
+pub struct Monitor {
+    config: MonitorConfig,
+    summary: Summary,
+    next_checkpoint: usize,
+    last_s: Option<nalgebra::SVector<f64, 6>>,
+    left_layer: bool,
+    flips: u64,
+    flip_samples: u64,
+    s_over_eps: Vec<(f64, f64)>,
+}
+
+impl Monitor {
+    /// A monitor with the given configuration.
+    pub fn new(mut config: MonitorConfig) -> Self {
+        config.checkpoints.sort_by(f64::total_cmp);
+        Self {
+            config,
+            summary: Summary {
+                thrust_min: f64::INFINITY,
+                thrust_max: f64::NEG_INFINITY,
+                thrust_max_after: f64::NEG_INFINITY,
+                ..Summary::default()
+            },
+            next_checkpoint: 0,
+            last_s: None,
+            left_layer: false,
+            flips: 0,
+            flip_samples: 0,
+            s_over_eps: Vec::new(),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MonitorConfig {
+        &self.config
+    }
+
+    /// The summary so far (complete once the run has ended).
+    pub fn summary(&self) -> Summary {
+        let mut s = self.summary.clone();
+        s.chatter.sign_flip_fraction = if self.flip_samples == 0 {
+            0.0
+        } else {
+            self.flips as f64 / self.flip_samples as f64
+        };
+        let half = 0.5 * s.t_final;
+        let mut late: Vec<f64> = self
+            .s_over_eps
+            .iter()
+            .filter(|(t, _)| *t >= half)
+            .map(|(_, r)| *r)
+            .collect();
+        late.sort_by(f64::total_cmp);
+        s.chatter.s_over_eps_median = late.get(late.len() / 2).copied().unwrap_or(0.0);
+        s.chatter.flagged = s.chatter.sign_flip_fraction > 0.2 || s.chatter.s_over_eps_median > 0.1;
+        s
+    }
+}
+
+impl Observer for Monitor {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        let c = &self.config;
+        let sm = &mut self.summary;
+        let t = ev.t;
+        let e_norm = ev.e_norm();
+        while self.next_checkpoint < c.checkpoints.len()
+            && t >= c.checkpoints[self.next_checkpoint] * (1.0 - 1e-12)
+        {
+            sm.e_norm_at
+                .push((c.checkpoints[self.next_checkpoint], e_norm));
+            self.next_checkpoint += 1;
+        }
+        if t >= c.settle_time * (1.0 - 1e-12) {
+            sm.e_norm_max_after_settle = sm.e_norm_max_after_settle.max(e_norm);
+        }
+        for &v in ev.v_applied.iter().take(8) {
+            sm.thrust_min = sm.thrust_min.min(v);
+            sm.thrust_max = sm.thrust_max.max(v);
+            if t >= c.thrust_after {
+                sm.thrust_max_after = sm.thrust_max_after.max(v);
+            }
+        }
+        for &v in ev.v_applied.iter().skip(8) {
+            sm.joint_torque_absmax = sm.joint_torque_absmax.max(v.abs());
+        }
+        sm.wrench_mismatch_max = sm.wrench_mismatch_max.max(ev.wrench_mismatch);
+
+        let s_norm = ev.s_norm();
+        if s_norm >= c.eps {
+            self.left_layer = true;
+        } else if sm.reaching_time.is_none() && (self.left_layer || t == 0.0) {
+            sm.reaching_time = Some(t);
+        }
+        if let Some(prev) = self.last_s {
+            let v_prev = 0.5 * prev.norm_squared();
+            let v_now = 0.5 * s_norm * s_norm;
+            if prev.norm() >= c.eps && s_norm >= c.eps {
+                sm.v_increase_max = sm.v_increase_max.max((v_now - v_prev) / v_prev);
+            }
+            if s_norm < c.eps && sm.reaching_time.is_some() {
+                for i in 0..6 {
+                    if prev[i] * ev.s[i] < 0.0 {
+                        self.flips += 1;
+                    }
+                }
+                self.flip_samples += 6;
+            }
+        }
+        self.last_s = Some(ev.s);
+        self.s_over_eps.push((t, s_norm / c.eps));
+        sm.t_final = t;
+        sm.e_norm_final = e_norm;
+        sm.observations += 1;
+        ControlFlow::Continue(())
+    }
+}
+
+/// Observer keeping every [`Eval`] at most every `interval` seconds (and the first and last).
+#[derive(Debug, Clone)]
+pub struct Recorder {
+    interval: f64,
+    next: f64,
+    rows: Vec<Eval>,
+    last: Option<Eval>,
+}
+
+impl Recorder {
+    /// Records at `t = 0, interval, 2 interval, …` (the first accepted time at or after each).
+    pub fn new(interval: f64) -> Self {
+        Self {
+            interval,
+            next: 0.0,
+            rows: Vec::new(),
+            last: None,
+        }
+    }
+
+    /// The recorded rows, including the last observed state.
+    pub fn rows(&self) -> Vec<Eval> {
+        let mut rows = self.rows.clone();
+        if let Some(last) = self.last
+            && rows.last().is_none_or(|r| r.t < last.t)
+        {
+            rows.push(last);
+        }
+        rows
+    }
+
+    /// The rows recorded at the decimation times only (without the trailing last state).
+    pub fn decimated(&self) -> &[Eval] {
+        &self.rows
+    }
+}
+
+impl Observer for Recorder {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        if ev.t >= self.next - 1e-9 * self.interval {
+            self.rows.push(*ev);
+            let k = (ev.t / self.interval + 1e-9).floor() + 1.0;
+            self.next = k * self.interval;
+        }
+        self.last = Some(*ev);
+        ControlFlow::Continue(())
+    }
+}
+
+/// Two observers in sequence; stops if either does.
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        self.0.observe(ev)?;
+        self.1.observe(ev)
+    }
+}

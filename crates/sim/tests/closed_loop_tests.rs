@@ -1,0 +1,149 @@
+//! Closed-loop properties that need the real plant: allocation with the nominal `B`,
+//! thruster post-processing, and the integrators against each other.
+
+use spacemanip_control::{Gains, Tsm, Uncertainty, allocate};
+use spacemanip_disturbance::ForceSignal;
+use spacemanip_model::{Model, Params, THRUSTER_PAIRS, Vec6};
+use spacemanip_sim::*;
+
+fn q0() -> Vec6 {
+    Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161])
+}
+
+fn paper_loop(uncertainty: Uncertainty<6, 11>) -> (ClosedLoop, State) {
+    ClosedLoop::new(
+        Model::new(Params::default()).unwrap(),
+        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+        uncertainty,
+        PaperTrajectory::default(),
+        ForceSignal::Constant([0.3, 0.5]),
+        1.0,
+        ThrusterMode::ClipAndDouble,
+        &q0(),
+        &Vec6::zeros(),
+    )
+}
+
+/// With ΔB = 0, (9) reproduces the requested generalised force exactly: B v = Ĵᵀ u.
+#[test]
+fn allocation_reproduces_the_wrench_with_exact_b() {
+    let model = Model::new(Params::default()).unwrap();
+    for theta in [-2.0, 0.0, 0.7, 3.0] {
+        let q = Vec6::new(0.1, -0.2, theta, -0.458, 2.19, -0.161);
+        let dy = model.evaluate(&q, &Vec6::zeros());
+        let u = Vec6::new(0.3, -1.0, 0.2, 0.05, 0.4, -0.1);
+        let v = allocate(&dy.B, &dy.J, &u).unwrap();
+        let want = dy.J.tr_mul(&u);
+        assert!(
+            (dy.B * v - want).amax() < 1e-12,
+            "{}",
+            (dy.B * v - want).amax()
+        );
+    }
+}
+
+/// For the nominal B, the pseudo-inverse gives each opposite thruster pair (+f/2, −f/2),
+/// so clip-and-double applies the same net wrench with push-only thrusters.
+#[test]
+fn clip_and_double_keeps_the_net_wrench_for_nominal_b() {
+    let model = Model::new(Params::default()).unwrap();
+    let q = Vec6::new(0.0, 0.0, 0.4, -0.458, 2.19, -0.161);
+    let dy = model.evaluate(&q, &Vec6::zeros());
+    let u = Vec6::new(0.8, -0.3, 0.1, 0.2, -0.5, 0.3);
+    let v = allocate(&dy.B, &dy.J, &u).unwrap();
+    for (i, j) in THRUSTER_PAIRS {
+        assert!(
+            (v[i] + v[j]).abs() < 1e-12,
+            "pair ({i}, {j}): {} {}",
+            v[i],
+            v[j]
+        );
+    }
+    let applied = ThrusterMode::ClipAndDouble.apply(&v);
+    assert!(applied.iter().take(8).all(|&f| f >= 0.0));
+    assert!((dy.B * (applied - v)).amax() < 1e-12);
+}
+
+/// With ΔB ≠ 0 the post-processing is only approximate: the mismatch is measured.
+#[test]
+fn wrench_mismatch_is_measured_with_model_error() {
+    use rand::SeedableRng;
+    let u = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(5));
+    let (cl, mut x) = paper_loop(u);
+    // Away from s = 0 (where u = 0): a non-zero TSM integral z.
+    x[12] = 1e-3;
+    x[14] = -2e-3;
+    let ev = cl.evaluate(0.0, &x, [0.3, 0.5], None).unwrap();
+    let (cl0, _) = paper_loop(Uncertainty::zero());
+    let ev0 = cl0.evaluate(0.0, &x, [0.3, 0.5], None).unwrap();
+    assert!(ev0.v_cmd.norm() > 1e-3);
+    assert!(ev0.wrench_mismatch < 1e-12, "{}", ev0.wrench_mismatch);
+    assert!(ev.wrench_mismatch > 1e-9, "{}", ev.wrench_mismatch);
+}
+
+/// Short horizon: the adaptive Rosenbrock and a fine RK4 agree on ‖e‖.
+#[test]
+fn rosenbrock_agrees_with_fine_rk4() {
+    let (cl, x0) = paper_loop(Uncertainty::zero());
+    let options = Options {
+        t_end: 0.05,
+        ..Options::default()
+    };
+    let run = |method: Method| {
+        let mut m = Monitor::new(MonitorConfig::default());
+        simulate(&cl, &x0, &method, &options, &mut m).unwrap();
+        m.summary().e_norm_final
+    };
+    let rk4 = run(Method::Rk4 {
+        dt: 2.5e-6,
+        control_dt: None,
+    });
+    let ros = run(Method::Rosenbrock {
+        rtol: 1e-7,
+        atol: 1e-11,
+        h_max: 1e-3,
+        control_dt: None,
+        jacobian_reuse: 4,
+    });
+    assert!(
+        (rk4 - ros).abs() <= 1e-3 * rk4,
+        "rk4 {rk4:e} vs ros {ros:e}"
+    );
+}
+
+/// Regression (SPEC, Numerics): RK4 at dt = 1e-4 is far outside the stability region; the
+/// guard refuses it before the first step with an error that names dt and the estimate.
+#[test]
+fn issue_4_rk4_outside_stability_region_is_refused() {
+    let (cl, x0) = paper_loop(Uncertainty::zero());
+    let options = Options {
+        t_end: 1.0,
+        ..Options::default()
+    };
+    let mut m = Monitor::new(MonitorConfig::default());
+    let err = simulate(
+        &cl,
+        &x0,
+        &Method::Rk4 {
+            dt: 1e-4,
+            control_dt: None,
+        },
+        &options,
+        &mut m,
+    )
+    .unwrap_err();
+    match &err {
+        Error::Unstable {
+            dt,
+            lambda,
+            dt_max,
+            t,
+            ..
+        } => {
+            assert_eq!(*dt, 1e-4);
+            assert!(*lambda > 1e5 && *dt_max < 2e-5 && *t == 0.0, "{err}");
+        }
+        other => panic!("expected Unstable, got {other}"),
+    }
+    assert!(m.summary().observations == 0);
+}

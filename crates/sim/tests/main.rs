@@ -1,0 +1,3 @@
+//! Integration tests of the sim crate.
+
+mod closed_loop_tests;
