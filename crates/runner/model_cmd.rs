@@ -1,0 +1,63 @@
+//! `spacemanip model --q … --qd … [SCENARIO]`: the model at one state as JSON, for
+//! cross-checks against other tools.
+
+use std::path::Path;
+
+use serde_json::json;
+use spacemanip_model::{Model, Params, Vec6};
+
+use crate::error::InputError;
+use crate::scenario::Scenario;
+
+fn parse6(name: &str, text: &str) -> Result<Vec6, InputError> {
+    let bad = || InputError::Argument {
+        name: name.to_string(),
+        value: text.to_string(),
+        expected: "six comma-separated finite numbers".to_string(),
+    };
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    if v.len() != 6 || !v.iter().all(|x| x.is_finite()) {
+        return Err(bad());
+    }
+    Ok(Vec6::from_vec(v))
+}
+
+fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+    (0..R)
+        .map(|r| (0..C).map(|c| m[(r, c)]).collect())
+        .collect()
+}
+
+/// Prints the model at `(q, q̇)` as JSON on standard output.
+///
+/// # Errors
+/// Bad arguments or a bad scenario.
+pub fn run(q: &str, qd: &str, scenario: Option<&Path>) -> Result<(), InputError> {
+    let q = parse6("--q", q)?;
+    let qd = parse6("--qd", qd)?;
+    let params = match scenario {
+        Some(p) => Scenario::load(p, &[])?.params(),
+        None => Params::default(),
+    };
+    let model = Model::new(params).expect("validated by the scenario loader");
+    let dy = model.evaluate(&q, &qd);
+    let mom = model.momentum(&q, &qd);
+    let doc = json!({
+        "q": q.as_slice(),
+        "qd": qd.as_slice(),
+        "M": rows(&dy.M),
+        "c_qd": dy.c_qd.as_slice(),
+        "p": dy.p.as_slice(),
+        "J": rows(&dy.J),
+        "Jdot_qd": dy.jdot_qd.as_slice(),
+        "B": rows(&dy.B),
+        "momentum": { "linear": [mom.linear.x, mom.linear.y], "angular": mom.angular },
+        "kinetic_energy": model.kinetic_energy(&q, &qd),
+    });
+    println!("{}", serde_json::to_string_pretty(&doc).expect("JSON"));
+    Ok(())
+}

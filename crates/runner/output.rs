@@ -1,0 +1,139 @@
+//! Writing results: atomic files (temporary file, then rename), the output directory
+//! policy, `timeseries.csv`, `summary.json`, and reading replayed force series.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use spacemanip_disturbance::ForceProcess;
+use spacemanip_disturbance::ForceSignal;
+use spacemanip_sim::Eval;
+
+use crate::error::InputError;
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
+///
+/// # Errors
+/// I/O errors, with the path.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{}: {e}", path.display())
+    })
+}
+
+/// Prepares the output directory: refuses a non-empty existing one without `force`, creates
+/// it, and checks that it is writable.
+///
+/// # Errors
+/// [`InputError::Output`].
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), InputError> {
+    let bad = |message: String| InputError::Output {
+        path: dir.to_path_buf(),
+        message,
+    };
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(bad("exists and is not a directory".into()));
+        }
+        let non_empty = std::fs::read_dir(dir)
+            .map_err(|e| bad(e.to_string()))?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            return Err(bad(
+                "exists and is not empty; pass --force to overwrite it".into()
+            ));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| bad(format!("cannot create: {e}")))?;
+    let probe = dir.join(format!(".write-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| bad(format!("not writable: {e}")))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// The column names of `timeseries.csv`.
+pub fn timeseries_header() -> Vec<String> {
+    let mut h = vec!["t".to_string()];
+    fn idx(p: &str, n: usize) -> impl Iterator<Item = String> + '_ {
+        (1..=n).map(move |k| format!("{p}{k}"))
+    }
+    h.extend(idx("q", 6));
+    h.extend(idx("qd", 6));
+    h.extend(idx("e", 6));
+    h.extend(["e_norm", "s_norm", "W"].map(String::from));
+    h.extend(idx("v", 11));
+    h.extend(idx("vcmd", 11));
+    h.extend(["F1", "F2"].map(String::from));
+    h
+}
+
+/// `timeseries.csv` of the recorded rows: `t` in plain decimal, the rest in the shortest
+/// round-trip scientific notation (`6.407012969818572e-7`).
+pub fn timeseries_csv(rows: &[Eval]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(timeseries_header()).expect("in-memory CSV");
+    let mut rec: Vec<String> = Vec::with_capacity(60);
+    for ev in rows {
+        rec.clear();
+        rec.push(ev.t.to_string());
+        let sci = |x: &f64| format!("{x:e}");
+        rec.extend(ev.x.iter().take(12).map(sci));
+        rec.extend(ev.e.iter().map(sci));
+        rec.push(sci(&ev.e_norm()));
+        rec.push(sci(&ev.s_norm()));
+        rec.push(sci(&ev.w_bound));
+        rec.extend(ev.v_applied.iter().map(sci));
+        rec.extend(ev.v_cmd.iter().map(sci));
+        rec.push(sci(&ev.force[0]));
+        rec.push(sci(&ev.force[1]));
+        w.write_record(&rec).expect("in-memory CSV");
+    }
+    w.into_inner().expect("in-memory CSV")
+}
+
+/// Reads a replayed force series: CSV with a header `t,F1,F2`.
+///
+/// # Errors
+/// [`InputError`] naming the file and the row.
+pub fn read_force_csv(path: &Path) -> Result<ForceSignal, InputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))?;
+    let bad = |row: usize, msg: String| InputError::Invalid {
+        path: path.to_path_buf(),
+        key: format!("row {row}"),
+        line: Some(row + 1),
+        value: msg,
+        expected: "three numbers t,F1,F2 with strictly increasing t".into(),
+    };
+    let mut r = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let (mut times, mut values) = (Vec::new(), Vec::new());
+    for (k, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| bad(k + 1, e.to_string()))?;
+        let nums: Result<Vec<f64>, _> = rec.iter().map(str::parse::<f64>).collect();
+        let nums = nums.map_err(|e| bad(k + 1, format!("{rec:?}: {e}")))?;
+        if nums.len() != 3 {
+            return Err(bad(k + 1, format!("{} fields", nums.len())));
+        }
+        times.push(nums[0]);
+        values.push([nums[1], nums[2]]);
+    }
+    let process = ForceProcess::replay(times, values).map_err(|e| bad(0, e.to_string()))?;
+    // Realising a replay draws nothing.
+    Ok(process.realise(0.0, &mut rand_pcg::Pcg64Mcg::new(0)))
+}
+
+/// The default output directory of a scenario.
+pub fn default_dir(name: &str) -> PathBuf {
+    PathBuf::from("runs").join(name)
+}

@@ -1,0 +1,211 @@
+//! One run of a built scenario, with the observers every command uses: the summary monitor,
+//! an optional recorder, a progress bar and the Ctrl-C flag.
+
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use serde_json::{Value, json};
+use spacemanip_sim::{
+    Error as SimError, Eval, Monitor, MonitorConfig, Observer, Recorder, Stats, Summary, simulate,
+};
+
+use crate::scenario::{Built, Scenario};
+
+/// Set by the Ctrl-C handler; observers stop the run when it is set.
+pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Installs the Ctrl-C handler once (later calls are no-ops).
+pub fn install_interrupt_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+    });
+}
+
+/// What a run produced, successful or not.
+pub struct Outcome {
+    /// The integrator's counters (also on failure, as far as they got).
+    pub stats: Option<Stats>,
+    /// The failure, if any.
+    pub error: Option<SimError>,
+    /// Summary statistics over the accepted steps.
+    pub summary: Summary,
+    /// Recorded rows (empty without a recorder).
+    pub rows: Vec<Eval>,
+    /// Wall-clock time `[s]`.
+    pub wall_s: f64,
+}
+
+/// A progress bar that appears only after one second, on a terminal, unless quiet.
+struct Progress {
+    start: Instant,
+    t_end: f64,
+    bar: Option<indicatif::ProgressBar>,
+    enabled: bool,
+    tick: u32,
+}
+
+impl Observer for Progress {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        self.tick = self.tick.wrapping_add(1);
+        if !self.tick.is_multiple_of(256) {
+            return ControlFlow::Continue(());
+        }
+        if INTERRUPTED.load(Ordering::Relaxed) {
+            return ControlFlow::Break(());
+        }
+        if self.enabled {
+            if self.bar.is_none() && self.start.elapsed().as_secs_f64() > 1.0 {
+                let bar = indicatif::ProgressBar::new(1000);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{bar:40} {percent:>3}% t = {msg} s, ETA {eta}",
+                    )
+                    .expect("static template"),
+                );
+                self.bar = Some(bar);
+            }
+            if let Some(bar) = &self.bar {
+                bar.set_position((1000.0 * ev.t / self.t_end) as u64);
+                bar.set_message(format!("{:.2}", ev.t));
+            }
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+/// Runs `built`, recording every `record_interval` seconds if given.
+pub fn execute(
+    scenario: &Scenario,
+    built: &Built,
+    record_interval: Option<f64>,
+    progress: bool,
+) -> Outcome {
+    use std::io::IsTerminal;
+    let mut monitor = Monitor::new(MonitorConfig {
+        checkpoints: scenario.checkpoints(),
+        eps: scenario.controller.eps,
+        ..MonitorConfig::default()
+    });
+    let mut recorder = record_interval.map(Recorder::new);
+    let mut bar = Progress {
+        start: Instant::now(),
+        t_end: built.options.t_end,
+        bar: None,
+        enabled: progress && std::io::stderr().is_terminal(),
+        tick: 0,
+    };
+    let start = Instant::now();
+    let result = {
+        let mut observers = |ev: &Eval| -> ControlFlow<()> {
+            monitor.observe(ev)?;
+            if let Some(r) = recorder.as_mut() {
+                r.observe(ev)?;
+            }
+            bar.observe(ev)
+        };
+        simulate(
+            &built.closed_loop,
+            &built.x0,
+            &built.method,
+            &built.options,
+            &mut observers,
+        )
+    };
+    if let Some(b) = bar.bar.take() {
+        b.finish_and_clear();
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let (stats, error) = match result {
+        Ok(s) => (Some(s), None),
+        Err(e) => (None, Some(e)),
+    };
+    Outcome {
+        stats,
+        error,
+        summary: monitor.summary(),
+        rows: recorder.map(|r| r.rows()).unwrap_or_default(),
+        wall_s,
+    }
+}
+
+/// `NaN`/`∞` are not JSON: they become `null`.
+pub fn num(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+impl Outcome {
+    /// `"ok"`, `"failed"` or `"interrupted"`.
+    pub fn status(&self) -> &'static str {
+        match &self.error {
+            None => "ok",
+            Some(SimError::Interrupted { .. }) => "interrupted",
+            Some(_) => "failed",
+        }
+    }
+
+    /// Applied thrusters within `[0, 1]` N over the whole run.
+    pub fn thrust_claim(&self) -> bool {
+        self.summary.thrust_min >= 0.0 && self.summary.thrust_max <= 1.0
+    }
+
+    /// `‖e‖ ≤ 1e-6` for `t ≥ 3` s (requires the run to have reached its end).
+    pub fn error_claim(&self) -> bool {
+        self.error.is_none()
+            && self.summary.t_final >= 3.0
+            && self.summary.e_norm_max_after_settle <= 1e-6
+    }
+
+    /// The `summary.json` document.
+    pub fn summary_json(&self, scenario: &Scenario, method_name: &str) -> Value {
+        let s = &self.summary;
+        let e_at: serde_json::Map<String, Value> = s
+            .e_norm_at
+            .iter()
+            .map(|(t, e)| (format!("{t}"), num(*e)))
+            .collect();
+        let stats = self.stats.clone().unwrap_or_default();
+        json!({
+            "status": self.status(),
+            "error": self.error.as_ref().map(|e| e.to_string()),
+            "error_time": self.error.as_ref().and_then(|e| e.time()),
+            "controller": scenario.controller_name(),
+            "integrator": method_name,
+            "e_norm_at": e_at,
+            "e_norm_max_after_3s": num(s.e_norm_max_after_settle),
+            "e_norm_final": num(s.e_norm_final),
+            "thrust_min": num(s.thrust_min),
+            "thrust_max": num(s.thrust_max),
+            "thrust_max_after_0_1s": num(s.thrust_max_after),
+            "joint_torque_absmax": num(s.joint_torque_absmax),
+            "wrench_mismatch_max": num(s.wrench_mismatch_max),
+            "reaching_time": s.reaching_time,
+            "v_increase_max_outside_layer": num(s.v_increase_max),
+            "chattering": {
+                "flagged": s.chatter.flagged,
+                "sign_flip_fraction": num(s.chatter.sign_flip_fraction),
+                "s_over_eps_median_second_half": num(s.chatter.s_over_eps_median),
+            },
+            "claims": {
+                "e_norm_le_1e-6_after_3s": self.error_claim(),
+                "thrust_in_0_1_N": self.thrust_claim(),
+            },
+            "t_final": num(s.t_final),
+            "steps": stats.steps,
+            "rejected_steps": stats.rejected,
+            "rhs_evaluations": stats.rhs_evaluations,
+            "jacobians": stats.jacobians,
+            "factorisations": stats.factorisations,
+            "stability": {
+                "guard_checks": stats.guard_checks,
+                "lambda_max": num(stats.lambda_max),
+                "dt_stable_rk4": num(stats.dt_stable),
+            },
+            "warnings": stats.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
+            "wall_s": self.wall_s,
+            "seed": scenario.seed,
+            "scenario": serde_json::to_value(scenario).expect("scenario serialises"),
+        })
+    }
+}

@@ -1,0 +1,24 @@
+# spacemanip tasks: thin wrappers over cargo. `cargo install just --locked` to get just.
+
+# List the recipes.
+default:
+    @just --list
+
+# The test suite (what CI runs after fmt and clippy).
+test:
+    cargo test --workspace --all-targets
+    cargo test --workspace --doc
+    cargo run --release -p spacemanip-control --example two_link_arm
+
+# Run a scenario: `just sim configs/paper.toml [--set KEY=VALUE …]`.
+sim scenario *args:
+    cargo run --release -- sim {{scenario}} {{args}}
+
+# Benchmarks (criterion): dynamics, closed-loop right-hand side, whole runs.
+bench:
+    cargo bench --workspace
+
+# Formatting and lints, as CI checks them.
+lint:
+    cargo fmt --all --check
+    cargo clippy --workspace --all-targets -- -D warnings

@@ -1,0 +1,5 @@
+//! End-to-end tests of the `spacemanip` binary.
+
+mod common;
+mod model;
+mod sim;
