@@ -5,6 +5,7 @@
 
 mod error;
 mod figures;
+mod mc;
 mod model_cmd;
 mod output;
 mod overrides;
@@ -52,6 +53,52 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Reproduce Monte Carlo run N (its force, model error and initial draws).
+        #[arg(long, default_value_t = 0)]
+        run: u64,
+    },
+    /// Monte Carlo: N seeded realisations in parallel; runs.csv, enorm_grid.csv, summary.json, figures.
+    #[command(after_help = EXIT_CODES)]
+    Mc {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Number of realisations.
+        #[arg(long)]
+        runs: u64,
+        /// Worker threads (default: one per core). The outputs do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Run only the indices r with r mod K = i (`i/K`); join shards with `merge`.
+        #[arg(long, default_value = "0/1")]
+        shard: String,
+        /// Which draws each run redoes: a subset of force,uncertainty,initial (or all, none).
+        #[arg(long, default_value = "all")]
+        redraw: String,
+        /// Output directory (default: `runs/<name>-mc/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a key with a TOML value.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Overwrite a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar, no summary on standard error.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Join Monte Carlo shards (`mc --shard i/K`) into one result, byte-identical to a single run.
+    #[command(after_help = EXIT_CODES)]
+    Merge {
+        /// The shard directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Overwrite a non-empty output directory.
+        #[arg(long)]
+        force: bool,
     },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
@@ -91,7 +138,32 @@ fn main() -> ExitCode {
             set,
             force,
             quiet,
-        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet),
+            run,
+        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet, run),
+        Command::Mc {
+            scenario,
+            runs,
+            threads,
+            shard,
+            redraw,
+            out,
+            set,
+            force,
+            quiet,
+        } => cmd_mc(
+            &scenario,
+            runs,
+            threads,
+            &shard,
+            &redraw,
+            out.as_deref(),
+            &set,
+            force,
+            quiet,
+        ),
+        Command::Merge { dirs, out, force } => output::prepare_dir(&out, force)
+            .map_err(Failure::from)
+            .and_then(|()| mc::merge(&dirs, &out).map_err(Failure::from)),
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -116,6 +188,7 @@ fn cmd_sim(
     set: &[String],
     force: bool,
     quiet: bool,
+    run_index: u64,
 ) -> Result<(), Failure> {
     let scenario = Scenario::load(path, set)?;
     let sc = &scenario;
@@ -123,7 +196,7 @@ fn cmd_sim(
         .map(Path::to_path_buf)
         .or_else(|| sc.output.dir.clone())
         .unwrap_or_else(|| output::default_dir(&sc.name));
-    let built = sc.build(&base_dir(path), 0)?;
+    let built = sc.build(&base_dir(path), run_index)?;
     output::prepare_dir(&dir, force)?;
     run::install_interrupt_handler();
     let outcome = run::execute(sc, &built, Some(sc.output.record_interval), !quiet);
@@ -198,4 +271,59 @@ fn cmd_sim(
             ),
         }),
     }
+}
+
+impl From<mc::McError> for Failure {
+    fn from(e: mc::McError) -> Self {
+        match e {
+            mc::McError::Input(e) => e.into(),
+            mc::McError::Interrupted => Self {
+                code: EXIT_OTHER,
+                message: "error: interrupted; runs.csv marks the interrupted runs".into(),
+            },
+            mc::McError::Other(m) => Self {
+                code: EXIT_OTHER,
+                message: format!("error: {m}"),
+            },
+        }
+    }
+}
+
+fn cmd_mc(
+    path: &Path,
+    runs: u64,
+    threads: Option<usize>,
+    shard: &str,
+    redraw: &str,
+    out: Option<&Path>,
+    set: &[String],
+    force: bool,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let scenario = Scenario::load(path, set)?;
+    let shard = mc::Shard::parse(shard)?;
+    let redraw = mc::Redraw::parse(redraw)?;
+    if threads == Some(0) {
+        return Err(InputError::Argument {
+            name: "--threads".into(),
+            value: "0".into(),
+            expected: "at least 1".into(),
+        }
+        .into());
+    }
+    let dir = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| output::default_dir(&format!("{}-mc", scenario.name)));
+    output::prepare_dir(&dir, force)?;
+    mc::run_mc(
+        &scenario,
+        &base_dir(path),
+        runs,
+        threads,
+        shard,
+        redraw,
+        &dir,
+        quiet,
+    )
+    .map_err(Failure::from)
 }

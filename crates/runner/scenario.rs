@@ -428,6 +428,28 @@ pub struct Built {
     pub options: Options,
 }
 
+/// The run index used for each random stream of a build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Draws {
+    /// Index of the force stream.
+    pub force: u64,
+    /// Index of the ΔJ/ΔB stream.
+    pub uncertainty: u64,
+    /// Index of the initial-perturbation stream.
+    pub initial: u64,
+}
+
+impl Draws {
+    /// Every stream of run `run`.
+    pub fn all(run: u64) -> Self {
+        Self {
+            force: run,
+            uncertainty: run,
+            initial: run,
+        }
+    }
+}
+
 impl Scenario {
     /// Loads `path`, applies `--set` overrides, validates.
     ///
@@ -576,13 +598,14 @@ impl Scenario {
             return err("integrator.dt", g.dt.to_string(), "0 < dt <= t_end [s]");
         }
         if let Some(c) = g.control_dt
-            && !(c.is_finite() && c > 0.0 && c <= g.t_end) {
-                return err(
-                    "integrator.control_dt",
-                    c.to_string(),
-                    "0 < control_dt <= t_end [s]",
-                );
-            }
+            && !(c.is_finite() && c > 0.0 && c <= g.t_end)
+        {
+            return err(
+                "integrator.control_dt",
+                c.to_string(),
+                "0 < control_dt <= t_end [s]",
+            );
+        }
         for (k, v) in [("integrator.rtol", g.rtol), ("integrator.atol", g.atol)] {
             if !(v.is_finite() && v > 0.0 && v < 1.0) {
                 return err(k, v.to_string(), "a tolerance in (0, 1)");
@@ -692,6 +715,15 @@ impl Scenario {
     /// # Errors
     /// Replay files that cannot be read or parsed.
     pub fn build(&self, base: &Path, run: u64) -> Result<Built, InputError> {
+        self.build_draws(base, Draws::all(run))
+    }
+
+    /// As [`Scenario::build`], with a run index per random stream (Monte Carlo runs that
+    /// redraw only some of the draws keep index 0 for the others).
+    ///
+    /// # Errors
+    /// As [`Scenario::build`].
+    pub fn build_draws(&self, base: &Path, draws: Draws) -> Result<Built, InputError> {
         let model = Model::new(self.params()).expect("validated");
         let controller = match self.controller.kind {
             ControllerKind::Tsm => Controller::Tsm(Tsm::new(self.gains()).expect("validated")),
@@ -706,7 +738,7 @@ impl Scenario {
         };
         let mut uncertainty = Uncertainty::<6, 11>::draw(
             self.uncertainty.sigma,
-            &mut rng_for(self.seed, run, Stream::Uncertainty),
+            &mut rng_for(self.seed, draws.uncertainty, Stream::Uncertainty),
         );
         if let Some(dj) = &self.uncertainty.dj {
             uncertainty.dj = Mat6::from_fn(|r, c| dj[r][c]);
@@ -725,7 +757,7 @@ impl Scenario {
                 };
                 ForceProcess::brownian(d.mean, inc, d.h_f)
                     .expect("validated")
-                    .realise(t_end, &mut rng_for(self.seed, run, Stream::Force))
+                    .realise(t_end, &mut rng_for(self.seed, draws.force, Stream::Force))
             }
             ForceKind::Constant => ForceSignal::Constant(d.f0),
             ForceKind::Replay => {
@@ -736,7 +768,7 @@ impl Scenario {
         let mut q0 = Vec6::from_column_slice(&self.initial.q);
         if self.initial.q_sigma > 0.0 {
             use rand_distr::Distribution;
-            let mut rng = rng_for(self.seed, run, Stream::Initial);
+            let mut rng = rng_for(self.seed, draws.initial, Stream::Initial);
             for k in 0..6 {
                 let x: f64 = rand_distr::StandardNormal.sample(&mut rng);
                 q0[k] += self.initial.q_sigma * x;

@@ -1,5 +1,6 @@
 //! End-to-end tests of the `spacemanip` binary.
 
 mod common;
+mod mc;
 mod model;
 mod sim;

@@ -1,0 +1,733 @@
+//! Monte Carlo: `spacemanip mc` runs N realisations in parallel (rayon), each seeded from the
+//! scenario seed and its run index, and `spacemanip merge` joins shards. The outputs depend
+//! only on (scenario, seed, N, redraw): byte-identical for any number of threads and any
+//! sharding, apart from the `wall_s` column and field.
+
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+use spacemanip_sim::{Eval, Monitor, MonitorConfig, Observer, simulate};
+
+use crate::error::InputError;
+use crate::figures::{Figure, Series, render};
+use crate::output::write_atomic;
+use crate::run::num;
+use crate::scenario::{Draws, Scenario};
+use crate::seeds::{Stream, stream_seed};
+
+/// Number of intervals of the common time grid on which ‖e‖ is kept per run.
+const GRID_INTERVALS: usize = 500;
+
+/// Which draws a Monte Carlo run redoes; the others keep run 0's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Redraw {
+    /// The force realisation.
+    pub force: bool,
+    /// ΔJ and ΔB.
+    pub uncertainty: bool,
+    /// The initial perturbation (`initial.q_sigma`).
+    pub initial: bool,
+}
+
+impl Redraw {
+    /// Parses `force,uncertainty,initial` (any subset, or `all`/`none`).
+    ///
+    /// # Errors
+    /// [`InputError::Argument`] naming the unknown word.
+    pub fn parse(text: &str) -> Result<Self, InputError> {
+        let mut r = Self {
+            force: false,
+            uncertainty: false,
+            initial: false,
+        };
+        for word in text.split(',').map(str::trim).filter(|w| !w.is_empty()) {
+            match word {
+                "all" => {
+                    r = Self {
+                        force: true,
+                        uncertainty: true,
+                        initial: true,
+                    }
+                }
+                "none" => {}
+                "force" => r.force = true,
+                "uncertainty" => r.uncertainty = true,
+                "initial" => r.initial = true,
+                other => {
+                    return Err(InputError::Argument {
+                        name: "--redraw".into(),
+                        value: other.into(),
+                        expected:
+                            "a comma-separated subset of force, uncertainty, initial (or all, none)"
+                                .into(),
+                    });
+                }
+            }
+        }
+        Ok(r)
+    }
+
+    /// The stream indices of run `run`.
+    pub fn draws(&self, run: u64) -> Draws {
+        let pick = |b: bool| if b { run } else { 0 };
+        Draws {
+            force: pick(self.force),
+            uncertainty: pick(self.uncertainty),
+            initial: pick(self.initial),
+        }
+    }
+}
+
+/// `--shard i/K`: this process runs the run indices `r` with `r mod K = i`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 0-based shard index.
+    pub index: u64,
+    /// Number of shards.
+    pub count: u64,
+}
+
+impl Shard {
+    /// Parses `i/K` with `0 ≤ i < K`.
+    ///
+    /// # Errors
+    /// [`InputError::Argument`].
+    pub fn parse(text: &str) -> Result<Self, InputError> {
+        let bad = || InputError::Argument {
+            name: "--shard".into(),
+            value: text.into(),
+            expected: "i/K with integers 0 <= i < K, e.g. 0/4".into(),
+        };
+        let (i, k) = text.split_once('/').ok_or_else(bad)?;
+        let index: u64 = i.trim().parse().map_err(|_| bad())?;
+        let count: u64 = k.trim().parse().map_err(|_| bad())?;
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+}
+
+/// One run's results (a row of `runs.csv`) and its ‖e‖ on the common grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRow {
+    /// Run index.
+    pub run: u64,
+    /// Seed of its force stream.
+    pub force_seed: u64,
+    /// Seed of its ΔJ/ΔB stream.
+    pub uncertainty_seed: u64,
+    /// `ok`, `failed` or `interrupted`.
+    pub status: String,
+    /// The failure, if any (empty otherwise).
+    pub error: String,
+    /// `max ‖e‖` over `t ≥ 3` s.
+    pub e_norm_max_after_3s: f64,
+    /// `‖e‖` at 25 s (or at the end of a shorter run).
+    pub e_norm_at_end: f64,
+    /// Applied thruster range `[N]`.
+    pub thrust_min: f64,
+    /// Applied thruster range `[N]`.
+    pub thrust_max: f64,
+    /// `max |v9..v11|` `[N·m]`.
+    pub joint_torque_absmax: f64,
+    /// `‖e‖ ≤ 1e-6` for `t ≥ 3` s.
+    pub converged: bool,
+    /// `0 ≤ v_i ≤ 1` N.
+    pub thrust_ok: bool,
+    /// Wall time `[s]` (the one non-deterministic column).
+    pub wall_s: f64,
+    /// `log10 ‖e‖` at the grid times.
+    pub grid: Vec<f64>,
+}
+
+/// Observer keeping `log10 ‖e‖` at the first accepted time at or after each grid time.
+struct GridObserver {
+    times: Vec<f64>,
+    next: usize,
+    values: Vec<f64>,
+}
+
+impl Observer for GridObserver {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        while self.next < self.times.len() && ev.t >= self.times[self.next] * (1.0 - 1e-12) {
+            self.values.push(ev.e_norm().max(1e-300).log10());
+            self.next += 1;
+        }
+        if crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+/// The common grid `t_k = k t_end / GRID_INTERVALS`.
+fn grid_times(t_end: f64) -> Vec<f64> {
+    (0..=GRID_INTERVALS)
+        .map(|k| t_end * k as f64 / GRID_INTERVALS as f64)
+        .collect()
+}
+
+/// Runs run `run` of the Monte Carlo.
+fn one_run(
+    scenario: &Scenario,
+    base: &Path,
+    redraw: Redraw,
+    run: u64,
+) -> Result<RunRow, InputError> {
+    let draws = redraw.draws(run);
+    let built = scenario.build_draws(base, draws)?;
+    let mut monitor = Monitor::new(MonitorConfig {
+        checkpoints: scenario.checkpoints(),
+        eps: scenario.controller.eps,
+        ..MonitorConfig::default()
+    });
+    let times = grid_times(scenario.integrator.t_end);
+    let mut grid = GridObserver {
+        values: Vec::with_capacity(times.len()),
+        times,
+        next: 0,
+    };
+    let start = std::time::Instant::now();
+    let result = {
+        let mut both = |ev: &Eval| -> ControlFlow<()> {
+            monitor.observe(ev)?;
+            grid.observe(ev)
+        };
+        simulate(
+            &built.closed_loop,
+            &built.x0,
+            &built.method,
+            &built.options,
+            &mut both,
+        )
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    let s = monitor.summary();
+    let status = match &result {
+        Ok(_) => "ok",
+        Err(spacemanip_sim::Error::Interrupted { .. }) => "interrupted",
+        Err(_) => "failed",
+    };
+    let mut values = grid.values;
+    values.resize(grid.times.len(), f64::NAN);
+    let ok = result.is_ok();
+    Ok(RunRow {
+        run,
+        force_seed: stream_seed(scenario.seed, draws.force, Stream::Force),
+        uncertainty_seed: stream_seed(scenario.seed, draws.uncertainty, Stream::Uncertainty),
+        status: status.into(),
+        error: result
+            .as_ref()
+            .err()
+            .map(ToString::to_string)
+            .unwrap_or_default(),
+        e_norm_max_after_3s: if ok {
+            s.e_norm_max_after_settle
+        } else {
+            f64::NAN
+        },
+        e_norm_at_end: if ok { s.e_norm_final } else { f64::NAN },
+        thrust_min: s.thrust_min,
+        thrust_max: s.thrust_max,
+        joint_torque_absmax: s.joint_torque_absmax,
+        converged: ok && s.t_final >= 3.0 && s.e_norm_max_after_settle <= 1e-6,
+        thrust_ok: ok && s.thrust_min >= 0.0 && s.thrust_max <= 1.0,
+        wall_s,
+        grid: values,
+    })
+}
+
+/// What identifies a Monte Carlo, stored in `mc.json` so that `merge` can check shards.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct McMeta {
+    runs: u64,
+    redraw: Redraw,
+    shard: Shard,
+    scenario: Scenario,
+}
+
+/// Runs the Monte Carlo and writes its outputs to `out`.
+///
+/// # Errors
+/// Bad input, or I/O while writing (as a message).
+pub fn run_mc(
+    scenario: &Scenario,
+    base: &Path,
+    runs: u64,
+    threads: Option<usize>,
+    shard: Shard,
+    redraw: Redraw,
+    out: &Path,
+    quiet: bool,
+) -> Result<(), McError> {
+    if runs == 0 {
+        return Err(McError::Input(InputError::Argument {
+            name: "--runs".into(),
+            value: "0".into(),
+            expected: "at least one run".into(),
+        }));
+    }
+    let indices: Vec<u64> = (0..runs)
+        .filter(|r| r % shard.count == shard.index)
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| McError::Other(e.to_string()))?;
+    let bar = progress_bar(indices.len() as u64, quiet);
+    crate::run::install_interrupt_handler();
+    let start = std::time::Instant::now();
+    let rows: Result<Vec<RunRow>, InputError> = pool.install(|| {
+        indices
+            .par_iter()
+            .map(|&r| {
+                let row = one_run(scenario, base, redraw, r);
+                bar.inc(1);
+                row
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let rows = rows.map_err(McError::Input)?;
+    let meta = McMeta {
+        runs,
+        redraw,
+        shard,
+        scenario: scenario.clone(),
+    };
+    write_outputs(out, &meta, &rows, start.elapsed().as_secs_f64()).map_err(McError::Other)?;
+    if !quiet {
+        let s = aggregate(&meta, &rows);
+        eprintln!(
+            "{} runs ({} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {:.1} %; 0 <= v <= 1 N: {:.1} %; both: {:.1} %",
+            rows.len(),
+            s["failed"],
+            start.elapsed().as_secs_f64(),
+            out.display(),
+            100.0
+                * s["success"]["e_norm_le_1e-6_after_3s"]["rate"]
+                    .as_f64()
+                    .unwrap_or(0.0),
+            100.0
+                * s["success"]["thrust_in_0_1_N"]["rate"]
+                    .as_f64()
+                    .unwrap_or(0.0),
+            100.0 * s["success"]["both"]["rate"].as_f64().unwrap_or(0.0),
+        );
+    }
+    if crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(McError::Interrupted);
+    }
+    Ok(())
+}
+
+/// Errors of `mc` and `merge`.
+pub enum McError {
+    /// Bad input (exit 2).
+    Input(InputError),
+    /// Interrupted (exit 1; the outputs say which runs were interrupted).
+    Interrupted,
+    /// Anything else (exit 1).
+    Other(String),
+}
+
+fn progress_bar(len: u64, quiet: bool) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("static template"),
+    );
+    bar
+}
+
+fn sci(x: f64) -> String {
+    format!("{x:e}")
+}
+
+const RUNS_HEADER: &[&str] = &[
+    "run",
+    "force_seed",
+    "uncertainty_seed",
+    "status",
+    "e_norm_max_after_3s",
+    "e_norm_at_25",
+    "thrust_min",
+    "thrust_max",
+    "joint_torque_absmax",
+    "converged",
+    "thrust_ok",
+    "wall_s",
+    "error",
+];
+
+fn runs_csv(rows: &[RunRow]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(RUNS_HEADER).expect("in-memory CSV");
+    for r in rows {
+        w.write_record([
+            r.run.to_string(),
+            r.force_seed.to_string(),
+            r.uncertainty_seed.to_string(),
+            r.status.clone(),
+            sci(r.e_norm_max_after_3s),
+            sci(r.e_norm_at_end),
+            sci(r.thrust_min),
+            sci(r.thrust_max),
+            sci(r.joint_torque_absmax),
+            r.converged.to_string(),
+            r.thrust_ok.to_string(),
+            format!("{:.6}", r.wall_s),
+            r.error.clone(),
+        ])
+        .expect("in-memory CSV");
+    }
+    w.into_inner().expect("in-memory CSV")
+}
+
+fn grid_csv(times: &[f64], rows: &[RunRow]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut header = vec!["run".to_string()];
+    header.extend(times.iter().map(|t| format!("t={t}")));
+    w.write_record(&header).expect("in-memory CSV");
+    for r in rows {
+        let mut rec = vec![r.run.to_string()];
+        rec.extend(r.grid.iter().map(|&x| sci(x)));
+        w.write_record(&rec).expect("in-memory CSV");
+    }
+    w.into_inner().expect("in-memory CSV")
+}
+
+/// Nearest-rank percentile of sorted finite values.
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let rank = ((p / 100.0) * sorted.len() as f64).ceil().max(1.0) as usize;
+    sorted[rank.min(sorted.len()) - 1]
+}
+
+fn percentiles(values: impl Iterator<Item = f64>) -> Value {
+    let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    json!({
+        "p5": num(percentile(&v, 5.0)),
+        "p50": num(percentile(&v, 50.0)),
+        "p95": num(percentile(&v, 95.0)),
+        "min": num(v.first().copied().unwrap_or(f64::NAN)),
+        "max": num(v.last().copied().unwrap_or(f64::NAN)),
+        "n": v.len(),
+    })
+}
+
+/// A success rate with its 95 % Wilson score interval.
+fn rate(successes: usize, n: usize) -> Value {
+    if n == 0 {
+        return json!({"successes": 0, "n": 0, "rate": null, "wilson95": null});
+    }
+    let (k, n_f) = (successes as f64, n as f64);
+    let z = 1.959_963_984_540_054;
+    let p = k / n_f;
+    let denom = 1.0 + z * z / n_f;
+    let centre = (p + z * z / (2.0 * n_f)) / denom;
+    let half = z * (p * (1.0 - p) / n_f + z * z / (4.0 * n_f * n_f)).sqrt() / denom;
+    json!({"successes": successes, "n": n, "rate": p, "wilson95": [centre - half, centre + half]})
+}
+
+/// The Monte Carlo summary: success rates (with Wilson intervals) and percentiles.
+fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
+    let n = rows.len();
+    let conv = rows.iter().filter(|r| r.converged).count();
+    let thr = rows.iter().filter(|r| r.thrust_ok).count();
+    let both = rows.iter().filter(|r| r.converged && r.thrust_ok).count();
+    let failed = rows.iter().filter(|r| r.status != "ok").count();
+    json!({
+        "runs": n,
+        "runs_requested": meta.runs,
+        "failed": failed,
+        "redraw": meta.redraw,
+        "seed": meta.scenario.seed,
+        "success": {
+            "e_norm_le_1e-6_after_3s": rate(conv, n),
+            "thrust_in_0_1_N": rate(thr, n),
+            "both": rate(both, n),
+        },
+        "e_norm_max_after_3s": percentiles(rows.iter().map(|r| r.e_norm_max_after_3s)),
+        "e_norm_at_25": percentiles(rows.iter().map(|r| r.e_norm_at_end)),
+        "thrust_min": percentiles(rows.iter().map(|r| r.thrust_min)),
+        "thrust_max": percentiles(rows.iter().map(|r| r.thrust_max)),
+        "joint_torque_absmax": percentiles(rows.iter().map(|r| r.joint_torque_absmax)),
+        "scenario": serde_json::to_value(&meta.scenario).expect("scenario serialises"),
+    })
+}
+
+fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let times = grid_times(meta.scenario.integrator.t_end);
+    write_atomic(&out.join("runs.csv"), &runs_csv(rows))?;
+    write_atomic(&out.join("enorm_grid.csv"), &grid_csv(&times, rows))?;
+    let meta_text = serde_json::to_string_pretty(meta).expect("JSON") + "\n";
+    write_atomic(&out.join("mc.json"), meta_text.as_bytes())?;
+    let mut summary = aggregate(meta, rows);
+    summary["wall_s"] = json!(wall_s);
+    let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
+    write_atomic(&out.join("summary.json"), text.as_bytes())?;
+    if meta.scenario.output.figures {
+        band_figure(out, &times, rows)?;
+        histogram_figure(out, rows)?;
+    }
+    Ok(())
+}
+
+/// 5/50/95 % band of `log10 ‖e‖(t)` over the runs.
+fn band_figure(out: &Path, times: &[f64], rows: &[RunRow]) -> Result<(), String> {
+    let mut bands = [Vec::new(), Vec::new(), Vec::new()];
+    for (k, &t) in times.iter().enumerate() {
+        let mut col: Vec<f64> = rows
+            .iter()
+            .map(|r| r.grid[k])
+            .filter(|x| x.is_finite())
+            .collect();
+        if col.is_empty() {
+            continue;
+        }
+        col.sort_by(f64::total_cmp);
+        for (b, p) in bands.iter_mut().zip([5.0, 50.0, 95.0]) {
+            b.push((t, percentile(&col, p)));
+        }
+    }
+    let [p5, p50, p95] = bands;
+    let fig = Figure {
+        stem: "mc_log10_e_norm_band",
+        title: "Monte Carlo: log10 ||e|| (5, 50, 95 % of runs)",
+        x_label: "t [s]",
+        y_label: "log10 ||e|| [-]",
+        series: vec![
+            Series {
+                label: "95 %",
+                points: p95,
+                colour: 1,
+            },
+            Series {
+                label: "50 %",
+                points: p50,
+                colour: 0,
+            },
+            Series {
+                label: "5 %",
+                points: p5,
+                colour: 2,
+            },
+        ],
+        hline: Some(-6.0),
+    };
+    render(out, &fig).map(|_| ())
+}
+
+/// Histogram of the largest applied thruster force per run, as a step line.
+fn histogram_figure(out: &Path, rows: &[RunRow]) -> Result<(), String> {
+    let v: Vec<f64> = rows
+        .iter()
+        .map(|r| r.thrust_max)
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.is_empty() {
+        return Ok(());
+    }
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let bins = 30usize;
+    let width = if hi > lo {
+        (hi - lo) / bins as f64
+    } else {
+        1.0
+    };
+    let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+    for &x in &v {
+        let k = (((x - lo) / width) as usize).min(bins - 1);
+        *counts.entry(k).or_default() += 1;
+    }
+    let mut points = Vec::new();
+    for k in 0..bins {
+        let c = counts.get(&k).copied().unwrap_or(0) as f64;
+        let x0 = lo + k as f64 * width;
+        points.push((x0, c));
+        points.push((x0 + width, c));
+    }
+    let fig = Figure {
+        stem: "mc_thrust_max_histogram",
+        title: "Monte Carlo: largest applied thruster force per run",
+        x_label: "max_i,t v_i [N]",
+        y_label: "runs",
+        series: vec![Series {
+            label: "",
+            points,
+            colour: 0,
+        }],
+        hline: None,
+    };
+    render(out, &fig).map(|_| ())
+}
+
+/// Reads a shard's rows back.
+fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
+    let path = dir.join("mc.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| InputError::io(&path, &e))?;
+    let meta: McMeta = serde_json::from_str(&text).map_err(|e| InputError::Output {
+        path: path.clone(),
+        message: format!("not an mc.json: {e}"),
+    })?;
+    let bad = |p: &PathBuf, m: String| InputError::Output {
+        path: p.clone(),
+        message: m,
+    };
+    let runs_path = dir.join("runs.csv");
+    let mut rows: Vec<RunRow> = Vec::new();
+    let mut r = csv::Reader::from_path(&runs_path).map_err(|e| bad(&runs_path, e.to_string()))?;
+    for rec in r.records() {
+        let rec = rec.map_err(|e| bad(&runs_path, e.to_string()))?;
+        let f = |k: usize| -> Result<f64, InputError> {
+            rec[k]
+                .parse()
+                .map_err(|_| bad(&runs_path, format!("bad number {:?}", &rec[k])))
+        };
+        let u = |k: usize| -> Result<u64, InputError> {
+            rec[k]
+                .parse()
+                .map_err(|_| bad(&runs_path, format!("bad integer {:?}", &rec[k])))
+        };
+        rows.push(RunRow {
+            run: u(0)?,
+            force_seed: u(1)?,
+            uncertainty_seed: u(2)?,
+            status: rec[3].to_string(),
+            e_norm_max_after_3s: f(4)?,
+            e_norm_at_end: f(5)?,
+            thrust_min: f(6)?,
+            thrust_max: f(7)?,
+            joint_torque_absmax: f(8)?,
+            converged: &rec[9] == "true",
+            thrust_ok: &rec[10] == "true",
+            wall_s: f(11)?,
+            error: rec[12].to_string(),
+            grid: Vec::new(),
+        });
+    }
+    let grid_path = dir.join("enorm_grid.csv");
+    let mut g = csv::Reader::from_path(&grid_path).map_err(|e| bad(&grid_path, e.to_string()))?;
+    for (row, rec) in rows.iter_mut().zip(g.records()) {
+        let rec = rec.map_err(|e| bad(&grid_path, e.to_string()))?;
+        row.grid = rec
+            .iter()
+            .skip(1)
+            .map(|x| {
+                x.parse::<f64>()
+                    .map_err(|_| bad(&grid_path, format!("bad number {x:?}")))
+            })
+            .collect::<Result<_, _>>()?;
+    }
+    Ok((meta, rows))
+}
+
+/// `spacemanip merge DIR… --out DIR`: joins shards of one Monte Carlo.
+///
+/// # Errors
+/// Shards of different Monte Carlos, missing or duplicated runs, I/O.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), McError> {
+    let mut all: Vec<RunRow> = Vec::new();
+    let mut first: Option<McMeta> = None;
+    for d in dirs {
+        let (meta, rows) = read_shard(d).map_err(McError::Input)?;
+        if let Some(f) = &first {
+            if f.runs != meta.runs || f.redraw != meta.redraw || f.scenario != meta.scenario {
+                return Err(McError::Input(InputError::Output {
+                    path: d.clone(),
+                    message:
+                        "is a shard of a different Monte Carlo (scenario, runs or redraw differ)"
+                            .into(),
+                }));
+            }
+        } else {
+            first = Some(meta);
+        }
+        all.extend(rows);
+    }
+    let Some(mut meta) = first else {
+        return Err(McError::Input(InputError::Argument {
+            name: "DIR".into(),
+            value: "(none)".into(),
+            expected: "at least one shard directory".into(),
+        }));
+    };
+    all.sort_by_key(|r| r.run);
+    let expected: Vec<u64> = (0..meta.runs).collect();
+    let got: Vec<u64> = all.iter().map(|r| r.run).collect();
+    if got != expected {
+        let missing: Vec<u64> = expected
+            .iter()
+            .filter(|r| !got.contains(r))
+            .copied()
+            .take(10)
+            .collect();
+        return Err(McError::Input(InputError::Output {
+            path: out.to_path_buf(),
+            message: format!(
+                "the shards do not cover runs 0..{} exactly once ({} rows; first missing: {missing:?})",
+                meta.runs,
+                got.len()
+            ),
+        }));
+    }
+    meta.shard = Shard { index: 0, count: 1 };
+    let wall: f64 = all.iter().map(|r| r.wall_s).sum();
+    write_outputs(out, &meta, &all, wall).map_err(McError::Other)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_and_rates() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 5.0), 5.0);
+        assert_eq!(percentile(&v, 50.0), 50.0);
+        assert_eq!(percentile(&v, 95.0), 95.0);
+        let r = rate(50, 100);
+        let ci = r["wilson95"].as_array().unwrap();
+        // Wilson interval for 50/100: (0.404, 0.596).
+        assert!((ci[0].as_f64().unwrap() - 0.4038).abs() < 1e-3);
+        assert!((ci[1].as_f64().unwrap() - 0.5962).abs() < 1e-3);
+    }
+
+    #[test]
+    fn shard_and_redraw_parse() {
+        assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 1, count: 4 });
+        assert!(Shard::parse("4/4").is_err());
+        assert!(Shard::parse("x").is_err());
+        let r = Redraw::parse("force,initial").unwrap();
+        assert!(r.force && r.initial && !r.uncertainty);
+        assert_eq!(
+            r.draws(7),
+            Draws {
+                force: 7,
+                uncertainty: 0,
+                initial: 7
+            }
+        );
+        assert!(Redraw::parse("forces").is_err());
+    }
+}
