@@ -3,6 +3,7 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
+mod compare;
 mod error;
 mod figures;
 mod mc;
@@ -100,6 +101,22 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Run several scenarios (e.g. the paper's law and the baselines) and overlay ‖e‖(t) and thrusts.
+    #[command(after_help = EXIT_CODES)]
+    Compare {
+        /// The scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// Output directory (default: `runs/compare/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a key in every scenario.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Overwrite a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+    },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
     Model {
@@ -164,6 +181,17 @@ fn main() -> ExitCode {
         Command::Merge { dirs, out, force } => output::prepare_dir(&out, force)
             .map_err(Failure::from)
             .and_then(|()| mc::merge(&dirs, &out).map_err(Failure::from)),
+        Command::Compare {
+            scenarios,
+            out,
+            set,
+            force,
+        } => {
+            let dir = out.unwrap_or_else(|| output::default_dir("compare"));
+            output::prepare_dir(&dir, force)
+                .map_err(Failure::from)
+                .and_then(|()| compare::run(&scenarios, &set, &dir).map_err(Failure::from))
+        }
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -326,4 +354,16 @@ fn cmd_mc(
         quiet,
     )
     .map_err(Failure::from)
+}
+
+impl From<compare::CompareError> for Failure {
+    fn from(e: compare::CompareError) -> Self {
+        match e {
+            compare::CompareError::Input(e) => e.into(),
+            compare::CompareError::Other(m) => Self {
+                code: EXIT_OTHER,
+                message: format!("error: {m}"),
+            },
+        }
+    }
 }

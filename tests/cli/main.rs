@@ -1,6 +1,7 @@
 //! End-to-end tests of the `spacemanip` binary.
 
 mod common;
+mod compare;
 mod mc;
 mod model;
 mod sim;

@@ -1,0 +1,228 @@
+//! `spacemanip compare A.toml B.toml …`: runs several scenarios (typically the paper's law and
+//! the baselines on the same plant, force and model error) in parallel and overlays their
+//! `‖e‖(t)` and largest thruster force in one figure each, with one table.
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde_json::json;
+
+use crate::error::InputError;
+use crate::figures::{Figure, Series, render};
+use crate::output::write_atomic;
+use crate::run::{Outcome, execute};
+use crate::scenario::Scenario;
+
+/// One compared scenario.
+struct Entry {
+    label: String,
+    scenario: Scenario,
+    outcome: Outcome,
+    method: &'static str,
+}
+
+/// Runs and compares `paths`, writing `compare.csv`, `compare.json` and the two figures to
+/// `out`; prints the table on standard output.
+///
+/// # Errors
+/// Bad input (any scenario), or I/O while writing (as a message).
+pub fn run(paths: &[PathBuf], set: &[String], out: &Path) -> Result<(), CompareError> {
+    let mut loaded = Vec::new();
+    for p in paths {
+        let sc = Scenario::load(p, set).map_err(CompareError::Input)?;
+        let base = p.parent().map(Path::to_path_buf).unwrap_or_default();
+        let built = sc.build(&base, 0).map_err(CompareError::Input)?;
+        loaded.push((sc, built));
+    }
+    let mut labels: Vec<String> = loaded.iter().map(|(s, _)| s.name.clone()).collect();
+    for (k, l) in labels.clone().iter().enumerate() {
+        if labels.iter().filter(|x| *x == l).count() > 1 {
+            labels[k] = format!("{l} ({})", paths[k].display());
+        }
+    }
+    let entries: Vec<Entry> = loaded
+        .into_par_iter()
+        .zip(labels)
+        .map(|((scenario, built), label)| {
+            let outcome = execute(
+                &scenario,
+                &built,
+                Some(scenario.output.record_interval),
+                false,
+            );
+            Entry {
+                label,
+                method: built.method.name(),
+                scenario,
+                outcome,
+            }
+        })
+        .collect();
+    write(out, &entries).map_err(CompareError::Other)?;
+    print_table(&entries);
+    Ok(())
+}
+
+/// Errors of `compare`.
+pub enum CompareError {
+    /// Bad input (exit 2).
+    Input(InputError),
+    /// I/O (exit 1).
+    Other(String),
+}
+
+fn print_table(entries: &[Entry]) {
+    println!(
+        "{:<28} {:>9} {:>11} {:>11} {:>11} {:>11} {:>10} {:>10} {:>8}",
+        "scenario",
+        "status",
+        "|e|(1 s)",
+        "|e|(3 s)",
+        "|e|(25 s)",
+        "max|e|>=3s",
+        "v_min [N]",
+        "v_max [N]",
+        "wall [s]"
+    );
+    for e in entries {
+        let s = &e.outcome.summary;
+        let at = |t: f64| {
+            s.e_norm_at
+                .iter()
+                .find(|(tt, _)| *tt == t)
+                .map_or("-".to_string(), |(_, v)| format!("{v:.3e}"))
+        };
+        println!(
+            "{:<28} {:>9} {:>11} {:>11} {:>11} {:>11.3e} {:>10.4} {:>10.4} {:>8.2}",
+            e.label,
+            e.outcome.status(),
+            at(1.0),
+            at(3.0),
+            at(25.0),
+            s.e_norm_max_after_settle,
+            s.thrust_min,
+            s.thrust_max,
+            e.outcome.wall_s
+        );
+    }
+}
+
+fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "scenario",
+        "controller",
+        "status",
+        "e_norm_at_1",
+        "e_norm_at_3",
+        "e_norm_at_10",
+        "e_norm_at_25",
+        "e_norm_max_after_3s",
+        "thrust_min",
+        "thrust_max",
+        "joint_torque_absmax",
+        "steps",
+        "wall_s",
+    ])
+    .map_err(|e| e.to_string())?;
+    let mut docs = Vec::new();
+    for e in entries {
+        let s = &e.outcome.summary;
+        let at = |t: f64| {
+            s.e_norm_at
+                .iter()
+                .find(|(tt, _)| *tt == t)
+                .map_or(String::new(), |(_, v)| format!("{v:e}"))
+        };
+        w.write_record([
+            e.label.clone(),
+            e.scenario.controller_name().to_string(),
+            e.outcome.status().to_string(),
+            at(1.0),
+            at(3.0),
+            at(10.0),
+            at(25.0),
+            format!("{:e}", s.e_norm_max_after_settle),
+            format!("{:e}", s.thrust_min),
+            format!("{:e}", s.thrust_max),
+            format!("{:e}", s.joint_torque_absmax),
+            e.outcome
+                .stats
+                .as_ref()
+                .map_or(0, |st| st.steps)
+                .to_string(),
+            format!("{:.6}", e.outcome.wall_s),
+        ])
+        .map_err(|e| e.to_string())?;
+        let mut summary = e.outcome.summary_json(&e.scenario, e.method);
+        summary["label"] = json!(e.label);
+        docs.push(summary);
+    }
+    write_atomic(
+        &out.join("compare.csv"),
+        &w.into_inner().map_err(|e| e.to_string())?,
+    )?;
+    let text = serde_json::to_string_pretty(&json!({ "scenarios": docs })).expect("JSON") + "\n";
+    write_atomic(&out.join("compare.json"), text.as_bytes())?;
+
+    let e_series = entries
+        .iter()
+        .enumerate()
+        .map(|(k, e)| Series {
+            label: &e.label,
+            points: e
+                .outcome
+                .rows
+                .iter()
+                .map(|r| (r.t, r.e_norm().max(1e-300).log10()))
+                .collect(),
+            colour: k,
+        })
+        .collect();
+    render(
+        out,
+        &Figure {
+            stem: "compare_log10_e_norm",
+            title: "log10 ||e||: controllers on the same plant, force and model error",
+            x_label: "t [s]",
+            y_label: "log10 ||e|| [-]",
+            series: e_series,
+            hline: Some(-6.0),
+        },
+    )?;
+    let v_series = entries
+        .iter()
+        .enumerate()
+        .map(|(k, e)| Series {
+            label: &e.label,
+            points: e
+                .outcome
+                .rows
+                .iter()
+                .map(|r| {
+                    (
+                        r.t,
+                        r.v_applied
+                            .iter()
+                            .take(8)
+                            .copied()
+                            .fold(f64::NEG_INFINITY, f64::max),
+                    )
+                })
+                .collect(),
+            colour: k,
+        })
+        .collect();
+    render(
+        out,
+        &Figure {
+            stem: "compare_thrust_max",
+            title: "Largest applied thruster force max_i v_i(t)",
+            x_label: "t [s]",
+            y_label: "v [N]",
+            series: v_series,
+            hline: Some(1.0),
+        },
+    )?;
+    Ok(())
+}
