@@ -4,6 +4,7 @@
 //! I/O.
 
 mod compare;
+mod converge;
 mod error;
 mod figures;
 mod mc;
@@ -117,6 +118,24 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Measure accuracy: each integrator setting against a fine-step RK4 reference.
+    #[command(after_help = EXIT_CODES)]
+    Converge {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Step of the RK4 reference [s].
+        #[arg(long, default_value_t = 2e-6)]
+        reference_dt: f64,
+        /// Output directory (default: `runs/<name>-converge/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a key with a TOML value.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Overwrite a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+    },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
     Model {
@@ -192,6 +211,13 @@ fn main() -> ExitCode {
                 .map_err(Failure::from)
                 .and_then(|()| compare::run(&scenarios, &set, &dir).map_err(Failure::from))
         }
+        Command::Converge {
+            scenario,
+            reference_dt,
+            out,
+            set,
+            force,
+        } => cmd_converge(&scenario, reference_dt, out.as_deref(), &set, force),
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -366,4 +392,32 @@ impl From<compare::CompareError> for Failure {
             },
         }
     }
+}
+
+fn cmd_converge(
+    path: &Path,
+    reference_dt: f64,
+    out: Option<&Path>,
+    set: &[String],
+    force: bool,
+) -> Result<(), Failure> {
+    let scenario = Scenario::load(path, set)?;
+    let dir = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| output::default_dir(&format!("{}-converge", scenario.name)));
+    output::prepare_dir(&dir, force)?;
+    converge::run(
+        &scenario,
+        &base_dir(path),
+        reference_dt,
+        &converge::default_settings(),
+        &dir,
+    )
+    .map_err(|e| match e {
+        Ok(input) => input.into(),
+        Err(message) => Failure {
+            code: EXIT_OTHER,
+            message: format!("error: {message}"),
+        },
+    })
 }

@@ -2,6 +2,7 @@
 
 mod common;
 mod compare;
+mod converge;
 mod mc;
 mod model;
 mod sim;
