@@ -14,6 +14,7 @@ mod overrides;
 mod run;
 mod scenario;
 mod seeds;
+mod tune;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -136,6 +137,30 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Search the TSM gains (c', c0, ω0, ω1, ε) for ‖e‖ ≤ 1e-6 after 3 s with 0 ≤ v ≤ 1 N.
+    #[command(after_help = EXIT_CODES)]
+    Tune {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Random candidates (log-uniform, seeded by the scenario seed) besides the scenario's own.
+        #[arg(long, default_value_t = 32)]
+        samples: usize,
+        /// Monte Carlo runs per candidate (the margin is the worst over them).
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// Search the 3^5 grid of the ranges instead of random samples.
+        #[arg(long)]
+        grid: bool,
+        /// Output directory (default: `runs/<name>-tune/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a key with a TOML value.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Overwrite a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+    },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
     Model {
@@ -218,6 +243,15 @@ fn main() -> ExitCode {
             set,
             force,
         } => cmd_converge(&scenario, reference_dt, out.as_deref(), &set, force),
+        Command::Tune {
+            scenario,
+            samples,
+            seeds,
+            grid,
+            out,
+            set,
+            force,
+        } => cmd_tune(&scenario, samples, seeds, grid, out.as_deref(), &set, force),
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -414,6 +448,30 @@ fn cmd_converge(
         &dir,
     )
     .map_err(|e| match e {
+        Ok(input) => input.into(),
+        Err(message) => Failure {
+            code: EXIT_OTHER,
+            message: format!("error: {message}"),
+        },
+    })
+}
+
+fn cmd_tune(
+    path: &Path,
+    samples: usize,
+    seeds: u64,
+    grid: bool,
+    out: Option<&Path>,
+    set: &[String],
+    force: bool,
+) -> Result<(), Failure> {
+    let scenario = Scenario::load(path, set)?;
+    let dir = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| output::default_dir(&format!("{}-tune", scenario.name)));
+    tune::check(&scenario, seeds)?;
+    output::prepare_dir(&dir, force)?;
+    tune::run(&scenario, &base_dir(path), samples, seeds, grid, &dir).map_err(|e| match e {
         Ok(input) => input.into(),
         Err(message) => Failure {
             code: EXIT_OTHER,

@@ -15,6 +15,8 @@ pub enum Stream {
     Uncertainty = 2,
     /// The initial-state perturbation.
     Initial = 3,
+    /// The random gain search of `tune`.
+    Tune = 4,
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014).

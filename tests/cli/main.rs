@@ -6,3 +6,4 @@ mod converge;
 mod mc;
 mod model;
 mod sim;
+mod tune;
