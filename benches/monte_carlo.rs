@@ -8,10 +8,10 @@ use std::time::Instant;
 
 fn main() {
     // `cargo bench` passes `--bench`; a filter argument that does not match skips the run.
-    if let Some(filter) = std::env::args().skip(1).find(|a| !a.starts_with("--")) {
-        if !"monte_carlo".contains(&filter) {
-            return;
-        }
+    if let Some(filter) = std::env::args().skip(1).find(|a| !a.starts_with("--"))
+        && !"monte_carlo".contains(&filter)
+    {
+        return;
     }
     let runs: u64 = std::env::var("MC_RUNS")
         .ok()
