@@ -87,20 +87,42 @@ pub enum Error {
         /// Time `[s]`.
         t: f64,
     },
+    /// Theorem 1's hypotheses concern the TSM law (9), (15)/(20); the loop runs another.
+    #[error("Theorem 1's hypotheses concern the TSM law; the loop runs `{controller}`")]
+    NotTsm {
+        /// The controller's name.
+        controller: &'static str,
+    },
+    /// Newton's method on the extended kinematics `f(q) = p_d(t)` did not converge.
+    #[error(
+        "Newton on f(q) = p_d(t) did not converge at t = {t} s: ‖f(q) − p_d‖ = {residual:e} \
+         after {iterations} iterations; q = {q:?}"
+    )]
+    NewtonFailed {
+        /// Time on the trajectory `[s]`.
+        t: f64,
+        /// The last residual `‖f(q) − p_d(t)‖` `[m, rad]`.
+        residual: f64,
+        /// Iterations performed.
+        iterations: u32,
+        /// The last iterate `q`.
+        q: Vec<f64>,
+    },
 }
 
 impl Error {
     /// The simulated time at which a numerical fault happened, if this is one.
     pub fn time(&self) -> Option<f64> {
         match self {
-            Self::InvalidSetting { .. } => None,
+            Self::InvalidSetting { .. } | Self::NotTsm { .. } => None,
             Self::NonFinite { t, .. }
             | Self::MassMatrixNotPositiveDefinite { t, .. }
             | Self::Control { t, .. }
             | Self::JacobianSingular { t, .. }
             | Self::Unstable { t, .. }
             | Self::StepSizeUnderflow { t, .. }
-            | Self::Interrupted { t } => Some(*t),
+            | Self::Interrupted { t }
+            | Self::NewtonFailed { t, .. } => Some(*t),
         }
     }
 }

@@ -37,12 +37,16 @@
 
 mod closed_loop;
 mod error;
+pub mod hypotheses;
 mod integrate;
 mod monitor;
 mod trajectory;
 
 pub use closed_loop::{ClosedLoop, Controller, Eval, Held, STATE_DIM, State, ThrusterMode};
 pub use error::Error;
+pub use hypotheses::{
+    AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, estimate_a,
+};
 pub use integrate::{
     Method, Observer, OnUnstable, Options, RK4_REAL_STABILITY_LIMIT, StabilityGuard, Stats,
     Warning, simulate,

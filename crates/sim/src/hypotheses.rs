@@ -1,0 +1,725 @@
+//! Theorem 1's hypotheses, evaluated on the true plant along a run.
+//!
+//! The proof of Theorem 1 needs, at every instant,
+//!
+//! - (7) `0 < a ≤ λ_min(Ĵ M⁻¹ Ĵᵀ)`;
+//! - (8) `|λ_min(sym((J − Ĵ) M⁻¹ Ĵᵀ))| ≤ b1`, `|λ_min(sym(J M⁻¹ (B − B̂) B̂⁺ Ĵᵀ))| ≤ b2`,
+//!   `0 ≤ b1 + b2 < a` (`sym(A) = (A + Aᵀ)/2`);
+//! - (14) `‖R‖ ≤ W`, with `R = J̇q̇ − J M⁻¹ C q̇ + J M⁻¹ d − p̈_d + ω0 sig(e)^α1 + ω1 sig(ė)^α2`
+//!   the drift of the sliding vector in (13), `ṡ = J M⁻¹ B B̂⁺ Ĵᵀ u + R`;
+//! - (2) `‖d‖ ≤ α`.
+//!
+//! `M`, `C`, `J`, `J̇`, `B` and `d` are the TRUE plant's (the closed loop's [`Model`] and
+//! force); `Ĵ`, `B̂` the controller's estimates (27); `a`, `b1`, `b2`, `W` and `α` what the
+//! controller was configured with. [`HypothesisSample`] evaluates them at one instant,
+//! [`HypothesisChecker`] is an [`Observer`] that accumulates a [`HypothesisReport`] over a
+//! run, and [`estimate_a`] follows the paper's suggestion under (8): solve `f(q) = p_d(t)`
+//! along the trajectory and take the smallest `λ_min(J M⁻¹ Jᵀ)` with the nominal `J`, `M`.
+//!
+//! (13) assumes that the plant receives `v = B̂⁺ Ĵᵀ u` (9). The thruster post-processing of
+//! Section 4 changes `v`; the sample reports the resulting extra drift
+//! `J M⁻¹ B (v_applied − v_cmd)` separately ([`HypothesisSample::post_processing_norm`]),
+//! since no hypothesis of the theorem covers it.
+//!
+//! ```
+//! use spacemanip_control::{Gains, Tsm, Uncertainty};
+//! use spacemanip_disturbance::ForceSignal;
+//! use spacemanip_model::{Model, Params, Vec6};
+//! use spacemanip_sim::*;
+//!
+//! let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
+//! let (cl, x0) = ClosedLoop::new(
+//!     Model::new(Params::default()).unwrap(),
+//!     Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+//!     Uncertainty::zero(),
+//!     PaperTrajectory::default(),
+//!     ForceSignal::Constant([0.3, 0.5]),
+//!     1.0,
+//!     ThrusterMode::Bidirectional,
+//!     &q0,
+//!     &Vec6::zeros(),
+//! );
+//! let sample = HypothesisSample::evaluate(&cl, 0.0, &x0, [0.3, 0.5]).unwrap();
+//! // Exact model: the two terms of (8) vanish, and ‖F‖ < F_bound gives (2).
+//! assert!(sample.b1_term < 1e-12 && sample.b2_term < 1e-12);
+//! assert!(sample.holds_8() && sample.holds_2());
+//! ```
+
+use std::ops::ControlFlow;
+
+use spacemanip_control::{Tsm, TsmState, pseudo_inverse};
+use spacemanip_model::{Mat6, Model, Vec2, Vec6};
+
+use crate::Error;
+use crate::closed_loop::{ClosedLoop, Controller, Eval, State};
+use crate::integrate::Observer;
+use crate::trajectory::Trajectory;
+
+/// Smallest eigenvalue of the symmetric part `(A + Aᵀ)/2` of a 6×6 matrix.
+fn lambda_min_sym(a: &Mat6) -> f64 {
+    ((a + a.transpose()) * 0.5)
+        .symmetric_eigen()
+        .eigenvalues
+        .min()
+}
+
+fn state_vec(x: &State) -> Vec<f64> {
+    x.iter().copied().collect()
+}
+
+/// The TSM law of the loop, or [`Error::NotTsm`].
+fn tsm_law(cl: &ClosedLoop) -> Result<Tsm<6>, Error> {
+    match &cl.controller {
+        Controller::Tsm(law) => Ok(*law),
+        other => Err(Error::NotTsm {
+            controller: other.name(),
+        }),
+    }
+}
+
+/// Theorem 1's hypotheses at one instant `(t, x)` of the closed loop, each computed term
+/// beside the constant it must respect.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HypothesisSample {
+    /// Time `[s]`.
+    pub t: f64,
+    /// `λ_min(Ĵ M⁻¹ Ĵᵀ)` with the true `M`, eq. (7) `[1/kg]`-type units (task acceleration
+    /// per unit `u`).
+    pub lambda_min: f64,
+    /// The controller's `a` of (7).
+    pub a: f64,
+    /// `|λ_min(sym((J − Ĵ) M⁻¹ Ĵᵀ))|`, first term of (8).
+    pub b1_term: f64,
+    /// The controller's `b1` of (8).
+    pub b1: f64,
+    /// `|λ_min(sym(J M⁻¹ (B − B̂) B̂⁺ Ĵᵀ))|`, second term of (8).
+    pub b2_term: f64,
+    /// The controller's `b2` of (8).
+    pub b2: f64,
+    /// `‖R‖` of (13), from the true plant and force.
+    pub r_norm: f64,
+    /// The bound `W` of (14) the law uses.
+    pub w_bound: f64,
+    /// `‖d‖ = ‖J_{e,xy}ᵀ F‖` of (23) `[N, N·m]`.
+    pub d_norm: f64,
+    /// The bound `α` of (2) the law uses `[N, N·m]`.
+    pub alpha: f64,
+    /// `‖s‖`, eq. (12).
+    pub s_norm: f64,
+    /// `‖J M⁻¹ B v_cmd‖`, the controlled part of `ṡ` in (13) with `v_cmd = B̂⁺ Ĵᵀ u`.
+    pub input_norm: f64,
+    /// `‖J M⁻¹ B (v_applied − v_cmd)‖`: the drift the thruster post-processing adds to
+    /// (13); zero for [`crate::ThrusterMode::Bidirectional`].
+    pub post_processing_norm: f64,
+}
+
+impl HypothesisSample {
+    /// Evaluates the hypotheses at `(t, x)` with end-effector force `force` `[N]` (world
+    /// frame), for the loop's TSM law and estimates.
+    ///
+    /// # Errors
+    /// [`Error::NotTsm`] if the loop's controller is not the TSM law;
+    /// [`Error::MassMatrixNotPositiveDefinite`]; [`Error::Control`] if `B̂` has no
+    /// pseudo-inverse.
+    #[allow(non_snake_case)] // M, J, B are the paper's names.
+    pub fn evaluate(cl: &ClosedLoop, t: f64, x: &State, force: [f64; 2]) -> Result<Self, Error> {
+        let law = tsm_law(cl)?;
+        let g = law.gains();
+        let q: Vec6 = x.fixed_rows::<6>(0).into();
+        let qd: Vec6 = x.fixed_rows::<6>(6).into();
+        let dy = cl.model.evaluate(&q, &qd);
+        let input = cl.law_input(t, x, &dy);
+        let chol =
+            dy.M.cholesky()
+                .ok_or_else(|| Error::MassMatrixNotPositiveDefinite {
+                    t,
+                    state: state_vec(x),
+                })?;
+        let b_pinv = pseudo_inverse(&input.b_hat).map_err(|source| Error::Control {
+            t,
+            source,
+            state: state_vec(x),
+        })?;
+        let J = dy.J;
+        let j_hat = input.j_hat;
+        // M⁻¹ Ĵᵀ, shared by (7) and both terms of (8).
+        let minv_jhat_t = chol.solve(&j_hat.transpose());
+        let lambda_min = lambda_min_sym(&(j_hat * minv_jhat_t));
+        let b1_term = lambda_min_sym(&((J - j_hat) * minv_jhat_t)).abs();
+        let minv_db = chol.solve(&(dy.B - input.b_hat));
+        let b2_term = lambda_min_sym(&(J * minv_db * b_pinv * j_hat.transpose())).abs();
+
+        // (13): R = J̇q̇ + J M⁻¹ (d − C q̇) − p̈_d + ż.
+        let z_dot = law.z_rate(&input.e, &input.e_dot);
+        let d = dy.disturbance(&Vec2::from(force));
+        let r = dy.jdot_qd + J * chol.solve(&(d - dy.c_qd)) - input.pdd_d + z_dot;
+        let w_bound = law.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
+
+        let mem = TsmState {
+            z: x.fixed_rows::<6>(12).into(),
+            e_dot0: cl.e_dot0,
+        };
+        let s = law.sliding(&mem, &input.e_dot);
+        let u = law.task_control(&s, w_bound);
+        let v_cmd = b_pinv * (j_hat.transpose() * u);
+        let v_applied = cl.thrusters.apply(&v_cmd);
+        let input_norm = (J * chol.solve(&(dy.B * v_cmd))).norm();
+        let post_processing_norm = (J * chol.solve(&(dy.B * (v_applied - v_cmd)))).norm();
+        Ok(Self {
+            t,
+            lambda_min,
+            a: g.a,
+            b1_term,
+            b1: g.b1,
+            b2_term,
+            b2: g.b2,
+            r_norm: r.norm(),
+            w_bound,
+            d_norm: d.norm(),
+            alpha: input.alpha,
+            s_norm: s.norm(),
+            input_norm,
+            post_processing_norm,
+        })
+    }
+
+    /// [`HypothesisSample::evaluate`] at an accepted step of a run.
+    ///
+    /// # Errors
+    /// As [`HypothesisSample::evaluate`].
+    pub fn from_eval(cl: &ClosedLoop, ev: &Eval) -> Result<Self, Error> {
+        Self::evaluate(cl, ev.t, &ev.x, ev.force)
+    }
+
+    /// (7): `a ≤ λ_min(Ĵ M⁻¹ Ĵᵀ)` (`a > 0` is checked by the gains).
+    pub fn holds_7(&self) -> bool {
+        self.a <= self.lambda_min
+    }
+
+    /// First half of (8): `|λ_min(sym((J − Ĵ) M⁻¹ Ĵᵀ))| ≤ b1`.
+    pub fn holds_8_b1(&self) -> bool {
+        self.b1_term <= self.b1
+    }
+
+    /// Second half of (8): `|λ_min(sym(J M⁻¹ (B − B̂) B̂⁺ Ĵᵀ))| ≤ b2`.
+    pub fn holds_8_b2(&self) -> bool {
+        self.b2_term <= self.b2
+    }
+
+    /// (8): both terms within their bounds (`b1 + b2 < a` is checked by the gains).
+    pub fn holds_8(&self) -> bool {
+        self.holds_8_b1() && self.holds_8_b2()
+    }
+
+    /// (14): `‖R‖ ≤ W`.
+    pub fn holds_14(&self) -> bool {
+        self.r_norm <= self.w_bound
+    }
+
+    /// (2): `‖d‖ ≤ α`.
+    pub fn holds_2(&self) -> bool {
+        self.d_norm <= self.alpha
+    }
+
+    /// (7), (8), (14) and (2) together: the proof of Theorem 1 applies at this instant.
+    pub fn holds_all(&self) -> bool {
+        self.holds_7() && self.holds_8() && self.holds_14() && self.holds_2()
+    }
+
+    /// `λ_min − b1_term − b2_term`: positive iff (7)–(8) hold with the tightest constants
+    /// `a = λ_min`, `b1 = b1_term`, `b2 = b2_term` at this instant, i.e. iff some choice of
+    /// `a`, `b1`, `b2` (and hence of `c`) would satisfy them here.
+    pub fn tight_margin(&self) -> f64 {
+        self.lambda_min - self.b1_term - self.b2_term
+    }
+}
+
+/// First time `[s]` each hypothesis failed during a run (`None`: it never failed).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FirstFailure {
+    /// (7) `a ≤ λ_min(Ĵ M⁻¹ Ĵᵀ)`.
+    pub eq7: Option<f64>,
+    /// (8), the `b1` term.
+    pub eq8_b1: Option<f64>,
+    /// (8), the `b2` term.
+    pub eq8_b2: Option<f64>,
+    /// (14) `‖R‖ ≤ W`.
+    pub eq14: Option<f64>,
+    /// (2) `‖d‖ ≤ α`.
+    pub eq2: Option<f64>,
+}
+
+/// Theorem 1's hypotheses over a run, from a [`HypothesisChecker`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HypothesisReport {
+    /// Instants evaluated.
+    pub samples: u64,
+    /// `(min, max)` of `λ_min(Ĵ M⁻¹ Ĵᵀ)`, eq. (7).
+    pub lambda_min_range: (f64, f64),
+    /// `(min, max)` of the `b1` term of (8).
+    pub b1_range: (f64, f64),
+    /// `(min, max)` of the `b2` term of (8).
+    pub b2_range: (f64, f64),
+    /// `max ‖R‖/W`, eq. (14) (≤ 1 when it holds).
+    pub r_over_w_max: f64,
+    /// `max ‖d‖/α`, eq. (2) (≤ 1 when it holds).
+    pub d_over_alpha_max: f64,
+    /// `min (λ_min − b1_term − b2_term)` ([`HypothesisSample::tight_margin`]).
+    pub tight_margin_min: f64,
+    /// `max ‖J M⁻¹ B (v_applied − v_cmd)‖ / ‖J M⁻¹ B v_cmd‖`: the thruster post-processing's
+    /// departure from (9), relative to the controlled part of (13) (0 where `v_cmd = 0`).
+    pub post_processing_ratio_max: f64,
+    /// First failure time of each hypothesis.
+    pub first_failure: FirstFailure,
+    /// Every hypothesis held at every evaluated instant.
+    pub hypotheses_hold: bool,
+}
+
+/// An [`Observer`] evaluating a [`HypothesisSample`] at accepted steps of a run and
+/// accumulating a [`HypothesisReport`]. If an evaluation fails, it keeps the error
+/// ([`HypothesisChecker::error`]) and stops the run.
+#[derive(Debug, Clone)]
+pub struct HypothesisChecker<'a> {
+    cl: &'a ClosedLoop,
+    interval: f64,
+    next: f64,
+    report: HypothesisReport,
+    error: Option<Error>,
+}
+
+impl<'a> HypothesisChecker<'a> {
+    /// A checker for the loop `cl`, evaluating every accepted step.
+    ///
+    /// # Errors
+    /// [`Error::NotTsm`] if the loop's controller is not the TSM law.
+    pub fn new(cl: &'a ClosedLoop) -> Result<Self, Error> {
+        tsm_law(cl)?;
+        let empty = (f64::INFINITY, f64::NEG_INFINITY);
+        Ok(Self {
+            cl,
+            interval: 0.0,
+            next: 0.0,
+            report: HypothesisReport {
+                samples: 0,
+                lambda_min_range: empty,
+                b1_range: empty,
+                b2_range: empty,
+                r_over_w_max: 0.0,
+                d_over_alpha_max: 0.0,
+                tight_margin_min: f64::INFINITY,
+                post_processing_ratio_max: 0.0,
+                first_failure: FirstFailure::default(),
+                hypotheses_hold: true,
+            },
+            error: None,
+        })
+    }
+
+    /// Evaluates at the first accepted step at or after `0, interval, 2 interval, …` `[s]`
+    /// instead of at every step. By default 0 (every accepted step).
+    pub fn with_interval(mut self, interval: f64) -> Self {
+        self.interval = interval.max(0.0);
+        self
+    }
+
+    /// Adds one sample to the report.
+    pub fn add(&mut self, s: &HypothesisSample) {
+        let r = &mut self.report;
+        let widen = |range: &mut (f64, f64), v: f64| {
+            range.0 = range.0.min(v);
+            range.1 = range.1.max(v);
+        };
+        r.samples += 1;
+        widen(&mut r.lambda_min_range, s.lambda_min);
+        widen(&mut r.b1_range, s.b1_term);
+        widen(&mut r.b2_range, s.b2_term);
+        r.r_over_w_max = r.r_over_w_max.max(s.r_norm / s.w_bound);
+        r.d_over_alpha_max = r.d_over_alpha_max.max(s.d_norm / s.alpha);
+        r.tight_margin_min = r.tight_margin_min.min(s.tight_margin());
+        if s.input_norm > 0.0 {
+            r.post_processing_ratio_max = r
+                .post_processing_ratio_max
+                .max(s.post_processing_norm / s.input_norm);
+        }
+        let ff = &mut r.first_failure;
+        for (holds, first) in [
+            (s.holds_7(), &mut ff.eq7),
+            (s.holds_8_b1(), &mut ff.eq8_b1),
+            (s.holds_8_b2(), &mut ff.eq8_b2),
+            (s.holds_14(), &mut ff.eq14),
+            (s.holds_2(), &mut ff.eq2),
+        ] {
+            if !holds && first.is_none() {
+                *first = Some(s.t);
+            }
+        }
+        r.hypotheses_hold &= s.holds_all();
+    }
+
+    /// The report so far (complete once the run has ended).
+    pub fn report(&self) -> HypothesisReport {
+        self.report
+    }
+
+    /// The evaluation error that stopped the run, if any.
+    pub fn error(&self) -> Option<&Error> {
+        self.error.as_ref()
+    }
+}
+
+impl Observer for HypothesisChecker<'_> {
+    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+        if self.interval > 0.0 && ev.t < self.next - 1e-9 * self.interval {
+            return ControlFlow::Continue(());
+        }
+        if self.interval > 0.0 {
+            self.next = ((ev.t / self.interval + 1e-9).floor() + 1.0) * self.interval;
+        }
+        match HypothesisSample::from_eval(self.cl, ev) {
+            Ok(s) => {
+                self.add(&s);
+                ControlFlow::Continue(())
+            }
+            Err(e) => {
+                self.error = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    }
+}
+
+/// Newton's method stops when `‖f(q) − p_d‖ ≤ NEWTON_TOL` `[m, rad]`.
+const NEWTON_TOL: f64 = 1e-13;
+/// Iteration limit of Newton's method.
+const NEWTON_MAX_ITER: u32 = 50;
+
+/// Solves the extended kinematics `f(q) = p` (21)–(22) for `q` by Newton's method on the
+/// square Jacobian `J = ∂f/∂q` (5), starting from `q_start`, with step halving whenever a
+/// full step does not reduce `‖f(q) − p‖`. Returns `q` with `‖f(q) − p‖ ≤ 1e-13`. `t` only
+/// labels the error.
+///
+/// # Errors
+/// [`Error::NewtonFailed`] if `J` is singular at an iterate or 50 iterations do not reach
+/// the tolerance.
+pub fn solve_kinematics(model: &Model, p: &Vec6, q_start: &Vec6, t: f64) -> Result<Vec6, Error> {
+    let mut q = *q_start;
+    let mut r = model.forward_kinematics(&q) - p;
+    let fail = |q: &Vec6, residual: f64, iterations| Error::NewtonFailed {
+        t,
+        residual,
+        iterations,
+        q: q.iter().copied().collect(),
+    };
+    for it in 0..NEWTON_MAX_ITER {
+        if r.norm() <= NEWTON_TOL {
+            return Ok(q);
+        }
+        let step = model
+            .jacobian(&q)
+            .lu()
+            .solve(&r)
+            .ok_or_else(|| fail(&q, r.norm(), it))?;
+        let mut lambda = 1.0;
+        loop {
+            let q_new = q - step * lambda;
+            let r_new = model.forward_kinematics(&q_new) - p;
+            // Near convergence rounding makes ‖r‖ stall: accept the full step there.
+            if r_new.norm() < r.norm() || lambda == 1.0 && r.norm() < 1e-10 {
+                q = q_new;
+                r = r_new;
+                break;
+            }
+            lambda *= 0.5;
+            if lambda < 1e-6 {
+                return Err(fail(&q, r.norm(), it));
+            }
+        }
+    }
+    if r.norm() <= NEWTON_TOL {
+        Ok(q)
+    } else {
+        Err(fail(&q, r.norm(), NEWTON_MAX_ITER))
+    }
+}
+
+/// Configurations `q_d(t_k)` with `f(q_d(t_k)) = p_d(t_k)` at the given times `[s]` (in
+/// the order given), each Newton solve ([`solve_kinematics`]) starting from the previous
+/// solution, the first from `q_start`.
+///
+/// # Errors
+/// As [`solve_kinematics`].
+pub fn configurations_along(
+    model: &Model,
+    trajectory: &dyn Trajectory,
+    q_start: &Vec6,
+    times: &[f64],
+) -> Result<Vec<(f64, Vec6)>, Error> {
+    let mut q = *q_start;
+    let mut out = Vec::with_capacity(times.len());
+    for &t in times {
+        let (p_d, _, _) = trajectory.eval(t);
+        q = solve_kinematics(model, &p_d, &q, t)?;
+        out.push((t, q));
+    }
+    Ok(out)
+}
+
+/// The estimate of `a` of (7) suggested under (8): the smallest `λ_min(J M⁻¹ Jᵀ)` with the
+/// nominal `J`, `M` at the configurations solving `f(q) = p_d(t)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AEstimate {
+    /// `min_k λ_min(J M⁻¹ Jᵀ)(q_d(t_k))`.
+    pub a: f64,
+    /// The time `t_k` of the minimum `[s]`.
+    pub t: f64,
+    /// The configuration `q_d(t_k)` of the minimum.
+    pub q: Vec6,
+    /// `max_k λ_min(J M⁻¹ Jᵀ)(q_d(t_k))`, to show the spread.
+    pub a_max: f64,
+    /// Times evaluated.
+    pub samples: usize,
+}
+
+/// `λ_min(J M⁻¹ Jᵀ)` at `q` with the model's nominal `J` and `M`.
+///
+/// # Errors
+/// [`Error::MassMatrixNotPositiveDefinite`] (reported at `t = NaN`, the state holding `q`).
+#[allow(non_snake_case)] // M, J are the paper's names.
+pub fn nominal_lambda_min(model: &Model, q: &Vec6) -> Result<f64, Error> {
+    let dy = model.evaluate(q, &Vec6::zeros());
+    let chol =
+        dy.M.cholesky()
+            .ok_or_else(|| Error::MassMatrixNotPositiveDefinite {
+                t: f64::NAN,
+                state: q.iter().copied().collect(),
+            })?;
+    let J = dy.J;
+    Ok(lambda_min_sym(&(J * chol.solve(&J.transpose()))))
+}
+
+/// Estimates `a` of (7) as the paper suggests under (8): solves `f(q) = p_d(t)` at the
+/// given times (see [`configurations_along`]; start `q_start`, e.g. the run's `q(0)`), and
+/// returns the minimum of `λ_min(J M⁻¹ Jᵀ)` with the nominal `J` and `M`, and where it is.
+///
+/// This ignores the model error: (7) concerns `Ĵ = J + ΔJ`, which [`HypothesisSample`]
+/// evaluates along a run.
+///
+/// # Errors
+/// As [`configurations_along`]; [`Error::InvalidSetting`] if `times` is empty.
+pub fn estimate_a(
+    model: &Model,
+    trajectory: &dyn Trajectory,
+    q_start: &Vec6,
+    times: &[f64],
+) -> Result<AEstimate, Error> {
+    if times.is_empty() {
+        return Err(Error::InvalidSetting {
+            name: "times",
+            value: 0.0,
+            expected: "at least one sample time",
+        });
+    }
+    let mut best = AEstimate {
+        a: f64::INFINITY,
+        t: f64::NAN,
+        q: *q_start,
+        a_max: f64::NEG_INFINITY,
+        samples: 0,
+    };
+    for (t, q) in configurations_along(model, trajectory, q_start, times)? {
+        let l = nominal_lambda_min(model, &q)?;
+        if l < best.a {
+            best.a = l;
+            best.t = t;
+            best.q = q;
+        }
+        best.a_max = best.a_max.max(l);
+        best.samples += 1;
+    }
+    Ok(best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{PaperTrajectory, ThrusterMode};
+    use spacemanip_control::{Gains, Uncertainty};
+    use spacemanip_disturbance::ForceSignal;
+    use spacemanip_model::Params;
+
+    fn q0() -> Vec6 {
+        Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161])
+    }
+
+    fn times(n: usize, t_end: f64) -> Vec<f64> {
+        (0..=n).map(|k| t_end * k as f64 / n as f64).collect()
+    }
+
+    #[test]
+    fn newton_solves_the_extended_kinematics() {
+        let model = Model::new(Params::default()).unwrap();
+        let tr = PaperTrajectory::default();
+        let sol = configurations_along(&model, &tr, &q0(), &times(50, 25.0)).unwrap();
+        for (t, q) in &sol {
+            let (p_d, _, _) = tr.eval(*t);
+            let r = (model.forward_kinematics(q) - p_d).norm();
+            assert!(r <= 1e-12, "t = {t}: ‖f(q) − p_d‖ = {r:e}");
+        }
+        // SPEC: f(q(0)) ≈ p_d(0) to ~2.7e-4, so the solution at t = 0 is next to q(0).
+        let dq = (sol[0].1 - q0()).amax();
+        assert!(dq < 5e-3, "{dq}");
+    }
+
+    #[test]
+    fn newton_reports_an_unreachable_target() {
+        let model = Model::new(Params::default()).unwrap();
+        // The end-effector 5 m from the spacecraft centre: the arm is 1.21 m long.
+        let p = Vec6::new(5.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let err = solve_kinematics(&model, &p, &q0(), 1.5).unwrap_err();
+        assert!(
+            matches!(err, Error::NewtonFailed { t, residual, .. } if t == 1.5 && residual > 1.0),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn estimate_a_is_positive_and_a_lower_bound_on_the_trajectory() {
+        let model = Model::new(Params::default()).unwrap();
+        let tr = PaperTrajectory::default();
+        let ts = times(100, 25.0);
+        let est = estimate_a(&model, &tr, &q0(), &ts).unwrap();
+        assert!(est.a > 0.0 && est.a <= est.a_max, "{est:?}");
+        assert_eq!(est.samples, ts.len());
+        // Independently: the Rayleigh quotient xᵀ J M⁻¹ Jᵀ x / xᵀx at every solution is at
+        // least the estimate, and it is attained (to rounding) by the minimiser.
+        for (_, q) in configurations_along(&model, &tr, &q0(), &ts).unwrap() {
+            let dy = model.evaluate(&q, &Vec6::zeros());
+            let minv = dy.M.try_inverse().unwrap();
+            let p = dy.J * minv * dy.J.transpose();
+            for k in 0..6 {
+                let x = Vec6::from_fn(|i, _| ((i * 7 + k * 3) as f64).sin());
+                assert!(x.dot(&(p * x)) / x.norm_squared() >= est.a * (1.0 - 1e-12));
+            }
+        }
+        let at_min = nominal_lambda_min(&model, &est.q).unwrap();
+        assert_eq!(at_min, est.a);
+    }
+
+    #[test]
+    fn drift_r_is_the_rate_of_s_without_control() {
+        // (13) with u = 0: ṡ = R. ṡ from central differences of s(t) = ė − ė(0) + z along
+        // the free flow (v = 0), independently of the formula for R.
+        use crate::Held;
+        let u = Uncertainty::draw(
+            0.05,
+            &mut <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(9),
+        );
+        let (cl, mut x) = ClosedLoop::new(
+            Model::new(Params::default()).unwrap(),
+            Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+            u,
+            PaperTrajectory::default(),
+            ForceSignal::Constant([0.4, -0.2]),
+            1.0,
+            ThrusterMode::Bidirectional,
+            &q0(),
+            &Vec6::zeros(),
+        );
+        for i in 0..12 {
+            x[i] += 0.05 * ((i as f64) * 1.3).cos();
+        }
+        x[13] = 0.02;
+        let t = 2.0;
+        let zero = Held {
+            u: Vec6::zeros(),
+            v_cmd: spacemanip_model::Vec11::zeros(),
+        };
+        let s_at = |t: f64, x: &State| {
+            let ev = cl.evaluate(t, x, [0.4, -0.2], Some(&zero)).unwrap();
+            ev.e_dot - cl.e_dot0 + x.fixed_rows::<6>(12)
+        };
+        let xd = cl.evaluate(t, &x, [0.4, -0.2], Some(&zero)).unwrap().x_dot;
+        let h = 1e-5;
+        let s_dot = (s_at(t + h, &(x + xd * h)) - s_at(t - h, &(x - xd * h))) / (2.0 * h);
+        let sample = HypothesisSample::evaluate(&cl, t, &x, [0.4, -0.2]).unwrap();
+        assert!(
+            (s_dot.norm() - sample.r_norm).abs() < 1e-6 * sample.r_norm,
+            "{} vs {}",
+            s_dot.norm(),
+            sample.r_norm
+        );
+    }
+
+    #[test]
+    fn exact_model_has_zero_b_terms_and_post_processing_is_measured() {
+        let mk = |thrusters| {
+            ClosedLoop::new(
+                Model::new(Params::default()).unwrap(),
+                Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+                Uncertainty::zero(),
+                PaperTrajectory::default(),
+                ForceSignal::Constant([0.3, 0.5]),
+                1.0,
+                thrusters,
+                &q0(),
+                &Vec6::zeros(),
+            )
+        };
+        let (bi, mut x) = mk(ThrusterMode::Bidirectional);
+        x[12] = 0.1; // s outside the layer: u ≠ 0
+        let s = HypothesisSample::evaluate(&bi, 0.1, &x, [0.3, 0.5]).unwrap();
+        assert!(s.b1_term < 1e-12 && s.b2_term < 1e-12, "{s:?}");
+        assert_eq!(s.post_processing_norm, 0.0);
+        assert!(s.input_norm > 1.0 && s.s_norm >= 0.05, "{s:?}");
+        let nominal = nominal_lambda_min(&bi.model, &q0()).unwrap();
+        assert!((s.lambda_min - nominal).abs() < 1e-12 * nominal);
+        // Clip-and-double with the exact B keeps the net wrench (SPEC): no extra drift.
+        let (cd, _) = mk(ThrusterMode::ClipAndDouble);
+        let s = HypothesisSample::evaluate(&cd, 0.1, &x, [0.3, 0.5]).unwrap();
+        assert!(s.post_processing_norm < 1e-9 * s.input_norm, "{s:?}");
+    }
+
+    #[test]
+    fn checker_records_first_failures() {
+        let (cl, x) = ClosedLoop::new(
+            Model::new(Params::default()).unwrap(),
+            Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+            Uncertainty::zero(),
+            PaperTrajectory::default(),
+            ForceSignal::Constant([0.3, 0.5]),
+            1.0,
+            ThrusterMode::Bidirectional,
+            &q0(),
+            &Vec6::zeros(),
+        );
+        let mut ch = HypothesisChecker::new(&cl).unwrap();
+        let ok = HypothesisSample::evaluate(&cl, 0.0, &x, [0.3, 0.5]).unwrap();
+        // (2) fails with F_bound = 0.1 N and ‖F‖ = 0.58 N: J_{e,xy} = [I2 | …] gives
+        // ‖d‖ = ‖J_{e,xy}ᵀ F‖ ≥ ‖F‖, while α = 0.1 ‖J_{e,xy}ᵀ‖ ≤ 0.1 ‖J_{e,xy}‖_F < 0.35 N
+        // (lever arms < 1.6 m).
+        let tight = ClosedLoop {
+            f_bound: 0.1,
+            ..cl.clone()
+        };
+        let bad = HypothesisSample::evaluate(&tight, 0.5, &x, [0.3, 0.5]).unwrap();
+        assert!(ok.holds_2() && !bad.holds_2(), "{ok:?} {bad:?}");
+        ch.add(&ok);
+        ch.add(&bad);
+        let r = ch.report();
+        assert_eq!(r.samples, 2);
+        assert_eq!(r.first_failure.eq2, Some(0.5));
+        assert!(!r.hypotheses_hold);
+        assert!(r.d_over_alpha_max > 1.0);
+        // A baseline controller has no Theorem 1.
+        let pd = ClosedLoop {
+            controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },
+            ..cl.clone()
+        };
+        assert!(matches!(
+            HypothesisChecker::new(&pd),
+            Err(Error::NotTsm {
+                controller: "transpose-pd"
+            })
+        ));
+    }
+}

@@ -1,0 +1,399 @@
+//! Theorem 1, sampled on the true plant.
+//!
+//! Claim (19): with `V = ½⟨s, s⟩` (16), the law (9), (15) and the gain
+//! `c = c' / (1 − (b1 + b2)/a)`, `c' > 1`, every state satisfying (7), (8), (14) and (2) has
+//! `V̇ = ⟨s, ṡ⟩ ≤ −(c' − 1) c0 ‖s‖` for `s ≠ 0`; the boundary-layer law (20) coincides with
+//! (15) for `‖s‖ ≥ ε`, so the same holds there. Here `ṡ` is not taken from (13) but from the
+//! true plant (1) through the closed loop: `ṡ = J q̈ + J̇ q̇ − p̈_d + ż`, with `q̈` and `ż` from
+//! [`ClosedLoop::evaluate`] (true `M`, `C`, `J`, `J̇`, `B`, `d`; the law sees `Ĵ`, `B̂`).
+//!
+//! Each case draws a time `t ∈ [0, 25)` s, a state `(q, q̇)` around the paper's trajectory
+//! (26) — `q = q_d(t) + δq`, `q̇ = J⁻¹ṗ_d + δq̇`, offsets from 1e-6 to 1 —, a model error
+//! `ΔJ, ΔB ~ σ N(0, 1)` with `σ ∈ [1e-6, 5e-4]`, in half of the cases with a structured part
+//! of `ΔB` that weakens the actuators along the weakest task direction (see
+//! [`structured_b_hat`]; random errors of this size barely move `λ_min(sym J M⁻¹ B B̂⁺ Ĵᵀ)`
+//! below `λ_min(Ĵ M⁻¹ Ĵᵀ)`, so they alone cannot tell `c` from `c'`), an end-effector force `‖F‖ ≤ F_bound`
+//! (so `‖d‖ = ‖J_{e,xy}ᵀ F‖ ≤ α`, (2)), and a sliding vector `s` (through the integral `z`
+//! of (12)). The gains `a`, `b1`, `b2` are built from the case itself — `a = κ λ_min`,
+//! `b_i = b_i-term / κ`, `κ ∈ [0.5, 1)` — and the case is rejected unless (8) holds. The
+//! paper's `σ = 0.1` is far outside this range: see `examples/check_paper.rs`.
+//!
+//! Half of the cases aim `s` at the weakest direction of the closed-loop input matrix
+//! `J M⁻¹ B B̂⁺ Ĵᵀ` of (13), signed so that `R` pushes outward: there `V̇` is closest to its
+//! bound, and that is where a wrong gain shows. Two mutants — the law with the wrong sign and
+//! a gain `c = c'` that ignores `b1 + b2` — must be caught by the same property
+//! (deterministically seeded searches below).
+
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestError, TestRng, TestRunner};
+use rand::SeedableRng;
+use spacemanip_control::{Gains, Law, Tsm, Uncertainty, pseudo_inverse};
+use spacemanip_disturbance::ForceSignal;
+use spacemanip_model::{Mat6, Model, Params, Vec2, Vec6, Vec11};
+use spacemanip_sim::hypotheses::solve_kinematics;
+use spacemanip_sim::*;
+
+/// Force bound `F_bound` of `α = ‖J_{e,xy}ᵀ‖ F_bound` (2) `[N]`.
+const F_BOUND: f64 = 1.0;
+
+fn q0() -> Vec6 {
+    Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161])
+}
+
+/// The law under test or a deliberately broken one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Variant {
+    /// Law (15)/(20) with `c` of Theorem 1.
+    Paper,
+    /// `u → −u`.
+    WrongSign,
+    /// `c = c'`: the gains claim `b1 = b2 = 0`.
+    GainIgnoresB,
+}
+
+/// One sampled instant.
+#[derive(Debug, Clone)]
+struct Case {
+    law: Law,
+    /// Time `[s]`.
+    t: f64,
+    /// `q − q_d(t)`.
+    dq: Vec6,
+    /// `q̇ − J(q)⁻¹ ṗ_d(t)`.
+    dqd: Vec6,
+    /// End-effector force `[N]`, `‖F‖ ≤ F_bound`.
+    force: [f64; 2],
+    /// Spread of the model error.
+    sigma: f64,
+    /// Seed of `ΔJ, ΔB`.
+    seed: u64,
+    /// Strength `τ ∈ [0, 1)` of the structured part of `ΔB` (0: none).
+    tau: f64,
+    /// Conservativeness of `a`, `b1`, `b2`.
+    kappa: f64,
+    /// Raw direction of `s`.
+    dir: Vec6,
+    /// Aim `s` at the weakest input direction.
+    aim: bool,
+    /// Perturbation of the aimed direction.
+    gamma: f64,
+    /// `‖s‖`.
+    s_norm: f64,
+}
+
+fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (lo.log10()..hi.log10()).prop_map(|e| 10f64.powf(e))
+}
+
+fn vec6(scale: f64) -> Vec6 {
+    Vec6::repeat(scale)
+}
+
+prop_compose! {
+    /// Cases for `law`: `‖s‖ ∈ [ε, 10]` for (20) (the claim's region), `[1e-8, 10]` for (15).
+    fn case(law: Law)(
+        t in 0.0..25.0f64,
+        dq in prop::array::uniform6(-1.0..1.0f64),
+        dq_scale in log_uniform(1e-6, 1.0),
+        dqd in prop::array::uniform6(-1.0..1.0f64),
+        dqd_scale in log_uniform(1e-6, 1.0),
+        force in prop::array::uniform2(-1.0..1.0f64),
+        force_scale in log_uniform(1e-6, 1.0),
+        sigma in log_uniform(1e-6, 5e-4),
+        seed in any::<u64>(),
+        structured in any::<bool>(),
+        tau in 0.0..0.95f64,
+        kappa in 0.5..0.999f64,
+        dir in prop::array::uniform6(-1.0..1.0f64),
+        aim in any::<bool>(),
+        gamma in log_uniform(1e-4, 1.0),
+        s_norm in log_uniform(if law == Law::Sign { 1e-8 } else { Gains::paper().eps }, 10.0),
+    ) -> Case {
+        let f = Vec2::from(force);
+        // Into the disc ‖F‖ ≤ F_bound, then scaled.
+        let f = f / f.norm().max(1.0) * (F_BOUND * force_scale);
+        Case {
+            law,
+            t,
+            dq: Vec6::from(dq).component_mul(&vec6(dq_scale)),
+            dqd: Vec6::from(dqd) * dqd_scale,
+            force: [f.x, f.y],
+            sigma,
+            seed,
+            tau: if structured { tau } else { 0.0 },
+            kappa,
+            dir: Vec6::from(dir),
+            aim,
+            gamma,
+            s_norm,
+        }
+    }
+}
+
+/// `(λ_min, unit eigenvector)` of the symmetric part of `a`.
+fn min_eig_sym(a: &Mat6) -> (f64, Vec6) {
+    let eig = ((a + a.transpose()) * 0.5).symmetric_eigen();
+    let k = eig.eigenvalues.imin();
+    (eig.eigenvalues[k], eig.eigenvectors.column(k).into_owned())
+}
+
+/// The structured part of the model error: `B̂ = L B̂₀` with `L⁻¹ = I − β y ẑᵀ`, chosen so
+/// that the plant delivers only `1 − τ` of the commanded task effort along the weakest
+/// direction `v` of `Q₀ = J M⁻¹ B B̂₀⁺ Ĵᵀ` (13): then `B̂⁺ = B̂₀⁺ L⁻¹` and
+/// `Q = J M⁻¹ B B̂⁺ Ĵᵀ = Q₀ − β v vᵀ`, `β = τ vᵀQ₀v` — a `B̂` that overrates the actuators
+/// along `v`. This is the error the `b2` term of (8) exists for: the proof's bound
+/// `λ_min(sym Q) ≥ a − b1 − b2` is then nearly attained. `τ = 0` returns `B̂₀`.
+#[allow(non_snake_case)] // M, J, B are the paper's names.
+fn structured_b_hat(
+    dy: &spacemanip_model::Dynamics,
+    j_hat: &Mat6,
+    b_hat0: &spacemanip_model::Mat6x11,
+    tau: f64,
+) -> spacemanip_model::Mat6x11 {
+    if tau == 0.0 {
+        return *b_hat0;
+    }
+    let Minv = dy.M.try_inverse().unwrap();
+    let g = dy.J * Minv * dy.B * pseudo_inverse(b_hat0).unwrap();
+    let (_, v) = min_eig_sym(&(g * j_hat.transpose()));
+    let beta = tau * v.dot(&(g * j_hat.transpose() * v));
+    // g y = v and Ĵ z = v, so J M⁻¹ B B̂₀⁺ (β y zᵀ) Ĵᵀ = β v vᵀ.
+    let y = g.lu().solve(&v).unwrap();
+    let z = j_hat.lu().solve(&v).unwrap();
+    let l_inv = Mat6::identity() - y * z.transpose() * beta;
+    l_inv.try_inverse().unwrap() * b_hat0
+}
+
+/// Builds the case's closed loop and checks `V̇ ≤ −(c' − 1) c0 ‖s‖` with `ṡ` from the plant.
+#[allow(non_snake_case)] // M, J, B are the paper's names.
+fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
+    let model = Model::new(Params::default()).unwrap();
+    let tr = PaperTrajectory::default();
+    let (p_d, pd_d, pdd_d) = tr.eval(case.t);
+    let q_d = solve_kinematics(&model, &p_d, &q0(), case.t).unwrap();
+    let q = q_d + case.dq;
+    let Some(qd_d) = model.jacobian(&q).lu().solve(&pd_d) else {
+        return Err(TestCaseError::reject("J(q) singular"));
+    };
+    let qd = qd_d + case.dqd;
+    let dy = model.evaluate(&q, &qd);
+    let random: Uncertainty<6, 11> = Uncertainty::draw(
+        case.sigma,
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(case.seed),
+    );
+    let J = dy.J;
+    let j_hat = J + random.dj;
+    let b_hat = structured_b_hat(&dy, &j_hat, &(dy.B + random.db), case.tau);
+    let unc = Uncertainty {
+        dj: random.dj,
+        db: b_hat - dy.B,
+    };
+
+    // Hypotheses (7)–(8) with the true M, computed here independently of the hypotheses
+    // module (explicit inverse rather than its Cholesky solves).
+    let Minv = dy.M.try_inverse().unwrap();
+    let b_pinv = pseudo_inverse(&b_hat).unwrap();
+    let (lambda_min, _) = min_eig_sym(&(j_hat * Minv * j_hat.transpose()));
+    let b1_term = min_eig_sym(&((J - j_hat) * Minv * j_hat.transpose()))
+        .0
+        .abs();
+    let b2_term = min_eig_sym(&(J * Minv * (dy.B - b_hat) * b_pinv * j_hat.transpose()))
+        .0
+        .abs();
+    let (a, b1, b2) = (
+        case.kappa * lambda_min,
+        b1_term / case.kappa,
+        b2_term / case.kappa,
+    );
+    prop_assume!(a > 0.0 && b1 + b2 < a, "(7)–(8) fail");
+
+    // (2): ‖d‖ ≤ α = ‖J_{e,xy}ᵀ‖ F_bound, by construction of F.
+    let d = dy.disturbance(&Vec2::from(case.force));
+    let alpha = J
+        .fixed_rows::<2>(0)
+        .into_owned()
+        .svd(false, false)
+        .singular_values[0]
+        * F_BOUND;
+    prop_assert!(d.norm() <= alpha * (1.0 + 1e-12));
+
+    // R of (13) from the plant with v = 0: R = J q̈(v = 0) + J̇q̇ − p̈_d + ż.
+    let paper_law: Tsm<6> = Tsm::new(Gains::paper()).unwrap();
+    let e = dy.p - p_d;
+    let e_dot = J * qd - pd_d;
+    let z_dot = paper_law.z_rate(&e, &e_dot);
+    let qdd_free = dy.acceleration(&Vec11::zeros(), &d).unwrap();
+    let r = J * qdd_free + dy.jdot_qd - pdd_d + z_dot;
+    // W must bound ‖R‖ (14). W is formula (14) with the paper's w1 = 1, w2 = 0.02 where that
+    // already bounds ‖R‖; elsewhere its construction parameter w is scaled up,
+    // (w1, w2) → k (w1, w2), to the smallest k giving W = ‖R‖. So W = max(W_(14), ‖R‖):
+    // the tightest admissible bound.
+    let w_paper = paper_law.bound(qd.norm_squared(), alpha, &z_dot, &pdd_d);
+    let w_rest = paper_law.bound(0.0, 0.0, &z_dot, &pdd_d);
+    let k = if w_paper >= r.norm() {
+        1.0
+    } else {
+        (r.norm() - w_rest) / (w_paper - w_rest) * (1.0 + 1e-12)
+    };
+    let p = Gains::paper();
+    let (gb1, gb2) = match variant {
+        Variant::GainIgnoresB => (0.0, 0.0),
+        _ => (b1, b2),
+    };
+    let gains = Gains {
+        a,
+        b1: gb1,
+        b2: gb2,
+        w1: p.w1 * k,
+        w2: p.w2 * k,
+        law: case.law,
+        ..p
+    };
+    let law = Tsm::new(gains).unwrap();
+
+    // The direction of s.
+    let input_matrix = J * Minv * dy.B * b_pinv * j_hat.transpose();
+    let raw = case.dir / case.dir.norm().max(1e-300);
+    let s_hat = if case.aim {
+        let (_, weakest) = min_eig_sym(&input_matrix);
+        let s = (weakest + raw * case.gamma).normalize();
+        if s.dot(&r) < 0.0 { -s } else { s }
+    } else {
+        raw
+    };
+    prop_assume!(s_hat.norm() > 0.5);
+    let s = s_hat * case.s_norm;
+
+    let (cl, mut x) = ClosedLoop::new(
+        model.clone(),
+        Controller::Tsm(law),
+        unc,
+        tr,
+        ForceSignal::Constant(case.force),
+        F_BOUND,
+        ThrusterMode::Bidirectional,
+        &q,
+        &qd,
+    );
+    // z of (12) such that s = ė − ė(0) + z.
+    let z = s - (e_dot - cl.e_dot0);
+    x.fixed_rows_mut::<6>(12).copy_from(&z);
+    let mut ev = cl.evaluate(case.t, &x, case.force, None).unwrap();
+    prop_assert!(
+        (ev.s - s).norm() <= 1e-9 * s.norm().max(1e-6),
+        "s {:?} vs {s:?}",
+        ev.s
+    );
+    prop_assert!(
+        ev.w_bound >= r.norm(),
+        "(14): W {} < ‖R‖ {}",
+        ev.w_bound,
+        r.norm()
+    );
+    if variant == Variant::WrongSign {
+        let held = Held {
+            u: -ev.u,
+            v_cmd: -ev.v_cmd,
+        };
+        ev = cl.evaluate(case.t, &x, case.force, Some(&held)).unwrap();
+    }
+
+    // ṡ from the true plant: s = J q̇ − ṗ_d − ė(0) + z, so ṡ = J q̈ + J̇q̇ − p̈_d + ż.
+    let qdd: Vec6 = ev.x_dot.fixed_rows::<6>(6).into();
+    let zd: Vec6 = ev.x_dot.fixed_rows::<6>(12).into();
+    let s_dot = J * qdd + dy.jdot_qd - pdd_d + zd;
+    // … and it is (13): ṡ = J M⁻¹ B B̂⁺ Ĵᵀ u + R.
+    let controlled = input_matrix * ev.u;
+    let scale = controlled.norm() + r.norm();
+    prop_assert!(
+        (s_dot - (controlled + r)).norm() <= 1e-8 * scale,
+        "(13) off by {:e} of {scale:e}",
+        (s_dot - (controlled + r)).norm()
+    );
+
+    let v_dot = s.dot(&s_dot);
+    let bound = -(p.c_prime - 1.0) * p.c0 * s.norm();
+    let tol = 1e-9 * s.norm() * scale;
+    prop_assert!(
+        v_dot <= bound + tol,
+        "V̇ = {v_dot:e} > −(c' − 1) c0 ‖s‖ = {bound:e} (‖s‖ {:e}, W {:e}, ‖R‖ {:e}, \
+         a {a:e}, b1 {b1:e}, b2 {b2:e}, c {})",
+        s.norm(),
+        ev.w_bound,
+        r.norm(),
+        law.c()
+    );
+
+    if variant == Variant::Paper {
+        // The hypotheses module agrees with this construction.
+        let h = HypothesisSample::evaluate(&cl, case.t, &x, case.force).unwrap();
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-8 * y.abs().max(1e-12);
+        prop_assert!(close(h.lambda_min, lambda_min), "{h:?}");
+        prop_assert!(
+            close(h.b1_term, b1_term) && close(h.b2_term, b2_term),
+            "{h:?}"
+        );
+        prop_assert!(close(h.r_norm, r.norm()) && close(h.alpha, alpha), "{h:?}");
+        prop_assert!(
+            close(h.d_norm, d.norm()) && close(h.w_bound, ev.w_bound),
+            "{h:?}"
+        );
+        prop_assert!(h.holds_all(), "{h:?}");
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 256, ..Config::default() })]
+
+    /// Law (20): `V̇ ≤ −(c' − 1) c0 ‖s‖` for every `‖s‖ ≥ ε`.
+    #[test]
+    fn theorem_1_lyapunov_decrease_law_20_outside_layer(c in case(Law::BoundaryLayer)) {
+        check(&c, Variant::Paper)?;
+    }
+
+    /// Law (15): `V̇ ≤ −(c' − 1) c0 ‖s‖` for every `s ≠ 0`.
+    #[test]
+    fn theorem_1_lyapunov_decrease_law_15(c in case(Law::Sign)) {
+        check(&c, Variant::Paper)?;
+    }
+}
+
+/// Runs the property on a broken law with a fixed-seed runner; returns the counterexample.
+fn search_counterexample(variant: Variant, cases: u32) -> Case {
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        max_shrink_iters: 64,
+        ..Config::default()
+    };
+    let mut runner =
+        TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    match runner.run(&case(Law::BoundaryLayer), |c| check(&c, variant)) {
+        Err(TestError::Fail(reason, c)) => {
+            // The counterexample is the mutant's fault: the real law passes there.
+            assert!(
+                check(&c, Variant::Paper).is_ok(),
+                "{:?}",
+                check(&c, Variant::Paper)
+            );
+            eprintln!("{variant:?}: {reason}");
+            c
+        }
+        Err(TestError::Abort(reason)) => panic!("search aborted: {reason}"),
+        Ok(()) => panic!("{variant:?}: no counterexample in {cases} cases"),
+    }
+}
+
+/// A test of the tests: the law with the wrong sign must violate (19).
+#[test]
+fn wrong_sign_law_violates_the_decrease() {
+    search_counterexample(Variant::WrongSign, 64);
+}
+
+/// A test of the tests: `c = c'` (ignoring `b1 + b2`) must violate (19) for some state.
+#[test]
+fn gain_ignoring_b1_b2_violates_the_decrease() {
+    let c = search_counterexample(Variant::GainIgnoresB, 1024);
+    assert!(c.s_norm >= Gains::paper().eps);
+}
