@@ -90,6 +90,20 @@ fn main() {
         if est.a >= g.a { "holds" } else { "FAILS" }
     );
 
+    // Why: rows 4–5 of J are (x_c, y_c), so λ_min(J M⁻¹ Jᵀ) ≤ (M⁻¹)_{x_c x_c}, the
+    // spacecraft's acceleration per newton on its centre — about 1/(58.7 kg + arm).
+    let m_inv = cl
+        .model
+        .evaluate(&est.q, &Vec6::zeros())
+        .M
+        .try_inverse()
+        .unwrap();
+    println!(
+        "   there (M⁻¹)_{{x_c x_c}} = {:.6e}, (M⁻¹)_{{y_c y_c}} = {:.6e} [1/kg] bound λ_min from above",
+        m_inv[(0, 0)],
+        m_inv[(1, 1)]
+    );
+
     // 2. (7)–(8) on the trajectory for the run's ΔJ, ΔB.
     let configs = configurations_along(&cl.model, &cl.trajectory, &q0, &times).unwrap();
     let st = static_report(&cl, &configs);

@@ -605,6 +605,28 @@ mod tests {
         assert_eq!(at_min, est.a);
     }
 
+    /// The paper's `a = 0.1` of (7) cannot hold even with the exact model: rows 4–5 of `J`
+    /// are `(x_c, y_c)`, so `λ_min(J M⁻¹ Jᵀ) ≤ (M⁻¹)_{x_c x_c}`, about the inverse mass of
+    /// the spacecraft with its arm.
+    #[test]
+    fn paper_a_exceeds_nominal_lambda_min_on_the_trajectory() {
+        let model = Model::new(Params::default()).unwrap();
+        let tr = PaperTrajectory::default();
+        let ts = times(50, 25.0);
+        let est = estimate_a(&model, &tr, &q0(), &ts).unwrap();
+        for (_, q) in configurations_along(&model, &tr, &q0(), &ts).unwrap() {
+            let m_inv = model.evaluate(&q, &Vec6::zeros()).M.try_inverse().unwrap();
+            assert!(
+                est.a <= m_inv[(0, 0)] * (1.0 + 1e-12),
+                "{est:?} {}",
+                m_inv[(0, 0)]
+            );
+        }
+        let total_mass = 58.7 + 2.82 + 2.82 + 4.64;
+        assert!(est.a_max < 2.0 / total_mass, "{est:?}");
+        assert!(est.a < Gains::paper().a, "{est:?}");
+    }
+
     #[test]
     fn drift_r_is_the_rate_of_s_without_control() {
         // (13) with u = 0: ṡ = R. ṡ from central differences of s(t) = ė − ė(0) + z along
