@@ -99,7 +99,8 @@ fn main() {
         .try_inverse()
         .unwrap();
     println!(
-        "   there (M⁻¹)_{{x_c x_c}} = {:.6e}, (M⁻¹)_{{y_c y_c}} = {:.6e} [1/kg] bound λ_min from above",
+        "   there (M⁻¹)_{{x_c x_c}} = {:.6e}, (M⁻¹)_{{y_c y_c}} = {:.6e} [1/kg] \
+         bound λ_min from above",
         m_inv[(0, 0)],
         m_inv[(1, 1)]
     );

@@ -732,6 +732,13 @@ mod tests {
         assert_eq!(r.first_failure.eq2, Some(0.5));
         assert!(!r.hypotheses_hold);
         assert!(r.d_over_alpha_max > 1.0);
+        // Decimated: samples at the first steps at or after 0, 0.1, 0.2 s.
+        let mut dec = HypothesisChecker::new(&cl).unwrap().with_interval(0.1);
+        for k in 0..10 {
+            let ev = cl.evaluate(k as f64 * 0.03, &x, [0.3, 0.5], None).unwrap();
+            assert!(dec.observe(&ev).is_continue());
+        }
+        assert_eq!(dec.report().samples, 3);
         // A baseline controller has no Theorem 1.
         let pd = ClosedLoop {
             controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },

@@ -11,12 +11,14 @@
 //! (26) — `q = q_d(t) + δq`, `q̇ = J⁻¹ṗ_d + δq̇`, offsets from 1e-6 to 1 —, a model error
 //! `ΔJ, ΔB ~ σ N(0, 1)` with `σ ∈ [1e-6, 5e-4]`, in half of the cases with a structured part
 //! of `ΔB` that weakens the actuators along the weakest task direction (see
-//! [`structured_b_hat`]; random errors of this size barely move `λ_min(sym J M⁻¹ B B̂⁺ Ĵᵀ)`
-//! below `λ_min(Ĵ M⁻¹ Ĵᵀ)`, so they alone cannot tell `c` from `c'`), an end-effector force `‖F‖ ≤ F_bound`
-//! (so `‖d‖ = ‖J_{e,xy}ᵀ F‖ ≤ α`, (2)), and a sliding vector `s` (through the integral `z`
-//! of (12)). The gains `a`, `b1`, `b2` are built from the case itself — `a = κ λ_min`,
-//! `b_i = b_i-term / κ`, `κ ∈ [0.5, 1)` — and the case is rejected unless (8) holds. The
-//! paper's `σ = 0.1` is far outside this range: see `examples/check_paper.rs`.
+//! [`structured_b_hat`]: random errors of this size barely move
+//! `λ_min(sym J M⁻¹ B B̂⁺ Ĵᵀ)` below `λ_min(Ĵ M⁻¹ Ĵᵀ)`, so they alone cannot tell `c` from
+//! `c'`), an end-effector force `‖F‖ ≤ F_bound` (so `‖d‖ = ‖J_{e,xy}ᵀ F‖ ≤ α`, (2)), and a
+//! sliding vector `s` (through the integral `z` of (12)). The gains `a`, `b1`, `b2` are built
+//! from the case itself — `a = κ λ_min`, `b_i = b_i-term / κ`, `κ ∈ [0.5, 1)` — and the case
+//! is rejected unless (8) holds. `W = max(W_(14), ‖R‖)`, obtained by scaling the construction
+//! parameter `w` of (14) where the paper's `w1 = 1`, `w2 = 0.02` fall short (see [`check`]).
+//! The paper's `σ = 0.1` is far outside this range: see `examples/check_paper.rs`.
 //!
 //! Half of the cases aim `s` at the weakest direction of the closed-loop input matrix
 //! `J M⁻¹ B B̂⁺ Ĵᵀ` of (13), signed so that `R` pushes outward: there `V̇` is closest to its
@@ -85,10 +87,6 @@ fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
     (lo.log10()..hi.log10()).prop_map(|e| 10f64.powf(e))
 }
 
-fn vec6(scale: f64) -> Vec6 {
-    Vec6::repeat(scale)
-}
-
 prop_compose! {
     /// Cases for `law`: `‖s‖ ∈ [ε, 10]` for (20) (the claim's region), `[1e-8, 10]` for (15).
     fn case(law: Law)(
@@ -115,7 +113,7 @@ prop_compose! {
         Case {
             law,
             t,
-            dq: Vec6::from(dq).component_mul(&vec6(dq_scale)),
+            dq: Vec6::from(dq) * dq_scale,
             dqd: Vec6::from(dqd) * dqd_scale,
             force: [f.x, f.y],
             sigma,
