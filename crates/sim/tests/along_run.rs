@@ -61,15 +61,19 @@ fn run(cl: &ClosedLoop, x0: &State, checker: &mut HypothesisChecker<'_>) -> Vec<
 }
 
 /// Largest `‖s_{k+1}‖ − ‖s_k‖ + rate (t_{k+1} − t_k)` over consecutive steps outside the
-/// layer (≤ 0 if `‖s‖` falls at least at `rate`), and the first time `‖s‖ < ε`.
+/// layer (≤ 0 if `‖s‖` falls at least at `rate`), and the first time `‖s‖ < ε`. Panics
+/// unless at least 10 step pairs lie outside the layer (else the check says little).
 fn decrease_and_reaching(trace: &[(f64, f64)], eps: f64, rate: f64) -> (f64, Option<f64>) {
     let mut worst = f64::NEG_INFINITY;
+    let mut pairs = 0;
     for w in trace.windows(2) {
         let ((t0, s0), (t1, s1)) = (w[0], w[1]);
         if s0 >= eps && s1 >= eps {
             worst = worst.max(s1 - s0 + rate * (t1 - t0));
+            pairs += 1;
         }
     }
+    assert!(pairs >= 10, "only {pairs} steps outside the layer");
     let reach = trace.iter().find(|(_, s)| *s < eps).map(|(t, _)| *t);
     (worst, reach)
 }
