@@ -3,6 +3,7 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
+mod check;
 mod compare;
 mod converge;
 mod error;
@@ -161,6 +162,27 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Evaluate Theorem 1's hypotheses (7), (8), (14), (2) along a run; check.csv, check.json, figure.
+    #[command(after_help = EXIT_CODES)]
+    Check {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Also estimate a as the paper suggests (solve f(q) = p_d(t), nominal J and M).
+        #[arg(long)]
+        estimate_a: bool,
+        /// Check Monte Carlo run N (its force and model error).
+        #[arg(long, default_value_t = 0)]
+        run: u64,
+        /// Output directory (default: `runs/<name>-check/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a key with a TOML value.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Overwrite a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+    },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
     Model {
@@ -252,6 +274,14 @@ fn main() -> ExitCode {
             set,
             force,
         } => cmd_tune(&scenario, samples, seeds, grid, out.as_deref(), &set, force),
+        Command::Check {
+            scenario,
+            estimate_a,
+            run,
+            out,
+            set,
+            force,
+        } => cmd_check(&scenario, estimate_a, run, out.as_deref(), &set, force),
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -476,6 +506,36 @@ fn cmd_tune(
         Err(message) => Failure {
             code: EXIT_OTHER,
             message: format!("error: {message}"),
+        },
+    })
+}
+
+fn cmd_check(
+    path: &Path,
+    estimate_a: bool,
+    run_index: u64,
+    out: Option<&Path>,
+    set: &[String],
+    force: bool,
+) -> Result<(), Failure> {
+    let scenario = Scenario::load(path, set)?;
+    check::applicable(&scenario)?;
+    let dir = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| output::default_dir(&format!("{}-check", scenario.name)));
+    output::prepare_dir(&dir, force)?;
+    check::run(&scenario, &base_dir(path), run_index, estimate_a, &dir).map_err(|e| match e {
+        check::CheckError::Input(e) => e.into(),
+        check::CheckError::Numerical(m) => Failure {
+            code: EXIT_NUMERICAL,
+            message: format!(
+                "error: numerical failure: {m}; outputs up to it in {}",
+                dir.display()
+            ),
+        },
+        check::CheckError::Other(m) => Failure {
+            code: EXIT_OTHER,
+            message: format!("error: {m}"),
         },
     })
 }

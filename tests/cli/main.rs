@@ -1,5 +1,6 @@
 //! End-to-end tests of the `spacemanip` binary.
 
+mod check;
 mod common;
 mod compare;
 mod converge;
