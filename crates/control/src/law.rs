@@ -337,7 +337,7 @@ pub fn allocate<const N: usize, const M: usize>(
     u: &SVector<f64, N>,
 ) -> Result<SVector<f64, M>, Error> {
     let y = j_hat.tr_mul(u);
-    let chol = gram_cholesky(b_hat)?;
+    let chol = GramCholesky::new(b_hat)?;
     Ok(b_hat.tr_mul(&chol.solve(&y)))
 }
 
@@ -348,30 +348,98 @@ pub fn allocate<const N: usize, const M: usize>(
 pub fn pseudo_inverse<const N: usize, const M: usize>(
     b_hat: &SMatrix<f64, N, M>,
 ) -> Result<SMatrix<f64, M, N>, Error> {
-    let chol = gram_cholesky(b_hat)?;
-    Ok(b_hat.transpose() * chol.inverse())
+    let chol = GramCholesky::new(b_hat)?;
+    let mut inv = SMatrix::<f64, N, N>::zeros();
+    for c in 0..N {
+        let mut e = SVector::<f64, N>::zeros();
+        e[c] = 1.0;
+        inv.set_column(c, &chol.solve(&e));
+    }
+    Ok(b_hat.transpose() * inv)
 }
 
-fn gram_cholesky<const N: usize, const M: usize>(
-    b_hat: &SMatrix<f64, N, M>,
-) -> Result<nalgebra::Cholesky<f64, nalgebra::Const<N>>, Error> {
-    let gram = b_hat * b_hat.transpose();
-    let chol = gram.cholesky().ok_or(Error::RankDeficient {
-        ratio: 0.0,
-        tol: RANK_TOL,
-    })?;
-    let diag = chol.l_dirty().diagonal();
-    let (lo, hi) = diag.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &d| {
-        (lo.min(d * d), hi.max(d * d))
-    });
-    let ratio = lo / hi;
-    if !(ratio > RANK_TOL) {
-        return Err(Error::RankDeficient {
-            ratio,
-            tol: RANK_TOL,
-        });
+/// Cholesky factor `L` of the Gram matrix `B̂B̂ᵀ = L Lᵀ`, with the reciprocal pivots.
+///
+/// Only the lower triangle of the symmetric `B̂B̂ᵀ` is formed (`N(N+1)/2` dot products of
+/// rows of `B̂`), and the factorisation is written out on arrays: on the 6×11 hot path
+/// this is several times cheaper than a full product and a general factorisation.
+struct GramCholesky<const N: usize> {
+    l: [[f64; N]; N],
+    inv_diag: [f64; N],
+}
+
+impl<const N: usize> GramCholesky<N> {
+    /// # Errors
+    /// [`Error::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its squared pivots
+    /// span more than twelve orders of magnitude.
+    fn new<const M: usize>(b_hat: &SMatrix<f64, N, M>) -> Result<Self, Error> {
+        let mut g = [[0.0; N]; N];
+        for i in 0..N {
+            for j in 0..=i {
+                let mut acc = 0.0;
+                for k in 0..M {
+                    acc += b_hat[(i, k)] * b_hat[(j, k)];
+                }
+                g[i][j] = acc;
+            }
+        }
+        let mut l = [[0.0; N]; N];
+        let mut inv_diag = [0.0; N];
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for j in 0..N {
+            let mut d = g[j][j];
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            if !(d > 0.0) {
+                return Err(Error::RankDeficient {
+                    ratio: 0.0,
+                    tol: RANK_TOL,
+                });
+            }
+            // d is the squared pivot L_jj².
+            lo = lo.min(d);
+            hi = hi.max(d);
+            let ljj = d.sqrt();
+            l[j][j] = ljj;
+            inv_diag[j] = 1.0 / ljj;
+            for i in j + 1..N {
+                let mut acc = g[i][j];
+                for k in 0..j {
+                    acc -= l[i][k] * l[j][k];
+                }
+                l[i][j] = acc * inv_diag[j];
+            }
+        }
+        let ratio = lo / hi;
+        if !(ratio > RANK_TOL) {
+            return Err(Error::RankDeficient {
+                ratio,
+                tol: RANK_TOL,
+            });
+        }
+        Ok(Self { l, inv_diag })
     }
-    Ok(chol)
+
+    /// `(B̂B̂ᵀ)⁻¹ y` by forward and back substitution.
+    fn solve(&self, y: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut x = [0.0; N];
+        for i in 0..N {
+            let mut acc = y[i];
+            for k in 0..i {
+                acc -= self.l[i][k] * x[k];
+            }
+            x[i] = acc * self.inv_diag[i];
+        }
+        for i in (0..N).rev() {
+            let mut acc = x[i];
+            for k in i + 1..N {
+                acc -= self.l[k][i] * x[k];
+            }
+            x[i] = acc * self.inv_diag[i];
+        }
+        SVector::from(x)
+    }
 }
 
 #[cfg(test)]
@@ -461,6 +529,22 @@ mod tests {
         bad(Gains { eps: -1.0, ..p }, "eps");
         bad(Gains { alpha1: 1.0, ..p }, "alpha1");
         bad(Gains { c0: f64::NAN, ..p }, "c0");
+    }
+
+    #[test]
+    fn allocate_matches_the_normal_equations_solved_by_nalgebra() {
+        let b = SMatrix::<f64, 6, 11>::from_fn(|r, c| {
+            (((r * 11 + c) * (r * 11 + c)) as f64 * 0.73).sin()
+        });
+        let j = SMatrix::<f64, 6, 6>::from_fn(|r, c| ((r * 6 + c) as f64 * 0.29).cos());
+        let u = SVector::<f64, 6>::from_fn(|r, _| r as f64 - 2.0);
+        let v = allocate(&b, &j, &u).unwrap();
+        let want = b.transpose()
+            * (b * b.transpose())
+                .cholesky()
+                .unwrap()
+                .solve(&(j.transpose() * u));
+        assert_relative_eq!(v, want, epsilon = 1e-12);
     }
 
     #[test]

@@ -17,7 +17,7 @@
 //!
 //! # Algorithm
 //! Closed form, written as a sum over the four rigid bodies: each body's centre-of-mass
-//! Jacobian `J_b` (2×6) is assembled column by column from perpendiculars of the lever arms
+//! Jacobian `J_b` (2×6) has, column by column, perpendiculars of the lever arms
 //! (`∂r/∂θ = (r − c)^⊥`, `∂r/∂y_j = (r − joint_j)^⊥`), then
 //! `M = Σ_b m_b J_bᵀ J_b + I_b j_ω j_ωᵀ` and `C q̇ = Σ_b m_b J_bᵀ (J̇_b q̇)`, where
 //! `J̇_b q̇ = −Σ_k φ̇_k² d_k` sums the centripetal terms of the segments `d_k` leading to
@@ -80,7 +80,7 @@ impl Dynamics {
     /// Returns `None` if the Cholesky factorisation of `M` fails (M not positive definite).
     pub fn acceleration(&self, v: &Vec11, d: &Vec6) -> Option<Vec6> {
         let rhs = self.B * v + d - self.c_qd;
-        self.M.cholesky().map(|chol| chol.solve(&rhs))
+        math::cholesky_solve(&self.M, &rhs)
     }
 }
 
@@ -113,6 +113,8 @@ pub struct Points {
 struct Geometry {
     /// Absolute angles `(θ, φ1, φ2, φ3)`.
     angles: [f64; 4],
+    /// `(sin θ, cos θ)`.
+    sin_cos: (f64, f64),
     /// Mount vector `R(θ)(p1, p2)`.
     mount: Vec2,
     /// Link direction unit vectors `u(φ_i)`.
@@ -177,24 +179,13 @@ impl Model {
         }
         Geometry {
             angles,
+            sin_cos: (s0, c0),
             mount,
             dirs,
             joints,
             coms,
             tip,
         }
-    }
-
-    /// Jacobian (2×6) of a point `r` (relative to the centre) fixed to link `body` (1..=3).
-    fn point_jacobian(g: &Geometry, r: Vec2, body: usize) -> Mat2x6 {
-        let mut jac = Mat2x6::zeros();
-        jac[(0, 0)] = 1.0;
-        jac[(1, 1)] = 1.0;
-        jac.set_column(2, &perp(r));
-        for j in 0..body {
-            jac.set_column(3 + j, &perp(r - g.joints[j]));
-        }
-        jac
     }
 
     /// `J̇ q̇` (2) of a point `r` (relative to the centre) fixed to link `body` (1..=3):
@@ -218,35 +209,67 @@ impl Model {
     /// Evaluates `M`, `C q̇`, `p`, `J`, `J̇ q̇` and `B` at `(q, q̇)` in one pass.
     ///
     /// `q` `[m, m, rad, rad, rad, rad]`, `q̇` in the matching rates.
+    ///
+    /// The body Jacobians are not formed: column `2 + i` of body `k`'s Jacobian is the
+    /// perpendicular of a lever arm `a_i` (`a_0 = r − c`, `a_{j+1} = r − joint_j`), and
+    /// perpendiculars preserve dot products, so `M_{2+i, 2+l} += m_k a_i·a_l`,
+    /// `M_{0, 2+i} += −m_k a_{i,y}`, `M_{1, 2+i} += m_k a_{i,x}`, and the Coriolis column
+    /// `(J_bᵀ J̇_b q̇)_{2+i} = a_i × J̇_b q̇`. Only the upper triangle is accumulated; the
+    /// lower one is mirrored. The attitude's `sin_cos` is shared with `B(q)`.
     #[allow(non_snake_case)] // M, J, B are the paper's names.
     pub fn evaluate(&self, q: &Vec6, qd: &Vec6) -> Dynamics {
         let p = &self.params;
         let g = self.geometry(q);
         let w = Self::angular_rates(qd);
+        let cross = |a: Vec2, b: Vec2| a.x * b.y - a.y * b.x;
 
         // Spacecraft: translational mass on (x_c, y_c), rotational inertia on θ.
         let mut M = Mat6::zeros();
-        M[(0, 0)] = p.m0;
-        M[(1, 1)] = p.m0;
+        let m_total = p.m0 + p.m[0] + p.m[1] + p.m[2];
+        M[(0, 0)] = m_total;
+        M[(1, 1)] = m_total;
         M[(2, 2)] = p.i0;
         let mut c_qd = Vec6::zeros();
         for k in 0..3 {
             let body = k + 1;
-            let jac = Self::point_jacobian(&g, g.coms[k], body);
-            M += jac.tr_mul(&jac) * p.m[k];
-            // Angular Jacobian (0, 0, 1, 1.., 0..): adds I_k on the block [2..=2+body]².
-            for r in 2..=2 + body {
-                for c in 2..=2 + body {
-                    M[(r, c)] += p.i[k];
-                }
+            let mk = p.m[k];
+            let r = g.coms[k];
+            // Lever arms of the columns 2..=2+body.
+            let mut arm = [r; 4];
+            for j in 0..body {
+                arm[j + 1] = r - g.joints[j];
             }
-            let bias = self.point_bias(&g, &w, g.coms[k], body);
-            c_qd += jac.tr_mul(&bias) * p.m[k];
+            let bias = self.point_bias(&g, &w, r, body);
+            c_qd[0] += mk * bias.x;
+            c_qd[1] += mk * bias.y;
+            for i in 0..=body {
+                let a = arm[i];
+                M[(0, 2 + i)] -= mk * a.y;
+                M[(1, 2 + i)] += mk * a.x;
+                // Angular Jacobian (0, 0, 1, 1.., 0..): adds I_k on the block [2..=2+body]².
+                for l in i..=body {
+                    M[(2 + i, 2 + l)] += mk * a.dot(&arm[l]) + p.i[k];
+                }
+                c_qd[2 + i] += mk * cross(a, bias);
+            }
+        }
+        for r in 1..6 {
+            for c in 0..r {
+                M[(r, c)] = M[(c, r)];
+            }
         }
 
-        let jac_e = Self::point_jacobian(&g, g.tip, 3);
         let mut J = Mat6::zeros();
-        J.fixed_rows_mut::<2>(0).copy_from(&jac_e);
+        J[(0, 0)] = 1.0;
+        J[(1, 1)] = 1.0;
+        let tip_arm = |a: Vec2, col: usize, J: &mut Mat6| {
+            J[(0, col)] = -a.y;
+            J[(1, col)] = a.x;
+        };
+        tip_arm(g.tip, 2, &mut J);
+        for j in 0..3 {
+            tip_arm(g.tip - g.joints[j], 3 + j, &mut J);
+        }
         for c in 2..6 {
             J[(2, c)] = 1.0;
         }
@@ -272,7 +295,7 @@ impl Model {
             p: pos,
             J,
             jdot_qd,
-            B: self.control_matrix(q),
+            B: self.control_matrix_sc(g.sin_cos),
         }
     }
 
@@ -291,11 +314,33 @@ impl Model {
     /// Control matrix (25), read as
     /// `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0_{3×3}], [0_{3×8}, I3]]` (SPEC).
     pub fn control_matrix(&self, q: &Vec6) -> Mat6x11 {
+        self.control_matrix_sc(q[2].sin_cos())
+    }
+
+    /// [`Model::control_matrix`] from `(sin θ, cos θ)`: the rotated force rows are written
+    /// out from the sign pattern of `B_spacecraft` instead of a 3×3 by 3×8 product.
+    fn control_matrix_sc(&self, (s, c): (f64, f64)) -> Mat6x11 {
+        let w = self.params.thruster_arm;
+        // Body-frame columns (f_x, f_y) of the eight thrusters, eq. (25).
+        const F: [(f64, f64); 8] = [
+            (-1.0, 0.0),
+            (0.0, -1.0),
+            (0.0, -1.0),
+            (1.0, 0.0),
+            (1.0, 0.0),
+            (0.0, 1.0),
+            (0.0, 1.0),
+            (-1.0, 0.0),
+        ];
         let mut b = Mat6x11::zeros();
-        b.fixed_view_mut::<3, 8>(0, 0)
-            .copy_from(&(body_rotation(q[2]) * self.thruster_matrix()));
-        b.fixed_view_mut::<3, 3>(3, 8)
-            .copy_from(&Matrix3::identity());
+        for (j, &(fx, fy)) in F.iter().enumerate() {
+            b[(0, j)] = c * fx - s * fy;
+            b[(1, j)] = s * fx + c * fy;
+            b[(2, j)] = if j % 2 == 0 { w } else { -w };
+        }
+        b[(3, 8)] = 1.0;
+        b[(4, 9)] = 1.0;
+        b[(5, 10)] = 1.0;
         b
     }
 
@@ -390,3 +435,27 @@ pub fn body_rotation(theta: f64) -> Matrix3<f64> {
 /// The eight thruster columns of `B_spacecraft` form four opposite pairs `(i, j)` with
 /// `b_i = −b_j` (0-based): a push-only thruster pair can produce either sign of its force.
 pub const THRUSTER_PAIRS: [(usize, usize); 4] = [(0, 3), (1, 6), (2, 5), (4, 7)];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The written-out `B(q)` equals the product form of eq. (25) (SPEC reading).
+    #[test]
+    fn control_matrix_equals_the_block_product_of_eq_25() {
+        let model = Model::new(Params::default()).unwrap();
+        for theta in [-2.5, -0.3, 0.0, 1.1, 3.0] {
+            let q = Vec6::new(0.1, -0.2, theta, 0.3, -0.4, 0.5);
+            let mut want = Mat6x11::zeros();
+            want.fixed_view_mut::<3, 8>(0, 0)
+                .copy_from(&(body_rotation(theta) * model.thruster_matrix()));
+            want.fixed_view_mut::<3, 3>(3, 8)
+                .copy_from(&Matrix3::identity());
+            assert!((model.control_matrix(&q) - want).amax() < 1e-15);
+            assert_eq!(
+                model.evaluate(&q, &Vec6::zeros()).B,
+                model.control_matrix(&q)
+            );
+        }
+    }
+}

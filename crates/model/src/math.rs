@@ -19,3 +19,71 @@ pub type Mat6 = SMatrix<f64, N, N>;
 pub type Mat6x11 = SMatrix<f64, N, M>;
 /// A `2 × n` point Jacobian.
 pub type Mat2x6 = SMatrix<f64, 2, N>;
+
+/// Solves `A x = b` for a symmetric positive definite `A` (only its lower triangle is read)
+/// by an unrolled Cholesky factorisation `A = L Lᵀ`; `None` if a pivot is not `> 0`
+/// (including NaN). For the small fixed sizes of the hot path this is several times
+/// cheaper than the general factorisation object.
+pub fn cholesky_solve<const K: usize>(
+    a: &SMatrix<f64, K, K>,
+    b: &SVector<f64, K>,
+) -> Option<SVector<f64, K>> {
+    let mut l = [[0.0; K]; K];
+    let mut inv_diag = [0.0; K];
+    for j in 0..K {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        inv_diag[j] = 1.0 / ljj;
+        l[j][j] = ljj;
+        for i in j + 1..K {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s * inv_diag[j];
+        }
+    }
+    // L y = b, then Lᵀ x = y.
+    let mut x = [0.0; K];
+    for i in 0..K {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * x[k];
+        }
+        x[i] = s * inv_diag[i];
+    }
+    for i in (0..K).rev() {
+        let mut s = x[i];
+        for k in i + 1..K {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s * inv_diag[i];
+    }
+    Some(SVector::from(x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solve_matches_nalgebra_and_rejects_indefinite() {
+        let r = Mat6::from_fn(|i, j| ((i * 7 + j * 3) as f64 * 0.61).sin());
+        let a = r * r.transpose() + Mat6::identity() * 0.1;
+        let b = Vec6::from_fn(|i, _| i as f64 - 2.5);
+        let x = cholesky_solve(&a, &b).unwrap();
+        let want = a.cholesky().unwrap().solve(&b);
+        assert!((x - want).amax() < 1e-12 * want.amax(), "{x} vs {want}");
+        assert!((a * x - b).amax() < 1e-12);
+        let mut indefinite = a;
+        indefinite[(3, 3)] = -1.0;
+        assert!(cholesky_solve(&indefinite, &b).is_none());
+        assert!(cholesky_solve(&(a * f64::NAN), &b).is_none());
+    }
+}

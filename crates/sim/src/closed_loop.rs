@@ -133,6 +133,20 @@ pub struct Held {
     pub v_cmd: Vec11,
 }
 
+/// What one pass through the loop computes (see [`ClosedLoop::evaluate`]).
+struct Core {
+    x_dot: State,
+    e: Vec6,
+    e_dot: Vec6,
+    alpha: f64,
+    s: Vec6,
+    w_bound: f64,
+    u: Vec6,
+    v_cmd: Vec11,
+    v_applied: Vec11,
+    dy: Dynamics,
+}
+
 /// The closed loop. Immutable: share one between threads; the state is a [`State`] value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClosedLoop {
@@ -260,19 +274,9 @@ impl ClosedLoop {
         }
     }
 
-    /// Evaluates the closed loop at `(t, x)` with the end-effector force `force` `[N]`;
-    /// `held` replaces the law's `u`, `v` by a zero-order-held value (ż stays continuous).
-    ///
-    /// # Errors
-    /// [`Error::MassMatrixNotPositiveDefinite`], [`Error::Control`], or
-    /// [`Error::NonFinite`] if the derivative is not finite.
-    pub fn evaluate(
-        &self,
-        t: f64,
-        x: &State,
-        force: [f64; 2],
-        held: Option<&Held>,
-    ) -> Result<Eval, Error> {
+    /// The shared part of [`ClosedLoop::evaluate`] and [`ClosedLoop::rhs`]: plant, law,
+    /// post-processing and `ẋ`, without the diagnostics only an observer needs.
+    fn core(&self, t: f64, x: &State, force: [f64; 2], held: Option<&Held>) -> Result<Core, Error> {
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let dy = self.model.evaluate(&q, &qd);
@@ -301,25 +305,54 @@ impl ClosedLoop {
                 state: Self::state_vec(x),
             });
         }
-        Ok(Eval {
-            t,
-            x: *x,
+        Ok(Core {
             x_dot,
             e: input.e,
             e_dot: input.e_dot,
+            alpha: input.alpha,
             s,
             w_bound,
             u,
             v_cmd,
             v_applied,
-            force,
-            alpha: input.alpha,
-            wrench_mismatch: (dy.B * (v_applied - v_cmd)).norm(),
-            p: dy.p,
+            dy,
         })
     }
 
-    /// The state derivative `ẋ = f(t, x)` with the force held at `force`.
+    /// Evaluates the closed loop at `(t, x)` with the end-effector force `force` `[N]`;
+    /// `held` replaces the law's `u`, `v` by a zero-order-held value (ż stays continuous).
+    ///
+    /// # Errors
+    /// [`Error::MassMatrixNotPositiveDefinite`], [`Error::Control`], or
+    /// [`Error::NonFinite`] if the derivative is not finite.
+    pub fn evaluate(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<Eval, Error> {
+        let c = self.core(t, x, force, held)?;
+        Ok(Eval {
+            t,
+            x: *x,
+            x_dot: c.x_dot,
+            e: c.e,
+            e_dot: c.e_dot,
+            s: c.s,
+            w_bound: c.w_bound,
+            u: c.u,
+            v_cmd: c.v_cmd,
+            v_applied: c.v_applied,
+            force,
+            alpha: c.alpha,
+            wrench_mismatch: (c.dy.B * (c.v_applied - c.v_cmd)).norm(),
+            p: c.dy.p,
+        })
+    }
+
+    /// The state derivative `ẋ = f(t, x)` with the force held at `force`: the `x_dot` of
+    /// [`ClosedLoop::evaluate`], bit for bit, without the observer's diagnostics.
     ///
     /// # Errors
     /// As [`ClosedLoop::evaluate`].
@@ -330,7 +363,7 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<State, Error> {
-        self.evaluate(t, x, force, held).map(|e| e.x_dot)
+        self.core(t, x, force, held).map(|c| c.x_dot)
     }
 
     /// Checks what a fast right-hand side does not: `Ĵ` non-singular (hypothesis (7)) and a
