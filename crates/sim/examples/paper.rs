@@ -1,7 +1,7 @@
 //! The paper's scenario through the library API alone (no TOML, no files): seeded force and
 //! model error, then ‖e‖ at 1, 3, 10, 25 s and the thrust range.
 //!
-//! `cargo run --release -p spacemanip-sim --example paper -- [rk4 DT | ros2 RTOL ATOL]`
+//! `cargo run --release -p spacemanip-sim --example paper -- [rk4 DT | ros2 RTOL ATOL [H_MAX [JACOBIAN_REUSE]]]`
 
 use rand::SeedableRng;
 use spacemanip_control::{Gains, Tsm, Uncertainty};
@@ -19,9 +19,11 @@ fn main() {
         _ => Method::Rosenbrock {
             rtol: args.get(1).map_or(1e-6, |s| s.parse().expect("rtol")),
             atol: args.get(2).map_or(1e-10, |s| s.parse().expect("atol")),
-            h_max: 1e-3,
+            h_max: args.get(3).map_or(1e-3, |s| s.parse().expect("h_max")),
             control_dt: None,
-            jacobian_reuse: 8,
+            jacobian_reuse: args
+                .get(4)
+                .map_or(8, |s| s.parse().expect("jacobian_reuse")),
         },
     };
     let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));
@@ -62,6 +64,7 @@ fn main() {
             st.rejected,
             st.rhs_evaluations,
             st.jacobians,
+            st.factorisations,
             st.lambda_max,
             st.dt_stable
         ))

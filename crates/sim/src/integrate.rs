@@ -5,24 +5,27 @@
 //!   (zero-order hold). Explicit: stable only for `dt ≲ 2.785/|λ_max|`; the
 //!   [`StabilityGuard`] estimates `λ_max` from the closed loop's Jacobian and refuses or
 //!   flags a step outside the stability region.
-//! - [`Method::Rosenbrock`]: the L-stable two-stage Rosenbrock–W method ROS2 (Verwer, Spee,
-//!   Blom & Hundsdorfer 1999, `γ = 1 + 1/√2`, order 2 for any Jacobian approximation) with an
-//!   embedded first-order solution for error control. It steps exactly onto every
-//!   breakpoint of the force grid and of the control grid, so the piecewise-constant inputs
-//!   never jump inside a step, and reuses its finite-difference Jacobian across steps.
+//! - [`Method::Rosenbrock`]: the L-stable, stiffly accurate four-stage Rosenbrock–W method
+//!   ROS34PW2 (Rang & Angermann 2005, order 3 for any Jacobian approximation) with an
+//!   embedded second-order solution for error control ([`Ros34pw2`]). It steps exactly
+//!   onto every breakpoint of the force grid and of the control grid, so the
+//!   piecewise-constant inputs never jump inside a step, splitting a cell into `n` equal
+//!   steps that share one factorisation of the iteration matrix; it reuses its
+//!   finite-difference Jacobian across steps and filters its error estimate through
+//!   `(I − γhW)⁻¹`, so that the fast transient after each force jump (which the L-stable
+//!   solution damps) does not drive the step size.
 //!
 //! Every accepted state is handed to an [`Observer`] together with its full [`Eval`], which
 //! the integrator computes anyway as its first stage (no extra right-hand-side evaluation).
 
 use std::ops::ControlFlow;
 
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 
 use crate::Error;
 use crate::closed_loop::{ClosedLoop, Eval, Held, STATE_DIM, State};
 
 type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
-type Lu = nalgebra::LU<f64, nalgebra::Const<STATE_DIM>, nalgebra::Const<STATE_DIM>>;
 
 /// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
 pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
@@ -477,47 +480,202 @@ const W_BHAT: [f64; 4] = [
     2.179_332_607_542_295_0e-1,
 ];
 
-/// One ROS34PW2 step of size `h` from `(t, x)`: the new state and the error estimate.
-fn ros34pw2_stages(
-    cl: &ClosedLoop,
-    t: f64,
-    x: &State,
-    f0: &State,
-    f_t: &State,
-    h: f64,
-    force: [f64; 2],
-    held: Option<&Held>,
-    jac: &Jac,
-    solve: &dyn Fn(&State) -> Result<State, Error>,
-    stats: &mut Stats,
-) -> Result<(State, State), Error> {
-    let mut k = [State::zeros(); 4];
-    for i in 0..4 {
-        let mut xi = *x;
-        let mut gsum = State::zeros();
-        let (mut c, mut gamma_i) = (0.0, W_GAMMA);
-        for j in 0..i {
-            xi += k[j] * W_A[i][j];
-            gsum += k[j] * W_G[i][j];
-            c += W_A[i][j];
-            gamma_i += W_G[i][j];
+/// The result of one [`Ros34pw2::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RosStep<const D: usize> {
+    /// The third-order solution `x₁ = x + Σ b_i k_i`.
+    pub x: SVector<f64, D>,
+    /// The filtered embedded error estimate `(I − γhW)⁻¹ Σ (b_i − b̂_i) k_i`: `O(h³)` on
+    /// the non-stiff components, damped by `1/(γh|λ|)` on the stiff ones.
+    pub error: SVector<f64, D>,
+}
+
+/// LU factorisation with partial pivoting `P A = L U` of a small dense matrix, written out
+/// on arrays (row-major, `L` unit lower and `U` in place). `solve` returns `None` if a
+/// pivot is zero or not finite.
+#[derive(Debug, Clone)]
+struct DenseLu<const D: usize> {
+    lu: [[f64; D]; D],
+    perm: [usize; D],
+    singular: bool,
+}
+
+impl<const D: usize> DenseLu<D> {
+    fn new(a: &SMatrix<f64, D, D>) -> Self {
+        let mut lu = [[0.0; D]; D];
+        for r in 0..D {
+            for c in 0..D {
+                lu[r][c] = a[(r, c)];
+            }
         }
-        let fi = if i == 0 {
-            *f0
-        } else {
-            stats.rhs_evaluations += 1;
-            cl.rhs(t + c * h, &xi, force, held)?
+        let mut perm = [0; D];
+        for (i, p) in perm.iter_mut().enumerate() {
+            *p = i;
+        }
+        let mut singular = false;
+        for k in 0..D {
+            let mut p = k;
+            for r in k + 1..D {
+                if lu[r][k].abs() > lu[p][k].abs() {
+                    p = r;
+                }
+            }
+            if !(lu[p][k] != 0.0 && lu[p][k].is_finite()) {
+                singular = true;
+                break;
+            }
+            lu.swap(k, p);
+            perm.swap(k, p);
+            let inv = 1.0 / lu[k][k];
+            let (top, bottom) = lu.split_at_mut(k + 1);
+            let pivot_row = &top[k];
+            for row in bottom.iter_mut() {
+                let m = row[k] * inv;
+                row[k] = m;
+                if m != 0.0 {
+                    for c in k + 1..D {
+                        row[c] -= m * pivot_row[c];
+                    }
+                }
+            }
+        }
+        Self { lu, perm, singular }
+    }
+
+    fn solve(&self, b: &SVector<f64, D>) -> Option<SVector<f64, D>> {
+        if self.singular {
+            return None;
+        }
+        let mut x = [0.0; D];
+        for i in 0..D {
+            let mut acc = b[self.perm[i]];
+            for k in 0..i {
+                acc -= self.lu[i][k] * x[k];
+            }
+            x[i] = acc;
+        }
+        for i in (0..D).rev() {
+            let mut acc = x[i];
+            for k in i + 1..D {
+                acc -= self.lu[i][k] * x[k];
+            }
+            x[i] = acc / self.lu[i][i];
+        }
+        Some(SVector::from(x))
+    }
+}
+
+/// How many iteration matrices `I − γhW` a [`Ros34pw2`] keeps factorised.
+const LU_CACHE: usize = 4;
+
+/// The ROS34PW2 Rosenbrock–W stepper for `ẋ = f(t, x)`, `x ∈ R^D`, with its Jacobian
+/// approximation `W ≈ ∂f/∂x`, `f_t ≈ ∂f/∂t`, and a small cache of factorised iteration
+/// matrices.
+///
+/// The cache is keyed by the step: a step `h` within a relative `1e-9` of a cached `h_c`
+/// reuses `(I − γ h_c W)`, i.e. takes the W-method step with the matrix `(h_c/h) W` —
+/// legitimate, since ROS34PW2 keeps its order for any `W` — so equal sub-steps of a force
+/// cell that differ only by rounding never refactorise.
+#[derive(Debug, Clone)]
+pub struct Ros34pw2<const D: usize> {
+    jac: SMatrix<f64, D, D>,
+    f_t: SVector<f64, D>,
+    lus: Vec<(f64, DenseLu<D>)>,
+    factorisations: u64,
+}
+
+impl<const D: usize> Ros34pw2<D> {
+    /// A stepper with Jacobian approximation `jac` (D×D) and time derivative `f_t`.
+    pub fn new(jac: SMatrix<f64, D, D>, f_t: SVector<f64, D>) -> Self {
+        Self {
+            jac,
+            f_t,
+            lus: Vec::with_capacity(LU_CACHE),
+            factorisations: 0,
+        }
+    }
+
+    /// Replaces the Jacobian approximation (and drops the factorisations).
+    pub fn set_jacobian(&mut self, jac: SMatrix<f64, D, D>, f_t: SVector<f64, D>) {
+        self.jac = jac;
+        self.f_t = f_t;
+        self.lus.clear();
+    }
+
+    /// LU factorisations of `I − γhW` so far.
+    pub fn factorisations(&self) -> u64 {
+        self.factorisations
+    }
+
+    /// The index of a factorisation usable for step `h`, factorising if needed.
+    fn factorised(&mut self, h: f64) -> usize {
+        if let Some(i) = self
+            .lus
+            .iter()
+            .position(|(hc, _)| (hc - h).abs() <= 1e-9 * h)
+        {
+            return i;
+        }
+        if self.lus.len() == LU_CACHE {
+            self.lus.remove(0);
+        }
+        let w = SMatrix::<f64, D, D>::identity() - self.jac * (W_GAMMA * h);
+        self.lus.push((h, DenseLu::new(&w)));
+        self.factorisations += 1;
+        self.lus.len() - 1
+    }
+
+    /// One step of size `h` `[s]` from `(t, x)` given `f0 = f(t, x)`:
+    /// `(I − γ h W) k_i = h f(t + c_i h, x + Σ a_ij k_j) + h W Σ g_ij k_j + γ_i h² f_t`.
+    ///
+    /// Returns `Ok(None)` if the iteration matrix is singular.
+    ///
+    /// # Errors
+    /// Whatever `f` returns at a stage.
+    pub fn step<E>(
+        &mut self,
+        mut f: impl FnMut(f64, &SVector<f64, D>) -> Result<SVector<f64, D>, E>,
+        t: f64,
+        x: &SVector<f64, D>,
+        f0: &SVector<f64, D>,
+        h: f64,
+    ) -> Result<Option<RosStep<D>>, E> {
+        let idx = self.factorised(h);
+        let (hw, lu) = &self.lus[idx];
+        let hw = *hw;
+        let mut k = [SVector::<f64, D>::zeros(); 4];
+        for i in 0..4 {
+            let mut xi = *x;
+            let mut gsum = SVector::<f64, D>::zeros();
+            let (mut c, mut gamma_i) = (0.0, W_GAMMA);
+            for j in 0..i {
+                xi += k[j] * W_A[i][j];
+                gsum += k[j] * W_G[i][j];
+                c += W_A[i][j];
+                gamma_i += W_G[i][j];
+            }
+            let fi = if i == 0 { *f0 } else { f(t + c * h, &xi)? };
+            let rhs = fi * h + (self.jac * gsum) * hw + self.f_t * (gamma_i * h * h);
+            match lu.solve(&rhs) {
+                Some(ki) => k[i] = ki,
+                None => return Ok(None),
+            }
+        }
+        let mut x_new = *x;
+        let mut error = SVector::<f64, D>::zeros();
+        for i in 0..4 {
+            x_new += k[i] * W_B[i];
+            error += k[i] * (W_B[i] - W_BHAT[i]);
+        }
+        // Filter the estimate through (I − γhW)⁻¹ (Shampine's device, as in RADAU5): the
+        // embedded solution is not L-stable, and its raw difference would chase the fast
+        // transient (τ ≈ 4 µs) that every force jump excites and the L-stable x₁ damps.
+        // Non-stiff components (|hλ| ≪ 1) keep their estimate.
+        let Some(error) = lu.solve(&error) else {
+            return Ok(None);
         };
-        let rhs = fi * h + (jac * gsum) * h + f_t * (gamma_i * h * h);
-        k[i] = solve(&rhs)?;
+        Ok(Some(RosStep { x: x_new, error }))
     }
-    let mut x_new = *x;
-    let mut est = State::zeros();
-    for i in 0..4 {
-        x_new += k[i] * W_B[i];
-        est += k[i] * (W_B[i] - W_BHAT[i]);
-    }
-    Ok((x_new, est))
 }
 
 fn ros2(
@@ -544,10 +702,8 @@ fn ros2(
     let mut h = s.h_max.min(1e-5);
     let mut held: Option<Held> = None;
     let mut next_hold = 0.0;
-    let mut jac = Jac::zeros();
-    let mut f_t = State::zeros();
+    let mut stepper = Ros34pw2::new(Jac::zeros(), State::zeros());
     let mut since_jac = u32::MAX;
-    let mut lu_cache: Option<(f64, Lu)> = None;
     let mut err_prev: f64 = 1.0;
 
     loop {
@@ -577,20 +733,20 @@ fn ros2(
         }
         let f0 = ev.x_dot;
         if since_jac >= s.jacobian_reuse {
-            (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+            let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+            stepper.set_jacobian(jac, f_t);
             since_jac = 0;
-            lu_cache = None;
         }
         loop {
             h = h.min(s.h_max);
-            // Land exactly on the bound, in two equal steps rather than a step and a sliver.
+            // Land exactly on the bound in n equal steps rather than steps and a sliver:
+            // equal steps share one factorisation of the iteration matrix.
             let to_bound = bound - t;
-            let (h_step, t1) = if h >= to_bound * (1.0 - 1e-9) {
+            let n = (to_bound / h - 1e-9).ceil().max(1.0);
+            let (h_step, t1) = if n == 1.0 {
                 (to_bound, bound)
-            } else if h > 0.5 * to_bound {
-                (0.5 * to_bound, t + 0.5 * to_bound)
             } else {
-                (h, t + h)
+                (to_bound / n, t + to_bound / n)
             };
             if h_step < 1e-14 * t_end.max(1.0) {
                 return Err(Error::StepSizeUnderflow {
@@ -599,20 +755,29 @@ fn ros2(
                     state: x.iter().copied().collect(),
                 });
             }
-            if lu_cache.as_ref().is_none_or(|(hh, _)| *hh != h_step) {
-                lu_cache = Some((h_step, (Jac::identity() - jac * (W_GAMMA * h_step)).lu()));
-                stats.factorisations += 1;
-            }
-            let lu = &lu_cache.as_ref().expect("factorised above").1;
-            let solve = |rhs: &State| -> Result<State, Error> {
-                lu.solve(rhs).ok_or_else(|| Error::NonFinite {
-                    what: "Rosenbrock iteration matrix (singular)",
-                    t,
-                    state: x.iter().copied().collect(),
-                })
+            let before = stepper.factorisations();
+            let outcome = stepper.step(
+                |tc, xc: &State| {
+                    stats.rhs_evaluations += 1;
+                    cl.rhs(tc, xc, force, hd)
+                },
+                t,
+                &x,
+                &f0,
+                h_step,
+            );
+            stats.factorisations += stepper.factorisations() - before;
+            let outcome = match outcome {
+                Ok(Some(step)) => Ok((step.x, step.error)),
+                Ok(None) => {
+                    return Err(Error::NonFinite {
+                        what: "Rosenbrock iteration matrix (singular)",
+                        t,
+                        state: x.iter().copied().collect(),
+                    });
+                }
+                Err(e) => Err(e),
             };
-            let outcome =
-                ros34pw2_stages(cl, t, &x, &f0, &f_t, h_step, force, hd, &jac, &solve, stats);
             let err = match &outcome {
                 Ok((x_new, est)) => {
                     let sum: f64 = (0..STATE_DIM)
@@ -654,9 +819,9 @@ fn ros2(
             h = h_step * fac.min(0.5);
             if since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
-                (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+                let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+                stepper.set_jacobian(jac, f_t);
                 since_jac = 0;
-                lu_cache = None;
             }
         }
     }
@@ -665,6 +830,25 @@ fn ros2(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dense_lu_solves_like_nalgebra_and_flags_singular() {
+        let a = Jac::from_fn(|r, c| (((r * 18 + c) * (r + 3 * c + 1)) as f64 * 0.37).sin());
+        let b = State::from_fn(|i, _| i as f64 - 7.0);
+        let x = DenseLu::new(&a).solve(&b).unwrap();
+        let want = a.lu().solve(&b).unwrap();
+        assert!(
+            (x - want).amax() < 1e-9 * want.amax(),
+            "{}",
+            (x - want).amax()
+        );
+        assert!((a * x - b).amax() < 1e-9);
+        let mut sing = a;
+        let row = sing.row(2).into_owned();
+        sing.set_row(5, &row);
+        let lu = DenseLu::new(&sing);
+        assert!(lu.singular || lu.solve(&b).is_some_and(|x| x.amax() > 1e10));
+    }
 
     #[test]
     fn rk4_real_stability_limit() {

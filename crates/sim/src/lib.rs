@@ -44,8 +44,8 @@ mod trajectory;
 pub use closed_loop::{ClosedLoop, Controller, Eval, Held, STATE_DIM, State, ThrusterMode};
 pub use error::Error;
 pub use integrate::{
-    Method, Observer, OnUnstable, Options, RK4_REAL_STABILITY_LIMIT, StabilityGuard, Stats,
-    Warning, simulate,
+    Method, Observer, OnUnstable, Options, RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep,
+    StabilityGuard, Stats, Warning, simulate,
 };
 pub use monitor::{Chatter, Monitor, MonitorConfig, Recorder, Summary};
 pub use trajectory::{PaperTrajectory, Trajectory};
