@@ -16,15 +16,30 @@ fn main() {
             dt: args.get(1).map_or(5e-6, |s| s.parse().expect("dt")),
             control_dt: None,
         },
-        _ => Method::Rosenbrock {
-            rtol: args.get(1).map_or(1e-6, |s| s.parse().expect("rtol")),
-            atol: args.get(2).map_or(1e-10, |s| s.parse().expect("atol")),
-            h_max: args.get(3).map_or(1e-3, |s| s.parse().expect("h_max")),
-            control_dt: None,
-            jacobian_reuse: args
-                .get(4)
-                .map_or(8, |s| s.parse().expect("jacobian_reuse")),
-        },
+        _ => {
+            let Method::Rosenbrock {
+                rtol,
+                atol,
+                h_max,
+                jacobian_reuse,
+                ..
+            } = Method::rosenbrock_default()
+            else {
+                unreachable!("rosenbrock_default is a Rosenbrock method")
+            };
+            let arg = |i: usize, default: f64| {
+                args.get(i).map_or(default, |s| s.parse().expect("number"))
+            };
+            Method::Rosenbrock {
+                rtol: arg(1, rtol),
+                atol: arg(2, atol),
+                h_max: arg(3, h_max),
+                control_dt: None,
+                jacobian_reuse: args
+                    .get(4)
+                    .map_or(jacobian_reuse, |s| s.parse().expect("jacobian_reuse")),
+            }
+        }
     };
     let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));
     // Separate streams, so that the model error does not depend on the horizon.

@@ -57,6 +57,32 @@ pub enum Method {
 }
 
 impl Method {
+    /// Tolerances at which the paper scenario (25 s) stays within 1 % of a fine-step RK4
+    /// reference in `‖e‖` at 1, 3, 10 and 25 s (measured: `crates/sim/examples/paper.rs`).
+    pub const ROSENBROCK_RTOL: f64 = 1e-5;
+    /// See [`Method::ROSENBROCK_RTOL`].
+    pub const ROSENBROCK_ATOL: f64 = 1e-9;
+
+    /// The adaptive method with the given tolerances and the defaults for the rest:
+    /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
+    /// anyway), no zero-order hold, and a Jacobian refreshed every 50 accepted steps (and
+    /// after a rejection). [`Method::rosenbrock_default`] uses
+    /// [`Method::ROSENBROCK_RTOL`], [`Method::ROSENBROCK_ATOL`].
+    pub const fn rosenbrock(rtol: f64, atol: f64) -> Self {
+        Self::Rosenbrock {
+            rtol,
+            atol,
+            h_max: 1e-3,
+            control_dt: None,
+            jacobian_reuse: 50,
+        }
+    }
+
+    /// [`Method::rosenbrock`] at the default tolerances `rtol = 1e-5`, `atol = 1e-9`.
+    pub const fn rosenbrock_default() -> Self {
+        Self::rosenbrock(Self::ROSENBROCK_RTOL, Self::ROSENBROCK_ATOL)
+    }
+
     /// Short name for reports.
     pub fn name(&self) -> &'static str {
         match self {
@@ -491,17 +517,20 @@ pub struct RosStep<const D: usize> {
 }
 
 /// LU factorisation with partial pivoting `P A = L U` of a small dense matrix, written out
-/// on arrays (row-major, `L` unit lower and `U` in place). `solve` returns `None` if a
-/// pivot is zero or not finite.
+/// on arrays (`L` unit lower and `U` stored together, column by column, so that both
+/// substitutions run as contiguous column updates without a serial dependency chain).
+/// `solve` returns `None` if a pivot is zero or not finite.
 #[derive(Debug, Clone)]
 struct DenseLu<const D: usize> {
-    lu: [[f64; D]; D],
+    /// `cols[c][r]` = `(L + U − I)[r, c]`.
+    cols: [[f64; D]; D],
     perm: [usize; D],
     singular: bool,
 }
 
 impl<const D: usize> DenseLu<D> {
     fn new(a: &SMatrix<f64, D, D>) -> Self {
+        // Row-major working copy for the elimination (row swaps are cheap).
         let mut lu = [[0.0; D]; D];
         for r in 0..D {
             for c in 0..D {
@@ -539,7 +568,17 @@ impl<const D: usize> DenseLu<D> {
                 }
             }
         }
-        Self { lu, perm, singular }
+        let mut cols = [[0.0; D]; D];
+        for r in 0..D {
+            for c in 0..D {
+                cols[c][r] = lu[r][c];
+            }
+        }
+        Self {
+            cols,
+            perm,
+            singular,
+        }
     }
 
     fn solve(&self, b: &SVector<f64, D>) -> Option<SVector<f64, D>> {
@@ -547,19 +586,25 @@ impl<const D: usize> DenseLu<D> {
             return None;
         }
         let mut x = [0.0; D];
-        for i in 0..D {
-            let mut acc = b[self.perm[i]];
-            for k in 0..i {
-                acc -= self.lu[i][k] * x[k];
-            }
-            x[i] = acc;
+        for (xi, &p) in x.iter_mut().zip(&self.perm) {
+            *xi = b[p];
         }
-        for i in (0..D).rev() {
-            let mut acc = x[i];
-            for k in i + 1..D {
-                acc -= self.lu[i][k] * x[k];
+        // L y = P b, column by column.
+        for k in 0..D {
+            let xk = x[k];
+            let col = &self.cols[k];
+            for i in k + 1..D {
+                x[i] -= col[i] * xk;
             }
-            x[i] = acc / self.lu[i][i];
+        }
+        // U x = y, column by column from the last.
+        for k in (0..D).rev() {
+            let col = &self.cols[k];
+            x[k] /= col[k];
+            let xk = x[k];
+            for i in 0..k {
+                x[i] -= col[i] * xk;
+            }
         }
         Some(SVector::from(x))
     }

@@ -1,0 +1,106 @@
+//! Closed-loop benchmarks (issue 4), one core:
+//! - one right-hand-side evaluation `ẋ = f(t, x)` (plant + TSM law + allocation), both the
+//!   lean [`ClosedLoop::rhs`] the integrators use for their stages and the full
+//!   [`ClosedLoop::evaluate`] they hand to observers (target ≤ 1 µs);
+//! - the whole 25 s paper scenario per integrator: adaptive ROS34PW2 at
+//!   [`Method::rosenbrock_default`] (target ≤ 0.25 s) and RK4 at `dt = 1e-5` s;
+//! - a batch of eight 1 s runs with different force seeds (adaptive).
+//!
+//! The scenario is that of `examples/paper.rs`: model error from seed 1, force from seed 2.
+//! `cargo bench -p spacemanip-sim --bench closed_loop` (about three minutes).
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::SeedableRng;
+use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_disturbance::{ForceProcess, Increment};
+use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_sim::*;
+
+fn scenario(t_end: f64, force_seed: u64) -> (ClosedLoop, State) {
+    let uncertainty = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
+    let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
+        .unwrap()
+        .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(force_seed));
+    let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
+    ClosedLoop::new(
+        Model::new(Params::default()).unwrap(),
+        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+        uncertainty,
+        PaperTrajectory::default(),
+        force,
+        1.0,
+        ThrusterMode::ClipAndDouble,
+        &q0,
+        &Vec6::zeros(),
+    )
+}
+
+fn run(cl: &ClosedLoop, x0: &State, method: &Method, t_end: f64) -> Summary {
+    let options = Options {
+        t_end,
+        stop_times: vec![1.0, 3.0, 10.0],
+        guard: StabilityGuard {
+            on_unstable: OnUnstable::Warn,
+            ..StabilityGuard::default()
+        },
+    };
+    let mut monitor = Monitor::new(MonitorConfig::default());
+    simulate(cl, x0, method, &options, &mut monitor).expect("paper scenario runs");
+    monitor.summary()
+}
+
+fn rhs(c: &mut Criterion) {
+    let (cl, x0) = scenario(1.0, 2);
+    // A state off the sliding surface (z ≠ 0, q̇ ≠ 0), so every branch of the law works.
+    let mut x = x0;
+    for i in 6..18 {
+        x[i] = 1e-3 * (i as f64 - 11.0);
+    }
+    let force = [0.31, 0.52];
+    c.bench_function("closed loop: rhs (stage evaluation)", |b| {
+        b.iter(|| cl.rhs(black_box(0.5), black_box(&x), black_box(force), None))
+    });
+    c.bench_function("closed loop: evaluate (full Eval)", |b| {
+        b.iter(|| cl.evaluate(black_box(0.5), black_box(&x), black_box(force), None))
+    });
+}
+
+fn paper(c: &mut Criterion) {
+    let (cl, x0) = scenario(25.0, 2);
+    let mut g = c.benchmark_group("paper 25 s");
+    g.sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8));
+    g.bench_function("ros34pw2 default tolerances", |b| {
+        b.iter(|| run(&cl, &x0, &Method::rosenbrock_default(), 25.0))
+    });
+    g.measurement_time(Duration::from_secs(60));
+    g.bench_function("rk4 dt = 1e-5", |b| {
+        let rk4 = Method::Rk4 {
+            dt: 1e-5,
+            control_dt: None,
+        };
+        b.iter(|| run(&cl, &x0, &rk4, 25.0))
+    });
+    g.finish();
+}
+
+fn batch(c: &mut Criterion) {
+    let runs: Vec<_> = (0..8).map(|k| scenario(1.0, 100 + k)).collect();
+    let mut g = c.benchmark_group("batch");
+    g.sample_size(10).measurement_time(Duration::from_secs(8));
+    g.bench_function("8 runs of 1 s, ros34pw2 default tolerances", |b| {
+        b.iter(|| {
+            runs.iter()
+                .map(|(cl, x0)| run(cl, x0, &Method::rosenbrock_default(), 1.0).e_norm_final)
+                .sum::<f64>()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, rhs, paper, batch);
+criterion_main!(benches);

@@ -1,0 +1,237 @@
+//! The adaptive integrator against exact solutions and its stepping contract.
+
+use nalgebra::{SMatrix, SVector};
+use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_disturbance::ForceSignal;
+use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_sim::*;
+
+type V2 = SVector<f64, 2>;
+type M2 = SMatrix<f64, 2, 2>;
+
+/// Linear test problem with a time-dependent forcing (Prothero–Robinson type, 2-D):
+/// `ẏ = A (y − φ(t)) + φ̇(t)`, exact solution `y(t) = φ(t) + e^{At} (y0 − φ(0))`.
+/// `A` is upper triangular with eigenvalues `l1`, `l2`, so `e^{At}` is in closed form.
+struct Linear {
+    l1: f64,
+    l2: f64,
+    c: f64,
+}
+
+impl Linear {
+    fn a(&self) -> M2 {
+        M2::new(self.l1, self.c, 0.0, self.l2)
+    }
+    fn phi(t: f64) -> V2 {
+        V2::new(t.sin(), (2.0 * t).cos() + t * t)
+    }
+    fn phi_dot(t: f64) -> V2 {
+        V2::new(t.cos(), -2.0 * (2.0 * t).sin() + 2.0 * t)
+    }
+    fn f(&self, t: f64, y: &V2) -> V2 {
+        self.a() * (y - Self::phi(t)) + Self::phi_dot(t)
+    }
+    /// `∂f/∂t = −A φ̇ + φ̈`.
+    fn f_t(&self, t: f64) -> V2 {
+        let phi_dd = V2::new(-t.sin(), -4.0 * (2.0 * t).cos() + 2.0);
+        -self.a() * Self::phi_dot(t) + phi_dd
+    }
+    fn exact(&self, t: f64, y0: &V2) -> V2 {
+        let (e1, e2) = ((self.l1 * t).exp(), (self.l2 * t).exp());
+        // e^{At} of [[l1, c], [0, l2]]: off-diagonal c (e1 − e2)/(l1 − l2).
+        let off = self.c * (e1 - e2) / (self.l1 - self.l2);
+        let exp_at = M2::new(e1, off, 0.0, e2);
+        Self::phi(t) + exp_at * (y0 - Self::phi(0.0))
+    }
+}
+
+/// Integrates `problem` over [0, 1] in `n` equal steps with `W = w_scale · A` (the
+/// W-method's Jacobian approximation) and returns the max-norm error at t = 1.
+fn global_error(problem: &Linear, n: usize, w_scale: f64) -> f64 {
+    let y0 = V2::new(1.0, -0.5);
+    let h = 1.0 / n as f64;
+    let mut y = y0;
+    let mut stepper = Ros34pw2::new(problem.a() * w_scale, V2::zeros());
+    for k in 0..n {
+        let t = k as f64 * h;
+        stepper.set_jacobian(problem.a() * w_scale, problem.f_t(t) * w_scale.min(1.0));
+        let f0 = problem.f(t, &y);
+        let step = stepper
+            .step(|tc, yc: &V2| Ok::<_, ()>(problem.f(tc, yc)), t, &y, &f0, h)
+            .unwrap()
+            .expect("non-singular iteration matrix");
+        y = step.x;
+    }
+    (y - problem.exact(1.0, &y0)).amax()
+}
+
+fn observed_order(problem: &Linear, w_scale: f64) -> f64 {
+    let e1 = global_error(problem, 40, w_scale);
+    let e2 = global_error(problem, 80, w_scale);
+    (e1 / e2).log2()
+}
+
+/// ROS34PW2 is of order 3: halving h divides the global error by about 8.
+#[test]
+fn ros34pw2_converges_with_order_three() {
+    let p = Linear {
+        l1: -1.0,
+        l2: -3.0,
+        c: 2.0,
+    };
+    let order = observed_order(&p, 1.0);
+    assert!((2.8..3.3).contains(&order), "observed order {order}");
+}
+
+/// A W-method keeps its order with an inexact Jacobian (here `W = 0.6 A`, no `f_t`): what
+/// Jacobian reuse and the factorisation cache rely on.
+#[test]
+fn ros34pw2_keeps_order_three_with_an_inexact_jacobian() {
+    let p = Linear {
+        l1: -1.0,
+        l2: -3.0,
+        c: 2.0,
+    };
+    let order = observed_order(&p, 0.6);
+    assert!((2.7..3.4).contains(&order), "observed order {order}");
+}
+
+/// L-stability and stiff accuracy: with a mode of `λ = −1e6` and `hλ = −2.5e4`, the step
+/// damps the stiff transient and follows the forced solution `φ(t)` instead of amplifying
+/// it; the error stays at the level of the non-stiff truncation error.
+#[test]
+fn ros34pw2_is_accurate_on_a_stiff_forced_problem() {
+    let stiff = Linear {
+        l1: -1e6,
+        l2: -2.0,
+        c: 1.0,
+    };
+    let e40 = global_error(&stiff, 40, 1.0);
+    let e80 = global_error(&stiff, 80, 1.0);
+    let mild = Linear {
+        l1: -1.0,
+        l2: -2.0,
+        c: 1.0,
+    };
+    assert!(e80 < e40, "no convergence: {e40:e} → {e80:e}");
+    assert!(
+        e80 < 10.0 * global_error(&mild, 80, 1.0).max(1e-9),
+        "stiff error {e80:e}"
+    );
+}
+
+/// The filtered error estimate of one step from an exact state is `O(h³)` on a non-stiff
+/// problem: halving h divides it by about 8.
+#[test]
+fn ros34pw2_error_estimate_is_third_order_locally() {
+    let p = Linear {
+        l1: -1.0,
+        l2: -3.0,
+        c: 2.0,
+    };
+    let y0 = V2::new(1.0, -0.5);
+    let est = |h: f64| {
+        let mut s = Ros34pw2::new(p.a(), p.f_t(0.0));
+        let f0 = p.f(0.0, &y0);
+        let step = s
+            .step(|tc, yc: &V2| Ok::<_, ()>(p.f(tc, yc)), 0.0, &y0, &f0, h)
+            .unwrap()
+            .unwrap();
+        step.error.amax()
+    };
+    let ratio = (est(0.02) / est(0.01)).log2();
+    assert!((2.7..3.3).contains(&ratio), "estimate order {ratio}");
+}
+
+fn grid_loop(h_f: f64, cells: usize) -> (ClosedLoop, State) {
+    let values: Vec<[f64; 2]> = (0..cells)
+        .map(|k| {
+            let s = (k as f64 * 1.7).sin();
+            [0.3 + 0.05 * s, 0.5 - 0.05 * s]
+        })
+        .collect();
+    ClosedLoop::new(
+        Model::new(Params::default()).unwrap(),
+        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
+        Uncertainty::zero(),
+        PaperTrajectory::default(),
+        ForceSignal::Grid { h: h_f, values },
+        1.0,
+        ThrusterMode::ClipAndDouble,
+        &Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]),
+        &Vec6::zeros(),
+    )
+}
+
+/// The adaptive method lands exactly on every force-grid boundary `k h_F` (no step
+/// straddles a jump of the zero-order-held force), and every force it reports is the value
+/// of the cell its step lies in.
+#[test]
+fn rosenbrock_steps_exactly_onto_the_force_grid() {
+    let (h_f, cells) = (1e-3, 30);
+    let (cl, x0) = grid_loop(h_f, cells);
+    let mut times = Vec::new();
+    let mut forces = Vec::new();
+    let mut observer = |ev: &Eval| {
+        times.push(ev.t);
+        forces.push(ev.force);
+        std::ops::ControlFlow::Continue(())
+    };
+    let options = Options {
+        t_end: 0.025,
+        ..Options::default()
+    };
+    let stats = simulate(
+        &cl,
+        &x0,
+        &Method::rosenbrock_default(),
+        &options,
+        &mut observer,
+    )
+    .unwrap();
+    assert!(stats.steps >= 25, "{stats:?}");
+    for k in 1..=25 {
+        let boundary = cl.force.next_breakpoint((k - 1) as f64 * h_f).unwrap();
+        assert!(
+            times.contains(&boundary),
+            "boundary {k}: {boundary} not an accepted time"
+        );
+    }
+    for w in times.windows(2) {
+        assert!(w[1] > w[0]);
+        assert!(
+            cl.force.on_interval(w[0], w[1]).is_some(),
+            "step [{}, {}] straddles a force jump",
+            w[0],
+            w[1]
+        );
+    }
+    for (t, f) in times.iter().zip(&forces) {
+        assert_eq!(*f, cl.force.at(*t));
+    }
+}
+
+/// The default tolerances stay within 1 % in ‖e‖ of a fine RK4 on a jumping force (short
+/// horizon; the 25 s figures are in `examples/paper.rs` and the benchmarks).
+#[test]
+fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
+    let (cl, x0) = grid_loop(1e-3, 80);
+    let options = Options {
+        t_end: 0.06,
+        ..Options::default()
+    };
+    let run = |method: Method| {
+        let mut m = Monitor::new(MonitorConfig::default());
+        simulate(&cl, &x0, &method, &options, &mut m).unwrap();
+        m.summary().e_norm_final
+    };
+    let rk4 = run(Method::Rk4 {
+        dt: 5e-6,
+        control_dt: None,
+    });
+    let ros = run(Method::rosenbrock_default());
+    assert!(
+        (rk4 - ros).abs() <= 1e-2 * rk4,
+        "rk4 {rk4:e} vs ros {ros:e}"
+    );
+}
