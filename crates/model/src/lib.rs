@@ -259,23 +259,7 @@ impl Model {
             }
         }
 
-        let mut J = Mat6::zeros();
-        J[(0, 0)] = 1.0;
-        J[(1, 1)] = 1.0;
-        let tip_arm = |a: Vec2, col: usize, J: &mut Mat6| {
-            J[(0, col)] = -a.y;
-            J[(1, col)] = a.x;
-        };
-        tip_arm(g.tip, 2, &mut J);
-        for j in 0..3 {
-            tip_arm(g.tip - g.joints[j], 3 + j, &mut J);
-        }
-        for c in 2..6 {
-            J[(2, c)] = 1.0;
-        }
-        J[(3, 0)] = 1.0;
-        J[(4, 1)] = 1.0;
-        J[(5, 2)] = 1.0;
+        let J = Self::extended_jacobian(&g);
         let bias_e = self.point_bias(&g, &w, g.tip, 3);
         let mut jdot_qd = Vec6::zeros();
         jdot_qd[0] = bias_e.x;
@@ -358,8 +342,36 @@ impl Model {
     }
 
     /// Extended Jacobian `J(q) = ∂f/∂q`, eq. (5).
+    ///
+    /// Only the geometry and `J` are computed (no `M`, `C q̇`, `B`): the integrators check
+    /// `Ĵ` at every accepted step.
+    #[allow(non_snake_case)] // J is the paper's name.
     pub fn jacobian(&self, q: &Vec6) -> Mat6 {
-        self.evaluate(q, &Vec6::zeros()).J
+        Self::extended_jacobian(&self.geometry(q))
+    }
+
+    /// `J(q)` from the geometry: the end-effector rows `(tip − c)^⊥`, `(tip − joint_j)^⊥`,
+    /// `φ_3 = θ + y1 + y2 + y3`, and the spacecraft rows (identity on `x_c, y_c, θ`).
+    #[allow(non_snake_case)] // J is the paper's name.
+    fn extended_jacobian(g: &Geometry) -> Mat6 {
+        let mut J = Mat6::zeros();
+        J[(0, 0)] = 1.0;
+        J[(1, 1)] = 1.0;
+        let mut arm = |a: Vec2, col: usize| {
+            J[(0, col)] = -a.y;
+            J[(1, col)] = a.x;
+        };
+        arm(g.tip, 2);
+        for j in 0..3 {
+            arm(g.tip - g.joints[j], 3 + j);
+        }
+        for c in 2..6 {
+            J[(2, c)] = 1.0;
+        }
+        J[(3, 0)] = 1.0;
+        J[(4, 1)] = 1.0;
+        J[(5, 2)] = 1.0;
+        J
     }
 
     /// The world-frame points of the robot at `q`.
