@@ -144,7 +144,8 @@ struct Core {
     u: Vec6,
     v_cmd: Vec11,
     v_applied: Vec11,
-    dy: Dynamics,
+    p: Vec6,
+    wrench_mismatch: f64,
 }
 
 /// The closed loop. Immutable: share one between threads; the state is a [`State`] value.
@@ -275,8 +276,17 @@ impl ClosedLoop {
     }
 
     /// The shared part of [`ClosedLoop::evaluate`] and [`ClosedLoop::rhs`]: plant, law,
-    /// post-processing and `ẋ`, without the diagnostics only an observer needs.
-    fn core(&self, t: f64, x: &State, force: [f64; 2], held: Option<&Held>) -> Result<Core, Error> {
+    /// post-processing and `ẋ`; `diagnostics` adds the wrench mismatch (else 0), which only
+    /// an observer needs.
+    #[inline]
+    fn core(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+        diagnostics: bool,
+    ) -> Result<Core, Error> {
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let dy = self.model.evaluate(&q, &qd);
@@ -315,7 +325,12 @@ impl ClosedLoop {
             u,
             v_cmd,
             v_applied,
-            dy,
+            p: dy.p,
+            wrench_mismatch: if diagnostics {
+                (dy.B * (v_applied - v_cmd)).norm()
+            } else {
+                0.0
+            },
         })
     }
 
@@ -332,7 +347,7 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<Eval, Error> {
-        let c = self.core(t, x, force, held)?;
+        let c = self.core(t, x, force, held, true)?;
         Ok(Eval {
             t,
             x: *x,
@@ -346,8 +361,8 @@ impl ClosedLoop {
             v_applied: c.v_applied,
             force,
             alpha: c.alpha,
-            wrench_mismatch: (c.dy.B * (c.v_applied - c.v_cmd)).norm(),
-            p: c.dy.p,
+            wrench_mismatch: c.wrench_mismatch,
+            p: c.p,
         })
     }
 
@@ -363,7 +378,7 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<State, Error> {
-        self.core(t, x, force, held).map(|c| c.x_dot)
+        self.core(t, x, force, held, false).map(|c| c.x_dot)
     }
 
     /// Checks what a fast right-hand side does not: `Ĵ` non-singular (hypothesis (7)) and a
