@@ -3,7 +3,10 @@
 //!   lean [`ClosedLoop::rhs`] the integrators use for their stages and the full
 //!   [`ClosedLoop::evaluate`] they hand to observers (target ≤ 1 µs);
 //! - the whole 25 s paper scenario per integrator: adaptive ROS34PW2 at
-//!   [`Method::rosenbrock_default`] (target ≤ 0.25 s) and RK4 at `dt = 1e-5` s;
+//!   [`Method::rosenbrock_default`] (target ≤ 0.25 s) and RK4 at `dt = 1e-5` s — a cost
+//!   figure only: with this model error the fastest mode is `|λ| ≈ 3.8e5 1/s` and RK4 is
+//!   stable only for `dt ≲ 7.4e-6` s, so at 1e-5 s it chatters (the guard, set to warn
+//!   here, says so) and its `‖e‖` is wrong by orders of magnitude;
 //! - a batch of eight 1 s runs with different force seeds (adaptive).
 //!
 //! The scenario is that of `examples/paper.rs`: model error from seed 1, force from seed 2.

@@ -57,28 +57,33 @@ pub enum Method {
 }
 
 impl Method {
-    /// Tolerances at which the paper scenario (25 s) stays within 1 % of a fine-step RK4
-    /// reference in `‖e‖` at 1, 3, 10 and 25 s (measured: `crates/sim/examples/paper.rs`).
+    /// Default relative tolerance of [`Method::rosenbrock_default`]. With
+    /// [`Method::ROSENBROCK_ATOL`], the paper scenario (25 s, `examples/paper.rs`) stays
+    /// within 1 % in `‖e‖` of a converged RK4 reference (dt = 5e-6 s, unchanged to 7 digits
+    /// at 2.5e-6 s) at 1, 3, 10 and 25 s, with margin: across Jacobian-reuse periods of 25,
+    /// 50 and 100 steps the largest deviation measured was 0.94 %. At `atol = 1e-9` the
+    /// scatter reaches 1.6 %: the right-hand side has kinks (thruster clipping, the cusps
+    /// of `sig(·)^α` at 0, the boundary layer), so the error estimate is not a bound.
     pub const ROSENBROCK_RTOL: f64 = 1e-5;
-    /// See [`Method::ROSENBROCK_RTOL`].
-    pub const ROSENBROCK_ATOL: f64 = 1e-9;
+    /// Default absolute tolerance of [`Method::rosenbrock_default`] (same units as the
+    /// state; it governs the small `q̇` and `z`). See [`Method::ROSENBROCK_RTOL`].
+    pub const ROSENBROCK_ATOL: f64 = 5e-10;
 
     /// The adaptive method with the given tolerances and the defaults for the rest:
     /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
-    /// anyway), no zero-order hold, and a Jacobian refreshed every 50 accepted steps (and
-    /// after a rejection). [`Method::rosenbrock_default`] uses
-    /// [`Method::ROSENBROCK_RTOL`], [`Method::ROSENBROCK_ATOL`].
+    /// anyway), no zero-order hold, and a Jacobian refreshed every 100 accepted steps (and
+    /// after a rejection; the W-method keeps its order with a stale Jacobian).
     pub const fn rosenbrock(rtol: f64, atol: f64) -> Self {
         Self::Rosenbrock {
             rtol,
             atol,
             h_max: 1e-3,
             control_dt: None,
-            jacobian_reuse: 50,
+            jacobian_reuse: 100,
         }
     }
 
-    /// [`Method::rosenbrock`] at the default tolerances `rtol = 1e-5`, `atol = 1e-9`.
+    /// [`Method::rosenbrock`] at [`Method::ROSENBROCK_RTOL`], [`Method::ROSENBROCK_ATOL`].
     pub const fn rosenbrock_default() -> Self {
         Self::rosenbrock(Self::ROSENBROCK_RTOL, Self::ROSENBROCK_ATOL)
     }
