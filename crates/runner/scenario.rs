@@ -378,15 +378,25 @@ pub struct IntegratorCfg {
 
 impl Default for IntegratorCfg {
     fn default() -> Self {
+        let Method::Rosenbrock {
+            rtol,
+            atol,
+            h_max,
+            jacobian_reuse,
+            ..
+        } = Method::rosenbrock_default()
+        else {
+            unreachable!("rosenbrock_default is a Rosenbrock method")
+        };
         Self {
             method: MethodKind::Rosenbrock,
             t_end: 25.0,
             dt: 5e-6,
             control_dt: None,
-            rtol: 1e-6,
-            atol: 1e-10,
-            h_max: 1e-3,
-            jacobian_reuse: 8,
+            rtol,
+            atol,
+            h_max,
+            jacobian_reuse,
             on_unstable: OnUnstableKind::Error,
             guard_interval: 0.25,
         }

@@ -2,4 +2,5 @@
 
 mod along_run;
 mod closed_loop_tests;
+mod numerics;
 mod theorem;
