@@ -59,6 +59,26 @@ pub enum InputError {
         /// What is admissible.
         expected: String,
     },
+    /// A problem with what a key names (the replay file, the output directory).
+    #[error("{path}{}: `{key}`: {source}", line_suffix(*line))]
+    Key {
+        /// The scenario file.
+        path: PathBuf,
+        /// Dotted key path, e.g. `disturbance.file`.
+        key: String,
+        /// 1-based line, when the key is in the file.
+        line: Option<usize>,
+        /// What is wrong with the named file or directory.
+        source: Box<InputError>,
+    },
+    /// An error in a key whose value came from `--set` (the file's line does not apply).
+    #[error("--set {arg}: {source}")]
+    FromSet {
+        /// The `--set` argument, `KEY=VALUE`.
+        arg: String,
+        /// The error, without a line.
+        source: Box<InputError>,
+    },
     /// A `--set` argument.
     #[error("--set {arg}: {message}")]
     Override {
@@ -85,6 +105,12 @@ pub enum InputError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// A number as errors show it: shortest round-trip form, with an exponent for large and
+/// small magnitudes (`5e-6`, `1e300`, `NaN`, `inf`), never 300 digits.
+pub fn fmt_num(x: f64) -> String {
+    format!("{x:?}")
 }
 
 fn line_suffix(line: Option<usize>) -> String {
@@ -117,7 +143,7 @@ impl InputError {
         let mut key = e.path().to_string();
         let inner = e.into_inner();
         let mut message = inner.message().trim().to_string();
-        if let Some((unknown, expected)) = parse_unknown_field(&message) {
+        if let Some((unknown, expected)) = parse_unknown(&message, "unknown field `") {
             if key == "." || key.is_empty() {
                 key = unknown.clone();
             } else if !key.ends_with(&unknown) {
@@ -134,6 +160,11 @@ impl InputError {
                     expected.join(", ")
                 );
             }
+        }
+        if let Some((unknown, expected)) = parse_unknown(&message, "unknown variant `")
+            && let Some(best) = nearest(&unknown, &expected)
+        {
+            message = format!("{message}; did you mean `{best}`?");
         }
         Self::Schema {
             path: path.to_path_buf(),
@@ -163,9 +194,10 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
-/// Parses serde's "unknown field `x`, expected one of `a`, `b`" (or "expected `a`").
-fn parse_unknown_field(message: &str) -> Option<(String, Vec<String>)> {
-    let rest = message.strip_prefix("unknown field `")?;
+/// Parses serde's "unknown field `x`, expected one of `a`, `b`" (or "expected `a`"), and
+/// likewise "unknown variant `x`, …", given the prefix up to the first backquote.
+fn parse_unknown(message: &str, prefix: &str) -> Option<(String, Vec<String>)> {
+    let rest = message.strip_prefix(prefix)?;
     let (unknown, rest) = rest.split_once('`')?;
     let expected = rest
         .split('`')
@@ -203,38 +235,73 @@ fn levenshtein(a: &str, b: &str) -> usize {
     row[b.len()]
 }
 
-/// The 1-based line on which the dotted `key` (e.g. `controller.eps`, `uncertainty.dJ[2]`)
-/// is set in `text`, by scanning table headers and `key =` lines.
-pub fn find_key_line(text: &str, key: &str) -> Option<usize> {
-    let key = key.split('[').next().unwrap_or(key);
-    let (table, leaf) = match key.rsplit_once('.') {
-        Some((t, l)) => (t, l),
-        None => ("", key),
-    };
-    let mut current = String::new();
-    let mut header_line = None;
-    for (n, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if let Some(h) = line.strip_prefix('[') {
-            current = h.trim_end_matches(']').trim().to_string();
-            if current == key {
-                header_line = Some(n + 1);
-            }
-            continue;
+/// One step of a key path: a table key or an array index.
+enum Segment<'a> {
+    Key(&'a str),
+    Index(usize),
+}
+
+/// Splits `controller.eps` or `uncertainty.dB[2][5]` into its segments; `None` if the path
+/// is not of that form (e.g. a quoted key containing `.` or `[`).
+fn segments(key: &str) -> Option<Vec<Segment<'_>>> {
+    let mut out = Vec::new();
+    for part in key.split('.') {
+        let (name, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
+        if !name.is_empty() {
+            out.push(Segment::Key(name));
         }
-        let Some((k, _)) = line.split_once('=') else {
-            continue;
-        };
-        let k = k.trim().trim_matches('"');
-        if current == table && k == leaf {
-            return Some(n + 1);
+        while let Some(r) = rest.strip_prefix('[') {
+            let (idx, after) = r.split_once(']')?;
+            out.push(Segment::Index(idx.parse().ok()?));
+            rest = after;
         }
-        // Dotted keys at the top level: `controller.eps = 0.02`.
-        if current.is_empty() && k == key {
-            return Some(n + 1);
+        if !rest.is_empty() {
+            return None;
         }
     }
-    header_line
+    Some(out)
+}
+
+/// The 1-based line on which the dotted `key` (e.g. `controller.eps`, `uncertainty.dJ[2]`,
+/// `uncertainty.dB[2][5]`) is set in `text`, from the spans of the TOML parser (so table
+/// headers with comments, inline tables, dotted keys and multi-line arrays are all found).
+/// If the key itself is absent, the line of its nearest enclosing table or array that is in
+/// the file; `None` if not even the first segment is, or the text does not parse.
+pub fn find_key_line(text: &str, key: &str) -> Option<usize> {
+    use toml::de::{DeTable, DeValue};
+    let doc = DeTable::parse(text).ok()?;
+    let root: &DeTable = doc.get_ref();
+    let mut current: Option<&toml::Spanned<DeValue>> = None;
+    let mut offset = None;
+    for seg in segments(key)? {
+        match seg {
+            Segment::Key(k) => {
+                let table = match current {
+                    None => root,
+                    Some(v) => match v.get_ref().as_table() {
+                        Some(t) => t,
+                        None => break,
+                    },
+                };
+                let Some((name, value)) = table.get_key_value(k) else {
+                    break;
+                };
+                offset = Some(name.span().start);
+                current = Some(value);
+            }
+            Segment::Index(i) => {
+                let Some(el) = current
+                    .and_then(|v| v.get_ref().as_array())
+                    .and_then(|a| a.get(i))
+                else {
+                    break;
+                };
+                offset = Some(el.span().start);
+                current = Some(el);
+            }
+        }
+    }
+    offset.map(|o| line_col(text, o).0)
 }
 
 #[cfg(test)]
@@ -247,7 +314,18 @@ mod tests {
         assert_eq!(find_key_line(text, "controller.eps"), Some(3));
         assert_eq!(find_key_line(text, "integrator.dt"), Some(6));
         assert_eq!(find_key_line(text, "name"), Some(1));
-        assert_eq!(find_key_line(text, "integrator.t_end"), None);
+        // Absent: the enclosing table's header.
+        assert_eq!(find_key_line(text, "integrator.t_end"), Some(5));
+        assert_eq!(find_key_line(text, "output.dir"), None);
+        let text = "controller = { eps = 2 }\n[plant]   # Section 4\nm0 = 1\n[uncertainty]\n\
+                    dB = [\n  [1, 2],\n  [3, nan],\n]\n";
+        assert_eq!(find_key_line(text, "controller.eps"), Some(1));
+        assert_eq!(find_key_line(text, "plant.m0"), Some(3));
+        assert_eq!(find_key_line(text, "uncertainty.dB"), Some(5));
+        assert_eq!(find_key_line(text, "uncertainty.dB[1][1]"), Some(7));
+        assert_eq!(find_key_line(text, "uncertainty.dB[7]"), Some(5));
+        assert_eq!(find_key_line("a = [", "a"), None);
+        assert_eq!(find_key_line(text, "a.\"b[x"), None);
     }
 
     #[test]
@@ -255,8 +333,11 @@ mod tests {
         let known: Vec<String> = ["eps", "omega0", "c0"].map(String::from).to_vec();
         assert_eq!(nearest("epss", &known).as_deref(), Some("eps"));
         assert_eq!(nearest("zzzzzzzz", &known), None);
-        let (u, e) =
-            parse_unknown_field("unknown field `epss`, expected one of `eps`, `c0`").unwrap();
+        let (u, e) = parse_unknown(
+            "unknown field `epss`, expected one of `eps`, `c0`",
+            "unknown field `",
+        )
+        .unwrap();
         assert_eq!(u, "epss");
         assert_eq!(e, vec!["eps", "c0"]);
     }

@@ -3,14 +3,9 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
-mod error;
-mod figures;
-mod model_cmd;
-mod output;
-mod overrides;
-mod run;
-mod scenario;
-mod seeds;
+// The modules live in the library (`crates/runner/lib.rs`); these imports keep the paths
+// `crate::scenario`, `crate::run`, … valid for the command modules declared here.
+use spacemanip::{error, figures, model_cmd, output, run, scenario};
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -117,6 +112,8 @@ fn cmd_sim(
     force: bool,
     quiet: bool,
 ) -> Result<(), Failure> {
+    // First: a Ctrl-C during loading then stops the run at its start, with outputs.
+    run::install_interrupt_handler();
     let scenario = Scenario::load(path, set)?;
     let sc = &scenario;
     let dir = out
@@ -124,8 +121,10 @@ fn cmd_sim(
         .or_else(|| sc.output.dir.clone())
         .unwrap_or_else(|| output::default_dir(&sc.name));
     let built = sc.build(&base_dir(path), 0)?;
-    output::prepare_dir(&dir, force)?;
-    run::install_interrupt_handler();
+    output::prepare_dir(&dir, force).map_err(|e| match (out, &sc.output.dir) {
+        (None, Some(_)) => Scenario::key_error_in(path, set, "output.dir", e),
+        _ => e,
+    })?;
     let outcome = run::execute(sc, &built, Some(sc.output.record_interval), !quiet);
     let io = |message: String| Failure {
         code: EXIT_OTHER,

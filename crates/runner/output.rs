@@ -8,7 +8,7 @@ use spacemanip_disturbance::ForceProcess;
 use spacemanip_disturbance::ForceSignal;
 use spacemanip_sim::Eval;
 
-use crate::error::InputError;
+use crate::error::{InputError, fmt_num};
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
 ///
@@ -53,11 +53,34 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), InputError> {
                 "exists and is not empty; pass --force to overwrite it".into()
             ));
         }
+        if non_empty {
+            remove_previous_outputs(dir).map_err(|e| bad(format!("cannot clear: {e}")))?;
+        }
     }
     std::fs::create_dir_all(dir).map_err(|e| bad(format!("cannot create: {e}")))?;
     let probe = dir.join(format!(".write-probe-{}", std::process::id()));
     std::fs::write(&probe, b"").map_err(|e| bad(format!("not writable: {e}")))?;
     let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Whether `name` is a file a run writes (or a temporary file of [`write_atomic`]).
+fn is_run_output(name: &str) -> bool {
+    name == "timeseries.csv"
+        || name == "summary.json"
+        || (name.starts_with("fig") && (name.ends_with(".png") || name.ends_with(".svg")))
+        || (name.starts_with('.') && name.contains(".tmp-"))
+}
+
+/// Removes the files of a previous run from `dir` (under `--force`), so that the directory
+/// never mixes two runs (e.g. old figures beside a new time series). Other files stay.
+fn remove_previous_outputs(dir: &Path) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry.file_type()?.is_file() && entry.file_name().to_str().is_some_and(is_run_output) {
+            std::fs::remove_file(entry.path())?;
+        }
+    }
     Ok(())
 }
 
@@ -101,34 +124,80 @@ pub fn timeseries_csv(rows: &[Eval]) -> Vec<u8> {
     w.into_inner().expect("in-memory CSV")
 }
 
-/// Reads a replayed force series: CSV with a header `t,F1,F2`.
+/// Reads a replayed force series: CSV with a header `t,F1,F2`, then at least one row of
+/// three finite numbers, times strictly increasing.
 ///
 /// # Errors
-/// [`InputError`] naming the file and the row.
+/// [`InputError::Invalid`] naming the file, the row and its line, or [`InputError::Io`].
 pub fn read_force_csv(path: &Path) -> Result<ForceSignal, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))?;
-    let bad = |row: usize, msg: String| InputError::Invalid {
+    let bad = |key: String, line: u64, value: String| InputError::Invalid {
         path: path.to_path_buf(),
-        key: format!("row {row}"),
-        line: Some(row + 1),
-        value: msg,
-        expected: "three numbers t,F1,F2 with strictly increasing t".into(),
+        key,
+        line: Some(line as usize),
+        value,
+        expected: "a header `t,F1,F2`, then rows of three finite numbers t [s], F1, F2 [N] \
+                   with strictly increasing t"
+            .into(),
     };
     let mut r = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
+        .flexible(true)
         .from_reader(text.as_bytes());
-    let (mut times, mut values) = (Vec::new(), Vec::new());
+    let header = r
+        .headers()
+        .map_err(|e| bad("header".into(), 1, e.to_string()))?
+        .clone();
+    let names = ["t", "F1", "F2"];
+    if header.len() != 3 || !header.iter().zip(names).all(|(h, n)| h == n) {
+        let got = header.iter().collect::<Vec<_>>().join(",");
+        return Err(bad("header".into(), 1, format!("{got:?}")));
+    }
+    let (mut times, mut values, mut lines) = (Vec::new(), Vec::new(), Vec::new());
     for (k, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| bad(k + 1, e.to_string()))?;
-        let nums: Result<Vec<f64>, _> = rec.iter().map(str::parse::<f64>).collect();
-        let nums = nums.map_err(|e| bad(k + 1, format!("{rec:?}: {e}")))?;
-        if nums.len() != 3 {
-            return Err(bad(k + 1, format!("{} fields", nums.len())));
+        let row = format!("row {}", k + 1);
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(k as u64 + 2, |p| p.line());
+            bad(row.clone(), line, e.to_string())
+        })?;
+        let line = rec.position().map_or(k as u64 + 2, |p| p.line());
+        if rec.len() != 3 {
+            return Err(bad(row, line, format!("{} fields", rec.len())));
+        }
+        let mut nums = [0.0; 3];
+        for (c, field) in rec.iter().enumerate() {
+            nums[c] = match field.parse::<f64>() {
+                Ok(x) if x.is_finite() => x,
+                _ => {
+                    return Err(bad(
+                        format!("{row}, {}", names[c]),
+                        line,
+                        format!("{field:?}"),
+                    ));
+                }
+            };
+        }
+        if let Some(&prev) = times.last()
+            && !(nums[0] > prev)
+        {
+            let value = format!("t = {} after t = {}", fmt_num(nums[0]), fmt_num(prev));
+            return Err(bad(row, line, value));
         }
         times.push(nums[0]);
         values.push([nums[1], nums[2]]);
+        lines.push(line);
     }
-    let process = ForceProcess::replay(times, values).map_err(|e| bad(0, e.to_string()))?;
+    if times.is_empty() {
+        return Err(bad("rows".into(), 2, "no data rows".into()));
+    }
+    let process = ForceProcess::replay(times, values).map_err(|e| match e {
+        spacemanip_disturbance::Error::InvalidSeries { row, reason } => bad(
+            format!("row {}", row + 1),
+            lines.get(row).copied().unwrap_or(1),
+            reason,
+        ),
+        other => bad("rows".into(), 1, other.to_string()),
+    })?;
     // Realising a replay draws nothing.
     Ok(process.realise(0.0, &mut rand_pcg::Pcg64Mcg::new(0)))
 }

@@ -12,7 +12,7 @@ use spacemanip_sim::{
     ThrusterMode,
 };
 
-use crate::error::InputError;
+use crate::error::{InputError, find_key_line, fmt_num};
 use crate::seeds::{Stream, rng_for};
 
 /// A whole scenario.
@@ -438,7 +438,8 @@ impl Scenario {
         Self::from_text(&text, path, overrides)
     }
 
-    /// As [`Scenario::load`], from text.
+    /// As [`Scenario::load`], from text; `path` names the file in errors, and relative
+    /// replay files are resolved against its directory (and checked: readable, parseable).
     ///
     /// # Errors
     /// As [`Scenario::load`].
@@ -456,84 +457,148 @@ impl Scenario {
                 message: msg,
             })?;
         }
+        // serde would read a struct from an array positionally (`[[plant]]`, `plant = […]`):
+        // every section must be a table.
+        if let Some((key, v)) = table
+            .iter()
+            .find(|(k, v)| SECTIONS.contains(&k.as_str()) && !v.is_table())
+        {
+            let message = format!("expected a table `[{key}]`, found {}", v.type_str());
+            return Err(located(overrides, key, |from_file| InputError::Schema {
+                path: path.to_path_buf(),
+                key: key.clone(),
+                line: if from_file {
+                    find_key_line(text, key)
+                } else {
+                    None
+                },
+                message,
+            }));
+        }
         let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(table))
-            .map_err(|e| InputError::schema(path, text, e))?;
+            .map_err(|e| {
+                let key = schema_key(&e);
+                located(overrides, &key, |from_file| {
+                    InputError::schema(path, if from_file { text } else { "" }, e)
+                })
+            })?;
         scenario.validate().map_err(|(key, value, expected)| {
-            InputError::invalid(path, text, &key, &value, &expected)
+            located(overrides, &key, |from_file| {
+                InputError::invalid(
+                    path,
+                    if from_file { text } else { "" },
+                    &key,
+                    &value,
+                    &expected,
+                )
+            })
         })?;
+        if scenario.disturbance.kind == ForceKind::Replay {
+            let file = scenario.replay_path(&base_dir(path)).expect("validated");
+            crate::output::read_force_csv(&file)
+                .map_err(|source| key_error(path, text, overrides, "disturbance.file", source))?;
+        }
         Ok(scenario)
     }
 
-    /// Range checks that the types cannot express. Returns `(key, value, expected)`.
+    /// An error about what `key` of the scenario file at `path` names (e.g. `output.dir`
+    /// that cannot be created), located in the file, or attributed to `--set`.
+    pub fn key_error_in(
+        path: &Path,
+        overrides: &[String],
+        key: &str,
+        source: InputError,
+    ) -> InputError {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        key_error(path, &text, overrides, key, source)
+    }
+
+    /// The replay file, resolved against `base` (the scenario file's directory).
+    pub fn replay_path(&self, base: &Path) -> Option<PathBuf> {
+        self.disturbance.file.as_ref().map(|f| base.join(f))
+    }
+
+    /// Range checks that the types cannot express, for every field whether or not the
+    /// configured controller, force or integrator uses it. Returns `(key, value, expected)`.
     fn validate(&self) -> Result<(), (String, String, String)> {
-        let err = |k: &str, v: String, e: &str| Err((k.to_string(), v, e.to_string()));
-        let params = self.params();
+        if self.name.is_empty()
+            || self.name.contains(['/', '\\'])
+            || self.name.starts_with('.')
+            || self.name.chars().any(char::is_control)
+        {
+            return fail(
+                "name",
+                format!("{:?}", self.name),
+                "a non-empty name without path separators, not starting with `.`",
+            );
+        }
         if let Err(spacemanip_model::Error::InvalidParameter {
             name,
             value,
             expected,
-        }) = params.validate()
+        }) = self.params().validate()
         {
-            return err(&format!("plant.{name}"), value.to_string(), expected);
+            return fail(format!("plant.{name}"), fmt_num(value), expected);
         }
         let c = &self.controller;
-        if c.kind == ControllerKind::Tsm {
-            if let Err(spacemanip_control::Error::InvalidGain {
-                name,
-                value,
-                expected,
-            }) = self.gains().validate()
-            {
-                let key = if name == "b1 + b2" {
-                    "controller.b2".to_string()
-                } else {
-                    format!("controller.{name}")
-                };
-                return err(&key, value.to_string(), expected);
+        // The TSM gains are checked for every kind: the monitor uses `eps` for all of them.
+        if let Err(spacemanip_control::Error::InvalidGain {
+            name,
+            value,
+            expected,
+        }) = self.gains().validate()
+        {
+            if name == "b1 + b2" {
+                return fail(
+                    "controller.b2",
+                    fmt_num(c.b2),
+                    format!(
+                        "0 <= b1 + b2 < a (b1 + b2 = {}, a = {})",
+                        fmt_num(value),
+                        fmt_num(c.a)
+                    ),
+                );
             }
-        } else {
-            for (k, v) in [("controller.kp", c.kp), ("controller.kd", c.kd)] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return err(k, v.to_string(), "a finite gain >= 0");
-                }
-            }
+            return fail(format!("controller.{name}"), fmt_num(value), expected);
         }
-        if !(c.f_bound.is_finite() && c.f_bound >= 0.0) {
-            return err(
-                "controller.f_bound",
-                c.f_bound.to_string(),
-                "a finite force bound >= 0 [N]",
-            );
-        }
+        number("controller.kp", c.kp, c.kp >= 0.0, "a finite gain >= 0")?;
+        number("controller.kd", c.kd, c.kd >= 0.0, "a finite gain >= 0")?;
+        number(
+            "controller.f_bound",
+            c.f_bound,
+            c.f_bound >= 0.0,
+            "a finite force bound >= 0 [N]",
+        )?;
         let u = &self.uncertainty;
-        if !(u.sigma.is_finite() && u.sigma >= 0.0) {
-            return err(
-                "uncertainty.sigma",
-                u.sigma.to_string(),
-                "a finite standard deviation >= 0",
-            );
-        }
+        number(
+            "uncertainty.sigma",
+            u.sigma,
+            u.sigma >= 0.0,
+            "a finite standard deviation >= 0",
+        )?;
         check_matrix("uncertainty.dJ", u.dj.as_deref(), 6, 6)?;
         check_matrix("uncertainty.dB", u.db.as_deref(), 6, 11)?;
         let d = &self.disturbance;
-        if !(d.h_f.is_finite() && d.h_f > 0.0) {
-            return err(
-                "disturbance.h_f",
-                d.h_f.to_string(),
-                "a finite grid step > 0 [s]",
-            );
-        }
-        for (k, v) in [("disturbance.mean", d.mean), ("disturbance.f0", d.f0)] {
-            if !v.iter().all(|x| x.is_finite()) {
-                return err(k, format!("{v:?}"), "two finite force components [N]");
+        number(
+            "disturbance.h_f",
+            d.h_f,
+            d.h_f > 0.0,
+            "a finite grid step > 0 [s]",
+        )?;
+        finite_all("disturbance.mean", &d.mean, "finite force components [N]")?;
+        finite_all("disturbance.f0", &d.f0, "finite force components [N]")?;
+        match &d.file {
+            None if d.kind == ForceKind::Replay => {
+                return fail(
+                    "disturbance.file",
+                    "(absent)",
+                    "a CSV file of t,F1,F2 when kind = \"replay\"",
+                );
             }
-        }
-        if d.kind == ForceKind::Replay && d.file.is_none() {
-            return err(
-                "disturbance.file",
-                "(absent)".into(),
-                "a CSV file of t,F1,F2 when kind = \"replay\"",
-            );
+            Some(f) if f.as_os_str().is_empty() => {
+                return fail("disturbance.file", "\"\"", "a CSV file of t,F1,F2");
+            }
+            _ => {}
         }
         let t = &self.trajectory;
         for (k, v) in [
@@ -544,81 +609,90 @@ impl Scenario {
             ("trajectory.amp", t.amp),
             ("trajectory.chirp", t.chirp),
         ] {
-            if !v.is_finite() {
-                return err(k, v.to_string(), "a finite number");
-            }
+            number(k, v, true, "a finite number")?;
         }
         let i = &self.initial;
         for (k, v) in [("initial.q", &i.q), ("initial.qd", &i.qd)] {
             if v.len() != 6 {
-                return err(k, format!("{v:?}"), "6 numbers (x_c, y_c, θ, y1, y2, y3)");
-            }
-            if !v.iter().all(|x| x.is_finite()) {
-                return err(k, format!("{v:?}"), "finite numbers");
-            }
-        }
-        if !(i.q_sigma.is_finite() && i.q_sigma >= 0.0) {
-            return err(
-                "initial.q_sigma",
-                i.q_sigma.to_string(),
-                "a finite standard deviation >= 0",
-            );
-        }
-        let g = &self.integrator;
-        if !(g.t_end.is_finite() && g.t_end > 0.0) {
-            return err(
-                "integrator.t_end",
-                g.t_end.to_string(),
-                "a finite time > 0 [s]",
-            );
-        }
-        if !(g.dt.is_finite() && g.dt > 0.0 && g.dt <= g.t_end) {
-            return err("integrator.dt", g.dt.to_string(), "0 < dt <= t_end [s]");
-        }
-        if let Some(c) = g.control_dt
-            && !(c.is_finite() && c > 0.0 && c <= g.t_end) {
-                return err(
-                    "integrator.control_dt",
-                    c.to_string(),
-                    "0 < control_dt <= t_end [s]",
+                return fail(
+                    k,
+                    format!("{} numbers", v.len()),
+                    "6 numbers (x_c, y_c, θ, y1, y2, y3)",
                 );
             }
+            finite_all(k, v, "finite numbers")?;
+        }
+        number(
+            "initial.q_sigma",
+            i.q_sigma,
+            i.q_sigma >= 0.0,
+            "a finite standard deviation >= 0",
+        )?;
+        let g = &self.integrator;
+        number(
+            "integrator.t_end",
+            g.t_end,
+            g.t_end > 0.0,
+            "a finite time > 0 [s]",
+        )?;
+        let within = format!("<= t_end = {} [s]", fmt_num(g.t_end));
+        number(
+            "integrator.dt",
+            g.dt,
+            g.dt > 0.0 && g.dt <= g.t_end,
+            &format!("0 < dt {within}"),
+        )?;
+        if let Some(cdt) = g.control_dt {
+            number(
+                "integrator.control_dt",
+                cdt,
+                cdt > 0.0 && cdt <= g.t_end,
+                &format!("0 < control_dt {within}"),
+            )?;
+        }
         for (k, v) in [("integrator.rtol", g.rtol), ("integrator.atol", g.atol)] {
-            if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                return err(k, v.to_string(), "a tolerance in (0, 1)");
-            }
+            number(k, v, v > 0.0 && v < 1.0, "a tolerance in (0, 1)")?;
         }
-        if !(g.h_max.is_finite() && g.h_max > 0.0) {
-            return err(
-                "integrator.h_max",
-                g.h_max.to_string(),
-                "a finite step > 0 [s]",
-            );
-        }
+        number(
+            "integrator.h_max",
+            g.h_max,
+            g.h_max > 0.0,
+            "a finite step > 0 [s]",
+        )?;
         if g.jacobian_reuse == 0 {
-            return err("integrator.jacobian_reuse", "0".into(), "an integer >= 1");
+            return fail("integrator.jacobian_reuse", "0", "an integer >= 1");
         }
-        if !(g.guard_interval.is_finite() && g.guard_interval > 0.0) {
-            return err(
-                "integrator.guard_interval",
-                g.guard_interval.to_string(),
-                "a finite period > 0 [s]",
+        number(
+            "integrator.guard_interval",
+            g.guard_interval,
+            g.guard_interval > 0.0,
+            "a finite period > 0 [s]",
+        )?;
+        // The Brownian force is drawn up front, one cell per h_f: bound its memory.
+        if d.kind == ForceKind::Brownian && !(g.t_end / d.h_f <= MAX_FORCE_CELLS) {
+            return fail(
+                "disturbance.h_f",
+                fmt_num(d.h_f),
+                format!(
+                    "a grid step >= t_end / {MAX_FORCE_CELLS:e} = {} [s] (at most {MAX_FORCE_CELLS:e} force cells)",
+                    fmt_num(g.t_end / MAX_FORCE_CELLS)
+                ),
             );
         }
         let o = &self.output;
-        if !(o.record_interval.is_finite() && o.record_interval > 0.0) {
-            return err(
-                "output.record_interval",
-                o.record_interval.to_string(),
-                "a finite interval > 0 [s]",
-            );
-        }
-        if self.name.is_empty() || self.name.contains(['/', '\\']) || self.name.starts_with('.') {
-            return err(
-                "name",
-                format!("{:?}", self.name),
-                "a non-empty name without path separators",
-            );
+        number(
+            "output.record_interval",
+            o.record_interval,
+            o.record_interval > 0.0 && g.t_end / o.record_interval <= MAX_RECORDED_ROWS,
+            &format!(
+                "a finite interval > 0 and >= t_end / {MAX_RECORDED_ROWS:e} = {} [s] (at most {MAX_RECORDED_ROWS:e} rows)",
+                fmt_num(g.t_end / MAX_RECORDED_ROWS)
+            ),
+        )?;
+        if let Some(dir) = &o.dir
+            && dir.as_os_str().is_empty()
+        {
+            return fail("output.dir", "\"\"", "a directory path");
         }
         Ok(())
     }
@@ -729,8 +803,7 @@ impl Scenario {
             }
             ForceKind::Constant => ForceSignal::Constant(d.f0),
             ForceKind::Replay => {
-                let file = base.join(d.file.as_ref().expect("validated"));
-                crate::output::read_force_csv(&file)?
+                crate::output::read_force_csv(&self.replay_path(base).expect("validated"))?
             }
         };
         let mut q0 = Vec6::from_column_slice(&self.initial.q);
@@ -788,6 +861,112 @@ impl Scenario {
     }
 }
 
+/// The tables of a scenario.
+const SECTIONS: [&str; 8] = [
+    "plant",
+    "controller",
+    "uncertainty",
+    "disturbance",
+    "trajectory",
+    "initial",
+    "integrator",
+    "output",
+];
+
+/// Most force cells a Brownian realisation may have (`t_end / h_f`): 160 MB.
+pub const MAX_FORCE_CELLS: f64 = 1e7;
+/// Most rows `timeseries.csv` may have (`t_end / record_interval`): about 750 MB in memory.
+pub const MAX_RECORDED_ROWS: f64 = 1e6;
+
+type Invalid = Result<(), (String, String, String)>;
+
+fn fail(key: impl Into<String>, value: impl Into<String>, expected: impl Into<String>) -> Invalid {
+    Err((key.into(), value.into(), expected.into()))
+}
+
+/// `key = value` must be finite and satisfy `ok`.
+fn number(key: &str, value: f64, ok: bool, expected: &str) -> Invalid {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        fail(key, fmt_num(value), expected)
+    }
+}
+
+/// Every element finite; names the first bad one as `key[i]`.
+fn finite_all(key: &str, values: &[f64], expected: &str) -> Invalid {
+    match values.iter().position(|x| !x.is_finite()) {
+        Some(k) => fail(format!("{key}[{k}]"), fmt_num(values[k]), expected),
+        None => Ok(()),
+    }
+}
+
+/// The directory of the scenario file (relative paths inside it are relative to it).
+pub fn base_dir(path: &Path) -> PathBuf {
+    path.parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The key path of a deserialisation error, as [`InputError::schema`] will name it.
+fn schema_key(e: &serde_path_to_error::Error<toml::de::Error>) -> String {
+    let key = e.path().to_string();
+    let message = e.inner().message();
+    match message
+        .strip_prefix("unknown field `")
+        .and_then(|r| r.split_once('`'))
+    {
+        Some((unknown, _)) if key == "." || key.is_empty() => unknown.to_string(),
+        Some((unknown, _)) if !key.ends_with(unknown) => format!("{key}.{unknown}"),
+        _ => key,
+    }
+}
+
+/// The last `--set` argument that set `key`, a table containing it, or a value inside it.
+fn override_for<'a>(overrides: &'a [String], key: &str) -> Option<&'a String> {
+    let key = key.split([' ', '[']).next().unwrap_or(key);
+    overrides.iter().rev().find(|ov| {
+        let Some((k, _)) = ov.split_once('=') else {
+            return false;
+        };
+        let k = k.trim();
+        !k.is_empty()
+            && (k == key
+                || key.strip_prefix(k).is_some_and(|r| r.starts_with('.'))
+                || k.strip_prefix(key).is_some_and(|r| r.starts_with('.')))
+    })
+}
+
+/// Builds the error for `key`: located in the file (`make(true)`), or, when the value came
+/// from `--set`, attributed to that argument without a file line (`make(false)`).
+fn located(overrides: &[String], key: &str, make: impl FnOnce(bool) -> InputError) -> InputError {
+    match override_for(overrides, key) {
+        Some(arg) => InputError::FromSet {
+            arg: arg.clone(),
+            source: Box::new(make(false)),
+        },
+        None => make(true),
+    }
+}
+
+/// An error about what `key` of the scenario at `path` (with `text`) names.
+pub fn key_error(
+    path: &Path,
+    text: &str,
+    overrides: &[String],
+    key: &str,
+    source: InputError,
+) -> InputError {
+    located(overrides, key, |from_file| InputError::Key {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        line: if from_file {
+            find_key_line(text, key)
+        } else {
+            None
+        },
+        source: Box::new(source),
+    })
+}
+
 fn check_matrix(
     key: &str,
     m: Option<&[Vec<f64>]>,
@@ -808,7 +987,7 @@ fn check_matrix(
             ));
         }
         if let Some(c) = row.iter().position(|x| !x.is_finite()) {
-            return Err((format!("{key}[{r}][{c}]"), row[c].to_string(), expected));
+            return Err((format!("{key}[{r}][{c}]"), fmt_num(row[c]), expected));
         }
     }
     Ok(())
