@@ -2,5 +2,6 @@
 
 mod bad_scenarios;
 mod common;
+mod loader_fuzz;
 mod model;
 mod sim;
