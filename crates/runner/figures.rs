@@ -47,11 +47,22 @@ pub struct Figure<'a> {
     pub hline: Option<f64>,
 }
 
+/// Values are drawn within `±LIMIT` so that an overflowing run (plotted up to its fault)
+/// still gives finite axes.
+const LIMIT: f64 = 1e300;
+
+/// The finite points of a series, clamped to `±LIMIT`.
+fn finite_points<'a>(s: &'a Series<'a>) -> impl Iterator<Item = (f64, f64)> + 'a {
+    s.points
+        .iter()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|&(x, y)| (x.clamp(-LIMIT, LIMIT), y.clamp(-LIMIT, LIMIT)))
+}
+
 fn range(series: &[Series], f: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
     let (lo, hi) = series
         .iter()
-        .flat_map(|s| s.points.iter().map(&f))
-        .filter(|v| v.is_finite())
+        .flat_map(|s| finite_points(s).map(|p| f(&p)))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
             (lo.min(v), hi.max(v))
         });
@@ -108,10 +119,7 @@ where
     for s in &fig.series {
         let colour = palette[s.colour % palette.len()];
         let line = chart
-            .draw_series(LineSeries::new(
-                s.points.iter().copied(),
-                colour.stroke_width(1),
-            ))
+            .draw_series(LineSeries::new(finite_points(s), colour.stroke_width(1)))
             .map_err(e)?;
         if !s.label.is_empty() {
             line.label(s.label).legend(move |(x, y)| {
@@ -152,12 +160,18 @@ pub fn render(dir: &Path, fig: &Figure) -> Result<String, String> {
     )?;
     write_atomic(&dir.join(format!("{}.svg", fig.stem)), svg.as_bytes())?;
     let tmp = dir.join(format!(".{}.tmp-{}.png", fig.stem, std::process::id()));
+    // PNG: rendered to a temporary name in the same directory, then renamed.
     draw(
         BitMapBackend::new(&tmp, (900, 500)).into_drawing_area(),
         fig,
-    )?;
-    std::fs::rename(&tmp, dir.join(format!("{}.png", fig.stem)))
-        .map_err(|e| format!("{}: {e}", tmp.display()))?;
+    )
+    .and_then(|()| {
+        std::fs::rename(&tmp, dir.join(format!("{}.png", fig.stem)))
+            .map_err(|e| format!("{}: {e}", tmp.display()))
+    })
+    .inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })?;
     Ok(svg)
 }
 

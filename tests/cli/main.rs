@@ -2,6 +2,8 @@
 
 mod bad_scenarios;
 mod common;
+mod faults;
+mod interrupt;
 mod loader_fuzz;
 mod model;
 mod sim;

@@ -186,3 +186,60 @@ fn a_typo_is_named_with_a_suggestion_and_exit_2() {
         "nothing written on bad input"
     );
 }
+
+#[test]
+fn figures_are_byte_identical_for_the_same_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let args = &["--set", "integrator.t_end=0.05"];
+    assert!(sim(&config("paper.toml"), &a, args).status.success());
+    assert!(sim(&config("paper.toml"), &b, args).status.success());
+    let mut figures = 0;
+    for e in std::fs::read_dir(&a).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        if name.ends_with(".svg") || name.ends_with(".png") || name.ends_with(".csv") {
+            let (fa, fb) = (std::fs::read(a.join(&name)), std::fs::read(b.join(&name)));
+            assert_eq!(fa.unwrap(), fb.unwrap(), "{name} differs between runs");
+            figures += 1;
+        }
+    }
+    // fig02, fig03–fig10, fig11–fig13, fig14–fig15, as SVG and PNG, and the CSV.
+    assert_eq!(figures, 2 * 14 + 1);
+}
+
+#[test]
+fn force_replaces_a_previous_run_and_keeps_other_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let short = &["--set", "integrator.t_end=0.02"];
+    assert!(sim(&config("paper.toml"), &out, short).status.success());
+    assert!(out.join("fig03_v1.svg").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let refused = sim(&config("paper.toml"), &out, short);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        out.join("fig03_v1.svg").exists(),
+        "nothing touched without --force"
+    );
+    let again = sim(
+        &config("paper.toml"),
+        &out,
+        &[
+            "--set",
+            "integrator.t_end=0.01",
+            "--set",
+            "output.figures=false",
+            "--force",
+        ],
+    );
+    assert!(again.status.success(), "{}", stderr(&again));
+    // No figure of the old run beside the new time series.
+    assert!(!out.join("fig03_v1.svg").exists());
+    assert!(!out.join("fig02_log10_e_norm.png").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    let s = read_json(&out.join("summary.json"));
+    assert_eq!(s["scenario"]["integrator"]["t_end"], 0.01);
+}

@@ -1,0 +1,198 @@
+//! Numerical faults provoked through scenarios: each is a named error with the time and the
+//! state, exit code 3, the time series up to the fault is written and `summary.json` says
+//! `"status": "failed"` with the reason.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::common::{bin, config, sim, stderr};
+
+/// The paper's `q(0)`.
+const Q0: &str = "0,0,0,-0.458,2.19,-0.161";
+
+/// `spacemanip model` at the paper's initial state.
+fn model_at_q0() -> Value {
+    let o = bin()
+        .args(["model", "--q", Q0, "--qd", "0,0,0,0,0,0"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// `-m` as a TOML matrix literal.
+fn negated(m: &Value) -> String {
+    let rows: Vec<String> = m
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let r: Vec<String> = r
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| format!("{:?}", -x.as_f64().unwrap()))
+                .collect();
+            format!("[{}]", r.join(","))
+        })
+        .collect();
+    format!("[{}]", rows.join(","))
+}
+
+fn zeros(rows: usize, cols: usize) -> String {
+    let row = format!("[{}]", vec!["0"; cols].join(","));
+    format!("[{}]", vec![row; rows].join(","))
+}
+
+/// Runs the paper scenario on a short horizon with `sets`, expecting a numerical failure;
+/// returns stderr, summary.json and the number of data rows of timeseries.csv.
+fn failing_run(out: &Path, sets: &[String]) -> (String, Value, usize) {
+    let mut args: Vec<&str> = vec!["--set", "integrator.t_end=0.05"];
+    for s in sets {
+        args.extend(["--set", s.as_str()]);
+    }
+    let o = sim(&config("paper.toml"), out, &args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("numerical failure"), "{err}");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert!(csv.starts_with("t,q1,"), "timeseries.csv has its header");
+    (err, summary, csv.lines().count() - 1)
+}
+
+#[test]
+fn rank_deficient_b_hat_is_a_named_fault_at_t0() {
+    // ΔB = −B(q0): B̂ = 0 at t = 0, so the pseudo-inverse of (9) does not exist.
+    let b = &model_at_q0()["B"];
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s, _) = failing_run(
+        &out,
+        &[
+            format!("uncertainty.dB={}", negated(b)),
+            format!("uncertainty.dJ={}", zeros(6, 6)),
+            "plant.thrusters=bidirectional".into(),
+        ],
+    );
+    assert!(
+        err.contains("B̂ is rank deficient") && err.contains("at t = 0 s"),
+        "{err}"
+    );
+    assert!(err.contains("state (q, q̇, z) = ["), "{err}");
+    assert_eq!(s["error_time"], 0.0);
+    assert!(s["error"].as_str().unwrap().contains("rank deficient"));
+    // Figures of the (empty) record are skipped, not drawn from nothing.
+    assert!(!out.join("fig02_log10_e_norm.png").exists());
+}
+
+#[test]
+fn singular_j_hat_is_a_named_fault_with_the_rows_before_it() {
+    // ΔJ = −J(q0): Ĵ = 0 at q0; the first accepted step finds it singular.
+    let j = &model_at_q0()["J"];
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s, rows) = failing_run(
+        &out,
+        &[
+            format!("uncertainty.dJ={}", negated(j)),
+            format!("uncertainty.dB={}", zeros(6, 11)),
+            "output.figures=false".into(),
+        ],
+    );
+    assert!(err.contains("Ĵ is singular"), "{err}");
+    let t = s["error_time"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 1e-3, "fault at the first step, t = {t}");
+    assert!(err.contains(&format!("at t = {t} s")), "{err}");
+    assert!(s["error"].as_str().unwrap().contains("singular"));
+    assert_eq!(rows, 1, "the row at t = 0 is kept");
+}
+
+/// An absurd constant end-effector force on fixed-step RK4 (no stability guard): the rates
+/// overflow within the first step.
+fn absurd_force(controller: &str) -> Vec<String> {
+    [
+        "disturbance.kind=constant",
+        "disturbance.f0=[1e300,0]",
+        "integrator.method=rk4",
+        "integrator.dt=1e-5",
+        "integrator.on_unstable=ignore",
+        "output.record_interval=1e-5",
+    ]
+    .into_iter()
+    .map(String::from)
+    .chain([format!("controller.kind={controller}")])
+    .collect()
+}
+
+#[test]
+fn non_finite_state_derivative_is_a_named_fault_and_the_record_is_kept() {
+    // The PD baseline passes the huge rates on: C(q, q̇)q̇ overflows at the second stage
+    // of the first step, t = dt/2.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s, rows) = failing_run(&out, &absurd_force("transpose-pd"));
+    assert!(
+        err.contains("non-finite state derivative at t = 0.000005 s"),
+        "{err}"
+    );
+    assert!(
+        err.contains("state (q, q̇, z) = [0.0, 0.0, 0.0, -0.458"),
+        "{err}"
+    );
+    assert_eq!(s["error_time"], 5e-6);
+    assert!(
+        s["error"]
+            .as_str()
+            .unwrap()
+            .contains("non-finite state derivative")
+    );
+    assert_eq!(rows, 1, "the row at t = 0 is kept");
+    // The figures of a record with overflowing values are still drawn.
+    let svg = std::fs::read_to_string(out.join("fig02_log10_e_norm.svg")).unwrap();
+    assert!(svg.contains("<svg") && !svg.contains("NaN"));
+}
+
+#[test]
+fn non_finite_law_input_is_a_named_fault() {
+    // The TSM law sees ‖q̇‖² = ∞ in its bound W (14) first and says so.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s, _) = failing_run(&out, &absurd_force("tsm"));
+    assert!(
+        err.contains("control law failed at t = 0.000005 s: non-finite input"),
+        "{err}"
+    );
+    assert_eq!(s["error_time"], 5e-6);
+    assert!(s["error"].as_str().unwrap().contains("non-finite input"));
+}
+
+#[test]
+fn mass_matrix_not_positive_definite_is_a_named_fault() {
+    // Each mass is finite, their sum is not: M(q0) holds ∞ and its Cholesky factor fails.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s, rows) = failing_run(
+        &out,
+        &[
+            "plant.m0=1e308".into(),
+            "plant.m=[1e308,1e308,1e308]".into(),
+            "output.figures=false".into(),
+        ],
+    );
+    assert!(
+        err.contains("mass matrix M(q) not positive definite at t = 0 s"),
+        "{err}"
+    );
+    assert_eq!(s["error_time"], 0.0);
+    assert!(
+        s["error"]
+            .as_str()
+            .unwrap()
+            .contains("not positive definite")
+    );
+    assert_eq!(rows, 0, "no state was accepted");
+}
