@@ -7,6 +7,8 @@
 //! scenario's own `output.dir` is used).
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 use crate::common::{bin, root, stderr};
 
@@ -50,6 +52,28 @@ fn corpus() -> Vec<Case> {
     files.iter().map(|p| parse_case(p)).collect()
 }
 
+/// A refusal takes milliseconds; a bad scenario that is accepted would run a simulation.
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+/// Runs `cmd`, or kills it after [`TIMEOUT`].
+fn run_with_timeout(cmd: &mut Command) -> Option<Output> {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > TIMEOUT {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Some(child.wait_with_output().unwrap())
+}
+
 #[test]
 fn corpus_is_large_and_every_case_checks_key_line_or_argument() {
     let cases = corpus();
@@ -76,9 +100,12 @@ fn every_bad_scenario_is_refused_with_exit_2_and_a_located_message() {
             cmd.arg("--out").arg(&out);
         }
         // Relative default output directories (`runs/<name>`) land in the temporary dir.
-        let o = cmd.current_dir(tmp.path()).output().unwrap();
-        let err = stderr(&o);
         let name = c.path.file_name().unwrap().to_string_lossy().into_owned();
+        let Some(o) = run_with_timeout(cmd.current_dir(tmp.path())) else {
+            failures.push(format!("{name}: accepted: still running after {TIMEOUT:?}"));
+            continue;
+        };
+        let err = stderr(&o);
         if o.status.code() != Some(2) {
             failures.push(format!("{name}: exit {:?}, stderr: {err}", o.status.code()));
         }

@@ -243,3 +243,26 @@ fn force_replaces_a_previous_run_and_keeps_other_files() {
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["scenario"]["integrator"]["t_end"], 0.01);
 }
+
+#[test]
+fn exit_codes_are_documented_in_help_and_readme() {
+    let codes = [
+        "0 success",
+        "2 bad input",
+        "3 numerical failure",
+        "1 anything else",
+    ];
+    for args in [&["--help"][..], &["sim", "--help"]] {
+        let o = crate::common::bin().args(args).output().unwrap();
+        assert!(o.status.success());
+        let help = String::from_utf8_lossy(&o.stdout);
+        for c in codes {
+            assert!(help.contains(c), "{args:?} lacks {c:?}");
+        }
+    }
+    let readme = std::fs::read_to_string(crate::common::root().join("README.md")).unwrap();
+    let readme = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    for c in codes {
+        assert!(readme.contains(c), "README lacks {c:?}");
+    }
+}
