@@ -97,7 +97,11 @@ pub fn execute(
         tick: 0,
     };
     let start = Instant::now();
-    let result = {
+    // The integrators check the state's health after each step, not at t = 0: a scenario
+    // whose Ĵ(q0) is singular fails at t = 0, not one step later.
+    let result = if let Err(e) = built.closed_loop.check_health(0.0, &built.x0) {
+        Err(e)
+    } else {
         let mut observers = |ev: &Eval| -> ControlFlow<()> {
             monitor.observe(ev)?;
             if let Some(r) = recorder.as_mut() {

@@ -90,8 +90,8 @@ fn rank_deficient_b_hat_is_a_named_fault_at_t0() {
 }
 
 #[test]
-fn singular_j_hat_is_a_named_fault_with_the_rows_before_it() {
-    // ΔJ = −J(q0): Ĵ = 0 at q0; the first accepted step finds it singular.
+fn singular_j_hat_is_a_named_fault_at_t0() {
+    // ΔJ = −J(q0): Ĵ = 0 at q0, found before the first step.
     let j = &model_at_q0()["J"];
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
@@ -103,12 +103,17 @@ fn singular_j_hat_is_a_named_fault_with_the_rows_before_it() {
             "output.figures=false".into(),
         ],
     );
-    assert!(err.contains("Ĵ is singular"), "{err}");
-    let t = s["error_time"].as_f64().unwrap();
-    assert!(t > 0.0 && t < 1e-3, "fault at the first step, t = {t}");
-    assert!(err.contains(&format!("at t = {t} s")), "{err}");
+    assert!(
+        err.contains("estimated Jacobian Ĵ is singular (|det| = 0e0) at t = 0 s"),
+        "{err}"
+    );
+    assert!(
+        err.contains("state (q, q̇, z) = [0.0, 0.0, 0.0, -0.458"),
+        "{err}"
+    );
+    assert_eq!(s["error_time"], 0.0);
     assert!(s["error"].as_str().unwrap().contains("singular"));
-    assert_eq!(rows, 1, "the row at t = 0 is kept");
+    assert_eq!(rows, 0);
 }
 
 /// An absurd constant end-effector force on fixed-step RK4 (no stability guard): the rates
