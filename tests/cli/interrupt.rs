@@ -1,5 +1,7 @@
 //! Ctrl-C (SIGINT) during a long run: the run stops, the outputs recorded so far are written
-//! and `summary.json` says the run was interrupted; exit code 1.
+//! and `summary.json` says the run was interrupted; exit code 1. Unix: the signal is sent
+//! with `kill -s INT` (no `unsafe` for `libc::kill`).
+#![cfg(unix)]
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
