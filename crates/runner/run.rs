@@ -134,6 +134,32 @@ pub fn execute(
     }
 }
 
+/// A stable, machine-readable name of a run's failure, for sweeps that tabulate reasons:
+/// `"non_finite"`, `"mass_matrix_not_positive_definite"`, `"b_hat_rank_deficient"`,
+/// `"control_non_finite"`, `"j_hat_singular"`, `"unstable_step"`, `"step_size_underflow"`,
+/// `"interrupted"`, `"invalid_setting"` (or `"other"`).
+pub fn error_kind(e: &SimError) -> &'static str {
+    use spacemanip_control::Error as LawError;
+    match e {
+        SimError::InvalidSetting { .. } => "invalid_setting",
+        SimError::NonFinite { .. } => "non_finite",
+        SimError::MassMatrixNotPositiveDefinite { .. } => "mass_matrix_not_positive_definite",
+        SimError::Control {
+            source: LawError::RankDeficient { .. },
+            ..
+        } => "b_hat_rank_deficient",
+        SimError::Control {
+            source: LawError::NonFinite { .. },
+            ..
+        } => "control_non_finite",
+        SimError::JacobianSingular { .. } => "j_hat_singular",
+        SimError::Unstable { .. } => "unstable_step",
+        SimError::StepSizeUnderflow { .. } => "step_size_underflow",
+        SimError::Interrupted { .. } => "interrupted",
+        _ => "other",
+    }
+}
+
 /// `NaN`/`∞` are not JSON: they become `null`.
 pub fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
@@ -173,6 +199,7 @@ impl Outcome {
         json!({
             "status": self.status(),
             "error": self.error.as_ref().map(|e| e.to_string()),
+            "error_kind": self.error.as_ref().map(error_kind),
             "error_time": self.error.as_ref().and_then(|e| e.time()),
             "controller": scenario.controller_name(),
             "integrator": method_name,

@@ -85,6 +85,7 @@ fn rank_deficient_b_hat_is_a_named_fault_at_t0() {
     assert!(err.contains("state (q, q̇, z) = ["), "{err}");
     assert_eq!(s["error_time"], 0.0);
     assert!(s["error"].as_str().unwrap().contains("rank deficient"));
+    assert_eq!(s["error_kind"], "b_hat_rank_deficient");
     // Figures of the (empty) record are skipped, not drawn from nothing.
     assert!(!out.join("fig02_log10_e_norm.png").exists());
 }
@@ -113,6 +114,7 @@ fn singular_j_hat_is_a_named_fault_at_t0() {
     );
     assert_eq!(s["error_time"], 0.0);
     assert!(s["error"].as_str().unwrap().contains("singular"));
+    assert_eq!(s["error_kind"], "j_hat_singular");
     assert_eq!(rows, 0);
 }
 
@@ -155,6 +157,7 @@ fn non_finite_state_derivative_is_a_named_fault_and_the_record_is_kept() {
             .unwrap()
             .contains("non-finite state derivative")
     );
+    assert_eq!(s["error_kind"], "non_finite");
     assert_eq!(rows, 1, "the row at t = 0 is kept");
     // The figures of a record with overflowing values are still drawn.
     let svg = std::fs::read_to_string(out.join("fig02_log10_e_norm.svg")).unwrap();
@@ -173,6 +176,7 @@ fn non_finite_law_input_is_a_named_fault() {
     );
     assert_eq!(s["error_time"], 5e-6);
     assert!(s["error"].as_str().unwrap().contains("non-finite input"));
+    assert_eq!(s["error_kind"], "control_non_finite");
 }
 
 #[test]
@@ -199,5 +203,6 @@ fn mass_matrix_not_positive_definite_is_a_named_fault() {
             .unwrap()
             .contains("not positive definite")
     );
+    assert_eq!(s["error_kind"], "mass_matrix_not_positive_definite");
     assert_eq!(rows, 0, "no state was accepted");
 }

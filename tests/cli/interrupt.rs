@@ -61,6 +61,7 @@ fn sigint_leaves_a_consistent_directory_marked_interrupted() {
     let s: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["status"], "interrupted");
+    assert_eq!(s["error_kind"], "interrupted");
     let t = s["error_time"].as_f64().unwrap();
     assert!(t > 0.0 && t < 25.0, "stopped at t = {t}");
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();

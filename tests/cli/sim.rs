@@ -29,6 +29,7 @@ fn paper_scenario_short_horizon_writes_every_output() {
     assert_eq!(lines.count(), 21, "rows at t = 0, 0.01, …, 0.2");
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["status"], "ok");
+    assert!(s["error"].is_null() && s["error_kind"].is_null());
     assert!(s["steps"].as_u64().unwrap() > 0);
     assert!(s["rhs_evaluations"].as_u64().unwrap() > s["steps"].as_u64().unwrap());
     for key in [
@@ -165,6 +166,7 @@ fn rk4_outside_its_stability_region_is_refused_with_exit_3() {
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["status"], "failed");
     assert_eq!(s["error_time"], 0.0);
+    assert_eq!(s["error_kind"], "unstable_step");
 }
 
 #[test]
