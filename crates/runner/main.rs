@@ -3,19 +3,11 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
-mod check;
-mod compare;
-mod converge;
-mod error;
-mod figures;
-mod mc;
-mod model_cmd;
-mod output;
-mod overrides;
-mod run;
-mod scenario;
-mod seeds;
-mod tune;
+// The modules live in the library (`crates/runner/lib.rs`); these imports keep the paths
+// `crate::scenario`, `crate::run`, … valid here.
+use spacemanip::{
+    check, compare, converge, error, figures, mc, model_cmd, output, run, scenario, tune,
+};
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -308,6 +300,8 @@ fn cmd_sim(
     quiet: bool,
     run_index: u64,
 ) -> Result<(), Failure> {
+    // First: a Ctrl-C during loading then stops the run at its start, with outputs.
+    run::install_interrupt_handler();
     let scenario = Scenario::load(path, set)?;
     let sc = &scenario;
     let dir = out
@@ -315,8 +309,10 @@ fn cmd_sim(
         .or_else(|| sc.output.dir.clone())
         .unwrap_or_else(|| output::default_dir(&sc.name));
     let built = sc.build(&base_dir(path), run_index)?;
-    output::prepare_dir(&dir, force)?;
-    run::install_interrupt_handler();
+    output::prepare_dir(&dir, force).map_err(|e| match (out, &sc.output.dir) {
+        (None, Some(_)) => Scenario::key_error_in(path, set, "output.dir", e),
+        _ => e,
+    })?;
     let outcome = run::execute(sc, &built, Some(sc.output.record_interval), !quiet);
     let io = |message: String| Failure {
         code: EXIT_OTHER,

@@ -97,7 +97,11 @@ pub fn execute(
         tick: 0,
     };
     let start = Instant::now();
-    let result = {
+    // The integrators check the state's health after each step, not at t = 0: a scenario
+    // whose Ĵ(q0) is singular fails at t = 0, not one step later.
+    let result = if let Err(e) = built.closed_loop.check_health(0.0, &built.x0) {
+        Err(e)
+    } else {
         let mut observers = |ev: &Eval| -> ControlFlow<()> {
             monitor.observe(ev)?;
             if let Some(r) = recorder.as_mut() {
@@ -127,6 +131,32 @@ pub fn execute(
         summary: monitor.summary(),
         rows: recorder.map(|r| r.rows()).unwrap_or_default(),
         wall_s,
+    }
+}
+
+/// A stable, machine-readable name of a run's failure, for sweeps that tabulate reasons:
+/// `"non_finite"`, `"mass_matrix_not_positive_definite"`, `"b_hat_rank_deficient"`,
+/// `"control_non_finite"`, `"j_hat_singular"`, `"unstable_step"`, `"step_size_underflow"`,
+/// `"interrupted"`, `"invalid_setting"` (or `"other"`).
+pub fn error_kind(e: &SimError) -> &'static str {
+    use spacemanip_control::Error as LawError;
+    match e {
+        SimError::InvalidSetting { .. } => "invalid_setting",
+        SimError::NonFinite { .. } => "non_finite",
+        SimError::MassMatrixNotPositiveDefinite { .. } => "mass_matrix_not_positive_definite",
+        SimError::Control {
+            source: LawError::RankDeficient { .. },
+            ..
+        } => "b_hat_rank_deficient",
+        SimError::Control {
+            source: LawError::NonFinite { .. },
+            ..
+        } => "control_non_finite",
+        SimError::JacobianSingular { .. } => "j_hat_singular",
+        SimError::Unstable { .. } => "unstable_step",
+        SimError::StepSizeUnderflow { .. } => "step_size_underflow",
+        SimError::Interrupted { .. } => "interrupted",
+        _ => "other",
     }
 }
 
@@ -169,6 +199,7 @@ impl Outcome {
         json!({
             "status": self.status(),
             "error": self.error.as_ref().map(|e| e.to_string()),
+            "error_kind": self.error.as_ref().map(error_kind),
             "error_time": self.error.as_ref().and_then(|e| e.time()),
             "controller": scenario.controller_name(),
             "integrator": method_name,

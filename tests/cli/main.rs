@@ -1,9 +1,13 @@
 //! End-to-end tests of the `spacemanip` binary.
 
+mod bad_scenarios;
 mod check;
 mod common;
 mod compare;
 mod converge;
+mod faults;
+mod interrupt;
+mod loader_fuzz;
 mod mc;
 mod model;
 mod sim;

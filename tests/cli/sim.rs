@@ -29,6 +29,7 @@ fn paper_scenario_short_horizon_writes_every_output() {
     assert_eq!(lines.count(), 21, "rows at t = 0, 0.01, …, 0.2");
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["status"], "ok");
+    assert!(s["error"].is_null() && s["error_kind"].is_null());
     assert!(s["steps"].as_u64().unwrap() > 0);
     assert!(s["rhs_evaluations"].as_u64().unwrap() > s["steps"].as_u64().unwrap());
     for key in [
@@ -165,6 +166,7 @@ fn rk4_outside_its_stability_region_is_refused_with_exit_3() {
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["status"], "failed");
     assert_eq!(s["error_time"], 0.0);
+    assert_eq!(s["error_kind"], "unstable_step");
 }
 
 #[test]
@@ -185,4 +187,84 @@ fn a_typo_is_named_with_a_suggestion_and_exit_2() {
         !dir.path().join("x").exists(),
         "nothing written on bad input"
     );
+}
+
+#[test]
+fn figures_are_byte_identical_for_the_same_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let args = &["--set", "integrator.t_end=0.05"];
+    assert!(sim(&config("paper.toml"), &a, args).status.success());
+    assert!(sim(&config("paper.toml"), &b, args).status.success());
+    let mut figures = 0;
+    for e in std::fs::read_dir(&a).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        if name.ends_with(".svg") || name.ends_with(".png") || name.ends_with(".csv") {
+            let (fa, fb) = (std::fs::read(a.join(&name)), std::fs::read(b.join(&name)));
+            assert_eq!(fa.unwrap(), fb.unwrap(), "{name} differs between runs");
+            figures += 1;
+        }
+    }
+    // fig02, fig03–fig10, fig11–fig13, fig14–fig15, as SVG and PNG, and the CSV.
+    assert_eq!(figures, 2 * 14 + 1);
+}
+
+#[test]
+fn force_replaces_a_previous_run_and_keeps_other_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let short = &["--set", "integrator.t_end=0.02"];
+    assert!(sim(&config("paper.toml"), &out, short).status.success());
+    assert!(out.join("fig03_v1.svg").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let refused = sim(&config("paper.toml"), &out, short);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        out.join("fig03_v1.svg").exists(),
+        "nothing touched without --force"
+    );
+    let again = sim(
+        &config("paper.toml"),
+        &out,
+        &[
+            "--set",
+            "integrator.t_end=0.01",
+            "--set",
+            "output.figures=false",
+            "--force",
+        ],
+    );
+    assert!(again.status.success(), "{}", stderr(&again));
+    // No figure of the old run beside the new time series.
+    assert!(!out.join("fig03_v1.svg").exists());
+    assert!(!out.join("fig02_log10_e_norm.png").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    let s = read_json(&out.join("summary.json"));
+    assert_eq!(s["scenario"]["integrator"]["t_end"], 0.01);
+}
+
+#[test]
+fn exit_codes_are_documented_in_help_and_readme() {
+    let codes = [
+        "0 success",
+        "2 bad input",
+        "3 numerical failure",
+        "1 anything else",
+    ];
+    for args in [&["--help"][..], &["sim", "--help"]] {
+        let o = crate::common::bin().args(args).output().unwrap();
+        assert!(o.status.success());
+        let help = String::from_utf8_lossy(&o.stdout);
+        for c in codes {
+            assert!(help.contains(c), "{args:?} lacks {c:?}");
+        }
+    }
+    let readme = std::fs::read_to_string(crate::common::root().join("README.md")).unwrap();
+    let readme = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    for c in codes {
+        assert!(readme.contains(c), "README lacks {c:?}");
+    }
 }
