@@ -261,3 +261,29 @@ mod tests {
         assert_eq!(e, vec!["eps", "c0"]);
     }
 }
+
+/// A failure of a command over a finished run directory (`report`, `animate`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunDirError {
+    /// Its files (or the options) are bad input.
+    Read(String),
+    /// Writing the result failed.
+    Write(String),
+}
+
+impl RunDirError {
+    /// The exit code: [`EXIT_BAD_INPUT`] for bad input, [`EXIT_OTHER`] for writing.
+    pub fn code(&self) -> i32 {
+        match self {
+            Self::Read(_) => EXIT_BAD_INPUT,
+            Self::Write(_) => EXIT_OTHER,
+        }
+    }
+
+    /// The message.
+    pub fn message(&self) -> &str {
+        match self {
+            Self::Read(m) | Self::Write(m) => m,
+        }
+    }
+}

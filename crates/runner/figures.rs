@@ -8,12 +8,16 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::output::write_atomic;
-use spacemanip_sim::Eval;
+use crate::track::Sample;
 
 static FONT: &[u8] = include_bytes!("assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register() {
+/// Size of every figure `[px]`.
+pub const SIZE: (u32, u32) = (900, 500);
+
+/// Registers the vendored DejaVu Sans as plotters' `sans-serif` (once).
+pub fn register() {
     REGISTER.call_once(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
             .map_err(|_| ())
@@ -58,18 +62,41 @@ fn range(series: &[Series], f: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
+    // A constant series (e.g. an idle thruster) gets a readable ±0.5 band at least.
     let pad = if hi > lo {
         0.05 * (hi - lo)
     } else {
-        0.5 * lo.abs().max(1e-12)
+        (0.5 * lo.abs()).max(0.5)
     };
     (lo - pad, hi + pad)
+}
+
+/// Where a figure's plotting area lies: data x range and its pixel mapping (backend
+/// coordinates, which are the SVG user units of the figure).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Axis {
+    /// Data x at the left and right edges of the plotting area.
+    pub x: (f64, f64),
+    /// Pixel x of the left and right edges.
+    pub px: (i32, i32),
+    /// Pixel y of the top and bottom edges.
+    pub py: (i32, i32),
+}
+
+impl Axis {
+    /// The pixel x of data `x` (linear, as plotters maps it; the report's script does the same).
+    #[cfg(test)]
+    pub fn pixel_x(&self, x: f64) -> f64 {
+        let (x0, x1) = self.x;
+        let (p0, p1) = (f64::from(self.px.0), f64::from(self.px.1));
+        p0 + (x - x0) / (x1 - x0) * (p1 - p0)
+    }
 }
 
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     fig: &Figure,
-) -> Result<(), String>
+) -> Result<Axis, String>
 where
     DB::ErrorType: 'static,
 {
@@ -88,6 +115,13 @@ where
         .y_label_area_size(80)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
+    let (left, top) = chart.backend_coord(&(x0, y1));
+    let (right, bottom) = chart.backend_coord(&(x1, y0));
+    let axis = Axis {
+        x: (x0, x1),
+        px: (left, right),
+        py: (top, bottom),
+    };
     chart
         .configure_mesh()
         .x_desc(fig.x_label)
@@ -136,38 +170,85 @@ where
             .draw()
             .map_err(e)?;
     }
-    root.present().map_err(e)
+    root.present().map_err(e)?;
+    Ok(axis)
 }
 
-/// Draws `fig` as `DIR/<stem>.svg` (returned as text, too) and `DIR/<stem>.png`.
+/// A figure drawn as SVG.
+pub struct Plot {
+    /// File stem, e.g. `fig02_log10_e_norm`.
+    pub stem: String,
+    /// Title.
+    pub title: String,
+    /// The SVG document.
+    pub svg: String,
+    /// Its plotting area.
+    pub axis: Axis,
+}
+
+/// Draws `fig` as SVG text, with its plotting area.
+///
+/// # Errors
+/// Drawing errors.
+pub fn render_svg(fig: &Figure) -> Result<(String, Axis), String> {
+    register();
+    let mut svg = String::new();
+    let axis = draw(
+        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
+        fig,
+    )?;
+    Ok((svg, axis))
+}
+
+/// Draws `fig` as `DIR/<stem>.svg` and `DIR/<stem>.png`; returns the SVG.
 ///
 /// # Errors
 /// Drawing or I/O errors, with the path.
-pub fn render(dir: &Path, fig: &Figure) -> Result<String, String> {
-    register();
-    let mut svg = String::new();
-    draw(
-        SVGBackend::with_string(&mut svg, (900, 500)).into_drawing_area(),
-        fig,
-    )?;
+pub fn render(dir: &Path, fig: &Figure) -> Result<Plot, String> {
+    let (svg, axis) = render_svg(fig)?;
     write_atomic(&dir.join(format!("{}.svg", fig.stem)), svg.as_bytes())?;
     let tmp = dir.join(format!(".{}.tmp-{}.png", fig.stem, std::process::id()));
-    draw(
-        BitMapBackend::new(&tmp, (900, 500)).into_drawing_area(),
-        fig,
-    )?;
+    draw(BitMapBackend::new(&tmp, SIZE).into_drawing_area(), fig)?;
     std::fs::rename(&tmp, dir.join(format!("{}.png", fig.stem)))
         .map_err(|e| format!("{}: {e}", tmp.display()))?;
-    Ok(svg)
+    Ok(Plot {
+        stem: fig.stem.to_string(),
+        title: fig.title.to_string(),
+        svg,
+        axis,
+    })
+}
+
+/// The paper's Figs 2–15 as SVG only (nothing written), e.g. for the report.
+///
+/// # Errors
+/// As [`render_svg`].
+pub fn paper_svgs(rows: &[Sample]) -> Result<Vec<Plot>, String> {
+    paper_set(rows, &mut |fig| {
+        let (svg, axis) = render_svg(fig)?;
+        Ok(Plot {
+            stem: fig.stem.to_string(),
+            title: fig.title.to_string(),
+            svg,
+            axis,
+        })
+    })
 }
 
 /// The paper's Figs 2–15 from a recorded run: log10‖e‖, thrusters v1..v8, joint torques
-/// v9..v11 (applied), and the force F1, F2. Returns `(stem, svg)` pairs.
+/// v9..v11 (applied), and the force F1, F2, written to `dir` as SVG and PNG.
 ///
 /// # Errors
 /// As [`render`].
-pub fn paper_figures(dir: &Path, rows: &[Eval]) -> Result<Vec<(String, String)>, String> {
-    let col = |f: &dyn Fn(&Eval) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+pub fn paper_figures(dir: &Path, rows: &[Sample]) -> Result<Vec<Plot>, String> {
+    paper_set(rows, &mut |fig| render(dir, fig))
+}
+
+fn paper_set(
+    rows: &[Sample],
+    draw_one: &mut dyn FnMut(&Figure) -> Result<Plot, String>,
+) -> Result<Vec<Plot>, String> {
+    let col = |f: &dyn Fn(&Sample) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
     let mut out = Vec::new();
     let mut one = |stem: String,
                    title: String,
@@ -187,15 +268,14 @@ pub fn paper_figures(dir: &Path, rows: &[Eval]) -> Result<Vec<(String, String)>,
             }],
             hline,
         };
-        let svg = render(dir, &fig)?;
-        out.push((stem.clone(), svg));
+        out.push(draw_one(&fig)?);
         Ok(())
     };
     one(
         "fig02_log10_e_norm".into(),
         "Fig. 2: log10 of the task error norm ||e||".into(),
         "log10 ||e|| [-]",
-        col(&|r| r.e_norm().max(1e-300).log10()),
+        col(&|r| r.e_norm.max(1e-300).log10()),
         Some(-6.0),
     )?;
     for k in 0..8 {
@@ -208,7 +288,7 @@ pub fn paper_figures(dir: &Path, rows: &[Eval]) -> Result<Vec<(String, String)>,
                 k + 1
             ),
             "v [N]",
-            col(&|r| r.v_applied[k]),
+            col(&|r| r.v[k]),
             None,
         )?;
     }
@@ -217,7 +297,7 @@ pub fn paper_figures(dir: &Path, rows: &[Eval]) -> Result<Vec<(String, String)>,
             format!("fig{:02}_v{}", k + 11, k + 9),
             format!("Fig. {}: torque v{} of joint {}", k + 11, k + 9, k + 1),
             "v [N m]",
-            col(&|r| r.v_applied[8 + k]),
+            col(&|r| r.v[8 + k]),
             None,
         )?;
     }
@@ -235,4 +315,60 @@ pub fn paper_figures(dir: &Path, rows: &[Eval]) -> Result<Vec<(String, String)>,
         )?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The x of every `<polyline>` vertex in `svg`.
+    fn polyline_xs(svg: &str) -> Vec<f64> {
+        svg.split("<polyline")
+            .skip(1)
+            .flat_map(|p| {
+                let pts = p.split("points=\"").nth(1).unwrap();
+                let pts = &pts[..pts.find('"').unwrap()];
+                pts.split_whitespace()
+                    .map(|xy| xy.split(',').next().unwrap().parse::<f64>().unwrap())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn axis_maps_data_x_to_the_pixels_plotters_draws() {
+        // A vertical line at t = 0.7 s in a plot over 0 … 2 s: plotters puts it at the
+        // pixel the axis mapping (which the report's cursor uses) predicts.
+        let fig = Figure {
+            stem: "t",
+            title: "t",
+            x_label: "t [s]",
+            y_label: "y",
+            series: vec![
+                Series {
+                    label: "",
+                    points: vec![(0.0, 0.0), (2.0, 1.0)],
+                    colour: 0,
+                },
+                Series {
+                    label: "",
+                    points: vec![(0.7, 0.0), (0.7, 1.0)],
+                    colour: 1,
+                },
+            ],
+            hline: None,
+        };
+        let (svg, axis) = render_svg(&fig).unwrap();
+        // The axes and ticks come first; the two series are the last four vertices.
+        let xs = polyline_xs(&svg);
+        let xs = &xs[xs.len() - 4..];
+        for (x, t) in [(xs[0], 0.0), (xs[1], 2.0), (xs[2], 0.7), (xs[3], 0.7)] {
+            assert!(
+                (x - axis.pixel_x(t)).abs() <= 1.0,
+                "t = {t}: drawn at {x}, axis {axis:?}"
+            );
+        }
+        assert!(axis.px.0 < axis.px.1 && axis.py.0 < axis.py.1);
+        assert!(axis.px.1 <= SIZE.0 as i32 && axis.py.1 <= SIZE.1 as i32);
+    }
 }

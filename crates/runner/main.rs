@@ -3,14 +3,18 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
+mod animate;
 mod error;
 mod figures;
 mod model_cmd;
 mod output;
 mod overrides;
+mod report;
+mod robot;
 mod run;
 mod scenario;
 mod seeds;
+mod track;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -52,6 +56,35 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Also write `report.html`: scenario, summary, figures and an animation, in one
+        /// self-contained page.
+        #[arg(long)]
+        report: bool,
+    },
+    /// Write `RUN_DIR/report.html` for a finished run (from its timeseries.csv and
+    /// summary.json).
+    #[command(after_help = EXIT_CODES)]
+    Report {
+        /// A directory written by `spacemanip sim`.
+        run_dir: PathBuf,
+    },
+    /// Animate a finished run as a GIF (for slides).
+    #[command(after_help = EXIT_CODES)]
+    Animate {
+        /// A directory written by `spacemanip sim`.
+        run_dir: PathBuf,
+        /// The GIF to write.
+        #[arg(long)]
+        gif: PathBuf,
+        /// Frames per second of the GIF.
+        #[arg(long, default_value_t = 10.0)]
+        fps: f64,
+        /// Simulated seconds per second of the GIF.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Width of the GIF `[px]` (height follows the robot's extent).
+        #[arg(long, default_value_t = 480)]
+        width: u32,
     },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
@@ -91,7 +124,17 @@ fn main() -> ExitCode {
             set,
             force,
             quiet,
-        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet),
+            report,
+        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet, report),
+        Command::Report { run_dir } => report::from_run_dir(&run_dir).map_err(run_dir_failure),
+        Command::Animate {
+            run_dir,
+            gif,
+            fps,
+            speed,
+            width,
+        } => animate::from_run_dir(&run_dir, &gif, &animate::Options { fps, speed, width })
+            .map_err(run_dir_failure),
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -102,6 +145,13 @@ fn main() -> ExitCode {
             eprintln!("{}", f.message);
             ExitCode::from(f.code as u8)
         }
+    }
+}
+
+fn run_dir_failure(e: error::RunDirError) -> Failure {
+    Failure {
+        code: e.code(),
+        message: format!("error: {}", e.message()),
     }
 }
 
@@ -116,6 +166,7 @@ fn cmd_sim(
     set: &[String],
     force: bool,
     quiet: bool,
+    report: bool,
 ) -> Result<(), Failure> {
     let scenario = Scenario::load(path, set)?;
     let sc = &scenario;
@@ -137,12 +188,22 @@ fn cmd_sim(
         &output::timeseries_csv(&outcome.rows),
     )
     .map_err(io)?;
-    if sc.output.figures && !outcome.rows.is_empty() {
-        figures::paper_figures(&dir, &outcome.rows).map_err(io)?;
+    let samples: Vec<track::Sample> = outcome.rows.iter().map(track::Sample::from).collect();
+    let mut plots = Vec::new();
+    if sc.output.figures && !samples.is_empty() {
+        plots = figures::paper_figures(&dir, &samples).map_err(io)?;
     }
     let summary = outcome.summary_json(sc, built.method.name());
     let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
     output::write_atomic(&dir.join("summary.json"), text.as_bytes()).map_err(io)?;
+    if report && !samples.is_empty() {
+        if plots.is_empty() {
+            plots = figures::paper_svgs(&samples).map_err(io)?;
+        }
+        // As `spacemanip report` sees it: numbers as read back from summary.json.
+        let summary: serde_json::Value = serde_json::from_str(&text).expect("JSON just written");
+        report::write(&dir, sc, &summary, &samples, &plots).map_err(io)?;
+    }
 
     let s = &outcome.summary;
     if !quiet {

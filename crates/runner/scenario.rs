@@ -576,13 +576,14 @@ impl Scenario {
             return err("integrator.dt", g.dt.to_string(), "0 < dt <= t_end [s]");
         }
         if let Some(c) = g.control_dt
-            && !(c.is_finite() && c > 0.0 && c <= g.t_end) {
-                return err(
-                    "integrator.control_dt",
-                    c.to_string(),
-                    "0 < control_dt <= t_end [s]",
-                );
-            }
+            && !(c.is_finite() && c > 0.0 && c <= g.t_end)
+        {
+            return err(
+                "integrator.control_dt",
+                c.to_string(),
+                "0 < control_dt <= t_end [s]",
+            );
+        }
         for (k, v) in [("integrator.rtol", g.rtol), ("integrator.atol", g.atol)] {
             if !(v.is_finite() && v > 0.0 && v < 1.0) {
                 return err(k, v.to_string(), "a tolerance in (0, 1)");

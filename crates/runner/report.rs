@@ -1,0 +1,422 @@
+//! `report.html`: one self-contained page per run (no network, scripts, fonts or images from
+//! elsewhere) with the scenario, the summary, the paper's figures as inline SVG and an
+//! animation of the robot. The page is complete without JavaScript; the script
+//! (`assets/report.js`) animates the robot and moves a time cursor over every figure.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::Value;
+use spacemanip_model::{Model, Vec2};
+
+use crate::error::RunDirError;
+use crate::figures::{self, Plot};
+use crate::output::write_atomic;
+use crate::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
+use crate::scenario::Scenario;
+use crate::track::{self, Sample};
+
+static TEMPLATE: &str = include_str!("assets/report.html");
+static SCRIPT: &str = include_str!("assets/report.js");
+
+/// Column offsets of one row of the embedded data (each row is a flat array of numbers):
+/// `t`, 4 corners, 3 joints, end-effector, desired end-effector (x, y each), thrusts v1..v8,
+/// force F1, F2.
+const LAYOUT: [(&str, usize); 7] = [
+    ("t", 0),
+    ("corners", 1),
+    ("joints", 9),
+    ("ee", 15),
+    ("desired", 17),
+    ("thrust", 19),
+    ("force", 27),
+];
+
+/// Escapes text for HTML content and attribute values.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A number with at most 6 decimals and no trailing zeros (µm for positions); `null` when
+/// not finite (JSON has no NaN).
+fn num(x: f64) -> String {
+    if !x.is_finite() {
+        return "null".into();
+    }
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    match s {
+        "-0" | "" => "0".into(),
+        s => s.into(),
+    }
+}
+
+fn pt(p: &Vec2) -> String {
+    format!("{},{}", num(p.x), num(p.y))
+}
+
+/// The embedded data: layout, thruster table, scales, and one row per recorded instant.
+fn data_json(frames: &[Frame], dirs: &[[f64; 2]; 8]) -> String {
+    let mut s = String::from("{\"layout\":{");
+    let layout: Vec<String> = LAYOUT.iter().map(|(k, v)| format!("\"{k}\":{v}")).collect();
+    s += &layout.join(",");
+    s += "},\"thrusters\":[";
+    let th: Vec<String> = (0..8)
+        .map(|k| {
+            format!(
+                "{{\"corner\":{},\"dir\":[{},{}]}}",
+                THRUSTER_CORNER[k],
+                num(dirs[k][0]),
+                num(dirs[k][1])
+            )
+        })
+        .collect();
+    s += &th.join(",");
+    let _ = write!(
+        s,
+        "],\"flame_m_per_n\":{},\"arrow_m_per_n\":{},\"rows\":[",
+        num(FLAME_M_PER_N),
+        num(ARROW_M_PER_N)
+    );
+    for (i, f) in frames.iter().enumerate() {
+        let mut row = vec![f.t];
+        for p in f.corners.iter().chain(&f.joints) {
+            row.extend([p.x, p.y]);
+        }
+        row.extend([f.end_effector.x, f.end_effector.y, f.desired.x, f.desired.y]);
+        row.extend(f.thrust);
+        row.extend([f.force.x, f.force.y]);
+        debug_assert_eq!(row.len(), 29);
+        if i > 0 {
+            s.push(',');
+        }
+        s.push('[');
+        s += &row.iter().map(|&x| num(x)).collect::<Vec<_>>().join(",");
+        s.push(']');
+    }
+    s += "]}";
+    s
+}
+
+/// The robot at the last frame as static SVG (world frame, y up); the script redraws it.
+fn robot_svg(frames: &[Frame], dirs: &[[f64; 2]; 8]) -> String {
+    let (lo, hi) = robot::bounds(frames, dirs, 0.08);
+    let size = hi - lo;
+    let height = (640.0 * size.y / size.x).round().clamp(200.0, 900.0);
+    let f = frames.last().expect("at least one frame");
+    let poly = |pts: &mut dyn Iterator<Item = &Vec2>| pts.map(pt).collect::<Vec<_>>().join(" ");
+    let mut s = format!(
+        "<svg id=\"robot\" xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"{height}\" \
+         viewBox=\"{} {} {} {}\" role=\"img\" aria-label=\"the space manipulator\">\n\
+         <defs><marker id=\"head\" viewBox=\"0 0 10 10\" refX=\"9\" refY=\"5\" markerWidth=\"6\" \
+         markerHeight=\"6\" orient=\"auto-start-reverse\"><path d=\"M0,0 L10,5 L0,10 z\" fill=\"#80f\"/></marker></defs>\n\
+         <g transform=\"scale(1,-1)\">\n",
+        num(lo.x),
+        num(-hi.y),
+        num(size.x),
+        num(size.y)
+    );
+    let ns = "vector-effect=\"non-scaling-stroke\"";
+    let desired: Vec<Vec2> = frames.iter().map(|f| f.desired).collect();
+    let actual: Vec<Vec2> = frames.iter().map(|f| f.end_effector).collect();
+    let _ = writeln!(
+        s,
+        "<polyline id=\"desired\" class=\"desired\" {ns} points=\"{}\"/>",
+        poly(&mut desired.iter())
+    );
+    let _ = writeln!(
+        s,
+        "<polyline id=\"actual\" class=\"actual\" {ns} points=\"{}\"/>",
+        poly(&mut actual.iter())
+    );
+    // The rigid mount from the spacecraft centre to joint 1 (the mounting point (p1, p2)).
+    let centre = f.corners.iter().sum::<Vec2>() / 4.0;
+    let _ = writeln!(
+        s,
+        "<polyline id=\"mount\" class=\"mount\" {ns} points=\"{} {}\"/>",
+        pt(&centre),
+        pt(&f.joints[0])
+    );
+    let _ = writeln!(
+        s,
+        "<polygon id=\"body\" class=\"body\" {ns} points=\"{}\"/>",
+        poly(&mut f.corners.iter())
+    );
+    for k in 0..8 {
+        let (base, tip) = f.flame(k, dirs);
+        let d = tip - base;
+        let n = if d.norm() > 0.0 {
+            Vec2::new(-d.y, d.x).normalize() * 0.012
+        } else {
+            Vec2::zeros()
+        };
+        let _ = writeln!(
+            s,
+            "<polygon id=\"flame{}\" class=\"flame\" {ns} points=\"{} {} {}\"><title>thruster {}</title></polygon>",
+            k + 1,
+            pt(&(base + n)),
+            pt(&tip),
+            pt(&(base - n)),
+            k + 1
+        );
+    }
+    let mut chain: Vec<Vec2> = f.joints.to_vec();
+    chain.push(f.end_effector);
+    let _ = writeln!(
+        s,
+        "<polyline id=\"links\" class=\"link\" {ns} points=\"{}\"/>",
+        poly(&mut chain.iter())
+    );
+    for (k, j) in f.joints.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "<circle id=\"joint{}\" class=\"joint\" {ns} cx=\"{}\" cy=\"{}\" r=\"0.018\"/>",
+            k + 1,
+            num(j.x),
+            num(j.y)
+        );
+    }
+    let (tail, head) = f.arrow();
+    let _ = writeln!(
+        s,
+        "<line id=\"force\" class=\"force\" {ns} marker-end=\"url(#head)\" x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\"/>",
+        num(tail.x),
+        num(tail.y),
+        num(head.x),
+        num(head.y)
+    );
+    let _ = writeln!(
+        s,
+        "<circle id=\"ee\" class=\"ee\" cx=\"{}\" cy=\"{}\" r=\"0.015\"/>",
+        num(f.end_effector.x),
+        num(f.end_effector.y)
+    );
+    s += "</g>\n</svg>";
+    s
+}
+
+/// The figures, each inline SVG in a `<figure>` that carries its plotting area's mapping
+/// from time to SVG x (`data-x0/x1` seconds at `data-px0/px1`, rows `data-py0..py1`).
+fn figures_html(plots: &[Plot]) -> String {
+    let mut s = String::new();
+    for p in plots {
+        let svg = match p.svg.find("<svg") {
+            Some(i) => &p.svg[i..],
+            None => &p.svg,
+        };
+        let a = &p.axis;
+        let _ = writeln!(
+            s,
+            "<figure class=\"plot\" id=\"{}\" aria-label=\"{}\" data-x0=\"{}\" data-x1=\"{}\" data-px0=\"{}\" data-px1=\"{}\" data-py0=\"{}\" data-py1=\"{}\">\n{}\n</figure>",
+            escape(&p.stem),
+            escape(&p.title),
+            a.x.0,
+            a.x.1,
+            a.px.0,
+            a.px.1,
+            a.py.0,
+            a.py.1,
+            svg.trim(),
+        );
+    }
+    s
+}
+
+/// `summary.json` (less the scenario) as a two-column table, nested keys joined by `.`.
+fn summary_table(summary: &Value) -> String {
+    fn walk(prefix: &str, v: &Value, out: &mut Vec<(String, String, bool)>) {
+        match v {
+            Value::Object(m) => {
+                for (k, v) in m {
+                    if prefix.is_empty() && k == "scenario" {
+                        continue;
+                    }
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    walk(&key, v, out);
+                }
+            }
+            Value::Number(n) => out.push((prefix.into(), n.to_string(), true)),
+            Value::String(s) => out.push((prefix.into(), s.clone(), false)),
+            Value::Array(a) if a.is_empty() => out.push((prefix.into(), "none".into(), false)),
+            other => out.push((prefix.into(), other.to_string(), false)),
+        }
+    }
+    let mut rows = Vec::new();
+    walk("", summary, &mut rows);
+    let mut s = String::from("<table id=\"summary\">\n<tr><th>quantity</th><th>value</th></tr>\n");
+    for (k, v, numeric) in rows {
+        let class = if numeric { " class=\"num\"" } else { "" };
+        let _ = writeln!(
+            s,
+            "<tr><td>{}</td><td{class}>{}</td></tr>",
+            escape(&k),
+            escape(&v)
+        );
+    }
+    s + "</table>"
+}
+
+/// The page.
+///
+/// # Panics
+/// If `rows` is empty.
+pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot]) -> String {
+    let model = Model::new(scenario.params()).expect("a validated scenario");
+    let dirs = robot::flame_directions(&model);
+    let frames = robot::frames(&model, rows);
+    let last = frames.last().expect("at least one row");
+    let scenario_toml = toml::to_string_pretty(scenario).unwrap_or_else(|e| e.to_string());
+    let status = summary["status"].as_str().unwrap_or("unknown");
+    let fill = [
+        ("{{NAME}}", escape(&scenario.name)),
+        ("{{STATUS}}", escape(status)),
+        ("{{T_END}}", num(scenario.integrator.t_end)),
+        ("{{ROWS}}", rows.len().to_string()),
+        ("{{VERSION}}", env!("CARGO_PKG_VERSION").into()),
+        ("{{LAST}}", (rows.len() - 1).to_string()),
+        ("{{T_LAST}}", format!("{:.3}", last.t)),
+        ("{{FLAME}}", num(FLAME_M_PER_N)),
+        ("{{ARROW}}", num(ARROW_M_PER_N)),
+        ("{{ROBOT}}", robot_svg(&frames, &dirs)),
+        ("{{FIGURES}}", figures_html(plots)),
+        ("{{SUMMARY}}", summary_table(summary)),
+        ("{{SCENARIO}}", escape(&scenario_toml)),
+        ("{{DATA}}", data_json(&frames, &dirs)),
+        ("{{SCRIPT}}", SCRIPT.into()),
+    ];
+    // One pass over the template, so that text filled in is never scanned for placeholders.
+    let mut out = String::with_capacity(TEMPLATE.len() + (1 << 20));
+    let mut rest = TEMPLATE;
+    while let Some(i) = rest.find("{{") {
+        out += &rest[..i];
+        let (key, value) = fill
+            .iter()
+            .find(|(k, _)| rest[i..].starts_with(k))
+            .unwrap_or_else(|| panic!("unknown placeholder at {:?}", &rest[i..i + 12]));
+        out += value;
+        rest = &rest[i + key.len()..];
+    }
+    out + rest
+}
+
+/// Writes `dir/report.html`.
+///
+/// # Errors
+/// I/O errors, with the path.
+pub fn write(
+    dir: &Path,
+    scenario: &Scenario,
+    summary: &Value,
+    rows: &[Sample],
+    plots: &[Plot],
+) -> Result<(), String> {
+    if rows.is_empty() {
+        return Err(format!("{}: no recorded rows to report", dir.display()));
+    }
+    write_atomic(
+        &dir.join("report.html"),
+        html(scenario, summary, rows, plots).as_bytes(),
+    )
+}
+
+/// The scenario and summary of a finished run directory.
+///
+/// # Errors
+/// A message naming the file.
+pub fn read_run(dir: &Path) -> Result<(Scenario, Value, Vec<Sample>), String> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let summary: Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let scenario: Scenario = serde_json::from_value(summary["scenario"].clone())
+        .map_err(|e| format!("{}: `scenario`: {e}", path.display()))?;
+    let rows = track::read_csv(&dir.join("timeseries.csv"))?;
+    Ok((scenario, summary, rows))
+}
+
+/// `spacemanip report RUN_DIR`: re-renders the figures from `timeseries.csv` and writes
+/// `RUN_DIR/report.html`.
+///
+/// # Errors
+/// [`RunDirError::Read`] as [`read_run`], [`RunDirError::Write`] as [`write`].
+pub fn from_run_dir(dir: &Path) -> Result<(), RunDirError> {
+    let (scenario, summary, rows) = read_run(dir).map_err(RunDirError::Read)?;
+    if rows.is_empty() {
+        return Err(RunDirError::Read(format!(
+            "{}: no recorded rows to report",
+            dir.display()
+        )));
+    }
+    let plots = figures::paper_svgs(&rows).map_err(RunDirError::Write)?;
+    write(dir, &scenario, &summary, &rows, &plots).map_err(RunDirError::Write)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_compact_and_json_safe() {
+        assert_eq!(num(0.5), "0.5");
+        assert_eq!(num(-0.0000001), "0");
+        assert_eq!(num(2.0), "2");
+        assert_eq!(num(-1.2345678), "-1.234568");
+        assert_eq!(num(f64::NAN), "null");
+    }
+
+    #[test]
+    fn escape_covers_markup() {
+        assert_eq!(
+            escape("<a href=\"x\">&'"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;"
+        );
+    }
+
+    #[test]
+    fn the_page_is_self_contained_and_lays_out_every_row() {
+        let scenario = Scenario::default();
+        let rows: Vec<Sample> = (0..5)
+            .map(|k| Sample {
+                t: 0.1 * f64::from(k),
+                q: spacemanip_model::Vec6::new(0.0, 0.0, 0.1 * f64::from(k), 0.5, 0.4, 0.3),
+                e: spacemanip_model::Vec6::zeros(),
+                e_norm: 1e-4,
+                v: [0.5; 11],
+                force: [0.3, 0.5],
+            })
+            .collect();
+        let plots = figures::paper_svgs(&rows).unwrap();
+        let summary = serde_json::json!({"status": "ok", "t_final": 0.4, "scenario": {}});
+        let page = html(&scenario, &summary, &rows, &plots);
+        assert!(!page.contains("{{"), "unfilled placeholder");
+        for external in ["src=", "href=\"http", "@import", "url(http"] {
+            assert!(!page.contains(external), "external reference {external}");
+        }
+        assert_eq!(page.matches("<figure class=\"plot\"").count(), 14);
+        let start = page.find("id=\"data\">").unwrap() + "id=\"data\">".len();
+        let end = start + page[start..].find("</script>").unwrap();
+        let data: Value = serde_json::from_str(&page[start..end]).unwrap();
+        let r = data["rows"].as_array().unwrap();
+        assert_eq!(r.len(), 5);
+        assert!(r.iter().all(|row| row.as_array().unwrap().len() == 29));
+        let model = Model::new(scenario.params()).unwrap();
+        let ee = model.points(&rows[3].q).end_effector;
+        assert!((r[3][15].as_f64().unwrap() - ee.x).abs() < 1e-6);
+        assert!((r[3][16].as_f64().unwrap() - ee.y).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,248 @@
+//! `sim --report`, `report` and `animate`, and the report in a real browser (headless
+//! Chromium): the drawn end-effector must be where `timeseries.csv` puts it.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use spacemanip_model::{Model, Params, Vec6};
+
+use crate::common::{bin, config, sim, stderr};
+
+const SHORT: &[&str] = &["--set", "integrator.t_end=1.5", "--report"];
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// A short paper run with its report, in a fresh directory.
+fn short_run() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = sim(&config("paper.toml"), &out, SHORT);
+    assert!(o.status.success(), "{}", stderr(&o));
+    (dir, out)
+}
+
+/// The text between `start` and the next `end` after it.
+fn between<'a>(text: &'a str, start: &str, end: &str) -> &'a str {
+    let i = text.find(start).unwrap_or_else(|| panic!("no {start:?}")) + start.len();
+    &text[i..i + text[i..].find(end).unwrap()]
+}
+
+/// The value of attribute `name` in the tag `tag` (its text up to `>`).
+fn attr(tag: &str, name: &str) -> f64 {
+    between(tag, &format!(" {name}=\""), "\"")
+        .parse()
+        .unwrap_or_else(|e| panic!("{name} in {tag}: {e}"))
+}
+
+/// The model of the run, from the plant in summary.json (not from the report).
+fn model_of(run: &Path) -> Model {
+    let p = &read_json(&run.join("summary.json"))["scenario"]["plant"];
+    let arr = |k: &str| -> Vec<f64> {
+        p[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let three = |k: &str| -> [f64; 3] { arr(k).try_into().unwrap() };
+    Model::new(Params {
+        mount: arr("mount").try_into().unwrap(),
+        l: three("l"),
+        lc: three("lc"),
+        m0: p["m0"].as_f64().unwrap(),
+        i0: p["i0"].as_f64().unwrap(),
+        m: three("m"),
+        i: three("i"),
+        thruster_arm: p["thruster_arm"].as_f64().unwrap(),
+    })
+    .unwrap()
+}
+
+/// `q` of the row of `timeseries.csv` at time `t` (exactly recorded).
+fn q_at(run: &Path, t: &str) -> Vec6 {
+    let csv = std::fs::read_to_string(run.join("timeseries.csv")).unwrap();
+    let line = csv
+        .lines()
+        .find(|l| l.split(',').next() == Some(t))
+        .unwrap_or_else(|| panic!("no row at t = {t}"));
+    let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+    Vec6::from_column_slice(&v[1..7])
+}
+
+#[test]
+fn sim_report_and_report_command_write_the_same_self_contained_page() {
+    let (_tmp, run) = short_run();
+    let page = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert!(page.starts_with("<!DOCTYPE html>"));
+    for external in [" src=", "href=\"http", "@import", "url(http", "<link"] {
+        assert!(!page.contains(external), "external reference {external:?}");
+    }
+    // Static content, visible without JavaScript: 14 figures, the summary, the scenario.
+    assert_eq!(page.matches("<figure class=\"plot\"").count(), 14);
+    assert_eq!(page.matches("<svg").count(), 15, "14 figures and the robot");
+    assert!(page.contains("<table id=\"summary\">"));
+    assert!(page.contains("<td>status</td><td>ok</td>"));
+    assert!(page.contains("[integrator]"), "the scenario as TOML");
+    // `report` re-renders everything from the files of the run: the same page.
+    std::fs::remove_file(run.join("report.html")).unwrap();
+    let o = bin().arg("report").arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert_eq!(
+        between(&again, "id=\"data\">", "</script>"),
+        between(&page, "id=\"data\">", "</script>")
+    );
+    assert_eq!(again.matches("<figure class=\"plot\"").count(), 14);
+    assert_eq!(
+        again, page,
+        "the report of the files equals the report of the run"
+    );
+}
+
+#[test]
+fn report_of_a_directory_without_a_run_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = bin().arg("report").arg(dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("summary.json"), "{}", stderr(&o));
+}
+
+#[test]
+fn animate_writes_one_gif_frame_per_tenth_of_a_second() {
+    let (_tmp, run) = short_run();
+    let gif = run.join("robot.gif");
+    let o = bin()
+        .args(["animate"])
+        .arg(&run)
+        .arg("--gif")
+        .arg(&gif)
+        .args(["--fps", "10", "--width", "200"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = opts.read_info(std::fs::File::open(&gif).unwrap()).unwrap();
+    assert_eq!(d.width(), 200);
+    let mut frames = 0;
+    let mut distinct = std::collections::HashSet::new();
+    while let Some(f) = d.read_next_frame().unwrap() {
+        assert_eq!(f.delay, 10, "1/10 s per frame, in 1/100 s");
+        distinct.insert(f.buffer.to_vec());
+        frames += 1;
+    }
+    assert_eq!(frames, 16, "t = 0, 0.1, …, 1.5 s");
+    assert!(
+        distinct.len() > 8,
+        "the robot moves: {} distinct frames",
+        distinct.len()
+    );
+    let o = bin()
+        .arg("animate")
+        .arg(&run)
+        .arg("--gif")
+        .arg(&gif)
+        .args(["--fps", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+/// Headless Chromium, if installed.
+fn chromium() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    ["chromium", "chromium-browser", "google-chrome"]
+        .iter()
+        .flat_map(|name| std::env::split_paths(&path).map(move |d| d.join(name)))
+        .find(|p| p.is_file())
+}
+
+fn headless(chromium: &Path) -> Command {
+    let profile = tempfile::tempdir().unwrap().keep();
+    let mut c = Command::new(chromium);
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--hide-scrollbars",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()));
+    c
+}
+
+#[test]
+fn browser_draws_the_end_effector_where_the_csv_puts_it() {
+    let Some(chromium) = chromium() else {
+        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
+        assert!(
+            !ci,
+            "CI is set but chromium is not on PATH (.ci/run installs it)"
+        );
+        eprintln!(
+            "SKIPPED browser_draws_the_end_effector_where_the_csv_puts_it: chromium not on PATH (apt-get install chromium)"
+        );
+        return;
+    };
+    let (_tmp, run) = short_run();
+    let model = model_of(&run);
+    let page = run.join("report.html");
+    for t in ["0.37", "1.25"] {
+        let url = format!("file://{}#t={t}", page.display());
+        let o = headless(&chromium)
+            .arg("--dump-dom")
+            .arg(&url)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let dom = String::from_utf8(o.stdout).unwrap();
+        // What the script drew, read back from the drawing.
+        let drawn = between(&dom, "<output id=\"ee-drawn\"", ">");
+        assert_eq!(between(drawn, "data-t=\"", "\""), t);
+        let ee = model.points(&q_at(&run, t)).end_effector;
+        let (x, y) = (attr(drawn, "data-x"), attr(drawn, "data-y"));
+        assert!(
+            (x - ee.x).abs() < 2e-6 && (y - ee.y).abs() < 2e-6,
+            "t = {t}: drawn ({x}, {y}), expected {ee:?}"
+        );
+        let circle = between(&dom, "<circle id=\"ee\"", ">");
+        assert_eq!((attr(circle, "cx"), attr(circle, "cy")), (x, y));
+        // Every figure has its cursor at t.
+        let t: f64 = t.parse().unwrap();
+        let figs: Vec<&str> = dom.split("<figure class=\"plot\"").skip(1).collect();
+        assert_eq!(figs.len(), 14);
+        for fig in figs {
+            let head = &fig[..fig.find('>').unwrap()];
+            let expect = attr(head, "data-px0")
+                + (t - attr(head, "data-x0")) / (attr(head, "data-x1") - attr(head, "data-x0"))
+                    * (attr(head, "data-px1") - attr(head, "data-px0"));
+            let line = between(fig, "<line class=\"cursor\"", ">");
+            assert!(
+                (attr(line, "x1") - expect).abs() < 1e-6,
+                "cursor at {} not {expect}",
+                attr(line, "x1")
+            );
+        }
+    }
+    let shot = run.join("report-screenshot.png");
+    let o = headless(&chromium)
+        .arg("--window-size=1280,1700")
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(format!("file://{}#t=1.25", page.display()))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = std::fs::read(&shot).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let width = u32::from_be_bytes(png[16..20].try_into().unwrap());
+    assert_eq!(width, 1280);
+    // Keep a copy for a person to look at when asked to.
+    if let Some(dir) = std::env::var_os("SPACEMANIP_SCREENSHOT_DIR") {
+        std::fs::copy(&shot, Path::new(&dir).join("report-screenshot.png")).unwrap();
+    }
+}
