@@ -81,7 +81,7 @@ pub fn write_gif(
         chart
             .draw_series(std::iter::once(PathElement::new(
                 desired.collect::<Vec<_>>(),
-                RGBColor(0, 170, 0).mix(0.5).stroke_width(4),
+                RGBColor(140, 210, 140).stroke_width(4),
             )))
             .map_err(e)?;
         chart
@@ -92,6 +92,14 @@ pub fn write_gif(
                     .collect::<Vec<_>>(),
                 RGBColor(220, 0, 0).stroke_width(1),
             )))
+            .map_err(e)?;
+        // The mount, from the spacecraft centre to joint 1 (mostly hidden by the body).
+        let centre = f.corners.iter().sum::<Vec2>() / 4.0;
+        chart
+            .draw_series([PathElement::new(
+                vec![xy(&centre), xy(&f.joints[0])],
+                RGBColor(51, 68, 85).stroke_width(3),
+            )])
             .map_err(e)?;
         let body: Vec<_> = f.corners.iter().map(xy).collect();
         chart
@@ -127,7 +135,14 @@ pub fn write_gif(
             .draw_series(
                 f.joints
                     .iter()
-                    .map(|j| Circle::new(xy(j), 4, RGBColor(51, 51, 51).stroke_width(2))),
+                    .map(|j| Circle::new(xy(j), 5, WHITE.filled())),
+            )
+            .map_err(e)?;
+        chart
+            .draw_series(
+                f.joints
+                    .iter()
+                    .map(|j| Circle::new(xy(j), 5, RGBColor(51, 51, 51).stroke_width(1))),
             )
             .map_err(e)?;
         let (tail, head) = f.arrow();
