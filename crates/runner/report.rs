@@ -233,6 +233,28 @@ fn figures_html(plots: &[Plot]) -> String {
     s
 }
 
+/// A JSON number for people: integers as they are, others to 6 significant digits.
+fn readable(n: &serde_json::Number) -> String {
+    match n.as_f64() {
+        Some(x) if !(n.is_u64() || n.is_i64()) => {
+            if x == 0.0 {
+                "0".into()
+            } else if (1e-3..1e6).contains(&x.abs()) {
+                let digits = (5 - x.abs().log10().floor() as i32).max(0) as usize;
+                let s = format!("{x:.digits$}");
+                if s.contains('.') {
+                    s.trim_end_matches('0').trim_end_matches('.').into()
+                } else {
+                    s
+                }
+            } else {
+                format!("{x:.5e}")
+            }
+        }
+        _ => n.to_string(),
+    }
+}
+
 /// `summary.json` (less the scenario) as a two-column table, nested keys joined by `.`.
 fn summary_table(summary: &Value) -> String {
     fn walk(prefix: &str, v: &Value, out: &mut Vec<(String, String, bool)>) {
@@ -250,7 +272,7 @@ fn summary_table(summary: &Value) -> String {
                     walk(&key, v, out);
                 }
             }
-            Value::Number(n) => out.push((prefix.into(), n.to_string(), true)),
+            Value::Number(n) => out.push((prefix.into(), readable(n), true)),
             Value::String(s) => out.push((prefix.into(), s.clone(), false)),
             Value::Array(a) if a.is_empty() => out.push((prefix.into(), "none".into(), false)),
             other => out.push((prefix.into(), other.to_string(), false)),
@@ -280,7 +302,7 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
     let dirs = robot::flame_directions(&model);
     let frames = robot::frames(&model, rows);
     let last = frames.last().expect("at least one row");
-    let scenario_toml = toml::to_string_pretty(scenario).unwrap_or_else(|e| e.to_string());
+    let scenario_toml = toml::to_string(scenario).unwrap_or_else(|e| e.to_string());
     let status = summary["status"].as_str().unwrap_or("unknown");
     let fill = [
         ("{{NAME}}", escape(&scenario.name)),
@@ -377,6 +399,18 @@ mod tests {
         assert_eq!(num(2.0), "2");
         assert_eq!(num(-1.2345678), "-1.234568");
         assert_eq!(num(f64::NAN), "null");
+    }
+
+    #[test]
+    fn summary_numbers_keep_six_significant_digits() {
+        let r = |v: Value| readable(v.as_number().unwrap());
+        assert_eq!(r(serde_json::json!(84885)), "84885");
+        assert_eq!(r(serde_json::json!(0.954847404716048)), "0.954847");
+        assert_eq!(r(serde_json::json!(1.42149272)), "1.42149");
+        assert_eq!(r(serde_json::json!(1234.56789)), "1234.57");
+        assert_eq!(r(serde_json::json!(8.0)), "8");
+        assert_eq!(r(serde_json::json!(1.2077181893379593e-7)), "1.20772e-7");
+        assert_eq!(r(serde_json::json!(0.0)), "0");
     }
 
     #[test]
