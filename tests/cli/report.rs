@@ -229,6 +229,27 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
             );
         }
     }
+    // Playing (`#t=0.3&play`, 2 s of the browser's virtual time) moves the robot on, and
+    // what is drawn still follows the CSV.
+    let o = headless(&chromium)
+        .arg("--virtual-time-budget=2000")
+        .arg("--dump-dom")
+        .arg(format!("file://{}#t=0.3&play", page.display()))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dom = String::from_utf8(o.stdout).unwrap();
+    let drawn = between(&dom, "<output id=\"ee-drawn\"", ">");
+    let t = between(drawn, "data-t=\"", "\"");
+    assert!(
+        t.parse::<f64>().unwrap() > 0.3,
+        "playing did not advance: t = {t}"
+    );
+    let ee = model.points(&q_at(&run, t)).end_effector;
+    assert!(
+        (attr(drawn, "data-x") - ee.x).abs() < 2e-6 && (attr(drawn, "data-y") - ee.y).abs() < 2e-6
+    );
+
     let shot = run.join("report-screenshot.png");
     let o = headless(&chromium)
         .arg("--window-size=1280,1700")

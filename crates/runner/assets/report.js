@@ -96,11 +96,13 @@
   play.addEventListener("click", () => setPlaying(!playing));
   slider.addEventListener("input", () => { setPlaying(false); render(+slider.value); });
 
-  // `#t=1.25` opens the page at that time.
+  // `#t=1.25` opens the page at that time; `#t=0&play` also starts playing from there.
   function fromHash() {
     const m = /t=([0-9.eE+-]+)/.exec(location.hash);
+    setPlaying(false);
     slider.value = m ? rowAt(parseFloat(m[1])) : rows.length - 1;
     render(+slider.value);
+    if (/(^#|&)play\b/.test(location.hash)) setPlaying(true);
   }
   window.addEventListener("hashchange", fromHash);
   $("controls").hidden = false;
