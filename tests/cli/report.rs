@@ -60,15 +60,22 @@ fn model_of(run: &Path) -> Model {
     .unwrap()
 }
 
-/// `q` of the row of `timeseries.csv` at time `t` (exactly recorded).
+/// `q` of the row of `timeseries.csv` at time `t` (a recorded time, printed to at most
+/// 6 decimals: the recorder's `0.35000000000000003` is the page's `0.35`).
 fn q_at(run: &Path, t: &str) -> Vec6 {
+    let t: f64 = t.parse().unwrap();
     let csv = std::fs::read_to_string(run.join("timeseries.csv")).unwrap();
-    let line = csv
+    let row = csv
         .lines()
-        .find(|l| l.split(',').next() == Some(t))
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap())
+                .collect::<Vec<f64>>()
+        })
+        .find(|v| (v[0] - t).abs() < 1e-9)
         .unwrap_or_else(|| panic!("no row at t = {t}"));
-    let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-    Vec6::from_column_slice(&v[1..7])
+    Vec6::from_column_slice(&row[1..7])
 }
 
 #[test]
@@ -192,7 +199,7 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
     let (_tmp, run) = short_run();
     let model = model_of(&run);
     let page = run.join("report.html");
-    for t in ["0.37", "1.25"] {
+    for t in ["0.35", "1.25"] {
         let url = format!("file://{}#t={t}", page.display());
         let o = headless(&chromium)
             .arg("--dump-dom")
