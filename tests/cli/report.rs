@@ -166,6 +166,27 @@ fn chromium() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// Runs `cmd` (headless Chromium) with a time limit, so that a hung browser fails the test
+/// instead of stalling it.
+fn run_limited(cmd: &mut Command) -> std::process::Output {
+    use std::process::Stdio;
+    let child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start chromium");
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(child.wait_with_output()));
+    match rx.recv_timeout(std::time::Duration::from_secs(120)) {
+        Ok(out) => out.expect("chromium's output"),
+        Err(_) => {
+            let _ = Command::new("kill").arg("-9").arg(pid.to_string()).status();
+            panic!("chromium did not finish within 120 s");
+        }
+    }
+}
+
 fn headless(chromium: &Path) -> Command {
     let profile = tempfile::tempdir().unwrap().keep();
     let mut c = Command::new(chromium);
@@ -201,11 +222,7 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
     let page = run.join("report.html");
     for t in ["0.35", "1.25"] {
         let url = format!("file://{}#t={t}", page.display());
-        let o = headless(&chromium)
-            .arg("--dump-dom")
-            .arg(&url)
-            .output()
-            .unwrap();
+        let o = run_limited(headless(&chromium).arg("--dump-dom").arg(&url));
         assert!(o.status.success(), "{}", stderr(&o));
         let dom = String::from_utf8(o.stdout).unwrap();
         // What the script drew, read back from the drawing.
@@ -238,12 +255,12 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
     }
     // Playing (`#t=0.3&play`, 2 s of the browser's virtual time) moves the robot on, and
     // what is drawn still follows the CSV.
-    let o = headless(&chromium)
-        .arg("--virtual-time-budget=2000")
-        .arg("--dump-dom")
-        .arg(format!("file://{}#t=0.3&play", page.display()))
-        .output()
-        .unwrap();
+    let o = run_limited(
+        headless(&chromium)
+            .arg("--virtual-time-budget=2000")
+            .arg("--dump-dom")
+            .arg(format!("file://{}#t=0.3&play", page.display())),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let dom = String::from_utf8(o.stdout).unwrap();
     let drawn = between(&dom, "<output id=\"ee-drawn\"", ">");
@@ -258,12 +275,12 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
     );
 
     let shot = run.join("report-screenshot.png");
-    let o = headless(&chromium)
-        .arg("--window-size=1280,1700")
-        .arg(format!("--screenshot={}", shot.display()))
-        .arg(format!("file://{}#t=1.25", page.display()))
-        .output()
-        .unwrap();
+    let o = run_limited(
+        headless(&chromium)
+            .arg("--window-size=1280,1700")
+            .arg(format!("--screenshot={}", shot.display()))
+            .arg(format!("file://{}#t=1.25", page.display())),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let png = std::fs::read(&shot).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
