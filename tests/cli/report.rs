@@ -92,6 +92,9 @@ fn sim_report_and_report_command_write_the_same_self_contained_page() {
     assert!(page.contains("<table id=\"summary\">"));
     assert!(page.contains("<td>status</td><td>ok</td>"));
     assert!(page.contains("[integrator]"), "the scenario as TOML");
+    // The controls need the script: hidden (and kept hidden by the CSS) until it runs.
+    assert!(page.contains("<div id=\"controls\" hidden>"));
+    assert!(page.contains("[hidden] { display: none !important; }"));
     // `report` re-renders everything from the files of the run: the same page.
     std::fs::remove_file(run.join("report.html")).unwrap();
     let o = bin().arg("report").arg(&run).output().unwrap();
