@@ -12,6 +12,7 @@
 //! assert!(err.to_string().contains("s.toml:2: `controller.eps` = NaN"), "{err}");
 //! ```
 
+pub mod animate;
 pub mod check;
 pub mod compare;
 pub mod converge;
@@ -21,7 +22,10 @@ pub mod mc;
 pub mod model_cmd;
 pub mod output;
 pub mod overrides;
+pub mod report;
+pub mod robot;
 pub mod run;
 pub mod scenario;
 pub mod seeds;
+pub mod track;
 pub mod tune;

@@ -6,7 +6,8 @@
 // The modules live in the library (`crates/runner/lib.rs`); these imports keep the paths
 // `crate::scenario`, `crate::run`, … valid here.
 use spacemanip::{
-    check, compare, converge, error, figures, mc, model_cmd, output, run, scenario, tune,
+    animate, check, compare, converge, error, figures, mc, model_cmd, output, report, run,
+    scenario, track, tune,
 };
 
 use std::path::{Path, PathBuf};
@@ -52,6 +53,10 @@ enum Command {
         /// Reproduce Monte Carlo run N (its force, model error and initial draws).
         #[arg(long, default_value_t = 0)]
         run: u64,
+        /// Also write `report.html`: scenario, summary, figures and an animation, in one
+        /// self-contained page.
+        #[arg(long)]
+        report: bool,
     },
     /// Monte Carlo: N seeded realisations in parallel; runs.csv, enorm_grid.csv, summary.json, figures.
     #[command(after_help = EXIT_CODES)]
@@ -175,6 +180,31 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Write `RUN_DIR/report.html` for a finished run (from its timeseries.csv and
+    /// summary.json).
+    #[command(after_help = EXIT_CODES)]
+    Report {
+        /// A directory written by `spacemanip sim`.
+        run_dir: PathBuf,
+    },
+    /// Animate a finished run as a GIF (for slides).
+    #[command(after_help = EXIT_CODES)]
+    Animate {
+        /// A directory written by `spacemanip sim`.
+        run_dir: PathBuf,
+        /// The GIF to write.
+        #[arg(long)]
+        gif: PathBuf,
+        /// Frames per second of the GIF.
+        #[arg(long, default_value_t = 10.0)]
+        fps: f64,
+        /// Simulated seconds per second of the GIF.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Width of the GIF `[px]` (height follows the robot's extent).
+        #[arg(long, default_value_t = 480)]
+        width: u32,
+    },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
     #[command(after_help = EXIT_CODES)]
     Model {
@@ -214,7 +244,8 @@ fn main() -> ExitCode {
             force,
             quiet,
             run,
-        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet, run),
+            report,
+        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet, run, report),
         Command::Mc {
             scenario,
             runs,
@@ -274,6 +305,15 @@ fn main() -> ExitCode {
             set,
             force,
         } => cmd_check(&scenario, estimate_a, run, out.as_deref(), &set, force),
+        Command::Report { run_dir } => report::from_run_dir(&run_dir).map_err(run_dir_failure),
+        Command::Animate {
+            run_dir,
+            gif,
+            fps,
+            speed,
+            width,
+        } => animate::from_run_dir(&run_dir, &gif, &animate::Options { fps, speed, width })
+            .map_err(run_dir_failure),
         Command::Model { q, qd, scenario } => {
             model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
         }
@@ -284,6 +324,13 @@ fn main() -> ExitCode {
             eprintln!("{}", f.message);
             ExitCode::from(f.code as u8)
         }
+    }
+}
+
+fn run_dir_failure(e: error::RunDirError) -> Failure {
+    Failure {
+        code: e.code(),
+        message: format!("error: {}", e.message()),
     }
 }
 
@@ -299,6 +346,7 @@ fn cmd_sim(
     force: bool,
     quiet: bool,
     run_index: u64,
+    report: bool,
 ) -> Result<(), Failure> {
     // First: a Ctrl-C during loading then stops the run at its start, with outputs.
     run::install_interrupt_handler();
@@ -324,12 +372,22 @@ fn cmd_sim(
         &output::timeseries_csv(&outcome.rows),
     )
     .map_err(io)?;
-    if sc.output.figures && !outcome.rows.is_empty() {
-        figures::paper_figures(&dir, &outcome.rows).map_err(io)?;
+    let samples: Vec<track::Sample> = outcome.rows.iter().map(track::Sample::from).collect();
+    let mut plots = Vec::new();
+    if sc.output.figures && !samples.is_empty() {
+        plots = figures::paper_figures(&dir, &samples).map_err(io)?;
     }
     let summary = outcome.summary_json(sc, built.method.name());
     let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
     output::write_atomic(&dir.join("summary.json"), text.as_bytes()).map_err(io)?;
+    if report && !samples.is_empty() {
+        if plots.is_empty() {
+            plots = figures::paper_svgs(&samples).map_err(io)?;
+        }
+        // As `spacemanip report` sees it: numbers as read back from summary.json.
+        let summary: serde_json::Value = serde_json::from_str(&text).expect("JSON just written");
+        report::write(&dir, sc, &summary, &samples, &plots).map_err(io)?;
+    }
 
     let s = &outcome.summary;
     if !quiet {

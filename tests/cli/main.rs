@@ -10,5 +10,6 @@ mod interrupt;
 mod loader_fuzz;
 mod mc;
 mod model;
+mod report;
 mod sim;
 mod tune;
