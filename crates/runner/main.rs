@@ -483,9 +483,7 @@ fn cmd_mc(
         }
         .into());
     }
-    let dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| output::default_dir(&format!("{}-mc", scenario.name)));
+    let dir = command_dir(out, &scenario, "mc");
     output::prepare_dir(&dir, force)?;
     mc::run_mc(
         &scenario,
@@ -520,9 +518,7 @@ fn cmd_converge(
     force: bool,
 ) -> Result<(), Failure> {
     let scenario = Scenario::load(path, set)?;
-    let dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| output::default_dir(&format!("{}-converge", scenario.name)));
+    let dir = command_dir(out, &scenario, "converge");
     output::prepare_dir(&dir, force)?;
     converge::run(
         &scenario,
@@ -531,13 +527,7 @@ fn cmd_converge(
         &converge::default_settings(),
         &dir,
     )
-    .map_err(|e| match e {
-        Ok(input) => input.into(),
-        Err(message) => Failure {
-            code: EXIT_OTHER,
-            message: format!("error: {message}"),
-        },
-    })
+    .map_err(input_or_other)
 }
 
 fn cmd_tune(
@@ -550,18 +540,10 @@ fn cmd_tune(
     force: bool,
 ) -> Result<(), Failure> {
     let scenario = Scenario::load(path, set)?;
-    let dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| output::default_dir(&format!("{}-tune", scenario.name)));
+    let dir = command_dir(out, &scenario, "tune");
     tune::check(&scenario, seeds)?;
     output::prepare_dir(&dir, force)?;
-    tune::run(&scenario, &base_dir(path), samples, seeds, grid, &dir).map_err(|e| match e {
-        Ok(input) => input.into(),
-        Err(message) => Failure {
-            code: EXIT_OTHER,
-            message: format!("error: {message}"),
-        },
-    })
+    tune::run(&scenario, &base_dir(path), samples, seeds, grid, &dir).map_err(input_or_other)
 }
 
 fn cmd_check(
@@ -574,9 +556,7 @@ fn cmd_check(
 ) -> Result<(), Failure> {
     let scenario = Scenario::load(path, set)?;
     check::applicable(&scenario)?;
-    let dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| output::default_dir(&format!("{}-check", scenario.name)));
+    let dir = command_dir(out, &scenario, "check");
     output::prepare_dir(&dir, force)?;
     check::run(&scenario, &base_dir(path), run_index, estimate_a, &dir).map_err(|e| match e {
         check::CheckError::Input(e) => e.into(),
@@ -592,4 +572,21 @@ fn cmd_check(
             message: format!("error: {m}"),
         },
     })
+}
+
+/// `--out`, else `runs/<name>-<command>/`.
+fn command_dir(out: Option<&Path>, scenario: &Scenario, command: &str) -> PathBuf {
+    out.map(Path::to_path_buf)
+        .unwrap_or_else(|| output::default_dir(&format!("{}-{command}", scenario.name)))
+}
+
+/// A command's error: bad input (exit 2) or a message (exit 1).
+fn input_or_other(e: Result<InputError, String>) -> Failure {
+    match e {
+        Ok(input) => input.into(),
+        Err(message) => Failure {
+            code: EXIT_OTHER,
+            message: format!("error: {message}"),
+        },
+    }
 }
