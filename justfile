@@ -4,9 +4,10 @@
 default:
     @just --list
 
-# The test suite (what CI runs after fmt and clippy).
+# The test suite (what CI runs after fmt and clippy). Benchmarks are compiled by clippy and
+# run by `just bench`, not here.
 test:
-    cargo test --workspace --all-targets
+    cargo test --workspace --lib --bins --tests --examples
     cargo test --workspace --doc
     cargo run --release -p spacemanip-control --example two_link_arm
 

@@ -7,7 +7,9 @@ use std::process::Command;
 use std::time::Instant;
 
 fn main() {
-    // `cargo bench` passes `--bench`; a filter argument that does not match skips the run.
+    // `cargo bench` passes `--bench`; `cargo test --benches` does not: then only a smoke run.
+    let smoke = !std::env::args().any(|a| a == "--bench");
+    // A filter argument that does not match skips the run.
     if let Some(filter) = std::env::args().skip(1).find(|a| !a.starts_with("--"))
         && !"monte_carlo".contains(&filter)
     {
@@ -35,6 +37,11 @@ fn main() {
             "--quiet",
             "--force",
         ])
+        .args(if smoke {
+            &["--set", "integrator.t_end=0.2"][..]
+        } else {
+            &[]
+        })
         .args(["--set", "output.figures=false", "--out"])
         .arg(&out)
         .status()
