@@ -15,10 +15,14 @@ fn main() {
     {
         return;
     }
-    let runs: u64 = std::env::var("MC_RUNS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1000);
+    let runs: u64 = if smoke {
+        2
+    } else {
+        std::env::var("MC_RUNS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1000)
+    };
     let threads: usize = std::env::var("MC_THREADS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -51,8 +55,14 @@ fn main() {
     let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
     let _ = std::fs::remove_dir_all(&out);
     println!(
-        "monte_carlo: {runs} runs of configs/paper.toml (25 s each) on {threads} threads: {wall:.1} s wall, \
+        "monte_carlo{}: {runs} runs of configs/paper.toml ({} s each) on {threads} threads: {wall:.1} s wall, \
          {:.3} s per run per thread (target: 1000 runs <= 120 s)",
+        if smoke {
+            " (smoke run under cargo test)"
+        } else {
+            ""
+        },
+        if smoke { 0.2 } else { 25.0 },
         wall * threads as f64 / runs as f64
     );
     let doc: serde_json::Value = serde_json::from_str(&summary).expect("JSON");
