@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 use spacemanip_sim::{
-    Error as SimError, Eval, Monitor, MonitorConfig, Observer, Recorder, Stats, Summary, simulate,
+    Error as SimError, Eval, Monitor, MonitorConfig, Observer, Recorder, Stats, Summary,
+    simulate_counting,
 };
 
 use crate::scenario::{Built, Scenario};
@@ -97,6 +98,7 @@ pub fn execute(
         tick: 0,
     };
     let start = Instant::now();
+    let mut stats = Stats::default();
     // The integrators check the state's health after each step, not at t = 0: a scenario
     // whose Ĵ(q0) is singular fails at t = 0, not one step later.
     let result = if let Err(e) = built.closed_loop.check_health(0.0, &built.x0) {
@@ -109,25 +111,23 @@ pub fn execute(
             }
             bar.observe(ev)
         };
-        simulate(
+        simulate_counting(
             &built.closed_loop,
             &built.x0,
             &built.method,
             &built.options,
             &mut observers,
+            &mut stats,
         )
     };
     if let Some(b) = bar.bar.take() {
         b.finish_and_clear();
     }
     let wall_s = start.elapsed().as_secs_f64();
-    let (stats, error) = match result {
-        Ok(s) => (Some(s), None),
-        Err(e) => (None, Some(e)),
-    };
     Outcome {
-        stats,
-        error,
+        // The counters are kept on failure too: steps and evaluations up to the fault.
+        stats: Some(stats),
+        error: result.err(),
         summary: monitor.summary(),
         rows: recorder.map(|r| r.rows()).unwrap_or_default(),
         wall_s,

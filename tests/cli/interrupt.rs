@@ -64,6 +64,12 @@ fn sigint_leaves_a_consistent_directory_marked_interrupted() {
     assert_eq!(s["error_kind"], "interrupted");
     let t = s["error_time"].as_f64().unwrap();
     assert!(t > 0.0 && t < 25.0, "stopped at t = {t}");
+    // The counters survive the interruption: the steps up to t were counted.
+    let steps = s["steps"].as_u64().unwrap();
+    assert!(
+        steps > 0 && s["rhs_evaluations"].as_u64().unwrap() > steps,
+        "{steps}"
+    );
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     let rows = csv.lines().count() - 1;
     assert!(rows >= 2, "{rows} rows");

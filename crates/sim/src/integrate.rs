@@ -368,15 +368,30 @@ pub fn simulate(
     options: &Options,
     observer: &mut dyn Observer,
 ) -> Result<Stats, Error> {
+    let mut stats = Stats::default();
+    simulate_counting(cl, x0, method, options, observer, &mut stats).map(|()| stats)
+}
+
+/// As [`simulate`], with the counters written to `stats` as the run goes, so that they
+/// survive a failure (steps and evaluations up to the fault or the interruption).
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_counting(
+    cl: &ClosedLoop,
+    x0: &State,
+    method: &Method,
+    options: &Options,
+    observer: &mut dyn Observer,
+    stats: &mut Stats,
+) -> Result<(), Error> {
     method.validate(options.t_end)?;
-    let mut stats = Stats {
+    *stats = Stats {
         dt_stable: f64::INFINITY,
         ..Stats::default()
     };
     match *method {
-        Method::Rk4 { dt, control_dt } => {
-            rk4(cl, x0, dt, control_dt, options, observer, &mut stats)?;
-        }
+        Method::Rk4 { dt, control_dt } => rk4(cl, x0, dt, control_dt, options, observer, stats),
         Method::Rosenbrock {
             rtol,
             atol,
@@ -391,10 +406,9 @@ pub fn simulate(
                 control_dt,
                 jacobian_reuse: jacobian_reuse.max(1),
             };
-            ros2(cl, x0, &settings, options, observer, &mut stats)?;
+            ros2(cl, x0, &settings, options, observer, stats)
         }
     }
-    Ok(stats)
 }
 
 /// The zero-order-held law output at `(t, x)`.

@@ -49,7 +49,7 @@ pub use hypotheses::{
 };
 pub use integrate::{
     Method, Observer, OnUnstable, Options, RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep,
-    StabilityGuard, Stats, Warning, simulate,
+    StabilityGuard, Stats, Warning, simulate, simulate_counting,
 };
 pub use monitor::{Chatter, Monitor, MonitorConfig, Recorder, Summary};
 pub use trajectory::{PaperTrajectory, Trajectory};
