@@ -489,7 +489,8 @@ fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Res
     Ok(())
 }
 
-/// 5/50/95 % band of `log10 ‖e‖(t)` over the runs.
+/// 5/50/95 % band of `log10 ‖e‖(t)` over the runs (at each time, over the runs still going:
+/// a failed run has no values after its failure).
 fn band_figure(out: &Path, times: &[f64], rows: &[RunRow]) -> Result<(), String> {
     let mut bands = [Vec::new(), Vec::new(), Vec::new()];
     for (k, &t) in times.iter().enumerate() {
@@ -536,14 +537,22 @@ fn band_figure(out: &Path, times: &[f64], rows: &[RunRow]) -> Result<(), String>
 
 /// Histogram of the largest applied thruster force per run, as a step line.
 fn histogram_figure(out: &Path, rows: &[RunRow]) -> Result<(), String> {
+    // Diverged runs reach absurd forces: the histogram is over the runs that finished, on a
+    // log scale (some finished runs still command enormous thrusts).
     let v: Vec<f64> = rows
         .iter()
-        .map(|r| r.thrust_max)
+        .filter(|r| r.status == "ok")
+        .map(|r| r.thrust_max.log10())
         .filter(|x| x.is_finite())
         .collect();
     if v.is_empty() {
         return Ok(());
     }
+    let title = format!(
+        "Monte Carlo: largest applied thruster force ({} finished runs of {})",
+        v.len(),
+        rows.len()
+    );
     let (lo, hi) = v
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
@@ -569,8 +578,8 @@ fn histogram_figure(out: &Path, rows: &[RunRow]) -> Result<(), String> {
     }
     let fig = Figure {
         stem: "mc_thrust_max_histogram",
-        title: "Monte Carlo: largest applied thruster force per run",
-        x_label: "max_i,t v_i [N]",
+        title: &title,
+        x_label: "log10 max_i,t v_i [log10 N]",
         y_label: "runs",
         series: vec![Series {
             label: "",
