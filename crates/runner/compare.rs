@@ -93,13 +93,18 @@ fn print_table(entries: &[Entry]) {
                 .map_or("-".to_string(), |(_, v)| format!("{v:.3e}"))
         };
         println!(
-            "{:<28} {:>9} {:>11} {:>11} {:>11} {:>11.3e} {:>10.4} {:>10.4} {:>8.2}",
+            "{:<28} {:>9} {:>11} {:>11} {:>11} {:>11} {:>10.4} {:>10.4} {:>8.2}",
             e.label,
             e.outcome.status(),
             at(1.0),
             at(3.0),
             at(25.0),
-            s.e_norm_max_after_settle,
+            // Undefined for a run that did not reach its end.
+            if e.outcome.error.is_none() {
+                format!("{:.3e}", s.e_norm_max_after_settle)
+            } else {
+                "-".to_string()
+            },
             s.thrust_min,
             s.thrust_max,
             e.outcome.wall_s
