@@ -38,15 +38,8 @@ enum Command {
     Sim {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Output directory (default: `output.dir`, else `runs/<name>/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a key with a TOML value, e.g. `--set controller.eps=0.02`.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Overwrite a non-empty output directory.
-        #[arg(long)]
-        force: bool,
+        #[command(flatten)]
+        io: RunArgs,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -75,15 +68,8 @@ enum Command {
         /// Which draws each run redoes: a subset of force,uncertainty,initial (or all, none).
         #[arg(long, default_value = "all")]
         redraw: String,
-        /// Output directory (default: `runs/<name>-mc/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a key with a TOML value.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Overwrite a non-empty output directory.
-        #[arg(long)]
-        force: bool,
+        #[command(flatten)]
+        io: RunArgs,
         /// No progress bar, no summary on standard error.
         #[arg(long)]
         quiet: bool,
@@ -107,15 +93,8 @@ enum Command {
         /// The scenario files.
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
-        /// Output directory (default: `runs/compare/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a key in every scenario.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Overwrite a non-empty output directory.
-        #[arg(long)]
-        force: bool,
+        #[command(flatten)]
+        io: RunArgs,
     },
     /// Measure accuracy: each integrator setting against a fine-step RK4 reference.
     #[command(after_help = EXIT_CODES)]
@@ -125,15 +104,8 @@ enum Command {
         /// Step of the RK4 reference [s].
         #[arg(long, default_value_t = 2e-6)]
         reference_dt: f64,
-        /// Output directory (default: `runs/<name>-converge/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a key with a TOML value.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Overwrite a non-empty output directory.
-        #[arg(long)]
-        force: bool,
+        #[command(flatten)]
+        io: RunArgs,
     },
     /// Search the TSM gains (c', c0, ω0, ω1, ε) for ‖e‖ ≤ 1e-6 after 3 s with 0 ≤ v ≤ 1 N.
     #[command(after_help = EXIT_CODES)]
@@ -149,15 +121,8 @@ enum Command {
         /// Search the 3^5 grid of the ranges instead of random samples.
         #[arg(long)]
         grid: bool,
-        /// Output directory (default: `runs/<name>-tune/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a key with a TOML value.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Overwrite a non-empty output directory.
-        #[arg(long)]
-        force: bool,
+        #[command(flatten)]
+        io: RunArgs,
     },
     /// Evaluate Theorem 1's hypotheses (7), (8), (14), (2) along a run; check.csv, check.json, figure.
     #[command(after_help = EXIT_CODES)]
@@ -170,15 +135,8 @@ enum Command {
         /// Check Monte Carlo run N (its force and model error).
         #[arg(long, default_value_t = 0)]
         run: u64,
-        /// Output directory (default: `runs/<name>-check/`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a key with a TOML value.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Overwrite a non-empty output directory.
-        #[arg(long)]
-        force: bool,
+        #[command(flatten)]
+        io: RunArgs,
     },
     /// Write `RUN_DIR/report.html` for a finished run (from its timeseries.csv and
     /// summary.json).
@@ -219,6 +177,22 @@ enum Command {
     },
 }
 
+/// The options every scenario-running command shares.
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Output directory (default: `runs/<name>-<command>/`; for `sim`, `output.dir`, else
+    /// `runs/<name>/`; for `compare`, `runs/compare/`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Override a key with a TOML value, e.g. `--set controller.eps=0.02` (for `compare`, in
+    /// every scenario).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Overwrite a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+}
+
 /// A failed command: what to print and the exit code.
 struct Failure {
     code: i32,
@@ -239,72 +213,47 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim {
             scenario,
-            out,
-            set,
-            force,
+            io,
             quiet,
             run,
             report,
-        } => cmd_sim(&scenario, out.as_deref(), &set, force, quiet, run, report),
+        } => cmd_sim(&scenario, &io, quiet, run, report),
         Command::Mc {
             scenario,
             runs,
             threads,
             shard,
             redraw,
-            out,
-            set,
-            force,
+            io,
             quiet,
-        } => cmd_mc(
-            &scenario,
-            runs,
-            threads,
-            &shard,
-            &redraw,
-            out.as_deref(),
-            &set,
-            force,
-            quiet,
-        ),
+        } => cmd_mc(&scenario, runs, threads, &shard, &redraw, &io, quiet),
         Command::Merge { dirs, out, force } => output::prepare_dir(&out, force)
             .map_err(Failure::from)
             .and_then(|()| mc::merge(&dirs, &out).map_err(Failure::from)),
-        Command::Compare {
-            scenarios,
-            out,
-            set,
-            force,
-        } => {
-            let dir = out.unwrap_or_else(|| output::default_dir("compare"));
-            output::prepare_dir(&dir, force)
+        Command::Compare { scenarios, io } => {
+            let dir = io.out.unwrap_or_else(|| output::default_dir("compare"));
+            output::prepare_dir(&dir, io.force)
                 .map_err(Failure::from)
-                .and_then(|()| compare::run(&scenarios, &set, &dir).map_err(Failure::from))
+                .and_then(|()| compare::run(&scenarios, &io.set, &dir).map_err(Failure::from))
         }
         Command::Converge {
             scenario,
             reference_dt,
-            out,
-            set,
-            force,
-        } => cmd_converge(&scenario, reference_dt, out.as_deref(), &set, force),
+            io,
+        } => cmd_converge(&scenario, reference_dt, &io),
         Command::Tune {
             scenario,
             samples,
             seeds,
             grid,
-            out,
-            set,
-            force,
-        } => cmd_tune(&scenario, samples, seeds, grid, out.as_deref(), &set, force),
+            io,
+        } => cmd_tune(&scenario, samples, seeds, grid, &io),
         Command::Check {
             scenario,
             estimate_a,
             run,
-            out,
-            set,
-            force,
-        } => cmd_check(&scenario, estimate_a, run, out.as_deref(), &set, force),
+            io,
+        } => cmd_check(&scenario, estimate_a, run, &io),
         Command::Report { run_dir } => report::from_run_dir(&run_dir).map_err(run_dir_failure),
         Command::Animate {
             run_dir,
@@ -341,13 +290,12 @@ fn base_dir(path: &Path) -> PathBuf {
 
 fn cmd_sim(
     path: &Path,
-    out: Option<&Path>,
-    set: &[String],
-    force: bool,
+    io: &RunArgs,
     quiet: bool,
     run_index: u64,
     report: bool,
 ) -> Result<(), Failure> {
+    let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     // First: a Ctrl-C during loading then stops the run at its start, with outputs.
     run::install_interrupt_handler();
     let scenario = Scenario::load(path, set)?;
@@ -467,11 +415,10 @@ fn cmd_mc(
     threads: Option<usize>,
     shard: &str,
     redraw: &str,
-    out: Option<&Path>,
-    set: &[String],
-    force: bool,
+    io: &RunArgs,
     quiet: bool,
 ) -> Result<(), Failure> {
+    let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     let shard = mc::Shard::parse(shard)?;
     let redraw = mc::Redraw::parse(redraw)?;
@@ -510,13 +457,8 @@ impl From<compare::CompareError> for Failure {
     }
 }
 
-fn cmd_converge(
-    path: &Path,
-    reference_dt: f64,
-    out: Option<&Path>,
-    set: &[String],
-    force: bool,
-) -> Result<(), Failure> {
+fn cmd_converge(path: &Path, reference_dt: f64, io: &RunArgs) -> Result<(), Failure> {
+    let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     let dir = command_dir(out, &scenario, "converge");
     output::prepare_dir(&dir, force)?;
@@ -535,10 +477,9 @@ fn cmd_tune(
     samples: usize,
     seeds: u64,
     grid: bool,
-    out: Option<&Path>,
-    set: &[String],
-    force: bool,
+    io: &RunArgs,
 ) -> Result<(), Failure> {
+    let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     let dir = command_dir(out, &scenario, "tune");
     tune::check(&scenario, seeds)?;
@@ -546,14 +487,8 @@ fn cmd_tune(
     tune::run(&scenario, &base_dir(path), samples, seeds, grid, &dir).map_err(input_or_other)
 }
 
-fn cmd_check(
-    path: &Path,
-    estimate_a: bool,
-    run_index: u64,
-    out: Option<&Path>,
-    set: &[String],
-    force: bool,
-) -> Result<(), Failure> {
+fn cmd_check(path: &Path, estimate_a: bool, run_index: u64, io: &RunArgs) -> Result<(), Failure> {
+    let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     check::applicable(&scenario)?;
     let dir = command_dir(out, &scenario, "check");
