@@ -147,3 +147,49 @@ fn issue_4_rk4_outside_stability_region_is_refused() {
     }
     assert!(m.summary().observations == 0);
 }
+
+/// Zero-order hold at a control rate: the commanded `v` is constant over each control period
+/// and changes between periods; the closed loop still tracks. The period must resolve the
+/// stiff feedback (|λ| ≈ 3e5 1/s, so |λ| T < 2 needs T ≲ 6 µs): at T = 1e-4 s the sampled
+/// loop diverges within 1 ms — a physical limit of a digital implementation of law (20) with
+/// these gains, not an integration error.
+#[test]
+fn zero_order_hold_holds_the_command_over_each_control_period() {
+    let (cl, x0) = paper_loop(Uncertainty::zero());
+    let options = Options {
+        t_end: 0.005,
+        ..Options::default()
+    };
+    let control_dt = 5e-6;
+    let mut seen: Vec<(f64, spacemanip_model::Vec11)> = Vec::new();
+    let mut observer = |ev: &Eval| {
+        seen.push((ev.t, ev.v_cmd));
+        std::ops::ControlFlow::Continue(())
+    };
+    let method = Method::Rk4 {
+        dt: 2.5e-6,
+        control_dt: Some(control_dt),
+    };
+    simulate(&cl, &x0, &method, &options, &mut observer).unwrap();
+    let period = |t: f64| (t / control_dt + 1e-9).floor() as i64;
+    let mut changes = 0;
+    for w in seen.windows(2) {
+        let ((t0, v0), (t1, v1)) = (w[0], w[1]);
+        if period(t0) == period(t1) && t1 < options.t_end {
+            assert_eq!(v0, v1, "v changed inside a control period at t = {t1}");
+        } else if v0 != v1 {
+            changes += 1;
+        }
+    }
+    assert!(
+        changes >= 900,
+        "the command is refreshed every period ({changes} changes)"
+    );
+    let mut m = Monitor::new(MonitorConfig::default());
+    simulate(&cl, &x0, &method, &options, &mut m).unwrap();
+    assert!(
+        m.summary().e_norm_final < 2.8e-4,
+        "{}",
+        m.summary().e_norm_final
+    );
+}
