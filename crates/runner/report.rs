@@ -375,7 +375,7 @@ pub fn read_run(dir: &Path) -> Result<(Scenario, Value, Vec<Sample>), String> {
 /// `RUN_DIR/report.html`.
 ///
 /// # Errors
-/// [`RunDirError::Read`] as [`read_run`], [`RunDirError::Write`] as [`write`].
+/// [`RunDirError::Read`] as [`read_run`], [`RunDirError::Write`] as [`write()`].
 pub fn from_run_dir(dir: &Path) -> Result<(), RunDirError> {
     let (scenario, summary, rows) = read_run(dir).map_err(RunDirError::Read)?;
     if rows.is_empty() {

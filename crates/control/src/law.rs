@@ -307,7 +307,7 @@ impl<const N: usize> Tsm<N> {
         })
     }
 
-    /// Evaluates the law on a plant: [`TaskSpacePlant::law_input`], then [`Tsm::evaluate`].
+    /// Evaluates the law on a plant: [`crate::TaskSpacePlant::law_input`], then [`Tsm::evaluate`].
     ///
     /// # Errors
     /// As [`Tsm::evaluate`].
