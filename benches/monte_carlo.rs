@@ -1,7 +1,8 @@
 //! Benchmark of issue 7's target: a 1,000-run Monte Carlo of the paper scenario in ≤ 120 s on
 //! this 2-core machine. Runs the release binary (`spacemanip mc`) and prints its figure.
 //!
-//! `cargo bench --bench monte_carlo` (env `MC_RUNS`, default 1000; `MC_THREADS`, default 2).
+//! `cargo bench --bench monte_carlo` (env `MC_RUNS`, default 1000; `MC_THREADS`, default 2),
+//! at the library's default Rosenbrock tolerances (rtol 1e-5, atol 5e-10).
 
 use std::process::Command;
 use std::time::Instant;
@@ -46,6 +47,13 @@ fn main() {
         } else {
             &[]
         })
+        // The library's default tolerances (`Method::rosenbrock_default`), as in docs/results.md.
+        .args([
+            "--set",
+            "integrator.rtol=1e-5",
+            "--set",
+            "integrator.atol=5e-10",
+        ])
         .args(["--set", "output.figures=false", "--out"])
         .arg(&out)
         .status()
