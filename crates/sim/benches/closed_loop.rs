@@ -17,9 +17,8 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
-use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_control::Uncertainty;
 use spacemanip_disturbance::{ForceProcess, Increment};
-use spacemanip_model::{Model, Params, Vec6};
 use spacemanip_sim::*;
 
 fn scenario(t_end: f64, force_seed: u64) -> (ClosedLoop, State) {
@@ -27,18 +26,7 @@ fn scenario(t_end: f64, force_seed: u64) -> (ClosedLoop, State) {
     let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
         .unwrap()
         .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(force_seed));
-    let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
-    ClosedLoop::new(
-        Model::new(Params::default()).unwrap(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        uncertainty,
-        PaperTrajectory::default(),
-        force,
-        1.0,
-        ThrusterMode::ClipAndDouble,
-        &q0,
-        &Vec6::zeros(),
-    )
+    ClosedLoop::paper(uncertainty, force)
 }
 
 fn run(cl: &ClosedLoop, x0: &State, method: &Method, t_end: f64) -> Summary {

@@ -17,25 +17,14 @@
 //! (env `T_END` `[s]` shortens the run, `DRAWS` sets the number of draws, default 200).
 
 use rand::SeedableRng;
-use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_control::{Gains, Uncertainty};
 use spacemanip_disturbance::{ForceProcess, ForceSignal, Increment};
-use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_model::Vec6;
 use spacemanip_sim::hypotheses::configurations_along;
 use spacemanip_sim::*;
 
 fn paper_loop(uncertainty: Uncertainty<6, 11>, force: ForceSignal) -> (ClosedLoop, State) {
-    let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
-    ClosedLoop::new(
-        Model::new(Params::default()).unwrap(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        uncertainty,
-        PaperTrajectory::default(),
-        force,
-        1.0,
-        ThrusterMode::ClipAndDouble,
-        &q0,
-        &Vec6::zeros(),
-    )
+    ClosedLoop::paper(uncertainty, force)
 }
 
 /// (7)–(8) at the trajectory's configurations, at rest (they do not depend on `q̇`).

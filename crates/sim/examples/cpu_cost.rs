@@ -12,7 +12,7 @@
 use std::hint::black_box;
 
 use rand::SeedableRng;
-use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_control::Uncertainty;
 use spacemanip_disturbance::{ForceProcess, Increment};
 use spacemanip_model::{Model, Params, Vec6, Vec11};
 use spacemanip_sim::*;
@@ -48,18 +48,7 @@ fn main() {
         .unwrap()
         .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
     let model = Model::new(Params::default()).unwrap();
-    let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
-    let (cl, x0) = ClosedLoop::new(
-        model.clone(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        uncertainty,
-        PaperTrajectory::default(),
-        force,
-        1.0,
-        ThrusterMode::ClipAndDouble,
-        &q0,
-        &Vec6::zeros(),
-    );
+    let (cl, x0) = ClosedLoop::paper(uncertainty, force);
 
     let q = Vec6::from([0.1, -0.2, 0.3, -0.458, 2.19, -0.161]);
     let qd = Vec6::from([0.01, 0.02, -0.03, 0.1, -0.2, 0.3]);

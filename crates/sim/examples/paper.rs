@@ -4,9 +4,8 @@
 //! `cargo run --release -p spacemanip-sim --example paper -- [rk4 DT | ros2 RTOL ATOL [H_MAX [JACOBIAN_REUSE]]]`
 
 use rand::SeedableRng;
-use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_control::Uncertainty;
 use spacemanip_disturbance::{ForceProcess, Increment};
-use spacemanip_model::{Model, Params, Vec6};
 use spacemanip_sim::*;
 
 fn main() {
@@ -47,18 +46,7 @@ fn main() {
     let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
         .unwrap()
         .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
-    let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
-    let (cl, x0) = ClosedLoop::new(
-        Model::new(Params::default()).unwrap(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        uncertainty,
-        PaperTrajectory::default(),
-        force,
-        1.0,
-        ThrusterMode::ClipAndDouble,
-        &q0,
-        &Vec6::zeros(),
-    );
+    let (cl, x0) = ClosedLoop::paper(uncertainty, force);
     let options = Options {
         t_end,
         stop_times: vec![1.0, 3.0, 10.0],

@@ -2,7 +2,7 @@
 //! thruster post-processing, as one right-hand side `ẋ = f(t, x)` over `x = (q, q̇, z)`.
 
 use nalgebra::{SMatrix, SVector};
-use spacemanip_control::{LawInput, Tsm, TsmState, Uncertainty, allocate};
+use spacemanip_control::{Gains, LawInput, Tsm, TsmState, Uncertainty, allocate};
 use spacemanip_disturbance::ForceSignal;
 use spacemanip_model::{Dynamics, Model, Vec2, Vec6, Vec11};
 
@@ -178,6 +178,26 @@ fn spectral_norm_2x6(a: &SMatrix<f64, 2, 6>) -> f64 {
 }
 
 impl ClosedLoop {
+    /// The paper's Section 4 loop with the given model error and force: the default
+    /// [`Params`](spacemanip_model::Params), the TSM law with [`Gains::paper`] (20), the
+    /// trajectory (26), `F_bound = 1` N, clip-and-double thrusters, `q(0) = (0, 0, 0, −0.458,
+    /// 2.19, −0.161)`, `q̇(0) = 0`. The caller draws `uncertainty` and `force` (no RNG here).
+    pub fn paper(uncertainty: Uncertainty<6, 11>, force: ForceSignal) -> (Self, State) {
+        let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
+        Self::new(
+            Model::new(spacemanip_model::Params::default())
+                .expect("the paper's parameters are valid"),
+            Controller::Tsm(Tsm::new(Gains::paper()).expect("the paper's gains are valid")),
+            uncertainty,
+            PaperTrajectory::default(),
+            force,
+            1.0,
+            ThrusterMode::ClipAndDouble,
+            &q0,
+            &Vec6::zeros(),
+        )
+    }
+
     /// Builds the loop and its initial state from `q(0)`, `q̇(0)`; `ė(0)` is taken from them
     /// so that `s(0) = 0` (12).
     pub fn new(

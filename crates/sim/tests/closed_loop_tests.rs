@@ -1,27 +1,13 @@
 //! Closed-loop properties that need the real plant: allocation with the nominal `B`,
 //! thruster post-processing, and the integrators against each other.
 
-use spacemanip_control::{Gains, Tsm, Uncertainty, allocate};
+use spacemanip_control::{Uncertainty, allocate};
 use spacemanip_disturbance::ForceSignal;
 use spacemanip_model::{Model, Params, THRUSTER_PAIRS, Vec6};
 use spacemanip_sim::*;
 
-fn q0() -> Vec6 {
-    Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161])
-}
-
 fn paper_loop(uncertainty: Uncertainty<6, 11>) -> (ClosedLoop, State) {
-    ClosedLoop::new(
-        Model::new(Params::default()).unwrap(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        uncertainty,
-        PaperTrajectory::default(),
-        ForceSignal::Constant([0.3, 0.5]),
-        1.0,
-        ThrusterMode::ClipAndDouble,
-        &q0(),
-        &Vec6::zeros(),
-    )
+    ClosedLoop::paper(uncertainty, ForceSignal::Constant([0.3, 0.5]))
 }
 
 /// With ΔB = 0, (9) reproduces the requested generalised force exactly: B v = Ĵᵀ u.
