@@ -170,20 +170,6 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
     let text = serde_json::to_string_pretty(&json!({ "scenarios": docs })).expect("JSON") + "\n";
     write_atomic(&out.join("compare.json"), text.as_bytes())?;
 
-    let e_series = entries
-        .iter()
-        .enumerate()
-        .map(|(k, e)| Series {
-            label: &e.label,
-            points: e
-                .outcome
-                .rows
-                .iter()
-                .map(|r| (r.t, r.e_norm().max(1e-300).log10()))
-                .collect(),
-            colour: k,
-        })
-        .collect();
     render(
         out,
         &Figure {
@@ -191,33 +177,10 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
             title: "log10 ||e||: controllers on the same plant, force and model error",
             x_label: "t [s]",
             y_label: "log10 ||e|| [-]",
-            series: e_series,
+            series: overlay(entries, |r| r.e_norm().max(1e-300).log10()),
             hline: Some(-6.0),
         },
     )?;
-    let v_series = entries
-        .iter()
-        .enumerate()
-        .map(|(k, e)| Series {
-            label: &e.label,
-            points: e
-                .outcome
-                .rows
-                .iter()
-                .map(|r| {
-                    (
-                        r.t,
-                        r.v_applied
-                            .iter()
-                            .take(8)
-                            .copied()
-                            .fold(f64::NEG_INFINITY, f64::max),
-                    )
-                })
-                .collect(),
-            colour: k,
-        })
-        .collect();
     render(
         out,
         &Figure {
@@ -225,9 +188,28 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
             title: "Largest applied thruster force max_i v_i(t)",
             x_label: "t [s]",
             y_label: "v [N]",
-            series: v_series,
+            series: overlay(entries, |r| {
+                r.v_applied
+                    .iter()
+                    .take(8)
+                    .copied()
+                    .fold(f64::NEG_INFINITY, f64::max)
+            }),
             hline: Some(1.0),
         },
     )?;
     Ok(())
+}
+
+/// One series per compared scenario: `(t, f(row))` over its recorded rows.
+fn overlay<'a>(entries: &'a [Entry], f: impl Fn(&spacemanip_sim::Eval) -> f64) -> Vec<Series<'a>> {
+    entries
+        .iter()
+        .enumerate()
+        .map(|(k, e)| Series {
+            label: &e.label,
+            points: e.outcome.rows.iter().map(|r| (r.t, f(r))).collect(),
+            colour: k,
+        })
+        .collect()
 }
