@@ -101,7 +101,7 @@ pub fn run(
             .collect();
         let q0 = built.x0.fixed_rows::<6>(0).into_owned();
         Some(
-            estimate_a(&cl.model, &cl.trajectory, &q0, &times)
+            estimate_a(cl.model(), &cl.trajectory, &q0, &times)
                 .map_err(|e| CheckError::Numerical(e.to_string()))?,
         )
     } else {

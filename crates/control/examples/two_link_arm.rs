@@ -85,6 +85,7 @@ impl TaskSpacePlant<2, 2> for TwoLinkArm {
             // The controller's kinematic model is 5 % off.
             j_hat: j * 1.05,
             b_hat: SMatrix::identity(),
+            b_hat_gram: None,
         }
     }
 }

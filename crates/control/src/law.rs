@@ -125,21 +125,70 @@ pub fn sig<const N: usize>(x: &SVector<f64, N>, a: f64) -> SVector<f64, N> {
     x.map(|xi| sig_scalar(xi, a))
 }
 
-/// Scalar `sig(x)^a`. The exponent `3/4` (the paper's `α2`) is taken through two square
-/// roots, which is exact to rounding and several times cheaper than `powf`.
+/// How close (absolute) an exponent must be to `3/4` or `3/5` to be taken as that fraction:
+/// a few ulp, the rounding of `α2 = 2α1/(1 + α1)` (which gives `0.7499999999999999` for
+/// `α1 = 0.6`) and of the decimal `0.6` itself.
+const EXPONENT_ULPS: f64 = 4.0 * f64::EPSILON;
+
+/// Scalar `sig(x)^a`. The paper's exponents take fast paths, exact to a few ulp and
+/// several times cheaper than `powf`: `3/4` (its `α2`) through two square roots, `3/5` (its
+/// `α1`) through [`pow_3_5`]; an `a` within [`EXPONENT_ULPS`] of either is that fraction.
 #[inline]
 fn sig_scalar(x: f64, a: f64) -> f64 {
     if x == 0.0 {
         return 0.0;
     }
     let m = x.abs();
-    let p = if a == 0.75 {
+    let p = if (a - 0.75).abs() <= EXPONENT_ULPS {
         let r = m.sqrt();
         r * r.sqrt()
+    } else if (a - 0.6).abs() <= EXPONENT_ULPS {
+        pow_3_5(m)
     } else {
         m.powf(a)
     };
     p.copysign(x)
+}
+
+/// `x^{3/5}` for finite `x > 0`, within a few ulp of the exact power (note: `x.powf(0.6)`
+/// raises to the double nearest 0.6, which is `3/5 − 2.2e-17`; the two differ by up to
+/// `2.2e-17 |ln x|` relative).
+///
+/// With `x = 2^e f`, `f ∈ [1, 2)` and `e = 5k + r`: `x^{3/5} = 2^{3k} · 2^{3r/5} · f^{3/5}`.
+/// `f^{3/5}` starts from a degree-4 relative-minimax polynomial (error < 8e-6) and takes two
+/// Newton steps on `y⁵ = f³` (quadratic: error < 1e-19 before rounding); `2^{3r/5}` is a
+/// correctly rounded table and `2^{3k}` is exact. Other inputs (0, subnormals, ∞, NaN) go to
+/// `powf`.
+#[inline]
+fn pow_3_5(x: f64) -> f64 {
+    /// `2^{3r/5}`, r = 0..5, correctly rounded.
+    const TWO_POW: [f64; 5] = [
+        1.0,
+        1.515_716_566_510_398,
+        2.297_396_709_994_07,
+        3.482_202_253_184_496_5,
+        5.278_031_643_091_577,
+    ];
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i64;
+    if biased == 0 || biased == 0x7ff {
+        return x.powf(0.6);
+    }
+    let e = biased - 1023;
+    let f = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let (k, r) = (e.div_euclid(5), e.rem_euclid(5) as usize);
+    let mut y = 0.233_901_280_125_369_57
+        + f * (0.992_943_536_968_380_8
+            + f * (-0.296_567_208_847_583_3
+                + f * (0.079_187_078_396_564_12 + f * -0.009_456_803_264_774_246)));
+    let f3 = f * f * f;
+    for _ in 0..2 {
+        let y2 = y * y;
+        y = 0.8 * y + 0.2 * f3 / (y2 * y2);
+    }
+    // 2^{3k}: |3k| ≤ 3·205, a normal power of two.
+    let scale = f64::from_bits(((3 * k + 1023) as u64) << 52);
+    y * TWO_POW[r] * scale
 }
 
 /// What the law needs from the plant at one instant.
@@ -159,6 +208,9 @@ pub struct LawInput<const N: usize, const M: usize> {
     pub j_hat: SMatrix<f64, N, N>,
     /// Estimated control matrix `B̂` (N×M), full row rank.
     pub b_hat: SMatrix<f64, N, M>,
+    /// `B̂B̂ᵀ` (lower triangle read), if the plant forms it more cheaply than the law would
+    /// (see [`allocate_with_gram`]); `None`: the law forms it from `b_hat`.
+    pub b_hat_gram: Option<SMatrix<f64, N, N>>,
 }
 
 /// The law's memory: the integral `z` of (12) and the initial error rate `ė(0)`.
@@ -294,7 +346,10 @@ impl<const N: usize> Tsm<N> {
         let s = self.sliding(state, &input.e_dot);
         let w_bound = self.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
         let u = self.task_control(&s, w_bound);
-        let v = allocate(&input.b_hat, &input.j_hat, &u)?;
+        let v = match &input.b_hat_gram {
+            Some(g) => allocate_with_gram(&input.b_hat, g, &input.j_hat, &u)?,
+            None => allocate(&input.b_hat, &input.j_hat, &u)?,
+        };
         let s_norm = s.norm();
         Ok(LawOutput {
             s,
@@ -326,7 +381,7 @@ impl<const N: usize> Tsm<N> {
 const RANK_TOL: f64 = 1e-12;
 
 /// Allocation (9): `v = B̂⁺ Ĵᵀ u` with the Moore–Penrose pseudo-inverse of the full-row-rank
-/// `B̂` (N×M, M ≥ N), `B̂⁺ = B̂ᵀ (B̂ B̂ᵀ)⁻¹`, via a Cholesky factorisation of `B̂B̂ᵀ`.
+/// `B̂` (N×M, M ≥ N), `B̂⁺ = B̂ᵀ (B̂ B̂ᵀ)⁻¹`, via a factorisation of the Gram matrix `B̂B̂ᵀ`.
 ///
 /// # Errors
 /// [`Error::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its pivots span more
@@ -336,9 +391,35 @@ pub fn allocate<const N: usize, const M: usize>(
     j_hat: &SMatrix<f64, N, N>,
     u: &SVector<f64, N>,
 ) -> Result<SVector<f64, M>, Error> {
+    allocate_with_gram(b_hat, &gram(b_hat), j_hat, u)
+}
+
+/// [`allocate`] with the Gram matrix `gram = B̂B̂ᵀ` supplied by the caller (only its lower
+/// triangle is read): a plant whose `B̂(q)` is a rotation of constant parts can form it in
+/// a fraction of the `N(N+1)M/2` multiplications.
+///
+/// # Errors
+/// As [`allocate`].
+pub fn allocate_with_gram<const N: usize, const M: usize>(
+    b_hat: &SMatrix<f64, N, M>,
+    gram: &SMatrix<f64, N, N>,
+    j_hat: &SMatrix<f64, N, N>,
+    u: &SVector<f64, N>,
+) -> Result<SVector<f64, M>, Error> {
     let y = j_hat.tr_mul(u);
-    let chol = GramCholesky::new(b_hat)?;
-    Ok(b_hat.tr_mul(&chol.solve(&y)))
+    Ok(b_hat.tr_mul(&GramLdl::new(gram)?.solve(&y)))
+}
+
+/// The lower triangle of the Gram matrix `B̂B̂ᵀ` (`N(N+1)/2` dot products of rows of `B̂`;
+/// the strict upper triangle is left zero).
+pub fn gram<const N: usize, const M: usize>(b_hat: &SMatrix<f64, N, M>) -> SMatrix<f64, N, N> {
+    let mut g = SMatrix::<f64, N, N>::zeros();
+    for i in 0..N {
+        for j in 0..=i {
+            g[(i, j)] = b_hat.row(i).dot(&b_hat.row(j));
+        }
+    }
+    g
 }
 
 /// The Moore–Penrose pseudo-inverse `B̂⁺ = B̂ᵀ (B̂B̂ᵀ)⁻¹` (M×N) of a full-row-rank `B̂`.
@@ -348,48 +429,38 @@ pub fn allocate<const N: usize, const M: usize>(
 pub fn pseudo_inverse<const N: usize, const M: usize>(
     b_hat: &SMatrix<f64, N, M>,
 ) -> Result<SMatrix<f64, M, N>, Error> {
-    let chol = GramCholesky::new(b_hat)?;
+    let ldl = GramLdl::new(&gram(b_hat))?;
     let mut inv = SMatrix::<f64, N, N>::zeros();
     for c in 0..N {
         let mut e = SVector::<f64, N>::zeros();
         e[c] = 1.0;
-        inv.set_column(c, &chol.solve(&e));
+        inv.set_column(c, &ldl.solve(&e));
     }
     Ok(b_hat.transpose() * inv)
 }
 
-/// Cholesky factor `L` of the Gram matrix `B̂B̂ᵀ = L Lᵀ`, with the reciprocal pivots.
-///
-/// Only the lower triangle of the symmetric `B̂B̂ᵀ` is formed (`N(N+1)/2` dot products of
-/// rows of `B̂`), and the factorisation is written out on arrays: on the 6×11 hot path
-/// this is several times cheaper than a full product and a general factorisation.
-struct GramCholesky<const N: usize> {
+/// The square-root-free Cholesky factorisation `B̂B̂ᵀ = L D Lᵀ` of a Gram matrix, written
+/// out on arrays: on the 6×11 hot path this is several times cheaper than nalgebra's
+/// general factorisation, and no square root sits on its critical path.
+struct GramLdl<const N: usize> {
+    /// `L` (unit lower, strict part).
     l: [[f64; N]; N],
-    inv_diag: [f64; N],
+    inv_d: [f64; N],
 }
 
-impl<const N: usize> GramCholesky<N> {
+impl<const N: usize> GramLdl<N> {
     /// # Errors
-    /// [`Error::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its squared pivots
-    /// span more than twelve orders of magnitude.
-    fn new<const M: usize>(b_hat: &SMatrix<f64, N, M>) -> Result<Self, Error> {
-        let mut g = [[0.0; N]; N];
-        for i in 0..N {
-            for j in 0..=i {
-                let mut acc = 0.0;
-                for k in 0..M {
-                    acc += b_hat[(i, k)] * b_hat[(j, k)];
-                }
-                g[i][j] = acc;
-            }
-        }
+    /// [`Error::RankDeficient`] if the Gram matrix is not positive definite or its pivots
+    /// `D_jj` (the squared pivots of `L Lᵀ`) span more than twelve orders of magnitude.
+    fn new(g: &SMatrix<f64, N, N>) -> Result<Self, Error> {
+        // l[i][k] = L_ik below the diagonal, l[k][i] = L_ik D_kk above it.
         let mut l = [[0.0; N]; N];
-        let mut inv_diag = [0.0; N];
+        let mut inv_d = [0.0; N];
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for j in 0..N {
-            let mut d = g[j][j];
+            let mut d = g[(j, j)];
             for k in 0..j {
-                d -= l[j][k] * l[j][k];
+                d -= l[j][k] * l[k][j];
             }
             if !(d > 0.0) {
                 return Err(Error::RankDeficient {
@@ -397,18 +468,16 @@ impl<const N: usize> GramCholesky<N> {
                     tol: RANK_TOL,
                 });
             }
-            // d is the squared pivot L_jj².
             lo = lo.min(d);
             hi = hi.max(d);
-            let ljj = d.sqrt();
-            l[j][j] = ljj;
-            inv_diag[j] = 1.0 / ljj;
+            inv_d[j] = 1.0 / d;
             for i in j + 1..N {
-                let mut acc = g[i][j];
+                let mut acc = g[(i, j)];
                 for k in 0..j {
-                    acc -= l[i][k] * l[j][k];
+                    acc -= l[i][k] * l[k][j];
                 }
-                l[i][j] = acc * inv_diag[j];
+                l[j][i] = acc;
+                l[i][j] = acc * inv_d[j];
             }
         }
         let ratio = lo / hi;
@@ -418,10 +487,10 @@ impl<const N: usize> GramCholesky<N> {
                 tol: RANK_TOL,
             });
         }
-        Ok(Self { l, inv_diag })
+        Ok(Self { l, inv_d })
     }
 
-    /// `(B̂B̂ᵀ)⁻¹ y` by forward and back substitution.
+    /// `(B̂B̂ᵀ)⁻¹ y` by forward substitution, scaling and back substitution.
     fn solve(&self, y: &SVector<f64, N>) -> SVector<f64, N> {
         let mut x = [0.0; N];
         for i in 0..N {
@@ -429,14 +498,14 @@ impl<const N: usize> GramCholesky<N> {
             for k in 0..i {
                 acc -= self.l[i][k] * x[k];
             }
-            x[i] = acc * self.inv_diag[i];
+            x[i] = acc;
         }
         for i in (0..N).rev() {
-            let mut acc = x[i];
+            let mut acc = x[i] * self.inv_d[i];
             for k in i + 1..N {
                 acc -= self.l[k][i] * x[k];
             }
-            x[i] = acc * self.inv_diag[i];
+            x[i] = acc;
         }
         SVector::from(x)
     }
@@ -463,6 +532,39 @@ mod tests {
         assert_relative_eq!(y[0], -4.0, epsilon = 1e-12);
         assert_eq!(y[1], 0.0);
         assert_relative_eq!(y[2], 4.0f64.powf(2.0 / 3.0), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn pow_3_5_matches_powf_to_a_few_ulp() {
+        // `powf(v, 0.6)` raises to fl(0.6) = 3/5 − 2.2e-17, `pow_3_5` to 3/5 exactly: they
+        // differ by the factor v^(2.2e-17) = 1 + 2.2e-17 ln v on top of the rounding.
+        let tol = |v: f64| 4.0 * f64::EPSILON + 2.3e-17 * v.ln().abs();
+        // Deterministic sweep over 60 decades (every exponent residue mod 5), plus edges.
+        let mut x = 1e-30_f64;
+        while x < 1e30 {
+            for t in [1.0, 1.1, 1.37, 1.5, 1.73, 1.999_999] {
+                let v = x * t;
+                let want = v.powf(0.6);
+                assert!(((pow_3_5(v) - want) / want).abs() < tol(v), "{v:e}");
+            }
+            x *= 1.9;
+        }
+        for v in [1.0, 2.0, 32.0, 1.0 / 32.0, f64::MAX, f64::MIN_POSITIVE] {
+            let want = v.powf(0.6);
+            assert!(((pow_3_5(v) - want) / want).abs() < tol(v), "{v:e}");
+        }
+        // Exactly 3/5 where the answer is representable: 32^{3/5} = 8, 2^{-10·3/5} = 1/64.
+        assert_eq!(pow_3_5(32.0), 8.0);
+        assert_eq!(pow_3_5(2f64.powi(-10)), 1.0 / 64.0);
+        // Subnormals, infinity and NaN take the powf path.
+        assert_eq!(pow_3_5(5e-324), 5e-324f64.powf(0.6));
+        assert_eq!(pow_3_5(f64::INFINITY), f64::INFINITY);
+        assert!(pow_3_5(f64::NAN).is_nan());
+        assert_eq!(sig_scalar(-32.0, 0.6), -8.0);
+        // α2 = 2α1/(1 + α1) rounds to 0.7499999999999999 and still takes the 3/4 path.
+        let alpha2 = Gains::paper().alpha2();
+        assert_ne!(alpha2, 0.75);
+        assert_eq!(sig_scalar(16.0, alpha2), 8.0);
     }
 
     #[test]

@@ -30,6 +30,7 @@
 //!     alpha: 0.0,
 //!     j_hat: SMatrix::identity(),
 //!     b_hat: SMatrix::identity(),
+//!     b_hat_gram: None,
 //! };
 //! let state = law.initial_state(&input.e_dot);
 //! let out = law.evaluate(&state, &input).unwrap();
@@ -41,7 +42,10 @@ mod law;
 mod uncertainty;
 
 pub use error::Error;
-pub use law::{Gains, Law, LawInput, LawOutput, Tsm, TsmState, allocate, pseudo_inverse, sig};
+pub use law::{
+    Gains, Law, LawInput, LawOutput, Tsm, TsmState, allocate, allocate_with_gram, gram,
+    pseudo_inverse, sig,
+};
 pub use uncertainty::Uncertainty;
 
 /// A plant that supplies what the law needs at `(t, state)`. Implement it for your robot to

@@ -66,6 +66,8 @@ pub struct Dynamics {
     pub jdot_qd: Vec6,
     /// Control matrix `B(q)` (6×11), eq. (25).
     pub B: Mat6x11,
+    /// `(sin θ, cos θ)` of the spacecraft attitude `θ = q₂`, as used in `B`.
+    pub attitude_sin_cos: (f64, f64),
 }
 
 impl Dynamics {
@@ -280,6 +282,7 @@ impl Model {
             J,
             jdot_qd,
             B: self.control_matrix_sc(g.sin_cos),
+            attitude_sin_cos: g.sin_cos,
         }
     }
 

@@ -21,49 +21,52 @@ pub type Mat6x11 = SMatrix<f64, N, M>;
 pub type Mat2x6 = SMatrix<f64, 2, N>;
 
 /// Solves `A x = b` for a symmetric positive definite `A` (only its lower triangle is read)
-/// by an unrolled Cholesky factorisation `A = L Lᵀ`; `None` if a pivot is not `> 0`
-/// (including NaN). For the small fixed sizes of the hot path this is several times
-/// cheaper than the general factorisation object.
+/// by the square-root-free Cholesky factorisation `A = L D Lᵀ` (`L` unit lower, `D`
+/// diagonal); `None` if a pivot `D_jj` is not `> 0` (including NaN), i.e. exactly when the
+/// classic `L Lᵀ` factorisation fails (`D_jj` is the square of its pivot). For the small
+/// fixed sizes of the hot path this is several times cheaper than the general
+/// factorisation object, and it keeps the `K` square roots off the critical path.
 pub fn cholesky_solve<const K: usize>(
     a: &SMatrix<f64, K, K>,
     b: &SVector<f64, K>,
 ) -> Option<SVector<f64, K>> {
+    // One array: l[i][k] = L_ik below the diagonal, l[k][i] = L_ik D_kk above it (kept to
+    // save a multiplication).
     let mut l = [[0.0; K]; K];
-    let mut inv_diag = [0.0; K];
+    let mut inv_d = [0.0; K];
     for j in 0..K {
         let mut d = a[(j, j)];
         for k in 0..j {
-            d -= l[j][k] * l[j][k];
+            d -= l[j][k] * l[k][j];
         }
         if !(d > 0.0) {
             return None;
         }
-        let ljj = d.sqrt();
-        inv_diag[j] = 1.0 / ljj;
-        l[j][j] = ljj;
+        inv_d[j] = 1.0 / d;
         for i in j + 1..K {
             let mut s = a[(i, j)];
             for k in 0..j {
-                s -= l[i][k] * l[j][k];
+                s -= l[i][k] * l[k][j];
             }
-            l[i][j] = s * inv_diag[j];
+            l[j][i] = s;
+            l[i][j] = s * inv_d[j];
         }
     }
-    // L y = b, then Lᵀ x = y.
+    // L y = b, then D Lᵀ x = y.
     let mut x = [0.0; K];
     for i in 0..K {
         let mut s = b[i];
         for k in 0..i {
             s -= l[i][k] * x[k];
         }
-        x[i] = s * inv_diag[i];
+        x[i] = s;
     }
     for i in (0..K).rev() {
-        let mut s = x[i];
+        let mut s = x[i] * inv_d[i];
         for k in i + 1..K {
             s -= l[k][i] * x[k];
         }
-        x[i] = s * inv_diag[i];
+        x[i] = s;
     }
     Some(SVector::from(x))
 }

@@ -65,7 +65,7 @@ fn main() {
 
     // 1. The paper's estimate of a.
     let times: Vec<f64> = (0..=500).map(|k| k as f64 * 0.05).collect();
-    let est = estimate_a(&cl.model, &cl.trajectory, &q0, &times).unwrap();
+    let est = estimate_a(cl.model(), &cl.trajectory, &q0, &times).unwrap();
     println!(
         "1. estimate of a (7), nominal J, M on f(q) = p_d(t), {} times in [0, 25] s:",
         est.samples
@@ -82,7 +82,7 @@ fn main() {
     // Why: rows 4–5 of J are (x_c, y_c), so λ_min(J M⁻¹ Jᵀ) ≤ (M⁻¹)_{x_c x_c}, the
     // spacecraft's acceleration per newton on its centre — about 1/(58.7 kg + arm).
     let m_inv = cl
-        .model
+        .model()
         .evaluate(&est.q, &Vec6::zeros())
         .M
         .try_inverse()
@@ -95,7 +95,7 @@ fn main() {
     );
 
     // 2. (7)–(8) on the trajectory for the run's ΔJ, ΔB.
-    let configs = configurations_along(&cl.model, &cl.trajectory, &q0, &times).unwrap();
+    let configs = configurations_along(cl.model(), &cl.trajectory, &q0, &times).unwrap();
     let st = static_report(&cl, &configs);
     println!("2. ΔJ, ΔB of the run (0.1 N(0,1), seed 1) on the same configurations:");
     println!(

@@ -1,10 +1,10 @@
 //! The closed loop: plant (1), disturbance (23)–(24), controller (9), (12), (20) and the
 //! thruster post-processing, as one right-hand side `ẋ = f(t, x)` over `x = (q, q̇, z)`.
 
-use nalgebra::{SMatrix, SVector};
-use spacemanip_control::{Gains, LawInput, Tsm, TsmState, Uncertainty, allocate};
+use nalgebra::{Matrix2, SMatrix, SVector};
+use spacemanip_control::{Gains, LawInput, Tsm, TsmState, Uncertainty, allocate_with_gram};
 use spacemanip_disturbance::ForceSignal;
-use spacemanip_model::{Dynamics, Model, Vec2, Vec6, Vec11};
+use spacemanip_model::{Dynamics, Mat6, Model, Vec2, Vec6, Vec11};
 
 use crate::{Error, PaperTrajectory, Trajectory};
 
@@ -148,15 +148,72 @@ struct Core {
     wrench_mismatch: f64,
 }
 
+/// The Gram matrix `B̂B̂ᵀ(θ)` of the estimated control matrix, from constant parts.
+///
+/// `B(q) = T(θ) B₀` (25), where `T(θ)` rotates rows 0 and 1 (the world-frame force) by the
+/// spacecraft attitude `θ = q₂` and `B₀ = B(θ = 0)`, and `ΔB` is constant (27). So
+/// `B̂B̂ᵀ = T S₀ Tᵀ + T K + (T K)ᵀ + S₁` with `S₀ = B₀B₀ᵀ`, `K = B₀ΔBᵀ`, `S₁ = ΔBΔBᵀ`: only
+/// the rows (and columns) 0 and 1 depend on `θ`, and they are a rotation of constant
+/// blocks — some 60 flops instead of the 231 of the product.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct GramParts {
+    /// `S₀`, `K`, `S₁` restricted to rows 0, 1 and columns 0, 1.
+    s0_tl: Matrix2<f64>,
+    k_tl: Matrix2<f64>,
+    s1_tl: Matrix2<f64>,
+    /// Rows 0, 1, columns 2..6: the rotated part `(S₀ + K)` and the fixed part `(Kᵀ + S₁)`.
+    rotated: SMatrix<f64, 2, 4>,
+    fixed: SMatrix<f64, 2, 4>,
+    /// Rows and columns 2..6, independent of `θ`.
+    rest: Mat6,
+}
+
+impl GramParts {
+    fn new(model: &Model, uncertainty: &Uncertainty<6, 11>) -> Self {
+        let b0 = model.control_matrix(&Vec6::zeros());
+        let db = &uncertainty.db;
+        let s0 = b0 * b0.transpose();
+        let k = b0 * db.transpose();
+        let s1 = db * db.transpose();
+        let g0 = s0 + k + k.transpose() + s1;
+        Self {
+            s0_tl: s0.fixed_view::<2, 2>(0, 0).into(),
+            k_tl: k.fixed_view::<2, 2>(0, 0).into(),
+            s1_tl: s1.fixed_view::<2, 2>(0, 0).into(),
+            rotated: (s0 + k).fixed_view::<2, 4>(0, 2).into(),
+            fixed: (k.transpose() + s1).fixed_view::<2, 4>(0, 2).into(),
+            rest: g0,
+        }
+    }
+
+    /// The lower triangle of `B̂B̂ᵀ` at attitude `θ`, given `(sin θ, cos θ)`.
+    fn at(&self, (s, c): (f64, f64)) -> Mat6 {
+        let r = Matrix2::new(c, -s, s, c);
+        let rk = r * self.k_tl;
+        let tl = r * self.s0_tl * r.transpose() + rk + rk.transpose() + self.s1_tl;
+        let off = r * self.rotated + self.fixed;
+        let mut g = self.rest;
+        g.fixed_view_mut::<2, 2>(0, 0).copy_from(&tl);
+        for j in 0..4 {
+            g[(j + 2, 0)] = off[(0, j)];
+            g[(j + 2, 1)] = off[(1, j)];
+        }
+        g
+    }
+}
+
 /// The closed loop. Immutable: share one between threads; the state is a [`State`] value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClosedLoop {
-    /// The true plant.
-    pub model: Model,
+    /// The true plant (read with [`ClosedLoop::model`]).
+    pub(crate) model: Model,
     /// The controller.
     pub controller: Controller,
-    /// The model error the controller sees, eq. (27).
-    pub uncertainty: Uncertainty<6, 11>,
+    /// The model error the controller sees, eq. (27) (read with
+    /// [`ClosedLoop::uncertainty`]).
+    pub(crate) uncertainty: Uncertainty<6, 11>,
+    /// `B̂B̂ᵀ` from `model` and `uncertainty`, which are therefore private.
+    pub(crate) gram: GramParts,
     /// The desired trajectory (26).
     pub trajectory: PaperTrajectory,
     /// The end-effector force realisation.
@@ -169,12 +226,48 @@ pub struct ClosedLoop {
     pub e_dot0: Vec6,
 }
 
+/// `det A` by Gaussian elimination with partial pivoting on an array (the hot path's
+/// per-step health check; nalgebra's general LU object costs several times more).
+fn determinant(a: &Mat6) -> f64 {
+    let mut m = [[0.0; 6]; 6];
+    for (r, row) in m.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = a[(r, c)];
+        }
+    }
+    let mut det = 1.0;
+    for k in 0..6 {
+        let p = (k..6)
+            .max_by(|&i, &j| m[i][k].abs().total_cmp(&m[j][k].abs()))
+            .unwrap_or(k);
+        if m[p][k] == 0.0 {
+            return 0.0;
+        }
+        if p != k {
+            m.swap(p, k);
+            det = -det;
+        }
+        let pivot = m[k][k];
+        det *= pivot;
+        let inv = 1.0 / pivot;
+        let (top, bottom) = m.split_at_mut(k + 1);
+        for row in bottom.iter_mut() {
+            let f = row[k] * inv;
+            for c in k + 1..6 {
+                row[c] -= f * top[k][c];
+            }
+        }
+    }
+    det
+}
+
 /// `‖Aᵀ‖₂` of the 2×6 end-effector Jacobian: `√λ_max(A Aᵀ)`, in closed form.
 fn spectral_norm_2x6(a: &SMatrix<f64, 2, 6>) -> f64 {
     let g = a * a.transpose();
     let half_tr = 0.5 * (g[(0, 0)] + g[(1, 1)]);
     let half_diff = 0.5 * (g[(0, 0)] - g[(1, 1)]);
-    (half_tr + half_diff.hypot(g[(0, 1)])).sqrt()
+    // No overflow at these magnitudes, so `sqrt` rather than the slower `hypot`.
+    (half_tr + (half_diff * half_diff + g[(0, 1)] * g[(0, 1)]).sqrt()).sqrt()
 }
 
 impl ClosedLoop {
@@ -219,6 +312,7 @@ impl ClosedLoop {
         x0.fixed_rows_mut::<6>(6).copy_from(qd0);
         (
             Self {
+                gram: GramParts::new(&model, &uncertainty),
                 model,
                 controller,
                 uncertainty,
@@ -230,6 +324,16 @@ impl ClosedLoop {
             },
             x0,
         )
+    }
+
+    /// The true plant.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The model error the controller sees, eq. (27).
+    pub fn uncertainty(&self) -> &Uncertainty<6, 11> {
+        &self.uncertainty
     }
 
     /// The law input at `(t, x)` given the plant's `dynamics` there.
@@ -244,6 +348,7 @@ impl ClosedLoop {
             alpha: spectral_norm_2x6(&dy.J.fixed_rows::<2>(0).into_owned()) * self.f_bound,
             j_hat: self.uncertainty.jacobian_estimate(&dy.J),
             b_hat: self.uncertainty.control_matrix_estimate(&dy.B),
+            b_hat_gram: Some(self.gram.at(dy.attitude_sin_cos)),
         }
     }
 
@@ -265,6 +370,7 @@ impl ClosedLoop {
             source,
             state: Self::state_vec(x),
         };
+        let gram = input.b_hat_gram.as_ref().expect("law_input supplies B̂B̂ᵀ");
         match &self.controller {
             Controller::Tsm(law) => {
                 let mem = TsmState {
@@ -276,7 +382,7 @@ impl ClosedLoop {
             }
             Controller::TransposePd { kp, kd } => {
                 let u = -input.e * *kp - input.e_dot * *kd;
-                let v = allocate(&input.b_hat, &input.j_hat, &u).map_err(fail)?;
+                let v = allocate_with_gram(&input.b_hat, gram, &input.j_hat, &u).map_err(fail)?;
                 Ok((u, v, Vec6::zeros(), 0.0, Vec6::zeros()))
             }
             Controller::ComputedTorque { kp, kd } => {
@@ -289,7 +395,8 @@ impl ClosedLoop {
                 })?;
                 let tau = dy.M * qdd_star + dy.c_qd;
                 // v = B̂⁺ τ: `allocate` computes B̂⁺ Ĵᵀ u, so pass Ĵ = I and u = τ.
-                let v = allocate(&input.b_hat, &SMatrix::identity(), &tau).map_err(fail)?;
+                let v = allocate_with_gram(&input.b_hat, gram, &SMatrix::identity(), &tau)
+                    .map_err(fail)?;
                 Ok((tau, v, Vec6::zeros(), 0.0, Vec6::zeros()))
             }
         }
@@ -416,7 +523,7 @@ impl ClosedLoop {
         }
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let j_hat = self.uncertainty.jacobian_estimate(&self.model.jacobian(&q));
-        let det = j_hat.determinant();
+        let det = determinant(&j_hat);
         // Scale-aware: |det Ĵ| against the product of its row norms (Hadamard's bound).
         let hadamard: f64 = j_hat.row_iter().map(|r| r.norm()).product();
         if !(det.abs() > 1e-12 * hadamard) {
@@ -445,6 +552,40 @@ mod tests {
             assert_eq!(a[i], v[i]);
         }
         assert_eq!(ThrusterMode::Bidirectional.apply(&v), v);
+    }
+
+    #[test]
+    fn determinant_matches_nalgebra() {
+        let a = Mat6::from_fn(|r, c| (((r * 6 + c) * (r + 2 * c + 1)) as f64 * 0.37).sin());
+        assert!((determinant(&a) - a.determinant()).abs() < 1e-13 * a.determinant().abs());
+        let mut singular = a;
+        let r0 = singular.row(0).into_owned();
+        singular.set_row(3, &(r0 * 2.0));
+        assert!(determinant(&singular).abs() < 1e-14);
+        assert_eq!(determinant(&Mat6::zeros()), 0.0);
+    }
+
+    #[test]
+    fn gram_parts_match_the_product() {
+        use rand::SeedableRng;
+        let model = Model::new(spacemanip_model::Params::default()).unwrap();
+        let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(7));
+        let parts = GramParts::new(&model, &unc);
+        for &theta in &[0.0, 0.3, -1.7, 2.9, 12.0] {
+            let mut q = Vec6::zeros();
+            q[2] = theta;
+            let b_hat = unc.control_matrix_estimate(&model.control_matrix(&q));
+            let want = spacemanip_control::gram(&b_hat);
+            let got = parts.at(theta.sin_cos());
+            for i in 0..6 {
+                for j in 0..=i {
+                    assert!(
+                        (got[(i, j)] - want[(i, j)]).abs() < 1e-13,
+                        "θ = {theta}: ({i}, {j})"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

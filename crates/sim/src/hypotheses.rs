@@ -127,7 +127,7 @@ impl HypothesisSample {
         let g = law.gains();
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
-        let dy = cl.model.evaluate(&q, &qd);
+        let dy = cl.model().evaluate(&q, &qd);
         let input = cl.law_input(t, x, &dy);
         let chol =
             dy.M.cholesky()
@@ -693,7 +693,7 @@ mod tests {
         assert!(s.b1_term < 1e-12 && s.b2_term < 1e-12, "{s:?}");
         assert_eq!(s.post_processing_norm, 0.0);
         assert!(s.input_norm > 1.0 && s.s_norm >= 0.05, "{s:?}");
-        let nominal = nominal_lambda_min(&bi.model, &q0()).unwrap();
+        let nominal = nominal_lambda_min(bi.model(), &q0()).unwrap();
         assert!((s.lambda_min - nominal).abs() < 1e-12 * nominal);
         // Clip-and-double with the exact B keeps the net wrench (SPEC): no extra drift.
         let (cd, _) = mk(ThrusterMode::ClipAndDouble);
