@@ -525,6 +525,95 @@ const W_BHAT: [f64; 4] = [
     2.179_332_607_542_295_0e-1,
 ];
 
+/// The coefficients of the matrix-vector-free form of ROS34PW2 (Hairer & Wanner, *Solving
+/// ODEs II*, IV.7): with `u_i = Σ_{j≤i} Γ_ij k_j`, `Γ = γI + (g_ij)`, a stage reads
+/// `(I/(γh) − W) u_i = f(t + c_i h, x + Σ_j α̃_ij u_j) + Σ_j (μ_ij/h) u_j + γ_i h f_t`,
+/// so that no product with `W` is formed; `x₁ = x + Σ m_i u_i` and the embedded error is
+/// `Σ ê_i u_i`.
+struct Transformed {
+    /// `α̃ = A Γ⁻¹` (strictly lower).
+    alpha: [[f64; 4]; 4],
+    /// `μ = −(Γ⁻¹ − I/γ)` (strictly lower).
+    mu: [[f64; 4]; 4],
+    /// `c_i = Σ_j a_ij`.
+    c: [f64; 4],
+    /// `γ_i = γ + Σ_j g_ij`.
+    gamma: [f64; 4],
+    /// `m = bᵀ Γ⁻¹`.
+    m: [f64; 4],
+    /// `ê = (b − b̂)ᵀ Γ⁻¹`.
+    e: [f64; 4],
+}
+
+const fn transformed() -> Transformed {
+    // Γ⁻¹ of the lower-triangular Γ by forward substitution, column by column.
+    let mut gamma_full = [[0.0; 4]; 4];
+    let mut i = 0;
+    while i < 4 {
+        let mut j = 0;
+        while j < i {
+            gamma_full[i][j] = W_G[i][j];
+            j += 1;
+        }
+        gamma_full[i][i] = W_GAMMA;
+        i += 1;
+    }
+    let mut inv = [[0.0; 4]; 4];
+    let mut col = 0;
+    while col < 4 {
+        let mut r = col;
+        while r < 4 {
+            let mut acc = if r == col { 1.0 } else { 0.0 };
+            let mut k = col;
+            while k < r {
+                acc -= gamma_full[r][k] * inv[k][col];
+                k += 1;
+            }
+            inv[r][col] = acc / gamma_full[r][r];
+            r += 1;
+        }
+        col += 1;
+    }
+    let mut t = Transformed {
+        alpha: [[0.0; 4]; 4],
+        mu: [[0.0; 4]; 4],
+        c: [0.0; 4],
+        gamma: [0.0; 4],
+        m: [0.0; 4],
+        e: [0.0; 4],
+    };
+    let mut i = 0;
+    while i < 4 {
+        let mut j = 0;
+        while j < 4 {
+            let mut acc = 0.0;
+            let mut k = 0;
+            while k < 3 {
+                acc += W_A[i][k] * inv[k][j];
+                k += 1;
+            }
+            t.alpha[i][j] = acc;
+            if j < i {
+                t.mu[i][j] = -inv[i][j];
+            }
+            t.m[j] += W_B[i] * inv[i][j];
+            t.e[j] += (W_B[i] - W_BHAT[i]) * inv[i][j];
+            j += 1;
+        }
+        let mut k = 0;
+        t.gamma[i] = W_GAMMA;
+        while k < 3 {
+            t.c[i] += W_A[i][k];
+            t.gamma[i] += W_G[i][k];
+            k += 1;
+        }
+        i += 1;
+    }
+    t
+}
+
+const ROS: Transformed = transformed();
+
 /// The result of one [`Ros34pw2::step`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RosStep<const D: usize> {
@@ -535,12 +624,21 @@ pub struct RosStep<const D: usize> {
     pub error: SVector<f64, D>,
 }
 
+/// A factorised iteration matrix `σI − W` (`σ = 1/(γh)`) of a Rosenbrock–W step.
+pub trait IterationMatrix<const D: usize>: Sized {
+    /// Factorises `σI − jac`.
+    fn factor(jac: &SMatrix<f64, D, D>, sigma: f64) -> Self;
+    /// `(σI − W)⁻¹ b`, or `None` if the matrix is singular.
+    fn solve(&self, b: &SVector<f64, D>) -> Option<SVector<f64, D>>;
+}
+
 /// LU factorisation with partial pivoting `P A = L U` of a small dense matrix, written out
 /// on arrays (`L` unit lower and `U` stored together, column by column, so that both
 /// substitutions run as contiguous column updates without a serial dependency chain).
-/// `solve` returns `None` if a pivot is zero or not finite.
+/// `solve` returns `None` if a pivot is zero or not finite. As an [`IterationMatrix`] it
+/// factorises the whole `D × D` matrix.
 #[derive(Debug, Clone)]
-struct DenseLu<const D: usize> {
+pub struct DenseLu<const D: usize> {
     /// `cols[c][r]` = `(L + U − I)[r, c]`.
     cols: [[f64; D]; D],
     perm: [usize; D],
@@ -548,7 +646,8 @@ struct DenseLu<const D: usize> {
 }
 
 impl<const D: usize> DenseLu<D> {
-    fn new(a: &SMatrix<f64, D, D>) -> Self {
+    /// Factorises `a`.
+    pub fn new(a: &SMatrix<f64, D, D>) -> Self {
         // Row-major working copy for the elimination (row swaps are cheap).
         let mut lu = [[0.0; D]; D];
         for r in 0..D {
@@ -600,7 +699,8 @@ impl<const D: usize> DenseLu<D> {
         }
     }
 
-    fn solve(&self, b: &SVector<f64, D>) -> Option<SVector<f64, D>> {
+    /// `A⁻¹ b`, or `None` if `A` is singular.
+    pub fn solve(&self, b: &SVector<f64, D>) -> Option<SVector<f64, D>> {
         if self.singular {
             return None;
         }
@@ -629,28 +729,89 @@ impl<const D: usize> DenseLu<D> {
     }
 }
 
-/// How many iteration matrices `I − γhW` a [`Ros34pw2`] keeps factorised.
+impl<const D: usize> IterationMatrix<D> for DenseLu<D> {
+    fn factor(jac: &SMatrix<f64, D, D>, sigma: f64) -> Self {
+        Self::new(&(SMatrix::<f64, D, D>::identity() * sigma - jac))
+    }
+
+    fn solve(&self, b: &SVector<f64, D>) -> Option<SVector<f64, D>> {
+        DenseLu::solve(self, b)
+    }
+}
+
+/// The iteration matrix of the closed loop's second-order structure: the first six rows of
+/// `f` are `q̇` itself, so the top of `W` is exactly `[0 I 0]` and `(σI − W) u = r` reduces to
+/// a 12 × 12 system for `u_l = (u_q̇, u_z)`:
+/// `(σI − W_ll − σ⁻¹ [W_lq 0]) u_l = r_l + σ⁻¹ W_lq r_q`, then `u_q = (r_q + u_q̇)/σ`
+/// (`W_lq`, `W_ll`: rows 6..18 of `W`, columns 0..6 and 6..18). The first six rows of the
+/// given Jacobian are not read.
+#[derive(Debug, Clone)]
+pub struct KinematicLu {
+    lu: DenseLu<12>,
+    w_lq: SMatrix<f64, 12, 6>,
+    inv_sigma: f64,
+}
+
+impl IterationMatrix<STATE_DIM> for KinematicLu {
+    fn factor(jac: &Jac, sigma: f64) -> Self {
+        let inv_sigma = 1.0 / sigma;
+        let w_lq: SMatrix<f64, 12, 6> = jac.fixed_view::<12, 6>(6, 0).into();
+        let mut s: SMatrix<f64, 12, 12> = -jac.fixed_view::<12, 12>(6, 6);
+        for i in 0..12 {
+            s[(i, i)] += sigma;
+        }
+        let mut left = s.fixed_view_mut::<12, 6>(0, 0);
+        left -= w_lq * inv_sigma;
+        Self {
+            lu: DenseLu::new(&s),
+            w_lq,
+            inv_sigma,
+        }
+    }
+
+    fn solve(&self, b: &State) -> Option<State> {
+        let r_q: SVector<f64, 6> = b.fixed_rows::<6>(0).into();
+        let r_l: SVector<f64, 12> = b.fixed_rows::<12>(6) + self.w_lq * (r_q * self.inv_sigma);
+        let u_l = self.lu.solve(&r_l)?;
+        let mut u = State::zeros();
+        u.fixed_rows_mut::<6>(0)
+            .copy_from(&((r_q + u_l.fixed_rows::<6>(0)) * self.inv_sigma));
+        u.fixed_rows_mut::<12>(6).copy_from(&u_l);
+        Some(u)
+    }
+}
+
+/// How many iteration matrices `σI − W` a [`Ros34pw2`] keeps factorised.
 const LU_CACHE: usize = 4;
 
 /// The ROS34PW2 Rosenbrock–W stepper for `ẋ = f(t, x)`, `x ∈ R^D`, with its Jacobian
 /// approximation `W ≈ ∂f/∂x`, `f_t ≈ ∂f/∂t`, and a small cache of factorised iteration
-/// matrices.
+/// matrices (of type `S`: dense by default, [`KinematicLu`] for the closed loop).
 ///
 /// The cache is keyed by the step: a step `h` within a relative `1e-9` of a cached `h_c`
 /// reuses `(I − γ h_c W)`, i.e. takes the W-method step with the matrix `(h_c/h) W` —
 /// legitimate, since ROS34PW2 keeps its order for any `W` — so equal sub-steps of a force
 /// cell that differ only by rounding never refactorise.
 #[derive(Debug, Clone)]
-pub struct Ros34pw2<const D: usize> {
+pub struct Ros34pw2<const D: usize, S = DenseLu<D>> {
     jac: SMatrix<f64, D, D>,
     f_t: SVector<f64, D>,
-    lus: Vec<(f64, DenseLu<D>)>,
+    lus: Vec<(f64, S)>,
     factorisations: u64,
 }
 
 impl<const D: usize> Ros34pw2<D> {
-    /// A stepper with Jacobian approximation `jac` (D×D) and time derivative `f_t`.
+    /// A stepper with Jacobian approximation `jac` (D×D) and time derivative `f_t`, and
+    /// dense factorisations.
     pub fn new(jac: SMatrix<f64, D, D>, f_t: SVector<f64, D>) -> Self {
+        Self::with_solver(jac, f_t)
+    }
+}
+
+impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
+    /// A stepper with Jacobian approximation `jac`, time derivative `f_t` and the
+    /// iteration-matrix type `S`.
+    pub fn with_solver(jac: SMatrix<f64, D, D>, f_t: SVector<f64, D>) -> Self {
         Self {
             jac,
             f_t,
@@ -683,14 +844,15 @@ impl<const D: usize> Ros34pw2<D> {
         if self.lus.len() == LU_CACHE {
             self.lus.remove(0);
         }
-        let w = SMatrix::<f64, D, D>::identity() - self.jac * (W_GAMMA * h);
-        self.lus.push((h, DenseLu::new(&w)));
+        self.lus
+            .push((h, S::factor(&self.jac, 1.0 / (W_GAMMA * h))));
         self.factorisations += 1;
         self.lus.len() - 1
     }
 
     /// One step of size `h` `[s]` from `(t, x)` given `f0 = f(t, x)`:
-    /// `(I − γ h W) k_i = h f(t + c_i h, x + Σ a_ij k_j) + h W Σ g_ij k_j + γ_i h² f_t`.
+    /// `(I − γ h W) k_i = h f(t + c_i h, x + Σ a_ij k_j) + h W Σ g_ij k_j + γ_i h² f_t`,
+    /// computed in the equivalent form of [`Transformed`] without products by `W`.
     ///
     /// Returns `Ok(None)` if the iteration matrix is singular.
     ///
@@ -705,40 +867,48 @@ impl<const D: usize> Ros34pw2<D> {
         h: f64,
     ) -> Result<Option<RosStep<D>>, E> {
         let idx = self.factorised(h);
-        let (hw, lu) = &self.lus[idx];
-        let hw = *hw;
-        let mut k = [SVector::<f64, D>::zeros(); 4];
+        // The cached matrix belongs to h_c ≈ h: with W' = (h_c/h) W, σ'I − W' = (h_c/h)(σ_c I
+        // − W), so the stages of the W-method with W' are the cached solves scaled by h/h_c.
+        let (hc, lu) = &self.lus[idx];
+        let (hc, ratio, inv_h) = (*hc, h / *hc, 1.0 / h);
+        let mut u = [SVector::<f64, D>::zeros(); 4];
         for i in 0..4 {
             let mut xi = *x;
-            let mut gsum = SVector::<f64, D>::zeros();
-            let (mut c, mut gamma_i) = (0.0, W_GAMMA);
+            let mut rhs = self.f_t * (ROS.gamma[i] * h);
             for j in 0..i {
-                xi += k[j] * W_A[i][j];
-                gsum += k[j] * W_G[i][j];
-                c += W_A[i][j];
-                gamma_i += W_G[i][j];
+                if ROS.alpha[i][j] != 0.0 {
+                    xi += u[j] * ROS.alpha[i][j];
+                }
+                rhs += u[j] * (ROS.mu[i][j] * inv_h);
             }
-            let fi = if i == 0 { *f0 } else { f(t + c * h, &xi)? };
-            let rhs = fi * h + (self.jac * gsum) * hw + self.f_t * (gamma_i * h * h);
+            let fi = if i == 0 {
+                *f0
+            } else {
+                f(t + ROS.c[i] * h, &xi)?
+            };
+            rhs += fi;
             match lu.solve(&rhs) {
-                Some(ki) => k[i] = ki,
+                Some(ui) => u[i] = ui * ratio,
                 None => return Ok(None),
             }
         }
         let mut x_new = *x;
         let mut error = SVector::<f64, D>::zeros();
         for i in 0..4 {
-            x_new += k[i] * W_B[i];
-            error += k[i] * (W_B[i] - W_BHAT[i]);
+            x_new += u[i] * ROS.m[i];
+            error += u[i] * ROS.e[i];
         }
-        // Filter the estimate through (I − γhW)⁻¹ (Shampine's device, as in RADAU5): the
-        // embedded solution is not L-stable, and its raw difference would chase the fast
-        // transient (τ ≈ 4 µs) that every force jump excites and the L-stable x₁ damps.
-        // Non-stiff components (|hλ| ≪ 1) keep their estimate.
+        // Filter the estimate through (I − γhW)⁻¹ = σ(σI − W)⁻¹ (Shampine's device, as in
+        // RADAU5): the embedded solution is not L-stable, and its raw difference would chase
+        // the fast transient (τ ≈ 4 µs) that every force jump excites and the L-stable x₁
+        // damps. Non-stiff components (|hλ| ≪ 1) keep their estimate.
         let Some(error) = lu.solve(&error) else {
             return Ok(None);
         };
-        Ok(Some(RosStep { x: x_new, error }))
+        Ok(Some(RosStep {
+            x: x_new,
+            error: error / (W_GAMMA * hc),
+        }))
     }
 }
 
@@ -766,7 +936,7 @@ fn ros2(
     let mut h = s.h_max.min(1e-5);
     let mut held: Option<Held> = None;
     let mut next_hold = 0.0;
-    let mut stepper = Ros34pw2::new(Jac::zeros(), State::zeros());
+    let mut stepper = Ros34pw2::<STATE_DIM, KinematicLu>::with_solver(Jac::zeros(), State::zeros());
     let mut since_jac = u32::MAX;
     let mut err_prev: f64 = 1.0;
 
@@ -912,6 +1082,27 @@ mod tests {
         sing.set_row(5, &row);
         let lu = DenseLu::new(&sing);
         assert!(lu.singular || lu.solve(&b).is_some_and(|x| x.amax() > 1e10));
+    }
+
+    #[test]
+    fn kinematic_lu_solves_the_full_iteration_matrix() {
+        // A Jacobian with the closed loop's structure: rows 0..6 are [0 I 0].
+        let mut w = Jac::from_fn(|r, c| (((r * 18 + c) * (r + 3 * c + 1)) as f64 * 0.37).sin());
+        for r in 0..6 {
+            for c in 0..STATE_DIM {
+                w[(r, c)] = if c == r + 6 { 1.0 } else { 0.0 };
+            }
+        }
+        let b = State::from_fn(|i, _| i as f64 - 7.0);
+        for sigma in [0.5, 3.0, 1e4] {
+            let want = DenseLu::factor(&w, sigma).solve(&b).unwrap();
+            let got = KinematicLu::factor(&w, sigma).solve(&b).unwrap();
+            assert!(
+                (got - want).amax() < 1e-11 * want.amax(),
+                "σ = {sigma}: {}",
+                (got - want).amax()
+            );
+        }
     }
 
     #[test]

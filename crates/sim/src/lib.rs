@@ -48,8 +48,9 @@ pub use hypotheses::{
     AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, estimate_a,
 };
 pub use integrate::{
-    Method, Observer, OnUnstable, Options, RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep,
-    StabilityGuard, Stats, Warning, simulate, simulate_counting,
+    DenseLu, IterationMatrix, KinematicLu, Method, Observer, OnUnstable, Options,
+    RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep, StabilityGuard, Stats, Warning, simulate,
+    simulate_counting,
 };
 pub use monitor::{Chatter, Monitor, MonitorConfig, Recorder, Summary};
 pub use trajectory::{PaperTrajectory, Trajectory};
