@@ -99,27 +99,23 @@ pub fn execute(
     };
     let start = Instant::now();
     let mut stats = Stats::default();
-    // The integrators check the state's health after each step, not at t = 0: a scenario
-    // whose Ĵ(q0) is singular fails at t = 0, not one step later.
-    let result = if let Err(e) = built.closed_loop.check_health(0.0, &built.x0) {
-        Err(e)
-    } else {
-        let mut observers = |ev: &Eval| -> ControlFlow<()> {
-            monitor.observe(ev)?;
-            if let Some(r) = recorder.as_mut() {
-                r.observe(ev)?;
-            }
-            bar.observe(ev)
-        };
-        simulate_counting(
-            &built.closed_loop,
-            &built.x0,
-            &built.method,
-            &built.options,
-            &mut observers,
-            &mut stats,
-        )
+    // The integrators check the state's health (finite, Ĵ non-singular) at every accepted
+    // state, t = 0 included: a scenario whose Ĵ(q0) is singular fails at t = 0.
+    let mut observers = |ev: &Eval| -> ControlFlow<()> {
+        monitor.observe(ev)?;
+        if let Some(r) = recorder.as_mut() {
+            r.observe(ev)?;
+        }
+        bar.observe(ev)
     };
+    let result = simulate_counting(
+        &built.closed_loop,
+        &built.x0,
+        &built.method,
+        &built.options,
+        &mut observers,
+        &mut stats,
+    );
     if let Some(b) = bar.bar.take() {
         b.finish_and_clear();
     }

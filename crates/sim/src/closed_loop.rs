@@ -414,10 +414,20 @@ impl ClosedLoop {
         held: Option<&Held>,
         diagnostics: bool,
     ) -> Result<Core, Error> {
+        if diagnostics && !x.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "state",
+                t,
+                state: Self::state_vec(x),
+            });
+        }
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let dy = self.model.evaluate(&q, &qd);
         let input = self.law_input(t, x, &dy);
+        if diagnostics {
+            Self::check_jacobian(t, x, &input.j_hat)?;
+        }
         let (mut u, mut v_cmd, s, w_bound, z_dot) = self.control(t, x, &dy, &input)?;
         if let Some(h) = held {
             u = h.u;
@@ -463,10 +473,11 @@ impl ClosedLoop {
 
     /// Evaluates the closed loop at `(t, x)` with the end-effector force `force` `[N]`;
     /// `held` replaces the law's `u`, `v` by a zero-order-held value (ż stays continuous).
+    /// Checks the state's health first, as [`ClosedLoop::check_health`].
     ///
     /// # Errors
-    /// [`Error::MassMatrixNotPositiveDefinite`], [`Error::Control`], or
-    /// [`Error::NonFinite`] if the derivative is not finite.
+    /// [`Error::NonFinite`] (state or derivative), [`Error::JacobianSingular`],
+    /// [`Error::MassMatrixNotPositiveDefinite`] or [`Error::Control`].
     pub fn evaluate(
         &self,
         t: f64,
@@ -509,7 +520,8 @@ impl ClosedLoop {
     }
 
     /// Checks what a fast right-hand side does not: `Ĵ` non-singular (hypothesis (7)) and a
-    /// finite state. Called at every accepted step.
+    /// finite state. [`ClosedLoop::evaluate`] does this too, so the integrators check every
+    /// accepted state (they evaluate each one for the observer).
     ///
     /// # Errors
     /// [`Error::JacobianSingular`] or [`Error::NonFinite`].
@@ -523,8 +535,13 @@ impl ClosedLoop {
         }
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let j_hat = self.uncertainty.jacobian_estimate(&self.model.jacobian(&q));
-        let det = determinant(&j_hat);
-        // Scale-aware: |det Ĵ| against the product of its row norms (Hadamard's bound).
+        Self::check_jacobian(t, x, &j_hat)
+    }
+
+    /// [`Error::JacobianSingular`] unless `|det Ĵ|` exceeds `1e-12` times the product of
+    /// its row norms (Hadamard's bound: scale-aware).
+    fn check_jacobian(t: f64, x: &State, j_hat: &Mat6) -> Result<(), Error> {
+        let det = determinant(j_hat);
         let hadamard: f64 = j_hat.row_iter().map(|r| r.norm()).product();
         if !(det.abs() > 1e-12 * hadamard) {
             return Err(Error::JacobianSingular {

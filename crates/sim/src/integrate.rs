@@ -476,7 +476,6 @@ fn rk4(
         )?;
         x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
         stats.steps += 1;
-        cl.check_health(t1, &x)?;
     }
     let ev = cl.evaluate(t_end, &x, cl.force.at(t_end), held.as_ref())?;
     stats.rhs_evaluations += 1;
@@ -641,6 +640,8 @@ pub trait IterationMatrix<const D: usize>: Sized {
 pub struct DenseLu<const D: usize> {
     /// `cols[c][r]` = `(L + U − I)[r, c]`.
     cols: [[f64; D]; D],
+    /// `1 / U[k, k]`.
+    inv_pivot: [f64; D],
     perm: [usize; D],
     singular: bool,
 }
@@ -692,8 +693,13 @@ impl<const D: usize> DenseLu<D> {
                 cols[c][r] = lu[r][c];
             }
         }
+        let mut inv_pivot = [0.0; D];
+        for (k, p) in inv_pivot.iter_mut().enumerate() {
+            *p = 1.0 / cols[k][k];
+        }
         Self {
             cols,
+            inv_pivot,
             perm,
             singular,
         }
@@ -719,7 +725,7 @@ impl<const D: usize> DenseLu<D> {
         // U x = y, column by column from the last.
         for k in (0..D).rev() {
             let col = &self.cols[k];
-            x[k] /= col[k];
+            x[k] *= self.inv_pivot[k];
             let xk = x[k];
             for i in 0..k {
                 x[i] -= col[i] * xk;
@@ -1038,7 +1044,6 @@ fn ros2(
                 let truncated = h_step < h;
                 t = if t1 == bound { bound } else { t1 };
                 x = x_new;
-                cl.check_health(t, &x)?;
                 stats.steps += 1;
                 since_jac = since_jac.saturating_add(1);
                 err_prev = err.max(1e-4);
