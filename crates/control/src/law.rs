@@ -292,6 +292,29 @@ impl<const N: usize> Tsm<N> {
         sig(e, self.gains.alpha1) * self.gains.omega0 + sig(e_dot, self.alpha2) * self.gains.omega1
     }
 
+    /// The slopes of the integrand: `(∂ż_i/∂e_i, ∂ż_i/∂ė_i) = (ω0 α1 |e_i|^{α1−1},
+    /// ω1 α2 |ė_i|^{α2−1})` (`ż` is element-wise, so these are the diagonals of `∂ż/∂e` and
+    /// `∂ż/∂ė`). They grow without bound at the cusps `e_i, ė_i → 0`; `|e_i|` and `|ė_i|` are
+    /// floored at `floor` to keep them finite. An implicit integrator needs them exactly:
+    /// a finite difference over a perturbation wider than `|e_i|` sees only the secant.
+    pub fn z_rate_slopes(
+        &self,
+        e: &SVector<f64, N>,
+        e_dot: &SVector<f64, N>,
+        floor: f64,
+    ) -> (SVector<f64, N>, SVector<f64, N>) {
+        let g = &self.gains;
+        // m^{α−1} = sig(m)^α / m on the fast paths of `sig`.
+        let slope = |x: &SVector<f64, N>, a: f64, w: f64| {
+            let m = x.map(|v| v.abs().max(floor));
+            sig(&m, a).component_div(&m) * (w * a)
+        };
+        (
+            slope(e, g.alpha1, g.omega0),
+            slope(e_dot, self.alpha2, g.omega1),
+        )
+    }
+
     /// Sliding vector (12) `s = ė − ė(0) + z`.
     pub fn sliding(&self, state: &TsmState<N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
         e_dot - state.e_dot0 + state.z
@@ -565,6 +588,38 @@ mod tests {
         let alpha2 = Gains::paper().alpha2();
         assert_ne!(alpha2, 0.75);
         assert_eq!(sig_scalar(16.0, alpha2), 8.0);
+    }
+
+    #[test]
+    fn z_rate_slopes_match_central_differences_away_from_the_cusps() {
+        let law: Tsm<3> = Tsm::new(Gains::paper()).unwrap();
+        let e = V3::new(0.3, -2e-3, 1.5);
+        let ed = V3::new(-0.7, 4e-2, 2e-4);
+        let (d1, d2) = law.z_rate_slopes(&e, &ed, 1e-15);
+        for i in 0..3 {
+            let fd = |x: &V3, i: usize, first: bool| {
+                let h = 1e-6 * x[i].abs();
+                let (mut p, mut m) = (*x, *x);
+                p[i] += h;
+                m[i] -= h;
+                let (zp, zm) = if first {
+                    (law.z_rate(&p, &ed), law.z_rate(&m, &ed))
+                } else {
+                    (law.z_rate(&e, &p), law.z_rate(&e, &m))
+                };
+                (zp[i] - zm[i]) / (2.0 * h)
+            };
+            assert_relative_eq!(d1[i], fd(&e, i, true), max_relative = 1e-7);
+            assert_relative_eq!(d2[i], fd(&ed, i, false), max_relative = 1e-7);
+        }
+        // Floored at the cusp: finite.
+        let (d1, d2) = law.z_rate_slopes(&V3::zeros(), &V3::zeros(), 1e-15);
+        assert_relative_eq!(d1[0], 2.0 * 0.6 * 1e-15f64.powf(-0.4), max_relative = 1e-12);
+        assert_relative_eq!(
+            d2[0],
+            6.0 * 0.75 * 1e-15f64.powf(-0.25),
+            max_relative = 1e-12
+        );
     }
 
     #[test]

@@ -519,6 +519,34 @@ impl ClosedLoop {
         self.core(t, x, force, held, false).map(|c| c.x_dot)
     }
 
+    /// The analytic derivatives of the TSM integrand `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2` (12)
+    /// with respect to `q`, `q̇` and `t`, or `None` for a baseline controller (no `z`):
+    /// `∂ż/∂q ≈ D1 J`, `∂ż/∂q̇ = D2 J`, `∂ż/∂t = −D1 ṗ_d − D2 p̈_d`, with the slopes
+    /// `D1 = diag(ω0 α1 |e_i|^{α1−1})`, `D2 = diag(ω1 α2 |ė_i|^{α2−1})`
+    /// ([`Tsm::z_rate_slopes`], `|e_i|`, `|ė_i|` floored at `1e-15`).
+    ///
+    /// These slopes grow without bound as `e_i`, `ė_i → 0` (the cusps of `sig`), which a
+    /// finite difference cannot see: `e` is a difference of `O(1)` coordinates, so any
+    /// perturbation it resolves is far wider than the `|e| ~ 1e-9` m where the slope
+    /// matters. The smooth term `D2 ∂(J q̇)/∂q` of `∂ż/∂q` (zero at rest, `O(‖q̇‖)`) is left
+    /// out: the W-method keeps its order with any approximation of the Jacobian.
+    pub fn z_rate_jacobian(&self, t: f64, x: &State) -> Option<(Mat6, Mat6, Vec6)> {
+        let Controller::Tsm(law) = &self.controller else {
+            return None;
+        };
+        let q: Vec6 = x.fixed_rows::<6>(0).into();
+        let qd: Vec6 = x.fixed_rows::<6>(6).into();
+        let j = self.model.jacobian(&q);
+        let (p_d, pd_d, pdd_d) = self.trajectory.eval(t);
+        let e = self.model.forward_kinematics(&q) - p_d;
+        let e_dot = j * qd - pd_d;
+        let (d1, d2) = law.z_rate_slopes(&e, &e_dot, 1e-15);
+        let dq = Mat6::from_diagonal(&d1) * j;
+        let dqd = Mat6::from_diagonal(&d2) * j;
+        let dt = -d1.component_mul(&pd_d) - d2.component_mul(&pdd_d);
+        Some((dq, dqd, dt))
+    }
+
     /// Checks what a fast right-hand side does not: `Ĵ` non-singular (hypothesis (7)) and a
     /// finite state. [`ClosedLoop::evaluate`] does this too, so the integrators check every
     /// accepted state (they evaluate each one for the observer).
@@ -580,6 +608,62 @@ mod tests {
         singular.set_row(3, &(r0 * 2.0));
         assert!(determinant(&singular).abs() < 1e-14);
         assert_eq!(determinant(&Mat6::zeros()), 0.0);
+    }
+
+    #[test]
+    fn z_rate_jacobian_matches_finite_differences_at_rest() {
+        use rand::SeedableRng;
+        let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(3));
+        let (cl, mut x) = ClosedLoop::paper(unc, ForceSignal::Constant([0.3, 0.5]));
+        // Off the trajectory by centimetres (far from the cusps of sig(e)); q̇ = 0, so the
+        // omitted D2 ∂(Jq̇)/∂q vanishes and the q columns are exact.
+        for (i, dq) in [0.02, -0.03, 0.05, 0.04, -0.02, 0.03].iter().enumerate() {
+            x[i] += dq;
+        }
+        let t = 0.7;
+        let zdot = |t: f64, x: &State| -> Vec6 {
+            cl.rhs(t, x, [0.3, 0.5], None)
+                .unwrap()
+                .fixed_rows::<6>(12)
+                .into()
+        };
+        let column = |x: &State, k: usize| {
+            let h = 1e-6;
+            let (mut p, mut m) = (*x, *x);
+            p[k] += h;
+            m[k] -= h;
+            (zdot(t, &p) - zdot(t, &m)) / (2.0 * h)
+        };
+        let (dq, _, dt) = cl.z_rate_jacobian(t, &x).unwrap();
+        for k in 0..6 {
+            let want = dq.column(k);
+            assert!(
+                (column(&x, k) - want).amax() < 1e-5 * want.amax().max(1.0),
+                "q column {k}"
+            );
+        }
+        let h = 1e-6;
+        let ft = (zdot(t + h, &x) - zdot(t - h, &x)) / (2.0 * h);
+        assert!((ft - dt).amax() < 1e-5 * dt.amax().max(1.0));
+        // The q̇ columns, with every ė_i away from its cusp.
+        for i in 6..12 {
+            x[i] = 0.01 * (i as f64 - 8.5);
+        }
+        let (_, dqd, _) = cl.z_rate_jacobian(t, &x).unwrap();
+        for k in 0..6 {
+            let want = dqd.column(k);
+            let got = column(&x, k + 6);
+            assert!(
+                (got - want).amax() < 1e-5 * want.amax().max(1.0),
+                "q̇ column {k}"
+            );
+        }
+        // A baseline has no z.
+        let pd = ClosedLoop {
+            controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },
+            ..cl.clone()
+        };
+        assert!(pd.z_rate_jacobian(t, &x).is_none());
     }
 
     #[test]

@@ -23,7 +23,7 @@ use std::ops::ControlFlow;
 use nalgebra::{SMatrix, SVector};
 
 use crate::Error;
-use crate::closed_loop::{ClosedLoop, Eval, Held, STATE_DIM, State};
+use crate::closed_loop::{ClosedLoop, Controller, Eval, Held, STATE_DIM, State};
 
 type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
 
@@ -745,44 +745,65 @@ impl<const D: usize> IterationMatrix<D> for DenseLu<D> {
     }
 }
 
-/// The iteration matrix of the closed loop's second-order structure: the first six rows of
-/// `f` are `q̇` itself, so the top of `W` is exactly `[0 I 0]` and `(σI − W) u = r` reduces to
-/// a 12 × 12 system for `u_l = (u_q̇, u_z)`:
-/// `(σI − W_ll − σ⁻¹ [W_lq 0]) u_l = r_l + σ⁻¹ W_lq r_q`, then `u_q = (r_q + u_q̇)/σ`
-/// (`W_lq`, `W_ll`: rows 6..18 of `W`, columns 0..6 and 6..18). The first six rows of the
-/// given Jacobian are not read.
+/// The iteration matrix of the closed loop's structure, reduced to 6 × 6. With `u = (a, b,
+/// c)` and `r` split as `x = (q, q̇, z)`, the Jacobian is
+/// `W = [[0, I, 0], [A_q, A_q̇, A_z], [Z_q, Z_q̇, 0]]`: the first six rows of `f` are `q̇`
+/// itself, and `ż` (12) does not depend on `z`. Eliminating `a` and `c` from
+/// `(σI − W) u = r` leaves
+/// `S b = r_b + σ⁻¹ (A_q r_a + A_z (r_c + σ⁻¹ Z_q r_a))`,
+/// `S = σI − A_q̇ − σ⁻¹ A_q − σ⁻¹ A_z (σ⁻¹ Z_q + Z_q̇)`,
+/// then `a = (r_a + b)/σ`, `c = (r_c + Z_q a + Z_q̇ b)/σ`. The rows 0..6 and the block
+/// `∂ż/∂z` of the given Jacobian are not read.
 #[derive(Debug, Clone)]
 pub struct KinematicLu {
-    lu: DenseLu<12>,
-    w_lq: SMatrix<f64, 12, 6>,
+    lu: DenseLu<6>,
+    a_q: Mat6,
+    a_z: Mat6,
+    z_q: Mat6,
+    z_qd: Mat6,
     inv_sigma: f64,
 }
+
+type Mat6 = SMatrix<f64, 6, 6>;
+type Vec6 = SVector<f64, 6>;
 
 impl IterationMatrix<STATE_DIM> for KinematicLu {
     fn factor(jac: &Jac, sigma: f64) -> Self {
         let inv_sigma = 1.0 / sigma;
-        let w_lq: SMatrix<f64, 12, 6> = jac.fixed_view::<12, 6>(6, 0).into();
-        let mut s: SMatrix<f64, 12, 12> = -jac.fixed_view::<12, 12>(6, 6);
-        for i in 0..12 {
+        let a_q: Mat6 = jac.fixed_view::<6, 6>(6, 0).into();
+        let a_qd: Mat6 = jac.fixed_view::<6, 6>(6, 6).into();
+        let a_z: Mat6 = jac.fixed_view::<6, 6>(6, 12).into();
+        let z_q: Mat6 = jac.fixed_view::<6, 6>(12, 0).into();
+        let z_qd: Mat6 = jac.fixed_view::<6, 6>(12, 6).into();
+        let g = z_q * inv_sigma + z_qd;
+        let mut s = -(a_qd + (a_q + a_z * g) * inv_sigma);
+        for i in 0..6 {
             s[(i, i)] += sigma;
         }
-        let mut left = s.fixed_view_mut::<12, 6>(0, 0);
-        left -= w_lq * inv_sigma;
         Self {
             lu: DenseLu::new(&s),
-            w_lq,
+            a_q,
+            a_z,
+            z_q,
+            z_qd,
             inv_sigma,
         }
     }
 
-    fn solve(&self, b: &State) -> Option<State> {
-        let r_q: SVector<f64, 6> = b.fixed_rows::<6>(0).into();
-        let r_l: SVector<f64, 12> = b.fixed_rows::<12>(6) + self.w_lq * (r_q * self.inv_sigma);
-        let u_l = self.lu.solve(&r_l)?;
+    fn solve(&self, r: &State) -> Option<State> {
+        let r_a: Vec6 = r.fixed_rows::<6>(0).into();
+        let r_b: Vec6 = r.fixed_rows::<6>(6).into();
+        let r_c: Vec6 = r.fixed_rows::<6>(12).into();
+        let w = r_c + self.z_q * (r_a * self.inv_sigma);
+        let b = self
+            .lu
+            .solve(&(r_b + (self.a_q * r_a + self.a_z * w) * self.inv_sigma))?;
+        let a = (r_a + b) * self.inv_sigma;
+        let c = (r_c + self.z_q * a + self.z_qd * b) * self.inv_sigma;
         let mut u = State::zeros();
-        u.fixed_rows_mut::<6>(0)
-            .copy_from(&((r_q + u_l.fixed_rows::<6>(0)) * self.inv_sigma));
-        u.fixed_rows_mut::<12>(6).copy_from(&u_l);
+        u.fixed_rows_mut::<6>(0).copy_from(&a);
+        u.fixed_rows_mut::<6>(6).copy_from(&b);
+        u.fixed_rows_mut::<6>(12).copy_from(&c);
         Some(u)
     }
 }
@@ -918,6 +939,27 @@ impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
     }
 }
 
+/// Hands the stepper `W`: the finite-difference Jacobian `w_fd` (and `∂f/∂t`) with the
+/// rows of `ż` replaced by their analytic derivatives at `(t, x)`
+/// ([`ClosedLoop::z_rate_jacobian`]) — the cusps of `sig(·)^α` make those slopes change
+/// faster than any reuse period, and a finite difference cannot resolve them.
+fn install_jacobian(
+    stepper: &mut Ros34pw2<STATE_DIM, KinematicLu>,
+    cl: &ClosedLoop,
+    t: f64,
+    x: &State,
+    w_fd: &(Jac, State),
+) {
+    let (mut jac, mut f_t) = *w_fd;
+    if let Some((dq, dqd, dt)) = cl.z_rate_jacobian(t, x) {
+        jac.fixed_view_mut::<6, 6>(12, 0).copy_from(&dq);
+        jac.fixed_view_mut::<6, 6>(12, 6).copy_from(&dqd);
+        jac.fixed_view_mut::<6, 6>(12, 12).fill(0.0);
+        f_t.fixed_rows_mut::<6>(12).copy_from(&dt);
+    }
+    stepper.set_jacobian(jac, f_t);
+}
+
 fn ros2(
     cl: &ClosedLoop,
     x0: &State,
@@ -945,6 +987,8 @@ fn ros2(
     let mut stepper = Ros34pw2::<STATE_DIM, KinematicLu>::with_solver(Jac::zeros(), State::zeros());
     let mut since_jac = u32::MAX;
     let mut err_prev: f64 = 1.0;
+    let mut w_fd = (Jac::zeros(), State::zeros());
+    let is_tsm = matches!(cl.controller, Controller::Tsm(_));
 
     loop {
         // Where this step must end: the next stop time, force breakpoint or control tick.
@@ -973,9 +1017,12 @@ fn ros2(
         }
         let f0 = ev.x_dot;
         if since_jac >= s.jacobian_reuse {
-            let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
-            stepper.set_jacobian(jac, f_t);
+            w_fd = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
             since_jac = 0;
+            install_jacobian(&mut stepper, cl, t, &x, &w_fd);
+        } else if is_tsm {
+            // The ż rows follow the state at every step (their slopes change fastest).
+            install_jacobian(&mut stepper, cl, t, &x, &w_fd);
         }
         loop {
             h = h.min(s.h_max);
@@ -1058,9 +1105,9 @@ fn ros2(
             h = h_step * fac.min(0.5);
             if since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
-                let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
-                stepper.set_jacobian(jac, f_t);
+                w_fd = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
                 since_jac = 0;
+                install_jacobian(&mut stepper, cl, t, &x, &w_fd);
             }
         }
     }
@@ -1091,13 +1138,15 @@ mod tests {
 
     #[test]
     fn kinematic_lu_solves_the_full_iteration_matrix() {
-        // A Jacobian with the closed loop's structure: rows 0..6 are [0 I 0].
+        // A Jacobian with the closed loop's structure: rows 0..6 are [0 I 0], ∂ż/∂z = 0.
         let mut w = Jac::from_fn(|r, c| (((r * 18 + c) * (r + 3 * c + 1)) as f64 * 0.37).sin());
         for r in 0..6 {
             for c in 0..STATE_DIM {
                 w[(r, c)] = if c == r + 6 { 1.0 } else { 0.0 };
             }
         }
+        // ż does not depend on z.
+        w.fixed_view_mut::<6, 6>(12, 12).fill(0.0);
         let b = State::from_fn(|i, _| i as f64 - 7.0);
         for sigma in [0.5, 3.0, 1e4] {
             let want = DenseLu::factor(&w, sigma).solve(&b).unwrap();
