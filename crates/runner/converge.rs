@@ -28,7 +28,7 @@ pub struct Setting {
     pub atol: f64,
 }
 
-/// The default sweep: the Rosenbrock method at five tolerance pairs (among them the
+/// The default sweep: the Rosenbrock method at seven tolerance pairs (among them the
 /// library default `1e-5`/`5e-10` and `configs/paper.toml`'s `1e-6`/`1e-10`), RK4 at the two stable
 /// steps around the stability limit and one just outside it (run with `on_unstable = warn`,
 /// to show what a silent wrong answer looks like).
@@ -49,8 +49,10 @@ pub fn default_settings() -> Vec<Setting> {
     };
     vec![
         ros(1e-4, 1e-8),
+        ros(3e-5, 3e-9),
         ros(1e-5, 1e-9),
         ros(1e-5, 5e-10),
+        ros(3e-6, 3e-10),
         ros(1e-6, 1e-10),
         ros(1e-7, 1e-11),
         rk4(1.2e-5),

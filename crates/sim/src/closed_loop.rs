@@ -520,7 +520,8 @@ impl ClosedLoop {
     }
 
     /// The analytic derivatives of the TSM integrand `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2` (12)
-    /// with respect to `q`, `q̇` and `t`, or `None` for a baseline controller (no `z`):
+    /// with respect to `q`, `q̇` and `t` at the evaluated state `ev`, or `None` for a
+    /// baseline controller (no `z`):
     /// `∂ż/∂q ≈ D1 J`, `∂ż/∂q̇ = D2 J`, `∂ż/∂t = −D1 ṗ_d − D2 p̈_d`, with the slopes
     /// `D1 = diag(ω0 α1 |e_i|^{α1−1})`, `D2 = diag(ω1 α2 |ė_i|^{α2−1})`
     /// ([`Tsm::z_rate_slopes`], `|e_i|`, `|ė_i|` floored at `1e-15`).
@@ -530,19 +531,16 @@ impl ClosedLoop {
     /// perturbation it resolves is far wider than the `|e| ~ 1e-9` m where the slope
     /// matters. The smooth term `D2 ∂(J q̇)/∂q` of `∂ż/∂q` (zero at rest, `O(‖q̇‖)`) is left
     /// out: the W-method keeps its order with any approximation of the Jacobian.
-    pub fn z_rate_jacobian(&self, t: f64, x: &State) -> Option<(Mat6, Mat6, Vec6)> {
+    pub fn z_rate_jacobian(&self, ev: &Eval) -> Option<(Mat6, Mat6, Vec6)> {
         let Controller::Tsm(law) = &self.controller else {
             return None;
         };
-        let q: Vec6 = x.fixed_rows::<6>(0).into();
-        let qd: Vec6 = x.fixed_rows::<6>(6).into();
-        let j = self.model.jacobian(&q);
-        let (p_d, pd_d, pdd_d) = self.trajectory.eval(t);
-        let e = self.model.forward_kinematics(&q) - p_d;
-        let e_dot = j * qd - pd_d;
-        let (d1, d2) = law.z_rate_slopes(&e, &e_dot, 1e-15);
-        let dq = Mat6::from_diagonal(&d1) * j;
-        let dqd = Mat6::from_diagonal(&d2) * j;
+        let j = self.model.jacobian(&ev.q());
+        let (_, pd_d, pdd_d) = self.trajectory.eval(ev.t);
+        let (d1, d2) = law.z_rate_slopes(&ev.e, &ev.e_dot, 1e-15);
+        // diag(d) J: scale the rows.
+        let dq = Mat6::from_fn(|r, c| d1[r] * j[(r, c)]);
+        let dqd = Mat6::from_fn(|r, c| d2[r] * j[(r, c)]);
         let dt = -d1.component_mul(&pd_d) - d2.component_mul(&pdd_d);
         Some((dq, dqd, dt))
     }
@@ -634,7 +632,8 @@ mod tests {
             m[k] -= h;
             (zdot(t, &p) - zdot(t, &m)) / (2.0 * h)
         };
-        let (dq, _, dt) = cl.z_rate_jacobian(t, &x).unwrap();
+        let ev = |x: &State| cl.evaluate(t, x, [0.3, 0.5], None).unwrap();
+        let (dq, _, dt) = cl.z_rate_jacobian(&ev(&x)).unwrap();
         for k in 0..6 {
             let want = dq.column(k);
             assert!(
@@ -649,7 +648,7 @@ mod tests {
         for i in 6..12 {
             x[i] = 0.01 * (i as f64 - 8.5);
         }
-        let (_, dqd, _) = cl.z_rate_jacobian(t, &x).unwrap();
+        let (_, dqd, _) = cl.z_rate_jacobian(&ev(&x)).unwrap();
         for k in 0..6 {
             let want = dqd.column(k);
             let got = column(&x, k + 6);
@@ -663,7 +662,7 @@ mod tests {
             controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },
             ..cl.clone()
         };
-        assert!(pd.z_rate_jacobian(t, &x).is_none());
+        assert!(pd.z_rate_jacobian(&ev(&x)).is_none());
     }
 
     #[test]

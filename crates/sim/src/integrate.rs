@@ -23,7 +23,7 @@ use std::ops::ControlFlow;
 use nalgebra::{SMatrix, SVector};
 
 use crate::Error;
-use crate::closed_loop::{ClosedLoop, Controller, Eval, Held, STATE_DIM, State};
+use crate::closed_loop::{ClosedLoop, Eval, Held, STATE_DIM, State};
 
 type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
 
@@ -770,14 +770,28 @@ type Vec6 = SVector<f64, 6>;
 impl IterationMatrix<STATE_DIM> for KinematicLu {
     fn factor(jac: &Jac, sigma: f64) -> Self {
         let inv_sigma = 1.0 / sigma;
-        let a_q: Mat6 = jac.fixed_view::<6, 6>(6, 0).into();
-        let a_qd: Mat6 = jac.fixed_view::<6, 6>(6, 6).into();
-        let a_z: Mat6 = jac.fixed_view::<6, 6>(6, 12).into();
-        let z_q: Mat6 = jac.fixed_view::<6, 6>(12, 0).into();
-        let z_qd: Mat6 = jac.fixed_view::<6, 6>(12, 6).into();
-        let g = z_q * inv_sigma + z_qd;
-        let mut s = -(a_qd + (a_q + a_z * g) * inv_sigma);
+        let block = |r: usize, c: usize| Mat6::from_fn(|i, j| jac[(r + i, c + j)]);
+        let (a_q, a_z) = (block(6, 0), block(6, 12));
+        let (z_q, z_qd) = (block(12, 0), block(12, 6));
+        // S = σI − A_q̇ − σ⁻¹ (A_q + A_z G), G = σ⁻¹ Z_q + Z_q̇, written out on arrays.
+        let mut g = [[0.0; 6]; 6];
+        for (k, row) in g.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = z_q[(k, j)] * inv_sigma + z_qd[(k, j)];
+            }
+        }
+        let mut s = Mat6::zeros();
         for i in 0..6 {
+            let mut acc = [0.0; 6];
+            for (k, g_k) in g.iter().enumerate() {
+                let a = a_z[(i, k)];
+                for (acc_j, g_kj) in acc.iter_mut().zip(g_k) {
+                    *acc_j += a * g_kj;
+                }
+            }
+            for (j, acc_j) in acc.iter().enumerate() {
+                s[(i, j)] = -jac[(6 + i, 6 + j)] - (a_q[(i, j)] + acc_j) * inv_sigma;
+            }
             s[(i, i)] += sigma;
         }
         Self {
@@ -852,6 +866,12 @@ impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
         self.jac = jac;
         self.f_t = f_t;
         self.lus.clear();
+    }
+
+    /// The Jacobian approximation and `∂f/∂t`, to edit in place (drops the factorisations).
+    pub fn jacobian_mut(&mut self) -> (&mut SMatrix<f64, D, D>, &mut SVector<f64, D>) {
+        self.lus.clear();
+        (&mut self.jac, &mut self.f_t)
     }
 
     /// LU factorisations of `I − γhW` so far.
@@ -939,25 +959,18 @@ impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
     }
 }
 
-/// Hands the stepper `W`: the finite-difference Jacobian `w_fd` (and `∂f/∂t`) with the
-/// rows of `ż` replaced by their analytic derivatives at `(t, x)`
-/// ([`ClosedLoop::z_rate_jacobian`]) — the cusps of `sig(·)^α` make those slopes change
-/// faster than any reuse period, and a finite difference cannot resolve them.
-fn install_jacobian(
-    stepper: &mut Ros34pw2<STATE_DIM, KinematicLu>,
-    cl: &ClosedLoop,
-    t: f64,
-    x: &State,
-    w_fd: &(Jac, State),
-) {
-    let (mut jac, mut f_t) = *w_fd;
-    if let Some((dq, dqd, dt)) = cl.z_rate_jacobian(t, x) {
+/// Writes the rows of `ż` of the stepper's `W` (and `∂f/∂t`) from their analytic
+/// derivatives at the evaluated state `ev` ([`ClosedLoop::z_rate_jacobian`]); the other
+/// rows keep the finite-difference Jacobian. The cusps of `sig(·)^α` make those slopes
+/// change faster than any reuse period, and a finite difference cannot resolve them.
+fn refresh_z_rows(stepper: &mut Ros34pw2<STATE_DIM, KinematicLu>, cl: &ClosedLoop, ev: &Eval) {
+    if let Some((dq, dqd, dt)) = cl.z_rate_jacobian(ev) {
+        let (jac, f_t) = stepper.jacobian_mut();
         jac.fixed_view_mut::<6, 6>(12, 0).copy_from(&dq);
         jac.fixed_view_mut::<6, 6>(12, 6).copy_from(&dqd);
         jac.fixed_view_mut::<6, 6>(12, 12).fill(0.0);
         f_t.fixed_rows_mut::<6>(12).copy_from(&dt);
     }
-    stepper.set_jacobian(jac, f_t);
 }
 
 fn ros2(
@@ -987,8 +1000,6 @@ fn ros2(
     let mut stepper = Ros34pw2::<STATE_DIM, KinematicLu>::with_solver(Jac::zeros(), State::zeros());
     let mut since_jac = u32::MAX;
     let mut err_prev: f64 = 1.0;
-    let mut w_fd = (Jac::zeros(), State::zeros());
-    let is_tsm = matches!(cl.controller, Controller::Tsm(_));
 
     loop {
         // Where this step must end: the next stop time, force breakpoint or control tick.
@@ -1017,13 +1028,12 @@ fn ros2(
         }
         let f0 = ev.x_dot;
         if since_jac >= s.jacobian_reuse {
-            w_fd = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+            let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+            stepper.set_jacobian(jac, f_t);
             since_jac = 0;
-            install_jacobian(&mut stepper, cl, t, &x, &w_fd);
-        } else if is_tsm {
-            // The ż rows follow the state at every step (their slopes change fastest).
-            install_jacobian(&mut stepper, cl, t, &x, &w_fd);
         }
+        // The ż rows follow the state at every step (their slopes change fastest).
+        refresh_z_rows(&mut stepper, cl, &ev);
         loop {
             h = h.min(s.h_max);
             // Land exactly on the bound in n equal steps rather than steps and a sliver:
@@ -1105,9 +1115,10 @@ fn ros2(
             h = h_step * fac.min(0.5);
             if since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
-                w_fd = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+                let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
+                stepper.set_jacobian(jac, f_t);
                 since_jac = 0;
-                install_jacobian(&mut stepper, cl, t, &x, &w_fd);
+                refresh_z_rows(&mut stepper, cl, &ev);
             }
         }
     }
