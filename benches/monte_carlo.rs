@@ -2,7 +2,8 @@
 //! this 2-core machine. Runs the release binary (`spacemanip mc`) and prints its figure.
 //!
 //! `cargo bench --bench monte_carlo` (env `MC_RUNS`, default 1000; `MC_THREADS`, default 2),
-//! at the library's default Rosenbrock tolerances (rtol 1e-5, atol 5e-10).
+//! at the library's default Rosenbrock tolerances (rtol 1e-4, atol 1e-8; their agreement with
+//! the paper config's 1e-5/1e-9 over the same runs is in docs/results.md).
 
 use std::process::Command;
 use std::time::Instant;
@@ -50,9 +51,9 @@ fn main() {
         // The library's default tolerances (`Method::rosenbrock_default`), as in docs/results.md.
         .args([
             "--set",
-            "integrator.rtol=1e-5",
+            "integrator.rtol=1e-4",
             "--set",
-            "integrator.atol=5e-10",
+            "integrator.atol=1e-8",
         ])
         .args(["--set", "output.figures=false", "--out"])
         .arg(&out)

@@ -28,8 +28,8 @@ pub struct Setting {
     pub atol: f64,
 }
 
-/// The default sweep: the Rosenbrock method at seven tolerance pairs (among them the
-/// library default `1e-5`/`5e-10` and `configs/paper.toml`'s `1e-6`/`1e-10`), RK4 at the two stable
+/// The default sweep: the Rosenbrock method at six tolerance pairs (among them the
+/// library default `1e-4`/`1e-8` and `configs/paper.toml`'s `1e-5`/`1e-9`), RK4 at the two stable
 /// steps around the stability limit and one just outside it (run with `on_unstable = warn`,
 /// to show what a silent wrong answer looks like).
 pub fn default_settings() -> Vec<Setting> {
@@ -51,7 +51,6 @@ pub fn default_settings() -> Vec<Setting> {
         ros(1e-4, 1e-8),
         ros(3e-5, 3e-9),
         ros(1e-5, 1e-9),
-        ros(1e-5, 5e-10),
         ros(3e-6, 3e-10),
         ros(1e-6, 1e-10),
         ros(1e-7, 1e-11),

@@ -23,7 +23,7 @@ fn converge_reports_every_setting_against_the_reference() {
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
     let settings = doc["settings"].as_array().unwrap();
-    assert_eq!(settings.len(), 9);
+    assert_eq!(settings.len(), 10);
     assert_eq!(settings[0]["rel_diff_at"]["1"], 0.0);
     // The tightest Rosenbrock setting agrees with the reference at t = 1 s to 0.1 %.
     let tight = settings
@@ -48,6 +48,6 @@ fn converge_reports_every_setting_against_the_reference() {
             .unwrap()
             .lines()
             .count()
-            == 10
+            == 11
     );
 }

@@ -343,6 +343,19 @@ impl<const N: usize> Tsm<N> {
         s * (-(self.c / g.a) * (w_bound + g.c0) / denom)
     }
 
+    /// `∂u/∂W` of [`Tsm::task_control`] (which is affine in `W`): `−(c/a) s / max(‖s‖, ε)`
+    /// under (20), `−(c/a) s/‖s‖` (0 at `s = 0`) under (15).
+    pub fn task_control_rate(&self, s: &SVector<f64, N>) -> SVector<f64, N> {
+        let g = &self.gains;
+        let s_norm = s.norm();
+        let denom = match g.law {
+            Law::Sign if s_norm == 0.0 => return SVector::zeros(),
+            Law::Sign => s_norm,
+            Law::BoundaryLayer => s_norm.max(g.eps),
+        };
+        s * (-(self.c / g.a) / denom)
+    }
+
     /// One full evaluation: `s`, `W`, `u`, `v = B̂⁺ Ĵᵀ u` and `ż`.
     ///
     /// # Errors
@@ -647,6 +660,21 @@ mod tests {
             V3::new(-144.0, 0.0, -192.0),
             epsilon = 1e-9
         );
+    }
+
+    #[test]
+    fn task_control_rate_is_the_slope_in_w() {
+        for law in [Law::BoundaryLayer, Law::Sign] {
+            let tsm: Tsm<3> = Tsm::new(Gains {
+                law,
+                ..Gains::paper()
+            })
+            .unwrap();
+            for s in [V3::new(0.003, 0.0, 0.004), V3::new(0.3, -0.1, 0.2)] {
+                let slope = tsm.task_control(&s, 1.7) - tsm.task_control(&s, 0.7);
+                assert_relative_eq!(tsm.task_control_rate(&s), slope, epsilon = 1e-9);
+            }
+        }
     }
 
     #[test]

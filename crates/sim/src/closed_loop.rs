@@ -202,6 +202,26 @@ impl GramParts {
     }
 }
 
+/// The analytic part of the closed loop's Jacobian at one state ([`ClosedLoop::cusp_jacobian`]):
+/// the rows of `ż` and the rank-one term `qdd_w (w_q, w_qd)ᵀ` of the rows of `q̈`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CuspJacobian {
+    /// `∂ż/∂q ≈ D1 J`.
+    pub z_q: Mat6,
+    /// `∂ż/∂q̇ = D2 J`.
+    pub z_qd: Mat6,
+    /// `∂ż/∂t = −D1 ṗ_d − D2 p̈_d`.
+    pub z_t: Vec6,
+    /// `∂q̈/∂W` (zero when the law's output is held).
+    pub qdd_w: Vec6,
+    /// The cusp part of `∂W/∂q`: `(∂ż/∂q)ᵀ n`.
+    pub w_q: Vec6,
+    /// The cusp part of `∂W/∂q̇`: `(∂ż/∂q̇)ᵀ n`.
+    pub w_qd: Vec6,
+    /// The cusp part of `∂W/∂t`: `nᵀ ∂ż/∂t`.
+    pub w_t: f64,
+}
+
 /// The closed loop. Immutable: share one between threads; the state is a [`State`] value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClosedLoop {
@@ -364,6 +384,7 @@ impl ClosedLoop {
         x: &State,
         dy: &Dynamics,
         input: &LawInput<6, 11>,
+        bound_rate: Option<&Vec6>,
     ) -> Result<(Vec6, Vec11, Vec6, f64, Vec6), Error> {
         let fail = |source| Error::Control {
             t,
@@ -377,6 +398,16 @@ impl ClosedLoop {
                     z: x.fixed_rows::<6>(12).into(),
                     e_dot0: self.e_dot0,
                 };
+                if let Some(z_dot_fixed) = bound_rate {
+                    // (12), (14), (20) with the ż inside W held: see `rhs_fixed_bound_rate`.
+                    let z_dot = law.z_rate(&input.e, &input.e_dot);
+                    let s = law.sliding(&mem, &input.e_dot);
+                    let w = law.bound(input.qd_norm_sq, input.alpha, z_dot_fixed, &input.pdd_d);
+                    let u = law.task_control(&s, w);
+                    let v =
+                        allocate_with_gram(&input.b_hat, gram, &input.j_hat, &u).map_err(fail)?;
+                    return Ok((u, v, s, w, z_dot));
+                }
                 let out = law.evaluate(&mem, input).map_err(fail)?;
                 Ok((out.u, out.v, out.s, out.w_bound, out.z_dot))
             }
@@ -413,6 +444,7 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
         diagnostics: bool,
+        bound_rate: Option<&Vec6>,
     ) -> Result<Core, Error> {
         if diagnostics && !x.iter().all(|v| v.is_finite()) {
             return Err(Error::NonFinite {
@@ -428,7 +460,7 @@ impl ClosedLoop {
         if diagnostics {
             Self::check_jacobian(t, x, &input.j_hat)?;
         }
-        let (mut u, mut v_cmd, s, w_bound, z_dot) = self.control(t, x, &dy, &input)?;
+        let (mut u, mut v_cmd, s, w_bound, z_dot) = self.control(t, x, &dy, &input, bound_rate)?;
         if let Some(h) = held {
             u = h.u;
             v_cmd = h.v_cmd;
@@ -485,7 +517,7 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<Eval, Error> {
-        let c = self.core(t, x, force, held, true)?;
+        let c = self.core(t, x, force, held, true, None)?;
         Ok(Eval {
             t,
             x: *x,
@@ -516,33 +548,96 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<State, Error> {
-        self.core(t, x, force, held, false).map(|c| c.x_dot)
+        self.core(t, x, force, held, false, None).map(|c| c.x_dot)
     }
 
-    /// The analytic derivatives of the TSM integrand `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2` (12)
-    /// with respect to `q`, `q̇` and `t` at the evaluated state `ev`, or `None` for a
-    /// baseline controller (no `z`):
-    /// `∂ż/∂q ≈ D1 J`, `∂ż/∂q̇ = D2 J`, `∂ż/∂t = −D1 ṗ_d − D2 p̈_d`, with the slopes
-    /// `D1 = diag(ω0 α1 |e_i|^{α1−1})`, `D2 = diag(ω1 α2 |ė_i|^{α2−1})`
-    /// ([`Tsm::z_rate_slopes`], `|e_i|`, `|ė_i|` floored at `1e-15`).
+    /// [`ClosedLoop::rhs`] with the `ż` inside the bound `W` (14) held at `z_dot` (the TSM
+    /// law; the baselines have no `W`). A finite-difference Jacobian of this function is
+    /// smooth where that of [`ClosedLoop::rhs`] is not: `W` carries the cusps of `sig(·)^α`
+    /// through `‖ż − p̈_d‖`, whose slope [`ClosedLoop::cusp_jacobian`] supplies analytically.
     ///
-    /// These slopes grow without bound as `e_i`, `ė_i → 0` (the cusps of `sig`), which a
-    /// finite difference cannot see: `e` is a difference of `O(1)` coordinates, so any
-    /// perturbation it resolves is far wider than the `|e| ~ 1e-9` m where the slope
-    /// matters. The smooth term `D2 ∂(J q̇)/∂q` of `∂ż/∂q` (zero at rest, `O(‖q̇‖)`) is left
-    /// out: the W-method keeps its order with any approximation of the Jacobian.
-    pub fn z_rate_jacobian(&self, ev: &Eval) -> Option<(Mat6, Mat6, Vec6)> {
+    /// # Errors
+    /// As [`ClosedLoop::evaluate`].
+    pub fn rhs_fixed_bound_rate(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+        z_dot: &Vec6,
+    ) -> Result<State, Error> {
+        self.core(t, x, force, held, false, Some(z_dot))
+            .map(|c| c.x_dot)
+    }
+
+    /// The analytic derivatives of the closed loop's non-smooth part at the evaluated state
+    /// `ev`, or `None` for a baseline controller (no `z`, no `W`).
+    ///
+    /// The cusps of `sig(·)^α` in the TSM integrand `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2` (12)
+    /// have slopes that grow without bound as `e_i`, `ė_i → 0`, which a finite difference
+    /// cannot see: `e` is a difference of `O(1)` coordinates, so any perturbation it resolves
+    /// is far wider than the `|e| ~ 1e-9` m where the slope matters. They reach `ẋ` twice:
+    ///
+    /// - the rows of `ż`: `∂ż/∂q ≈ D1 J`, `∂ż/∂q̇ = D2 J`, `∂ż/∂t = −D1 ṗ_d − D2 p̈_d`, with
+    ///   `D1 = diag(ω0 α1 |e_i|^{α1−1})`, `D2 = diag(ω1 α2 |ė_i|^{α2−1})`
+    ///   ([`Tsm::z_rate_slopes`], `|e_i|`, `|ė_i|` floored at `1e-15`); the smooth term
+    ///   `D2 ∂(J q̇)/∂q` (zero at rest, `O(‖q̇‖)`) is left out;
+    /// - the rows of `q̈`, through the bound `W ∋ ‖ż − p̈_d‖` (14) in the gain of (20): the
+    ///   rank-one term `(∂q̈/∂W) (∂W/∂x)`, with `∂W/∂x = nᵀ ∂ż/∂x`, `n = (ż − p̈_d)/‖ż − p̈_d‖`
+    ///   and `∂q̈/∂W = M⁻¹ B P B̂⁺ Ĵᵀ ∂u/∂W` (`P`: the slope of the thruster post-processing
+    ///   at `v_cmd`; [`Tsm::task_control_rate`]). Absent when the law's output is held.
+    ///
+    /// The rest of the Jacobian is smooth: a finite difference of
+    /// [`ClosedLoop::rhs_fixed_bound_rate`] plus the second term is the whole.
+    pub fn cusp_jacobian(&self, ev: &Eval, held: bool) -> Option<CuspJacobian> {
         let Controller::Tsm(law) = &self.controller else {
             return None;
         };
-        let j = self.model.jacobian(&ev.q());
+        let q = ev.q();
+        let qd = ev.qd();
+        let dy = self.model.evaluate(&q, &qd);
         let (_, pd_d, pdd_d) = self.trajectory.eval(ev.t);
         let (d1, d2) = law.z_rate_slopes(&ev.e, &ev.e_dot, 1e-15);
         // diag(d) J: scale the rows.
-        let dq = Mat6::from_fn(|r, c| d1[r] * j[(r, c)]);
-        let dqd = Mat6::from_fn(|r, c| d2[r] * j[(r, c)]);
-        let dt = -d1.component_mul(&pd_d) - d2.component_mul(&pdd_d);
-        Some((dq, dqd, dt))
+        let z_q = Mat6::from_fn(|r, c| d1[r] * dy.J[(r, c)]);
+        let z_qd = Mat6::from_fn(|r, c| d2[r] * dy.J[(r, c)]);
+        let z_t = -d1.component_mul(&pd_d) - d2.component_mul(&pdd_d);
+        let mut jac = CuspJacobian {
+            z_q,
+            z_qd,
+            z_t,
+            qdd_w: Vec6::zeros(),
+            w_q: Vec6::zeros(),
+            w_qd: Vec6::zeros(),
+            w_t: 0.0,
+        };
+        let z_dot = law.z_rate(&ev.e, &ev.e_dot);
+        let r = z_dot - pdd_d;
+        let r_norm = r.norm();
+        if held || r_norm == 0.0 {
+            return Some(jac);
+        }
+        let n = r / r_norm;
+        let input = self.law_input(ev.t, &ev.x, &dy);
+        let gram = input.b_hat_gram.as_ref().expect("law_input supplies B̂B̂ᵀ");
+        let dv = allocate_with_gram(
+            &input.b_hat,
+            gram,
+            &input.j_hat,
+            &law.task_control_rate(&ev.s),
+        )
+        .ok()?;
+        let mut dv_applied = dv;
+        if self.thrusters == ThrusterMode::ClipAndDouble {
+            for i in 0..8 {
+                dv_applied[i] *= if ev.v_cmd[i] < 0.0 { 0.0 } else { 2.0 };
+            }
+        }
+        jac.qdd_w = spacemanip_model::math::cholesky_solve(&dy.M, &(dy.B * dv_applied))?;
+        jac.w_q = z_q.tr_mul(&n);
+        jac.w_qd = z_qd.tr_mul(&n);
+        jac.w_t = n.dot(&z_t);
+        Some(jac)
     }
 
     /// Checks what a fast right-hand side does not: `Ĵ` non-singular (hypothesis (7)) and a
@@ -609,7 +704,7 @@ mod tests {
     }
 
     #[test]
-    fn z_rate_jacobian_matches_finite_differences_at_rest() {
+    fn cusp_jacobian_z_rows_match_finite_differences_at_rest() {
         use rand::SeedableRng;
         let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(3));
         let (cl, mut x) = ClosedLoop::paper(unc, ForceSignal::Constant([0.3, 0.5]));
@@ -633,7 +728,8 @@ mod tests {
             (zdot(t, &p) - zdot(t, &m)) / (2.0 * h)
         };
         let ev = |x: &State| cl.evaluate(t, x, [0.3, 0.5], None).unwrap();
-        let (dq, _, dt) = cl.z_rate_jacobian(&ev(&x)).unwrap();
+        let cj = cl.cusp_jacobian(&ev(&x), false).unwrap();
+        let (dq, dt) = (cj.z_q, cj.z_t);
         for k in 0..6 {
             let want = dq.column(k);
             assert!(
@@ -648,7 +744,7 @@ mod tests {
         for i in 6..12 {
             x[i] = 0.01 * (i as f64 - 8.5);
         }
-        let (_, dqd, _) = cl.z_rate_jacobian(&ev(&x)).unwrap();
+        let dqd = cl.cusp_jacobian(&ev(&x), false).unwrap().z_qd;
         for k in 0..6 {
             let want = dqd.column(k);
             let got = column(&x, k + 6);
@@ -662,7 +758,58 @@ mod tests {
             controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },
             ..cl.clone()
         };
-        assert!(pd.z_rate_jacobian(&ev(&x)).is_none());
+        assert!(pd.cusp_jacobian(&ev(&x), false).is_none());
+    }
+
+    #[test]
+    fn cusp_jacobian_completes_the_fixed_bound_jacobian() {
+        use rand::SeedableRng;
+        let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(5));
+        let (cl, mut x) = ClosedLoop::paper(unc, ForceSignal::Constant([0.3, 0.5]));
+        let (t, f) = (0.4, [0.3, 0.5]);
+        for (i, dq) in [0.02, -0.03, 0.05, 0.04, -0.02, 0.03].iter().enumerate() {
+            x[i] += dq;
+        }
+        // The q̈ rows: d/dx rhs = d/dx rhs_fixed_bound_rate + qdd_w (∂W/∂x)ᵀ, away from the
+        // cusps; q columns at rest (the omitted O(‖q̇‖) term vanishes), q̇ columns in motion.
+        let check = |x: &State, columns: std::ops::Range<usize>| {
+            let ev = cl.evaluate(t, x, f, None).unwrap();
+            let z_dot: Vec6 = ev.x_dot.fixed_rows::<6>(12).into();
+            let c = cl.cusp_jacobian(&ev, false).unwrap();
+            assert!(c.qdd_w.amax() > 0.0);
+            for k in columns {
+                let h = 1e-7;
+                let (mut p, mut m) = (*x, *x);
+                p[k] += h;
+                m[k] -= h;
+                let d = |a: State, b: State| -> Vec6 {
+                    ((a - b) / (2.0 * h)).fixed_rows::<6>(6).into()
+                };
+                let full = d(
+                    cl.rhs(t, &p, f, None).unwrap(),
+                    cl.rhs(t, &m, f, None).unwrap(),
+                );
+                let fixed = d(
+                    cl.rhs_fixed_bound_rate(t, &p, f, None, &z_dot).unwrap(),
+                    cl.rhs_fixed_bound_rate(t, &m, f, None, &z_dot).unwrap(),
+                );
+                let w = if k < 6 { c.w_q[k] } else { c.w_qd[k - 6] };
+                let want = fixed + c.qdd_w * w;
+                assert!(
+                    (full - want).amax() < 1e-5 * full.amax().max(1.0),
+                    "column {k}: {full} vs {want}"
+                );
+                assert!(
+                    (full - fixed).amax() > 1e-3 * full.amax(),
+                    "column {k}: no W path"
+                );
+            }
+        };
+        check(&x, 0..6);
+        for i in 6..12 {
+            x[i] = 0.01 * (i as f64 - 8.5);
+        }
+        check(&x, 6..12);
     }
 
     #[test]

@@ -26,6 +26,7 @@ use crate::Error;
 use crate::closed_loop::{ClosedLoop, Eval, Held, STATE_DIM, State};
 
 type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
+type State6 = SVector<f64, 6>;
 
 /// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
 pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
@@ -58,16 +59,15 @@ pub enum Method {
 
 impl Method {
     /// Default relative tolerance of [`Method::rosenbrock_default`]. With
-    /// [`Method::ROSENBROCK_ATOL`], the paper scenario (25 s, `examples/paper.rs`) stays
-    /// within 1 % in `‖e‖` of a converged RK4 reference (dt = 5e-6 s, unchanged to 7 digits
-    /// at 2.5e-6 s) at 1, 3, 10 and 25 s, with margin: across Jacobian-reuse periods of 25,
-    /// 50 and 100 steps the largest deviation measured was 0.94 %. At `atol = 1e-9` the
-    /// scatter reaches 1.6 %: the right-hand side has kinks (thruster clipping, the cusps
-    /// of `sig(·)^α` at 0, the boundary layer), so the error estimate is not a bound.
-    pub const ROSENBROCK_RTOL: f64 = 1e-5;
+    /// [`Method::ROSENBROCK_ATOL`], measured against RK4 at `dt = 2e-6` s on the 25 s paper
+    /// scenario, `‖e‖` at 1, 3, 10, 25 s is within 1 % for both `examples/paper.rs` (model
+    /// error seed 1, force seed 2: within 0.15 %) and `configs/paper.toml` (seed 1: within
+    /// 0.84 %, at `‖e‖(25 s) = 2.9e-9` m); `1e-5`/`1e-9` keeps the latter within 0.2 % (the
+    /// figures of `spacemanip converge`, docs/results.md).
+    pub const ROSENBROCK_RTOL: f64 = 1e-4;
     /// Default absolute tolerance of [`Method::rosenbrock_default`] (same units as the
     /// state; it governs the small `q̇` and `z`). See [`Method::ROSENBROCK_RTOL`].
-    pub const ROSENBROCK_ATOL: f64 = 5e-10;
+    pub const ROSENBROCK_ATOL: f64 = 1e-8;
 
     /// The adaptive method with the given tolerances and the defaults for the rest:
     /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
@@ -239,7 +239,9 @@ fn force_on(cl: &ClosedLoop, t0: f64, t1: f64) -> Option<[f64; 2]> {
     cl.force.on_interval(t0, t1)
 }
 
-/// Forward-difference Jacobian `∂f/∂x` at `(t, x)` given `f0 = f(t, x)`.
+/// Forward-difference Jacobian `∂f/∂x` at `(t, x)` given `f0 = f(t, x)`; with
+/// `bound_rate`, of [`ClosedLoop::rhs_fixed_bound_rate`] instead (the smooth part).
+#[allow(clippy::too_many_arguments)]
 fn fd_jacobian(
     cl: &ClosedLoop,
     t: f64,
@@ -247,6 +249,7 @@ fn fd_jacobian(
     f0: &State,
     force: [f64; 2],
     held: Option<&Held>,
+    bound_rate: Option<&State6>,
     stats: &mut Stats,
 ) -> Result<Jac, Error> {
     let mut jac = Jac::zeros();
@@ -254,7 +257,10 @@ fn fd_jacobian(
         let delta = 1e-8 * x[j].abs().max(1e-3);
         let mut xp = *x;
         xp[j] += delta;
-        let fp = cl.rhs(t, &xp, force, held)?;
+        let fp = match bound_rate {
+            Some(z) => cl.rhs_fixed_bound_rate(t, &xp, force, held, z)?,
+            None => cl.rhs(t, &xp, force, held)?,
+        };
         stats.rhs_evaluations += 1;
         jac.set_column(j, &((fp - f0) / delta));
     }
@@ -262,19 +268,21 @@ fn fd_jacobian(
     Ok(jac)
 }
 
-/// The Jacobian `∂f/∂x` and the time derivative `∂f/∂t` (force held) by forward differences.
+/// The smooth part of the Jacobian `∂f/∂x` and of the time derivative `∂f/∂t` (force held)
+/// by forward differences of [`ClosedLoop::rhs_fixed_bound_rate`], the `ż` inside `W` held
+/// at its value in `ev` (for a baseline, of the plain right-hand side).
 fn fd_jacobian_t(
     cl: &ClosedLoop,
-    t: f64,
-    x: &State,
-    f0: &State,
+    ev: &Eval,
     force: [f64; 2],
     held: Option<&Held>,
     stats: &mut Stats,
 ) -> Result<(Jac, State), Error> {
-    let jac = fd_jacobian(cl, t, x, f0, force, held, stats)?;
+    let (t, x, f0) = (ev.t, &ev.x, &ev.x_dot);
+    let z_dot: State6 = ev.x_dot.fixed_rows::<6>(12).into();
+    let jac = fd_jacobian(cl, t, x, f0, force, held, Some(&z_dot), stats)?;
     let dt = 1e-7 * t.abs().max(1.0);
-    let f_t = (cl.rhs(t + dt, x, force, held)? - f0) / dt;
+    let f_t = (cl.rhs_fixed_bound_rate(t + dt, x, force, held, &z_dot)? - f0) / dt;
     stats.rhs_evaluations += 1;
     Ok((jac, f_t))
 }
@@ -323,7 +331,7 @@ fn guard_check(
     if guard.on_unstable == OnUnstable::Ignore {
         return Ok(());
     }
-    let jac = fd_jacobian(cl, ev.t, &ev.x, &ev.x_dot, ev.force, held, stats)?;
+    let jac = fd_jacobian(cl, ev.t, &ev.x, &ev.x_dot, ev.force, held, None, stats)?;
     let (rho, h_max) = rk4_stable_step(&jac);
     stats.guard_checks += 1;
     stats.lambda_max = stats.lambda_max.max(rho);
@@ -959,17 +967,37 @@ impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
     }
 }
 
-/// Writes the rows of `ż` of the stepper's `W` (and `∂f/∂t`) from their analytic
-/// derivatives at the evaluated state `ev` ([`ClosedLoop::z_rate_jacobian`]); the other
-/// rows keep the finite-difference Jacobian. The cusps of `sig(·)^α` make those slopes
-/// change faster than any reuse period, and a finite difference cannot resolve them.
-fn refresh_z_rows(stepper: &mut Ros34pw2<STATE_DIM, KinematicLu>, cl: &ClosedLoop, ev: &Eval) {
-    if let Some((dq, dqd, dt)) = cl.z_rate_jacobian(ev) {
-        let (jac, f_t) = stepper.jacobian_mut();
-        jac.fixed_view_mut::<6, 6>(12, 0).copy_from(&dq);
-        jac.fixed_view_mut::<6, 6>(12, 6).copy_from(&dqd);
-        jac.fixed_view_mut::<6, 6>(12, 12).fill(0.0);
-        f_t.fixed_rows_mut::<6>(12).copy_from(&dt);
+/// Hands the stepper `W = W_fd + W_cusp` at the evaluated state `ev`: the smooth part
+/// `fd = (∂f/∂x, ∂f/∂t)` from finite differences (refreshed every `jacobian_reuse` steps)
+/// and the analytic non-smooth part of [`ClosedLoop::cusp_jacobian`] — the rows of `ż` and
+/// the rank-one bound term of the rows of `q̈` — at every step: the cusps of `sig(·)^α`
+/// make those slopes change faster than any reuse period, and a finite difference cannot
+/// resolve them.
+fn install_jacobian(
+    stepper: &mut Ros34pw2<STATE_DIM, KinematicLu>,
+    cl: &ClosedLoop,
+    ev: &Eval,
+    held: bool,
+    fd: &(Jac, State),
+) {
+    let (jac, f_t) = stepper.jacobian_mut();
+    jac.fixed_view_mut::<12, STATE_DIM>(6, 0)
+        .copy_from(&fd.0.fixed_view::<12, STATE_DIM>(6, 0));
+    f_t.fixed_rows_mut::<12>(6)
+        .copy_from(&fd.1.fixed_rows::<12>(6));
+    let Some(c) = cl.cusp_jacobian(ev, held) else {
+        return;
+    };
+    jac.fixed_view_mut::<6, 6>(12, 0).copy_from(&c.z_q);
+    jac.fixed_view_mut::<6, 6>(12, 6).copy_from(&c.z_qd);
+    jac.fixed_view_mut::<6, 6>(12, 12).fill(0.0);
+    f_t.fixed_rows_mut::<6>(12).copy_from(&c.z_t);
+    for r in 0..6 {
+        for k in 0..6 {
+            jac[(6 + r, k)] += c.qdd_w[r] * c.w_q[k];
+            jac[(6 + r, 6 + k)] += c.qdd_w[r] * c.w_qd[k];
+        }
+        f_t[6 + r] += c.qdd_w[r] * c.w_t;
     }
 }
 
@@ -1000,6 +1028,7 @@ fn ros2(
     let mut stepper = Ros34pw2::<STATE_DIM, KinematicLu>::with_solver(Jac::zeros(), State::zeros());
     let mut since_jac = u32::MAX;
     let mut err_prev: f64 = 1.0;
+    let mut fd = (Jac::zeros(), State::zeros());
 
     loop {
         // Where this step must end: the next stop time, force breakpoint or control tick.
@@ -1028,12 +1057,11 @@ fn ros2(
         }
         let f0 = ev.x_dot;
         if since_jac >= s.jacobian_reuse {
-            let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
-            stepper.set_jacobian(jac, f_t);
+            fd = fd_jacobian_t(cl, &ev, force, hd, stats)?;
+            stepper.set_jacobian(fd.0, fd.1);
             since_jac = 0;
         }
-        // The ż rows follow the state at every step (their slopes change fastest).
-        refresh_z_rows(&mut stepper, cl, &ev);
+        install_jacobian(&mut stepper, cl, &ev, hd.is_some(), &fd);
         loop {
             h = h.min(s.h_max);
             // Land exactly on the bound in n equal steps rather than steps and a sliver:
@@ -1115,10 +1143,10 @@ fn ros2(
             h = h_step * fac.min(0.5);
             if since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
-                let (jac, f_t) = fd_jacobian_t(cl, t, &x, &f0, force, hd, stats)?;
-                stepper.set_jacobian(jac, f_t);
+                fd = fd_jacobian_t(cl, &ev, force, hd, stats)?;
+                stepper.set_jacobian(fd.0, fd.1);
                 since_jac = 0;
-                refresh_z_rows(&mut stepper, cl, &ev);
+                install_jacobian(&mut stepper, cl, &ev, hd.is_some(), &fd);
             }
         }
     }

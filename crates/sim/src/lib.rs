@@ -42,7 +42,9 @@ mod integrate;
 mod monitor;
 mod trajectory;
 
-pub use closed_loop::{ClosedLoop, Controller, Eval, Held, STATE_DIM, State, ThrusterMode};
+pub use closed_loop::{
+    ClosedLoop, Controller, CuspJacobian, Eval, Held, STATE_DIM, State, ThrusterMode,
+};
 pub use error::Error;
 pub use hypotheses::{
     AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, estimate_a,
