@@ -3,13 +3,16 @@
 //!   lean [`ClosedLoop::rhs`] the integrators use for their stages and the full
 //!   [`ClosedLoop::evaluate`] they hand to observers (target ≤ 1 µs);
 //! - the whole 25 s paper scenario per integrator: adaptive ROS34PW2 at
-//!   [`Method::rosenbrock_default`] (target ≤ 0.25 s) and RK4 at `dt = 1e-5` s — a cost
-//!   figure only: with this model error the fastest mode is `|λ| ≈ 3.8e5 1/s` and RK4 is
-//!   stable only for `dt ≲ 7.4e-6` s, so at 1e-5 s it chatters (the guard, set to warn
-//!   here, says so) and its `‖e‖` is wrong by orders of magnitude;
+//!   [`Method::rosenbrock_default`] (rtol 1e-4, atol 1e-8; within 0.15 % of the RK4
+//!   reference at 1, 3, 10, 25 s for this scenario, `examples/paper.rs`; target ≤ 0.25 s)
+//!   and at the configs' 1e-5/1e-9, and RK4 at `dt = 1e-5` s (target ≤ 3 s) — a cost figure
+//!   only: with this model error the fastest mode is `|λ| ≈ 3.8e5 1/s` and RK4 is stable only
+//!   for `dt ≲ 7.4e-6` s, so at 1e-5 s it chatters (the guard, set to warn here, says so)
+//!   and its `‖e‖` is wrong by orders of magnitude;
 //! - a batch of eight 1 s runs with different force seeds (adaptive).
 //!
-//! The scenario is that of `examples/paper.rs`: model error from seed 1, force from seed 2.
+//! The scenario is that of `examples/paper.rs`: model error from seed 1, force from seed 2
+//! (`benches/paper_config.rs` at the workspace root runs `configs/paper.toml` itself).
 //! `cargo bench -p spacemanip-sim --bench closed_loop` (about three minutes).
 
 use std::hint::black_box;
@@ -65,8 +68,11 @@ fn paper(c: &mut Criterion) {
     g.sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(8));
-    g.bench_function("ros34pw2 default tolerances", |b| {
+    g.bench_function("ros34pw2 default tolerances 1e-4/1e-8", |b| {
         b.iter(|| run(&cl, &x0, &Method::rosenbrock_default(), 25.0))
+    });
+    g.bench_function("ros34pw2 1e-5/1e-9", |b| {
+        b.iter(|| run(&cl, &x0, &Method::rosenbrock(1e-5, 1e-9), 25.0))
     });
     g.measurement_time(Duration::from_secs(60));
     g.bench_function("rk4 dt = 1e-5", |b| {

@@ -10,10 +10,12 @@
 //!   embedded second-order solution for error control ([`Ros34pw2`]). It steps exactly
 //!   onto every breakpoint of the force grid and of the control grid, so the
 //!   piecewise-constant inputs never jump inside a step, splitting a cell into `n` equal
-//!   steps that share one factorisation of the iteration matrix; it reuses its
-//!   finite-difference Jacobian across steps and filters its error estimate through
-//!   `(I − γhW)⁻¹`, so that the fast transient after each force jump (which the L-stable
-//!   solution damps) does not drive the step size.
+//!   steps; it filters its error estimate through `(I − γhW)⁻¹`, so that the fast
+//!   transient after each force jump (which the L-stable solution damps) does not drive
+//!   the step size. Its `W` is the smooth part of the Jacobian by finite differences,
+//!   reused across steps, plus the non-smooth part — the cusps of `sig(·)^α` in `ż` and in
+//!   the bound `W` of (14) — analytic at every step ([`ClosedLoop::cusp_jacobian`]), and
+//!   its 18×18 iteration matrix is solved as one 6×6 system ([`KinematicLu`]).
 //!
 //! Every accepted state is handed to an [`Observer`] together with its full [`Eval`], which
 //! the integrator computes anyway as its first stage (no extra right-hand-side evaluation).
@@ -907,7 +909,8 @@ impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
 
     /// One step of size `h` `[s]` from `(t, x)` given `f0 = f(t, x)`:
     /// `(I − γ h W) k_i = h f(t + c_i h, x + Σ a_ij k_j) + h W Σ g_ij k_j + γ_i h² f_t`,
-    /// computed in the equivalent form of [`Transformed`] without products by `W`.
+    /// computed in the equivalent matrix-vector-free form of Hairer & Wanner (`u_i = Σ_j Γ_ij
+    /// k_j`), without products by `W`.
     ///
     /// Returns `Ok(None)` if the iteration matrix is singular.
     ///
@@ -981,10 +984,8 @@ fn install_jacobian(
     fd: &(Jac, State),
 ) {
     let (jac, f_t) = stepper.jacobian_mut();
-    jac.fixed_view_mut::<12, STATE_DIM>(6, 0)
-        .copy_from(&fd.0.fixed_view::<12, STATE_DIM>(6, 0));
-    f_t.fixed_rows_mut::<12>(6)
-        .copy_from(&fd.1.fixed_rows::<12>(6));
+    jac.copy_from(&fd.0);
+    f_t.copy_from(&fd.1);
     let Some(c) = cl.cusp_jacobian(ev, held) else {
         return;
     };
@@ -1058,14 +1059,12 @@ fn ros2(
         let f0 = ev.x_dot;
         if since_jac >= s.jacobian_reuse {
             fd = fd_jacobian_t(cl, &ev, force, hd, stats)?;
-            stepper.set_jacobian(fd.0, fd.1);
             since_jac = 0;
         }
         install_jacobian(&mut stepper, cl, &ev, hd.is_some(), &fd);
         loop {
             h = h.min(s.h_max);
-            // Land exactly on the bound in n equal steps rather than steps and a sliver:
-            // equal steps share one factorisation of the iteration matrix.
+            // Land exactly on the bound in n equal steps rather than steps and a sliver.
             let to_bound = bound - t;
             let n = (to_bound / h - 1e-9).ceil().max(1.0);
             let (h_step, t1) = if n == 1.0 {
@@ -1144,7 +1143,6 @@ fn ros2(
             if since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
                 fd = fd_jacobian_t(cl, &ev, force, hd, stats)?;
-                stepper.set_jacobian(fd.0, fd.1);
                 since_jac = 0;
                 install_jacobian(&mut stepper, cl, &ev, hd.is_some(), &fd);
             }
