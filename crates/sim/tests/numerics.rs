@@ -235,3 +235,49 @@ fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
         "rk4 {rk4:e} vs ros {ros:e}"
     );
 }
+
+/// The analytic cusp part of `W` (`ClosedLoop::cusp_jacobian`) is what lets 1 ms steps follow
+/// the TSM's finite-time convergence: with a constant force `e → 0`, and fixed 1 ms steps
+/// (tolerances so loose that the error control never acts) reach `‖e‖(4 s)` within 25 % of
+/// the fine RK4 value. With a finite-difference `W` alone the same steps stall twenty times
+/// above it (and three orders of magnitude at 10 s: docs/numerics.md).
+#[test]
+fn one_millisecond_steps_follow_the_finite_time_convergence() {
+    let unc = Uncertainty::draw(
+        0.1,
+        &mut <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(1),
+    );
+    let (cl, x0) = ClosedLoop::paper(unc, ForceSignal::Constant([0.3, 0.5]));
+    let run = |method: Method, t_end: f64| {
+        let mut m = Monitor::new(MonitorConfig::default());
+        let options = Options {
+            t_end,
+            ..Options::default()
+        };
+        let stats = simulate(&cl, &x0, &method, &options, &mut m).unwrap();
+        (m.summary().e_norm_final, stats.steps)
+    };
+    let fixed_1ms = Method::Rosenbrock {
+        rtol: 0.9,
+        atol: 0.9,
+        h_max: 1e-3,
+        control_dt: None,
+        jacobian_reuse: 100,
+    };
+    let (ros, steps) = run(fixed_1ms, 4.0);
+    // One step per 1 ms cell, bar the first cell, where the step grows from 1e-5 s.
+    assert!(
+        steps <= 4010,
+        "the error control must not have refined: {steps} steps"
+    );
+    let (rk4, _) = run(
+        Method::Rk4 {
+            dt: 5e-6,
+            control_dt: None,
+        },
+        4.0,
+    );
+    assert!(rk4 < 1e-9, "the exact e converges: {rk4:e}");
+    // Measured: 7.9e-10 against 8.6e-10; with a finite-difference W alone, 1.8e-8.
+    assert!((ros - rk4).abs() < 0.25 * rk4, "ros {ros:e} vs rk4 {rk4:e}");
+}
