@@ -331,29 +331,33 @@ impl<const N: usize> Tsm<N> {
         self.gains.w1 * qd_norm_sq + self.gains.w2 * alpha + (z_dot - pdd_d).norm()
     }
 
+    /// The norm that `s` is divided by: `‖s‖` under (15) (`None` at `s = 0`, where `u = 0`),
+    /// `max(‖s‖, ε)` under (20).
+    fn denominator(&self, s: &SVector<f64, N>) -> Option<f64> {
+        let s_norm = s.norm();
+        match self.gains.law {
+            Law::Sign if s_norm == 0.0 => None,
+            Law::Sign => Some(s_norm),
+            Law::BoundaryLayer => Some(s_norm.max(self.gains.eps)),
+        }
+    }
+
     /// Task-space control `u(s, W)`, law (15) or (20) as the gains select.
     pub fn task_control(&self, s: &SVector<f64, N>, w_bound: f64) -> SVector<f64, N> {
         let g = &self.gains;
-        let s_norm = s.norm();
-        let denom = match g.law {
-            Law::Sign if s_norm == 0.0 => return SVector::zeros(),
-            Law::Sign => s_norm,
-            Law::BoundaryLayer => s_norm.max(g.eps),
-        };
-        s * (-(self.c / g.a) * (w_bound + g.c0) / denom)
+        match self.denominator(s) {
+            Some(denom) => s * (-(self.c / g.a) * (w_bound + g.c0) / denom),
+            None => SVector::zeros(),
+        }
     }
 
     /// `∂u/∂W` of [`Tsm::task_control`] (which is affine in `W`): `−(c/a) s / max(‖s‖, ε)`
     /// under (20), `−(c/a) s/‖s‖` (0 at `s = 0`) under (15).
     pub fn task_control_rate(&self, s: &SVector<f64, N>) -> SVector<f64, N> {
-        let g = &self.gains;
-        let s_norm = s.norm();
-        let denom = match g.law {
-            Law::Sign if s_norm == 0.0 => return SVector::zeros(),
-            Law::Sign => s_norm,
-            Law::BoundaryLayer => s_norm.max(g.eps),
-        };
-        s * (-(self.c / g.a) / denom)
+        match self.denominator(s) {
+            Some(denom) => s * (-(self.c / self.gains.a) / denom),
+            None => SVector::zeros(),
+        }
     }
 
     /// One full evaluation: `s`, `W`, `u`, `v = B̂⁺ Ĵᵀ u` and `ż`.
