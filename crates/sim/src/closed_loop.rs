@@ -146,6 +146,26 @@ struct Core {
     v_applied: Vec11,
     p: Vec6,
     wrench_mismatch: f64,
+    cusp: Option<CuspJacobian>,
+}
+
+/// What a pass through [`ClosedLoop::core`] computes besides `ẋ`.
+#[derive(Clone, Copy)]
+enum Pass<'a> {
+    /// A stage of an integrator: `ẋ` only.
+    Rhs,
+    /// An accepted state: health check and the observer's diagnostics.
+    Observe,
+    /// As `Observe`, plus the analytic non-smooth Jacobian.
+    ObserveWithCusp,
+    /// A stage with the `ż` inside the bound `W` held (for finite differences).
+    FixedBoundRate(&'a Vec6),
+}
+
+impl Pass<'_> {
+    fn observes(self) -> bool {
+        matches!(self, Pass::Observe | Pass::ObserveWithCusp)
+    }
 }
 
 /// The Gram matrix `B̂B̂ᵀ(θ)` of the estimated control matrix, from constant parts.
@@ -202,7 +222,8 @@ impl GramParts {
     }
 }
 
-/// The analytic part of the closed loop's Jacobian at one state ([`ClosedLoop::cusp_jacobian`]):
+/// The analytic part of the closed loop's Jacobian at one state
+/// ([`ClosedLoop::evaluate_with_cusp`]):
 /// the rows of `ż` and the rank-one term `qdd_w (w_q, w_qd)ᵀ` of the rows of `q̈`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CuspJacobian {
@@ -434,8 +455,8 @@ impl ClosedLoop {
     }
 
     /// The shared part of [`ClosedLoop::evaluate`] and [`ClosedLoop::rhs`]: plant, law,
-    /// post-processing and `ẋ`; `diagnostics` adds the wrench mismatch (else 0), which only
-    /// an observer needs.
+    /// post-processing and `ẋ`; an observing `pass` adds the health check and the wrench
+    /// mismatch (else 0), which only an observer needs, and the cusp Jacobian on request.
     #[inline]
     fn core(
         &self,
@@ -443,9 +464,13 @@ impl ClosedLoop {
         x: &State,
         force: [f64; 2],
         held: Option<&Held>,
-        diagnostics: bool,
-        bound_rate: Option<&Vec6>,
+        pass: Pass<'_>,
     ) -> Result<Core, Error> {
+        let diagnostics = pass.observes();
+        let bound_rate = match pass {
+            Pass::FixedBoundRate(z) => Some(z),
+            _ => None,
+        };
         if diagnostics && !x.iter().all(|v| v.is_finite()) {
             return Err(Error::NonFinite {
                 what: "state",
@@ -500,6 +525,13 @@ impl ClosedLoop {
             } else {
                 0.0
             },
+            cusp: match (pass, &self.controller) {
+                (Pass::ObserveWithCusp, Controller::Tsm(law)) => {
+                    let z_dot: Vec6 = x_dot.fixed_rows::<6>(12).into();
+                    self.cusp(law, t, &dy, &input, &s, &v_cmd, &z_dot, held.is_some())
+                }
+                _ => None,
+            },
         })
     }
 
@@ -517,61 +549,13 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<Eval, Error> {
-        let c = self.core(t, x, force, held, true, None)?;
-        Ok(Eval {
-            t,
-            x: *x,
-            x_dot: c.x_dot,
-            e: c.e,
-            e_dot: c.e_dot,
-            s: c.s,
-            w_bound: c.w_bound,
-            u: c.u,
-            v_cmd: c.v_cmd,
-            v_applied: c.v_applied,
-            force,
-            alpha: c.alpha,
-            wrench_mismatch: c.wrench_mismatch,
-            p: c.p,
-        })
+        let c = self.core(t, x, force, held, Pass::Observe)?;
+        Ok(Self::eval_from(t, x, force, &c))
     }
 
-    /// The state derivative `ẋ = f(t, x)` with the force held at `force`: the `x_dot` of
-    /// [`ClosedLoop::evaluate`], bit for bit, without the observer's diagnostics.
-    ///
-    /// # Errors
-    /// As [`ClosedLoop::evaluate`].
-    pub fn rhs(
-        &self,
-        t: f64,
-        x: &State,
-        force: [f64; 2],
-        held: Option<&Held>,
-    ) -> Result<State, Error> {
-        self.core(t, x, force, held, false, None).map(|c| c.x_dot)
-    }
-
-    /// [`ClosedLoop::rhs`] with the `ż` inside the bound `W` (14) held at `z_dot` (the TSM
-    /// law; the baselines have no `W`). A finite-difference Jacobian of this function is
-    /// smooth where that of [`ClosedLoop::rhs`] is not: `W` carries the cusps of `sig(·)^α`
-    /// through `‖ż − p̈_d‖`, whose slope [`ClosedLoop::cusp_jacobian`] supplies analytically.
-    ///
-    /// # Errors
-    /// As [`ClosedLoop::evaluate`].
-    pub fn rhs_fixed_bound_rate(
-        &self,
-        t: f64,
-        x: &State,
-        force: [f64; 2],
-        held: Option<&Held>,
-        z_dot: &Vec6,
-    ) -> Result<State, Error> {
-        self.core(t, x, force, held, false, Some(z_dot))
-            .map(|c| c.x_dot)
-    }
-
-    /// The analytic derivatives of the closed loop's non-smooth part at the evaluated state
-    /// `ev`, or `None` for a baseline controller (no `z`, no `W`).
+    /// [`ClosedLoop::evaluate`] and, for the TSM law, the analytic non-smooth part of the
+    /// Jacobian at the same state ([`CuspJacobian`]), from the same pass through the plant
+    /// and the law.
     ///
     /// The cusps of `sig(·)^α` in the TSM integrand `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2` (12)
     /// have slopes that grow without bound as `e_i`, `ė_i → 0`, which a finite difference
@@ -589,15 +573,88 @@ impl ClosedLoop {
     ///
     /// The rest of the Jacobian is smooth: a finite difference of
     /// [`ClosedLoop::rhs_fixed_bound_rate`] plus the second term is the whole.
-    pub fn cusp_jacobian(&self, ev: &Eval, held: bool) -> Option<CuspJacobian> {
-        let Controller::Tsm(law) = &self.controller else {
-            return None;
-        };
-        let q = ev.q();
-        let qd = ev.qd();
-        let dy = self.model.evaluate(&q, &qd);
-        let (_, pd_d, pdd_d) = self.trajectory.eval(ev.t);
-        let (d1, d2) = law.z_rate_slopes(&ev.e, &ev.e_dot, 1e-15);
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::evaluate`].
+    pub fn evaluate_with_cusp(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<(Eval, Option<CuspJacobian>), Error> {
+        let c = self.core(t, x, force, held, Pass::ObserveWithCusp)?;
+        Ok((Self::eval_from(t, x, force, &c), c.cusp))
+    }
+
+    fn eval_from(t: f64, x: &State, force: [f64; 2], c: &Core) -> Eval {
+        Eval {
+            t,
+            x: *x,
+            x_dot: c.x_dot,
+            e: c.e,
+            e_dot: c.e_dot,
+            s: c.s,
+            w_bound: c.w_bound,
+            u: c.u,
+            v_cmd: c.v_cmd,
+            v_applied: c.v_applied,
+            force,
+            alpha: c.alpha,
+            wrench_mismatch: c.wrench_mismatch,
+            p: c.p,
+        }
+    }
+
+    /// The state derivative `ẋ = f(t, x)` with the force held at `force`: the `x_dot` of
+    /// [`ClosedLoop::evaluate`], bit for bit, without the observer's diagnostics.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::evaluate`].
+    pub fn rhs(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<State, Error> {
+        self.core(t, x, force, held, Pass::Rhs).map(|c| c.x_dot)
+    }
+
+    /// [`ClosedLoop::rhs`] with the `ż` inside the bound `W` (14) held at `z_dot` (the TSM
+    /// law; the baselines have no `W`). A finite-difference Jacobian of this function is
+    /// smooth where that of [`ClosedLoop::rhs`] is not: `W` carries the cusps of `sig(·)^α`
+    /// through `‖ż − p̈_d‖`, whose slope [`ClosedLoop::evaluate_with_cusp`] supplies analytically.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::evaluate`].
+    pub fn rhs_fixed_bound_rate(
+        &self,
+        t: f64,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+        z_dot: &Vec6,
+    ) -> Result<State, Error> {
+        self.core(t, x, force, held, Pass::FixedBoundRate(z_dot))
+            .map(|c| c.x_dot)
+    }
+
+    /// The analytic non-smooth Jacobian of [`ClosedLoop::evaluate_with_cusp`] from one pass's
+    /// plant, law input and law output.
+    fn cusp(
+        &self,
+        law: &Tsm<6>,
+        t: f64,
+        dy: &Dynamics,
+        input: &LawInput<6, 11>,
+        s: &Vec6,
+        v_cmd: &Vec11,
+        z_dot: &Vec6,
+        held: bool,
+    ) -> Option<CuspJacobian> {
+        let (_, pd_d, pdd_d) = self.trajectory.eval(t);
+        let (d1, d2) = law.z_rate_slopes(&input.e, &input.e_dot, 1e-15);
         // diag(d) J: scale the rows.
         let z_q = Mat6::from_fn(|r, c| d1[r] * dy.J[(r, c)]);
         let z_qd = Mat6::from_fn(|r, c| d2[r] * dy.J[(r, c)]);
@@ -611,29 +668,21 @@ impl ClosedLoop {
             w_qd: Vec6::zeros(),
             w_t: 0.0,
         };
-        let z_dot = law.z_rate(&ev.e, &ev.e_dot);
         let r = z_dot - pdd_d;
         let r_norm = r.norm();
         if held || r_norm == 0.0 {
             return Some(jac);
         }
         let n = r / r_norm;
-        let input = self.law_input(ev.t, &ev.x, &dy);
         let gram = input.b_hat_gram.as_ref().expect("law_input supplies B̂B̂ᵀ");
-        let dv = allocate_with_gram(
-            &input.b_hat,
-            gram,
-            &input.j_hat,
-            &law.task_control_rate(&ev.s),
-        )
-        .ok()?;
-        let mut dv_applied = dv;
+        let mut dv =
+            allocate_with_gram(&input.b_hat, gram, &input.j_hat, &law.task_control_rate(s)).ok()?;
         if self.thrusters == ThrusterMode::ClipAndDouble {
             for i in 0..8 {
-                dv_applied[i] *= if ev.v_cmd[i] < 0.0 { 0.0 } else { 2.0 };
+                dv[i] *= if v_cmd[i] < 0.0 { 0.0 } else { 2.0 };
             }
         }
-        jac.qdd_w = spacemanip_model::math::cholesky_solve(&dy.M, &(dy.B * dv_applied))?;
+        jac.qdd_w = spacemanip_model::math::cholesky_solve(&dy.M, &(dy.B * dv))?;
         jac.w_q = z_q.tr_mul(&n);
         jac.w_qd = z_qd.tr_mul(&n);
         jac.w_t = n.dot(&z_t);
@@ -727,8 +776,8 @@ mod tests {
             m[k] -= h;
             (zdot(t, &p) - zdot(t, &m)) / (2.0 * h)
         };
-        let ev = |x: &State| cl.evaluate(t, x, [0.3, 0.5], None).unwrap();
-        let cj = cl.cusp_jacobian(&ev(&x), false).unwrap();
+        let cusp = |x: &State| cl.evaluate_with_cusp(t, x, [0.3, 0.5], None).unwrap().1;
+        let cj = cusp(&x).unwrap();
         let (dq, dt) = (cj.z_q, cj.z_t);
         for k in 0..6 {
             let want = dq.column(k);
@@ -744,7 +793,7 @@ mod tests {
         for i in 6..12 {
             x[i] = 0.01 * (i as f64 - 8.5);
         }
-        let dqd = cl.cusp_jacobian(&ev(&x), false).unwrap().z_qd;
+        let dqd = cusp(&x).unwrap().z_qd;
         for k in 0..6 {
             let want = dqd.column(k);
             let got = column(&x, k + 6);
@@ -758,7 +807,12 @@ mod tests {
             controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },
             ..cl.clone()
         };
-        assert!(pd.cusp_jacobian(&ev(&x), false).is_none());
+        assert!(
+            pd.evaluate_with_cusp(t, &x, [0.3, 0.5], None)
+                .unwrap()
+                .1
+                .is_none()
+        );
     }
 
     #[test]
@@ -773,9 +827,8 @@ mod tests {
         // The q̈ rows: d/dx rhs = d/dx rhs_fixed_bound_rate + qdd_w (∂W/∂x)ᵀ, away from the
         // cusps; q columns at rest (the omitted O(‖q̇‖) term vanishes), q̇ columns in motion.
         let check = |x: &State, columns: std::ops::Range<usize>| {
-            let ev = cl.evaluate(t, x, f, None).unwrap();
-            let z_dot: Vec6 = ev.x_dot.fixed_rows::<6>(12).into();
-            let c = cl.cusp_jacobian(&ev, false).unwrap();
+            let (ev, c) = cl.evaluate_with_cusp(t, x, f, None).unwrap();
+            let (z_dot, c): (Vec6, _) = (ev.x_dot.fixed_rows::<6>(12).into(), c.unwrap());
             assert!(c.qdd_w.amax() > 0.0);
             for k in columns {
                 let h = 1e-7;

@@ -14,7 +14,7 @@
 //!   transient after each force jump (which the L-stable solution damps) does not drive
 //!   the step size. Its `W` is the smooth part of the Jacobian by finite differences,
 //!   reused across steps, plus the non-smooth part — the cusps of `sig(·)^α` in `ż` and in
-//!   the bound `W` of (14) — analytic at every step ([`ClosedLoop::cusp_jacobian`]), and
+//!   the bound `W` of (14) — analytic at every step ([`ClosedLoop::evaluate_with_cusp`]), and
 //!   its 18×18 iteration matrix is solved as one 6×6 system ([`KinematicLu`]).
 //!
 //! Every accepted state is handed to an [`Observer`] together with its full [`Eval`], which
@@ -25,7 +25,7 @@ use std::ops::ControlFlow;
 use nalgebra::{SMatrix, SVector};
 
 use crate::Error;
-use crate::closed_loop::{ClosedLoop, Eval, Held, STATE_DIM, State};
+use crate::closed_loop::{ClosedLoop, CuspJacobian, Eval, Held, STATE_DIM, State};
 
 type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
 type State6 = SVector<f64, 6>;
@@ -972,23 +972,21 @@ impl<const D: usize, S: IterationMatrix<D>> Ros34pw2<D, S> {
     }
 }
 
-/// Hands the stepper `W = W_fd + W_cusp` at the evaluated state `ev`: the smooth part
-/// `fd = (∂f/∂x, ∂f/∂t)` from finite differences (refreshed every `jacobian_reuse` steps)
-/// and the analytic non-smooth part of [`ClosedLoop::cusp_jacobian`] — the rows of `ż` and
-/// the rank-one bound term of the rows of `q̈` — at every step: the cusps of `sig(·)^α`
+/// Hands the stepper `W = W_fd + W_cusp`: the smooth part `fd = (∂f/∂x, ∂f/∂t)` from
+/// finite differences (refreshed every `jacobian_reuse` steps) and the analytic non-smooth
+/// part `cusp` at the step's state ([`ClosedLoop::evaluate_with_cusp`]) — the rows of `ż`
+/// and the rank-one bound term of the rows of `q̈` — at every step: the cusps of `sig(·)^α`
 /// make those slopes change faster than any reuse period, and a finite difference cannot
 /// resolve them.
 fn install_jacobian(
     stepper: &mut Ros34pw2<STATE_DIM, KinematicLu>,
-    cl: &ClosedLoop,
-    ev: &Eval,
-    held: bool,
     fd: &(Jac, State),
+    cusp: Option<&CuspJacobian>,
 ) {
     let (jac, f_t) = stepper.jacobian_mut();
     jac.copy_from(&fd.0);
     f_t.copy_from(&fd.1);
-    let Some(c) = cl.cusp_jacobian(ev, held) else {
+    let Some(c) = cusp else {
         return;
     };
     jac.fixed_view_mut::<6, 6>(12, 0).copy_from(&c.z_q);
@@ -1052,7 +1050,7 @@ fn ros2(
             bound = bound.min(next_hold);
         }
         let hd = held.as_ref();
-        let ev = cl.evaluate(t, &x, force, hd)?;
+        let (ev, cusp) = cl.evaluate_with_cusp(t, &x, force, hd)?;
         stats.rhs_evaluations += 1;
         observe(observer, &ev)?;
         if t >= t_end * (1.0 - 1e-12) {
@@ -1063,7 +1061,7 @@ fn ros2(
             fd = fd_jacobian_t(cl, &ev, force, hd, stats)?;
             since_jac = 0;
         }
-        install_jacobian(&mut stepper, cl, &ev, hd.is_some(), &fd);
+        install_jacobian(&mut stepper, &fd, cusp.as_ref());
         loop {
             h = h.min(s.h_max);
             // Land exactly on the bound in n equal steps rather than steps and a sliver.
@@ -1146,7 +1144,7 @@ fn ros2(
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
                 fd = fd_jacobian_t(cl, &ev, force, hd, stats)?;
                 since_jac = 0;
-                install_jacobian(&mut stepper, cl, &ev, hd.is_some(), &fd);
+                install_jacobian(&mut stepper, &fd, cusp.as_ref());
             }
         }
     }

@@ -236,7 +236,7 @@ fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
     );
 }
 
-/// The analytic cusp part of `W` (`ClosedLoop::cusp_jacobian`) is what lets 1 ms steps follow
+/// The analytic cusp part of `W` (`ClosedLoop::evaluate_with_cusp`) is what lets 1 ms steps follow
 /// the TSM's finite-time convergence: with a constant force `e → 0`, and fixed 1 ms steps
 /// (tolerances so loose that the error control never acts) reach `‖e‖(4 s)` within 25 % of
 /// the fine RK4 value. With a finite-difference `W` alone the same steps stall twenty times
