@@ -378,25 +378,15 @@ pub struct IntegratorCfg {
 
 impl Default for IntegratorCfg {
     fn default() -> Self {
-        let Method::Rosenbrock {
-            rtol,
-            atol,
-            h_max,
-            jacobian_reuse,
-            ..
-        } = Method::rosenbrock_default()
-        else {
-            unreachable!("rosenbrock_default is a Rosenbrock method")
-        };
         Self {
             method: MethodKind::Rosenbrock,
             t_end: 25.0,
             dt: 5e-6,
             control_dt: None,
-            rtol,
-            atol,
-            h_max,
-            jacobian_reuse,
+            rtol: Method::ROSENBROCK_RTOL,
+            atol: Method::ROSENBROCK_ATOL,
+            h_max: Method::ROSENBROCK_H_MAX,
+            jacobian_reuse: Method::ROSENBROCK_JACOBIAN_REUSE,
             on_unstable: OnUnstableKind::Error,
             guard_interval: 0.25,
         }

@@ -16,27 +16,17 @@ fn main() {
             control_dt: None,
         },
         _ => {
-            let Method::Rosenbrock {
-                rtol,
-                atol,
-                h_max,
-                jacobian_reuse,
-                ..
-            } = Method::rosenbrock_default()
-            else {
-                unreachable!("rosenbrock_default is a Rosenbrock method")
-            };
             let arg = |i: usize, default: f64| {
                 args.get(i).map_or(default, |s| s.parse().expect("number"))
             };
             Method::Rosenbrock {
-                rtol: arg(1, rtol),
-                atol: arg(2, atol),
-                h_max: arg(3, h_max),
+                rtol: arg(1, Method::ROSENBROCK_RTOL),
+                atol: arg(2, Method::ROSENBROCK_ATOL),
+                h_max: arg(3, Method::ROSENBROCK_H_MAX),
                 control_dt: None,
-                jacobian_reuse: args
-                    .get(4)
-                    .map_or(jacobian_reuse, |s| s.parse().expect("jacobian_reuse")),
+                jacobian_reuse: args.get(4).map_or(Method::ROSENBROCK_JACOBIAN_REUSE, |s| {
+                    s.parse().expect("jacobian_reuse")
+                }),
             }
         }
     };

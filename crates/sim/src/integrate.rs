@@ -73,6 +73,11 @@ impl Method {
     /// state; it governs the small `q̇` and `z`). See [`Method::ROSENBROCK_RTOL`].
     pub const ROSENBROCK_ATOL: f64 = 1e-8;
 
+    /// Default largest step of [`Method::rosenbrock`] `[s]`: the default force grid `h_F`.
+    pub const ROSENBROCK_H_MAX: f64 = 1e-3;
+    /// Default Jacobian refresh period of [`Method::rosenbrock`] (accepted steps).
+    pub const ROSENBROCK_JACOBIAN_REUSE: u32 = 100;
+
     /// The adaptive method with the given tolerances and the defaults for the rest:
     /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
     /// anyway), no zero-order hold, and a Jacobian refreshed every 100 accepted steps (and
@@ -81,9 +86,9 @@ impl Method {
         Self::Rosenbrock {
             rtol,
             atol,
-            h_max: 1e-3,
+            h_max: Self::ROSENBROCK_H_MAX,
             control_dt: None,
-            jacobian_reuse: 100,
+            jacobian_reuse: Self::ROSENBROCK_JACOBIAN_REUSE,
         }
     }
 

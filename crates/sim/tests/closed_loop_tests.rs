@@ -71,15 +71,7 @@ fn wrench_mismatch_is_measured_with_model_error() {
 #[test]
 fn rosenbrock_agrees_with_fine_rk4() {
     let (cl, x0) = paper_loop(Uncertainty::zero());
-    let options = Options {
-        t_end: 0.05,
-        ..Options::default()
-    };
-    let run = |method: Method| {
-        let mut m = Monitor::new(MonitorConfig::default());
-        simulate(&cl, &x0, &method, &options, &mut m).unwrap();
-        m.summary().e_norm_final
-    };
+    let run = |method: Method| crate::final_e_norm(&cl, &x0, method, 0.05).0;
     let rk4 = run(Method::Rk4 {
         dt: 2.5e-6,
         control_dt: None,

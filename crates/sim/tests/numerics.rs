@@ -216,15 +216,7 @@ fn rosenbrock_steps_exactly_onto_the_force_grid() {
 #[test]
 fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
     let (cl, x0) = grid_loop(1e-3, 80);
-    let options = Options {
-        t_end: 0.06,
-        ..Options::default()
-    };
-    let run = |method: Method| {
-        let mut m = Monitor::new(MonitorConfig::default());
-        simulate(&cl, &x0, &method, &options, &mut m).unwrap();
-        m.summary().e_norm_final
-    };
+    let run = |method: Method| crate::final_e_norm(&cl, &x0, method, 0.06).0;
     let rk4 = run(Method::Rk4 {
         dt: 5e-6,
         control_dt: None,
@@ -248,15 +240,7 @@ fn one_millisecond_steps_follow_the_finite_time_convergence() {
         &mut <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(1),
     );
     let (cl, x0) = ClosedLoop::paper(unc, ForceSignal::Constant([0.3, 0.5]));
-    let run = |method: Method, t_end: f64| {
-        let mut m = Monitor::new(MonitorConfig::default());
-        let options = Options {
-            t_end,
-            ..Options::default()
-        };
-        let stats = simulate(&cl, &x0, &method, &options, &mut m).unwrap();
-        (m.summary().e_norm_final, stats.steps)
-    };
+    let run = |method: Method, t_end: f64| crate::final_e_norm(&cl, &x0, method, t_end);
     let fixed_1ms = Method::Rosenbrock {
         rtol: 0.9,
         atol: 0.9,
