@@ -497,10 +497,14 @@ impl<const N: usize> GramLdl<N> {
         let mut l = [[0.0; N]; N];
         let mut inv_d = [0.0; N];
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        // Full constant ranges with the triangle selected by index comparisons: unrolled
+        // by the compiler for small `N`, the comparisons fold away (no loop is left).
         for j in 0..N {
             let mut d = g[(j, j)];
-            for k in 0..j {
-                d -= l[j][k] * l[k][j];
+            for k in 0..N {
+                if k < j {
+                    d -= l[j][k] * l[k][j];
+                }
             }
             if !(d > 0.0) {
                 return Err(Error::RankDeficient {
@@ -511,13 +515,17 @@ impl<const N: usize> GramLdl<N> {
             lo = lo.min(d);
             hi = hi.max(d);
             inv_d[j] = 1.0 / d;
-            for i in j + 1..N {
-                let mut acc = g[(i, j)];
-                for k in 0..j {
-                    acc -= l[i][k] * l[k][j];
+            for i in 0..N {
+                if i > j {
+                    let mut acc = g[(i, j)];
+                    for k in 0..N {
+                        if k < j {
+                            acc -= l[i][k] * l[k][j];
+                        }
+                    }
+                    l[j][i] = acc;
+                    l[i][j] = acc * inv_d[j];
                 }
-                l[j][i] = acc;
-                l[i][j] = acc * inv_d[j];
             }
         }
         let ratio = lo / hi;
@@ -535,15 +543,20 @@ impl<const N: usize> GramLdl<N> {
         let mut x = [0.0; N];
         for i in 0..N {
             let mut acc = y[i];
-            for k in 0..i {
-                acc -= self.l[i][k] * x[k];
+            for k in 0..N {
+                if k < i {
+                    acc -= self.l[i][k] * x[k];
+                }
             }
             x[i] = acc;
         }
-        for i in (0..N).rev() {
+        for r in 0..N {
+            let i = N - 1 - r;
             let mut acc = x[i] * self.inv_d[i];
-            for k in i + 1..N {
-                acc -= self.l[k][i] * x[k];
+            for k in 0..N {
+                if k > i {
+                    acc -= self.l[k][i] * x[k];
+                }
             }
             x[i] = acc;
         }

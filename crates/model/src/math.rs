@@ -31,40 +31,53 @@ pub fn cholesky_solve<const K: usize>(
     b: &SVector<f64, K>,
 ) -> Option<SVector<f64, K>> {
     // One array: l[i][k] = L_ik below the diagonal, l[k][i] = L_ik D_kk above it (kept to
-    // save a multiplication).
+    // save a multiplication). Every loop runs over the full constant range `0..K` with the
+    // triangle selected by a comparison of loop indices: once the compiler unrolls them all
+    // (it does for the sizes used here), the comparisons fold away and no loop is left.
     let mut l = [[0.0; K]; K];
     let mut inv_d = [0.0; K];
     for j in 0..K {
         let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= l[j][k] * l[k][j];
+        for k in 0..K {
+            if k < j {
+                d -= l[j][k] * l[k][j];
+            }
         }
         if !(d > 0.0) {
             return None;
         }
         inv_d[j] = 1.0 / d;
-        for i in j + 1..K {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= l[i][k] * l[k][j];
+        for i in 0..K {
+            if i > j {
+                let mut s = a[(i, j)];
+                for k in 0..K {
+                    if k < j {
+                        s -= l[i][k] * l[k][j];
+                    }
+                }
+                l[j][i] = s;
+                l[i][j] = s * inv_d[j];
             }
-            l[j][i] = s;
-            l[i][j] = s * inv_d[j];
         }
     }
     // L y = b, then D Lᵀ x = y.
     let mut x = [0.0; K];
     for i in 0..K {
         let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * x[k];
+        for k in 0..K {
+            if k < i {
+                s -= l[i][k] * x[k];
+            }
         }
         x[i] = s;
     }
-    for i in (0..K).rev() {
+    for r in 0..K {
+        let i = K - 1 - r;
         let mut s = x[i] * inv_d[i];
-        for k in i + 1..K {
-            s -= l[k][i] * x[k];
+        for k in 0..K {
+            if k > i {
+                s -= l[k][i] * x[k];
+            }
         }
         x[i] = s;
     }
