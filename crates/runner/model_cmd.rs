@@ -54,7 +54,7 @@ pub fn run(q: &str, qd: &str, scenario: Option<&Path>) -> Result<(), InputError>
         "p": dy.p.as_slice(),
         "J": rows(&dy.J),
         "Jdot_qd": dy.jdot_qd.as_slice(),
-        "B": rows(&dy.B),
+        "B": rows(&dy.B.matrix()),
         "momentum": { "linear": [mom.linear.x, mom.linear.y], "angular": mom.angular },
         "kinetic_energy": model.kinetic_energy(&q, &qd),
     });

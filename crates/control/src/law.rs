@@ -213,6 +213,40 @@ pub struct LawInput<const N: usize, const M: usize> {
     pub b_hat_gram: Option<SMatrix<f64, N, N>>,
 }
 
+/// What the task-space part of the law needs ([`Tsm::task_space`]): a [`LawInput`] without
+/// the estimates `Ĵ`, `B̂` that only the allocation (9) uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskInput<const N: usize> {
+    /// Task error `e = f(q) − p_d(t)`.
+    pub e: SVector<f64, N>,
+    /// Its rate `ė = J(q) q̇ − ṗ_d(t)`.
+    pub e_dot: SVector<f64, N>,
+    /// Desired task acceleration `p̈_d(t)`.
+    pub pdd_d: SVector<f64, N>,
+    /// `‖q̇‖²` for the bound (14).
+    pub qd_norm_sq: f64,
+    /// Disturbance bound `α` of (2).
+    pub alpha: f64,
+}
+
+/// The task-space part of the law's output ([`Tsm::task_space`]): a [`LawOutput`] without
+/// the plant input `v`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskOutput<const N: usize> {
+    /// Sliding vector `s`, eq. (12).
+    pub s: SVector<f64, N>,
+    /// `‖s‖`.
+    pub s_norm: f64,
+    /// Bound `W`, eq. (14).
+    pub w_bound: f64,
+    /// Task-space control `u`, eq. (15) or (20).
+    pub u: SVector<f64, N>,
+    /// `ż`, the rate of the law's state.
+    pub z_dot: SVector<f64, N>,
+    /// `‖s‖ < ε`.
+    pub in_boundary_layer: bool,
+}
+
 /// The law's memory: the integral `z` of (12) and the initial error rate `ė(0)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TsmState<const N: usize> {
@@ -360,16 +394,17 @@ impl<const N: usize> Tsm<N> {
         }
     }
 
-    /// One full evaluation: `s`, `W`, `u`, `v = B̂⁺ Ĵᵀ u` and `ż`.
+    /// The task-space part of the law: `ż`, `s` (12), `W` (14) and `u` (15)/(20), for a
+    /// plant that allocates `u` to its inputs itself (`v = B̂⁺ Ĵᵀ u`, eq. (9), is what
+    /// [`Tsm::evaluate`] adds: see [`allocate`]).
     ///
     /// # Errors
-    /// [`Error::RankDeficient`] if `B̂` has no right inverse; [`Error::NonFinite`] if an
-    /// input is not finite.
-    pub fn evaluate<const M: usize>(
+    /// [`Error::NonFinite`] if an input is not finite.
+    pub fn task_space(
         &self,
         state: &TsmState<N>,
-        input: &LawInput<N, M>,
-    ) -> Result<LawOutput<N, M>, Error> {
+        input: &TaskInput<N>,
+    ) -> Result<TaskOutput<N>, Error> {
         if !(input
             .e
             .iter()
@@ -386,19 +421,50 @@ impl<const N: usize> Tsm<N> {
         let s = self.sliding(state, &input.e_dot);
         let w_bound = self.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
         let u = self.task_control(&s, w_bound);
-        let v = match &input.b_hat_gram {
-            Some(g) => allocate_with_gram(&input.b_hat, g, &input.j_hat, &u)?,
-            None => allocate(&input.b_hat, &input.j_hat, &u)?,
-        };
         let s_norm = s.norm();
-        Ok(LawOutput {
+        Ok(TaskOutput {
             s,
             s_norm,
             w_bound,
             u,
-            v,
             z_dot,
             in_boundary_layer: s_norm < self.gains.eps,
+        })
+    }
+
+    /// One full evaluation: `s`, `W`, `u`, `v = B̂⁺ Ĵᵀ u` and `ż` ([`Tsm::task_space`],
+    /// then the allocation (9)).
+    ///
+    /// # Errors
+    /// [`Error::RankDeficient`] if `B̂` has no right inverse; [`Error::NonFinite`] if an
+    /// input is not finite.
+    pub fn evaluate<const M: usize>(
+        &self,
+        state: &TsmState<N>,
+        input: &LawInput<N, M>,
+    ) -> Result<LawOutput<N, M>, Error> {
+        let task = self.task_space(
+            state,
+            &TaskInput {
+                e: input.e,
+                e_dot: input.e_dot,
+                pdd_d: input.pdd_d,
+                qd_norm_sq: input.qd_norm_sq,
+                alpha: input.alpha,
+            },
+        )?;
+        let v = match &input.b_hat_gram {
+            Some(g) => allocate_with_gram(&input.b_hat, g, &input.j_hat, &task.u)?,
+            None => allocate(&input.b_hat, &input.j_hat, &task.u)?,
+        };
+        Ok(LawOutput {
+            s: task.s,
+            s_norm: task.s_norm,
+            w_bound: task.w_bound,
+            u: task.u,
+            v,
+            z_dot: task.z_dot,
+            in_boundary_layer: task.in_boundary_layer,
         })
     }
 
@@ -417,8 +483,10 @@ impl<const N: usize> Tsm<N> {
     }
 }
 
-/// Smallest admissible `λ_min/λ_max` of `B̂B̂ᵀ` (squared condition number `1e12`).
-const RANK_TOL: f64 = 1e-12;
+/// Smallest admissible ratio of the smallest to the largest pivot `D_jj` of the
+/// factorisation `B̂B̂ᵀ = L D Lᵀ` (about `λ_min/λ_max`: a squared condition number of `1e12`);
+/// below it the allocation (9) reports [`Error::RankDeficient`].
+pub const RANK_TOL: f64 = 1e-12;
 
 /// Allocation (9): `v = B̂⁺ Ĵᵀ u` with the Moore–Penrose pseudo-inverse of the full-row-rank
 /// `B̂` (N×M, M ≥ N), `B̂⁺ = B̂ᵀ (B̂ B̂ᵀ)⁻¹`, via a factorisation of the Gram matrix `B̂B̂ᵀ`.

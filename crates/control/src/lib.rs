@@ -11,7 +11,8 @@
 //! - bound (14) `W = w1‖q̇‖² + w2 α + ‖ω0 sig(e)^α1 + ω1 sig(ė)^α2 − p̈_d‖`;
 //! - laws (15) (sign) and (20) (boundary layer), `u = −(c/a)(W + c0) s / max(‖s‖, ε)`;
 //! - gain `c = c' / (1 − (b1 + b2)/a)` (Theorem 1);
-//! - allocation (9) `v = B̂⁺ Ĵᵀ u` ([`allocate`]);
+//! - allocation (9) `v = B̂⁺ Ĵᵀ u` ([`allocate`]; a plant with a structured `B̂` can take
+//!   the task-space control `u` from [`Tsm::task_space`] and allocate it itself);
 //! - uncertainty injection (27) `Ĵ = J + ΔJ`, `B̂ = B + ΔB` ([`Uncertainty`]).
 //!
 //! The law is an immutable value; its memory (`z`, `ė(0)`) is a separate [`TsmState`] that
@@ -43,8 +44,8 @@ mod uncertainty;
 
 pub use error::Error;
 pub use law::{
-    Gains, Law, LawInput, LawOutput, Tsm, TsmState, allocate, allocate_with_gram, gram,
-    pseudo_inverse, sig,
+    Gains, Law, LawInput, LawOutput, RANK_TOL, TaskInput, TaskOutput, Tsm, TsmState, allocate,
+    allocate_with_gram, gram, pseudo_inverse, sig,
 };
 pub use uncertainty::Uncertainty;
 

@@ -64,10 +64,93 @@ pub struct Dynamics {
     pub J: Mat6,
     /// `J̇(q, q̇) q̇` (6), the velocity-product part of `p̈`.
     pub jdot_qd: Vec6,
-    /// Control matrix `B(q)` (6×11), eq. (25).
-    pub B: Mat6x11,
-    /// `(sin θ, cos θ)` of the spacecraft attitude `θ = q₂`, as used in `B`.
-    pub attitude_sin_cos: (f64, f64),
+    /// Control matrix `B(q)` (6×11), eq. (25), as a structured operator ([`ControlMatrix`]:
+    /// `B v`, `Bᵀ y` and the dense matrix).
+    pub B: ControlMatrix,
+}
+
+/// The control matrix (25) `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0], [0, I3]]`
+/// (SPEC reading) at one attitude `θ = q₂`, as an operator.
+///
+/// Only the attitude and the thruster arm enter, and `B_spacecraft` is a sign pattern, so
+/// `B v` and `Bᵀ y` cost a rotation and a few additions (instead of the 66 multiplications
+/// of the dense 6×11 product); [`ControlMatrix::matrix`] forms the matrix itself.
+///
+/// Thruster `i` (0-based) pushes along the body-frame direction `(f_x, f_y)` with torque
+/// `±w` about the centre: `0: (−1, 0, +w)`, `1: (0, −1, −w)`, `2: (0, −1, +w)`,
+/// `3: (+1, 0, −w)`, `4: (+1, 0, +w)`, `5: (0, +1, −w)`, `6: (0, +1, +w)`,
+/// `7: (−1, 0, −w)`; `v9..v11` are the joint torques.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlMatrix {
+    /// `(sin θ, cos θ)` of the spacecraft attitude.
+    pub sin_cos: (f64, f64),
+    /// Thruster moment arm `w` `[m]`.
+    pub thruster_arm: f64,
+}
+
+impl ControlMatrix {
+    /// The body-frame directions `(f_x, f_y)` of the eight thrusters (the torque sign
+    /// alternates `+w, −w, …`), eq. (25).
+    const DIRECTIONS: [(f64, f64); 8] = [
+        (-1.0, 0.0),
+        (0.0, -1.0),
+        (0.0, -1.0),
+        (1.0, 0.0),
+        (1.0, 0.0),
+        (0.0, 1.0),
+        (0.0, 1.0),
+        (-1.0, 0.0),
+    ];
+
+    /// The dense matrix `B(q)` (6×11).
+    pub fn matrix(&self) -> Mat6x11 {
+        let (s, c) = self.sin_cos;
+        let w = self.thruster_arm;
+        let mut b = Mat6x11::zeros();
+        for (j, &(fx, fy)) in Self::DIRECTIONS.iter().enumerate() {
+            b[(0, j)] = c * fx - s * fy;
+            b[(1, j)] = s * fx + c * fy;
+            b[(2, j)] = if j % 2 == 0 { w } else { -w };
+        }
+        b[(3, 8)] = 1.0;
+        b[(4, 9)] = 1.0;
+        b[(5, 10)] = 1.0;
+        b
+    }
+
+    /// `B v`: the generalised force of the inputs `v` `[N, N·m]` — the world-frame
+    /// thrust, the torque about the spacecraft centre, and the joint torques.
+    pub fn mul(&self, v: &Vec11) -> Vec6 {
+        let (s, c) = self.sin_cos;
+        // Body-frame force and torque of the thrusters.
+        let fx = (v[3] + v[4]) - (v[0] + v[7]);
+        let fy = (v[5] + v[6]) - (v[1] + v[2]);
+        let torque =
+            self.thruster_arm * ((v[0] + v[2] + v[4] + v[6]) - (v[1] + v[3] + v[5] + v[7]));
+        Vec6::new(c * fx - s * fy, s * fx + c * fy, torque, v[8], v[9], v[10])
+    }
+
+    /// `Bᵀ y` for a generalised force `y`.
+    pub fn tr_mul(&self, y: &Vec6) -> Vec11 {
+        let (s, c) = self.sin_cos;
+        // The force rows rotated into the body frame, and the torque row scaled by w.
+        let bx = c * y[0] + s * y[1];
+        let by = c * y[1] - s * y[0];
+        let t = self.thruster_arm * y[2];
+        Vec11::from([
+            t - bx,
+            -by - t,
+            t - by,
+            bx - t,
+            bx + t,
+            by - t,
+            by + t,
+            -bx - t,
+            y[3],
+            y[4],
+            y[5],
+        ])
+    }
 }
 
 impl Dynamics {
@@ -81,7 +164,7 @@ impl Dynamics {
     ///
     /// Returns `None` if the Cholesky factorisation of `M` fails (M not positive definite).
     pub fn acceleration(&self, v: &Vec11, d: &Vec6) -> Option<Vec6> {
-        let rhs = self.B * v + d - self.c_qd;
+        let rhs = self.B.mul(v) + d - self.c_qd;
         math::cholesky_solve(&self.M, &rhs)
     }
 }
@@ -281,8 +364,10 @@ impl Model {
             p: pos,
             J,
             jdot_qd,
-            B: self.control_matrix_sc(g.sin_cos),
-            attitude_sin_cos: g.sin_cos,
+            B: ControlMatrix {
+                sin_cos: g.sin_cos,
+                thruster_arm: p.thruster_arm,
+            },
         }
     }
 
@@ -301,34 +386,11 @@ impl Model {
     /// Control matrix (25), read as
     /// `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0_{3×3}], [0_{3×8}, I3]]` (SPEC).
     pub fn control_matrix(&self, q: &Vec6) -> Mat6x11 {
-        self.control_matrix_sc(q[2].sin_cos())
-    }
-
-    /// [`Model::control_matrix`] from `(sin θ, cos θ)`: the rotated force rows are written
-    /// out from the sign pattern of `B_spacecraft` instead of a 3×3 by 3×8 product.
-    fn control_matrix_sc(&self, (s, c): (f64, f64)) -> Mat6x11 {
-        let w = self.params.thruster_arm;
-        // Body-frame columns (f_x, f_y) of the eight thrusters, eq. (25).
-        const F: [(f64, f64); 8] = [
-            (-1.0, 0.0),
-            (0.0, -1.0),
-            (0.0, -1.0),
-            (1.0, 0.0),
-            (1.0, 0.0),
-            (0.0, 1.0),
-            (0.0, 1.0),
-            (-1.0, 0.0),
-        ];
-        let mut b = Mat6x11::zeros();
-        for (j, &(fx, fy)) in F.iter().enumerate() {
-            b[(0, j)] = c * fx - s * fy;
-            b[(1, j)] = s * fx + c * fy;
-            b[(2, j)] = if j % 2 == 0 { w } else { -w };
+        ControlMatrix {
+            sin_cos: q[2].sin_cos(),
+            thruster_arm: self.params.thruster_arm,
         }
-        b[(3, 8)] = 1.0;
-        b[(4, 9)] = 1.0;
-        b[(5, 10)] = 1.0;
-        b
+        .matrix()
     }
 
     /// Extended forward kinematics `p = f(q)`, eqs (21)–(22).
@@ -467,10 +529,13 @@ mod tests {
             want.fixed_view_mut::<3, 3>(3, 8)
                 .copy_from(&Matrix3::identity());
             assert!((model.control_matrix(&q) - want).amax() < 1e-15);
-            assert_eq!(
-                model.evaluate(&q, &Vec6::zeros()).B,
-                model.control_matrix(&q)
-            );
+            let b = model.evaluate(&q, &Vec6::zeros()).B;
+            assert_eq!(b.matrix(), model.control_matrix(&q));
+            // The structured products equal the dense ones.
+            let v = Vec11::from_fn(|i, _| (i as f64 * 0.77).sin() + 0.1 * i as f64);
+            let y = Vec6::from_fn(|i, _| (i as f64 * 1.3).cos() - 0.2);
+            assert!((b.mul(&v) - want * v).amax() < 1e-14);
+            assert!((b.tr_mul(&y) - want.transpose() * y).amax() < 1e-14);
         }
     }
 }

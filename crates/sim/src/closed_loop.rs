@@ -1,10 +1,12 @@
 //! The closed loop: plant (1), disturbance (23)–(24), controller (9), (12), (20) and the
 //! thruster post-processing, as one right-hand side `ẋ = f(t, x)` over `x = (q, q̇, z)`.
 
-use nalgebra::{Matrix2, SMatrix, SVector};
-use spacemanip_control::{Gains, LawInput, Tsm, TsmState, Uncertainty, allocate_with_gram};
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2, Vector4};
+use spacemanip_control::{
+    Error as ControlError, Gains, LawInput, RANK_TOL, TaskInput, Tsm, TsmState, Uncertainty,
+};
 use spacemanip_disturbance::ForceSignal;
-use spacemanip_model::{Dynamics, Mat6, Model, Vec2, Vec6, Vec11};
+use spacemanip_model::{ControlMatrix, Dynamics, Mat6, Mat6x11, Model, Vec2, Vec6, Vec11};
 
 use crate::{Error, PaperTrajectory, Trajectory};
 
@@ -168,57 +170,111 @@ impl Pass<'_> {
     }
 }
 
-/// The Gram matrix `B̂B̂ᵀ(θ)` of the estimated control matrix, from constant parts.
+/// The allocation (9) `v = B̂⁺ y`, `B̂⁺ = B̂ᵀ (B̂B̂ᵀ)⁻¹`, for this plant's estimate
+/// `B̂(θ) = T(θ) B₀ + ΔB` (`y = Ĵᵀ u`).
 ///
-/// `B(q) = T(θ) B₀` (25), where `T(θ)` rotates rows 0 and 1 (the world-frame force) by the
-/// spacecraft attitude `θ = q₂` and `B₀ = B(θ = 0)`, and `ΔB` is constant (27). So
-/// `B̂B̂ᵀ = T S₀ Tᵀ + T K + (T K)ᵀ + S₁` with `S₀ = B₀B₀ᵀ`, `K = B₀ΔBᵀ`, `S₁ = ΔBΔBᵀ`: only
-/// the rows (and columns) 0 and 1 depend on `θ`, and they are a rotation of constant
-/// blocks — some 60 flops instead of the 231 of the product.
+/// `B(q) = T(θ) B₀` (25), where `T(θ) = blockdiag(Rot θ, I₄)` rotates the world-frame force
+/// rows 0, 1 by the attitude `θ = q₂` and `B₀ = B(θ = 0)`, and `ΔB` is constant (27). With
+/// `S₀ = B₀B₀ᵀ`, `K = B₀ΔBᵀ`, `S₁ = ΔBΔBᵀ`, the Gram matrix in blocks of rows 0–1 and 2–5 is
+///
+/// ```text
+/// G = B̂B̂ᵀ = [ G₁₁(θ)  G₁₂(θ) ]    G₁₁ = Rot S₀₁₁ Rotᵀ + Rot K₁₁ + (Rot K₁₁)ᵀ + S₁₁₁
+///            [ G₁₂ᵀ    R      ]    G₁₂ = Rot P + F,  P = (S₀ + K)₁₂,  F = (Kᵀ + S₁)₁₂
+/// ```
+///
+/// with a constant `R`, so its Schur complement is a rotation of constant 2×2 blocks,
+/// `S = G₁₁ − G₁₂ R⁻¹ G₁₂ᵀ = Rot S_a Rotᵀ + Rot S_b + (Rot S_b)ᵀ + S_c` (`S_a = S₀₁₁ − P R⁻¹ Pᵀ`,
+/// `S_b = K₁₁ − P R⁻¹ Fᵀ`, `S_c = S₁₁₁ − F R⁻¹ Fᵀ`), and `G x = y` is block elimination
+/// with the precomputed `R⁻¹`: a 2×2 solve and some 70 multiplications instead of a 6×6
+/// factorisation. `B̂ᵀ x = B(θ)ᵀ x + ΔBᵀ x` uses the sign pattern of `B`
+/// ([`ControlMatrix::tr_mul`]). The rank test is [`spacemanip_control::allocate`]'s on the
+/// pivots of this elimination order (those of `R`, then of `S`).
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct GramParts {
-    /// `S₀`, `K`, `S₁` restricted to rows 0, 1 and columns 0, 1.
-    s0_tl: Matrix2<f64>,
-    k_tl: Matrix2<f64>,
-    s1_tl: Matrix2<f64>,
-    /// Rows 0, 1, columns 2..6: the rotated part `(S₀ + K)` and the fixed part `(Kᵀ + S₁)`.
-    rotated: SMatrix<f64, 2, 4>,
-    fixed: SMatrix<f64, 2, 4>,
-    /// Rows and columns 2..6, independent of `θ`.
-    rest: Mat6,
+pub(crate) struct Allocator {
+    r_inv: Matrix4<f64>,
+    /// `R⁻¹ Pᵀ`, `R⁻¹ Fᵀ`.
+    r_inv_pt: SMatrix<f64, 4, 2>,
+    r_inv_ft: SMatrix<f64, 4, 2>,
+    p: SMatrix<f64, 2, 4>,
+    f: SMatrix<f64, 2, 4>,
+    s_a: Matrix2<f64>,
+    s_b: Matrix2<f64>,
+    s_c: Matrix2<f64>,
+    /// Smallest and largest pivot of `R = L D Lᵀ`; `None` if `R` is not positive definite
+    /// (then `B̂` is rank deficient at every attitude).
+    r_pivots: Option<(f64, f64)>,
+    db: Mat6x11,
 }
 
-impl GramParts {
+impl Allocator {
     fn new(model: &Model, uncertainty: &Uncertainty<6, 11>) -> Self {
         let b0 = model.control_matrix(&Vec6::zeros());
-        let db = &uncertainty.db;
+        let db = uncertainty.db;
         let s0 = b0 * b0.transpose();
         let k = b0 * db.transpose();
         let s1 = db * db.transpose();
         let g0 = s0 + k + k.transpose() + s1;
+        let r: Matrix4<f64> = g0.fixed_view::<4, 4>(2, 2).into();
+        let p: SMatrix<f64, 2, 4> = (s0 + k).fixed_view::<2, 4>(0, 2).into();
+        let f: SMatrix<f64, 2, 4> = (k.transpose() + s1).fixed_view::<2, 4>(0, 2).into();
+        let tl = |m: &Mat6| -> Matrix2<f64> { m.fixed_view::<2, 2>(0, 0).into() };
+        let (r_inv, r_pivots) = match r.cholesky() {
+            Some(ch) => {
+                let d = ch.l().diagonal().map(|l| l * l);
+                (ch.inverse(), Some((d.min(), d.max())))
+            }
+            None => (Matrix4::zeros(), None),
+        };
+        let (r_inv_pt, r_inv_ft) = (r_inv * p.transpose(), r_inv * f.transpose());
         Self {
-            s0_tl: s0.fixed_view::<2, 2>(0, 0).into(),
-            k_tl: k.fixed_view::<2, 2>(0, 0).into(),
-            s1_tl: s1.fixed_view::<2, 2>(0, 0).into(),
-            rotated: (s0 + k).fixed_view::<2, 4>(0, 2).into(),
-            fixed: (k.transpose() + s1).fixed_view::<2, 4>(0, 2).into(),
-            rest: g0,
+            s_a: tl(&s0) - p * r_inv_pt,
+            s_b: tl(&k) - p * r_inv_ft,
+            s_c: tl(&s1) - f * r_inv_ft,
+            r_inv,
+            r_inv_pt,
+            r_inv_ft,
+            p,
+            f,
+            r_pivots,
+            db,
         }
     }
 
-    /// The lower triangle of `B̂B̂ᵀ` at attitude `θ`, given `(sin θ, cos θ)`.
-    fn at(&self, (s, c): (f64, f64)) -> Mat6 {
-        let r = Matrix2::new(c, -s, s, c);
-        let rk = r * self.k_tl;
-        let tl = r * self.s0_tl * r.transpose() + rk + rk.transpose() + self.s1_tl;
-        let off = r * self.rotated + self.fixed;
-        let mut g = self.rest;
-        g.fixed_view_mut::<2, 2>(0, 0).copy_from(&tl);
-        for j in 0..4 {
-            g[(j + 2, 0)] = off[(0, j)];
-            g[(j + 2, 1)] = off[(1, j)];
+    /// `v = B̂⁺ y` at the attitude of `b = B(q)`.
+    ///
+    /// # Errors
+    /// [`ControlError::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its pivots span
+    /// more than [`RANK_TOL`].
+    fn allocate(&self, b: &ControlMatrix, y: &Vec6) -> Result<Vec11, ControlError> {
+        let deficient = |ratio| ControlError::RankDeficient {
+            ratio,
+            tol: RANK_TOL,
+        };
+        let Some((r_lo, r_hi)) = self.r_pivots else {
+            return Err(deficient(0.0));
+        };
+        let (sn, cs) = b.sin_cos;
+        let rot = Matrix2::new(cs, -sn, sn, cs);
+        let y1 = Vector2::new(y[0], y[1]);
+        let w = self.r_inv * Vector4::new(y[2], y[3], y[4], y[5]);
+        let r1 = y1 - (rot * (self.p * w) + self.f * w);
+        let rsb = rot * self.s_b;
+        let s = rot * self.s_a * rot.transpose() + rsb + rsb.transpose() + self.s_c;
+        // S = L D Lᵀ, 2×2.
+        let (d0, l) = (s[(0, 0)], s[(1, 0)] / s[(0, 0)]);
+        let d1 = s[(1, 1)] - l * s[(1, 0)];
+        if !(d0 > 0.0 && d1 > 0.0) {
+            return Err(deficient(0.0));
         }
-        g
+        let ratio = r_lo.min(d0).min(d1) / r_hi.max(d0).max(d1);
+        if !(ratio > RANK_TOL) {
+            return Err(deficient(ratio));
+        }
+        let x1_1 = (r1[1] - l * r1[0]) / d1;
+        let x1 = Vector2::new(r1[0] / d0 - l * x1_1, x1_1);
+        let x2 = w - self.r_inv_pt * (rot.transpose() * x1) - self.r_inv_ft * x1;
+        let x = Vec6::new(x1[0], x1[1], x2[0], x2[1], x2[2], x2[3]);
+        Ok(b.tr_mul(&x) + self.db.tr_mul(&x))
     }
 }
 
@@ -253,8 +309,8 @@ pub struct ClosedLoop {
     /// The model error the controller sees, eq. (27) (read with
     /// [`ClosedLoop::uncertainty`]).
     pub(crate) uncertainty: Uncertainty<6, 11>,
-    /// `B̂B̂ᵀ` from `model` and `uncertainty`, which are therefore private.
-    pub(crate) gram: GramParts,
+    /// The allocation (9) from `model` and `uncertainty`, which are therefore private.
+    pub(crate) allocator: Allocator,
     /// The desired trajectory (26).
     pub trajectory: PaperTrajectory,
     /// The end-effector force realisation.
@@ -353,7 +409,7 @@ impl ClosedLoop {
         x0.fixed_rows_mut::<6>(6).copy_from(qd0);
         (
             Self {
-                gram: GramParts::new(&model, &uncertainty),
+                allocator: Allocator::new(&model, &uncertainty),
                 model,
                 controller,
                 uncertainty,
@@ -377,19 +433,32 @@ impl ClosedLoop {
         &self.uncertainty
     }
 
-    /// The law input at `(t, x)` given the plant's `dynamics` there.
+    /// The law input at `(t, x)` given the plant's `dynamics` there (the loop itself
+    /// allocates with its [`Allocator`] and uses only the task-space part, [`TaskInput`]).
     pub fn law_input(&self, t: f64, x: &State, dy: &Dynamics) -> LawInput<6, 11> {
+        let task = self.task_input(t, x, dy);
+        LawInput {
+            e: task.e,
+            e_dot: task.e_dot,
+            pdd_d: task.pdd_d,
+            qd_norm_sq: task.qd_norm_sq,
+            alpha: task.alpha,
+            j_hat: self.uncertainty.jacobian_estimate(&dy.J),
+            b_hat: self.uncertainty.control_matrix_estimate(&dy.B.matrix()),
+            b_hat_gram: None,
+        }
+    }
+
+    /// The task-space part of the law input at `(t, x)`.
+    fn task_input(&self, t: f64, x: &State, dy: &Dynamics) -> TaskInput<6> {
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let (p_d, pd_d, pdd_d) = self.trajectory.eval(t);
-        LawInput {
+        TaskInput {
             e: dy.p - p_d,
             e_dot: dy.J * qd - pd_d,
             pdd_d,
             qd_norm_sq: qd.norm_squared(),
             alpha: spectral_norm_2x6(&dy.J.fixed_rows::<2>(0).into_owned()) * self.f_bound,
-            j_hat: self.uncertainty.jacobian_estimate(&dy.J),
-            b_hat: self.uncertainty.control_matrix_estimate(&dy.B),
-            b_hat_gram: Some(self.gram.at(dy.attitude_sin_cos)),
         }
     }
 
@@ -404,7 +473,8 @@ impl ClosedLoop {
         t: f64,
         x: &State,
         dy: &Dynamics,
-        input: &LawInput<6, 11>,
+        task: &TaskInput<6>,
+        j_hat: &Mat6,
         bound_rate: Option<&Vec6>,
     ) -> Result<(Vec6, Vec11, Vec6, f64, Vec6), Error> {
         let fail = |source| Error::Control {
@@ -412,7 +482,12 @@ impl ClosedLoop {
             source,
             state: Self::state_vec(x),
         };
-        let gram = input.b_hat_gram.as_ref().expect("law_input supplies B̂B̂ᵀ");
+        // (9): v = B̂⁺ Ĵᵀ u.
+        let allocate = |u: &Vec6| {
+            self.allocator
+                .allocate(&dy.B, &j_hat.tr_mul(u))
+                .map_err(fail)
+        };
         match &self.controller {
             Controller::Tsm(law) => {
                 let mem = TsmState {
@@ -421,34 +496,30 @@ impl ClosedLoop {
                 };
                 if let Some(z_dot_fixed) = bound_rate {
                     // (12), (14), (20) with the ż inside W held: see `rhs_fixed_bound_rate`.
-                    let z_dot = law.z_rate(&input.e, &input.e_dot);
-                    let s = law.sliding(&mem, &input.e_dot);
-                    let w = law.bound(input.qd_norm_sq, input.alpha, z_dot_fixed, &input.pdd_d);
+                    let z_dot = law.z_rate(&task.e, &task.e_dot);
+                    let s = law.sliding(&mem, &task.e_dot);
+                    let w = law.bound(task.qd_norm_sq, task.alpha, z_dot_fixed, &task.pdd_d);
                     let u = law.task_control(&s, w);
-                    let v =
-                        allocate_with_gram(&input.b_hat, gram, &input.j_hat, &u).map_err(fail)?;
-                    return Ok((u, v, s, w, z_dot));
+                    return Ok((u, allocate(&u)?, s, w, z_dot));
                 }
-                let out = law.evaluate(&mem, input).map_err(fail)?;
-                Ok((out.u, out.v, out.s, out.w_bound, out.z_dot))
+                let out = law.task_space(&mem, task).map_err(fail)?;
+                Ok((out.u, allocate(&out.u)?, out.s, out.w_bound, out.z_dot))
             }
             Controller::TransposePd { kp, kd } => {
-                let u = -input.e * *kp - input.e_dot * *kd;
-                let v = allocate_with_gram(&input.b_hat, gram, &input.j_hat, &u).map_err(fail)?;
-                Ok((u, v, Vec6::zeros(), 0.0, Vec6::zeros()))
+                let u = -task.e * *kp - task.e_dot * *kd;
+                Ok((u, allocate(&u)?, Vec6::zeros(), 0.0, Vec6::zeros()))
             }
             Controller::ComputedTorque { kp, kd } => {
-                let a_task = input.pdd_d - input.e_dot * *kd - input.e * *kp - dy.jdot_qd;
-                let lu = input.j_hat.lu();
+                let a_task = task.pdd_d - task.e_dot * *kd - task.e * *kp - dy.jdot_qd;
+                let lu = j_hat.lu();
                 let qdd_star = lu.solve(&a_task).ok_or_else(|| Error::JacobianSingular {
                     t,
                     det: lu.determinant().abs(),
                     state: Self::state_vec(x),
                 })?;
                 let tau = dy.M * qdd_star + dy.c_qd;
-                // v = B̂⁺ τ: `allocate` computes B̂⁺ Ĵᵀ u, so pass Ĵ = I and u = τ.
-                let v = allocate_with_gram(&input.b_hat, gram, &SMatrix::identity(), &tau)
-                    .map_err(fail)?;
+                // v = B̂⁺ τ.
+                let v = self.allocator.allocate(&dy.B, &tau).map_err(fail)?;
                 Ok((tau, v, Vec6::zeros(), 0.0, Vec6::zeros()))
             }
         }
@@ -481,11 +552,13 @@ impl ClosedLoop {
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let dy = self.model.evaluate(&q, &qd);
-        let input = self.law_input(t, x, &dy);
+        let task = self.task_input(t, x, &dy);
+        let j_hat = self.uncertainty.jacobian_estimate(&dy.J);
         if diagnostics {
-            Self::check_jacobian(t, x, &input.j_hat)?;
+            Self::check_jacobian(t, x, &j_hat)?;
         }
-        let (mut u, mut v_cmd, s, w_bound, z_dot) = self.control(t, x, &dy, &input, bound_rate)?;
+        let (mut u, mut v_cmd, s, w_bound, z_dot) =
+            self.control(t, x, &dy, &task, &j_hat, bound_rate)?;
         if let Some(h) = held {
             u = h.u;
             v_cmd = h.v_cmd;
@@ -511,9 +584,9 @@ impl ClosedLoop {
         }
         Ok(Core {
             x_dot,
-            e: input.e,
-            e_dot: input.e_dot,
-            alpha: input.alpha,
+            e: task.e,
+            e_dot: task.e_dot,
+            alpha: task.alpha,
             s,
             w_bound,
             u,
@@ -521,14 +594,24 @@ impl ClosedLoop {
             v_applied,
             p: dy.p,
             wrench_mismatch: if diagnostics {
-                (dy.B * (v_applied - v_cmd)).norm()
+                dy.B.mul(&(v_applied - v_cmd)).norm()
             } else {
                 0.0
             },
             cusp: match (pass, &self.controller) {
                 (Pass::ObserveWithCusp, Controller::Tsm(law)) => {
                     let z_dot: Vec6 = x_dot.fixed_rows::<6>(12).into();
-                    self.cusp(law, t, &dy, &input, &s, &v_cmd, &z_dot, held.is_some())
+                    self.cusp(
+                        law,
+                        t,
+                        &dy,
+                        &task,
+                        &j_hat,
+                        &s,
+                        &v_cmd,
+                        &z_dot,
+                        held.is_some(),
+                    )
                 }
                 _ => None,
             },
@@ -647,14 +730,15 @@ impl ClosedLoop {
         law: &Tsm<6>,
         t: f64,
         dy: &Dynamics,
-        input: &LawInput<6, 11>,
+        task: &TaskInput<6>,
+        j_hat: &Mat6,
         s: &Vec6,
         v_cmd: &Vec11,
         z_dot: &Vec6,
         held: bool,
     ) -> Option<CuspJacobian> {
         let (_, pd_d, pdd_d) = self.trajectory.eval(t);
-        let (d1, d2) = law.z_rate_slopes(&input.e, &input.e_dot, 1e-15);
+        let (d1, d2) = law.z_rate_slopes(&task.e, &task.e_dot, 1e-15);
         // diag(d) J: scale the rows.
         let z_q = Mat6::from_fn(|r, c| d1[r] * dy.J[(r, c)]);
         let z_qd = Mat6::from_fn(|r, c| d2[r] * dy.J[(r, c)]);
@@ -674,15 +758,16 @@ impl ClosedLoop {
             return Some(jac);
         }
         let n = r / r_norm;
-        let gram = input.b_hat_gram.as_ref().expect("law_input supplies B̂B̂ᵀ");
-        let mut dv =
-            allocate_with_gram(&input.b_hat, gram, &input.j_hat, &law.task_control_rate(s)).ok()?;
+        let mut dv = self
+            .allocator
+            .allocate(&dy.B, &j_hat.tr_mul(&law.task_control_rate(s)))
+            .ok()?;
         if self.thrusters == ThrusterMode::ClipAndDouble {
             for i in 0..8 {
                 dv[i] *= if v_cmd[i] < 0.0 { 0.0 } else { 2.0 };
             }
         }
-        jac.qdd_w = spacemanip_model::math::cholesky_solve(&dy.M, &(dy.B * dv))?;
+        jac.qdd_w = spacemanip_model::math::cholesky_solve(&dy.M, &dy.B.mul(&dv))?;
         jac.w_q = z_q.tr_mul(&n);
         jac.w_qd = z_qd.tr_mul(&n);
         jac.w_t = n.dot(&z_t);
@@ -866,26 +951,46 @@ mod tests {
     }
 
     #[test]
-    fn gram_parts_match_the_product() {
+    fn structured_allocation_matches_the_pseudo_inverse() {
         use rand::SeedableRng;
         let model = Model::new(spacemanip_model::Params::default()).unwrap();
-        let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(7));
-        let parts = GramParts::new(&model, &unc);
-        for &theta in &[0.0, 0.3, -1.7, 2.9, 12.0] {
-            let mut q = Vec6::zeros();
-            q[2] = theta;
-            let b_hat = unc.control_matrix_estimate(&model.control_matrix(&q));
-            let want = spacemanip_control::gram(&b_hat);
-            let got = parts.at(theta.sin_cos());
-            for i in 0..6 {
-                for j in 0..=i {
-                    assert!(
-                        (got[(i, j)] - want[(i, j)]).abs() < 1e-13,
-                        "θ = {theta}: ({i}, {j})"
-                    );
-                }
+        let y = Vec6::from_fn(|i, _| (i as f64 * 0.9).sin() + 0.3);
+        for seed in [7, 8, 9] {
+            let unc = Uncertainty::draw(0.3, &mut rand_pcg::Pcg64Mcg::seed_from_u64(seed));
+            let alloc = Allocator::new(&model, &unc);
+            for &theta in &[0.0, 0.3, -1.7, 2.9, 12.0] {
+                let q = Vec6::new(0.0, 0.0, theta, 0.0, 0.0, 0.0);
+                let b = model.evaluate(&q, &Vec6::zeros()).B;
+                let b_hat = unc.control_matrix_estimate(&b.matrix());
+                let want = spacemanip_control::allocate(&b_hat, &Mat6::identity(), &y).unwrap();
+                let got = alloc.allocate(&b, &y).unwrap();
+                assert!(
+                    (got - want).amax() < 1e-12 * want.amax(),
+                    "seed {seed}, θ = {theta}: {got} vs {want}"
+                );
             }
         }
+        // B̂ rank deficient at every attitude (a row of zeros in the constant block R)...
+        let b0 = model.control_matrix(&Vec6::zeros());
+        let mut unc = Uncertainty::<6, 11>::zero();
+        unc.db.set_row(4, &(-b0.row(4)));
+        let b = model.evaluate(&Vec6::zeros(), &Vec6::zeros()).B;
+        assert!(matches!(
+            Allocator::new(&model, &unc).allocate(&b, &y),
+            Err(ControlError::RankDeficient { .. })
+        ));
+        // ...or only at θ = 0 (the force rows equal there): the Schur complement's pivot.
+        let mut unc = Uncertainty::<6, 11>::zero();
+        unc.db.set_row(1, &(b0.row(0) - b0.row(1)));
+        let alloc = Allocator::new(&model, &unc);
+        assert!(matches!(
+            alloc.allocate(&b, &y),
+            Err(ControlError::RankDeficient { .. })
+        ));
+        let b1 = model
+            .evaluate(&Vec6::new(0.0, 0.0, 0.5, 0.0, 0.0, 0.0), &Vec6::zeros())
+            .B;
+        assert!(alloc.allocate(&b1, &y).is_ok());
     }
 
     #[test]

@@ -146,7 +146,7 @@ impl HypothesisSample {
         let minv_jhat_t = chol.solve(&j_hat.transpose());
         let lambda_min = lambda_min_sym(&(j_hat * minv_jhat_t));
         let b1_term = lambda_min_sym(&((J - j_hat) * minv_jhat_t)).abs();
-        let minv_db = chol.solve(&(dy.B - input.b_hat));
+        let minv_db = chol.solve(&(dy.B.matrix() - input.b_hat));
         let b2_term = lambda_min_sym(&(J * minv_db * b_pinv * j_hat.transpose())).abs();
 
         // (13): R = J̇q̇ + J M⁻¹ (d − C q̇) − p̈_d + ż.
@@ -163,8 +163,8 @@ impl HypothesisSample {
         let u = law.task_control(&s, w_bound);
         let v_cmd = b_pinv * (j_hat.transpose() * u);
         let v_applied = cl.thrusters.apply(&v_cmd);
-        let input_norm = (J * chol.solve(&(dy.B * v_cmd))).norm();
-        let post_processing_norm = (J * chol.solve(&(dy.B * (v_applied - v_cmd)))).norm();
+        let input_norm = (J * chol.solve(&dy.B.mul(&v_cmd))).norm();
+        let post_processing_norm = (J * chol.solve(&dy.B.mul(&(v_applied - v_cmd)))).norm();
         Ok(Self {
             t,
             lambda_min,

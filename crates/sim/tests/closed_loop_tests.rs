@@ -18,12 +18,12 @@ fn allocation_reproduces_the_wrench_with_exact_b() {
         let q = Vec6::new(0.1, -0.2, theta, -0.458, 2.19, -0.161);
         let dy = model.evaluate(&q, &Vec6::zeros());
         let u = Vec6::new(0.3, -1.0, 0.2, 0.05, 0.4, -0.1);
-        let v = allocate(&dy.B, &dy.J, &u).unwrap();
+        let v = allocate(&dy.B.matrix(), &dy.J, &u).unwrap();
         let want = dy.J.tr_mul(&u);
         assert!(
-            (dy.B * v - want).amax() < 1e-12,
+            (dy.B.mul(&v) - want).amax() < 1e-12,
             "{}",
-            (dy.B * v - want).amax()
+            (dy.B.mul(&v) - want).amax()
         );
     }
 }
@@ -36,7 +36,7 @@ fn clip_and_double_keeps_the_net_wrench_for_nominal_b() {
     let q = Vec6::new(0.0, 0.0, 0.4, -0.458, 2.19, -0.161);
     let dy = model.evaluate(&q, &Vec6::zeros());
     let u = Vec6::new(0.8, -0.3, 0.1, 0.2, -0.5, 0.3);
-    let v = allocate(&dy.B, &dy.J, &u).unwrap();
+    let v = allocate(&dy.B.matrix(), &dy.J, &u).unwrap();
     for (i, j) in THRUSTER_PAIRS {
         assert!(
             (v[i] + v[j]).abs() < 1e-12,
@@ -47,7 +47,7 @@ fn clip_and_double_keeps_the_net_wrench_for_nominal_b() {
     }
     let applied = ThrusterMode::ClipAndDouble.apply(&v);
     assert!(applied.iter().take(8).all(|&f| f >= 0.0));
-    assert!((dy.B * (applied - v)).amax() < 1e-12);
+    assert!(dy.B.mul(&(applied - v)).amax() < 1e-12);
 }
 
 /// With ΔB ≠ 0 the post-processing is only approximate: the mismatch is measured.

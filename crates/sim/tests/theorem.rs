@@ -152,7 +152,7 @@ fn structured_b_hat(
         return *b_hat0;
     }
     let Minv = dy.M.try_inverse().unwrap();
-    let g = dy.J * Minv * dy.B * pseudo_inverse(b_hat0).unwrap();
+    let g = dy.J * Minv * dy.B.matrix() * pseudo_inverse(b_hat0).unwrap();
     let (_, v) = min_eig_sym(&(g * j_hat.transpose()));
     let beta = tau * v.dot(&(g * j_hat.transpose() * v));
     // g y = v and Ĵ z = v, so J M⁻¹ B B̂₀⁺ (β y zᵀ) Ĵᵀ = β v vᵀ.
@@ -181,10 +181,10 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     );
     let J = dy.J;
     let j_hat = J + random.dj;
-    let b_hat = structured_b_hat(&dy, &j_hat, &(dy.B + random.db), case.tau);
+    let b_hat = structured_b_hat(&dy, &j_hat, &(dy.B.matrix() + random.db), case.tau);
     let unc = Uncertainty {
         dj: random.dj,
-        db: b_hat - dy.B,
+        db: b_hat - dy.B.matrix(),
     };
 
     // Hypotheses (7)–(8) with the true M, computed here independently of the hypotheses
@@ -195,7 +195,7 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     let b1_term = min_eig_sym(&((J - j_hat) * Minv * j_hat.transpose()))
         .0
         .abs();
-    let b2_term = min_eig_sym(&(J * Minv * (dy.B - b_hat) * b_pinv * j_hat.transpose()))
+    let b2_term = min_eig_sym(&(J * Minv * (dy.B.matrix() - b_hat) * b_pinv * j_hat.transpose()))
         .0
         .abs();
     let (a, b1, b2) = (
@@ -250,7 +250,7 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     let law = Tsm::new(gains).unwrap();
 
     // The direction of s.
-    let input_matrix = J * Minv * dy.B * b_pinv * j_hat.transpose();
+    let input_matrix = J * Minv * dy.B.matrix() * b_pinv * j_hat.transpose();
     let raw = case.dir / case.dir.norm().max(1e-300);
     let s_hat = if case.aim {
         let (_, weakest) = min_eig_sym(&input_matrix);
