@@ -122,7 +122,12 @@ impl Default for Gains {
 /// Element-wise sign-preserving power `sig(x)^a = sign(x) |x|^a` (SPEC: required, since
 /// `α2 = 3/4` has an even denominator). `sig(0)^a = 0`.
 pub fn sig<const N: usize>(x: &SVector<f64, N>, a: f64) -> SVector<f64, N> {
-    x.map(|xi| sig_scalar(xi, a))
+    let p = Power::of(a);
+    let mut out = [0.0; N];
+    for i in 0..N {
+        out[i] = p.sig(x[i]);
+    }
+    SVector::from(out)
 }
 
 /// How close (absolute) an exponent must be to `3/4` or `3/5` to be taken as that fraction:
@@ -130,35 +135,62 @@ pub fn sig<const N: usize>(x: &SVector<f64, N>, a: f64) -> SVector<f64, N> {
 /// `α1 = 0.6`) and of the decimal `0.6` itself.
 const EXPONENT_ULPS: f64 = 4.0 * f64::EPSILON;
 
-/// Scalar `sig(x)^a`. The paper's exponents take fast paths, exact to a few ulp and
-/// several times cheaper than `powf`: `3/4` (its `α2`) through two square roots, `3/5` (its
-/// `α1`) through [`pow_3_5`]; an `a` within [`EXPONENT_ULPS`] of either is that fraction.
-#[inline]
-fn sig_scalar(x: f64, a: f64) -> f64 {
-    if x == 0.0 {
-        return 0.0;
+/// An exponent of `sig(·)^a`, classified once. The paper's exponents take fast paths, exact
+/// to a few ulp and several times cheaper than `powf`: `3/4` (its `α2`) through two square
+/// roots, `3/5` (its `α1`) through [`pow_3_5`]; an `a` within [`EXPONENT_ULPS`] of either is
+/// that fraction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Power {
+    ThreeQuarters,
+    ThreeFifths,
+    General(f64),
+}
+
+impl Power {
+    fn of(a: f64) -> Self {
+        if (a - 0.75).abs() <= EXPONENT_ULPS {
+            Self::ThreeQuarters
+        } else if (a - 0.6).abs() <= EXPONENT_ULPS {
+            Self::ThreeFifths
+        } else {
+            Self::General(a)
+        }
     }
-    let m = x.abs();
-    let p = if (a - 0.75).abs() <= EXPONENT_ULPS {
-        let r = m.sqrt();
-        r * r.sqrt()
-    } else if (a - 0.6).abs() <= EXPONENT_ULPS {
-        pow_3_5(m)
-    } else {
-        m.powf(a)
-    };
-    p.copysign(x)
+
+    /// Scalar `sig(x)^a`.
+    #[inline]
+    fn sig(self, x: f64) -> f64 {
+        if x == 0.0 {
+            return 0.0;
+        }
+        let m = x.abs();
+        let p = match self {
+            Self::ThreeQuarters => {
+                let r = m.sqrt();
+                r * r.sqrt()
+            }
+            Self::ThreeFifths => pow_3_5(m),
+            Self::General(a) => m.powf(a),
+        };
+        p.copysign(x)
+    }
+}
+
+/// Scalar `sig(x)^a` (see [`Power`]).
+#[cfg(test)]
+fn sig_scalar(x: f64, a: f64) -> f64 {
+    Power::of(a).sig(x)
 }
 
 /// `x^{3/5}` for finite `x > 0`, within a few ulp of the exact power (note: `x.powf(0.6)`
 /// raises to the double nearest 0.6, which is `3/5 − 2.2e-17`; the two differ by up to
 /// `2.2e-17 |ln x|` relative).
 ///
-/// With `x = 2^e f`, `f ∈ [1, 2)` and `e = 5k + r`: `x^{3/5} = 2^{3k} · 2^{3r/5} · f^{3/5}`.
-/// `f^{3/5}` starts from a degree-4 relative-minimax polynomial (error < 8e-6) and takes two
-/// Newton steps on `y⁵ = f³` (quadratic: error < 1e-19 before rounding); `2^{3r/5}` is a
-/// correctly rounded table and `2^{3k}` is exact. Other inputs (0, subnormals, ∞, NaN) go to
-/// `powf`.
+/// With `x = 2^e f`, `f ∈ [1, 2)` and `e = 5k + r`: `x^{3/5} = 2^{3k} · 2^{3r/5} · f · g²`
+/// with `g = f^{−1/5}`. `g` starts from a degree-4 relative-least-squares polynomial (error
+/// < 2.1e-5) and takes two Newton steps on `g⁻⁵ = f`, `g ← g + g (1 − f g⁵)/5`, which need
+/// no division (quadratic: error < 1e-17 before rounding); `2^{3r/5}` is a correctly rounded
+/// table and `2^{3k}` is exact. Other inputs (0, subnormals, ∞, NaN) go to `powf`.
 #[inline]
 fn pow_3_5(x: f64) -> f64 {
     /// `2^{3r/5}`, r = 0..5, correctly rounded.
@@ -170,25 +202,27 @@ fn pow_3_5(x: f64) -> f64 {
         5.278_031_643_091_577,
     ];
     let bits = x.to_bits();
-    let biased = ((bits >> 52) & 0x7ff) as i64;
+    let biased = (bits >> 52) & 0x7ff;
     if biased == 0 || biased == 0x7ff {
         return x.powf(0.6);
     }
-    let e = biased - 1023;
     let f = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    let (k, r) = (e.div_euclid(5), e.rem_euclid(5) as usize);
-    let mut y = 0.233_901_280_125_369_57
-        + f * (0.992_943_536_968_380_8
-            + f * (-0.296_567_208_847_583_3
-                + f * (0.079_187_078_396_564_12 + f * -0.009_456_803_264_774_246)));
-    let f3 = f * f * f;
+    // e = biased − 1023 = 5k + r: with u = e + 1025 = biased + 2 > 0 (1025 = 5 · 205), an
+    // unsigned division by the constant 5 (a multiplication) gives k + 205 and r.
+    let u = biased + 2;
+    let (k205, r) = (u / 5, (u % 5) as usize);
+    let mut g = 1.379_061_812_530_283
+        + f * (-0.643_397_418_533_276_1
+            + f * (0.362_880_480_280_046_77
+                + f * (-0.112_977_739_037_264_03 + f * 0.014_412_302_621_873_546)));
     for _ in 0..2 {
-        let y2 = y * y;
-        y = 0.8 * y + 0.2 * f3 / (y2 * y2);
+        // In correction form, which rounds better than `g (1.2 − 0.2 f g⁵)` (exact at f = 1).
+        let g2 = g * g;
+        g += 0.2 * g * (1.0 - f * (g2 * g2 * g));
     }
-    // 2^{3k}: |3k| ≤ 3·205, a normal power of two.
-    let scale = f64::from_bits(((3 * k + 1023) as u64) << 52);
-    y * TWO_POW[r] * scale
+    // 2^{3k}, 3k + 1023 = 3 (k + 205) + 408: |3k| ≤ 3·205, a normal power of two.
+    let scale = f64::from_bits((3 * k205 + 408) << 52);
+    f * g * g * TWO_POW[r] * scale
 }
 
 /// What the law needs from the plant at one instant.
@@ -282,6 +316,9 @@ pub struct Tsm<const N: usize> {
     gains: Gains,
     c: f64,
     alpha2: f64,
+    /// `α1`, `α2` classified for `sig`.
+    power1: Power,
+    power2: Power,
 }
 
 impl<const N: usize> Tsm<N> {
@@ -294,6 +331,8 @@ impl<const N: usize> Tsm<N> {
         Ok(Self {
             c: gains.c(),
             alpha2: gains.alpha2(),
+            power1: Power::of(gains.alpha1),
+            power2: Power::of(gains.alpha2()),
             gains,
         })
     }
@@ -323,7 +362,12 @@ impl<const N: usize> Tsm<N> {
 
     /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the integrand of (12).
     pub fn z_rate(&self, e: &SVector<f64, N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
-        sig(e, self.gains.alpha1) * self.gains.omega0 + sig(e_dot, self.alpha2) * self.gains.omega1
+        let (w0, w1) = (self.gains.omega0, self.gains.omega1);
+        let mut out = [0.0; N];
+        for i in 0..N {
+            out[i] = self.power1.sig(e[i]) * w0 + self.power2.sig(e_dot[i]) * w1;
+        }
+        SVector::from(out)
     }
 
     /// The slopes of the integrand: `(∂ż_i/∂e_i, ∂ż_i/∂ė_i) = (ω0 α1 |e_i|^{α1−1},

@@ -243,14 +243,14 @@ impl Model {
             theta + q[3] + q[4],
             theta + q[3] + q[4] + q[5],
         ];
-        let (s0, c0) = theta.sin_cos();
+        let (s0, c0) = math::sin_cos(theta);
         let mount = Vec2::new(
             p.mount[0] * c0 - p.mount[1] * s0,
             p.mount[0] * s0 + p.mount[1] * c0,
         );
         let mut dirs = [Vec2::zeros(); 3];
         for (k, d) in dirs.iter_mut().enumerate() {
-            let (s, c) = angles[k + 1].sin_cos();
+            let (s, c) = math::sin_cos(angles[k + 1]);
             *d = Vec2::new(c, s);
         }
         let mut joints = [mount; 3];
@@ -277,8 +277,10 @@ impl Model {
     /// the centripetal accelerations `−φ̇_k² d_k` of the segments leading to it.
     fn point_bias(&self, g: &Geometry, w: &[f64; 4], r: Vec2, body: usize) -> Vec2 {
         let mut a = -g.mount * (w[0] * w[0]);
-        for k in 0..body - 1 {
-            a -= g.dirs[k] * (self.params.l[k] * w[k + 1] * w[k + 1]);
+        for k in 0..2 {
+            if k + 1 < body {
+                a -= g.dirs[k] * (self.params.l[k] * w[k + 1] * w[k + 1]);
+            }
         }
         a - (r - g.joints[body - 1]) * (w[body] * w[body])
     }
@@ -319,28 +321,39 @@ impl Model {
             let body = k + 1;
             let mk = p.m[k];
             let r = g.coms[k];
-            // Lever arms of the columns 2..=2+body.
+            // Lever arms of the columns 2..=2+body. (Every loop here runs over a full
+            // constant range with the used part selected by index comparisons, so that the
+            // compiler unrolls them and folds the comparisons.)
             let mut arm = [r; 4];
-            for j in 0..body {
-                arm[j + 1] = r - g.joints[j];
+            for j in 0..3 {
+                if j < body {
+                    arm[j + 1] = r - g.joints[j];
+                }
             }
             let bias = self.point_bias(&g, &w, r, body);
             c_qd[0] += mk * bias.x;
             c_qd[1] += mk * bias.y;
-            for i in 0..=body {
+            for i in 0..4 {
+                if i > body {
+                    continue;
+                }
                 let a = arm[i];
                 M[(0, 2 + i)] -= mk * a.y;
                 M[(1, 2 + i)] += mk * a.x;
                 // Angular Jacobian (0, 0, 1, 1.., 0..): adds I_k on the block [2..=2+body]².
-                for l in i..=body {
-                    M[(2 + i, 2 + l)] += mk * a.dot(&arm[l]) + p.i[k];
+                for l in 0..4 {
+                    if i <= l && l <= body {
+                        M[(2 + i, 2 + l)] += mk * a.dot(&arm[l]) + p.i[k];
+                    }
                 }
                 c_qd[2 + i] += mk * cross(a, bias);
             }
         }
-        for r in 1..6 {
-            for c in 0..r {
-                M[(r, c)] = M[(c, r)];
+        for r in 0..6 {
+            for c in 0..6 {
+                if c < r {
+                    M[(r, c)] = M[(c, r)];
+                }
             }
         }
 
@@ -387,7 +400,7 @@ impl Model {
     /// `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0_{3×3}], [0_{3×8}, I3]]` (SPEC).
     pub fn control_matrix(&self, q: &Vec6) -> Mat6x11 {
         ControlMatrix {
-            sin_cos: q[2].sin_cos(),
+            sin_cos: math::sin_cos(q[2]),
             thruster_arm: self.params.thruster_arm,
         }
         .matrix()
@@ -443,7 +456,7 @@ impl Model {
     pub fn points(&self, q: &Vec6) -> Points {
         let g = self.geometry(q);
         let center = Vec2::new(q[0], q[1]);
-        let (s, c) = q[2].sin_cos();
+        let (s, c) = math::sin_cos(q[2]);
         let h = self.params.thruster_arm / std::f64::consts::SQRT_2;
         let body = |x: f64, y: f64| center + Vec2::new(c * x - s * y, s * x + c * y);
         Points {
@@ -505,7 +518,7 @@ impl Model {
 
 /// Rotation of the body-frame thruster wrench into the world frame (the `Tr(θ)` of eq. 25).
 pub fn body_rotation(theta: f64) -> Matrix3<f64> {
-    let (s, c) = theta.sin_cos();
+    let (s, c) = math::sin_cos(theta);
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 

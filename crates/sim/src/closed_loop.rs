@@ -528,7 +528,7 @@ impl ClosedLoop {
     /// The shared part of [`ClosedLoop::evaluate`] and [`ClosedLoop::rhs`]: plant, law,
     /// post-processing and `ẋ`; an observing `pass` adds the health check and the wrench
     /// mismatch (else 0), which only an observer needs, and the cusp Jacobian on request.
-    #[inline]
+    #[inline(always)]
     fn core(
         &self,
         t: f64,

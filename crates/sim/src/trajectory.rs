@@ -54,7 +54,7 @@ impl Trajectory for PaperTrajectory {
         let drift_d = self.speed * (1.0 - ex);
         let drift_dd = self.speed * ex;
         let arg = self.chirp * t * t;
-        let (s, c) = arg.sin_cos();
+        let (s, c) = spacemanip_model::math::sin_cos(arg);
         let y = self.y_e0 + self.amp * s;
         let y_d = self.amp * c * 2.0 * self.chirp * t;
         let y_dd = self.amp * (2.0 * self.chirp * c - 4.0 * self.chirp * self.chirp * t * t * s);
