@@ -1,12 +1,12 @@
 //! The closed loop: plant (1), disturbance (23)–(24), controller (9), (12), (20) and the
 //! thruster post-processing, as one right-hand side `ẋ = f(t, x)` over `x = (q, q̇, z)`.
 
-use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector};
 use spacemanip_control::{
     Error as ControlError, Gains, LawInput, RANK_TOL, TaskInput, Tsm, TsmState, Uncertainty,
 };
 use spacemanip_disturbance::ForceSignal;
-use spacemanip_model::{ControlMatrix, Dynamics, Mat6, Mat6x11, Model, Vec2, Vec6, Vec11};
+use spacemanip_model::{ControlMatrix, Dynamics, Mat6, Model, Vec2, Vec6, Vec11};
 
 use crate::{Error, PaperTrajectory, Trajectory};
 
@@ -191,19 +191,45 @@ impl Pass<'_> {
 /// pivots of this elimination order (those of `R`, then of `S`).
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Allocator {
-    r_inv: Matrix4<f64>,
+    /// `R⁻¹`, row-major (the hot path works on arrays, which the compiler unrolls).
+    r_inv: [[f64; 4]; 4],
     /// `R⁻¹ Pᵀ`, `R⁻¹ Fᵀ`.
-    r_inv_pt: SMatrix<f64, 4, 2>,
-    r_inv_ft: SMatrix<f64, 4, 2>,
-    p: SMatrix<f64, 2, 4>,
-    f: SMatrix<f64, 2, 4>,
-    s_a: Matrix2<f64>,
-    s_b: Matrix2<f64>,
-    s_c: Matrix2<f64>,
+    r_inv_pt: [[f64; 2]; 4],
+    r_inv_ft: [[f64; 2]; 4],
+    p: [[f64; 4]; 2],
+    f: [[f64; 4]; 2],
+    /// `S_a`, `S_c` (symmetric: `(0,0), (1,0), (1,1)`) and `S_b`.
+    s_a: [f64; 3],
+    s_b: [[f64; 2]; 2],
+    s_c: [f64; 3],
     /// Smallest and largest pivot of `R = L D Lᵀ`; `None` if `R` is not positive definite
     /// (then `B̂` is rank deficient at every attitude).
     r_pivots: Option<(f64, f64)>,
-    db: Mat6x11,
+    /// `ΔB`, row-major.
+    db: [[f64; 11]; 6],
+}
+
+/// `A x` for a row-major `A`.
+#[inline(always)]
+fn mat_vec<const R: usize, const C: usize>(a: &[[f64; C]; R], x: &[f64; C]) -> [f64; R] {
+    let mut y = [0.0; R];
+    for i in 0..R {
+        for j in 0..C {
+            y[i] += a[i][j] * x[j];
+        }
+    }
+    y
+}
+
+/// A matrix as row-major arrays.
+fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; C]; R] {
+    let mut a = [[0.0; C]; R];
+    for i in 0..R {
+        for j in 0..C {
+            a[i][j] = m[(i, j)];
+        }
+    }
+    a
 }
 
 impl Allocator {
@@ -226,17 +252,18 @@ impl Allocator {
             None => (Matrix4::zeros(), None),
         };
         let (r_inv_pt, r_inv_ft) = (r_inv * p.transpose(), r_inv * f.transpose());
+        let sym = |m: Matrix2<f64>| [m[(0, 0)], 0.5 * (m[(1, 0)] + m[(0, 1)]), m[(1, 1)]];
         Self {
-            s_a: tl(&s0) - p * r_inv_pt,
-            s_b: tl(&k) - p * r_inv_ft,
-            s_c: tl(&s1) - f * r_inv_ft,
-            r_inv,
-            r_inv_pt,
-            r_inv_ft,
-            p,
-            f,
+            s_a: sym(tl(&s0) - p * r_inv_pt),
+            s_b: rows(&(tl(&k) - p * r_inv_ft)),
+            s_c: sym(tl(&s1) - f * r_inv_ft),
+            r_inv: rows(&r_inv),
+            r_inv_pt: rows(&r_inv_pt),
+            r_inv_ft: rows(&r_inv_ft),
+            p: rows(&p),
+            f: rows(&f),
             r_pivots,
-            db,
+            db: rows(&db),
         }
     }
 
@@ -245,6 +272,7 @@ impl Allocator {
     /// # Errors
     /// [`ControlError::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its pivots span
     /// more than [`RANK_TOL`].
+    #[inline]
     fn allocate(&self, b: &ControlMatrix, y: &Vec6) -> Result<Vec11, ControlError> {
         let deficient = |ratio| ControlError::RankDeficient {
             ratio,
@@ -254,15 +282,24 @@ impl Allocator {
             return Err(deficient(0.0));
         };
         let (sn, cs) = b.sin_cos;
-        let rot = Matrix2::new(cs, -sn, sn, cs);
-        let y1 = Vector2::new(y[0], y[1]);
-        let w = self.r_inv * Vector4::new(y[2], y[3], y[4], y[5]);
-        let r1 = y1 - (rot * (self.p * w) + self.f * w);
-        let rsb = rot * self.s_b;
-        let s = rot * self.s_a * rot.transpose() + rsb + rsb.transpose() + self.s_c;
+        // w = R⁻¹ y₂; r₁ = y₁ − G₁₂ w, G₁₂ w = Rot (P w) + F w.
+        let w = mat_vec(&self.r_inv, &[y[2], y[3], y[4], y[5]]);
+        let (pw, fw) = (mat_vec(&self.p, &w), mat_vec(&self.f, &w));
+        let r1 = [
+            y[0] - (cs * pw[0] - sn * pw[1] + fw[0]),
+            y[1] - (sn * pw[0] + cs * pw[1] + fw[1]),
+        ];
+        // S = Rot S_a Rotᵀ + Rot S_b + (Rot S_b)ᵀ + S_c, written out (S_a, S_c symmetric).
+        let [a, ab, ad] = self.s_a;
+        let [[p, q], [r, t]] = self.s_b;
+        let (cc, ss, cs2) = (cs * cs, sn * sn, cs * sn);
+        let s00 = cc * a - 2.0 * cs2 * ab + ss * ad + 2.0 * (cs * p - sn * r) + self.s_c[0];
+        let s10 =
+            cs2 * (a - ad) + (cc - ss) * ab + (sn * p + cs * r) + (cs * q - sn * t) + self.s_c[1];
+        let s11 = ss * a + 2.0 * cs2 * ab + cc * ad + 2.0 * (sn * q + cs * t) + self.s_c[2];
         // S = L D Lᵀ, 2×2.
-        let (d0, l) = (s[(0, 0)], s[(1, 0)] / s[(0, 0)]);
-        let d1 = s[(1, 1)] - l * s[(1, 0)];
+        let (d0, l) = (s00, s10 / s00);
+        let d1 = s11 - l * s10;
         if !(d0 > 0.0 && d1 > 0.0) {
             return Err(deficient(0.0));
         }
@@ -271,10 +308,26 @@ impl Allocator {
             return Err(deficient(ratio));
         }
         let x1_1 = (r1[1] - l * r1[0]) / d1;
-        let x1 = Vector2::new(r1[0] / d0 - l * x1_1, x1_1);
-        let x2 = w - self.r_inv_pt * (rot.transpose() * x1) - self.r_inv_ft * x1;
-        let x = Vec6::new(x1[0], x1[1], x2[0], x2[1], x2[2], x2[3]);
-        Ok(b.tr_mul(&x) + self.db.tr_mul(&x))
+        let x1 = [r1[0] / d0 - l * x1_1, x1_1];
+        // x₂ = w − R⁻¹ G₁₂ᵀ x₁ = w − (R⁻¹Pᵀ)(Rotᵀ x₁) − (R⁻¹Fᵀ) x₁.
+        let rx1 = [cs * x1[0] + sn * x1[1], cs * x1[1] - sn * x1[0]];
+        let (a2, b2) = (mat_vec(&self.r_inv_pt, &rx1), mat_vec(&self.r_inv_ft, &x1));
+        let x = [
+            x1[0],
+            x1[1],
+            w[0] - a2[0] - b2[0],
+            w[1] - a2[1] - b2[1],
+            w[2] - a2[2] - b2[2],
+            w[3] - a2[3] - b2[3],
+        ];
+        // B̂ᵀ x = B(θ)ᵀ x + ΔBᵀ x.
+        let mut v: [f64; 11] = b.tr_mul(&Vec6::from(x)).into();
+        for (r, row) in self.db.iter().enumerate() {
+            for c in 0..11 {
+                v[c] += row[c] * x[r];
+            }
+        }
+        Ok(Vec11::from(v))
     }
 }
 
