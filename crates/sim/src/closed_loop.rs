@@ -10,6 +10,9 @@ use spacemanip_model::{ControlMatrix, Dynamics, Mat6, Model, Vec2, Vec6, Vec11};
 
 use crate::{Error, PaperTrajectory, Trajectory};
 
+/// A sample `(p_d, ṗ_d, p̈_d)` of the desired trajectory ([`Trajectory::eval`]).
+pub(crate) type Reference = (Vec6, Vec6, Vec6);
+
 /// Dimension of the closed-loop state `x = (q, q̇, z)`: 6 + 6 + 6.
 pub const STATE_DIM: usize = 18;
 /// The closed-loop state `x = (q, q̇, z)`: coordinates `[m, rad]`, rates, and the TSM
@@ -489,7 +492,7 @@ impl ClosedLoop {
     /// The law input at `(t, x)` given the plant's `dynamics` there (the loop itself
     /// allocates with its [`Allocator`] and uses only the task-space part, [`TaskInput`]).
     pub fn law_input(&self, t: f64, x: &State, dy: &Dynamics) -> LawInput<6, 11> {
-        let task = self.task_input(t, x, dy);
+        let task = self.task_input(x, dy, &self.trajectory.eval(t));
         LawInput {
             e: task.e,
             e_dot: task.e_dot,
@@ -502,10 +505,11 @@ impl ClosedLoop {
         }
     }
 
-    /// The task-space part of the law input at `(t, x)`.
-    fn task_input(&self, t: f64, x: &State, dy: &Dynamics) -> TaskInput<6> {
+    /// The task-space part of the law input at `x`, with the desired trajectory's sample
+    /// `reference = (p_d, ṗ_d, p̈_d)` at that time.
+    fn task_input(&self, x: &State, dy: &Dynamics, reference: &Reference) -> TaskInput<6> {
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
-        let (p_d, pd_d, pdd_d) = self.trajectory.eval(t);
+        let &(p_d, pd_d, pdd_d) = reference;
         TaskInput {
             e: dy.p - p_d,
             e_dot: dy.J * qd - pd_d,
@@ -585,6 +589,7 @@ impl ClosedLoop {
     fn core(
         &self,
         t: f64,
+        reference: &Reference,
         x: &State,
         force: [f64; 2],
         held: Option<&Held>,
@@ -605,7 +610,7 @@ impl ClosedLoop {
         let q: Vec6 = x.fixed_rows::<6>(0).into();
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let dy = self.model.evaluate(&q, &qd);
-        let task = self.task_input(t, x, &dy);
+        let task = self.task_input(x, &dy, reference);
         let j_hat = self.uncertainty.jacobian_estimate(&dy.J);
         if diagnostics {
             Self::check_jacobian(t, x, &j_hat)?;
@@ -685,7 +690,21 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<Eval, Error> {
-        let c = self.core(t, x, force, held, Pass::Observe)?;
+        self.evaluate_at(t, &self.trajectory.eval(t), x, force, held)
+    }
+
+    /// [`ClosedLoop::evaluate`] with the desired trajectory's sample at `t` given: an
+    /// integrator whose stages share times (RK4's two midpoint stages, and its last stage with
+    /// the next step's first) evaluates it once per time.
+    pub(crate) fn evaluate_at(
+        &self,
+        t: f64,
+        reference: &Reference,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<Eval, Error> {
+        let c = self.core(t, reference, x, force, held, Pass::Observe)?;
         Ok(Self::eval_from(t, x, force, &c))
     }
 
@@ -719,7 +738,8 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<(Eval, Option<CuspJacobian>), Error> {
-        let c = self.core(t, x, force, held, Pass::ObserveWithCusp)?;
+        let reference = self.trajectory.eval(t);
+        let c = self.core(t, &reference, x, force, held, Pass::ObserveWithCusp)?;
         Ok((Self::eval_from(t, x, force, &c), c.cusp))
     }
 
@@ -754,7 +774,21 @@ impl ClosedLoop {
         force: [f64; 2],
         held: Option<&Held>,
     ) -> Result<State, Error> {
-        self.core(t, x, force, held, Pass::Rhs).map(|c| c.x_dot)
+        self.rhs_at(t, &self.trajectory.eval(t), x, force, held)
+    }
+
+    /// [`ClosedLoop::rhs`] with the desired trajectory's sample at `t` given (see
+    /// [`ClosedLoop::evaluate_at`]).
+    pub(crate) fn rhs_at(
+        &self,
+        t: f64,
+        reference: &Reference,
+        x: &State,
+        force: [f64; 2],
+        held: Option<&Held>,
+    ) -> Result<State, Error> {
+        self.core(t, reference, x, force, held, Pass::Rhs)
+            .map(|c| c.x_dot)
     }
 
     /// [`ClosedLoop::rhs`] with the `ż` inside the bound `W` (14) held at `z_dot` (the TSM
@@ -772,7 +806,8 @@ impl ClosedLoop {
         held: Option<&Held>,
         z_dot: &Vec6,
     ) -> Result<State, Error> {
-        self.core(t, x, force, held, Pass::FixedBoundRate(z_dot))
+        let reference = self.trajectory.eval(t);
+        self.core(t, &reference, x, force, held, Pass::FixedBoundRate(z_dot))
             .map(|c| c.x_dot)
     }
 

@@ -25,6 +25,7 @@ use std::ops::ControlFlow;
 use nalgebra::{SMatrix, SVector};
 
 use crate::Error;
+use crate::Trajectory;
 use crate::closed_loop::{ClosedLoop, CuspJacobian, Eval, Held, STATE_DIM, State};
 
 type Jac = SMatrix<f64, STATE_DIM, STATE_DIM>;
@@ -460,6 +461,8 @@ fn rk4(
     let mut held: Option<Held> = None;
     let mut next_hold = 0.0;
     let mut next_guard = 0.0;
+    // The trajectory at a step's end is the next step's start: sampled once.
+    let mut reference = cl.trajectory.eval(0.0);
     for k in 0..n {
         let t = k as f64 * dt;
         let t1 = ((k + 1) as f64 * dt).min(t_end);
@@ -474,7 +477,7 @@ fn rk4(
             next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
         }
         let hd = held.as_ref();
-        let ev = cl.evaluate(t, &x, f_at(t), hd)?;
+        let ev = cl.evaluate_at(t, &reference, &x, f_at(t), hd)?;
         stats.rhs_evaluations += 4;
         if t >= next_guard {
             guard_check(cl, &ev, dt, hd, &options.guard, stats)?;
@@ -482,11 +485,15 @@ fn rk4(
         }
         observe(observer, &ev)?;
         let k1 = ev.x_dot;
-        let k2 = cl.rhs(t + 0.5 * h, &(x + k1 * (0.5 * h)), f_at(t + 0.5 * h), hd)?;
-        let k3 = cl.rhs(t + 0.5 * h, &(x + k2 * (0.5 * h)), f_at(t + 0.5 * h), hd)?;
+        let (t_mid, f_mid) = (t + 0.5 * h, f_at(t + 0.5 * h));
+        let mid = cl.trajectory.eval(t_mid);
+        let k2 = cl.rhs_at(t_mid, &mid, &(x + k1 * (0.5 * h)), f_mid, hd)?;
+        let k3 = cl.rhs_at(t_mid, &mid, &(x + k2 * (0.5 * h)), f_mid, hd)?;
+        reference = cl.trajectory.eval(t1);
         // The last stage sits on t1: with a steady force it uses the cell's value.
-        let k4 = cl.rhs(
+        let k4 = cl.rhs_at(
             t1,
+            &reference,
             &(x + k3 * h),
             steady.unwrap_or_else(|| cl.force.at(t1)),
             hd,

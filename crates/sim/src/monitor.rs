@@ -131,8 +131,13 @@ impl Monitor {
             .filter(|(t, _)| *t >= half)
             .map(|(_, r)| *r)
             .collect();
-        late.sort_by(f64::total_cmp);
-        s.chatter.s_over_eps_median = late.get(late.len() / 2).copied().unwrap_or(0.0);
+        // The median by selection, O(n): a fixed-step run keeps millions of samples.
+        let mid = late.len() / 2;
+        s.chatter.s_over_eps_median = if late.is_empty() {
+            0.0
+        } else {
+            *late.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
         s.chatter.flagged = s.chatter.sign_flip_fraction > 0.2 || s.chatter.s_over_eps_median > 0.1;
         s
     }
