@@ -525,6 +525,7 @@ impl ClosedLoop {
 
     /// The task-space control `u`, the commanded `v`, `s`, `W` and `ż` for the configured
     /// controller.
+    #[inline(always)]
     fn control(
         &self,
         t: f64,
