@@ -379,9 +379,47 @@ pub struct ClosedLoop {
     pub e_dot0: Vec6,
 }
 
-/// `det A` by Gaussian elimination with partial pivoting on an array (the hot path's
-/// per-step health check; nalgebra's general LU object costs several times more).
+/// `det A` by Gaussian elimination on an array (the hot path's per-step health check;
+/// nalgebra's general LU object costs several times more).
+///
+/// First without row exchanges, accepted if every pivot is at least a tenth of the largest
+/// entry below it in its column (threshold pivoting with `u = 0.1`: the growth per step is
+/// bounded by `1 + 1/u`, ample for a singularity test); otherwise, and for a zero or
+/// non-finite pivot, with partial pivoting ([`determinant_pivoted`]).
 fn determinant(a: &Mat6) -> f64 {
+    let mut m = rows(a);
+    let mut det = 1.0;
+    for k in 0..6 {
+        let pivot_row = m[k];
+        let pivot = pivot_row[k];
+        let mut below = 0.0f64;
+        for (i, row) in m.iter().enumerate() {
+            if i > k {
+                below = below.max(row[k].abs());
+            }
+        }
+        // False for a zero or NaN pivot.
+        if !(pivot.abs() >= 0.1 * below && pivot != 0.0) {
+            return determinant_pivoted(a);
+        }
+        det *= pivot;
+        let inv = 1.0 / pivot;
+        for (i, row) in m.iter_mut().enumerate() {
+            if i > k {
+                // Whole rows (constant length, vectorised): the columns up to `k` are never
+                // read again.
+                let f = row[k] * inv;
+                for c in 0..6 {
+                    row[c] -= f * pivot_row[c];
+                }
+            }
+        }
+    }
+    det
+}
+
+/// `det A` by Gaussian elimination with partial pivoting.
+fn determinant_pivoted(a: &Mat6) -> f64 {
     let mut m = [[0.0; 6]; 6];
     for (r, row) in m.iter_mut().enumerate() {
         for (c, v) in row.iter_mut().enumerate() {
@@ -919,6 +957,16 @@ mod tests {
     fn determinant_matches_nalgebra() {
         let a = Mat6::from_fn(|r, c| (((r * 6 + c) * (r + 2 * c + 1)) as f64 * 0.37).sin());
         assert!((determinant(&a) - a.determinant()).abs() < 1e-13 * a.determinant().abs());
+        assert!((determinant_pivoted(&a) - a.determinant()).abs() < 1e-13 * a.determinant().abs());
+        // Diagonally dominant (no exchange: the first path), and with a zero leading pivot
+        // (the second), and with a NaN.
+        let d = a + Mat6::identity() * 10.0;
+        assert!((determinant(&d) - d.determinant()).abs() < 1e-13 * d.determinant().abs());
+        let mut z = d;
+        z[(0, 0)] = 0.0;
+        assert!((determinant(&z) - z.determinant()).abs() < 1e-13 * z.determinant().abs());
+        z[(2, 3)] = f64::NAN;
+        assert!(determinant(&z).is_nan());
         let mut singular = a;
         let r0 = singular.row(0).into_owned();
         singular.set_row(3, &(r0 * 2.0));
