@@ -194,13 +194,15 @@ impl Pass<'_> {
 /// pivots of this elimination order (those of `R`, then of `S`).
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Allocator {
-    /// `R⁻¹`, row-major (the hot path works on arrays, which the compiler unrolls).
+    /// `R⁻¹`, by columns (the hot path works on arrays, which the compiler unrolls and
+    /// vectorises: a product is a sum of scaled columns).
     r_inv: [[f64; 4]; 4],
-    /// `R⁻¹ Pᵀ`, `R⁻¹ Fᵀ`.
-    r_inv_pt: [[f64; 2]; 4],
-    r_inv_ft: [[f64; 2]; 4],
-    p: [[f64; 4]; 2],
-    f: [[f64; 4]; 2],
+    /// `R⁻¹ Pᵀ`, `R⁻¹ Fᵀ`, by columns.
+    r_inv_pt: [[f64; 4]; 2],
+    r_inv_ft: [[f64; 4]; 2],
+    /// `P`, `F`, by columns.
+    p: [[f64; 2]; 4],
+    f: [[f64; 2]; 4],
     /// `S_a`, `S_c` (symmetric: `(0,0), (1,0), (1,1)`) and `S_b`.
     s_a: [f64; 3],
     s_b: [[f64; 2]; 2],
@@ -212,16 +214,27 @@ pub(crate) struct Allocator {
     db: [[f64; 11]; 6],
 }
 
-/// `A x` for a row-major `A`.
+/// `A x` for an `A` stored by columns: `Σ_j x_j a_j`.
 #[inline(always)]
-fn mat_vec<const R: usize, const C: usize>(a: &[[f64; C]; R], x: &[f64; C]) -> [f64; R] {
+fn mat_vec<const R: usize, const C: usize>(columns: &[[f64; R]; C], x: &[f64; C]) -> [f64; R] {
     let mut y = [0.0; R];
-    for i in 0..R {
-        for j in 0..C {
-            y[i] += a[i][j] * x[j];
+    for (column, &xj) in columns.iter().zip(x) {
+        for i in 0..R {
+            y[i] += column[i] * xj;
         }
     }
     y
+}
+
+/// A matrix as arrays of its columns.
+fn columns<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; R]; C] {
+    let mut a = [[0.0; R]; C];
+    for j in 0..C {
+        for i in 0..R {
+            a[j][i] = m[(i, j)];
+        }
+    }
+    a
 }
 
 /// A matrix as row-major arrays.
@@ -260,11 +273,11 @@ impl Allocator {
             s_a: sym(tl(&s0) - p * r_inv_pt),
             s_b: rows(&(tl(&k) - p * r_inv_ft)),
             s_c: sym(tl(&s1) - f * r_inv_ft),
-            r_inv: rows(&r_inv),
-            r_inv_pt: rows(&r_inv_pt),
-            r_inv_ft: rows(&r_inv_ft),
-            p: rows(&p),
-            f: rows(&f),
+            r_inv: columns(&r_inv),
+            r_inv_pt: columns(&r_inv_pt),
+            r_inv_ft: columns(&r_inv_ft),
+            p: columns(&p),
+            f: columns(&f),
             r_pivots,
             db: rows(&db),
         }
