@@ -28,6 +28,66 @@ fn allocation_reproduces_the_wrench_with_exact_b() {
     }
 }
 
+/// The loop's own path (the law's task-space part, the structured allocation, the
+/// Jacobian-free `B v`) against the control crate's general one on the same input
+/// (`Tsm::evaluate` on `ClosedLoop::law_input`: a dense 6×6 factorisation of `B̂B̂ᵀ`), and
+/// `rhs` against `evaluate` bit for bit, for the TSM law and the baselines.
+#[test]
+fn the_loop_agrees_with_the_general_law_and_rhs_with_evaluate() {
+    use rand::SeedableRng;
+    let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(11));
+    let (cl, mut x) = paper_loop(unc);
+    for (i, dx) in [0.02, -0.03, 0.05, 0.04, -0.02, 0.03].iter().enumerate() {
+        x[i] += dx;
+        x[i + 6] = 0.1 * dx;
+        x[i + 12] = -0.5 * dx;
+    }
+    let (t, f) = (0.7, [0.3, 0.5]);
+    let ev = cl.evaluate(t, &x, f, None).unwrap();
+    let Controller::Tsm(law) = cl.controller else {
+        panic!("the paper's loop runs the TSM law")
+    };
+    let q: Vec6 = x.fixed_rows::<6>(0).into();
+    let qd: Vec6 = x.fixed_rows::<6>(6).into();
+    let dy = cl.model().evaluate(&q, &qd);
+    let state = spacemanip_control::TsmState {
+        z: x.fixed_rows::<6>(12).into(),
+        e_dot0: cl.e_dot0,
+    };
+    let general = law.evaluate(&state, &cl.law_input(t, &x, &dy)).unwrap();
+    assert!(
+        (ev.v_cmd - general.v).amax() < 1e-12 * general.v.amax(),
+        "{} vs {}",
+        ev.v_cmd,
+        general.v
+    );
+    assert_eq!(
+        (ev.s, ev.u, ev.w_bound),
+        (general.s, general.u, general.w_bound)
+    );
+    for controller in [
+        cl.controller,
+        Controller::TransposePd {
+            kp: 400.0,
+            kd: 40.0,
+        },
+        Controller::ComputedTorque {
+            kp: 100.0,
+            kd: 20.0,
+        },
+    ] {
+        let mut c = cl.clone();
+        c.controller = controller;
+        let ev = c.evaluate(t, &x, f, None).unwrap();
+        assert_eq!(
+            c.rhs(t, &x, f, None).unwrap(),
+            ev.x_dot,
+            "{}",
+            controller.name()
+        );
+    }
+}
+
 /// For the nominal B, the pseudo-inverse gives each opposite thruster pair (+f/2, −f/2),
 /// so clip-and-double applies the same net wrench with push-only thrusters.
 #[test]
