@@ -433,12 +433,7 @@ fn determinant(a: &Mat6) -> f64 {
 
 /// `det A` by Gaussian elimination with partial pivoting.
 fn determinant_pivoted(a: &Mat6) -> f64 {
-    let mut m = [[0.0; 6]; 6];
-    for (r, row) in m.iter_mut().enumerate() {
-        for (c, v) in row.iter_mut().enumerate() {
-            *v = a[(r, c)];
-        }
-    }
+    let mut m = rows(a);
     let mut det = 1.0;
     for k in 0..6 {
         let p = (k..6)
@@ -713,7 +708,7 @@ impl ClosedLoop {
                     let z_dot: Vec6 = x_dot.fixed_rows::<6>(12).into();
                     self.cusp(
                         law,
-                        t,
+                        reference,
                         &dy,
                         &task,
                         &j_hat,
@@ -868,7 +863,7 @@ impl ClosedLoop {
     fn cusp(
         &self,
         law: &Tsm<6>,
-        t: f64,
+        reference: &Reference,
         dy: &Dynamics,
         task: &TaskInput<6>,
         j_hat: &Mat6,
@@ -877,7 +872,7 @@ impl ClosedLoop {
         z_dot: &Vec6,
         held: bool,
     ) -> Option<CuspJacobian> {
-        let (_, pd_d, pdd_d) = self.trajectory.eval(t);
+        let &(_, pd_d, pdd_d) = reference;
         let (d1, d2) = law.z_rate_slopes(&task.e, &task.e_dot, 1e-15);
         // diag(d) J: scale the rows.
         let z_q = Mat6::from_fn(|r, c| d1[r] * dy.J[(r, c)]);
