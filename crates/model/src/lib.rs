@@ -243,15 +243,16 @@ impl Model {
             theta + q[3] + q[4],
             theta + q[3] + q[4] + q[5],
         ];
-        let (s0, c0) = math::sin_cos(theta);
+        // The four sines and cosines side by side (one vectorised evaluation).
+        let (sin, cos) = math::sin_cos_lanes(angles);
+        let (s0, c0) = (sin[0], cos[0]);
         let mount = Vec2::new(
             p.mount[0] * c0 - p.mount[1] * s0,
             p.mount[0] * s0 + p.mount[1] * c0,
         );
         let mut dirs = [Vec2::zeros(); 3];
         for (k, d) in dirs.iter_mut().enumerate() {
-            let (s, c) = math::sin_cos(angles[k + 1]);
-            *d = Vec2::new(c, s);
+            *d = Vec2::new(cos[k + 1], sin[k + 1]);
         }
         let mut joints = [mount; 3];
         for k in 1..3 {

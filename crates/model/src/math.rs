@@ -96,32 +96,50 @@ pub fn cholesky_solve<const K: usize>(
 /// `|x| > 10⁵` (and NaN, ±∞) go to [`f64::sin_cos`].
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
+    let ([s], [c]) = sin_cos_lanes([x]);
+    (s, c)
+}
+
+/// [`sin_cos`] of `L` arguments at once, bit for bit the same per lane: branch-free in the
+/// lanes (the quadrant picks and signs the kernels' results by bit masks), so the compiler
+/// evaluates the lanes side by side in vector registers. One branch for all lanes sends
+/// the set to [`f64::sin_cos`] lane by lane if any argument is beyond the fast path.
+#[inline]
+pub fn sin_cos_lanes<const L: usize>(x: [f64; L]) -> ([f64; L], [f64; L]) {
     const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17; // first 33 bits of π/2
     const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11; // next 33 bits
     const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21; // π/2 − PIO2_1 − PIO2_2
-    // 1.5 · 2⁵²: adding and subtracting it rounds to the nearest integer (|v| < 2⁵¹).
+    // 1.5 · 2⁵²: adding it rounds to the nearest integer n (|n| < 2⁵¹), which then sits in
+    // the low bits of the sum (two's complement modulo 2⁵¹); subtracting it again gives n.
     const ROUND: f64 = 6_755_399_441_055_744.0;
-    if !(x.abs() <= 1e5) {
-        return x.sin_cos();
+    let (mut sin, mut cos) = ([0.0; L], [0.0; L]);
+    if !x.iter().all(|v| v.abs() <= 1e5) {
+        for i in 0..L {
+            (sin[i], cos[i]) = x[i].sin_cos();
+        }
+        return (sin, cos);
     }
-    let fn_ = (x * INV_PIO2 + ROUND) - ROUND;
-    let n = fn_ as i64;
-    // r − w = x − n π/2 in two rounds (fdlibm's medium case); fn_ · PIO2_1 and
-    // fn_ · PIO2_2 are exact (|n| < 2²⁰, 33-bit constants).
-    let r0 = x - fn_ * PIO2_1;
-    let w0 = fn_ * PIO2_2;
-    let r = r0 - w0;
-    let w = fn_ * PIO2_2T - ((r0 - r) - w0);
-    let y0 = r - w;
-    let y1 = (r - y0) - w;
-    let (s, c) = (kernel_sin(y0, y1), kernel_cos(y0, y1));
-    match n & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
+    for i in 0..L {
+        let shifted = x[i] * INV_PIO2 + ROUND;
+        let fn_ = shifted - ROUND;
+        let n = shifted.to_bits();
+        // r − w = x − n π/2 in two rounds (fdlibm's medium case); fn_ · PIO2_1 and
+        // fn_ · PIO2_2 are exact (|n| < 2²⁰, 33-bit constants).
+        let r0 = x[i] - fn_ * PIO2_1;
+        let w0 = fn_ * PIO2_2;
+        let r = r0 - w0;
+        let w = fn_ * PIO2_2T - ((r0 - r) - w0);
+        let y0 = r - w;
+        let y1 = (r - y0) - w;
+        let (s, c) = (kernel_sin(y0, y1).to_bits(), kernel_cos(y0, y1).to_bits());
+        // n mod 4 = 0: (s, c); 1: (c, −s); 2: (−s, −c); 3: (−c, s).
+        let odd = (n & 1).wrapping_neg();
+        let (sin_bits, cos_bits) = ((c & odd) | (s & !odd), (s & odd) | (c & !odd));
+        sin[i] = f64::from_bits(sin_bits ^ ((n & 2) << 62));
+        cos[i] = f64::from_bits(cos_bits ^ ((n.wrapping_add(1) & 2) << 62));
     }
+    (sin, cos)
 }
 
 /// `sin(x + y)` for `|x| ≤ π/4`, `|y|` below half an ulp of `x` (fdlibm `__kernel_sin`).
@@ -233,5 +251,37 @@ mod tests {
         // Beyond the fast path, and non-finite arguments, are the library's.
         assert_eq!(sin_cos(1e6), 1e6f64.sin_cos());
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
+    }
+
+    #[test]
+    fn sin_cos_lanes_are_sin_cos_bit_for_bit() {
+        let bits = |(s, c): (f64, f64)| (s.to_bits(), c.to_bits());
+        let mut x = -7.3;
+        while x < 7.3 {
+            // Every quadrant in every lane, signed zeros among them.
+            let lanes = [
+                x,
+                -0.5 * x,
+                x + std::f64::consts::PI,
+                if x < 0.0 { -0.0 } else { 0.0 },
+            ];
+            let (sin, cos) = sin_cos_lanes(lanes);
+            for i in 0..4 {
+                assert_eq!(
+                    bits((sin[i], cos[i])),
+                    bits(sin_cos(lanes[i])),
+                    "x = {:e}",
+                    lanes[i]
+                );
+            }
+            x += 1.1e-3;
+        }
+        // One lane beyond the fast path sends all four to the library.
+        let lanes = [0.3, 2e5, -1.0, f64::NAN];
+        let (sin, cos) = sin_cos_lanes(lanes);
+        for i in 0..3 {
+            assert_eq!(bits((sin[i], cos[i])), bits(lanes[i].sin_cos()));
+        }
+        assert!(sin[3].is_nan() && cos[3].is_nan());
     }
 }

@@ -401,34 +401,41 @@ pub struct ClosedLoop {
 /// non-finite pivot, with partial pivoting ([`determinant_pivoted`]).
 fn determinant(a: &Mat6) -> f64 {
     let mut m = rows(a);
-    let mut det = 1.0;
-    for k in 0..6 {
-        let pivot_row = m[k];
-        let pivot = pivot_row[k];
-        let mut below = 0.0f64;
-        for (i, row) in m.iter().enumerate() {
-            if i > k {
-                below = below.max(row[k].abs());
-            }
-        }
-        // False for a zero or NaN pivot.
-        if !(pivot.abs() >= 0.1 * below && pivot != 0.0) {
-            return determinant_pivoted(a);
-        }
-        det *= pivot;
-        let inv = 1.0 / pivot;
-        for (i, row) in m.iter_mut().enumerate() {
-            if i > k {
-                // Whole rows (constant length, vectorised): the columns up to `k` are never
-                // read again.
-                let f = row[k] * inv;
-                for c in 0..6 {
-                    row[c] -= f * pivot_row[c];
-                }
-            }
+    let (mut det, mut accepted) = (1.0, true);
+    eliminate::<0>(&mut m, &mut det, &mut accepted);
+    eliminate::<1>(&mut m, &mut det, &mut accepted);
+    eliminate::<2>(&mut m, &mut det, &mut accepted);
+    eliminate::<3>(&mut m, &mut det, &mut accepted);
+    eliminate::<4>(&mut m, &mut det, &mut accepted);
+    eliminate::<5>(&mut m, &mut det, &mut accepted);
+    if accepted {
+        det
+    } else {
+        determinant_pivoted(a)
+    }
+}
+
+/// Step `K` of [`determinant`]'s elimination without row exchanges: multiplies `det` by the
+/// pivot, clears `accepted` if threshold pivoting rejects it (false for a zero or NaN
+/// pivot), and updates the trailing block. A constant `K` makes every loop a fixed range,
+/// so the six steps are straight-line code; after a rejected pivot the rest is discarded.
+#[inline(always)]
+fn eliminate<const K: usize>(m: &mut [[f64; 6]; 6], det: &mut f64, accepted: &mut bool) {
+    let pivot_row = m[K];
+    let pivot = pivot_row[K];
+    let mut below = 0.0f64;
+    for row in &m[K + 1..] {
+        below = below.max(row[K].abs());
+    }
+    *accepted &= pivot.abs() >= 0.1 * below && pivot != 0.0;
+    *det *= pivot;
+    let inv = 1.0 / pivot;
+    for row in &mut m[K + 1..] {
+        let f = row[K] * inv;
+        for c in K + 1..6 {
+            row[c] -= f * pivot_row[c];
         }
     }
-    det
 }
 
 /// `det A` by Gaussian elimination with partial pivoting.
@@ -932,7 +939,10 @@ impl ClosedLoop {
     /// its row norms (Hadamard's bound: scale-aware).
     fn check_jacobian(t: f64, x: &State, j_hat: &Mat6) -> Result<(), Error> {
         let det = determinant(j_hat);
-        let hadamard: f64 = j_hat.row_iter().map(|r| r.norm()).product();
+        let hadamard: f64 = rows(j_hat)
+            .iter()
+            .map(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt())
+            .product();
         if !(det.abs() > 1e-12 * hadamard) {
             return Err(Error::JacobianSingular {
                 t,
