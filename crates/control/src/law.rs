@@ -122,12 +122,7 @@ impl Default for Gains {
 /// Element-wise sign-preserving power `sig(x)^a = sign(x) |x|^a` (SPEC: required, since
 /// `α2 = 3/4` has an even denominator). `sig(0)^a = 0`.
 pub fn sig<const N: usize>(x: &SVector<f64, N>, a: f64) -> SVector<f64, N> {
-    let p = Power::of(a);
-    let mut out = [0.0; N];
-    for i in 0..N {
-        out[i] = p.sig(x[i]);
-    }
-    SVector::from(out)
+    SVector::from(Power::of(a).sig_lanes(&(*x).into()))
 }
 
 /// How close (absolute) an exponent must be to `3/4` or `3/5` to be taken as that fraction:
@@ -174,6 +169,35 @@ impl Power {
         };
         p.copysign(x)
     }
+
+    /// [`Power::sig`] of every lane, bit for bit: the exponent dispatched once and the lanes
+    /// free of branches (zero by a select; for `3/5`, one test of all lanes for an input off
+    /// [`pow_3_5`]'s fast path, which sends the set lane by lane to `sig`), so that the
+    /// compiler evaluates them side by side in vector registers.
+    #[inline]
+    fn sig_lanes<const N: usize>(self, x: &[f64; N]) -> [f64; N] {
+        let mut out = [0.0; N];
+        let odd = |p: f64, x: f64| if x == 0.0 { 0.0 } else { p.copysign(x) };
+        match self {
+            Self::ThreeQuarters => {
+                for i in 0..N {
+                    let r = x[i].abs().sqrt();
+                    out[i] = odd(r * r.sqrt(), x[i]);
+                }
+            }
+            Self::ThreeFifths if x.iter().fold(true, |ok, v| ok & pow_3_5_fast(v.abs())) => {
+                for i in 0..N {
+                    out[i] = odd(pow_3_5_normal(x[i].abs()), x[i]);
+                }
+            }
+            _ => {
+                for i in 0..N {
+                    out[i] = self.sig(x[i]);
+                }
+            }
+        }
+        out
+    }
 }
 
 /// Scalar `sig(x)^a` (see [`Power`]).
@@ -193,6 +217,22 @@ fn sig_scalar(x: f64, a: f64) -> f64 {
 /// table and `2^{3k}` is exact. Other inputs (0, subnormals, ∞, NaN) go to `powf`.
 #[inline]
 fn pow_3_5(x: f64) -> f64 {
+    if !pow_3_5_fast(x) {
+        return x.powf(0.6);
+    }
+    pow_3_5_normal(x)
+}
+
+/// Whether `x` is a positive normal number (the domain of [`pow_3_5_normal`]).
+#[inline(always)]
+fn pow_3_5_fast(x: f64) -> bool {
+    let biased = (x.to_bits() >> 52) & 0x7ff;
+    biased != 0 && biased != 0x7ff
+}
+
+/// [`pow_3_5`] for a positive normal `x`.
+#[inline(always)]
+fn pow_3_5_normal(x: f64) -> f64 {
     /// `2^{3r/5}`, r = 0..5, correctly rounded.
     const TWO_POW: [f64; 5] = [
         1.0,
@@ -203,9 +243,6 @@ fn pow_3_5(x: f64) -> f64 {
     ];
     let bits = x.to_bits();
     let biased = (bits >> 52) & 0x7ff;
-    if biased == 0 || biased == 0x7ff {
-        return x.powf(0.6);
-    }
     let f = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
     // e = biased − 1023 = 5k + r: with u = e + 1025 = biased + 2 > 0 (1025 = 5 · 205), an
     // unsigned division by the constant 5 (a multiplication) gives k + 205 and r.
@@ -363,11 +400,11 @@ impl<const N: usize> Tsm<N> {
     /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the integrand of (12).
     pub fn z_rate(&self, e: &SVector<f64, N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
         let (w0, w1) = (self.gains.omega0, self.gains.omega1);
-        let mut out = [0.0; N];
-        for i in 0..N {
-            out[i] = self.power1.sig(e[i]) * w0 + self.power2.sig(e_dot[i]) * w1;
-        }
-        SVector::from(out)
+        let (a, b) = (
+            self.power1.sig_lanes(&(*e).into()),
+            self.power2.sig_lanes(&(*e_dot).into()),
+        );
+        SVector::from(std::array::from_fn(|i| a[i] * w0 + b[i] * w1))
     }
 
     /// The slopes of the integrand: `(∂ż_i/∂e_i, ∂ż_i/∂ė_i) = (ω0 α1 |e_i|^{α1−1},
@@ -449,14 +486,12 @@ impl<const N: usize> Tsm<N> {
         state: &TsmState<N>,
         input: &TaskInput<N>,
     ) -> Result<TaskOutput<N>, Error> {
-        if !(input
-            .e
-            .iter()
-            .chain(input.e_dot.iter())
-            .all(|x| x.is_finite())
-            && input.qd_norm_sq.is_finite()
-            && input.alpha.is_finite())
-        {
+        // `&`, not `&&`: no early exit, so the test is a branch-free reduction.
+        let finite = input.e.iter().chain(input.e_dot.iter()).fold(
+            input.qd_norm_sq.is_finite() & input.alpha.is_finite(),
+            |ok, x| ok & x.is_finite(),
+        );
+        if !finite {
             return Err(Error::NonFinite {
                 what: "task error, its rate or the bound's ingredients",
             });
@@ -697,6 +732,38 @@ mod tests {
         assert_relative_eq!(y[0], -4.0, epsilon = 1e-12);
         assert_eq!(y[1], 0.0);
         assert_relative_eq!(y[2], 4.0f64.powf(2.0 / 3.0), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn sig_lanes_are_sig_bit_for_bit() {
+        for a in [0.6, 2.0 * 0.6 / 1.6, 0.7] {
+            let p = Power::of(a);
+            let mut x = 1e-12;
+            while x < 1e3 {
+                let lanes = [x, -x, 3.7 * x, -0.3 * x, x * x, -1.0 / x];
+                let got = p.sig_lanes(&lanes);
+                for i in 0..6 {
+                    assert_eq!(
+                        got[i].to_bits(),
+                        p.sig(lanes[i]).to_bits(),
+                        "{a} {:e}",
+                        lanes[i]
+                    );
+                }
+                x *= 1.37;
+            }
+            // A lane off the fast path (zero, subnormal, infinite, NaN) among normal ones.
+            for odd in [0.0, -0.0, 5e-324, f64::INFINITY, f64::NAN] {
+                let lanes = [0.25, odd, -2.0];
+                let got = p.sig_lanes(&lanes);
+                for i in 0..3 {
+                    let want = p.sig(lanes[i]);
+                    assert!(
+                        got[i].to_bits() == want.to_bits() || (got[i].is_nan() && want.is_nan())
+                    );
+                }
+            }
+        }
     }
 
     #[test]

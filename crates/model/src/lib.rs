@@ -120,6 +120,7 @@ impl ControlMatrix {
 
     /// `B v`: the generalised force of the inputs `v` `[N, N·m]` — the world-frame
     /// thrust, the torque about the spacecraft centre, and the joint torques.
+    #[inline]
     pub fn mul(&self, v: &Vec11) -> Vec6 {
         let (s, c) = self.sin_cos;
         // Body-frame force and torque of the thrusters.
@@ -131,6 +132,7 @@ impl ControlMatrix {
     }
 
     /// `Bᵀ y` for a generalised force `y`.
+    #[inline]
     pub fn tr_mul(&self, y: &Vec6) -> Vec11 {
         let (s, c) = self.sin_cos;
         // The force rows rotated into the body frame, and the torque row scaled by w.
@@ -156,6 +158,7 @@ impl ControlMatrix {
 impl Dynamics {
     /// The disturbance's generalised force `d = J_{e,xy}ᵀ F`, eq. (23), for a world-frame
     /// force `F` `[N]` on the end-effector.
+    #[inline]
     pub fn disturbance(&self, force: &Vec2) -> Vec6 {
         self.J.fixed_rows::<2>(0).tr_mul(force)
     }
@@ -163,6 +166,7 @@ impl Dynamics {
     /// Solves (1) for `q̈ = M⁻¹ (B v + d − C q̇)`.
     ///
     /// Returns `None` if the Cholesky factorisation of `M` fails (M not positive definite).
+    #[inline]
     pub fn acceleration(&self, v: &Vec11, d: &Vec6) -> Option<Vec6> {
         let rhs = self.B.mul(v) + d - self.c_qd;
         math::cholesky_solve(&self.M, &rhs)

@@ -467,6 +467,12 @@ fn determinant_pivoted(a: &Mat6) -> f64 {
     det
 }
 
+/// Whether every element of `x` is finite: a reduction without early exit, which the
+/// compiler evaluates branch-free in vector registers.
+fn all_finite(x: &State) -> bool {
+    x.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
 /// `‖Aᵀ‖₂` of the 2×6 end-effector Jacobian: `√λ_max(A Aᵀ)`, in closed form.
 fn spectral_norm_2x6(a: &SMatrix<f64, 2, 6>) -> f64 {
     let g = a * a.transpose();
@@ -654,7 +660,7 @@ impl ClosedLoop {
             Pass::FixedBoundRate(z) => Some(z),
             _ => None,
         };
-        if diagnostics && !x.iter().all(|v| v.is_finite()) {
+        if diagnostics && !all_finite(x) {
             return Err(Error::NonFinite {
                 what: "state",
                 t,
@@ -687,7 +693,7 @@ impl ClosedLoop {
         x_dot.fixed_rows_mut::<6>(0).copy_from(&qd);
         x_dot.fixed_rows_mut::<6>(6).copy_from(&qdd);
         x_dot.fixed_rows_mut::<6>(12).copy_from(&z_dot);
-        if !x_dot.iter().all(|v| v.is_finite()) {
+        if !all_finite(&x_dot) {
             return Err(Error::NonFinite {
                 what: "state derivative",
                 t,
@@ -923,7 +929,7 @@ impl ClosedLoop {
     /// # Errors
     /// [`Error::JacobianSingular`] or [`Error::NonFinite`].
     pub fn check_health(&self, t: f64, x: &State) -> Result<(), Error> {
-        if !x.iter().all(|v| v.is_finite()) {
+        if !all_finite(x) {
             return Err(Error::NonFinite {
                 what: "state",
                 t,
