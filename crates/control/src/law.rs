@@ -180,9 +180,12 @@ impl Power {
         let odd = |p: f64, x: f64| if x == 0.0 { 0.0 } else { p.copysign(x) };
         match self {
             Self::ThreeQuarters => {
+                // Stage by stage over all lanes, so that each stage is one vector operation
+                // (the square roots are the bottleneck: scalar, they issue one at a time).
+                let r = x.map(|v| v.abs().sqrt());
+                let q = r.map(f64::sqrt);
                 for i in 0..N {
-                    let r = x[i].abs().sqrt();
-                    out[i] = odd(r * r.sqrt(), x[i]);
+                    out[i] = odd(r[i] * q[i], x[i]);
                 }
             }
             Self::ThreeFifths if x.iter().fold(true, |ok, v| ok & pow_3_5_fast(v.abs())) => {
