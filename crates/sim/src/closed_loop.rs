@@ -473,9 +473,17 @@ fn all_finite(x: &State) -> bool {
     x.iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
-/// `‖Aᵀ‖₂` of the 2×6 end-effector Jacobian: `√λ_max(A Aᵀ)`, in closed form.
-fn spectral_norm_2x6(a: &SMatrix<f64, 2, 6>) -> f64 {
-    let g = a * a.transpose();
+/// `‖Aᵀ‖₂` of the 2×6 end-effector Jacobian `A`, rows 0–1 of `j`: `√λ_max(A Aᵀ)`, in
+/// closed form (the Gram entries summed in column order, as the matrix product would).
+fn spectral_norm_2x6(j: &Mat6) -> f64 {
+    let (mut g00, mut g01, mut g11) = (0.0, 0.0, 0.0);
+    for c in 0..6 {
+        let (a0, a1) = (j[(0, c)], j[(1, c)]);
+        g00 += a0 * a0;
+        g01 += a0 * a1;
+        g11 += a1 * a1;
+    }
+    let g = Matrix2::new(g00, g01, g01, g11);
     let half_tr = 0.5 * (g[(0, 0)] + g[(1, 1)]);
     let half_diff = 0.5 * (g[(0, 0)] - g[(1, 1)]);
     // No overflow at these magnitudes, so `sqrt` rather than the slower `hypot`.
@@ -574,7 +582,7 @@ impl ClosedLoop {
             e_dot: dy.J * qd - pd_d,
             pdd_d,
             qd_norm_sq: qd.norm_squared(),
-            alpha: spectral_norm_2x6(&dy.J.fixed_rows::<2>(0).into_owned()) * self.f_bound,
+            alpha: spectral_norm_2x6(&dy.J) * self.f_bound,
         }
     }
 
@@ -1156,8 +1164,8 @@ mod tests {
 
     #[test]
     fn spectral_norm_matches_svd() {
-        let a = SMatrix::<f64, 2, 6>::from_fn(|r, c| ((r * 6 + c) as f64 * 0.37).sin());
-        let svd = a.svd(false, false);
-        assert!((spectral_norm_2x6(&a) - svd.singular_values.max()).abs() < 1e-12);
+        let j = Mat6::from_fn(|r, c| ((r * 6 + c) as f64 * 0.37).sin());
+        let svd = j.fixed_rows::<2>(0).svd(false, false);
+        assert!((spectral_norm_2x6(&j) - svd.singular_values.max()).abs() < 1e-12);
     }
 }

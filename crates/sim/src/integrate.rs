@@ -477,13 +477,18 @@ fn rk4(
             next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
         }
         let hd = held.as_ref();
-        let ev = cl.evaluate_at(t, &reference, &x, f_at(t), hd)?;
+        // Borrowed from the result, not moved out of it: an `Eval` is a kilobyte.
+        let evaluated = cl.evaluate_at(t, &reference, &x, f_at(t), hd);
+        let ev = match &evaluated {
+            Ok(ev) => ev,
+            Err(_) => return evaluated.map(drop),
+        };
         stats.rhs_evaluations += 4;
         if t >= next_guard {
-            guard_check(cl, &ev, dt, hd, &options.guard, stats)?;
+            guard_check(cl, ev, dt, hd, &options.guard, stats)?;
             next_guard += options.guard.interval;
         }
-        observe(observer, &ev)?;
+        observe(observer, ev)?;
         let k1 = ev.x_dot;
         let (t_mid, f_mid) = (t + 0.5 * h, f_at(t + 0.5 * h));
         let mid = cl.trajectory.eval(t_mid);
