@@ -953,10 +953,13 @@ impl ClosedLoop {
     /// its row norms (Hadamard's bound: scale-aware).
     fn check_jacobian(t: f64, x: &State, j_hat: &Mat6) -> Result<(), Error> {
         let det = determinant(j_hat);
-        let hadamard: f64 = rows(j_hat)
+        // One square root of the product of the squared row norms (no overflow or
+        // underflow for Jacobians within 1e±25 of unit scale).
+        let hadamard = rows(j_hat)
             .iter()
-            .map(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt())
-            .product();
+            .map(|r| r.iter().map(|v| v * v).sum::<f64>())
+            .product::<f64>()
+            .sqrt();
         if !(det.abs() > 1e-12 * hadamard) {
             return Err(Error::JacobianSingular {
                 t,

@@ -83,7 +83,8 @@ pub struct Monitor {
     config: MonitorConfig,
     summary: Summary,
     next_checkpoint: usize,
-    last_s: Option<nalgebra::SVector<f64, 6>>,
+    /// The previous `s` and its norm.
+    last_s: Option<(nalgebra::SVector<f64, 6>, f64)>,
     left_layer: bool,
     flips: u64,
     flip_samples: u64,
@@ -177,10 +178,10 @@ impl Observer for Monitor {
         } else if sm.reaching_time.is_none() && (self.left_layer || t == 0.0) {
             sm.reaching_time = Some(t);
         }
-        if let Some(prev) = self.last_s {
+        if let Some((prev, prev_norm)) = self.last_s {
             let v_prev = 0.5 * prev.norm_squared();
             let v_now = 0.5 * s_norm * s_norm;
-            if prev.norm() >= c.eps && s_norm >= c.eps {
+            if prev_norm >= c.eps && s_norm >= c.eps {
                 sm.v_increase_max = sm.v_increase_max.max((v_now - v_prev) / v_prev);
             }
             if s_norm < c.eps && sm.reaching_time.is_some() {
@@ -192,7 +193,7 @@ impl Observer for Monitor {
                 self.flip_samples += 6;
             }
         }
-        self.last_s = Some(ev.s);
+        self.last_s = Some((ev.s, s_norm));
         self.s_over_eps.push((t, s_norm / c.eps));
         sm.t_final = t;
         sm.e_norm_final = e_norm;
