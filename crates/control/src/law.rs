@@ -251,18 +251,21 @@ fn pow_3_5_normal(x: f64) -> f64 {
     // unsigned division by the constant 5 (a multiplication) gives k + 205 and r.
     let u = biased + 2;
     let (k205, r) = (u / 5, (u % 5) as usize);
-    let mut g = 1.379_061_812_530_283
-        + f * (-0.643_397_418_533_276_1
-            + f * (0.362_880_480_280_046_77
-                + f * (-0.112_977_739_037_264_03 + f * 0.014_412_302_621_873_546)));
+    // Every expression below is grouped for a short chain of dependent operations (this
+    // power sits on the law's critical path): the polynomial by Estrin's scheme, `f g` beside
+    // `g²` in the Newton steps, the scale beside `g²` at the end.
+    let f2 = f * f;
+    let mut g = (1.379_061_812_530_283 - 0.643_397_418_533_276_1 * f)
+        + f2 * ((0.362_880_480_280_046_77 - 0.112_977_739_037_264_03 * f)
+            + f2 * 0.014_412_302_621_873_546);
     for _ in 0..2 {
         // In correction form, which rounds better than `g (1.2 − 0.2 f g⁵)` (exact at f = 1).
-        let g2 = g * g;
-        g += 0.2 * g * (1.0 - f * (g2 * g2 * g));
+        let (g2, fg) = (g * g, f * g);
+        g += (0.2 * g) * (1.0 - fg * (g2 * g2));
     }
     // 2^{3k}, 3k + 1023 = 3 (k + 205) + 408: |3k| ≤ 3·205, a normal power of two.
     let scale = f64::from_bits((3 * k205 + 408) << 52);
-    f * g * g * TWO_POW[r] * scale
+    (f * TWO_POW[r] * scale) * (g * g)
 }
 
 /// What the law needs from the plant at one instant.
@@ -315,6 +318,9 @@ pub struct TaskOutput<const N: usize> {
     pub w_bound: f64,
     /// Task-space control `u`, eq. (15) or (20).
     pub u: SVector<f64, N>,
+    /// Its gain: `u = gain · s` ([`Tsm::task_gain`]). A plant that allocates `u` linearly,
+    /// as (9) does, can allocate `s` while `W` is still being computed and scale after.
+    pub gain: f64,
     /// `ż`, the rate of the law's state.
     pub z_dot: SVector<f64, N>,
     /// `‖s‖ < ε`.
@@ -462,10 +468,17 @@ impl<const N: usize> Tsm<N> {
 
     /// Task-space control `u(s, W)`, law (15) or (20) as the gains select.
     pub fn task_control(&self, s: &SVector<f64, N>, w_bound: f64) -> SVector<f64, N> {
+        s * self.task_gain(s, w_bound)
+    }
+
+    /// The scalar `κ` of [`Tsm::task_control`]: both laws are `u = κ s`, with
+    /// `κ = −(c/a)(W + c0)/‖s‖` under (15) (0 at `s = 0`) and `−(c/a)(W + c0)/max(‖s‖, ε)`
+    /// under (20). The division needs `s` only, so it does not wait for `W`.
+    pub fn task_gain(&self, s: &SVector<f64, N>, w_bound: f64) -> f64 {
         let g = &self.gains;
         match self.denominator(s) {
-            Some(denom) => s * (-(self.c / g.a) * (w_bound + g.c0) / denom),
-            None => SVector::zeros(),
+            Some(denom) => (-(self.c / g.a) / denom) * (w_bound + g.c0),
+            None => 0.0,
         }
     }
 
@@ -502,13 +515,14 @@ impl<const N: usize> Tsm<N> {
         let z_dot = self.z_rate(&input.e, &input.e_dot);
         let s = self.sliding(state, &input.e_dot);
         let w_bound = self.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
-        let u = self.task_control(&s, w_bound);
+        let gain = self.task_gain(&s, w_bound);
         let s_norm = s.norm();
         Ok(TaskOutput {
             s,
             s_norm,
             w_bound,
-            u,
+            u: s * gain,
+            gain,
             z_dot,
             in_boundary_layer: s_norm < self.gains.eps,
         })

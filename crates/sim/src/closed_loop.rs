@@ -627,8 +627,12 @@ impl ClosedLoop {
                     let u = law.task_control(&s, w);
                     return Ok((u, allocate(&u)?, s, w, z_dot));
                 }
+                // (9) is linear and u = κ s: v = B̂⁺ Ĵᵀ u = κ B̂⁺ Ĵᵀ s. Allocating s, which is
+                // known early, lets the processor run the allocation alongside the long
+                // chain of the powers and W that κ waits for, instead of after it.
                 let out = law.task_space(&mem, task).map_err(fail)?;
-                Ok((out.u, allocate(&out.u)?, out.s, out.w_bound, out.z_dot))
+                let v_s = allocate(&out.s)?;
+                Ok((out.u, v_s * out.gain, out.s, out.w_bound, out.z_dot))
             }
             Controller::TransposePd { kp, kd } => {
                 let u = -task.e * *kp - task.e_dot * *kd;
