@@ -74,7 +74,10 @@ pub fn cholesky_solve<const K: usize>(
     for r in 0..K {
         let i = K - 1 - r;
         let mut s = x[i] * inv_d[i];
-        for k in 0..K {
+        // The unknowns found last are subtracted last (in both sweeps), so that each new
+        // one waits for a single multiply-subtract, not for the whole sum.
+        for rk in 0..K {
+            let k = K - 1 - rk;
             if k > i {
                 s -= l[k][i] * x[k];
             }
