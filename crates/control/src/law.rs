@@ -174,7 +174,7 @@ impl Power {
     /// free of branches (zero by a select; for `3/5`, one test of all lanes for an input off
     /// [`pow_3_5`]'s fast path, which sends the set lane by lane to `sig`), so that the
     /// compiler evaluates them side by side in vector registers.
-    #[inline]
+    #[inline(always)]
     fn sig_lanes<const N: usize>(self, x: &[f64; N]) -> [f64; N] {
         let mut out = [0.0; N];
         let odd = |p: f64, x: f64| if x == 0.0 { 0.0 } else { p.copysign(x) };
@@ -497,6 +497,7 @@ impl<const N: usize> Tsm<N> {
     ///
     /// # Errors
     /// [`Error::NonFinite`] if an input is not finite.
+    #[inline(always)]
     pub fn task_space(
         &self,
         state: &TsmState<N>,

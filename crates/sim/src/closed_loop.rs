@@ -574,6 +574,7 @@ impl ClosedLoop {
 
     /// The task-space part of the law input at `x`, with the desired trajectory's sample
     /// `reference = (p_d, ṗ_d, p̈_d)` at that time.
+    #[inline(always)]
     fn task_input(&self, x: &State, dy: &Dynamics, reference: &Reference) -> TaskInput<6> {
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let &(p_d, pd_d, pdd_d) = reference;
