@@ -407,6 +407,7 @@ impl<const N: usize> Tsm<N> {
     }
 
     /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the integrand of (12).
+    #[inline(always)]
     pub fn z_rate(&self, e: &SVector<f64, N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
         let (w0, w1) = (self.gains.omega0, self.gains.omega1);
         let (a, b) = (
