@@ -407,7 +407,9 @@ impl<const N: usize> Tsm<N> {
     }
 
     /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the integrand of (12).
-    #[inline(always)]
+    // Inlined into the caller's pass where that measured faster: by 5–8 % for the x86-64
+    // baseline and with AVX2; with AVX-512 it measured 7 % slower (docs/results.md).
+    #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
     pub fn z_rate(&self, e: &SVector<f64, N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
         let (w0, w1) = (self.gains.omega0, self.gains.omega1);
         let (a, b) = (
@@ -498,7 +500,9 @@ impl<const N: usize> Tsm<N> {
     ///
     /// # Errors
     /// [`Error::NonFinite`] if an input is not finite.
-    #[inline(always)]
+    // Inlined into the caller's pass where that measured faster: by 5–8 % for the x86-64
+    // baseline and with AVX2; with AVX-512 it measured 7 % slower (docs/results.md).
+    #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
     pub fn task_space(
         &self,
         state: &TsmState<N>,

@@ -574,7 +574,9 @@ impl ClosedLoop {
 
     /// The task-space part of the law input at `x`, with the desired trajectory's sample
     /// `reference = (p_d, ṗ_d, p̈_d)` at that time.
-    #[inline(always)]
+    // Inlined into the caller's pass where that measured faster: by 5–8 % for the x86-64
+    // baseline and with AVX2; with AVX-512 it measured 7 % slower (docs/results.md).
+    #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
     fn task_input(&self, x: &State, dy: &Dynamics, reference: &Reference) -> TaskInput<6> {
         let qd: Vec6 = x.fixed_rows::<6>(6).into();
         let &(p_d, pd_d, pdd_d) = reference;
