@@ -15,9 +15,17 @@ test:
 sim scenario *args:
     cargo run --release -- sim {{scenario}} {{args}}
 
-# Benchmarks (criterion): dynamics, closed-loop right-hand side, whole runs.
-bench:
-    cargo bench --workspace
+# Benchmarks (criterion): dynamics, closed-loop right-hand side, whole runs. Built for this
+# machine's CPU, as a JIT would (`-C target-cpu=native`: wider vectors, the same bits — no
+# floating-point contraction in Rust), in their own target directory; `just bench-portable`
+# measures the default x86-64 build. `just bench -p spacemanip-sim --bench closed_loop -- rk4`
+# runs one group.
+bench *args:
+    RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR=target/native cargo bench {{ if args == "" { "--workspace" } else { args } }}
+
+# The benchmarks with the default (portable) code generation.
+bench-portable *args:
+    cargo bench {{ if args == "" { "--workspace" } else { args } }}
 
 # Formatting and lints, as CI checks them.
 lint:
