@@ -21,7 +21,7 @@ sim scenario *args:
 # measures the default x86-64 build. `just bench -p spacemanip-sim --bench closed_loop -- rk4`
 # runs one group.
 bench *args:
-    RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR=target/native cargo bench {{ if args == "" { "--workspace" } else { args } }}
+    RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR="{{justfile_directory()}}/target/native" cargo bench {{ if args == "" { "--workspace" } else { args } }}
 
 # The benchmarks with the default (portable) code generation.
 bench-portable *args:
