@@ -36,7 +36,8 @@ impl ThrusterMode {
         let mut v = *v_cmd;
         if self == Self::ClipAndDouble {
             for vi in v.iter_mut().take(8) {
-                *vi = if *vi < 0.0 { 0.0 } else { 2.0 * *vi };
+                // `≤`: a commanded −0 (u = κ s with κ < 0 at s = 0) is applied as +0.
+                *vi = if *vi <= 0.0 { 0.0 } else { 2.0 * *vi };
             }
         }
         v
@@ -993,6 +994,9 @@ mod tests {
             assert_eq!(a[i], v[i]);
         }
         assert_eq!(ThrusterMode::Bidirectional.apply(&v), v);
+        // A commanded −0 is applied as +0 (summaries and CSV never show "-0").
+        let zero = ThrusterMode::ClipAndDouble.apply(&Vec11::repeat(-0.0));
+        assert!(zero.iter().take(8).all(|x| x.to_bits() == 0));
     }
 
     #[test]
