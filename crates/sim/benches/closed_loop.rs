@@ -13,7 +13,9 @@
 //!
 //! The scenario is that of `examples/paper.rs`: model error from seed 1, force from seed 2
 //! (`benches/paper_config.rs` at the workspace root runs `configs/paper.toml` itself).
-//! `cargo bench -p spacemanip-sim --bench closed_loop` (about three minutes).
+//! `just bench -p spacemanip-sim --bench closed_loop` (about three minutes; built for the host
+//! CPU, the same bits) or `just bench-portable …` for the default build; docs/results.md has
+//! both.
 
 use std::hint::black_box;
 use std::time::Duration;
