@@ -484,11 +484,9 @@ fn spectral_norm_2x6(j: &Mat6) -> f64 {
         g01 += a0 * a1;
         g11 += a1 * a1;
     }
-    let g = Matrix2::new(g00, g01, g01, g11);
-    let half_tr = 0.5 * (g[(0, 0)] + g[(1, 1)]);
-    let half_diff = 0.5 * (g[(0, 0)] - g[(1, 1)]);
+    let (half_tr, half_diff) = (0.5 * (g00 + g11), 0.5 * (g00 - g11));
     // No overflow at these magnitudes, so `sqrt` rather than the slower `hypot`.
-    (half_tr + (half_diff * half_diff + g[(0, 1)] * g[(0, 1)]).sqrt()).sqrt()
+    (half_tr + (half_diff * half_diff + g01 * g01).sqrt()).sqrt()
 }
 
 impl ClosedLoop {
