@@ -67,7 +67,7 @@ impl Method {
     /// error seed 1, force seed 2: within 0.15 %) and `configs/paper.toml` (seed 1: within
     /// 0.84 %, at `‖e‖(25 s) = 2.9e-9` m); `1e-5`/`1e-9` keeps the latter within 0.2 % (the
     /// figures of `spacemanip converge`, docs/results.md). Over 200 Monte Carlo realisations,
-    /// against runs at `1e-6`/`1e-10`: the largest `‖e‖` after 3 s within 0.67 %, `‖e‖(25 s)`
+    /// against runs at `1e-6`/`1e-10`: the largest `‖e‖` after 3 s within 0.68 %, `‖e‖(25 s)`
     /// within 2.8 % in 95 % of them (a single instant, often in a dip of `‖e‖(t)`).
     pub const ROSENBROCK_RTOL: f64 = 1e-4;
     /// Default absolute tolerance of [`Method::rosenbrock_default`] (same units as the
