@@ -556,7 +556,8 @@ impl ClosedLoop {
     }
 
     /// The law input at `(t, x)` given the plant's `dynamics` there (the loop itself
-    /// allocates with its [`Allocator`] and uses only the task-space part, [`TaskInput`]).
+    /// allocates with its own block-structured solver and uses only the task-space part,
+    /// [`TaskInput`]).
     pub fn law_input(&self, t: f64, x: &State, dy: &Dynamics) -> LawInput<6, 11> {
         let task = self.task_input(x, dy, &self.trajectory.eval(t));
         LawInput {
