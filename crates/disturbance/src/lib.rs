@@ -295,29 +295,6 @@ mod tests {
     }
 
     #[test]
-    fn wiener_increments_have_unit_rate_variance() {
-        // Var η(T) = T for the standard Wiener mode: check with 400 realisations.
-        let p = ForceProcess::brownian([0.0, 0.0], Increment::Wiener, 1e-2).unwrap();
-        let mut rng = Pcg64Mcg::seed_from_u64(1);
-        let n = 400;
-        let var: f64 = (0..n)
-            .map(|_| p.realise(1.0, &mut rng).at(1.0)[0].powi(2))
-            .sum::<f64>()
-            / n as f64;
-        // Standard error of the variance estimate is √(2/n) ≈ 0.07.
-        assert!((var - 1.0).abs() < 0.25, "var = {var}");
-    }
-
-    #[test]
-    fn paper_increments_start_at_zero_and_scale_with_h() {
-        let p = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3).unwrap();
-        let s = p.realise(1.0, &mut Pcg64Mcg::seed_from_u64(2));
-        assert_eq!(s.at(0.0), [0.3, 0.5]);
-        assert_eq!(s.at(1e-3), [0.3, 0.5]); // the first increment is √0 · X · h = 0
-        assert_ne!(s.at(2e-3), [0.3, 0.5]);
-    }
-
-    #[test]
     fn invalid_grid_step_is_named() {
         let err = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 0.0).unwrap_err();
         assert!(err.to_string().contains("h_f"), "{err}");

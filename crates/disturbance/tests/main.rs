@@ -1,5 +1,9 @@
-//! Value stability (after rand's `value_stability.rs`): one seeded realisation of each
-//! Brownian mode is pinned, so a dependency bump that changes a random stream is caught.
+//! Integration tests of the disturbance crate: the statistics of each increment mode
+//! against their formulas (`statistics`), and value stability (after rand's
+//! `value_stability.rs`): one seeded realisation of each Brownian mode is pinned, so a
+//! dependency bump that changes a random stream is caught (a regression snapshot).
+
+mod statistics;
 
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
