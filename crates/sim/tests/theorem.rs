@@ -1,9 +1,11 @@
 //! Theorem 1, sampled on the true plant.
 //!
-//! Claim (19): with `V = ½⟨s, s⟩` (16), the law (9), (15) and the gain
+//! Claim (18): with `V = ½⟨s, s⟩` (16), the law (9), (15) and the gain
 //! `c = c' / (1 − (b1 + b2)/a)`, `c' > 1`, every state satisfying (7), (8), (14) and (2) has
-//! `V̇ = ⟨s, ṡ⟩ ≤ −(c' − 1) c0 ‖s‖` for `s ≠ 0`; the boundary-layer law (20) coincides with
-//! (15) for `‖s‖ ≥ ε`, so the same holds there. Here `ṡ` is not taken from (13) but from the
+//! `V̇ = ⟨s, ṡ⟩ ≤ ‖s‖ (W + c0)(−c + c b1/a + c b2/a) + ‖s‖ W = −((c' − 1) W + c' c0) ‖s‖` for
+//! `s ≠ 0` — the sharpest bound the proof gives; (19)'s `−(c' − 1) c0 ‖s‖` drops the `W`
+//! terms, and with it a law whose gain is badly wrong passes wherever `W` is large. The
+//! boundary-layer law (20) coincides with (15) for `‖s‖ ≥ ε`, so the same holds there. Here `ṡ` is not taken from (13) but from the
 //! true plant (1) through the closed loop: `ṡ = J q̈ + J̇ q̇ − p̈_d + ż`, with `q̈` and `ż` from
 //! [`ClosedLoop::evaluate`] (true `M`, `C`, `J`, `J̇`, `B`, `d`; the law sees `Ĵ`, `B̂`).
 //!
@@ -20,11 +22,14 @@
 //! parameter `w` of (14) where the paper's `w1 = 1`, `w2 = 0.02` fall short (see [`check`]).
 //! The paper's `σ = 0.1` is far outside this range: see `examples/check_paper.rs`.
 //!
-//! Half of the cases aim `s` at the weakest direction of the closed-loop input matrix
-//! `J M⁻¹ B B̂⁺ Ĵᵀ` of (13), signed so that `R` pushes outward: there `V̇` is closest to its
-//! bound, and that is where a wrong gain shows. Two mutants — the law with the wrong sign and
-//! a gain `c = c'` that ignores `b1 + b2` — must be caught by the same property
-//! (deterministically seeded searches below).
+//! A third of the cases aim `s` at the weakest direction of the closed-loop input matrix
+//! `Q = J M⁻¹ B B̂⁺ Ĵᵀ` of (13), signed so that `R` pushes outward, and a third at the direction
+//! that minimises the slack of (18) in the plane of that direction and `R` (the slack is
+//! `(c/a)(W + c0) ŝᵀ sym(Q) ŝ − ŝ·R` plus a constant): there `V̇` is closest to its bound, and
+//! that is where a wrong law shows. Five mutants — the law with the wrong sign, a gain
+//! `c = c'` that ignores `b1 + b2`, the gain scaled by 0.6, a bound `W` without its
+//! `w1 ‖q̇‖²` term, and `α = 0` in `W` — must be caught by the same property, each by the
+//! decrease (18) itself (deterministically seeded searches below).
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestError, TestRng, TestRunner};
@@ -51,6 +56,23 @@ enum Variant {
     WrongSign,
     /// `c = c'`: the gains claim `b1 = b2 = 0`.
     GainIgnoresB,
+    /// `u → 0.6 u`: a gain 40 % short of Theorem 1's.
+    GainScaled,
+    /// `W` of (14) without its `w1 ‖q̇‖²` term.
+    BoundWithoutRates,
+    /// `α = 0` in `W` (14): the disturbance bound (2) left out.
+    AlphaZero,
+}
+
+/// Where a case points the sliding vector `s`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Aim {
+    /// The case's random direction.
+    Random,
+    /// The weakest direction of the input matrix `Q` of (13), perturbed by `gamma`.
+    Weakest,
+    /// The direction of least slack in (18), in the plane of the weakest direction and `R`.
+    Tightest,
 }
 
 /// One sampled instant.
@@ -75,8 +97,10 @@ struct Case {
     kappa: f64,
     /// Raw direction of `s`.
     dir: Vec6,
-    /// Aim `s` at the weakest input direction.
-    aim: bool,
+    /// Where `s` points.
+    aim: Aim,
+    /// Rates `q̇` chosen so that `R` lies along the weakest input direction (else random).
+    align: bool,
     /// Perturbation of the aimed direction.
     gamma: f64,
     /// `‖s‖`.
@@ -103,7 +127,8 @@ prop_compose! {
         tau in 0.0..0.95f64,
         kappa in 0.5..0.999f64,
         dir in prop::array::uniform6(-1.0..1.0f64),
-        aim in any::<bool>(),
+        aim in prop_oneof![Just(Aim::Random), Just(Aim::Weakest), Just(Aim::Tightest)],
+        align in any::<bool>(),
         gamma in log_uniform(1e-4, 1.0),
         s_norm in log_uniform(if law == Law::Sign { 1e-8 } else { Gains::paper().eps }, 10.0),
     ) -> Case {
@@ -122,6 +147,7 @@ prop_compose! {
             kappa,
             dir: Vec6::from(dir),
             aim,
+            align,
             gamma,
             s_norm,
         }
@@ -162,7 +188,8 @@ fn structured_b_hat(
     l_inv.try_inverse().unwrap() * b_hat0
 }
 
-/// Builds the case's closed loop and checks `V̇ ≤ −(c' − 1) c0 ‖s‖` with `ṡ` from the plant.
+/// Builds the case's closed loop and checks (18), `V̇ ≤ −((c' − 1) W + c' c0) ‖s‖`, with `ṡ`
+/// from the plant and `W` the admissible bound computed here (not the law's own).
 #[allow(non_snake_case)] // M, J, B are the paper's names.
 fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     let model = Model::new(Params::default()).unwrap();
@@ -173,8 +200,8 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     let Some(qd_d) = model.jacobian(&q).lu().solve(&pd_d) else {
         return Err(TestCaseError::reject("J(q) singular"));
     };
-    let qd = qd_d + case.dqd;
-    let dy = model.evaluate(&q, &qd);
+    let mut qd = qd_d + case.dqd;
+    let mut dy = model.evaluate(&q, &qd);
     let random: Uncertainty<6, 11> = Uncertainty::draw(
         case.sigma,
         &mut rand_pcg::Pcg64Mcg::seed_from_u64(case.seed),
@@ -205,6 +232,19 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     );
     prop_assume!(a > 0.0 && b1 + b2 < a, "(7)–(8) fail");
 
+    // The input matrix of (13) and its weakest direction depend on q only.
+    let input_matrix = J * Minv * dy.B.matrix() * b_pinv * j_hat.transpose();
+    let (_, weakest) = min_eig_sym(&input_matrix);
+    if case.align {
+        // Rates whose error ė makes ż ≈ ω1 sig(ė)^{3/4} — and with it R — point along the
+        // weakest direction: ė ∝ sig(v)^{4/3}, of size ‖δq̇‖. Where R and the weakest
+        // direction are far apart, no s is near the bound of (18) for every term of W.
+        let e_dot = weakest.map(|x| x.signum() * x.abs().powf(4.0 / 3.0));
+        let e_dot = e_dot.normalize() * case.dqd.norm();
+        qd = qd_d + J.lu().solve(&e_dot).unwrap();
+        dy = model.evaluate(&q, &qd);
+    }
+
     // (2): ‖d‖ ≤ α = ‖J_{e,xy}ᵀ‖ F_bound, by construction of F.
     let d = dy.disturbance(&Vec2::from(case.force));
     let alpha = J
@@ -215,25 +255,29 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
         * F_BOUND;
     prop_assert!(d.norm() <= alpha * (1.0 + 1e-12));
 
-    // R of (13) from the plant with v = 0: R = J q̈(v = 0) + J̇q̇ − p̈_d + ż.
-    let paper_law: Tsm<6> = Tsm::new(Gains::paper()).unwrap();
+    // R of (13) from the plant with v = 0: R = J q̈(v = 0) + J̇q̇ − p̈_d + ż, with ż of (12)
+    // written out here (not the control crate's).
+    let p = Gains::paper();
     let e = dy.p - p_d;
     let e_dot = J * qd - pd_d;
-    let z_dot = paper_law.z_rate(&e, &e_dot);
+    let sig = |x: &Vec6, a: f64| x.map(|v| v.signum() * v.abs().powf(a));
+    let z_dot =
+        sig(&e, p.alpha1) * p.omega0 + sig(&e_dot, 2.0 * p.alpha1 / (1.0 + p.alpha1)) * p.omega1;
     let qdd_free = dy.acceleration(&Vec11::zeros(), &d).unwrap();
     let r = J * qdd_free + dy.jdot_qd - pdd_d + z_dot;
     // W must bound ‖R‖ (14). W is formula (14) with the paper's w1 = 1, w2 = 0.02 where that
     // already bounds ‖R‖; elsewhere its construction parameter w is scaled up,
     // (w1, w2) → k (w1, w2), to the smallest k giving W = ‖R‖. So W = max(W_(14), ‖R‖):
     // the tightest admissible bound.
-    let w_paper = paper_law.bound(qd.norm_squared(), alpha, &z_dot, &pdd_d);
-    let w_rest = paper_law.bound(0.0, 0.0, &z_dot, &pdd_d);
+    let bound_14 = |k: f64| k * (p.w1 * qd.norm_squared() + p.w2 * alpha) + (z_dot - pdd_d).norm();
+    let (w_paper, w_rest) = (bound_14(1.0), bound_14(0.0));
     let k = if w_paper >= r.norm() {
         1.0
     } else {
         (r.norm() - w_rest) / (w_paper - w_rest) * (1.0 + 1e-12)
     };
-    let p = Gains::paper();
+    // The admissible bound of (14), as the correct law must compute it.
+    let w_true = bound_14(k);
     let (gb1, gb2) = match variant {
         Variant::GainIgnoresB => (0.0, 0.0),
         _ => (b1, b2),
@@ -242,33 +286,62 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
         a,
         b1: gb1,
         b2: gb2,
-        w1: p.w1 * k,
+        w1: if variant == Variant::BoundWithoutRates {
+            0.0
+        } else {
+            p.w1 * k
+        },
         w2: p.w2 * k,
         law: case.law,
         ..p
     };
     let law = Tsm::new(gains).unwrap();
+    // The correct law's gain, whatever the variant.
+    let c_true = p.c_prime / (1.0 - (b1 + b2) / a);
 
     // The direction of s.
-    let input_matrix = J * Minv * dy.B.matrix() * b_pinv * j_hat.transpose();
     let raw = case.dir / case.dir.norm().max(1e-300);
-    let s_hat = if case.aim {
-        let (_, weakest) = min_eig_sym(&input_matrix);
-        let s = (weakest + raw * case.gamma).normalize();
-        if s.dot(&r) < 0.0 { -s } else { s }
-    } else {
-        raw
+    let s_hat = match case.aim {
+        Aim::Random => raw,
+        Aim::Weakest => {
+            let s = (weakest + raw * case.gamma).normalize();
+            if s.dot(&r) < 0.0 { -s } else { s }
+        }
+        Aim::Tightest => {
+            // Least (c/a)(W + c0) ŝᵀ sym(Q) ŝ − ŝ·R over ŝ = cos θ v + sin θ r⊥.
+            let r_perp = r - weakest * weakest.dot(&r);
+            let r_perp = if r_perp.norm() > 1e-12 * r.norm().max(1e-300) {
+                r_perp.normalize()
+            } else {
+                raw
+            };
+            let sym = (input_matrix + input_matrix.transpose()) * 0.5;
+            let scale = c_true / a * (w_true + p.c0);
+            let slack = |s: &Vec6| scale * s.dot(&(sym * s)) - s.dot(&r);
+            (0..3600)
+                .map(|i| {
+                    let th = i as f64 * std::f64::consts::TAU / 3600.0;
+                    (weakest * th.cos() + r_perp * th.sin()).normalize()
+                })
+                .min_by(|x, y| slack(x).total_cmp(&slack(y)))
+                .unwrap()
+        }
     };
     prop_assume!(s_hat.norm() > 0.5);
     let s = s_hat * case.s_norm;
 
+    let f_bound = if variant == Variant::AlphaZero {
+        0.0
+    } else {
+        F_BOUND
+    };
     let (cl, mut x) = ClosedLoop::new(
         model.clone(),
         Controller::Tsm(law),
         unc,
         tr,
         ForceSignal::Constant(case.force),
-        F_BOUND,
+        f_bound,
         ThrusterMode::Bidirectional,
         &q,
         &qd,
@@ -282,16 +355,23 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
         "s {:?} vs {s:?}",
         ev.s
     );
-    prop_assert!(
-        ev.w_bound >= r.norm(),
-        "(14): W {} < ‖R‖ {}",
-        ev.w_bound,
-        r.norm()
-    );
-    if variant == Variant::WrongSign {
+    prop_assert!(w_true >= r.norm(), "(14): W {w_true} < ‖R‖ {}", r.norm());
+    if variant == Variant::Paper {
+        prop_assert!(
+            (ev.w_bound - w_true).abs() <= 1e-11 * w_true,
+            "the law's W {} vs (14) {w_true}",
+            ev.w_bound
+        );
+    }
+    let scale_output = match variant {
+        Variant::WrongSign => Some(-1.0),
+        Variant::GainScaled => Some(0.6),
+        _ => None,
+    };
+    if let Some(k) = scale_output {
         let held = Held {
-            u: -ev.u,
-            v_cmd: -ev.v_cmd,
+            u: ev.u * k,
+            v_cmd: ev.v_cmd * k,
         };
         ev = cl.evaluate(case.t, &x, case.force, Some(&held)).unwrap();
     }
@@ -310,14 +390,13 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     );
 
     let v_dot = s.dot(&s_dot);
-    let bound = -(p.c_prime - 1.0) * p.c0 * s.norm();
+    let bound = -((p.c_prime - 1.0) * w_true + p.c_prime * p.c0) * s.norm();
     let tol = 1e-9 * s.norm() * scale;
     prop_assert!(
         v_dot <= bound + tol,
-        "V̇ = {v_dot:e} > −(c' − 1) c0 ‖s‖ = {bound:e} (‖s‖ {:e}, W {:e}, ‖R‖ {:e}, \
-         a {a:e}, b1 {b1:e}, b2 {b2:e}, c {})",
+        "V̇ = {v_dot:e} > −((c' − 1) W + c' c0) ‖s‖ = {bound:e} (‖s‖ {:e}, W {w_true:e}, \
+         ‖R‖ {:e}, a {a:e}, b1 {b1:e}, b2 {b2:e}, c {})",
         s.norm(),
-        ev.w_bound,
         r.norm(),
         law.c()
     );
@@ -344,13 +423,13 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
 proptest! {
     #![proptest_config(Config { cases: 256, ..Config::default() })]
 
-    /// Law (20): `V̇ ≤ −(c' − 1) c0 ‖s‖` for every `‖s‖ ≥ ε`.
+    /// Law (20): (18) `V̇ ≤ −((c' − 1) W + c' c0) ‖s‖` for every `‖s‖ ≥ ε`.
     #[test]
     fn theorem_1_lyapunov_decrease_law_20_outside_layer(c in case(Law::BoundaryLayer)) {
         check(&c, Variant::Paper)?;
     }
 
-    /// Law (15): `V̇ ≤ −(c' − 1) c0 ‖s‖` for every `s ≠ 0`.
+    /// Law (15): (18) `V̇ ≤ −((c' − 1) W + c' c0) ‖s‖` for every `s ≠ 0`.
     #[test]
     fn theorem_1_lyapunov_decrease_law_15(c in case(Law::Sign)) {
         check(&c, Variant::Paper)?;
@@ -358,11 +437,13 @@ proptest! {
 }
 
 /// Runs the property on a broken law with a fixed-seed runner; returns the counterexample.
+/// The failure must be the decrease (18) itself, not another assertion of the property.
 fn search_counterexample(variant: Variant, cases: u32) -> Case {
     let config = Config {
         cases,
         failure_persistence: None,
         max_shrink_iters: 64,
+        max_global_rejects: 16 * cases,
         ..Config::default()
     };
     let mut runner =
@@ -375,6 +456,10 @@ fn search_counterexample(variant: Variant, cases: u32) -> Case {
                 "{:?}",
                 check(&c, Variant::Paper)
             );
+            assert!(
+                reason.message().starts_with("V̇ = "),
+                "{variant:?} caught by another assertion: {reason}"
+            );
             eprintln!("{variant:?}: {reason}");
             c
         }
@@ -383,15 +468,34 @@ fn search_counterexample(variant: Variant, cases: u32) -> Case {
     }
 }
 
-/// A test of the tests: the law with the wrong sign must violate (19).
+/// A test of the tests: the law with the wrong sign must violate (18).
 #[test]
 fn wrong_sign_law_violates_the_decrease() {
     search_counterexample(Variant::WrongSign, 64);
 }
 
-/// A test of the tests: `c = c'` (ignoring `b1 + b2`) must violate (19) for some state.
+/// A test of the tests: `c = c'` (ignoring `b1 + b2`) must violate (18) for some state.
 #[test]
 fn gain_ignoring_b1_b2_violates_the_decrease() {
     let c = search_counterexample(Variant::GainIgnoresB, 1024);
     assert!(c.s_norm >= Gains::paper().eps);
+}
+
+/// A test of the tests: a gain 40 % short of Theorem 1's violates (18) (it passes (19),
+/// `−(c' − 1) c0 ‖s‖`, wherever `W` is large).
+#[test]
+fn gain_scaled_by_0_6_violates_the_decrease() {
+    search_counterexample(Variant::GainScaled, 256);
+}
+
+/// A test of the tests: `W` without the `w1 ‖q̇‖²` term of (14) violates (18).
+#[test]
+fn bound_without_the_rate_term_violates_the_decrease() {
+    search_counterexample(Variant::BoundWithoutRates, 1024);
+}
+
+/// A test of the tests: `α = 0` — the disturbance bound (2) left out of `W` — violates (18).
+#[test]
+fn bound_without_the_disturbance_term_violates_the_decrease() {
+    search_counterexample(Variant::AlphaZero, 1024);
 }
