@@ -35,14 +35,44 @@ fn compare_writes_table_and_overlays() {
     for f in ["compare_log10_e_norm", "compare_thrust_max"] {
         assert!(out.join(format!("{f}.svg")).exists() && out.join(format!("{f}.png")).exists());
     }
-    // The three controllers produce different closed loops.
+    // Each column is the scenario's own run: compare.json's entries are what `sim` writes
+    // for the same scenario and overrides (apart from the wall time and the label).
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
-    let finals: Vec<f64> = doc["scenarios"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s["e_norm_final"].as_f64().unwrap())
-        .collect();
-    assert!(finals[0] != finals[1] && finals[1] != finals[2]);
+    let entries = doc["scenarios"].as_array().unwrap();
+    for (entry, name) in entries.iter().zip([
+        "paper.toml",
+        "baseline-transpose-pd.toml",
+        "baseline-computed-torque.toml",
+    ]) {
+        let single = dir.path().join(name);
+        let o = crate::common::sim(
+            &config(name),
+            &single,
+            &[
+                "--set",
+                "integrator.t_end=0.5",
+                "--set",
+                "uncertainty.sigma=0",
+                "--set",
+                "output.figures=false",
+            ],
+        );
+        assert!(o.status.success());
+        let mut want: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap())
+                .unwrap();
+        let mut got = entry.clone();
+        for v in [&mut want, &mut got] {
+            let m = v.as_object_mut().unwrap();
+            m.remove("wall_s");
+            m.remove("label");
+            m["scenario"]["output"]["figures"] = false.into();
+        }
+        assert_eq!(got, want, "{name}");
+    }
+    // Without model error, the TSM law tracks an order of magnitude better than either
+    // baseline after 0.5 s (docs/results.md: four to five orders at 3 s).
+    let final_e = |k: usize| entries[k]["e_norm_final"].as_f64().unwrap();
+    assert!(10.0 * final_e(0) < final_e(1) && 10.0 * final_e(0) < final_e(2));
 }

@@ -215,7 +215,11 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
             !ci,
             "CI is set but chromium is not on PATH (.ci/run installs it)"
         );
-        eprintln!(
+        // Written to the process's standard error directly: libtest captures `eprintln!` of
+        // a passing test, which would hide that the test checked nothing.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr().lock(),
             "SKIPPED browser_draws_the_end_effector_where_the_csv_puts_it: chromium not on PATH (apt-get install chromium)"
         );
         return;

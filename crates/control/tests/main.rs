@@ -53,14 +53,33 @@ fn rank_deficient_estimate_is_a_named_error() {
     assert!(err.to_string().contains("rank deficient"), "{err}");
 }
 
+/// (20) is (15) outside the layer, at its edge included, and (15) scaled by `‖s‖/ε` inside;
+/// as `ε → 0` it becomes (15) at every `s ≠ 0`.
 #[test]
 fn sign_law_is_the_limit_of_the_boundary_layer_law() {
-    let sign: Tsm<6> = Tsm::new(Gains {
-        law: Law::Sign,
-        ..Gains::paper()
-    })
-    .unwrap();
-    let layer: Tsm<6> = Tsm::new(Gains::paper()).unwrap();
-    let s = SVector::<f64, 6>::from([0.3, -0.1, 0.0, 0.2, 0.05, -0.4]);
-    assert_eq!(sign.task_control(&s, 1.0), layer.task_control(&s, 1.0));
+    let with = |law: Law, eps: f64| -> Tsm<6> {
+        Tsm::new(Gains {
+            law,
+            eps,
+            ..Gains::paper()
+        })
+        .unwrap()
+    };
+    let dir = SVector::<f64, 6>::from([0.3, -0.1, 0.0, 0.2, 0.05, -0.4]).normalize();
+    let w = 1.0;
+    for s_norm in [0.5, 0.01, 0.004, 1e-5] {
+        let s = dir * s_norm;
+        let sign = with(Law::Sign, 0.01).task_control(&s, w);
+        // (15): magnitude (c/a)(W + c0) = 240 · 1.77 whatever ‖s‖.
+        assert!((sign.norm() - 240.0 * 1.77).abs() < 1e-9, "{s_norm}");
+        let layer = with(Law::BoundaryLayer, 0.01).task_control(&s, w);
+        let scale = (s_norm / 0.01).min(1.0);
+        assert!(
+            (layer - sign * scale).amax() <= 1e-12 * sign.amax(),
+            "‖s‖ = {s_norm}: {layer} vs {scale} × {sign}"
+        );
+        // A layer thinner than ‖s‖: the two laws agree.
+        let thin = with(Law::BoundaryLayer, 0.5 * s_norm).task_control(&s, w);
+        assert!((thin - sign).amax() <= 1e-12 * sign.amax(), "{s_norm}");
+    }
 }

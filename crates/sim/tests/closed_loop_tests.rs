@@ -223,11 +223,31 @@ fn zero_order_hold_holds_the_command_over_each_control_period() {
         changes >= 900,
         "the command is refreshed every period ({changes} changes)"
     );
-    let mut m = Monitor::new(MonitorConfig::default());
-    simulate(&cl, &x0, &method, &options, &mut m).unwrap();
+    // The sampled loop follows the continuous one: after 5 ms its rates q̇ (which the
+    // controller drives; ‖e‖ itself barely moves in 5 ms) are the continuous-time law's up
+    // to the sampling's effect, while a command held from t = 0 (no refresh) is far off.
+    let final_qd = |method: Method| {
+        let mut last = None;
+        let mut keep = |ev: &Eval| {
+            last = Some(ev.qd());
+            std::ops::ControlFlow::Continue(())
+        };
+        simulate(&cl, &x0, &method, &options, &mut keep).unwrap();
+        last.unwrap()
+    };
+    let continuous = final_qd(Method::Rk4 {
+        dt: 2.5e-6,
+        control_dt: None,
+    });
+    let sampled = (final_qd(method) - continuous).norm() / continuous.norm();
+    let frozen = final_qd(Method::Rk4 {
+        dt: 2.5e-6,
+        control_dt: Some(1.0),
+    });
+    let frozen = (frozen - continuous).norm() / continuous.norm();
+    // Measured: 2.8e-4 and 24.
     assert!(
-        m.summary().e_norm_final < 2.8e-4,
-        "{}",
-        m.summary().e_norm_final
+        sampled < 1e-3 && frozen > 1.0,
+        "sampled {sampled:e}, frozen {frozen:e}"
     );
 }
