@@ -135,7 +135,7 @@ pub fn run(
             "a": a.a, "t": a.t, "q": a.q.as_slice(), "a_max": a.a_max, "samples": a.samples,
         })),
         "run": {
-            "e_norm_max_after_3s": num(monitor.summary().e_norm_max_after_settle),
+            "e_norm_max_after_3s": monitor.summary().e_norm_max_after_settle.map(num),
             "thrust_max": num(monitor.summary().thrust_max),
             "t_final": monitor.summary().t_final,
         },

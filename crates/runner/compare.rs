@@ -99,11 +99,10 @@ fn print_table(entries: &[Entry]) {
             at(1.0),
             at(3.0),
             at(25.0),
-            // Undefined for a run that did not reach its end.
-            if e.outcome.error.is_none() {
-                format!("{:.3e}", s.e_norm_max_after_settle)
-            } else {
-                "-".to_string()
+            // Undefined for a run that did not reach its end or 3 s.
+            match (&e.outcome.error, s.e_norm_max_after_settle) {
+                (None, Some(m)) => format!("{m:.3e}"),
+                _ => "-".to_string(),
             },
             s.thrust_min,
             s.thrust_max,
@@ -147,7 +146,8 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
             at(3.0),
             at(10.0),
             at(25.0),
-            format!("{:e}", s.e_norm_max_after_settle),
+            s.e_norm_max_after_settle
+                .map_or(String::new(), |m| format!("{m:e}")),
             format!("{:e}", s.thrust_min),
             format!("{:e}", s.thrust_max),
             format!("{:e}", s.joint_torque_absmax),

@@ -14,6 +14,7 @@
 
 pub mod animate;
 pub mod check;
+pub mod claims;
 pub mod compare;
 pub mod converge;
 pub mod error;

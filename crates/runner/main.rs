@@ -349,22 +349,21 @@ fn cmd_sim(
         for (t, e) in &s.e_norm_at {
             eprintln!("  ||e||({t:>4} s) = {e:.4e}");
         }
+        let claims = outcome.claims();
         eprintln!(
-            "  max ||e|| for t >= 3 s = {:.4e}; thrusters in [{:.4}, {:.4}] N; |joint torque| <= {:.4} N m",
-            s.e_norm_max_after_settle, s.thrust_min, s.thrust_max, s.joint_torque_absmax
+            "  max ||e|| for t >= 3 s = {}; thrusters in [{:.4}, {:.4}] N; |joint torque| <= {:.4} N m",
+            s.e_norm_max_after_settle
+                .map_or("- (no step at t >= 3 s)".to_string(), |e| format!(
+                    "{e:.4e}"
+                )),
+            s.thrust_min,
+            s.thrust_max,
+            s.joint_torque_absmax
         );
         eprintln!(
             "  paper's claims: ||e|| <= 1e-6 for t >= 3 s: {}; 0 <= v_i <= 1 N: {}",
-            if outcome.error_claim() {
-                "holds"
-            } else {
-                "does NOT hold"
-            },
-            if outcome.thrust_claim() {
-                "holds"
-            } else {
-                "does NOT hold"
-            }
+            claims.tracking.describe(),
+            claims.thrust.describe()
         );
         if s.chatter.flagged {
             eprintln!(

@@ -12,10 +12,11 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use spacemanip_sim::{Eval, Monitor, MonitorConfig, Observer, simulate};
 
+use crate::claims::{Claims, Verdict};
 use crate::error::InputError;
 use crate::figures::{Figure, Series, render};
 use crate::output::write_atomic;
-use crate::run::num;
+use crate::run::{num, run_end};
 use crate::scenario::{Draws, Scenario};
 use crate::seeds::{Stream, stream_seed};
 
@@ -69,6 +70,24 @@ impl Redraw {
             }
         }
         Ok(r)
+    }
+
+    /// The `--redraw` words: `force,uncertainty,initial`, a subset, or `none`.
+    pub fn words(&self) -> String {
+        let words: Vec<&str> = [
+            (self.force, "force"),
+            (self.uncertainty, "uncertainty"),
+            (self.initial, "initial"),
+        ]
+        .iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, w)| *w)
+        .collect();
+        if words.is_empty() {
+            "none".into()
+        } else {
+            words.join(",")
+        }
     }
 
     /// The stream indices of run `run`.
@@ -135,10 +154,10 @@ pub struct RunRow {
     pub thrust_max: f64,
     /// `max |v9..v11|` `[N·m]`.
     pub joint_torque_absmax: f64,
-    /// `‖e‖ ≤ 1e-6` for `t ≥ 3` s.
-    pub converged: bool,
-    /// `0 ≤ v_i ≤ 1` N.
-    pub thrust_ok: bool,
+    /// The tracking claim `‖e‖ ≤ 1e-6` for `t ≥ 3` s ([`crate::claims`]).
+    pub tracking: Verdict,
+    /// The thrust claim `0 ≤ v_i ≤ 1` N.
+    pub thrust: Verdict,
     /// Wall time `[s]` (the one non-deterministic column).
     pub wall_s: f64,
     /// `log10 ‖e‖` at the grid times.
@@ -216,6 +235,7 @@ fn one_run(
     let mut values = grid.values;
     values.resize(grid.times.len(), f64::NAN);
     let ok = result.is_ok();
+    let claims = Claims::evaluate(&s, run_end(result.as_ref().err(), s.t_final));
     Ok(RunRow {
         run,
         force_seed: stream_seed(scenario.seed, draws.force, Stream::Force),
@@ -226,17 +246,16 @@ fn one_run(
             .err()
             .map(ToString::to_string)
             .unwrap_or_default(),
-        e_norm_max_after_3s: if ok {
-            s.e_norm_max_after_settle
-        } else {
-            f64::NAN
+        e_norm_max_after_3s: match (ok, s.e_norm_max_after_settle) {
+            (true, Some(e)) => e,
+            _ => f64::NAN,
         },
         e_norm_at_end: if ok { s.e_norm_final } else { f64::NAN },
         thrust_min: s.thrust_min,
         thrust_max: s.thrust_max,
         joint_torque_absmax: s.joint_torque_absmax,
-        converged: ok && s.t_final >= 3.0 && s.e_norm_max_after_settle <= 1e-6,
-        thrust_ok: ok && s.thrust_min >= 0.0 && s.thrust_max <= 1.0,
+        tracking: claims.tracking,
+        thrust: claims.thrust,
         wall_s,
         grid: values,
     })
@@ -303,21 +322,23 @@ pub fn run_mc(
     write_outputs(out, &meta, &rows, start.elapsed().as_secs_f64()).map_err(McError::Other)?;
     if !quiet {
         let s = aggregate(&meta, &rows);
+        // "not evaluated" rather than 0 % when no run could settle a claim.
+        let pct = |claim: &str| {
+            let r = &s["success"][claim];
+            match r["rate"].as_f64() {
+                Some(p) => format!("{:.1} %", 100.0 * p),
+                None => format!("not evaluated ({} runs)", r["not_evaluated"]),
+            }
+        };
         eprintln!(
-            "{} runs ({} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {:.1} %; 0 <= v <= 1 N: {:.1} %; both: {:.1} %",
+            "{} runs ({} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {}; 0 <= v <= 1 N: {}; both: {}",
             rows.len(),
             s["failed"],
             start.elapsed().as_secs_f64(),
             out.display(),
-            100.0
-                * s["success"]["e_norm_le_1e-6_after_3s"]["rate"]
-                    .as_f64()
-                    .unwrap_or(0.0),
-            100.0
-                * s["success"]["thrust_in_0_1_N"]["rate"]
-                    .as_f64()
-                    .unwrap_or(0.0),
-            100.0 * s["success"]["both"]["rate"].as_f64().unwrap_or(0.0),
+            pct("e_norm_le_1e-6_after_3s"),
+            pct("thrust_in_0_1_N"),
+            pct("both"),
         );
     }
     if crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
@@ -385,8 +406,8 @@ fn runs_csv(rows: &[RunRow]) -> Vec<u8> {
             sci(r.thrust_min),
             sci(r.thrust_max),
             sci(r.joint_torque_absmax),
-            r.converged.to_string(),
-            r.thrust_ok.to_string(),
+            r.tracking.csv().to_string(),
+            r.thrust.csv().to_string(),
             format!("{:.6}", r.wall_s),
             r.error.clone(),
         ])
@@ -430,7 +451,27 @@ fn percentiles(values: impl Iterator<Item = f64>) -> Value {
     })
 }
 
-/// A success rate with its 95 % Wilson score interval.
+/// A claim's success rate over the runs that evaluated it, with its 95 % Wilson score
+/// interval; `not_evaluated` counts the others (runs that ended before 3 s, interrupted runs
+/// that had not violated the claim), which are neither successes nor failures.
+fn claim_rate(verdicts: impl Iterator<Item = Option<bool>>) -> Value {
+    let (mut successes, mut n, mut not_evaluated) = (0, 0, 0);
+    for v in verdicts {
+        match v {
+            Some(holds) => {
+                n += 1;
+                successes += usize::from(holds);
+            }
+            None => not_evaluated += 1,
+        }
+    }
+    let mut r = rate(successes, n);
+    r["not_evaluated"] = json!(not_evaluated);
+    r
+}
+
+/// A success rate `successes / n` with its 95 % Wilson score interval
+/// `(p + z²/2n ± z √(p(1−p)/n + z²/4n²)) / (1 + z²/n)`, `z = Φ⁻¹(0.975)`.
 fn rate(successes: usize, n: usize) -> Value {
     if n == 0 {
         return json!({"successes": 0, "n": 0, "rate": null, "wilson95": null});
@@ -447,9 +488,11 @@ fn rate(successes: usize, n: usize) -> Value {
 /// The Monte Carlo summary: success rates (with Wilson intervals) and percentiles.
 fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
     let n = rows.len();
-    let conv = rows.iter().filter(|r| r.converged).count();
-    let thr = rows.iter().filter(|r| r.thrust_ok).count();
-    let both = rows.iter().filter(|r| r.converged && r.thrust_ok).count();
+    let both = |r: &RunRow| match (r.tracking.as_bool(), r.thrust.as_bool()) {
+        (Some(false), _) | (_, Some(false)) => Some(false),
+        (Some(true), Some(true)) => Some(true),
+        _ => None,
+    };
     let failed = rows.iter().filter(|r| r.status != "ok").count();
     json!({
         "runs": n,
@@ -458,9 +501,9 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
         "redraw": meta.redraw,
         "seed": meta.scenario.seed,
         "success": {
-            "e_norm_le_1e-6_after_3s": rate(conv, n),
-            "thrust_in_0_1_N": rate(thr, n),
-            "both": rate(both, n),
+            "e_norm_le_1e-6_after_3s": claim_rate(rows.iter().map(|r| r.tracking.as_bool())),
+            "thrust_in_0_1_N": claim_rate(rows.iter().map(|r| r.thrust.as_bool())),
+            "both": claim_rate(rows.iter().map(both)),
         },
         "e_norm_max_after_3s": percentiles(rows.iter().map(|r| r.e_norm_max_after_3s)),
         "e_norm_at_25": percentiles(rows.iter().map(|r| r.e_norm_at_end)),
@@ -606,12 +649,27 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     let runs_path = dir.join("runs.csv");
     let mut rows: Vec<RunRow> = Vec::new();
     let mut r = csv::Reader::from_path(&runs_path).map_err(|e| bad(&runs_path, e.to_string()))?;
+    let header = r.headers().map_err(|e| bad(&runs_path, e.to_string()))?;
+    if !header.iter().eq(RUNS_HEADER.iter().copied()) {
+        return Err(bad(
+            &runs_path,
+            format!("header {header:?} is not that of a runs.csv: {RUNS_HEADER:?}"),
+        ));
+    }
     for rec in r.records() {
         let rec = rec.map_err(|e| bad(&runs_path, e.to_string()))?;
         let f = |k: usize| -> Result<f64, InputError> {
             rec[k]
                 .parse()
                 .map_err(|_| bad(&runs_path, format!("bad number {:?}", &rec[k])))
+        };
+        let verdict = |k: usize| -> Result<Verdict, InputError> {
+            Verdict::from_csv(&rec[k]).ok_or_else(|| {
+                bad(
+                    &runs_path,
+                    format!("bad claim {:?} (expected true, false or empty)", &rec[k]),
+                )
+            })
         };
         let u = |k: usize| -> Result<u64, InputError> {
             rec[k]
@@ -628,8 +686,8 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
             thrust_min: f(6)?,
             thrust_max: f(7)?,
             joint_torque_absmax: f(8)?,
-            converged: &rec[9] == "true",
-            thrust_ok: &rec[10] == "true",
+            tracking: verdict(9)?,
+            thrust: verdict(10)?,
             wall_s: f(11)?,
             error: rec[12].to_string(),
             grid: Vec::new(),
@@ -637,8 +695,43 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     }
     let grid_path = dir.join("enorm_grid.csv");
     let mut g = csv::Reader::from_path(&grid_path).map_err(|e| bad(&grid_path, e.to_string()))?;
-    for (row, rec) in rows.iter_mut().zip(g.records()) {
+    let times = grid_times(meta.scenario.integrator.t_end);
+    let columns = g
+        .headers()
+        .map_err(|e| bad(&grid_path, e.to_string()))?
+        .len();
+    if columns != times.len() + 1 {
+        return Err(bad(
+            &grid_path,
+            format!(
+                "{columns} columns; expected run and {} grid times",
+                times.len()
+            ),
+        ));
+    }
+    let mut grid_rows = 0usize;
+    for rec in g.records() {
         let rec = rec.map_err(|e| bad(&grid_path, e.to_string()))?;
+        let Some(row) = rows.get_mut(grid_rows) else {
+            return Err(bad(
+                &grid_path,
+                format!(
+                    "more rows than runs.csv's {} (a shard written in part?)",
+                    rows.len()
+                ),
+            ));
+        };
+        if rec[0] != row.run.to_string() {
+            return Err(bad(
+                &grid_path,
+                format!(
+                    "row {} is run {:?}, runs.csv's is run {}",
+                    grid_rows + 1,
+                    &rec[0],
+                    row.run
+                ),
+            ));
+        }
         row.grid = rec
             .iter()
             .skip(1)
@@ -647,6 +740,16 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
                     .map_err(|_| bad(&grid_path, format!("bad number {x:?}")))
             })
             .collect::<Result<_, _>>()?;
+        grid_rows += 1;
+    }
+    if grid_rows != rows.len() {
+        return Err(bad(
+            &grid_path,
+            format!(
+                "{grid_rows} rows, runs.csv has {} (a shard written in part?)",
+                rows.len()
+            ),
+        ));
     }
     Ok((meta, rows))
 }
@@ -661,12 +764,26 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), McError> {
     for d in dirs {
         let (meta, rows) = read_shard(d).map_err(McError::Input)?;
         if let Some(f) = &first {
-            if f.runs != meta.runs || f.redraw != meta.redraw || f.scenario != meta.scenario {
+            let differs = if f.scenario != meta.scenario {
+                Some("the resolved scenario".to_string())
+            } else if f.runs != meta.runs {
+                Some(format!("--runs ({} vs {})", meta.runs, f.runs))
+            } else if f.redraw != meta.redraw {
+                Some(format!(
+                    "--redraw ({} vs {})",
+                    meta.redraw.words(),
+                    f.redraw.words()
+                ))
+            } else {
+                None
+            };
+            if let Some(what) = differs {
                 return Err(McError::Input(InputError::Output {
                     path: d.clone(),
-                    message:
-                        "is a shard of a different Monte Carlo (scenario, runs or redraw differ)"
-                            .into(),
+                    message: format!(
+                        "is a shard of a different Monte Carlo than {}: {what} differs",
+                        dirs[0].display()
+                    ),
                 }));
             }
         } else {
@@ -715,11 +832,33 @@ mod tests {
         assert_eq!(percentile(&v, 5.0), 5.0);
         assert_eq!(percentile(&v, 50.0), 50.0);
         assert_eq!(percentile(&v, 95.0), 95.0);
-        let r = rate(50, 100);
-        let ci = r["wilson95"].as_array().unwrap();
-        // Wilson interval for 50/100: (0.404, 0.596).
-        assert!((ci[0].as_f64().unwrap() - 0.4038).abs() < 1e-3);
-        assert!((ci[1].as_f64().unwrap() - 0.5962).abs() < 1e-3);
+        // Textbook 95 % Wilson score intervals (e.g. Brown, Cai & DasGupta 2001):
+        // the centre correction shows at the ends (0/10 is not (0, 0), 10/10 not (1, 1)).
+        for (k, n, lo, hi) in [
+            (50, 100, 0.4038, 0.5962),
+            (0, 10, 0.0, 0.2775),
+            (9, 10, 0.5958, 0.9821),
+            (10, 10, 0.7225, 1.0),
+        ] {
+            let r = rate(k, n);
+            let ci = r["wilson95"].as_array().unwrap();
+            let (got_lo, got_hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+            assert!(
+                (got_lo - lo).abs() < 1e-4 && (got_hi - hi).abs() < 1e-4,
+                "{k}/{n}: ({got_lo}, {got_hi}) vs ({lo}, {hi})"
+            );
+            assert_eq!(r["rate"].as_f64().unwrap(), k as f64 / n as f64);
+        }
+        assert!(rate(0, 0)["rate"].is_null());
+        // Runs that did not evaluate a claim are neither successes nor failures.
+        let r = claim_rate([Some(true), None, Some(false), None, Some(true)].into_iter());
+        assert_eq!(
+            (r["successes"].as_u64(), r["n"].as_u64()),
+            (Some(2), Some(3))
+        );
+        assert_eq!(r["not_evaluated"].as_u64(), Some(2));
+        let r = claim_rate([None, None].into_iter());
+        assert!(r["rate"].is_null() && r["wilson95"].is_null());
     }
 
     #[test]

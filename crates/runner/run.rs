@@ -11,6 +11,7 @@ use spacemanip_sim::{
     simulate_counting,
 };
 
+use crate::claims::{Claims, RunEnd};
 use crate::scenario::{Built, Scenario};
 
 /// Set by the Ctrl-C handler; observers stop the run when it is set.
@@ -156,6 +157,17 @@ pub fn error_kind(e: &SimError) -> &'static str {
     }
 }
 
+/// How a run that returned `error` (or none) at final time `t_final` ended.
+pub fn run_end(error: Option<&SimError>, t_final: f64) -> RunEnd {
+    match error {
+        None => RunEnd::Completed,
+        Some(SimError::Interrupted { t }) => RunEnd::Interrupted { t: *t },
+        Some(e) => RunEnd::Failed {
+            t: e.time().unwrap_or(t_final),
+        },
+    }
+}
+
 /// `NaN`/`∞` are not JSON: they become `null`.
 pub fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
@@ -171,16 +183,14 @@ impl Outcome {
         }
     }
 
-    /// Applied thrusters within `[0, 1]` N over the whole run.
-    pub fn thrust_claim(&self) -> bool {
-        self.summary.thrust_min >= 0.0 && self.summary.thrust_max <= 1.0
+    /// How the run ended, for the claims.
+    pub fn end(&self) -> RunEnd {
+        run_end(self.error.as_ref(), self.summary.t_final)
     }
 
-    /// `‖e‖ ≤ 1e-6` for `t ≥ 3` s (requires the run to have reached its end).
-    pub fn error_claim(&self) -> bool {
-        self.error.is_none()
-            && self.summary.t_final >= 3.0
-            && self.summary.e_norm_max_after_settle <= 1e-6
+    /// The paper's claims on this run ([`crate::claims`]).
+    pub fn claims(&self) -> Claims {
+        Claims::evaluate(&self.summary, self.end())
     }
 
     /// The `summary.json` document.
@@ -200,7 +210,7 @@ impl Outcome {
             "controller": scenario.controller_name(),
             "integrator": method_name,
             "e_norm_at": e_at,
-            "e_norm_max_after_3s": num(s.e_norm_max_after_settle),
+            "e_norm_max_after_3s": s.e_norm_max_after_settle.map(num),
             "e_norm_final": num(s.e_norm_final),
             "thrust_min": num(s.thrust_min),
             "thrust_max": num(s.thrust_max),
@@ -214,10 +224,7 @@ impl Outcome {
                 "sign_flip_fraction": num(s.chatter.sign_flip_fraction),
                 "s_over_eps_median_second_half": num(s.chatter.s_over_eps_median),
             },
-            "claims": {
-                "e_norm_le_1e-6_after_3s": self.error_claim(),
-                "thrust_in_0_1_N": self.thrust_claim(),
-            },
+            "claims": self.claims().json(),
             "t_final": num(s.t_final),
             "steps": stats.steps,
             "rejected_steps": stats.rejected,

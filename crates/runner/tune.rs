@@ -3,10 +3,10 @@
 //! gains by trial and error), ranking candidates by their worst-case margin over a few Monte
 //! Carlo seeds.
 //!
-//! The margin of one run is `min(log10(1e-6 / max_{t≥3} ‖e‖), 1 N − max v_i, min v_i)`:
-//! decades of tracking margin, or newtons of thrust margin, whichever is tighter (a failed run
-//! has margin −∞). A candidate's margin is the minimum over its runs; it is feasible when the
-//! margin is ≥ 0.
+//! The margin of one run is `min(log10(1e-6 / max_{t≥3} ‖e‖), 1 N − max v_i)`: decades of
+//! tracking margin, or newtons of thrust margin, whichever is tighter, and `min v_i` if it is
+//! negative (a failed run has margin −∞; [`Claims::margin`]). A candidate's margin is the
+//! minimum over its runs; it is feasible when the margin is ≥ 0.
 
 use std::path::Path;
 
@@ -14,6 +14,7 @@ use rand::RngExt;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
+use crate::claims::{Claims, SETTLE_TIME};
 use crate::error::InputError;
 use crate::mc::Redraw;
 use crate::output::write_atomic;
@@ -104,6 +105,7 @@ struct Scored {
     feasible_runs: usize,
     worst_e: f64,
     worst_thrust_max: f64,
+    worst_thrust_min: f64,
     wall_s: f64,
 }
 
@@ -120,28 +122,21 @@ fn evaluate(
     sc.controller.omega1 = c.omega1;
     sc.controller.eps = c.eps;
     let redraw = Redraw::parse("all")?;
-    let (mut margin, mut feasible, mut worst_e, mut worst_v, mut wall) =
-        (f64::INFINITY, 0, 0.0f64, 0.0f64, 0.0);
+    let (mut margin, mut feasible, mut wall) = (f64::INFINITY, 0, 0.0);
+    let (mut worst_e, mut worst_v_max, mut worst_v_min) = (0.0f64, 0.0f64, f64::INFINITY);
     for run in 0..seeds {
         let built = sc.build_draws(base, redraw.draws(run))?;
         let o = execute(&sc, &built, None, false);
         let s = &o.summary;
-        let m = if o.error.is_some() || s.t_final < 3.0 {
-            f64::NEG_INFINITY
-        } else {
-            (1e-6 / s.e_norm_max_after_settle)
-                .log10()
-                .min(1.0 - s.thrust_max)
-                .min(s.thrust_min)
-        };
+        let m = Claims::margin(s, o.end());
         margin = margin.min(m);
         feasible += usize::from(m >= 0.0);
-        worst_e = worst_e.max(if o.error.is_some() {
-            f64::INFINITY
-        } else {
-            s.e_norm_max_after_settle
+        worst_e = worst_e.max(match (&o.error, s.e_norm_max_after_settle) {
+            (None, Some(e)) => e,
+            _ => f64::INFINITY,
         });
-        worst_v = worst_v.max(s.thrust_max);
+        worst_v_max = worst_v_max.max(s.thrust_max);
+        worst_v_min = worst_v_min.min(s.thrust_min);
         wall += o.wall_s;
     }
     Ok(Scored {
@@ -149,7 +144,8 @@ fn evaluate(
         margin,
         feasible_runs: feasible,
         worst_e,
-        worst_thrust_max: worst_v,
+        worst_thrust_max: worst_v_max,
+        worst_thrust_min: worst_v_min,
         wall_s: wall,
     })
 }
@@ -164,6 +160,16 @@ pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
             name: "controller.kind".into(),
             value: scenario.controller_name().into(),
             expected: "\"tsm\": tune searches the TSM gains".into(),
+        });
+    }
+    let t_end = scenario.integrator.t_end;
+    if t_end < SETTLE_TIME {
+        return Err(InputError::Argument {
+            name: "integrator.t_end".into(),
+            value: crate::error::fmt_num(t_end),
+            expected: format!(
+                "at least {SETTLE_TIME} s: tune's margin measures ||e|| after {SETTLE_TIME} s"
+            ),
         });
     }
     if seeds == 0 {
@@ -217,6 +223,7 @@ pub fn run(
         "runs",
         "worst_e_norm_max_after_3s",
         "worst_thrust_max",
+        "worst_thrust_min",
         "wall_s",
     ])
     .map_err(|e| Err(e.to_string()))?;
@@ -254,6 +261,7 @@ pub fn run(
             seeds.to_string(),
             format!("{:e}", s.worst_e),
             format!("{:e}", s.worst_thrust_max),
+            format!("{:e}", s.worst_thrust_min),
             format!("{:.6}", s.wall_s),
         ])
         .map_err(|e| Err(e.to_string()))?;

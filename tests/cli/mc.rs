@@ -124,3 +124,95 @@ fn redraw_none_repeats_the_same_run() {
         .collect();
     assert_eq!(rest.len(), 1, "{runs}");
 }
+
+fn merge(dirs: &[&Path], out: &Path) -> std::process::Output {
+    bin()
+        .arg("merge")
+        .args(dirs)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// `merge` joins shards of ONE Monte Carlo: a shard of another scenario, run count or
+/// redraw set is refused with what differs, and nothing is written.
+#[test]
+fn merge_refuses_shards_of_another_monte_carlo() {
+    let dir = tempfile::tempdir().unwrap();
+    let s0 = dir.path().join("s0");
+    mc(&s0, &["--shard", "0/2"]);
+    for (name, extra, what) in [
+        (
+            "seed",
+            &["--shard", "1/2", "--set", "seed=2"][..],
+            "scenario",
+        ),
+        (
+            "eps",
+            &["--shard", "1/2", "--set", "controller.eps=0.02"],
+            "scenario",
+        ),
+        (
+            "redraw",
+            &["--shard", "1/2", "--redraw", "force"],
+            "--redraw (force vs force,uncertainty,initial)",
+        ),
+    ] {
+        let s1 = dir.path().join(name);
+        mc(&s1, extra);
+        let out = dir.path().join(format!("m-{name}"));
+        let o = merge(&[&s0, &s1], &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains("is a shard of a different Monte Carlo") && err.contains(what),
+            "{name}: {err}"
+        );
+        assert!(!out.join("runs.csv").exists(), "{name}: nothing written");
+    }
+    // Another run count: 5 runs split 0/2 (runs 0, 2, 4) against 7 runs 1/2.
+    let s7 = dir.path().join("seven");
+    let o = bin()
+        .arg("mc")
+        .arg(config("paper.toml"))
+        .args(["--runs", "7", "--shard", "1/2", "--out"])
+        .arg(&s7)
+        .args(ARGS)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let o = merge(&[&s0, &s7], &dir.path().join("m7"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--runs (7 vs 5)"));
+}
+
+/// A shard whose `enorm_grid.csv` lost rows (a copy cut short) or whose rows belong to other
+/// runs is refused — not joined with its `runs.csv` truncated to the shorter file.
+#[test]
+fn merge_refuses_a_shard_whose_files_disagree() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s0, s1) = (dir.path().join("s0"), dir.path().join("s1"));
+    mc(&s0, &["--shard", "0/2"]);
+    mc(&s1, &["--shard", "1/2"]);
+    let grid = s1.join("enorm_grid.csv");
+    let text = std::fs::read_to_string(&grid).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "header and runs 1, 3");
+    std::fs::write(&grid, lines[..2].join("\n") + "\n").unwrap();
+    let o = merge(&[&s0, &s1], &dir.path().join("m1"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("1 rows, runs.csv has 2"), "{err}");
+    // The same rows in another order: row 1 is run 3, runs.csv's row 1 is run 1.
+    std::fs::write(&grid, [lines[0], lines[2], lines[1]].join("\n") + "\n").unwrap();
+    let o = merge(&[&s0, &s1], &dir.path().join("m2"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("row 1 is run \"3\""), "{err}");
+    // A runs.csv that is not ours.
+    std::fs::write(s1.join("runs.csv"), "a,b\n1,2\n").unwrap();
+    let o = merge(&[&s0, &s1], &dir.path().join("m3"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not that of a runs.csv"));
+}

@@ -268,3 +268,196 @@ fn exit_codes_are_documented_in_help_and_readme() {
         assert!(readme.contains(c), "README lacks {c:?}");
     }
 }
+
+/// The columns of `timeseries.csv`: the header and the rows as numbers.
+fn timeseries(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// The paper's scenario run to its end (25 s): the first claim holds (as the paper's Fig. 2
+/// says), the second does not for this realisation (thrusters reach 2.36 N); the summary
+/// agrees with the time series it was written beside.
+#[test]
+fn paper_scenario_to_25_s_holds_the_first_claim_and_not_the_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper");
+    let o = crate::common::bin()
+        .arg("sim")
+        .arg(config("paper.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--set", "output.figures=false"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = read_json(&out.join("summary.json"));
+    assert_eq!(s["status"], "ok");
+    assert_eq!(s["t_final"], 25.0);
+    assert_eq!(s["claims"]["e_norm_le_1e-6_after_3s"], true, "{s}");
+    assert_eq!(s["claims"]["thrust_in_0_1_N"], false, "{s}");
+    assert!(
+        stderr(&o).contains(
+            "paper's claims: ||e|| <= 1e-6 for t >= 3 s: holds; 0 <= v_i <= 1 N: does NOT hold"
+        ),
+        "{}",
+        stderr(&o)
+    );
+    // The summary is measured on every accepted step, the CSV on every 10 ms: the summary's
+    // extremes bound the recorded ones, and the claims follow from them.
+    let (header, rows) = timeseries(&out.join("timeseries.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (t, e) = (col("t"), col("e_norm"));
+    let e_max_csv = rows
+        .iter()
+        .filter(|r| r[t] >= 3.0)
+        .map(|r| r[e])
+        .fold(0.0, f64::max);
+    let e_max = s["e_norm_max_after_3s"].as_f64().unwrap();
+    assert!(
+        e_max >= e_max_csv && e_max <= 1e-6,
+        "{e_max} vs {e_max_csv}"
+    );
+    let thrust_csv = rows
+        .iter()
+        .flat_map(|r| (1..=8).map(|i| r[col(&format!("v{i}"))]))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let thrust_max = s["thrust_max"].as_f64().unwrap();
+    assert!(thrust_csv > 1.0 && thrust_max >= thrust_csv, "{thrust_max}");
+    // ‖e(0)‖ ≈ 2.7e-4 (SPEC: the run starts next to the trajectory).
+    assert!((rows[0][e] - 2.7446e-4).abs() < 1e-8, "{}", rows[0][e]);
+    // Regression snapshot (this implementation's values, docs/results.md; no independent
+    // reference exists for them): ‖e‖ at 1, 3, 10, 25 s and the largest thrust.
+    for (k, want) in [
+        ("1", 5.9891e-5),
+        ("3", 1.2083e-7),
+        ("10", 2.6700e-8),
+        ("25", 2.8711e-9),
+    ] {
+        let got = s["e_norm_at"][k].as_f64().unwrap();
+        assert!((got / want - 1.0).abs() < 1e-4, "‖e‖({k} s) = {got:e}");
+    }
+    assert!((thrust_max - 2.3586).abs() < 1e-4, "{thrust_max}");
+    assert!((e_max - 1.8799e-7).abs() < 1e-11, "{e_max:e}");
+}
+
+/// Issue 14: a run that ends before 3 s has no data for the tracking claim — `null` and
+/// "not evaluated", not `false` and `0.0` — and a Monte Carlo of such runs counts them
+/// neither as successes nor as failures. The thrust claim is still evaluated.
+#[test]
+fn issue_14_a_run_ending_before_3_s_leaves_the_tracking_claim_unevaluated() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("short");
+    let o = crate::common::bin()
+        .arg("sim")
+        .arg(config("paper.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(SHORT)
+        .args(["--set", "output.figures=false"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = read_json(&out.join("summary.json"));
+    assert!(s["claims"]["e_norm_le_1e-6_after_3s"].is_null(), "{s}");
+    assert!(s["e_norm_max_after_3s"].is_null(), "{s}");
+    assert_eq!(s["claims"]["thrust_in_0_1_N"], true);
+    assert!(
+        stderr(&o).contains("||e|| <= 1e-6 for t >= 3 s: not evaluated (the run ends at 0.2 s"),
+        "{}",
+        stderr(&o)
+    );
+
+    let mc = dir.path().join("mc");
+    let o = crate::common::bin()
+        .arg("mc")
+        .arg(config("paper.toml"))
+        .args(["--runs", "4", "--out"])
+        .arg(&mc)
+        .args(SHORT)
+        .args(["--set", "output.figures=false"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = read_json(&mc.join("summary.json"));
+    let tracking = &m["success"]["e_norm_le_1e-6_after_3s"];
+    assert_eq!(m["failed"], 0);
+    assert_eq!(
+        (tracking["n"].as_u64(), tracking["successes"].as_u64()),
+        (Some(0), Some(0))
+    );
+    assert_eq!(tracking["not_evaluated"], 4);
+    assert!(tracking["rate"].is_null() && tracking["wilson95"].is_null());
+    assert_eq!(m["success"]["thrust_in_0_1_N"]["n"], 4);
+    assert!(stderr(&o).contains("||e|| <= 1e-6 for t >= 3 s: not evaluated (4 runs)"));
+    let runs = std::fs::read_to_string(mc.join("runs.csv")).unwrap();
+    for line in runs.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!((f[4], f[9]), ("NaN", ""), "{line}");
+    }
+}
+
+/// A valid replay file read end to end: the force columns of the time series are the
+/// replayed values, zero-order held from each sample time (times relative to the scenario
+/// file's directory), and the loop feels them.
+#[test]
+fn a_replayed_force_reaches_the_plant_as_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let samples = [(0.0, 0.3, 0.5), (0.055, -1.0, 0.25), (0.12, 2.0, -0.75)];
+    let mut csv = String::from("t,F1,F2\n");
+    for (t, f1, f2) in samples {
+        csv.push_str(&format!("{t},{f1},{f2}\n"));
+    }
+    std::fs::create_dir(dir.path().join("data")).unwrap();
+    std::fs::write(dir.path().join("data/force.csv"), csv).unwrap();
+    let scenario = dir.path().join("replay.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"replay\"\n[disturbance]\nkind = \"replay\"\nfile = \"data/force.csv\"\n\
+         [integrator]\nmethod = \"rk4\"\ndt = 5e-6\nt_end = 0.2\n[output]\nrecord_interval = 0.005\nfigures = false\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    let o = sim(&scenario, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = timeseries(&out.join("timeseries.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!(rows.len(), 41);
+    for r in &rows {
+        let t = r[col("t")];
+        let &(_, f1, f2) = samples
+            .iter()
+            .rev()
+            .find(|(ts, ..)| *ts <= t + 1e-12)
+            .unwrap();
+        assert_eq!((r[col("F1")], r[col("F2")]), (f1, f2), "t = {t}");
+    }
+    // The same run under the first sample held throughout (fixed steps, so the step sequence
+    // is the same): identical until the first jump, different after it.
+    let constant = dir.path().join("constant");
+    let o = sim(
+        &scenario,
+        &constant,
+        &[
+            "--set",
+            "disturbance.kind=constant",
+            "--set",
+            "disturbance.f0=[0.3,0.5]",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, held) = timeseries(&constant.join("timeseries.csv"));
+    let e = col("e_norm");
+    for (a, b) in rows.iter().zip(&held) {
+        if a[0] <= 0.055 {
+            assert_eq!(a[e], b[e], "t = {}", a[0]);
+        }
+    }
+    let last = rows.len() - 1;
+    assert!((rows[last][e] - held[last][e]).abs() > 1e-3 * held[last][e]);
+}

@@ -142,7 +142,11 @@ fn main() {
     }
     println!(
         "   ‖e‖ at {:?}; max ‖e‖ after 3 s {:.3e}; thrust [{:.4}, {:.4}] N; reaching {:?}",
-        s.e_norm_at, s.e_norm_max_after_settle, s.thrust_min, s.thrust_max, s.reaching_time
+        s.e_norm_at,
+        s.e_norm_max_after_settle.unwrap_or(f64::NAN),
+        s.thrust_min,
+        s.thrust_max,
+        s.reaching_time
     );
     println!("   {} samples", r.samples);
     println!(

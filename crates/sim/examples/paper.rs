@@ -70,7 +70,7 @@ fn main() {
     }
     println!(
         "  max|e| after 3 s = {:.4e}, thrust [{:.4}, {:.4}] N, after 0.1 s max {:.4}, torque max {:.4}, mismatch {:.3e}, reach {:?}, chatter {:?}, wall {wall:.3} s",
-        s.e_norm_max_after_settle,
+        s.e_norm_max_after_settle.unwrap_or(f64::NAN),
         s.thrust_min,
         s.thrust_max,
         s.thrust_max_after,

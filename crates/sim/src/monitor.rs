@@ -49,8 +49,9 @@ pub struct Chatter {
 pub struct Summary {
     /// `(t, ‖e(t)‖)` at each checkpoint reached (first accepted time ≥ the checkpoint).
     pub e_norm_at: Vec<(f64, f64)>,
-    /// `max ‖e‖` over `t ≥ settle_time`.
-    pub e_norm_max_after_settle: f64,
+    /// `max ‖e‖` over the accepted steps at `t ≥ settle_time`; `None` if the run has none
+    /// (it ended, or failed, before `settle_time`).
+    pub e_norm_max_after_settle: Option<f64>,
     /// Smallest applied thruster force `[N]`.
     pub thrust_min: f64,
     /// Largest applied thruster force `[N]`.
@@ -158,7 +159,8 @@ impl Observer for Monitor {
             self.next_checkpoint += 1;
         }
         if t >= c.settle_time * (1.0 - 1e-12) {
-            sm.e_norm_max_after_settle = sm.e_norm_max_after_settle.max(e_norm);
+            let prev = sm.e_norm_max_after_settle.unwrap_or(0.0);
+            sm.e_norm_max_after_settle = Some(prev.max(e_norm));
         }
         for &v in ev.v_applied.iter().take(8) {
             sm.thrust_min = sm.thrust_min.min(v);
@@ -256,5 +258,160 @@ impl<A: Observer, B: Observer> Observer for (A, B) {
     fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
         self.0.observe(ev)?;
         self.1.observe(ev)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::State;
+    use spacemanip_model::{Vec6, Vec11};
+
+    /// An observation at `t` with task error of norm `e`, sliding vector `s`, applied
+    /// thrusts `thrust` (v1..v8) and joint torques `torque` (v9..v11).
+    fn ev(t: f64, e: f64, s: Vec6, thrust: f64, torque: f64) -> Eval {
+        let mut v = Vec11::repeat(thrust);
+        v[3] = 0.5 * thrust;
+        for i in 8..11 {
+            v[i] = if i == 9 { -torque } else { 0.1 * torque };
+        }
+        Eval {
+            t,
+            x: State::zeros(),
+            x_dot: State::zeros(),
+            e: Vec6::new(0.6 * e, 0.0, -0.8 * e, 0.0, 0.0, 0.0),
+            e_dot: Vec6::zeros(),
+            s,
+            w_bound: 0.0,
+            u: Vec6::zeros(),
+            v_cmd: v,
+            v_applied: v,
+            force: [0.0; 2],
+            alpha: 0.0,
+            wrench_mismatch: t,
+            p: Vec6::zeros(),
+        }
+    }
+
+    fn s(norm: f64) -> Vec6 {
+        Vec6::new(0.0, norm, 0.0, 0.0, 0.0, 0.0)
+    }
+
+    fn run(config: MonitorConfig, evals: &[Eval]) -> Summary {
+        let mut m = Monitor::new(config);
+        for e in evals {
+            assert!(m.observe(e).is_continue());
+        }
+        m.summary()
+    }
+
+    #[test]
+    fn checkpoints_maxima_and_thrusts_are_taken_where_they_belong() {
+        let config = MonitorConfig {
+            checkpoints: vec![3.0, 1.0, 30.0],
+            ..MonitorConfig::default()
+        };
+        let evals = [
+            ev(0.0, 1e-2, s(0.0), 0.5, 0.1),
+            ev(0.05, 5e-3, s(0.0), 7.0, 0.2),
+            ev(0.5, 1e-3, s(0.0), 0.25, 0.3),
+            // Within rounding of 1 s counts as reaching it; the first step at or after wins.
+            ev(1.0 - 1e-13, 4e-4, s(0.0), 0.4, 0.1),
+            ev(1.2, 3e-4, s(0.0), 0.3, 0.1),
+            ev(2.9, 9e-2, s(0.0), 0.3, 2.5),
+            ev(3.0 - 1e-13, 2e-6, s(0.0), 0.3, 0.1),
+            ev(4.0, 5e-6, s(0.0), 0.9, 0.1),
+            ev(5.0, 1e-7, s(0.0), -0.2, 0.1),
+        ];
+        let sm = run(config, &evals);
+        assert_eq!(sm.e_norm_at, vec![(1.0, 4e-4), (3.0, 2e-6)]);
+        // The max after 3 s ignores t = 2.9 (9e-2) and includes the step at 3 − 1e-13.
+        assert_eq!(sm.e_norm_max_after_settle, Some(5e-6));
+        // Thrust: v1..v8 only (v4 is half the rest), every step; after 0.1 s: not t = 0.05.
+        assert_eq!((sm.thrust_min, sm.thrust_max), (-0.2, 7.0));
+        assert_eq!(sm.thrust_max_after, 0.9);
+        assert_eq!(sm.joint_torque_absmax, 2.5);
+        assert_eq!(sm.wrench_mismatch_max, 5.0);
+        assert_eq!(
+            (sm.t_final, sm.e_norm_final, sm.observations),
+            (5.0, 1e-7, 9)
+        );
+        // A run that ends before the settle time has no maximum there.
+        let short = run(MonitorConfig::default(), &evals[..4]);
+        assert_eq!(short.e_norm_max_after_settle, None);
+        assert_eq!(short.e_norm_at, vec![(1.0, 4e-4)]);
+    }
+
+    #[test]
+    fn reaching_time_and_v_increase_outside_the_layer() {
+        let eps = 0.01;
+        // s(0) = 0 lies in the layer: reached at t = 0.
+        let sm = run(MonitorConfig::default(), &[ev(0.0, 0.0, s(0.0), 0.0, 0.0)]);
+        assert_eq!(sm.reaching_time, Some(0.0));
+        // Started outside: ‖s‖ 0.1 → 0.02 → 0.03 (V up by 125 % relative) → 0.012 → inside
+        // at 0.4 s; then up and down inside the layer, which is not an increase outside it.
+        let trace = [
+            (0.0, 0.1),
+            (0.1, 0.02),
+            (0.2, 0.03),
+            (0.3, 0.012),
+            (0.4, 0.5 * eps),
+            (0.5, 0.9 * eps),
+            (0.6, 0.1 * eps),
+        ];
+        let evals: Vec<Eval> = trace
+            .iter()
+            .map(|&(t, n)| ev(t, 0.0, s(n), 0.0, 0.0))
+            .collect();
+        let sm = run(MonitorConfig::default(), &evals);
+        assert_eq!(sm.reaching_time, Some(0.4));
+        assert!(
+            (sm.v_increase_max - 1.25).abs() < 1e-12,
+            "{}",
+            sm.v_increase_max
+        );
+        // Monotone decrease outside: no increase.
+        let sm = run(MonitorConfig::default(), &evals[..2]);
+        assert_eq!(sm.v_increase_max, 0.0);
+        assert_eq!(sm.reaching_time, None);
+    }
+
+    #[test]
+    fn chattering_is_flagged_by_sign_flips_or_a_stuck_sliding_vector() {
+        let eps = 0.01;
+        let steps = |f: &dyn Fn(usize) -> Vec6| -> Vec<Eval> {
+            (0..200)
+                .map(|k| ev(k as f64 * 1e-3, 0.0, f(k), 0.0, 0.0))
+                .collect()
+        };
+        // Settled, one sign, well inside the layer: not flagged.
+        let calm = run(MonitorConfig::default(), &steps(&|_| s(1e-4 * eps)));
+        assert_eq!(calm.chatter.sign_flip_fraction, 0.0);
+        assert!(!calm.chatter.flagged);
+        assert!((calm.chatter.s_over_eps_median - 1e-4).abs() < 1e-15);
+        // Every step flips the sign of one of six components: 1/6 of the pairs, under 20 %.
+        let one = run(
+            MonitorConfig::default(),
+            &steps(&|k| s(1e-4 * eps * if k % 2 == 0 { 1.0 } else { -1.0 })),
+        );
+        assert!((one.chatter.sign_flip_fraction - 1.0 / 6.0).abs() < 1e-12);
+        assert!(!one.chatter.flagged);
+        // Two components flipping every step: a third of the pairs.
+        let two = run(
+            MonitorConfig::default(),
+            &steps(&|k| {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                Vec6::new(1e-6 * sign, -1e-6 * sign, 0.0, 0.0, 0.0, 1e-6)
+            }),
+        );
+        assert!(two.chatter.sign_flip_fraction > 0.2 && two.chatter.flagged);
+        // No flips, but ‖s‖ stuck at half the layer in the second half of the run.
+        let stuck = run(
+            MonitorConfig::default(),
+            &steps(&|k| s(if k < 100 { 1e-4 } else { 0.5 } * eps)),
+        );
+        assert_eq!(stuck.chatter.sign_flip_fraction, 0.0);
+        assert!((stuck.chatter.s_over_eps_median - 0.5).abs() < 1e-12);
+        assert!(stuck.chatter.flagged);
     }
 }
