@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use spacemanip::scenario::{Scenario, base_dir};
+use spacemanip::config::scenario::{Scenario, base_dir};
 use spacemanip_sim::{Monitor, MonitorConfig, simulate};
 
 fn paper_config(c: &mut Criterion) {

@@ -3,20 +3,35 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
-// The modules live in the library (`crates/runner/lib.rs`); these imports keep the paths
-// `crate::scenario`, `crate::run`, … valid here.
-use spacemanip::{
-    animate, check, compare, converge, error, figures, mc, model_cmd, output, report, run,
-    scenario, track, tune,
-};
+use spacemanip::commands::{check, compare, converge, mc, model as model_cmd, run, tune};
+use spacemanip::config::{self as error, scenario};
+use spacemanip::present::{animate, figures, output, report, track};
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::OnceLock;
 
 use clap::{Parser, Subcommand};
+use spacemanip_sim::Cancel;
 
 use error::{EXIT_BAD_INPUT, EXIT_NUMERICAL, EXIT_OTHER, InputError};
 use scenario::Scenario;
+
+/// The flag every long command's runs stop on; set by SIGINT, SIGTERM and SIGHUP.
+fn cancel() -> &'static Cancel {
+    static CANCEL: OnceLock<Cancel> = OnceLock::new();
+    CANCEL.get_or_init(Cancel::new)
+}
+
+/// Installs the handler of SIGINT (Ctrl-C), SIGTERM (what `kill` and Slurm send at a job's
+/// time limit) and SIGHUP (a closed terminal) once: each stops the runs at their next step,
+/// and the command writes its consistent partial outputs and exits 1.
+fn install_signal_handlers() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| cancel().cancel());
+    });
+}
 
 const EXIT_CODES: &str = "Exit codes: 0 success, 2 bad input (scenario, arguments, output directory), \
 3 numerical failure (non-finite state, unstable step, rank-deficient B̂, singular Ĵ, …), 1 anything else \
@@ -232,9 +247,12 @@ fn main() -> ExitCode {
             .and_then(|()| mc::merge(&dirs, &out).map_err(Failure::from)),
         Command::Compare { scenarios, io } => {
             let dir = io.out.unwrap_or_else(|| output::default_dir("compare"));
+            install_signal_handlers();
             output::prepare_dir(&dir, io.force)
                 .map_err(Failure::from)
-                .and_then(|()| compare::run(&scenarios, &io.set, &dir).map_err(Failure::from))
+                .and_then(|()| {
+                    compare::run(&scenarios, &io.set, &dir, cancel()).map_err(Failure::from)
+                })
         }
         Command::Converge {
             scenario,
@@ -297,7 +315,7 @@ fn cmd_sim(
 ) -> Result<(), Failure> {
     let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     // First: a Ctrl-C during loading then stops the run at its start, with outputs.
-    run::install_interrupt_handler();
+    install_signal_handlers();
     let scenario = Scenario::load(path, set)?;
     let sc = &scenario;
     let dir = out
@@ -309,7 +327,13 @@ fn cmd_sim(
         (None, Some(_)) => Scenario::key_error_in(path, set, "output.dir", e),
         _ => e,
     })?;
-    let outcome = run::execute(sc, &built, Some(sc.output.record_interval), !quiet);
+    let outcome = run::execute(
+        sc,
+        &built,
+        Some(sc.output.record_interval),
+        !quiet,
+        cancel(),
+    );
     let io = |message: String| Failure {
         code: EXIT_OTHER,
         message: format!("error: writing outputs: {message}"),
@@ -431,6 +455,7 @@ fn cmd_mc(
     }
     let dir = command_dir(out, &scenario, "mc");
     output::prepare_dir(&dir, force)?;
+    install_signal_handlers();
     mc::run_mc(
         &scenario,
         &base_dir(path),
@@ -440,6 +465,7 @@ fn cmd_mc(
         redraw,
         &dir,
         quiet,
+        cancel(),
     )
     .map_err(Failure::from)
 }
@@ -461,12 +487,14 @@ fn cmd_converge(path: &Path, reference_dt: f64, io: &RunArgs) -> Result<(), Fail
     let scenario = Scenario::load(path, set)?;
     let dir = command_dir(out, &scenario, "converge");
     output::prepare_dir(&dir, force)?;
+    install_signal_handlers();
     converge::run(
         &scenario,
         &base_dir(path),
         reference_dt,
         &converge::default_settings(),
         &dir,
+        cancel(),
     )
     .map_err(input_or_other)
 }
@@ -483,7 +511,17 @@ fn cmd_tune(
     let dir = command_dir(out, &scenario, "tune");
     tune::check(&scenario, seeds)?;
     output::prepare_dir(&dir, force)?;
-    tune::run(&scenario, &base_dir(path), samples, seeds, grid, &dir).map_err(input_or_other)
+    install_signal_handlers();
+    tune::run(
+        &scenario,
+        &base_dir(path),
+        samples,
+        seeds,
+        grid,
+        &dir,
+        cancel(),
+    )
+    .map_err(input_or_other)
 }
 
 fn cmd_check(path: &Path, estimate_a: bool, run_index: u64, io: &RunArgs) -> Result<(), Failure> {
@@ -492,7 +530,16 @@ fn cmd_check(path: &Path, estimate_a: bool, run_index: u64, io: &RunArgs) -> Res
     check::applicable(&scenario)?;
     let dir = command_dir(out, &scenario, "check");
     output::prepare_dir(&dir, force)?;
-    check::run(&scenario, &base_dir(path), run_index, estimate_a, &dir).map_err(|e| match e {
+    install_signal_handlers();
+    check::run(
+        &scenario,
+        &base_dir(path),
+        run_index,
+        estimate_a,
+        &dir,
+        cancel(),
+    )
+    .map_err(|e| match e {
         check::CheckError::Input(e) => e.into(),
         check::CheckError::Numerical(m) => Failure {
             code: EXIT_NUMERICAL,

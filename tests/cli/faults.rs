@@ -131,7 +131,8 @@ fn absurd_force(controller: &str) -> Vec<String> {
     ]
     .into_iter()
     .map(String::from)
-    .chain([format!("controller.kind={controller}")])
+    // The whole section: the TSM keys of paper.toml are not the baseline's.
+    .chain([format!("controller={{kind = \"{controller}\"}}")])
     .collect()
 }
 

@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use proptest::prelude::*;
-use spacemanip::scenario::Scenario;
+use spacemanip::config::Scenario;
 
 /// The type a known key expects.
 #[derive(Debug, Clone, Copy)]

@@ -56,6 +56,7 @@ fn model_of(run: &Path) -> Model {
         m: three("m"),
         i: three("i"),
         thruster_arm: p["thruster_arm"].as_f64().unwrap(),
+        thrusters: serde_json::from_value(p["thrusters"].clone()).unwrap(),
     })
     .unwrap()
 }

@@ -2,13 +2,14 @@
 //! (N = 2 task coordinates = the end-effector position, M = 2 joint torques), tracking a
 //! circle under a constant unknown tip force and a 5 % error in its Jacobian estimate.
 //!
-//! Nothing of the space-manipulator model is compiled: the plant below implements
-//! [`TaskSpacePlant`] in forty lines, and the same [`Tsm`] law drives it.
+//! Nothing of the space-manipulator model is compiled: the plant below supplies the law's
+//! [`ControlInput`] in forty lines, and the same [`Tsm`] law drives it through the
+//! [`Controller`] trait; the allocation (9) is the general one ([`Command::inputs`]).
 //!
 //! `cargo run --release -p spacemanip-control --example two_link_arm`
 
-use nalgebra::{Matrix2, SMatrix, Vector2};
-use spacemanip_control::{Gains, LawInput, TaskSpacePlant, Tsm, TsmState};
+use nalgebra::{Matrix2, Vector2};
+use spacemanip_control::{Command, ControlInput, Controller, Gains, Tsm};
 
 /// Two unit-mass links of length 0.5 m, point masses at the tips, no gravity.
 struct TwoLinkArm {
@@ -70,22 +71,48 @@ fn desired(t: f64) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>) {
     )
 }
 
-impl TaskSpacePlant<2, 2> for TwoLinkArm {
-    type State = State;
+/// What the law is told at `(t, q, q̇)`: the true task error and its rate, the 5 % wrong
+/// Jacobian estimate, no model of the dynamics (the TSM law needs none).
+struct Told {
+    e: Vector2<f64>,
+    e_dot: Vector2<f64>,
+    pdd_d: Vector2<f64>,
+    j_hat: Matrix2<f64>,
+    qd_norm_sq: f64,
+    j_norm: f64,
+}
 
-    fn law_input(&self, t: f64, (q, qd): &State) -> LawInput<2, 2> {
+impl Told {
+    fn new(arm: &TwoLinkArm, t: f64, (q, qd): &State) -> Self {
         let (p_d, pd_d, pdd_d) = desired(t);
-        let j = self.jacobian(q);
-        LawInput {
-            e: self.tip(q) - p_d,
+        let j = arm.jacobian(q);
+        Self {
+            e: arm.tip(q) - p_d,
             e_dot: j * qd - pd_d,
             pdd_d,
-            qd_norm_sq: qd.norm_squared(),
-            alpha: j.norm() * 1.0,
             // The controller's kinematic model is 5 % off.
             j_hat: j * 1.05,
-            b_hat: SMatrix::identity(),
-            b_hat_gram: None,
+            qd_norm_sq: qd.norm_squared(),
+            j_norm: j.norm(),
+        }
+    }
+
+    fn input<'a>(
+        &'a self,
+        zero: &'a Vector2<f64>,
+        no_model: &'a Matrix2<f64>,
+    ) -> ControlInput<'a, nalgebra::U2> {
+        ControlInput {
+            e: &self.e,
+            e_dot: &self.e_dot,
+            pdd_d: &self.pdd_d,
+            bias: zero,
+            v_norm_sq: self.qd_norm_sq,
+            disturbance_gain: self.j_norm,
+            j_hat: &self.j_hat,
+            mass: no_model,
+            nle: zero,
+            bound_rate: None,
         }
     }
 }
@@ -97,7 +124,7 @@ fn main() {
         tip_force: Vector2::new(0.2, -0.1),
     };
     // The paper's structure with gains for this smaller plant.
-    let law: Tsm<2> = Tsm::new(Gains {
+    let law = Tsm::new(Gains {
         eps: 0.05,
         c_prime: 1.5,
         ..Gains::paper()
@@ -106,33 +133,41 @@ fn main() {
     // About 5 cm from the start of the circle.
     let mut q = Vector2::new(-0.25, 1.35);
     let mut qd = Vector2::zeros();
-    let e_dot0 = arm.law_input(0.0, &(q, qd)).e_dot;
-    let mut mem: TsmState<2> = law.initial_state(&e_dot0);
-    let e0 = arm.law_input(0.0, &(q, qd)).e.norm();
+    let (zero, no_model) = (Vector2::zeros(), Matrix2::zeros());
+    let told = Told::new(&arm, 0.0, &(q, qd));
+    let start = law.start(&told.input(&zero, &no_model));
+    let mut z = Vector2::zeros();
+    let e0 = told.e.norm();
 
     // Semi-implicit Euler on (q, q̇, z), the law evaluated every step.
     let dt = 2e-5;
     let steps = (15.0 / dt) as usize;
     let mut e_norm = e0;
+    // The joint torques act directly: B̂ = I.
+    let b_hat = Matrix2::identity();
     for k in 0..steps {
         let t = k as f64 * dt;
-        let out = law
-            .control(&arm, t, &(q, qd), &mem)
-            .expect("B̂ = I has full rank");
+        let told = Told::new(&arm, t, &(q, qd));
+        let command: Command<nalgebra::U2> = law
+            .control(&start, &z, &told.input(&zero, &no_model))
+            .expect("finite inputs");
+        let v = command.inputs(&b_hat).expect("B̂ = I has full rank");
         let (mass, c_qd) = arm.dynamics(&q, &qd);
-        let tau = out.v + arm.jacobian(&q).transpose() * arm.tip_force;
+        let tau = v + arm.jacobian(&q).transpose() * arm.tip_force;
         let qdd = mass
             .lu()
             .solve(&(tau - c_qd))
             .expect("M is positive definite");
         qd += qdd * dt;
         q += qd * dt;
-        mem.z += out.z_dot * dt;
-        e_norm = arm.law_input(t + dt, &(q, qd)).e.norm();
+        z += command.z_dot * dt;
+        e_norm = Told::new(&arm, t + dt, &(q, qd)).e.norm();
         if k % (steps / 5) == 0 {
             println!(
                 "t = {:>5.2} s   ||e|| = {:.3e} m   ||s|| = {:.3e}",
-                t, e_norm, out.s_norm
+                t,
+                e_norm,
+                command.s.norm()
             );
         }
     }

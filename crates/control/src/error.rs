@@ -12,7 +12,7 @@ pub enum Error {
         /// The offending value.
         value: f64,
         /// What Theorem 1 (or the law) requires.
-        expected: &'static str,
+        expected: String,
     },
     /// `B̂ B̂ᵀ` is singular or too ill-conditioned for the pseudo-inverse of (9).
     #[error(
@@ -23,6 +23,12 @@ pub enum Error {
         ratio: f64,
         /// The threshold.
         tol: f64,
+    },
+    /// The estimate `Ĵ` cannot be inverted (a law that needs `Ĵ⁻¹`).
+    #[error("estimated Jacobian Ĵ is singular (|det| = {det:e})")]
+    SingularJacobian {
+        /// `|det Ĵ|`.
+        det: f64,
     },
     /// An input of the law is not finite.
     #[error("non-finite input to the control law: {what}")]

@@ -1,44 +1,62 @@
 //! Uncertainty injection, eq. (27).
 
-use nalgebra::SMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, DimName, OMatrix};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// Constant model errors `ΔJ` (N×N) and `ΔB` (N×M) of eq. (27): the controller uses
+/// Constant model errors `ΔJ` (N × N) and `ΔB` (N × M) of eq. (27): the controller uses
 /// `Ĵ = J(q) + ΔJ` and `B̂ = B(q) + ΔB` in place of the true matrices.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Uncertainty<const N: usize, const M: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Uncertainty<N: Dim, M: Dim>
+where
+    DefaultAllocator: Allocator<N, N> + Allocator<N, M>,
+{
     /// Jacobian error `ΔJ`.
-    pub dj: SMatrix<f64, N, N>,
+    pub dj: OMatrix<f64, N, N>,
     /// Control-matrix error `ΔB`.
-    pub db: SMatrix<f64, N, M>,
+    pub db: OMatrix<f64, N, M>,
 }
 
-impl<const N: usize, const M: usize> Uncertainty<N, M> {
-    /// No model error (`Ĵ = J`, `B̂ = B`).
-    pub fn zero() -> Self {
+/// No model error, for dimensions known at compile time (the paper's robot: `N = 6`,
+/// `M = 11`).
+impl<N: DimName, M: DimName> Default for Uncertainty<N, M>
+where
+    DefaultAllocator: Allocator<N, N> + Allocator<N, M>,
+{
+    fn default() -> Self {
+        Self::zero(N::name(), M::name())
+    }
+}
+
+impl<N: Dim, M: Dim> Uncertainty<N, M>
+where
+    DefaultAllocator: Allocator<N, N> + Allocator<N, M>,
+{
+    /// No model error (`Ĵ = J`, `B̂ = B`) for `n` task coordinates and `m` inputs.
+    pub fn zero(n: N, m: M) -> Self {
         Self {
-            dj: SMatrix::zeros(),
-            db: SMatrix::zeros(),
+            dj: OMatrix::zeros_generic(n, n),
+            db: OMatrix::zeros_generic(n, m),
         }
     }
 
     /// Draws every element as `sigma · N(0, 1)` (the paper: `sigma = 0.1`), `ΔJ` first, then
     /// `ΔB`, each row by row. The draw order is part of the value-stability contract.
-    pub fn draw<R: Rng + ?Sized>(sigma: f64, rng: &mut R) -> Self {
+    pub fn draw<R: Rng + ?Sized>(sigma: f64, n: N, m: M, rng: &mut R) -> Self {
         let mut normal = || -> f64 {
             let x: f64 = StandardNormal.sample(rng);
             sigma * x
         };
-        let mut dj = SMatrix::<f64, N, N>::zeros();
-        for r in 0..N {
-            for c in 0..N {
+        let mut dj = OMatrix::<f64, N, N>::zeros_generic(n, n);
+        for r in 0..n.value() {
+            for c in 0..n.value() {
                 dj[(r, c)] = normal();
             }
         }
-        let mut db = SMatrix::<f64, N, M>::zeros();
-        for r in 0..N {
-            for c in 0..M {
+        let mut db = OMatrix::<f64, N, M>::zeros_generic(n, m);
+        for r in 0..n.value() {
+            for c in 0..m.value() {
                 db[(r, c)] = normal();
             }
         }
@@ -46,25 +64,26 @@ impl<const N: usize, const M: usize> Uncertainty<N, M> {
     }
 
     /// `Ĵ = J + ΔJ`.
-    pub fn jacobian_estimate(&self, j: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
-        j + self.dj
+    pub fn jacobian_estimate(&self, j: &OMatrix<f64, N, N>) -> OMatrix<f64, N, N> {
+        j + &self.dj
     }
 
     /// `B̂ = B + ΔB`.
-    pub fn control_matrix_estimate(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
-        b + self.db
+    pub fn control_matrix_estimate(&self, b: &OMatrix<f64, N, M>) -> OMatrix<f64, N, M> {
+        b + &self.db
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Const, Dyn};
     use rand::SeedableRng;
 
     #[test]
     fn draw_has_the_requested_spread_and_order() {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
-        let u: Uncertainty<6, 11> = Uncertainty::draw(0.1, &mut rng);
+        let u = Uncertainty::draw(0.1, Const::<6>, Const::<11>, &mut rng);
         let all: Vec<f64> =
             u.dj.transpose()
                 .iter()
@@ -81,5 +100,10 @@ mod tests {
         let x1: f64 = StandardNormal.sample(&mut rng);
         assert_eq!(u.dj[(0, 0)], 0.1 * x0);
         assert_eq!(u.dj[(0, 1)], 0.1 * x1);
+        // Sized at run time: the same draws.
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let d = Uncertainty::draw(0.1, Dyn(6), Dyn(11), &mut rng);
+        assert_eq!(d.dj.as_slice(), u.dj.as_slice());
+        assert_eq!(d.db.as_slice(), u.db.as_slice());
     }
 }

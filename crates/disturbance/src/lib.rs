@@ -3,7 +3,9 @@
 //!
 //! The paper's force (24) is `F = (0.3 + η1, 0.5 + η2)` `[N]`, world frame, with `η` a
 //! Brownian-type process, `η(0) = 0`. It enters the plant through (23), `d = J_{e,xy}ᵀ F`
-//! (that map lives in the model crate; this crate knows nothing of the robot).
+//! (that map lives in the model crate; this crate knows nothing of the robot). A force has
+//! up to three components ([`Force`]): a planar robot's has two, `(x, y)`, and leaves `z` at
+//! zero; a robot in space has three.
 //!
 //! A realisation lives on its **own time grid** of step `h_F` and is held constant within a
 //! cell (zero-order hold), so that it does not change with the integrator's step; an
@@ -15,14 +17,38 @@
 //! ```
 //! use rand::SeedableRng;
 //! use spacemanip_disturbance::{ForceProcess, Increment};
-//! let process = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3).unwrap();
+//! let process = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3).unwrap();
 //! let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
 //! let force = process.realise(25.0, &mut rng);
-//! assert_eq!(force.at(0.0), [0.3, 0.5]); // η(0) = 0
+//! assert_eq!(force.at(0.0), [0.3, 0.5, 0.0]); // η(0) = 0
 //! ```
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
+
+mod config;
+
+pub use config::{ForceConfig, ForceKind};
+
+/// A world-frame force `[N]`: `(x, y, z)`; a planar process leaves `z = 0`.
+pub type Force = [f64; 3];
+
+/// Most components a force has.
+pub const MAX_DIM: usize = 3;
+
+/// `components` as a [`Force`], zero-padded.
+///
+/// # Panics
+/// If there are more than [`MAX_DIM`] components.
+pub fn force(components: &[f64]) -> Force {
+    assert!(
+        components.len() <= MAX_DIM,
+        "a force has at most 3 components"
+    );
+    let mut f = [0.0; MAX_DIM];
+    f[..components.len()].copy_from_slice(components);
+    f
+}
 
 /// What can go wrong when building a force process.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -38,6 +64,14 @@ pub enum Error {
         /// What is admissible.
         expected: &'static str,
     },
+    /// A force with no or more than three components.
+    #[error("force `{name}` has {dim} components: expected 1 to 3")]
+    InvalidDimension {
+        /// The parameter's name.
+        name: &'static str,
+        /// Its number of components.
+        dim: usize,
+    },
     /// A replayed series is empty, unordered or non-finite.
     #[error("replayed force series is invalid at row {row}: {reason}")]
     InvalidSeries {
@@ -48,9 +82,14 @@ pub enum Error {
     },
 }
 
-/// How the Brownian increments of (24) are read (SPEC, "Disturbance force"). With
+/// How the Brownian increments of (24) are read (docs/interpretation.md). With
 /// `X_k ~ N(0, 1)` independent per component and `t_k = k h_F`:
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum Increment {
     /// The printed `dη = √t X dt` taken literally: `η_{k+1} = η_k + √t_k X_k h_F`.
     /// The spread depends on `h_F`. The default.
@@ -68,14 +107,16 @@ pub enum ForceProcess {
     /// `F = mean + η(t)`, η Brownian with the given increment mode on a grid of step `h`.
     Brownian {
         /// The mean force `(0.3, 0.5)` `[N]` in the paper.
-        mean: [f64; 2],
+        mean: Force,
+        /// Components that move (the others stay at their mean, zero for a planar robot's z).
+        dim: usize,
         /// Increment mode.
         increment: Increment,
         /// Grid step `h_F` `[s]`.
         h: f64,
     },
     /// A constant force `[N]` (η ≡ 0).
-    Constant([f64; 2]),
+    Constant(Force),
     /// Replay of a recorded series: at time `times[k]` the force becomes `values[k]` and is
     /// held until `times[k + 1]` (and after the last sample).
     Replay {
@@ -83,16 +124,19 @@ pub enum ForceProcess {
         /// `values[0]`.
         times: Vec<f64>,
         /// Forces `[N]`.
-        values: Vec<[f64; 2]>,
+        values: Vec<Force>,
     },
 }
 
 impl ForceProcess {
-    /// A Brownian process (24) around `mean` on a grid of step `h` `[s]`.
+    /// A Brownian process (24) around `mean` (1 to 3 components; each moves) on a grid of
+    /// step `h` `[s]`.
     ///
     /// # Errors
-    /// If `mean` is not finite or `h` is not finite and > 0.
-    pub fn brownian(mean: [f64; 2], increment: Increment, h: f64) -> Result<Self, Error> {
+    /// If `mean` has no or more than three components or is not finite, or `h` is not finite
+    /// and > 0.
+    pub fn brownian(mean: &[f64], increment: Increment, h: f64) -> Result<Self, Error> {
+        let dim = mean.len();
         check_force("mean", mean)?;
         if !(h.is_finite() && h > 0.0) {
             return Err(Error::InvalidParameter {
@@ -101,16 +145,21 @@ impl ForceProcess {
                 expected: "a finite grid step > 0 [s]",
             });
         }
-        Ok(Self::Brownian { mean, increment, h })
+        Ok(Self::Brownian {
+            mean: force(mean),
+            dim,
+            increment,
+            h,
+        })
     }
 
-    /// A constant force.
+    /// A constant force (1 to 3 components).
     ///
     /// # Errors
-    /// If a component is not finite.
-    pub fn constant(f0: [f64; 2]) -> Result<Self, Error> {
+    /// If it has no or more than three components, or one is not finite.
+    pub fn constant(f0: &[f64]) -> Result<Self, Error> {
         check_force("f0", f0)?;
-        Ok(Self::Constant(f0))
+        Ok(Self::Constant(force(f0)))
     }
 
     /// A replayed series.
@@ -118,7 +167,7 @@ impl ForceProcess {
     /// # Errors
     /// If the series is empty, its times are not strictly increasing, or a value is not
     /// finite.
-    pub fn replay(times: Vec<f64>, values: Vec<[f64; 2]>) -> Result<Self, Error> {
+    pub fn replay(times: Vec<f64>, values: Vec<Force>) -> Result<Self, Error> {
         let bad = |row, reason: &str| {
             Err(Error::InvalidSeries {
                 row,
@@ -140,22 +189,28 @@ impl ForceProcess {
     }
 
     /// Draws one realisation on `[0, t_end]` `[s]`. Only [`ForceProcess::Brownian`] draws
-    /// from `rng`: two standard normals per grid cell, component 1 then component 2.
+    /// from `rng`: one standard normal per moving component and grid cell, component 1
+    /// first.
     pub fn realise<R: Rng + ?Sized>(&self, t_end: f64, rng: &mut R) -> ForceSignal {
         match self {
-            Self::Brownian { mean, increment, h } => {
+            Self::Brownian {
+                mean,
+                dim,
+                increment,
+                h,
+            } => {
                 let cells = (t_end / h).ceil().max(1.0) as usize + 1;
                 let mut values = Vec::with_capacity(cells);
-                let mut eta = [0.0f64; 2];
+                let mut eta = [0.0f64; MAX_DIM];
                 for k in 0..cells {
-                    values.push([mean[0] + eta[0], mean[1] + eta[1]]);
+                    values.push(std::array::from_fn(|i| mean[i] + eta[i]));
                     let t = k as f64 * h;
                     let scale = match increment {
                         Increment::Paper => t.sqrt() * h,
                         Increment::Wiener => h.sqrt(),
                         Increment::ScaledWiener => (t * h).sqrt(),
                     };
-                    for e in &mut eta {
+                    for e in &mut eta[..*dim] {
                         let x: f64 = StandardNormal.sample(rng);
                         *e += scale * x;
                     }
@@ -171,8 +226,11 @@ impl ForceProcess {
     }
 }
 
-fn check_force(name: &'static str, f: [f64; 2]) -> Result<(), Error> {
-    for v in f {
+fn check_force(name: &'static str, f: &[f64]) -> Result<(), Error> {
+    if f.is_empty() || f.len() > MAX_DIM {
+        return Err(Error::InvalidDimension { name, dim: f.len() });
+    }
+    for &v in f {
         if !v.is_finite() {
             return Err(Error::InvalidParameter {
                 name,
@@ -188,20 +246,20 @@ fn check_force(name: &'static str, f: [f64; 2]) -> Result<(), Error> {
 #[derive(Debug, Clone, PartialEq)]
 pub enum ForceSignal {
     /// The same force at every time.
-    Constant([f64; 2]),
+    Constant(Force),
     /// `values[k]` on `[k h, (k + 1) h)`; the last value is held after the grid ends.
     Grid {
         /// Grid step `[s]`.
         h: f64,
         /// One force per cell `[N]`.
-        values: Vec<[f64; 2]>,
+        values: Vec<Force>,
     },
     /// `values[k]` on `[times[k], times[k + 1])`.
     Samples {
         /// Change times `[s]`.
         times: Vec<f64>,
         /// Forces `[N]`.
-        values: Vec<[f64; 2]>,
+        values: Vec<Force>,
     },
 }
 
@@ -210,8 +268,16 @@ pub enum ForceSignal {
 const BOUNDARY_TOL: f64 = 1e-9;
 
 impl ForceSignal {
+    /// A constant force of 1 to 3 components (zero-padded).
+    ///
+    /// # Panics
+    /// If there are more than three components.
+    pub fn constant(components: &[f64]) -> Self {
+        Self::Constant(force(components))
+    }
+
     /// The force `[N]` at time `t` `[s]` (right-continuous: at a boundary, the new cell).
-    pub fn at(&self, t: f64) -> [f64; 2] {
+    pub fn at(&self, t: f64) -> Force {
         match self {
             Self::Constant(f) => *f,
             Self::Grid { h, values } => {
@@ -227,7 +293,7 @@ impl ForceSignal {
 
     /// The force held over the interval `(t0, t1)`, if it is constant there, i.e. if no
     /// breakpoint lies strictly inside it; `None` otherwise.
-    pub fn on_interval(&self, t0: f64, t1: f64) -> Option<[f64; 2]> {
+    pub fn on_interval(&self, t0: f64, t1: f64) -> Option<Force> {
         match self.next_breakpoint(t0) {
             Some(b) if b < t1 - BOUNDARY_TOL * t1.abs().max(1.0) => None,
             _ => Some(self.at(0.5 * (t0 + t1))),
@@ -251,7 +317,7 @@ impl ForceSignal {
 
     /// `max ‖F(t)‖₂` over the realisation `[N]`.
     pub fn max_norm(&self) -> f64 {
-        let norm = |f: &[f64; 2]| f[0].hypot(f[1]);
+        let norm = |f: &Force| f[0].hypot(f[1]).hypot(f[2]);
         match self {
             Self::Constant(f) => norm(f),
             Self::Grid { values, .. } | Self::Samples { values, .. } => {
@@ -271,32 +337,39 @@ mod tests {
     fn zero_order_hold_and_breakpoints() {
         let s = ForceSignal::Grid {
             h: 0.1,
-            values: vec![[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]],
+            values: vec![force(&[0.0, 0.0]), force(&[1.0, 1.0]), force(&[2.0, 2.0])],
         };
-        assert_eq!(s.at(0.05), [0.0, 0.0]);
-        assert_eq!(s.at(0.1), [1.0, 1.0]);
-        assert_eq!(s.at(0.3 - 1e-15), [2.0, 2.0]); // rounding at a boundary
-        assert_eq!(s.at(7.0), [2.0, 2.0]);
+        assert_eq!(s.at(0.05), [0.0, 0.0, 0.0]);
+        assert_eq!(s.at(0.1), [1.0, 1.0, 0.0]);
+        assert_eq!(s.at(0.3 - 1e-15), [2.0, 2.0, 0.0]); // rounding at a boundary
+        assert_eq!(s.at(7.0), [2.0, 2.0, 0.0]);
         assert_eq!(s.next_breakpoint(0.0), Some(0.1));
         assert_eq!(s.next_breakpoint(0.1), Some(0.2));
         assert_eq!(s.next_breakpoint(0.25), None);
-        assert_eq!(s.on_interval(0.0, 0.1), Some([0.0, 0.0]));
+        assert_eq!(s.on_interval(0.0, 0.1), Some([0.0, 0.0, 0.0]));
+        assert!((s.max_norm() - 8f64.sqrt()).abs() < 1e-15);
         assert_eq!(s.on_interval(0.05, 0.15), None);
     }
 
     #[test]
     fn replay_holds_samples() {
-        let p = ForceProcess::replay(vec![0.0, 1.0], vec![[1.0, 2.0], [3.0, 4.0]]).unwrap();
+        let p =
+            ForceProcess::replay(vec![0.0, 1.0], vec![[1.0, 2.0, 0.5], [3.0, 4.0, 0.0]]).unwrap();
         let s = p.realise(5.0, &mut Pcg64Mcg::seed_from_u64(0));
-        assert_eq!(s.at(0.5), [1.0, 2.0]);
-        assert_eq!(s.at(1.0), [3.0, 4.0]);
+        assert_eq!(s.at(0.5), [1.0, 2.0, 0.5]);
+        assert_eq!(s.at(1.0), [3.0, 4.0, 0.0]);
         assert_eq!(s.next_breakpoint(0.2), Some(1.0));
-        assert!(ForceProcess::replay(vec![0.0, 0.0], vec![[0.0; 2]; 2]).is_err());
+        assert!(ForceProcess::replay(vec![0.0, 0.0], vec![[0.0; 3]; 2]).is_err());
     }
 
     #[test]
     fn invalid_grid_step_is_named() {
-        let err = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 0.0).unwrap_err();
+        let err = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 0.0).unwrap_err();
         assert!(err.to_string().contains("h_f"), "{err}");
+        for bad in [&[][..], &[0.0; 4]] {
+            let err = ForceProcess::brownian(bad, Increment::Paper, 1e-3).unwrap_err();
+            assert!(err.to_string().contains("expected 1 to 3"), "{err}");
+        }
+        assert!(ForceProcess::constant(&[0.0, f64::INFINITY]).is_err());
     }
 }

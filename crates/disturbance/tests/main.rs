@@ -10,9 +10,16 @@ use rand_pcg::Pcg64Mcg;
 use spacemanip_disturbance::{ForceProcess, Increment};
 
 fn sample(increment: Increment) -> Vec<[f64; 2]> {
-    let p = ForceProcess::brownian([0.3, 0.5], increment, 1e-3).unwrap();
+    let p = ForceProcess::brownian(&[0.3, 0.5], increment, 1e-3).unwrap();
     let s = p.realise(25.0, &mut Pcg64Mcg::seed_from_u64(42));
-    [0.0, 0.0021, 0.5, 25.0].iter().map(|&t| s.at(t)).collect()
+    [0.0, 0.0021, 0.5, 25.0]
+        .iter()
+        .map(|&t| {
+            let [x, y, z] = s.at(t);
+            assert_eq!(z, 0.0);
+            [x, y]
+        })
+        .collect()
 }
 
 #[test]

@@ -32,8 +32,8 @@ fn variance(increment: Increment, h: f64, t: f64) -> f64 {
 }
 
 /// Samples `(η(S), η(T))` of both components over `n` realisations (mean 0: `mean = 0`).
-fn samples(increment: Increment, h: f64, s: f64, t: f64, n: usize) -> Vec<([f64; 2], [f64; 2])> {
-    let p = ForceProcess::brownian([0.0, 0.0], increment, h).unwrap();
+fn samples(increment: Increment, h: f64, s: f64, t: f64, n: usize) -> Vec<([f64; 3], [f64; 3])> {
+    let p = ForceProcess::brownian(&[0.0, 0.0], increment, h).unwrap();
     let mut rng = Pcg64Mcg::seed_from_u64(0x5eed ^ (h.to_bits() >> 20));
     (0..n)
         .map(|_| {
@@ -55,7 +55,9 @@ fn check_mode(increment: Increment) {
         let (var_s, var_t) = (variance(increment, h, s), variance(increment, h, t));
         let label = format!("{increment:?}, h = {h}");
         // Both components pooled: m = 2n samples of η(T).
-        let all_t = data.iter().flat_map(|(_, b)| *b);
+        let all_t = data.iter().flat_map(|(_, b)| [b[0], b[1]]);
+        // A planar process: the third component does not move.
+        assert!(data.iter().all(|(a, b)| a[2] == 0.0 && b[2] == 0.0));
         let m = 2.0 * n as f64;
         let mu = mean(all_t.clone());
         assert!(mu.abs() < 5.0 * (var_t / m).sqrt(), "{label}: mean {mu}");
@@ -106,15 +108,29 @@ fn scaled_wiener_mode_variance_is_t_squared_over_two() {
 #[test]
 fn every_mode_starts_at_the_mean_and_the_time_scaled_ones_stay_there_for_a_cell() {
     for increment in [Increment::Paper, Increment::Wiener, Increment::ScaledWiener] {
-        let p = ForceProcess::brownian([0.3, 0.5], increment, 1e-2).unwrap();
+        let p = ForceProcess::brownian(&[0.3, 0.5], increment, 1e-2).unwrap();
         let f = p.realise(1.0, &mut Pcg64Mcg::seed_from_u64(3));
-        assert_eq!(f.at(0.0), [0.3, 0.5], "{increment:?}");
+        assert_eq!(f.at(0.0), [0.3, 0.5, 0.0], "{increment:?}");
         let first = f.at(0.01);
         if increment == Increment::Wiener {
-            assert_ne!(first, [0.3, 0.5]);
+            assert_ne!(first, [0.3, 0.5, 0.0]);
         } else {
-            assert_eq!(first, [0.3, 0.5], "{increment:?}: σ_0 = 0 at t_0 = 0");
-            assert_ne!(f.at(0.02), [0.3, 0.5], "{increment:?}");
+            assert_eq!(first, [0.3, 0.5, 0.0], "{increment:?}: σ_0 = 0 at t_0 = 0");
+            assert_ne!(f.at(0.02), [0.3, 0.5, 0.0], "{increment:?}");
         }
     }
+}
+
+/// A process in space moves all three components, each with the variance of its mode, and
+/// its first two components are those of the planar process of the same seed (one normal per
+/// component and cell, component 1 first, so the third component's draws interleave).
+#[test]
+fn a_spatial_process_moves_every_component() {
+    let (h, t, n) = (0.1, 1.0, 40_000);
+    let p = ForceProcess::brownian(&[0.0, 0.0, 0.0], Increment::Wiener, h).unwrap();
+    let mut rng = Pcg64Mcg::seed_from_u64(11);
+    let z: Vec<f64> = (0..n).map(|_| p.realise(t, &mut rng).at(t)[2]).collect();
+    let var = mean(z.iter().map(|x| x * x));
+    let se = variance(Increment::Wiener, h, t) * (2.0 / n as f64).sqrt();
+    assert!((var - 1.0).abs() < 5.0 * se, "Var η3(T) = {var}");
 }

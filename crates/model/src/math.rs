@@ -87,6 +87,92 @@ pub fn cholesky_solve<const K: usize>(
     Some(SVector::from(x))
 }
 
+/// A matrix as row-major arrays.
+pub(crate) fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; C]; R] {
+    let mut a = [[0.0; C]; R];
+    for i in 0..R {
+        for j in 0..C {
+            a[i][j] = m[(i, j)];
+        }
+    }
+    a
+}
+
+/// `det A` by Gaussian elimination on an array (the hot path's per-step health check;
+/// nalgebra's general LU object costs several times more).
+///
+/// First without row exchanges, accepted if every pivot is at least a tenth of the largest
+/// entry below it in its column (threshold pivoting with `u = 0.1`: the growth per step is
+/// bounded by `1 + 1/u`, ample for a singularity test); otherwise, and for a zero or
+/// non-finite pivot, with partial pivoting ([`determinant_pivoted`]).
+pub fn determinant(a: &Mat6) -> f64 {
+    let mut m = rows(a);
+    let (mut det, mut accepted) = (1.0, true);
+    eliminate::<0>(&mut m, &mut det, &mut accepted);
+    eliminate::<1>(&mut m, &mut det, &mut accepted);
+    eliminate::<2>(&mut m, &mut det, &mut accepted);
+    eliminate::<3>(&mut m, &mut det, &mut accepted);
+    eliminate::<4>(&mut m, &mut det, &mut accepted);
+    eliminate::<5>(&mut m, &mut det, &mut accepted);
+    if accepted {
+        det
+    } else {
+        determinant_pivoted(a)
+    }
+}
+
+/// Step `K` of [`determinant`]'s elimination without row exchanges: multiplies `det` by the
+/// pivot, clears `accepted` if threshold pivoting rejects it (false for a zero or NaN
+/// pivot), and updates the trailing block. A constant `K` makes every loop a fixed range,
+/// so the six steps are straight-line code; after a rejected pivot the rest is discarded.
+#[inline(always)]
+fn eliminate<const K: usize>(m: &mut [[f64; 6]; 6], det: &mut f64, accepted: &mut bool) {
+    let pivot_row = m[K];
+    let pivot = pivot_row[K];
+    let mut below = 0.0f64;
+    for row in &m[K + 1..] {
+        below = below.max(row[K].abs());
+    }
+    *accepted &= pivot.abs() >= 0.1 * below && pivot != 0.0;
+    *det *= pivot;
+    let inv = 1.0 / pivot;
+    for row in &mut m[K + 1..] {
+        let f = row[K] * inv;
+        for c in K + 1..6 {
+            row[c] -= f * pivot_row[c];
+        }
+    }
+}
+
+/// `det A` by Gaussian elimination with partial pivoting.
+fn determinant_pivoted(a: &Mat6) -> f64 {
+    let mut m = rows(a);
+    let mut det = 1.0;
+    for k in 0..6 {
+        let p = (k..6)
+            .max_by(|&i, &j| m[i][k].abs().total_cmp(&m[j][k].abs()))
+            .unwrap_or(k);
+        if m[p][k] == 0.0 {
+            return 0.0;
+        }
+        if p != k {
+            m.swap(p, k);
+            det = -det;
+        }
+        let pivot = m[k][k];
+        det *= pivot;
+        let inv = 1.0 / pivot;
+        let (top, bottom) = m.split_at_mut(k + 1);
+        for row in bottom.iter_mut() {
+            let f = row[k] * inv;
+            for c in k + 1..6 {
+                row[c] -= f * top[k][c];
+            }
+        }
+    }
+    det
+}
+
 /// `(sin x, cos x)`, within one ulp of the exact values (not always correctly rounded), for
 /// the hot path: about a third of the cost of the C library's `sincos` (one argument
 /// reduction and two short polynomials, no call), and the same bits on every platform.
@@ -182,6 +268,27 @@ fn kernel_cos(x: f64, y: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn determinant_matches_nalgebra() {
+        let a = Mat6::from_fn(|r, c| (((r * 6 + c) * (r + 2 * c + 1)) as f64 * 0.37).sin());
+        assert!((determinant(&a) - a.determinant()).abs() < 1e-13 * a.determinant().abs());
+        assert!((determinant_pivoted(&a) - a.determinant()).abs() < 1e-13 * a.determinant().abs());
+        // Diagonally dominant (no exchange: the first path), and with a zero leading pivot
+        // (the second), and with a NaN.
+        let d = a + Mat6::identity() * 10.0;
+        assert!((determinant(&d) - d.determinant()).abs() < 1e-13 * d.determinant().abs());
+        let mut z = d;
+        z[(0, 0)] = 0.0;
+        assert!((determinant(&z) - z.determinant()).abs() < 1e-13 * z.determinant().abs());
+        z[(2, 3)] = f64::NAN;
+        assert!(determinant(&z).is_nan());
+        let mut singular = a;
+        let r0 = singular.row(0).into_owned();
+        singular.set_row(3, &(r0 * 2.0));
+        assert!(determinant(&singular).abs() < 1e-14);
+        assert_eq!(determinant(&Mat6::zeros()), 0.0);
+    }
 
     #[test]
     fn cholesky_solve_matches_nalgebra_and_rejects_indefinite() {

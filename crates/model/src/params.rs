@@ -1,14 +1,22 @@
 //! Physical parameters of the space manipulator (paper, Section 4).
 
-use crate::Error;
+use crate::{Error, ThrusterMode};
 
 /// Kinematic and dynamic parameters of the planar free-flying manipulator of the paper's
 /// Section 4 (Fig. 1): a spacecraft (body 0) carrying a three-link revolute arm.
 ///
 /// All values are SI: lengths in `[m]`, masses in `[kg]`, inertias in `[kg·m²]`.
 /// [`Params::default`] holds the paper's values; `lc` (link centre of mass) is not given by
-/// the paper and defaults to mid-link, `lc_i = l_i / 2` (SPEC, "Plant").
+/// the paper and defaults to mid-link, `lc_i = l_i / 2` (docs/interpretation.md).
+///
+/// With the `serde` feature this is the `[plant]` section of a scenario file, every key
+/// optional (its default here).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
 pub struct Params {
     /// Arm mounting point `(p1, p2)` in the spacecraft frame `[m]`. By default `(0.377, −0.001)`.
     pub mount: [f64; 2],
@@ -27,8 +35,12 @@ pub struct Params {
     /// By default `(0.06, 0.06, 0.05)`.
     pub i: [f64; 3],
     /// Thruster moment arm `ω` in `B_spacecraft`, eq. (25) `[m]`. By default `w = 0.2`
-    /// (SPEC reading; `0.2/√2` if the thrusters push along the edges of a square body).
+    /// (docs/interpretation.md; `0.2/√2` if the thrusters push along the edges of a square
+    /// body).
     pub thruster_arm: f64,
+    /// How the commanded thruster forces `v1..v8` are applied. By default
+    /// [`ThrusterMode::ClipAndDouble`] (Section 4).
+    pub thrusters: ThrusterMode,
 }
 
 impl Default for Params {
@@ -43,6 +55,7 @@ impl Default for Params {
             m: [2.82, 2.82, 4.64],
             i: [0.06, 0.06, 0.05],
             thruster_arm: 0.2,
+            thrusters: ThrusterMode::ClipAndDouble,
         }
     }
 }

@@ -50,6 +50,7 @@ fn params_of(meta: &serde_json::Value) -> Params {
         m: a3("m"),
         i: a3("I"),
         thruster_arm: p["omega_arm"].as_f64().unwrap(),
+        thrusters: Default::default(),
     }
 }
 

@@ -1,7 +1,7 @@
 //! Closed-loop benchmarks (issue 4), one core:
 //! - one right-hand-side evaluation `ẋ = f(t, x)` (plant + TSM law + allocation), both the
-//!   lean [`ClosedLoop::rhs`] the integrators use for their stages and the full
-//!   [`ClosedLoop::evaluate`] they hand to observers (target ≤ 1 µs);
+//!   lean [`System::rhs`] the integrators use for their stages and the full
+//!   [`System::observe`] they hand to observers (target ≤ 1 µs);
 //! - the whole 25 s paper scenario per integrator: adaptive ROS34PW2 at
 //!   [`Method::rosenbrock_default`] (rtol 1e-4, atol 1e-8; within 0.15 % of the RK4
 //!   reference at 1, 3, 10, 25 s for this scenario, `examples/paper.rs`; target ≤ 0.25 s)
@@ -21,20 +21,28 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{DimName, U6, U11};
 use rand::SeedableRng;
 use spacemanip_control::Uncertainty;
 use spacemanip_disturbance::{ForceProcess, Increment};
 use spacemanip_sim::*;
 
-fn scenario(t_end: f64, force_seed: u64) -> (ClosedLoop, State) {
-    let uncertainty = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
-    let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
+type PaperLoop = ClosedLoop<spacemanip_model::Model, spacemanip_control::Tsm, PaperTrajectory>;
+
+fn scenario(t_end: f64, force_seed: u64) -> (PaperLoop, LoopState<U6>) {
+    let uncertainty = Uncertainty::draw(
+        0.1,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+    );
+    let force = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
         .unwrap()
         .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(force_seed));
     ClosedLoop::paper(uncertainty, force)
 }
 
-fn run(cl: &ClosedLoop, x0: &State, method: &Method, t_end: f64) -> Summary {
+fn run(cl: &PaperLoop, x0: &LoopState<U6>, method: &Method, t_end: f64) -> Summary {
     let options = Options {
         t_end,
         stop_times: vec![1.0, 3.0, 10.0],
@@ -42,6 +50,7 @@ fn run(cl: &ClosedLoop, x0: &State, method: &Method, t_end: f64) -> Summary {
             on_unstable: OnUnstable::Warn,
             ..StabilityGuard::default()
         },
+        cancel: None,
     };
     let mut monitor = Monitor::new(MonitorConfig::default());
     simulate(cl, x0, method, &options, &mut monitor).expect("paper scenario runs");
@@ -55,12 +64,38 @@ fn rhs(c: &mut Criterion) {
     for i in 6..18 {
         x[i] = 1e-3 * (i as f64 - 11.0);
     }
-    let force = [0.31, 0.52];
+    let force = [0.31, 0.52, 0.0];
+    // The trajectory's sample is taken inside each call, as a stage does.
+    let mut ws = cl.workspace();
     c.bench_function("closed loop: rhs (stage evaluation)", |b| {
-        b.iter(|| cl.rhs(black_box(0.5), black_box(&x), black_box(force), None))
+        b.iter(|| {
+            let t = black_box(0.5);
+            cl.rhs(
+                &mut ws,
+                t,
+                &cl.reference(t),
+                black_box(&x),
+                black_box(&force),
+                None,
+            )
+        })
     });
+    let mut obs = cl.observation();
     c.bench_function("closed loop: evaluate (full Eval)", |b| {
-        b.iter(|| cl.evaluate(black_box(0.5), black_box(&x), black_box(force), None))
+        b.iter(|| {
+            let t = black_box(0.5);
+            cl.observe(
+                &mut ws,
+                t,
+                &cl.reference(t),
+                black_box(&x),
+                black_box(&force),
+                None,
+                false,
+                &mut obs,
+            )
+            .map(|()| black_box(&obs).t)
+        })
     });
 }
 

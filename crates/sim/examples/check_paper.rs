@@ -16,6 +16,7 @@
 //! `cargo run --release -p spacemanip-sim --example check_paper -- [ros2 RTOL ATOL | rk4 DT]`
 //! (env `T_END` `[s]` shortens the run, `DRAWS` sets the number of draws, default 200).
 
+use nalgebra::{DimName, U6, U11};
 use rand::SeedableRng;
 use spacemanip_control::{Gains, Uncertainty};
 use spacemanip_disturbance::{ForceProcess, ForceSignal, Increment};
@@ -23,17 +24,19 @@ use spacemanip_model::Vec6;
 use spacemanip_sim::hypotheses::configurations_along;
 use spacemanip_sim::*;
 
-fn paper_loop(uncertainty: Uncertainty<6, 11>, force: ForceSignal) -> (ClosedLoop, State) {
+type PaperLoop = ClosedLoop<spacemanip_model::Model, spacemanip_control::Tsm, PaperTrajectory>;
+
+fn paper_loop(uncertainty: Uncertainty<U6, U11>, force: ForceSignal) -> (PaperLoop, LoopState<U6>) {
     ClosedLoop::paper(uncertainty, force)
 }
 
 /// (7)–(8) at the trajectory's configurations, at rest (they do not depend on `q̇`).
-fn static_report(cl: &ClosedLoop, configs: &[(f64, Vec6)]) -> HypothesisReport {
+fn static_report(cl: &PaperLoop, configs: &[(f64, Vec6)]) -> HypothesisReport {
     let mut checker = HypothesisChecker::new(cl).unwrap();
     for (t, q) in configs {
-        let mut x = State::zeros();
+        let mut x = LoopState::<U6>::zeros();
         x.fixed_rows_mut::<6>(0).copy_from(q);
-        checker.add(&HypothesisSample::evaluate(cl, *t, &x, [0.0, 0.0]).unwrap());
+        checker.add(&HypothesisSample::evaluate(cl, *t, &x, &[0.0; 3]).unwrap());
     }
     checker.report()
 }
@@ -55,8 +58,13 @@ fn main() {
     };
     let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));
     let draws: usize = std::env::var("DRAWS").map_or(200, |s| s.parse().expect("DRAWS"));
-    let uncertainty = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
-    let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
+    let uncertainty = Uncertainty::draw(
+        0.1,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+    );
+    let force = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
         .unwrap()
         .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
     let (cl, x0) = paper_loop(uncertainty, force);
@@ -65,7 +73,7 @@ fn main() {
 
     // 1. The paper's estimate of a.
     let times: Vec<f64> = (0..=500).map(|k| k as f64 * 0.05).collect();
-    let est = estimate_a(cl.model(), &cl.trajectory, &q0, &times).unwrap();
+    let est = estimate_a(cl.plant(), cl.trajectory(), &q0, &times).unwrap();
     println!(
         "1. estimate of a (7), nominal J, M on f(q) = p_d(t), {} times in [0, 25] s:",
         est.samples
@@ -82,8 +90,8 @@ fn main() {
     // Why: rows 4–5 of J are (x_c, y_c), so λ_min(J M⁻¹ Jᵀ) ≤ (M⁻¹)_{x_c x_c}, the
     // spacecraft's acceleration per newton on its centre — about 1/(58.7 kg + arm).
     let m_inv = cl
-        .model()
-        .evaluate(&est.q, &Vec6::zeros())
+        .plant()
+        .evaluate(&Vec6::from_column_slice(&est.q), &Vec6::zeros())
         .M
         .try_inverse()
         .unwrap();
@@ -95,7 +103,7 @@ fn main() {
     );
 
     // 2. (7)–(8) on the trajectory for the run's ΔJ, ΔB.
-    let configs = configurations_along(cl.model(), &cl.trajectory, &q0, &times).unwrap();
+    let configs = configurations_along(cl.plant(), cl.trajectory(), &q0, &times).unwrap();
     let st = static_report(&cl, &configs);
     println!("2. ΔJ, ΔB of the run (0.1 N(0,1), seed 1) on the same configurations:");
     println!(
@@ -121,6 +129,7 @@ fn main() {
             on_unstable: OnUnstable::Warn,
             ..StabilityGuard::default()
         },
+        cancel: None,
     };
     let mut observers = (
         Monitor::new(MonitorConfig::default()),
@@ -192,8 +201,8 @@ fn main() {
         let mut ratios = Vec::with_capacity(draws);
         for _ in 0..draws {
             let (cl, _) = paper_loop(
-                Uncertainty::draw(sigma, &mut rng),
-                ForceSignal::Constant([0.0; 2]),
+                Uncertainty::draw(sigma, U6::name(), U11::name(), &mut rng),
+                ForceSignal::constant(&[0.0; 2]),
             );
             let rep = static_report(&cl, &coarse);
             // (14) and (2) concern the state and the force, not the draw: only (7)–(8) here.

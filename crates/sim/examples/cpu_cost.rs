@@ -6,11 +6,12 @@
 //! `cargo run --release -p spacemanip-sim --example cpu_cost`
 //!
 //! Prints µs per dynamics evaluation (`M`, `C q̇`, solve for `q̈`), per closed-loop
-//! right-hand side ([`ClosedLoop::rhs`] and [`ClosedLoop::evaluate`]), and the CPU time
+//! right-hand side ([`System::rhs`] and [`System::observe`]), and the CPU time
 //! of the 25 s paper scenario with the adaptive method at its default tolerances.
 
 use std::hint::black_box;
 
+use nalgebra::{DimName, U6, U11};
 use rand::SeedableRng;
 use spacemanip_control::Uncertainty;
 use spacemanip_disturbance::{ForceProcess, Increment};
@@ -43,8 +44,13 @@ fn per_call(seconds: f64, mut f: impl FnMut()) -> f64 {
 
 fn main() {
     let t_end = 25.0;
-    let uncertainty = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
-    let force = ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
+    let uncertainty = Uncertainty::draw(
+        0.1,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+    );
+    let force = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
         .unwrap()
         .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
     let model = Model::new(Params::default()).unwrap();
@@ -63,18 +69,36 @@ fn main() {
     for i in 6..18 {
         x[i] = 1e-3 * (i as f64 - 11.0);
     }
+    let mut ws = cl.workspace();
+    let reference = cl.reference(0.5);
+    let mut obs = cl.observation();
     let rhs = per_call(2.0, || {
         black_box(
-            cl.rhs(black_box(0.5), black_box(&x), [0.31, 0.52], None)
-                .unwrap(),
+            cl.rhs(
+                &mut ws,
+                black_box(0.5),
+                &reference,
+                black_box(&x),
+                &[0.31, 0.52, 0.0],
+                None,
+            )
+            .unwrap(),
         );
     });
     println!("closed-loop rhs: {rhs:.3} µs CPU");
     let full = per_call(2.0, || {
-        black_box(
-            cl.evaluate(black_box(0.5), black_box(&x), [0.31, 0.52], None)
-                .unwrap(),
-        );
+        cl.observe(
+            &mut ws,
+            black_box(0.5),
+            &reference,
+            black_box(&x),
+            &[0.31, 0.52, 0.0],
+            None,
+            false,
+            &mut obs,
+        )
+        .unwrap();
+        black_box(&obs);
     });
     println!("closed-loop evaluate (full Eval): {full:.3} µs CPU");
 

@@ -12,7 +12,7 @@ pub enum Error {
         /// The offending value.
         value: f64,
         /// What is admissible.
-        expected: &'static str,
+        expected: String,
     },
     /// A state or derivative became NaN or infinite.
     #[error("non-finite {what} at t = {t} s; state (q, q̇, z) = {state:?}")]

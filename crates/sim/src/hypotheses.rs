@@ -9,7 +9,7 @@
 //!   the drift of the sliding vector in (13), `ṡ = J M⁻¹ B B̂⁺ Ĵᵀ u + R`;
 //! - (2) `‖d‖ ≤ α`.
 //!
-//! `M`, `C`, `J`, `J̇`, `B` and `d` are the TRUE plant's (the closed loop's [`Model`] and
+//! `M`, `C`, `J`, `J̇`, `B` and `d` are the TRUE plant's (the closed loop's [`Plant`] and
 //! force); `Ĵ`, `B̂` the controller's estimates (27); `a`, `b1`, `b2`, `W` and `α` what the
 //! controller was configured with. [`HypothesisSample`] evaluates them at one instant,
 //! [`HypothesisChecker`] is an [`Observer`] that accumulates a [`HypothesisReport`] over a
@@ -24,22 +24,21 @@
 //! ```
 //! use spacemanip_control::{Gains, Tsm, Uncertainty};
 //! use spacemanip_disturbance::ForceSignal;
-//! use spacemanip_model::{Model, Params, Vec6};
+//! use spacemanip_model::{Model, Params, ThrusterMode, Vec6};
 //! use spacemanip_sim::*;
 //!
 //! let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
+//! let params = Params { thrusters: ThrusterMode::Bidirectional, ..Params::default() };
 //! let (cl, x0) = ClosedLoop::new(
-//!     Model::new(Params::default()).unwrap(),
-//!     Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-//!     Uncertainty::zero(),
+//!     Model::new(params).unwrap(),
+//!     Tsm::new(Gains::paper()).unwrap(),
+//!     Uncertainty::default(),
 //!     PaperTrajectory::default(),
-//!     ForceSignal::Constant([0.3, 0.5]),
-//!     1.0,
-//!     ThrusterMode::Bidirectional,
+//!     ForceSignal::constant(&[0.3, 0.5]),
 //!     &q0,
 //!     &Vec6::zeros(),
 //! );
-//! let sample = HypothesisSample::evaluate(&cl, 0.0, &x0, [0.3, 0.5]).unwrap();
+//! let sample = HypothesisSample::evaluate(&cl, 0.0, &x0, &[0.3, 0.5, 0.0]).unwrap();
 //! // Exact model: the two terms of (8) vanish, and ‖F‖ < F_bound gives (2).
 //! assert!(sample.b1_term < 1e-12 && sample.b2_term < 1e-12);
 //! assert!(sample.holds_8() && sample.holds_2());
@@ -47,34 +46,70 @@
 
 use std::ops::ControlFlow;
 
-use spacemanip_control::{Tsm, TsmState, pseudo_inverse};
-use spacemanip_model::{Mat6, Model, Vec2, Vec6};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DefaultAllocator, Dim, DimMul, OMatrix, OVector, U1, U3};
+use spacemanip_control::{AnyController, Controller, Tsm, pseudo_inverse};
+use spacemanip_disturbance::Force;
+use spacemanip_model::{Plant, TaskReference};
 
 use crate::Error;
-use crate::closed_loop::{ClosedLoop, Controller, Eval, State};
-use crate::integrate::Observer;
+use crate::closed_loop::{ClosedLoop, Eval, LoopState, LoopStorage};
+use crate::system::{Observer, System};
 use crate::trajectory::Trajectory;
 
-/// Smallest eigenvalue of the symmetric part `(A + Aᵀ)/2` of a 6×6 matrix.
-fn lambda_min_sym(a: &Mat6) -> f64 {
-    ((a + a.transpose()) * 0.5)
+/// A controller that may be the TSM law, whose Theorem 1 the hypotheses concern.
+pub trait TsmLaw {
+    /// The TSM law, if this is it.
+    fn tsm(&self) -> Option<&Tsm>;
+}
+
+impl TsmLaw for Tsm {
+    fn tsm(&self) -> Option<&Tsm> {
+        Some(self)
+    }
+}
+
+impl TsmLaw for AnyController {
+    fn tsm(&self) -> Option<&Tsm> {
+        match self {
+            Self::Tsm(law) => Some(law),
+            _ => None,
+        }
+    }
+}
+
+/// Smallest eigenvalue of the symmetric part `(A + Aᵀ)/2` of a square matrix.
+fn lambda_min_sym<N: Dim>(a: &OMatrix<f64, N, N>) -> f64
+where
+    DefaultAllocator: Allocator<N, N>,
+{
+    let n = a.nrows();
+    let a = DMatrix::from_fn(n, n, |r, c| a[(r, c)]);
+    ((&a + a.transpose()) * 0.5)
         .symmetric_eigen()
         .eigenvalues
         .min()
 }
 
-fn state_vec(x: &State) -> Vec<f64> {
+fn state_vec<D: Dim>(x: &OVector<f64, D>) -> Vec<f64>
+where
+    DefaultAllocator: Allocator<D>,
+{
     x.iter().copied().collect()
 }
 
-/// The TSM law of the loop, or [`Error::NotTsm`].
-fn tsm_law(cl: &ClosedLoop) -> Result<Tsm<6>, Error> {
-    match &cl.controller {
-        Controller::Tsm(law) => Ok(*law),
-        other => Err(Error::NotTsm {
-            controller: other.name(),
-        }),
-    }
+/// The loop's TSM law, or [`Error::NotTsm`].
+fn tsm_law<P, C, T>(cl: &ClosedLoop<P, C, T>) -> Result<Tsm, Error>
+where
+    P: Plant,
+    P::Nv: DimMul<U3>,
+    C: Controller<P::Nv> + TsmLaw,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    cl.controller().tsm().copied().ok_or(Error::NotTsm {
+        controller: cl.controller().name(),
+    })
 }
 
 /// Theorem 1's hypotheses at one instant `(t, x)` of the closed loop, each computed term
@@ -114,57 +149,68 @@ pub struct HypothesisSample {
 }
 
 impl HypothesisSample {
-    /// Evaluates the hypotheses at `(t, x)` with end-effector force `force` `[N]` (world
+    /// Evaluates the hypotheses at `(t, x)` with disturbance force `force` `[N]` (world
     /// frame), for the loop's TSM law and estimates.
     ///
     /// # Errors
     /// [`Error::NotTsm`] if the loop's controller is not the TSM law;
     /// [`Error::MassMatrixNotPositiveDefinite`]; [`Error::Control`] if `B̂` has no
-    /// pseudo-inverse.
+    /// pseudo-inverse; the loop's faults at `(t, x)`.
     #[allow(non_snake_case)] // M, J, B are the paper's names.
-    pub fn evaluate(cl: &ClosedLoop, t: f64, x: &State, force: [f64; 2]) -> Result<Self, Error> {
+    pub fn evaluate<P, C, T>(
+        cl: &ClosedLoop<P, C, T>,
+        t: f64,
+        x: &LoopState<P::Nv>,
+        force: &Force,
+    ) -> Result<Self, Error>
+    where
+        P: Plant,
+        P::Nv: DimMul<U3>,
+        C: Controller<P::Nv> + TsmLaw,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
         let law = tsm_law(cl)?;
         let g = law.gains();
-        let q: Vec6 = x.fixed_rows::<6>(0).into();
-        let qd: Vec6 = x.fixed_rows::<6>(6).into();
-        let dy = cl.model().evaluate(&q, &qd);
-        let input = cl.law_input(t, x, &dy);
-        let chol =
-            dy.M.cholesky()
-                .ok_or_else(|| Error::MassMatrixNotPositiveDefinite {
-                    t,
-                    state: state_vec(x),
-                })?;
-        let b_pinv = pseudo_inverse(&input.b_hat).map_err(|source| Error::Control {
+        let mut ws = cl.new_workspace();
+        let mut ev = cl.observation();
+        let reference = cl.reference(t);
+        cl.observe(&mut ws, t, &reference, x, force, None, false, &mut ev)?;
+        let plant = cl.plant();
+        let pw = &ws.plant;
+        let task = plant.task(pw);
+        let chol = plant.mass_matrix(pw).clone().cholesky().ok_or_else(|| {
+            Error::MassMatrixNotPositiveDefinite {
+                t,
+                state: state_vec(x),
+            }
+        })?;
+        let B = plant.actuation_matrix(pw);
+        let b_hat = cl.uncertainty().control_matrix_estimate(&B);
+        let b_pinv = pseudo_inverse(&b_hat).map_err(|source| Error::Control {
             t,
             source,
             state: state_vec(x),
         })?;
-        let J = dy.J;
-        let j_hat = input.j_hat;
+        let J = task.jacobian;
+        let j_hat = cl.uncertainty().jacobian_estimate(J);
         // M⁻¹ Ĵᵀ, shared by (7) and both terms of (8).
         let minv_jhat_t = chol.solve(&j_hat.transpose());
-        let lambda_min = lambda_min_sym(&(j_hat * minv_jhat_t));
-        let b1_term = lambda_min_sym(&((J - j_hat) * minv_jhat_t)).abs();
-        let minv_db = chol.solve(&(dy.B.matrix() - input.b_hat));
-        let b2_term = lambda_min_sym(&(J * minv_db * b_pinv * j_hat.transpose())).abs();
+        let lambda_min = lambda_min_sym(&(&j_hat * &minv_jhat_t));
+        let b1_term = lambda_min_sym(&((J - &j_hat) * &minv_jhat_t)).abs();
+        let minv_db = chol.solve(&(&B - &b_hat));
+        let b2_term = lambda_min_sym(&(J * minv_db * &b_pinv * j_hat.transpose())).abs();
 
-        // (13): R = J̇q̇ + J M⁻¹ (d − C q̇) − p̈_d + ż.
-        let z_dot = law.z_rate(&input.e, &input.e_dot);
-        let d = dy.disturbance(&Vec2::from(force));
-        let r = dy.jdot_qd + J * chol.solve(&(d - dy.c_qd)) - input.pdd_d + z_dot;
-        let w_bound = law.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
-
-        let mem = TsmState {
-            z: x.fixed_rows::<6>(12).into(),
-            e_dot0: cl.e_dot0,
-        };
-        let s = law.sliding(&mem, &input.e_dot);
-        let u = law.task_control(&s, w_bound);
-        let v_cmd = b_pinv * (j_hat.transpose() * u);
-        let v_applied = cl.thrusters.apply(&v_cmd);
-        let input_norm = (J * chol.solve(&dy.B.mul(&v_cmd))).norm();
-        let post_processing_norm = (J * chol.solve(&dy.B.mul(&(v_applied - v_cmd)))).norm();
+        // (13): R = J̇v + J M⁻¹ (d − C v) − p̈_d + ż.
+        let z_dot = ev.z_dot();
+        let d = plant.disturbance(pw, force);
+        let r = task.bias + J * chol.solve(&(&d - plant.nle(pw))) - &reference.p_ddot + &z_dot;
+        let alpha = plant.disturbance_gain(pw) * g.f_bound;
+        let v_cmd = &b_pinv * (j_hat.transpose() * &ev.u);
+        let v_applied = plant.apply_actuators(&v_cmd);
+        let input_norm = (J * chol.solve(&plant.actuate(pw, &v_cmd))).norm();
+        let post_processing_norm =
+            (J * chol.solve(&plant.actuate(pw, &(&v_applied - &v_cmd)))).norm();
         Ok(Self {
             t,
             lambda_min,
@@ -174,10 +220,10 @@ impl HypothesisSample {
             b2_term,
             b2: g.b2,
             r_norm: r.norm(),
-            w_bound,
+            w_bound: ev.w_bound,
             d_norm: d.norm(),
-            alpha: input.alpha,
-            s_norm: s.norm(),
+            alpha,
+            s_norm: ev.s.norm(),
             input_norm,
             post_processing_norm,
         })
@@ -187,10 +233,16 @@ impl HypothesisSample {
     ///
     /// # Errors
     /// As [`HypothesisSample::evaluate`].
-    pub fn from_eval(cl: &ClosedLoop, ev: &Eval) -> Result<Self, Error> {
-        Self::evaluate(cl, ev.t, &ev.x, ev.force)
+    pub fn from_eval<P, C, T>(cl: &ClosedLoop<P, C, T>, ev: &Eval<P>) -> Result<Self, Error>
+    where
+        P: Plant,
+        P::Nv: DimMul<U3>,
+        C: Controller<P::Nv> + TsmLaw,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
+        Self::evaluate(cl, ev.t, &ev.x, &ev.force)
     }
-
     /// (7): `a ≤ λ_min(Ĵ M⁻¹ Ĵᵀ)` (`a > 0` is checked by the gains).
     pub fn holds_7(&self) -> bool {
         self.a <= self.lambda_min
@@ -278,21 +330,35 @@ pub struct HypothesisReport {
 /// An [`Observer`] evaluating a [`HypothesisSample`] at accepted steps of a run and
 /// accumulating a [`HypothesisReport`]. If an evaluation fails, it keeps the error
 /// ([`HypothesisChecker::error`]) and stops the run.
-#[derive(Debug, Clone)]
-pub struct HypothesisChecker<'a> {
-    cl: &'a ClosedLoop,
+#[derive(Debug)]
+pub struct HypothesisChecker<'a, P, C, T>
+where
+    P: Plant,
+    P::Nv: DimMul<U3>,
+    C: Controller<P::Nv> + TsmLaw,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    cl: &'a ClosedLoop<P, C, T>,
     interval: f64,
     next: f64,
     report: HypothesisReport,
     error: Option<Error>,
 }
 
-impl<'a> HypothesisChecker<'a> {
+impl<'a, P, C, T> HypothesisChecker<'a, P, C, T>
+where
+    P: Plant,
+    P::Nv: DimMul<U3>,
+    C: Controller<P::Nv> + TsmLaw,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
     /// A checker for the loop `cl`, evaluating every accepted step.
     ///
     /// # Errors
     /// [`Error::NotTsm`] if the loop's controller is not the TSM law.
-    pub fn new(cl: &'a ClosedLoop) -> Result<Self, Error> {
+    pub fn new(cl: &'a ClosedLoop<P, C, T>) -> Result<Self, Error> {
         tsm_law(cl)?;
         let empty = (f64::INFINITY, f64::NEG_INFINITY);
         Ok(Self {
@@ -367,8 +433,15 @@ impl<'a> HypothesisChecker<'a> {
     }
 }
 
-impl Observer for HypothesisChecker<'_> {
-    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+impl<P, C, T> Observer<Eval<P>> for HypothesisChecker<'_, P, C, T>
+where
+    P: Plant,
+    P::Nv: DimMul<U3>,
+    C: Controller<P::Nv> + TsmLaw,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    fn observe(&mut self, ev: &Eval<P>) -> ControlFlow<()> {
         if self.interval > 0.0 && ev.t < self.next - 1e-9 * self.interval {
             return ControlFlow::Continue(());
         }
@@ -388,45 +461,87 @@ impl Observer for HypothesisChecker<'_> {
     }
 }
 
-/// Newton's method stops when `‖f(q) − p_d‖ ≤ NEWTON_TOL` `[m, rad]`.
+/// Newton's method stops when `‖e(q)‖ ≤ NEWTON_TOL` `[m, rad]`.
 const NEWTON_TOL: f64 = 1e-13;
 /// Iteration limit of Newton's method.
 const NEWTON_MAX_ITER: u32 = 50;
 
-/// Solves the extended kinematics `f(q) = p` (21)–(22) for `q` by Newton's method on the
-/// square Jacobian `J = ∂f/∂q` (5), starting from `q_start`, with step halving whenever a
-/// full step does not reduce `‖f(q) − p‖`. Returns `q` with `‖f(q) − p‖ ≤ 1e-13`. `t` only
-/// labels the error.
+/// `(e, J)` at one configuration.
+type TaskLinearisation<Nv> = (OVector<f64, Nv>, OMatrix<f64, Nv, Nv>);
+
+/// Configurations `q(t)` along a trajectory, one per requested time `[s]`.
+pub type Path<Nq> = Vec<(f64, OVector<f64, Nq>)>;
+
+/// The task error `e(q)` and Jacobian `J(q)` against a fixed task point `p` (`ṗ_d = p̈_d = 0`).
+fn task_error_at<P: Plant>(
+    plant: &P,
+    ws: &mut P::Workspace,
+    q: &OVector<f64, P::Nq>,
+    reference: &TaskReference<P::Nv>,
+) -> TaskLinearisation<P::Nv>
+where
+    DefaultAllocator: spacemanip_model::PlantStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let v = OVector::<f64, P::Nv>::zeros_generic(plant.nv(), U1);
+    plant.evaluate(q, &v, reference, ws);
+    let task = plant.task(ws);
+    (task.e.clone(), task.jacobian.clone())
+}
+
+/// Solves the task `e(q) = 0` at the task point `p` (the extended kinematics `f(q) = p`,
+/// (21)–(22)) by Newton's method on the square task Jacobian `J`, starting from `q_start`,
+/// with step halving whenever a full step does not reduce `‖e‖`. Returns `q` with
+/// `‖e(q)‖ ≤ 1e-13`. `t` only labels the error.
 ///
 /// # Errors
 /// [`Error::NewtonFailed`] if `J` is singular at an iterate or 50 iterations do not reach
 /// the tolerance.
-pub fn solve_kinematics(model: &Model, p: &Vec6, q_start: &Vec6, t: f64) -> Result<Vec6, Error> {
-    let mut q = *q_start;
-    let mut r = model.forward_kinematics(&q) - p;
-    let fail = |q: &Vec6, residual: f64, iterations| Error::NewtonFailed {
+pub fn solve_kinematics<P: Plant>(
+    plant: &P,
+    p: &OVector<f64, P::Nv>,
+    q_start: &OVector<f64, P::Nq>,
+    t: f64,
+) -> Result<OVector<f64, P::Nq>, Error>
+where
+    DefaultAllocator: spacemanip_model::PlantStorage<P::Nq, P::Nv, P::Nu>,
+    P::Nv: nalgebra::DimMin<P::Nv, Output = P::Nv>,
+{
+    let reference = TaskReference {
+        p: p.clone(),
+        p_dot: p.map(|_| 0.0),
+        p_ddot: p.map(|_| 0.0),
+    };
+    let mut ws = plant.workspace();
+    let mut q = q_start.clone();
+    let (mut r, mut jac) = task_error_at(plant, &mut ws, &q, &reference);
+    let fail = |q: &OVector<f64, P::Nq>, residual: f64, iterations| Error::NewtonFailed {
         t,
         residual,
         iterations,
         q: q.iter().copied().collect(),
     };
+    let step_to = |q: &OVector<f64, P::Nq>, step: &OVector<f64, P::Nv>, lambda: f64| {
+        let d = step * (-lambda);
+        if plant.is_euclidean() {
+            q + OVector::<f64, P::Nq>::from_iterator_generic(plant.nq(), U1, d.iter().copied())
+        } else {
+            plant.retract(q, &d)
+        }
+    };
     for it in 0..NEWTON_MAX_ITER {
         if r.norm() <= NEWTON_TOL {
             return Ok(q);
         }
-        let step = model
-            .jacobian(&q)
-            .lu()
-            .solve(&r)
-            .ok_or_else(|| fail(&q, r.norm(), it))?;
+        let step = jac.lu().solve(&r).ok_or_else(|| fail(&q, r.norm(), it))?;
         let mut lambda = 1.0;
         loop {
-            let q_new = q - step * lambda;
-            let r_new = model.forward_kinematics(&q_new) - p;
+            let q_new = step_to(&q, &step, lambda);
+            let (r_new, jac_new) = task_error_at(plant, &mut ws, &q_new, &reference);
             // Near convergence rounding makes ‖r‖ stall: accept the full step there.
             if r_new.norm() < r.norm() || lambda == 1.0 && r.norm() < 1e-10 {
                 q = q_new;
                 r = r_new;
+                jac = jac_new;
                 break;
             }
             lambda *= 0.5;
@@ -442,96 +557,116 @@ pub fn solve_kinematics(model: &Model, p: &Vec6, q_start: &Vec6, t: f64) -> Resu
     }
 }
 
-/// Configurations `q_d(t_k)` with `f(q_d(t_k)) = p_d(t_k)` at the given times `[s]` (in
-/// the order given), each Newton solve ([`solve_kinematics`]) starting from the previous
-/// solution, the first from `q_start`.
+/// Configurations `q_d(t_k)` with `e(q_d(t_k)) = 0` against `p_d(t_k)` at the given times
+/// `[s]` (in the order given), each Newton solve ([`solve_kinematics`]) starting from the
+/// previous solution, the first from `q_start`.
 ///
 /// # Errors
 /// As [`solve_kinematics`].
-pub fn configurations_along(
-    model: &Model,
-    trajectory: &dyn Trajectory,
-    q_start: &Vec6,
+pub fn configurations_along<P: Plant>(
+    plant: &P,
+    trajectory: &dyn Trajectory<P::Nv>,
+    q_start: &OVector<f64, P::Nq>,
     times: &[f64],
-) -> Result<Vec<(f64, Vec6)>, Error> {
-    let mut q = *q_start;
+) -> Result<Path<P::Nq>, Error>
+where
+    DefaultAllocator: spacemanip_model::PlantStorage<P::Nq, P::Nv, P::Nu>,
+    P::Nv: nalgebra::DimMin<P::Nv, Output = P::Nv>,
+{
+    let mut q = q_start.clone();
     let mut out = Vec::with_capacity(times.len());
     for &t in times {
-        let (p_d, _, _) = trajectory.eval(t);
-        q = solve_kinematics(model, &p_d, &q, t)?;
-        out.push((t, q));
+        let p_d = trajectory.sample(t).p;
+        q = solve_kinematics(plant, &p_d, &q, t)?;
+        out.push((t, q.clone()));
     }
     Ok(out)
 }
 
 /// The estimate of `a` of (7) suggested under (8): the smallest `λ_min(J M⁻¹ Jᵀ)` with the
-/// nominal `J`, `M` at the configurations solving `f(q) = p_d(t)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// nominal `J`, `M` at the configurations solving the task on the trajectory.
+#[derive(Debug, Clone, PartialEq)]
 pub struct AEstimate {
     /// `min_k λ_min(J M⁻¹ Jᵀ)(q_d(t_k))`.
     pub a: f64,
     /// The time `t_k` of the minimum `[s]`.
     pub t: f64,
     /// The configuration `q_d(t_k)` of the minimum.
-    pub q: Vec6,
+    pub q: Vec<f64>,
     /// `max_k λ_min(J M⁻¹ Jᵀ)(q_d(t_k))`, to show the spread.
     pub a_max: f64,
     /// Times evaluated.
     pub samples: usize,
 }
 
-/// `λ_min(J M⁻¹ Jᵀ)` at `q` with the model's nominal `J` and `M`.
+/// `λ_min(J M⁻¹ Jᵀ)` at `q` with the plant's nominal `J` and `M`.
 ///
 /// # Errors
 /// [`Error::MassMatrixNotPositiveDefinite`] (reported at `t = NaN`, the state holding `q`).
 #[allow(non_snake_case)] // M, J are the paper's names.
-pub fn nominal_lambda_min(model: &Model, q: &Vec6) -> Result<f64, Error> {
-    let dy = model.evaluate(q, &Vec6::zeros());
-    let chol =
-        dy.M.cholesky()
-            .ok_or_else(|| Error::MassMatrixNotPositiveDefinite {
-                t: f64::NAN,
-                state: q.iter().copied().collect(),
-            })?;
-    let J = dy.J;
+pub fn nominal_lambda_min<P: Plant>(plant: &P, q: &OVector<f64, P::Nq>) -> Result<f64, Error>
+where
+    DefaultAllocator: spacemanip_model::PlantStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let nv = plant.nv();
+    let zero = OVector::<f64, P::Nv>::zeros_generic(nv, U1);
+    let reference = TaskReference {
+        p: zero.clone(),
+        p_dot: zero.clone(),
+        p_ddot: zero.clone(),
+    };
+    let mut ws = plant.workspace();
+    plant.evaluate(q, &zero, &reference, &mut ws);
+    let chol = plant.mass_matrix(&ws).clone().cholesky().ok_or_else(|| {
+        Error::MassMatrixNotPositiveDefinite {
+            t: f64::NAN,
+            state: q.iter().copied().collect(),
+        }
+    })?;
+    let J = plant.task(&ws).jacobian;
     Ok(lambda_min_sym(&(J * chol.solve(&J.transpose()))))
 }
 
-/// Estimates `a` of (7) as the paper suggests under (8): solves `f(q) = p_d(t)` at the
-/// given times (see [`configurations_along`]; start `q_start`, e.g. the run's `q(0)`), and
-/// returns the minimum of `λ_min(J M⁻¹ Jᵀ)` with the nominal `J` and `M`, and where it is.
+/// Estimates `a` of (7) as the paper suggests under (8): solves the task on the trajectory
+/// at the given times (see [`configurations_along`]; start `q_start`, e.g. the run's
+/// `q(0)`), and returns the minimum of `λ_min(J M⁻¹ Jᵀ)` with the nominal `J` and `M`, and
+/// where it is.
 ///
 /// This ignores the model error: (7) concerns `Ĵ = J + ΔJ`, which [`HypothesisSample`]
 /// evaluates along a run.
 ///
 /// # Errors
 /// As [`configurations_along`]; [`Error::InvalidSetting`] if `times` is empty.
-pub fn estimate_a(
-    model: &Model,
-    trajectory: &dyn Trajectory,
-    q_start: &Vec6,
+pub fn estimate_a<P: Plant>(
+    plant: &P,
+    trajectory: &dyn Trajectory<P::Nv>,
+    q_start: &OVector<f64, P::Nq>,
     times: &[f64],
-) -> Result<AEstimate, Error> {
+) -> Result<AEstimate, Error>
+where
+    DefaultAllocator: spacemanip_model::PlantStorage<P::Nq, P::Nv, P::Nu>,
+    P::Nv: nalgebra::DimMin<P::Nv, Output = P::Nv>,
+{
     if times.is_empty() {
         return Err(Error::InvalidSetting {
             name: "times",
             value: 0.0,
-            expected: "at least one sample time",
+            expected: "at least one sample time".into(),
         });
     }
     let mut best = AEstimate {
         a: f64::INFINITY,
         t: f64::NAN,
-        q: *q_start,
+        q: q_start.iter().copied().collect(),
         a_max: f64::NEG_INFINITY,
         samples: 0,
     };
-    for (t, q) in configurations_along(model, trajectory, q_start, times)? {
-        let l = nominal_lambda_min(model, &q)?;
+    for (t, q) in configurations_along(plant, trajectory, q_start, times)? {
+        let l = nominal_lambda_min(plant, &q)?;
         if l < best.a {
             best.a = l;
             best.t = t;
-            best.q = q;
+            best.q = q.iter().copied().collect();
         }
         best.a_max = best.a_max.max(l);
         best.samples += 1;
@@ -542,10 +677,38 @@ pub fn estimate_a(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{PaperTrajectory, ThrusterMode};
-    use spacemanip_control::{Gains, Uncertainty};
+    use crate::PaperTrajectory;
+    use nalgebra::{DimName, U6, U11};
+    use spacemanip_control::{Gains, PdGains, TransposePd, Uncertainty};
     use spacemanip_disturbance::ForceSignal;
-    use spacemanip_model::Params;
+    use spacemanip_model::{Model, Params, ThrusterMode, Vec6};
+
+    type State = LoopState<U6>;
+
+    /// The paper's loop with its gains and the thrusters `thrusters`, exact model.
+    fn paper_loop(
+        thrusters: ThrusterMode,
+        uncertainty: Uncertainty<U6, U11>,
+        force: [f64; 2],
+    ) -> (ClosedLoop<Model, Tsm, PaperTrajectory>, State) {
+        ClosedLoop::new(
+            Model::new(Params {
+                thrusters,
+                ..Params::default()
+            })
+            .unwrap(),
+            Tsm::new(Gains::paper()).unwrap(),
+            uncertainty,
+            PaperTrajectory::default(),
+            ForceSignal::constant(&force),
+            &q0(),
+            &Vec6::zeros(),
+        )
+    }
+
+    fn zero() -> Uncertainty<U6, U11> {
+        Uncertainty::default()
+    }
 
     fn q0() -> Vec6 {
         Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161])
@@ -565,7 +728,8 @@ mod tests {
             let r = (model.forward_kinematics(q) - p_d).norm();
             assert!(r <= 1e-12, "t = {t}: ‖f(q) − p_d‖ = {r:e}");
         }
-        // SPEC: f(q(0)) ≈ p_d(0) to ~2.7e-4, so the solution at t = 0 is next to q(0).
+        // f(q(0)) ≈ p_d(0) to ~2.7e-4 (docs/interpretation.md), so the solution at t = 0 is
+        // next to q(0).
         let dq = (sol[0].1 - q0()).amax();
         assert!(dq < 5e-3, "{dq}");
     }
@@ -601,7 +765,7 @@ mod tests {
                 assert!(x.dot(&(p * x)) / x.norm_squared() >= est.a * (1.0 - 1e-12));
             }
         }
-        let at_min = nominal_lambda_min(&model, &est.q).unwrap();
+        let at_min = nominal_lambda_min(&model, &Vec6::from_column_slice(&est.q)).unwrap();
         assert_eq!(at_min, est.a);
     }
 
@@ -634,19 +798,12 @@ mod tests {
         use crate::Held;
         let u = Uncertainty::draw(
             0.05,
+            U6::name(),
+            U11::name(),
             &mut <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(9),
         );
-        let (cl, mut x) = ClosedLoop::new(
-            Model::new(Params::default()).unwrap(),
-            Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-            u,
-            PaperTrajectory::default(),
-            ForceSignal::Constant([0.4, -0.2]),
-            1.0,
-            ThrusterMode::Bidirectional,
-            &q0(),
-            &Vec6::zeros(),
-        );
+        let (cl, mut x) = paper_loop(ThrusterMode::Bidirectional, u, [0.4, -0.2]);
+        let f = [0.4, -0.2, 0.0];
         for i in 0..12 {
             x[i] += 0.05 * ((i as f64) * 1.3).cos();
         }
@@ -657,13 +814,13 @@ mod tests {
             v_cmd: spacemanip_model::Vec11::zeros(),
         };
         let s_at = |t: f64, x: &State| {
-            let ev = cl.evaluate(t, x, [0.4, -0.2], Some(&zero)).unwrap();
-            ev.e_dot - cl.e_dot0 + x.fixed_rows::<6>(12)
+            let ev = cl.evaluate(t, x, &f, Some(&zero)).unwrap();
+            ev.e_dot - cl.start().e_dot0 + x.fixed_rows::<6>(12)
         };
-        let xd = cl.evaluate(t, &x, [0.4, -0.2], Some(&zero)).unwrap().x_dot;
+        let xd = cl.evaluate(t, &x, &f, Some(&zero)).unwrap().x_dot;
         let h = 1e-5;
         let s_dot = (s_at(t + h, &(x + xd * h)) - s_at(t - h, &(x - xd * h))) / (2.0 * h);
-        let sample = HypothesisSample::evaluate(&cl, t, &x, [0.4, -0.2]).unwrap();
+        let sample = HypothesisSample::evaluate(&cl, t, &x, &f).unwrap();
         assert!(
             (s_dot.norm() - sample.r_norm).abs() < 1e-6 * sample.r_norm,
             "{} vs {}",
@@ -674,56 +831,40 @@ mod tests {
 
     #[test]
     fn exact_model_has_zero_b_terms_and_post_processing_is_measured() {
-        let mk = |thrusters| {
-            ClosedLoop::new(
-                Model::new(Params::default()).unwrap(),
-                Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-                Uncertainty::zero(),
-                PaperTrajectory::default(),
-                ForceSignal::Constant([0.3, 0.5]),
-                1.0,
-                thrusters,
-                &q0(),
-                &Vec6::zeros(),
-            )
-        };
+        let mk = |thrusters| paper_loop(thrusters, zero(), [0.3, 0.5]);
+        let f = [0.3, 0.5, 0.0];
         let (bi, mut x) = mk(ThrusterMode::Bidirectional);
         x[12] = 0.1; // s outside the layer: u ≠ 0
-        let s = HypothesisSample::evaluate(&bi, 0.1, &x, [0.3, 0.5]).unwrap();
+        let s = HypothesisSample::evaluate(&bi, 0.1, &x, &f).unwrap();
         assert!(s.b1_term < 1e-12 && s.b2_term < 1e-12, "{s:?}");
         assert_eq!(s.post_processing_norm, 0.0);
         assert!(s.input_norm > 1.0 && s.s_norm >= 0.05, "{s:?}");
-        let nominal = nominal_lambda_min(bi.model(), &q0()).unwrap();
+        let nominal = nominal_lambda_min(bi.plant(), &q0()).unwrap();
         assert!((s.lambda_min - nominal).abs() < 1e-12 * nominal);
         // Clip-and-double with the exact B keeps the net wrench (SPEC): no extra drift.
         let (cd, _) = mk(ThrusterMode::ClipAndDouble);
-        let s = HypothesisSample::evaluate(&cd, 0.1, &x, [0.3, 0.5]).unwrap();
+        let s = HypothesisSample::evaluate(&cd, 0.1, &x, &f).unwrap();
         assert!(s.post_processing_norm < 1e-9 * s.input_norm, "{s:?}");
     }
 
     #[test]
     fn checker_records_first_failures() {
-        let (cl, x) = ClosedLoop::new(
-            Model::new(Params::default()).unwrap(),
-            Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-            Uncertainty::zero(),
-            PaperTrajectory::default(),
-            ForceSignal::Constant([0.3, 0.5]),
-            1.0,
-            ThrusterMode::Bidirectional,
-            &q0(),
-            &Vec6::zeros(),
-        );
+        let (cl, x) = paper_loop(ThrusterMode::Bidirectional, zero(), [0.3, 0.5]);
+        let f = [0.3, 0.5, 0.0];
         let mut ch = HypothesisChecker::new(&cl).unwrap();
-        let ok = HypothesisSample::evaluate(&cl, 0.0, &x, [0.3, 0.5]).unwrap();
+        let ok = HypothesisSample::evaluate(&cl, 0.0, &x, &f).unwrap();
         // (2) fails with F_bound = 0.1 N and ‖F‖ = 0.58 N: J_{e,xy} = [I2 | …] gives
         // ‖d‖ = ‖J_{e,xy}ᵀ F‖ ≥ ‖F‖, while α = 0.1 ‖J_{e,xy}ᵀ‖ ≤ 0.1 ‖J_{e,xy}‖_F < 0.35 N
         // (lever arms < 1.6 m).
-        let tight = ClosedLoop {
-            f_bound: 0.1,
-            ..cl.clone()
-        };
-        let bad = HypothesisSample::evaluate(&tight, 0.5, &x, [0.3, 0.5]).unwrap();
+        let (tight, _) = cl.clone().with_controller(
+            Tsm::new(Gains {
+                f_bound: 0.1,
+                ..Gains::paper()
+            })
+            .unwrap(),
+            &x,
+        );
+        let bad = HypothesisSample::evaluate(&tight, 0.5, &x, &f).unwrap();
         assert!(ok.holds_2() && !bad.holds_2(), "{ok:?} {bad:?}");
         ch.add(&ok);
         ch.add(&bad);
@@ -735,15 +876,15 @@ mod tests {
         // Decimated: samples at the first steps at or after 0, 0.1, 0.2 s.
         let mut dec = HypothesisChecker::new(&cl).unwrap().with_interval(0.1);
         for k in 0..10 {
-            let ev = cl.evaluate(k as f64 * 0.03, &x, [0.3, 0.5], None).unwrap();
+            let ev = cl.evaluate(k as f64 * 0.03, &x, &f, None).unwrap();
             assert!(dec.observe(&ev).is_continue());
         }
         assert_eq!(dec.report().samples, 3);
         // A baseline controller has no Theorem 1.
-        let pd = ClosedLoop {
-            controller: Controller::TransposePd { kp: 1.0, kd: 1.0 },
-            ..cl.clone()
-        };
+        let pd = spacemanip_control::AnyController::TransposePd(
+            TransposePd::new(PdGains { kp: 1.0, kd: 1.0 }).unwrap(),
+        );
+        let (pd, _) = cl.clone().with_controller(pd, &x);
         assert!(matches!(
             HypothesisChecker::new(&pd),
             Err(Error::NotTsm {

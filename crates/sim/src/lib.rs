@@ -1,13 +1,12 @@
-//! Closed-loop simulation of the free-flying space manipulator of "Robust Trajectory
-//! Tracking Control of Space Manipulators in Extended Task Space": the plant (1) from
-//! `spacemanip-model`, the end-effector force (23)–(24) from `spacemanip-disturbance`, the
-//! TSM law (9), (12), (20) from `spacemanip-control`, the thruster post-processing of
-//! Section 4, the desired trajectory (26), and the integrators that tie them together.
-//!
-//! The state is `x = (q, q̇, z)` ([`State`], 18). [`ClosedLoop`] is immutable and cheap to
-//! share; [`simulate`] integrates it and hands each accepted step to an [`Observer`] —
-//! [`Monitor`] for summary statistics, [`Recorder`] for a decimated time series, or your own
-//! closure (Monte Carlo, hypothesis checks, animation).
+//! Closed-loop simulation of free-flying space manipulators under the control of
+//! "Robust Trajectory Tracking Control of Space Manipulators in Extended Task Space": any
+//! [`Plant`](spacemanip_model::Plant) (the paper's robot, a URDF robot), any
+//! [`Controller`](spacemanip_control::Controller) (the TSM law (9), (12), (20) or a
+//! baseline), a desired [`Trajectory`] and a disturbance force realisation, as one
+//! [`ClosedLoop`] — a [`System`] that the one driver [`simulate`] integrates with a
+//! [`Method`] (fixed-step RK4 with a stability guard, adaptive ROS34PW2), handing each
+//! accepted step to an [`Observer`] — [`Monitor`] for summary statistics, [`Recorder`] for a
+//! decimated time series, or your own closure (Monte Carlo, hypothesis checks, animation).
 //!
 //! ```
 //! use spacemanip_control::{Gains, Tsm, Uncertainty};
@@ -18,12 +17,10 @@
 //! let q0 = Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]);
 //! let (cl, x0) = ClosedLoop::new(
 //!     Model::new(Params::default()).unwrap(),
-//!     Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-//!     Uncertainty::zero(),
+//!     Tsm::new(Gains::paper()).unwrap(),
+//!     Uncertainty::default(),
 //!     PaperTrajectory::default(),
-//!     ForceSignal::Constant([0.3, 0.5]),
-//!     1.0,
-//!     ThrusterMode::ClipAndDouble,
+//!     ForceSignal::constant(&[0.3, 0.5]),
 //!     &q0,
 //!     &Vec6::zeros(),
 //! );
@@ -36,23 +33,30 @@
 //! ```
 
 mod closed_loop;
+mod config;
+mod driver;
 mod error;
 pub mod hypotheses;
-mod integrate;
 mod monitor;
+pub mod stepper;
+mod system;
 mod trajectory;
 
 pub use closed_loop::{
-    ClosedLoop, Controller, CuspJacobian, Eval, Held, STATE_DIM, State, ThrusterMode,
+    ClosedLoop, CuspJacobian, Eval, Held, LoopState, LoopStorage, LoopWorkspace, StateDim,
+};
+pub use config::{InitialConfig, IntegratorConfig, InvalidConfig, MethodKind, UncertaintyConfig};
+pub use driver::{
+    Method, OnUnstable, Options, StabilityGuard, Stats, Warning, simulate, simulate_counting,
 };
 pub use error::Error;
 pub use hypotheses::{
-    AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, estimate_a,
-};
-pub use integrate::{
-    DenseLu, IterationMatrix, KinematicLu, Method, Observer, OnUnstable, Options,
-    RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep, StabilityGuard, Stats, Warning, simulate,
-    simulate_counting,
+    AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, TsmLaw,
+    estimate_a,
 };
 pub use monitor::{Chatter, Monitor, MonitorConfig, Recorder, Summary};
+pub use stepper::{
+    DenseLu, IterationMatrix, KinematicLu, RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep,
+};
+pub use system::{Cancel, Observed, Observer, System};
 pub use trajectory::{PaperTrajectory, Trajectory};

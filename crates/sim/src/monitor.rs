@@ -3,8 +3,11 @@
 
 use std::ops::ControlFlow;
 
-use crate::closed_loop::Eval;
-use crate::integrate::Observer;
+use nalgebra::{DefaultAllocator, DimMul, U3};
+use spacemanip_model::Plant;
+
+use crate::closed_loop::{Eval, LoopStorage};
+use crate::system::Observer;
 
 /// What the [`Monitor`] measures and when.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,6 +20,9 @@ pub struct MonitorConfig {
     pub thrust_after: f64,
     /// Boundary-layer width `ε` of the law (20), for the reaching time and chattering.
     pub eps: f64,
+    /// How many of the inputs, from the first, are thrusters (`[N]`, the thrust range);
+    /// the others are joint torques (`[N·m]`). By default 8 (the paper's robot).
+    pub thrusters: usize,
 }
 
 impl Default for MonitorConfig {
@@ -26,6 +32,7 @@ impl Default for MonitorConfig {
             settle_time: 3.0,
             thrust_after: 0.1,
             eps: 0.01,
+            thrusters: 8,
         }
     }
 }
@@ -58,7 +65,7 @@ pub struct Summary {
     pub thrust_max: f64,
     /// Largest applied thruster force over `t ≥ thrust_after` `[N]`.
     pub thrust_max_after: f64,
-    /// Largest `|v9..v11|` `[N·m]`.
+    /// Largest joint torque `|v|` `[N·m]`.
     pub joint_torque_absmax: f64,
     /// Largest `‖B (v_applied − v_cmd)‖`.
     pub wrench_mismatch_max: f64,
@@ -84,8 +91,8 @@ pub struct Monitor {
     config: MonitorConfig,
     summary: Summary,
     next_checkpoint: usize,
-    /// The previous `s` and its norm.
-    last_s: Option<(nalgebra::SVector<f64, 6>, f64)>,
+    /// The previous `s`, its norm and its squared norm.
+    last_s: Option<(Vec<f64>, f64, f64)>,
     left_layer: bool,
     flips: u64,
     flip_samples: u64,
@@ -145,8 +152,12 @@ impl Monitor {
     }
 }
 
-impl Observer for Monitor {
-    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+impl<P: Plant> Observer<Eval<P>> for Monitor
+where
+    P::Nv: DimMul<U3>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    fn observe(&mut self, ev: &Eval<P>) -> ControlFlow<()> {
         let c = &self.config;
         let sm = &mut self.summary;
         let t = ev.t;
@@ -162,14 +173,14 @@ impl Observer for Monitor {
             let prev = sm.e_norm_max_after_settle.unwrap_or(0.0);
             sm.e_norm_max_after_settle = Some(prev.max(e_norm));
         }
-        for &v in ev.v_applied.iter().take(8) {
+        for &v in ev.v_applied.iter().take(c.thrusters) {
             sm.thrust_min = sm.thrust_min.min(v);
             sm.thrust_max = sm.thrust_max.max(v);
             if t >= c.thrust_after {
                 sm.thrust_max_after = sm.thrust_max_after.max(v);
             }
         }
-        for &v in ev.v_applied.iter().skip(8) {
+        for &v in ev.v_applied.iter().skip(c.thrusters) {
             sm.joint_torque_absmax = sm.joint_torque_absmax.max(v.abs());
         }
         sm.wrench_mismatch_max = sm.wrench_mismatch_max.max(ev.wrench_mismatch);
@@ -180,22 +191,29 @@ impl Observer for Monitor {
         } else if sm.reaching_time.is_none() && (self.left_layer || t == 0.0) {
             sm.reaching_time = Some(t);
         }
-        if let Some((prev, prev_norm)) = self.last_s {
-            let v_prev = 0.5 * prev.norm_squared();
+        if let Some((prev, prev_norm, prev_sq)) = &self.last_s {
+            let (prev_norm, v_prev) = (*prev_norm, 0.5 * prev_sq);
             let v_now = 0.5 * s_norm * s_norm;
             if prev_norm >= c.eps && s_norm >= c.eps {
                 sm.v_increase_max = sm.v_increase_max.max((v_now - v_prev) / v_prev);
             }
             if s_norm < c.eps && sm.reaching_time.is_some() {
-                for i in 0..6 {
-                    if prev[i] * ev.s[i] < 0.0 {
+                for (p, s) in prev.iter().zip(ev.s.iter()) {
+                    if p * s < 0.0 {
                         self.flips += 1;
                     }
                 }
-                self.flip_samples += 6;
+                self.flip_samples += ev.s.len() as u64;
             }
         }
-        self.last_s = Some((ev.s, s_norm));
+        let s_sq = ev.s.norm_squared();
+        match &mut self.last_s {
+            Some((prev, norm, sq)) => {
+                prev.copy_from_slice(ev.s.as_slice());
+                (*norm, *sq) = (s_norm, s_sq);
+            }
+            None => self.last_s = Some((ev.s.as_slice().to_vec(), s_norm, s_sq)),
+        }
         self.s_over_eps.push((t, s_norm / c.eps));
         sm.t_final = t;
         sm.e_norm_final = e_norm;
@@ -206,14 +224,22 @@ impl Observer for Monitor {
 
 /// Observer keeping every [`Eval`] at most every `interval` seconds (and the first and last).
 #[derive(Debug, Clone)]
-pub struct Recorder {
+pub struct Recorder<P: Plant>
+where
+    P::Nv: DimMul<U3>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
     interval: f64,
     next: f64,
-    rows: Vec<Eval>,
-    last: Option<Eval>,
+    rows: Vec<Eval<P>>,
+    last: Option<Eval<P>>,
 }
 
-impl Recorder {
+impl<P: Plant> Recorder<P>
+where
+    P::Nv: DimMul<U3>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
     /// Records at `t = 0, interval, 2 interval, …` (the first accepted time at or after each).
     pub fn new(interval: f64) -> Self {
         Self {
@@ -225,47 +251,55 @@ impl Recorder {
     }
 
     /// The recorded rows, including the last observed state.
-    pub fn rows(&self) -> Vec<Eval> {
+    pub fn rows(&self) -> Vec<Eval<P>> {
         let mut rows = self.rows.clone();
-        if let Some(last) = self.last
+        if let Some(last) = &self.last
             && rows.last().is_none_or(|r| r.t < last.t)
         {
-            rows.push(last);
+            rows.push(last.clone());
         }
         rows
     }
 
     /// The rows recorded at the decimation times only (without the trailing last state).
-    pub fn decimated(&self) -> &[Eval] {
+    pub fn decimated(&self) -> &[Eval<P>] {
         &self.rows
     }
 }
 
-impl Observer for Recorder {
-    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+impl<P: Plant> Observer<Eval<P>> for Recorder<P>
+where
+    P::Nv: DimMul<U3>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    fn observe(&mut self, ev: &Eval<P>) -> ControlFlow<()> {
         if ev.t >= self.next - 1e-9 * self.interval {
-            self.rows.push(*ev);
+            self.rows.push(ev.clone());
             let k = (ev.t / self.interval + 1e-9).floor() + 1.0;
             self.next = k * self.interval;
         }
-        self.last = Some(*ev);
+        match &mut self.last {
+            Some(last) => last.clone_from(ev),
+            None => self.last = Some(ev.clone()),
+        }
         ControlFlow::Continue(())
     }
 }
 
 /// Two observers in sequence; stops if either does.
-impl<A: Observer, B: Observer> Observer for (A, B) {
-    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+impl<O, A: Observer<O>, B: Observer<O>> Observer<O> for (A, B) {
+    fn observe(&mut self, ev: &O) -> ControlFlow<()> {
         self.0.observe(ev)?;
         self.1.observe(ev)
     }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::closed_loop::State;
-    use spacemanip_model::{Vec6, Vec11};
+    use spacemanip_model::{Model, Vec6, Vec11};
+
+    type State = crate::LoopState<nalgebra::U6>;
+    type Eval = crate::Eval<Model>;
 
     /// An observation at `t` with task error of norm `e`, sliding vector `s`, applied
     /// thrusts `thrust` (v1..v8) and joint torques `torque` (v9..v11).
@@ -277,6 +311,7 @@ mod tests {
         }
         Eval {
             t,
+            q: Vec6::zeros(),
             x: State::zeros(),
             x_dot: State::zeros(),
             e: Vec6::new(0.6 * e, 0.0, -0.8 * e, 0.0, 0.0, 0.0),
@@ -286,10 +321,9 @@ mod tests {
             u: Vec6::zeros(),
             v_cmd: v,
             v_applied: v,
-            force: [0.0; 2],
-            alpha: 0.0,
+            force: [0.0; 3],
             wrench_mismatch: t,
-            p: Vec6::zeros(),
+            cusp: None,
         }
     }
 

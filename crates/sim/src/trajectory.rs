@@ -1,12 +1,18 @@
-//! The desired extended task-space trajectory, eq. (26), with analytic derivatives.
+//! The desired task-space trajectory: the [`Trajectory`] trait and the paper's (26), with
+//! analytic derivatives.
 
-use spacemanip_model::Vec6;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, U6};
+use spacemanip_model::{TaskReference, Vec6};
 
-/// Desired trajectory `p_d(t)` in the extended task space `(x_e, y_e, φ_3, x_c, y_c, θ)`
-/// together with `ṗ_d` and `p̈_d`.
-pub trait Trajectory: Send + Sync {
+/// A desired trajectory `p_d(t)` in a plant's task coordinates (`N` of them), with `ṗ_d` and
+/// `p̈_d`.
+pub trait Trajectory<N: Dim>: Send + Sync
+where
+    DefaultAllocator: Allocator<N>,
+{
     /// `(p_d(t), ṗ_d(t), p̈_d(t))` at time `t` `[s]`.
-    fn eval(&self, t: f64) -> (Vec6, Vec6, Vec6);
+    fn sample(&self, t: f64) -> TaskReference<N>;
 }
 
 /// The paper's trajectory (26), parametrised:
@@ -17,8 +23,17 @@ pub trait Trajectory: Send + Sync {
 /// φ_3 = phi3                                   θ   = 0
 /// ```
 ///
-/// with `k = π · 0.02 / 6` `[1/s²]`. [`PaperTrajectory::default`] holds the paper's values.
+/// with `k = π · 0.02 / 6` `[1/s²]`, in the extended task space `(x_e, y_e, φ_3, x_c, y_c, θ)`
+/// of the paper's robot. [`PaperTrajectory::default`] holds the paper's values.
+///
+/// With the `serde` feature this is the `[trajectory]` section of a scenario file, every key
+/// optional.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
 pub struct PaperTrajectory {
     /// `x_e` offset `[m]`. Paper: 0.7077.
     pub x_e0: f64,
@@ -47,8 +62,27 @@ impl Default for PaperTrajectory {
     }
 }
 
-impl Trajectory for PaperTrajectory {
-    fn eval(&self, t: f64) -> (Vec6, Vec6, Vec6) {
+impl PaperTrajectory {
+    /// Every parameter finite.
+    ///
+    /// # Errors
+    /// The name and value of the first that is not.
+    pub fn validate(&self) -> Result<(), (&'static str, f64)> {
+        [
+            ("x_e0", self.x_e0),
+            ("y_e0", self.y_e0),
+            ("phi3", self.phi3),
+            ("speed", self.speed),
+            ("amp", self.amp),
+            ("chirp", self.chirp),
+        ]
+        .into_iter()
+        .find(|(_, v)| !v.is_finite())
+        .map_or(Ok(()), Err)
+    }
+
+    /// `(p_d(t), ṗ_d(t), p̈_d(t))` at time `t` `[s]`.
+    pub fn eval(&self, t: f64) -> (Vec6, Vec6, Vec6) {
         let ex = (-t).exp();
         let drift = self.speed * (t + ex) - self.speed;
         let drift_d = self.speed * (1.0 - ex);
@@ -63,6 +97,14 @@ impl Trajectory for PaperTrajectory {
             Vec6::new(drift_d, y_d, 0.0, drift_d, 0.0, 0.0),
             Vec6::new(drift_dd, y_dd, 0.0, drift_dd, 0.0, 0.0),
         )
+    }
+}
+
+impl Trajectory<U6> for PaperTrajectory {
+    #[inline]
+    fn sample(&self, t: f64) -> TaskReference<U6> {
+        let (p, p_dot, p_ddot) = self.eval(t);
+        TaskReference { p, p_dot, p_ddot }
     }
 }
 

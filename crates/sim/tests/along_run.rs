@@ -9,12 +9,15 @@
 //!   there the test records what still holds: `V` does not increase outside the layer and the
 //!   layer is reached.
 
+use nalgebra::{DimName, U6, U11};
 use rand::SeedableRng;
 use spacemanip_control::{Gains, Tsm, Uncertainty};
 use spacemanip_disturbance::{ForceProcess, ForceSignal, Increment};
-use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_model::{Model, Params, ThrusterMode, Vec6};
 use spacemanip_sim::hypotheses::configurations_along;
 use spacemanip_sim::*;
+
+use crate::{PaperLoop, State, paper_robot_loop};
 
 const T_END: f64 = 0.1;
 
@@ -24,7 +27,7 @@ fn q0() -> Vec6 {
 
 /// The paper's force realisation (24), seeded as `examples/paper.rs`.
 fn paper_force() -> ForceSignal {
-    ForceProcess::brownian([0.3, 0.5], Increment::Paper, 1e-3)
+    ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
         .unwrap()
         .realise(T_END, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2))
 }
@@ -38,7 +41,11 @@ fn perturbed_start(x0: &State, eps: f64) -> State {
 }
 
 /// `(t, ‖s‖)` at every accepted step.
-fn run(cl: &ClosedLoop, x0: &State, checker: &mut HypothesisChecker<'_>) -> Vec<(f64, f64)> {
+fn run(
+    cl: &PaperLoop,
+    x0: &State,
+    checker: &mut HypothesisChecker<'_, Model, Tsm, PaperTrajectory>,
+) -> Vec<(f64, f64)> {
     let method = Method::Rosenbrock {
         rtol: 1e-8,
         atol: 1e-12,
@@ -51,7 +58,7 @@ fn run(cl: &ClosedLoop, x0: &State, checker: &mut HypothesisChecker<'_>) -> Vec<
         ..Options::default()
     };
     let mut trace = Vec::new();
-    let mut obs = |ev: &Eval| {
+    let mut obs = |ev: &Eval<Model>| {
         trace.push((ev.t, ev.s_norm()));
         checker.observe(ev)
     };
@@ -83,28 +90,30 @@ fn decrease_and_reaching(trace: &[(f64, f64)], eps: f64, rate: f64) -> (f64, Opt
 #[test]
 fn lyapunov_rate_and_reaching_time_along_a_run_under_the_hypotheses() {
     let model = Model::new(Params::default()).unwrap();
-    let unc = Uncertainty::draw(1e-5, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
+    let unc = Uncertainty::draw(
+        1e-5,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+    );
     // a, b1, b2 from the configurations solving f(q) = p_d(t) on the horizon (with margins,
     // since the run leaves the trajectory while s is outside the layer); w1, w2 generous
     // enough for (14) — the checker below verifies all of it on the states of the run.
-    let probe = ClosedLoop::new(
-        model.clone(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        unc,
-        PaperTrajectory::default(),
-        paper_force(),
-        1.0,
+    let probe = paper_robot_loop(
         ThrusterMode::Bidirectional,
+        Tsm::new(Gains::paper()).unwrap(),
+        unc.clone(),
+        paper_force(),
         &q0(),
         &Vec6::zeros(),
     )
     .0;
     let times: Vec<f64> = (0..=10).map(|k| k as f64 * T_END / 10.0).collect();
     let mut stat = HypothesisChecker::new(&probe).unwrap();
-    for (t, q) in configurations_along(&model, &probe.trajectory, &q0(), &times).unwrap() {
+    for (t, q) in configurations_along(&model, probe.trajectory(), &q0(), &times).unwrap() {
         let mut x = State::zeros();
         x.fixed_rows_mut::<6>(0).copy_from(&q);
-        stat.add(&HypothesisSample::evaluate(&probe, t, &x, [0.0, 0.0]).unwrap());
+        stat.add(&HypothesisSample::evaluate(&probe, t, &x, &[0.0; 3]).unwrap());
     }
     let st = stat.report();
     let gains = Gains {
@@ -116,14 +125,11 @@ fn lyapunov_rate_and_reaching_time_along_a_run_under_the_hypotheses() {
         law: spacemanip_control::Law::BoundaryLayer,
         ..Gains::paper()
     };
-    let (cl, x0) = ClosedLoop::new(
-        model,
-        Controller::Tsm(Tsm::new(gains).unwrap()),
-        unc,
-        PaperTrajectory::default(),
-        paper_force(),
-        1.0,
+    let (cl, x0) = paper_robot_loop(
         ThrusterMode::Bidirectional,
+        Tsm::new(gains).unwrap(),
+        unc,
+        paper_force(),
         &q0(),
         &Vec6::zeros(),
     );
@@ -154,15 +160,17 @@ fn lyapunov_rate_and_reaching_time_along_a_run_under_the_hypotheses() {
 /// is reached within the horizon.
 #[test]
 fn paper_configuration_v_decreases_and_reaches_the_layer() {
-    let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(1));
-    let (cl, x0) = ClosedLoop::new(
-        Model::new(Params::default()).unwrap(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        unc,
-        PaperTrajectory::default(),
-        paper_force(),
-        1.0,
+    let unc = Uncertainty::draw(
+        0.1,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+    );
+    let (cl, x0) = paper_robot_loop(
         ThrusterMode::ClipAndDouble,
+        Tsm::new(Gains::paper()).unwrap(),
+        unc,
+        paper_force(),
         &q0(),
         &Vec6::zeros(),
     );

@@ -1,14 +1,22 @@
 //! Closed-loop properties that need the real plant: allocation with the nominal `B`,
 //! thruster post-processing, and the integrators against each other.
 
-use spacemanip_control::{Uncertainty, allocate};
+use nalgebra::{DimName, U6, U11};
+use spacemanip_control::{
+    AnyController, ComputedTorque, ControlInput, Controller, PdGains, TransposePd, Uncertainty,
+    allocate,
+};
 use spacemanip_disturbance::ForceSignal;
-use spacemanip_model::{Model, Params, THRUSTER_PAIRS, Vec6};
+use spacemanip_model::{Model, Params, Plant, THRUSTER_PAIRS, ThrusterMode, Vec6};
 use spacemanip_sim::*;
 
-fn paper_loop(uncertainty: Uncertainty<6, 11>) -> (ClosedLoop, State) {
-    ClosedLoop::paper(uncertainty, ForceSignal::Constant([0.3, 0.5]))
+use crate::{PaperLoop, State};
+
+fn paper_loop(uncertainty: Uncertainty<U6, U11>) -> (PaperLoop, State) {
+    ClosedLoop::paper(uncertainty, ForceSignal::constant(&[0.3, 0.5]))
 }
+
+const F: [f64; 3] = [0.3, 0.5, 0.0];
 
 /// With ΔB = 0, (9) reproduces the requested generalised force exactly: B v = Ĵᵀ u.
 #[test]
@@ -18,8 +26,8 @@ fn allocation_reproduces_the_wrench_with_exact_b() {
         let q = Vec6::new(0.1, -0.2, theta, -0.458, 2.19, -0.161);
         let dy = model.evaluate(&q, &Vec6::zeros());
         let u = Vec6::new(0.3, -1.0, 0.2, 0.05, 0.4, -0.1);
-        let v = allocate(&dy.B.matrix(), &dy.J, &u).unwrap();
         let want = dy.J.tr_mul(&u);
+        let v = allocate(&dy.B.matrix(), &want).unwrap();
         assert!(
             (dy.B.mul(&v) - want).amax() < 1e-12,
             "{}",
@@ -28,62 +36,84 @@ fn allocation_reproduces_the_wrench_with_exact_b() {
     }
 }
 
-/// The loop's own path (the law's task-space part, the structured allocation, the
-/// Jacobian-free `B v`) against the control crate's general one on the same input
-/// (`Tsm::evaluate` on `ClosedLoop::law_input`: a dense 6×6 factorisation of `B̂B̂ᵀ`), and
-/// `rhs` against `evaluate` bit for bit, for the TSM law and the baselines.
+/// The loop's own path (the law's command, the structured allocation, the Jacobian-free
+/// `B v`) against the control crate's general one on the same input (the command allocated
+/// by a dense factorisation of `B̂B̂ᵀ`, [`spacemanip_control::Command::inputs`]), and the
+/// right-hand side against the observation's rate bit for bit, for the TSM law and the
+/// baselines.
 #[test]
 fn the_loop_agrees_with_the_general_law_and_rhs_with_evaluate() {
     use rand::SeedableRng;
-    let unc = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(11));
-    let (cl, mut x) = paper_loop(unc);
+    let unc = Uncertainty::draw(
+        0.1,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(11),
+    );
+    let (cl, mut x) = paper_loop(unc.clone());
     for (i, dx) in [0.02, -0.03, 0.05, 0.04, -0.02, 0.03].iter().enumerate() {
         x[i] += dx;
         x[i + 6] = 0.1 * dx;
         x[i + 12] = -0.5 * dx;
     }
-    let (t, f) = (0.7, [0.3, 0.5]);
-    let ev = cl.evaluate(t, &x, f, None).unwrap();
-    let Controller::Tsm(law) = cl.controller else {
-        panic!("the paper's loop runs the TSM law")
-    };
+    let t = 0.7;
+    let ev = cl.evaluate(t, &x, &F, None).unwrap();
     let q: Vec6 = x.fixed_rows::<6>(0).into();
     let qd: Vec6 = x.fixed_rows::<6>(6).into();
-    let dy = cl.model().evaluate(&q, &qd);
-    let state = spacemanip_control::TsmState {
-        z: x.fixed_rows::<6>(12).into(),
-        e_dot0: cl.e_dot0,
+    let z: Vec6 = x.fixed_rows::<6>(12).into();
+    let model = cl.plant();
+    let mut ws = model.workspace();
+    let reference = cl.trajectory().sample(t);
+    Plant::evaluate(model, &q, &qd, &reference, &mut ws);
+    let task = model.task(&ws);
+    let j_hat = unc.jacobian_estimate(task.jacobian);
+    let input = ControlInput {
+        e: task.e,
+        e_dot: task.e_dot,
+        pdd_d: &reference.p_ddot,
+        bias: task.bias,
+        v_norm_sq: qd.norm_squared(),
+        disturbance_gain: model.disturbance_gain(&ws),
+        j_hat: &j_hat,
+        mass: model.mass_matrix(&ws),
+        nle: model.nle(&ws),
+        bound_rate: None,
     };
-    let general = law.evaluate(&state, &cl.law_input(t, &x, &dy)).unwrap();
+    let general = cl.controller().control(cl.start(), &z, &input).unwrap();
+    let v = general
+        .inputs(&unc.control_matrix_estimate(&model.actuation_matrix(&ws)))
+        .unwrap();
     assert!(
-        (ev.v_cmd - general.v).amax() < 1e-12 * general.v.amax(),
-        "{} vs {}",
-        ev.v_cmd,
-        general.v
+        (ev.v_cmd - v).amax() < 1e-12 * v.amax(),
+        "{} vs {v}",
+        ev.v_cmd
     );
     assert_eq!(
         (ev.s, ev.u, ev.w_bound),
         (general.s, general.u, general.w_bound)
     );
+    let gains = PdGains {
+        kp: 400.0,
+        kd: 40.0,
+    };
     for controller in [
-        cl.controller,
-        Controller::TransposePd {
-            kp: 400.0,
-            kd: 40.0,
-        },
-        Controller::ComputedTorque {
-            kp: 100.0,
-            kd: 20.0,
-        },
+        AnyController::Tsm(*cl.controller()),
+        AnyController::TransposePd(TransposePd::new(gains).unwrap()),
+        AnyController::ComputedTorque(
+            ComputedTorque::new(PdGains {
+                kp: 100.0,
+                kd: 20.0,
+            })
+            .unwrap(),
+        ),
     ] {
-        let mut c = cl.clone();
-        c.controller = controller;
-        let ev = c.evaluate(t, &x, f, None).unwrap();
+        let (c, _) = cl.clone().with_controller(controller, &x);
+        let ev = c.evaluate(t, &x, &F, None).unwrap();
         assert_eq!(
-            c.rhs(t, &x, f, None).unwrap(),
+            c.rhs_at(t, &x, &F, None).unwrap(),
             ev.x_dot,
             "{}",
-            controller.name()
+            Controller::<U6>::name(&controller)
         );
     }
 }
@@ -96,7 +126,7 @@ fn clip_and_double_keeps_the_net_wrench_for_nominal_b() {
     let q = Vec6::new(0.0, 0.0, 0.4, -0.458, 2.19, -0.161);
     let dy = model.evaluate(&q, &Vec6::zeros());
     let u = Vec6::new(0.8, -0.3, 0.1, 0.2, -0.5, 0.3);
-    let v = allocate(&dy.B.matrix(), &dy.J, &u).unwrap();
+    let v = allocate(&dy.B.matrix(), &dy.J.tr_mul(&u)).unwrap();
     for (i, j) in THRUSTER_PAIRS {
         assert!(
             (v[i] + v[j]).abs() < 1e-12,
@@ -105,7 +135,8 @@ fn clip_and_double_keeps_the_net_wrench_for_nominal_b() {
             v[j]
         );
     }
-    let applied = ThrusterMode::ClipAndDouble.apply(&v);
+    let applied = model.apply_actuators(&v);
+    assert_eq!(model.params().thrusters, ThrusterMode::ClipAndDouble);
     assert!(applied.iter().take(8).all(|&f| f >= 0.0));
     assert!(dy.B.mul(&(applied - v)).amax() < 1e-12);
 }
@@ -114,14 +145,19 @@ fn clip_and_double_keeps_the_net_wrench_for_nominal_b() {
 #[test]
 fn wrench_mismatch_is_measured_with_model_error() {
     use rand::SeedableRng;
-    let u = Uncertainty::draw(0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(5));
+    let u = Uncertainty::draw(
+        0.1,
+        U6::name(),
+        U11::name(),
+        &mut rand_pcg::Pcg64Mcg::seed_from_u64(5),
+    );
     let (cl, mut x) = paper_loop(u);
     // Away from s = 0 (where u = 0): a non-zero TSM integral z.
     x[12] = 1e-3;
     x[14] = -2e-3;
-    let ev = cl.evaluate(0.0, &x, [0.3, 0.5], None).unwrap();
-    let (cl0, _) = paper_loop(Uncertainty::zero());
-    let ev0 = cl0.evaluate(0.0, &x, [0.3, 0.5], None).unwrap();
+    let ev = cl.evaluate(0.0, &x, &F, None).unwrap();
+    let (cl0, _) = paper_loop(Uncertainty::default());
+    let ev0 = cl0.evaluate(0.0, &x, &F, None).unwrap();
     assert!(ev0.v_cmd.norm() > 1e-3);
     assert!(ev0.wrench_mismatch < 1e-12, "{}", ev0.wrench_mismatch);
     assert!(ev.wrench_mismatch > 1e-9, "{}", ev.wrench_mismatch);
@@ -130,7 +166,7 @@ fn wrench_mismatch_is_measured_with_model_error() {
 /// Short horizon: the adaptive Rosenbrock and a fine RK4 agree on ‖e‖.
 #[test]
 fn rosenbrock_agrees_with_fine_rk4() {
-    let (cl, x0) = paper_loop(Uncertainty::zero());
+    let (cl, x0) = paper_loop(Uncertainty::default());
     let run = |method: Method| crate::final_e_norm(&cl, &x0, method, 0.05).0;
     let rk4 = run(Method::Rk4 {
         dt: 2.5e-6,
@@ -153,7 +189,7 @@ fn rosenbrock_agrees_with_fine_rk4() {
 /// guard refuses it before the first step with an error that names dt and the estimate.
 #[test]
 fn issue_4_rk4_outside_stability_region_is_refused() {
-    let (cl, x0) = paper_loop(Uncertainty::zero());
+    let (cl, x0) = paper_loop(Uncertainty::default());
     let options = Options {
         t_end: 1.0,
         ..Options::default()
@@ -193,14 +229,14 @@ fn issue_4_rk4_outside_stability_region_is_refused() {
 /// these gains, not an integration error.
 #[test]
 fn zero_order_hold_holds_the_command_over_each_control_period() {
-    let (cl, x0) = paper_loop(Uncertainty::zero());
+    let (cl, x0) = paper_loop(Uncertainty::default());
     let options = Options {
         t_end: 0.005,
         ..Options::default()
     };
     let control_dt = 5e-6;
     let mut seen: Vec<(f64, spacemanip_model::Vec11)> = Vec::new();
-    let mut observer = |ev: &Eval| {
+    let mut observer = |ev: &Eval<Model>| {
         seen.push((ev.t, ev.v_cmd));
         std::ops::ControlFlow::Continue(())
     };
@@ -228,8 +264,8 @@ fn zero_order_hold_holds_the_command_over_each_control_period() {
     // to the sampling's effect, while a command held from t = 0 (no refresh) is far off.
     let final_qd = |method: Method| {
         let mut last = None;
-        let mut keep = |ev: &Eval| {
-            last = Some(ev.qd());
+        let mut keep = |ev: &Eval<Model>| {
+            last = Some(ev.v());
             std::ops::ControlFlow::Continue(())
         };
         simulate(&cl, &x0, &method, &options, &mut keep).unwrap();
@@ -242,7 +278,7 @@ fn zero_order_hold_holds_the_command_over_each_control_period() {
     let sampled = (final_qd(method) - continuous).norm() / continuous.norm();
     let frozen = final_qd(Method::Rk4 {
         dt: 2.5e-6,
-        control_dt: Some(1.0),
+        control_dt: Some(options.t_end),
     });
     let frozen = (frozen - continuous).norm() / continuous.norm();
     // Measured: 2.8e-4 and 24.

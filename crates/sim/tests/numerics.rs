@@ -1,10 +1,12 @@
 //! The adaptive integrator against exact solutions and its stepping contract.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{DimName, SMatrix, SVector, U6, U11};
 use spacemanip_control::{Gains, Tsm, Uncertainty};
 use spacemanip_disturbance::ForceSignal;
-use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_model::{Model, ThrusterMode, Vec6};
 use spacemanip_sim::*;
+
+use crate::{PaperLoop, State, paper_robot_loop};
 
 type V2 = SVector<f64, 2>;
 type M2 = SMatrix<f64, 2, 2>;
@@ -143,21 +145,18 @@ fn ros34pw2_error_estimate_is_third_order_locally() {
     assert!((2.7..3.3).contains(&ratio), "estimate order {ratio}");
 }
 
-fn grid_loop(h_f: f64, cells: usize) -> (ClosedLoop, State) {
-    let values: Vec<[f64; 2]> = (0..cells)
+fn grid_loop(h_f: f64, cells: usize) -> (PaperLoop, State) {
+    let values: Vec<[f64; 3]> = (0..cells)
         .map(|k| {
             let s = (k as f64 * 1.7).sin();
-            [0.3 + 0.05 * s, 0.5 - 0.05 * s]
+            [0.3 + 0.05 * s, 0.5 - 0.05 * s, 0.0]
         })
         .collect();
-    ClosedLoop::new(
-        Model::new(Params::default()).unwrap(),
-        Controller::Tsm(Tsm::new(Gains::paper()).unwrap()),
-        Uncertainty::zero(),
-        PaperTrajectory::default(),
-        ForceSignal::Grid { h: h_f, values },
-        1.0,
+    paper_robot_loop(
         ThrusterMode::ClipAndDouble,
+        Tsm::new(Gains::paper()).unwrap(),
+        Uncertainty::default(),
+        ForceSignal::Grid { h: h_f, values },
         &Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]),
         &Vec6::zeros(),
     )
@@ -172,7 +171,7 @@ fn rosenbrock_steps_exactly_onto_the_force_grid() {
     let (cl, x0) = grid_loop(h_f, cells);
     let mut times = Vec::new();
     let mut forces = Vec::new();
-    let mut observer = |ev: &Eval| {
+    let mut observer = |ev: &Eval<Model>| {
         times.push(ev.t);
         forces.push(ev.force);
         std::ops::ControlFlow::Continue(())
@@ -191,7 +190,7 @@ fn rosenbrock_steps_exactly_onto_the_force_grid() {
     .unwrap();
     assert!(stats.steps >= 25, "{stats:?}");
     for k in 1..=25 {
-        let boundary = cl.force.next_breakpoint((k - 1) as f64 * h_f).unwrap();
+        let boundary = cl.force().next_breakpoint((k - 1) as f64 * h_f).unwrap();
         assert!(
             times.contains(&boundary),
             "boundary {k}: {boundary} not an accepted time"
@@ -200,14 +199,14 @@ fn rosenbrock_steps_exactly_onto_the_force_grid() {
     for w in times.windows(2) {
         assert!(w[1] > w[0]);
         assert!(
-            cl.force.on_interval(w[0], w[1]).is_some(),
+            cl.force().on_interval(w[0], w[1]).is_some(),
             "step [{}, {}] straddles a force jump",
             w[0],
             w[1]
         );
     }
     for (t, f) in times.iter().zip(&forces) {
-        assert_eq!(*f, cl.force.at(*t));
+        assert_eq!(*f, cl.force().at(*t));
     }
 }
 
@@ -228,7 +227,7 @@ fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
     );
 }
 
-/// The analytic cusp part of `W` (`ClosedLoop::evaluate_with_cusp`) is what lets 1 ms steps follow
+/// The analytic cusp part of `W` ([`Eval::cusp`]) is what lets 1 ms steps follow
 /// the TSM's finite-time convergence: with a constant force `e → 0`, and fixed 1 ms steps
 /// (tolerances so loose that the error control never acts) reach `‖e‖(4 s)` within 25 % of
 /// the fine RK4 value. With a finite-difference `W` alone the same steps stall twenty times
@@ -237,9 +236,11 @@ fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
 fn one_millisecond_steps_follow_the_finite_time_convergence() {
     let unc = Uncertainty::draw(
         0.1,
+        U6::name(),
+        U11::name(),
         &mut <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(1),
     );
-    let (cl, x0) = ClosedLoop::paper(unc, ForceSignal::Constant([0.3, 0.5]));
+    let (cl, x0) = ClosedLoop::paper(unc, ForceSignal::constant(&[0.3, 0.5]));
     let run = |method: Method, t_end: f64| crate::final_e_norm(&cl, &x0, method, t_end);
     let fixed_1ms = Method::Rosenbrock {
         rtol: 0.9,

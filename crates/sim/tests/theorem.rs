@@ -31,14 +31,17 @@
 //! `w1 ‖q̇‖²` term, and `α = 0` in `W` — must be caught by the same property, each by the
 //! decrease (18) itself (deterministically seeded searches below).
 
+use nalgebra::{DimName, U6, U11};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestError, TestRng, TestRunner};
 use rand::SeedableRng;
 use spacemanip_control::{Gains, Law, Tsm, Uncertainty, pseudo_inverse};
 use spacemanip_disturbance::ForceSignal;
-use spacemanip_model::{Mat6, Model, Params, Vec2, Vec6, Vec11};
+use spacemanip_model::{Mat6, Model, Params, ThrusterMode, Vec2, Vec6, Vec11};
 use spacemanip_sim::hypotheses::solve_kinematics;
 use spacemanip_sim::*;
+
+use crate::paper_robot_loop;
 
 /// Force bound `F_bound` of `α = ‖J_{e,xy}ᵀ‖ F_bound` (2) `[N]`.
 const F_BOUND: f64 = 1.0;
@@ -202,8 +205,10 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     };
     let mut qd = qd_d + case.dqd;
     let mut dy = model.evaluate(&q, &qd);
-    let random: Uncertainty<6, 11> = Uncertainty::draw(
+    let random: Uncertainty<U6, U11> = Uncertainty::draw(
         case.sigma,
+        U6::name(),
+        U11::name(),
         &mut rand_pcg::Pcg64Mcg::seed_from_u64(case.seed),
     );
     let J = dy.J;
@@ -282,10 +287,16 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
         Variant::GainIgnoresB => (0.0, 0.0),
         _ => (b1, b2),
     };
+    let f_bound = if variant == Variant::AlphaZero {
+        0.0
+    } else {
+        F_BOUND
+    };
     let gains = Gains {
         a,
         b1: gb1,
         b2: gb2,
+        f_bound,
         w1: if variant == Variant::BoundWithoutRates {
             0.0
         } else {
@@ -330,26 +341,19 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
     prop_assume!(s_hat.norm() > 0.5);
     let s = s_hat * case.s_norm;
 
-    let f_bound = if variant == Variant::AlphaZero {
-        0.0
-    } else {
-        F_BOUND
-    };
-    let (cl, mut x) = ClosedLoop::new(
-        model.clone(),
-        Controller::Tsm(law),
-        unc,
-        tr,
-        ForceSignal::Constant(case.force),
-        f_bound,
+    let (cl, mut x) = paper_robot_loop(
         ThrusterMode::Bidirectional,
+        law,
+        unc,
+        ForceSignal::constant(&case.force),
         &q,
         &qd,
     );
     // z of (12) such that s = ė − ė(0) + z.
-    let z = s - (e_dot - cl.e_dot0);
+    let z = s - (e_dot - cl.start().e_dot0);
     x.fixed_rows_mut::<6>(12).copy_from(&z);
-    let mut ev = cl.evaluate(case.t, &x, case.force, None).unwrap();
+    let force = [case.force[0], case.force[1], 0.0];
+    let mut ev = cl.evaluate(case.t, &x, &force, None).unwrap();
     prop_assert!(
         (ev.s - s).norm() <= 1e-9 * s.norm().max(1e-6),
         "s {:?} vs {s:?}",
@@ -373,7 +377,7 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
             u: ev.u * k,
             v_cmd: ev.v_cmd * k,
         };
-        ev = cl.evaluate(case.t, &x, case.force, Some(&held)).unwrap();
+        ev = cl.evaluate(case.t, &x, &force, Some(&held)).unwrap();
     }
 
     // ṡ from the true plant: s = J q̇ − ṗ_d − ė(0) + z, so ṡ = J q̈ + J̇q̇ − p̈_d + ż.
@@ -403,7 +407,7 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
 
     if variant == Variant::Paper {
         // The hypotheses module agrees with this construction.
-        let h = HypothesisSample::evaluate(&cl, case.t, &x, case.force).unwrap();
+        let h = HypothesisSample::evaluate(&cl, case.t, &x, &force).unwrap();
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-8 * y.abs().max(1e-12);
         prop_assert!(close(h.lambda_min, lambda_min), "{h:?}");
         prop_assert!(

@@ -7,10 +7,10 @@ use std::path::Path;
 use plotters::prelude::*;
 use spacemanip_model::{Model, Vec2};
 
-use crate::error::RunDirError;
-use crate::figures;
-use crate::report;
-use crate::robot::{self, Frame};
+use crate::config::error::RunDirError;
+use crate::present::figures;
+use crate::present::report;
+use crate::present::robot::{self, Frame};
 
 /// How to animate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -216,7 +216,7 @@ pub fn from_run_dir(dir: &Path, gif: &Path, opts: &Options) -> Result<(), RunDir
             dir.display()
         )));
     }
-    let model = Model::new(scenario.params()).map_err(|e| RunDirError::Read(e.to_string()))?;
+    let model = Model::new(scenario.plant).map_err(|e| RunDirError::Read(e.to_string()))?;
     let frames = robot::frames(&model, &rows);
     write_gif(gif, &frames, &model, opts).map_err(RunDirError::Write)
 }

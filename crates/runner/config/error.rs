@@ -138,12 +138,22 @@ impl InputError {
         }
     }
 
-    /// A deserialisation error (unknown key, wrong type), with its key path and line.
-    pub fn schema(path: &Path, text: &str, e: serde_path_to_error::Error<toml::de::Error>) -> Self {
-        let mut key = e.path().to_string();
+    /// A deserialisation error (unknown key, wrong type) in the section `section` (`""`: at
+    /// the top of the file), with its key path and line. In `[controller]`, `kind` is among
+    /// the known keys (the loader reads it before the rest).
+    pub fn schema(
+        path: &Path,
+        text: &str,
+        section: &str,
+        e: serde_path_to_error::Error<toml::de::Error>,
+    ) -> Self {
+        let mut key = prefixed(section, &e.path().to_string());
         let inner = e.into_inner();
         let mut message = inner.message().trim().to_string();
-        if let Some((unknown, expected)) = parse_unknown(&message, "unknown field `") {
+        if let Some((unknown, mut expected)) = parse_unknown(&message, "unknown field `") {
+            if section == "controller" {
+                expected.insert(0, "kind".to_string());
+            }
             if key == "." || key.is_empty() {
                 key = unknown.clone();
             } else if !key.ends_with(&unknown) {
@@ -208,8 +218,18 @@ fn parse_unknown(message: &str, prefix: &str) -> Option<(String, Vec<String>)> {
     Some((unknown.to_string(), expected))
 }
 
+/// The key path `path` of a deserialisation inside the section `section` (`""`: the file),
+/// from the file's top: `controller` + `eps` → `controller.eps`.
+pub fn prefixed(section: &str, path: &str) -> String {
+    match (section, path) {
+        ("", p) => p.to_string(),
+        (s, "." | "") => s.to_string(),
+        (s, p) => format!("{s}.{p}"),
+    }
+}
+
 /// The known key closest to `unknown` by edit distance, if it is plausibly a typo.
-fn nearest(unknown: &str, known: &[String]) -> Option<String> {
+pub fn nearest(unknown: &str, known: &[String]) -> Option<String> {
     known
         .iter()
         .map(|k| (levenshtein(unknown, k), k))

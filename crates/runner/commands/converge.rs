@@ -8,10 +8,11 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::error::InputError;
-use crate::output::write_atomic;
-use crate::run::{Outcome, execute, num};
-use crate::scenario::{MethodKind, OnUnstableKind, Scenario};
+use crate::commands::run::{Outcome, execute, num};
+use crate::config::error::InputError;
+use crate::config::scenario::Scenario;
+use crate::present::output::write_atomic;
+use spacemanip_sim::{Cancel, MethodKind, OnUnstable};
 
 /// One integrator setting.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,7 +66,7 @@ fn variant(base: &Scenario, s: &Setting) -> Scenario {
     sc.integrator.method = s.method;
     if s.method == MethodKind::Rk4 {
         sc.integrator.dt = s.dt;
-        sc.integrator.on_unstable = OnUnstableKind::Warn;
+        sc.integrator.on_unstable = OnUnstable::Warn;
     } else {
         sc.integrator.rtol = s.rtol;
         sc.integrator.atol = s.atol;
@@ -92,6 +93,7 @@ pub fn run(
     reference_dt: f64,
     settings: &[Setting],
     out: &Path,
+    cancel: &Cancel,
 ) -> Result<(), Result<InputError, String>> {
     if !(reference_dt.is_finite() && reference_dt > 0.0) {
         return Err(Ok(InputError::Argument {
@@ -119,7 +121,7 @@ pub fn run(
     // Longest first (the reference), so the two cores stay busy.
     let outcomes: Vec<Outcome> = built
         .par_iter()
-        .map(|(sc, b)| execute(sc, b, None, false))
+        .map(|(sc, b)| execute(sc, b, None, false, cancel))
         .collect();
     let times: Vec<f64> = scenario.checkpoints();
     let r = &outcomes[0];

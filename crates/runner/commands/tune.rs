@@ -14,12 +14,14 @@ use rand::RngExt;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
-use crate::claims::{Claims, SETTLE_TIME};
-use crate::error::InputError;
-use crate::mc::Redraw;
-use crate::output::write_atomic;
-use crate::run::execute;
-use crate::scenario::{ControllerKind, Scenario};
+use crate::commands::claims::{Claims, SETTLE_TIME};
+use crate::commands::mc::Redraw;
+use crate::commands::run::execute;
+use crate::config::error::InputError;
+use crate::config::scenario::Scenario;
+use crate::present::output::write_atomic;
+use spacemanip_control::ControllerConfig;
+use spacemanip_sim::Cancel;
 
 /// One candidate gain set.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,8 +59,13 @@ fn from_values(v: [f64; 5]) -> Candidate {
 
 /// The candidates: the scenario's own gains first, then `samples` log-uniform draws (seeded by
 /// the scenario seed), or the 3⁵ grid of the ranges' ends and geometric middles.
+///
+/// # Panics
+/// If the scenario's controller is not the TSM law ([`check`] first).
 pub fn candidates(scenario: &Scenario, samples: usize, grid: bool) -> Vec<Candidate> {
-    let c = &scenario.controller;
+    let c = scenario
+        .gains()
+        .expect("checked: tune applies to the TSM law");
     let mut out = vec![Candidate {
         c_prime: c.c_prime,
         c0: c.c0,
@@ -81,10 +88,10 @@ pub fn candidates(scenario: &Scenario, samples: usize, grid: bool) -> Vec<Candid
             out.push(from_values(v));
         }
     } else {
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(crate::seeds::stream_seed(
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(crate::config::seeds::stream_seed(
             scenario.seed,
             0,
-            crate::seeds::Stream::Tune,
+            crate::config::seeds::Stream::Tune,
         ));
         for _ in 0..samples {
             let mut v = [0.0; 5];
@@ -114,19 +121,19 @@ fn evaluate(
     base: &Path,
     c: Candidate,
     seeds: u64,
+    cancel: &Cancel,
 ) -> Result<Scored, InputError> {
     let mut sc = scenario.clone();
-    sc.controller.c_prime = c.c_prime;
-    sc.controller.c0 = c.c0;
-    sc.controller.omega0 = c.omega0;
-    sc.controller.omega1 = c.omega1;
-    sc.controller.eps = c.eps;
+    let ControllerConfig::Tsm(g) = &mut sc.controller else {
+        unreachable!("checked: tune applies to the TSM law")
+    };
+    (g.c_prime, g.c0, g.omega0, g.omega1, g.eps) = (c.c_prime, c.c0, c.omega0, c.omega1, c.eps);
     let redraw = Redraw::parse("all")?;
     let (mut margin, mut feasible, mut wall) = (f64::INFINITY, 0, 0.0);
     let (mut worst_e, mut worst_v_max, mut worst_v_min) = (0.0f64, 0.0f64, f64::INFINITY);
     for run in 0..seeds {
         let built = sc.build_draws(base, redraw.draws(run))?;
-        let o = execute(&sc, &built, None, false);
+        let o = execute(&sc, &built, None, false, cancel);
         let s = &o.summary;
         let m = Claims::margin(s, o.end());
         margin = margin.min(m);
@@ -155,7 +162,7 @@ fn evaluate(
 /// # Errors
 /// [`InputError::Argument`].
 pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
-    if scenario.controller.kind != ControllerKind::Tsm {
+    if scenario.gains().is_none() {
         return Err(InputError::Argument {
             name: "controller.kind".into(),
             value: scenario.controller_name().into(),
@@ -166,7 +173,7 @@ pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
     if t_end < SETTLE_TIME {
         return Err(InputError::Argument {
             name: "integrator.t_end".into(),
-            value: crate::error::fmt_num(t_end),
+            value: crate::config::error::fmt_num(t_end),
             expected: format!(
                 "at least {SETTLE_TIME} s: tune's margin measures ||e|| after {SETTLE_TIME} s"
             ),
@@ -193,12 +200,13 @@ pub fn run(
     seeds: u64,
     grid: bool,
     out: &Path,
+    cancel: &Cancel,
 ) -> Result<(), Result<InputError, String>> {
     check(scenario, seeds).map_err(Ok)?;
     let list = candidates(scenario, samples, grid);
     let scored: Result<Vec<Scored>, InputError> = list
         .par_iter()
-        .map(|&c| evaluate(scenario, base, c, seeds))
+        .map(|&c| evaluate(scenario, base, c, seeds, cancel))
         .collect();
     let scored = scored.map_err(Ok)?;
     // Stable ranking: margin descending, then the candidate order.

@@ -7,10 +7,10 @@ use std::sync::Once;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::output::write_atomic;
-use crate::track::Sample;
+use crate::present::output::write_atomic;
+use crate::present::track::Sample;
 
-static FONT: &[u8] = include_bytes!("assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 /// Size of every figure `[px]`.

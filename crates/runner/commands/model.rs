@@ -6,8 +6,8 @@ use std::path::Path;
 use serde_json::json;
 use spacemanip_model::{Model, Params, Vec6};
 
-use crate::error::InputError;
-use crate::scenario::Scenario;
+use crate::config::error::InputError;
+use crate::config::scenario::Scenario;
 
 fn parse6(name: &str, text: &str) -> Result<Vec6, InputError> {
     let bad = || InputError::Argument {
@@ -40,7 +40,7 @@ pub fn run(q: &str, qd: &str, scenario: Option<&Path>) -> Result<(), InputError>
     let q = parse6("--q", q)?;
     let qd = parse6("--qd", qd)?;
     let params = match scenario {
-        Some(p) => Scenario::load(p, &[])?.params(),
+        Some(p) => Scenario::load(p, &[])?.plant,
         None => Params::default(),
     };
     let model = Model::new(params).expect("validated by the scenario loader");

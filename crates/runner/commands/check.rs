@@ -8,13 +8,14 @@ use std::path::Path;
 
 use serde_json::{Value, json};
 use spacemanip_sim::hypotheses::{HypothesisChecker, HypothesisSample, estimate_a};
-use spacemanip_sim::{Eval, Monitor, MonitorConfig, Observer, simulate};
+use spacemanip_sim::{Cancel, Observer, simulate};
 
-use crate::error::InputError;
-use crate::figures::{Figure, Series, render};
-use crate::output::write_atomic;
-use crate::run::num;
-use crate::scenario::{ControllerKind, Scenario};
+use crate::commands::run::num;
+use crate::config::PaperEval;
+use crate::config::error::InputError;
+use crate::config::scenario::Scenario;
+use crate::present::figures::{Figure, Series, render};
+use crate::present::output::write_atomic;
 
 /// Errors of `check`.
 pub enum CheckError {
@@ -31,7 +32,7 @@ pub enum CheckError {
 /// # Errors
 /// [`InputError::Argument`].
 pub fn applicable(scenario: &Scenario) -> Result<(), InputError> {
-    if scenario.controller.kind != ControllerKind::Tsm {
+    if scenario.gains().is_none() {
         return Err(InputError::Argument {
             name: "controller.kind".into(),
             value: scenario.controller_name().into(),
@@ -55,6 +56,7 @@ pub fn run(
     run_index: u64,
     estimate: bool,
     out: &Path,
+    cancel: &Cancel,
 ) -> Result<(), CheckError> {
     let built = scenario.build(base, run_index).map_err(CheckError::Input)?;
     let cl = &built.closed_loop;
@@ -65,18 +67,14 @@ pub fn run(
             expected: format!("the TSM law ({e})"),
         })
     })?;
-    let mut monitor = Monitor::new(MonitorConfig {
-        checkpoints: scenario.checkpoints(),
-        eps: scenario.controller.eps,
-        ..MonitorConfig::default()
-    });
+    let mut monitor = crate::commands::run::monitor_for(scenario);
     let interval = scenario.output.record_interval;
     let mut next = 0.0;
     let mut samples: Vec<HypothesisSample> = Vec::new();
     let mut sample_error = None;
     let start = std::time::Instant::now();
     let result = {
-        let mut observers = |ev: &Eval| -> ControlFlow<()> {
+        let mut observers = |ev: &PaperEval| -> ControlFlow<()> {
             monitor.observe(ev)?;
             checker.observe(ev)?;
             if ev.t >= next - 1e-9 * interval {
@@ -91,7 +89,11 @@ pub fn run(
             }
             ControlFlow::Continue(())
         };
-        simulate(cl, &built.x0, &built.method, &built.options, &mut observers)
+        let options = spacemanip_sim::Options {
+            cancel: Some(cancel.clone()),
+            ..built.options.clone()
+        };
+        simulate(cl, &built.x0, &built.method, &options, &mut observers)
     };
     let wall_s = start.elapsed().as_secs_f64();
     let report = checker.report();
@@ -101,14 +103,14 @@ pub fn run(
             .collect();
         let q0 = built.x0.fixed_rows::<6>(0).into_owned();
         Some(
-            estimate_a(cl.model(), &cl.trajectory, &q0, &times)
+            estimate_a(cl.plant(), cl.trajectory(), &q0, &times)
                 .map_err(|e| CheckError::Numerical(e.to_string()))?,
         )
     } else {
         None
     };
 
-    let g = scenario.gains();
+    let g = scenario.gains().expect("applicable: the TSM law");
     let ff = report.first_failure;
     let failure = checker
         .error()
@@ -119,7 +121,7 @@ pub fn run(
         "status": if failure.is_none() { "ok" } else { "failed" },
         "error": failure,
         "samples": report.samples,
-        "constants": { "a": g.a, "b1": g.b1, "b2": g.b2, "w1": g.w1, "w2": g.w2, "f_bound": scenario.controller.f_bound },
+        "constants": { "a": g.a, "b1": g.b1, "b2": g.b2, "w1": g.w1, "w2": g.w2, "f_bound": g.f_bound },
         "lambda_min_range": range(report.lambda_min_range),
         "b1_range": range(report.b1_range),
         "b2_range": range(report.b2_range),
@@ -131,8 +133,8 @@ pub fn run(
             "eq7_a": ff.eq7, "eq8_b1": ff.eq8_b1, "eq8_b2": ff.eq8_b2, "eq14_w": ff.eq14, "eq2_alpha": ff.eq2,
         },
         "hypotheses_hold": report.hypotheses_hold,
-        "a_estimate": a_est.map(|a| json!({
-            "a": a.a, "t": a.t, "q": a.q.as_slice(), "a_max": a.a_max, "samples": a.samples,
+        "a_estimate": a_est.as_ref().map(|a| json!({
+            "a": a.a, "t": a.t, "q": a.q, "a_max": a.a_max, "samples": a.samples,
         })),
         "run": {
             "e_norm_max_after_3s": monitor.summary().e_norm_max_after_settle.map(num),

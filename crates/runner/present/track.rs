@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
+use crate::config::PaperEval;
 use spacemanip_model::Vec6;
-use spacemanip_sim::Eval;
 
 /// One recorded instant.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,20 +23,20 @@ pub struct Sample {
     pub force: [f64; 2],
 }
 
-impl From<&Eval> for Sample {
-    fn from(ev: &Eval) -> Self {
+impl From<&PaperEval> for Sample {
+    fn from(ev: &PaperEval) -> Self {
         Self {
             t: ev.t,
-            q: ev.q(),
+            q: ev.q,
             e: ev.e,
             e_norm: ev.e_norm(),
             v: std::array::from_fn(|k| ev.v_applied[k]),
-            force: ev.force,
+            force: [ev.force[0], ev.force[1]],
         }
     }
 }
 
-/// Reads `timeseries.csv` (the header of [`crate::output::timeseries_header`]).
+/// Reads `timeseries.csv` (the header of [`crate::present::output::timeseries_header`]).
 ///
 /// # Errors
 /// A message naming the file, and the row or the missing column.

@@ -1,11 +1,18 @@
-//! The TSM surface (12), the bound (14), the laws (15)/(20) and the allocation (9).
+//! The TSM law: the surface (12), the bound (14), the laws (15)/(20), the gain of
+//! Theorem 1, as a [`Controller`].
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OVector};
 
-use crate::Error;
+use crate::{Command, ControlInput, Controller, Cusp, Error};
 
 /// Which law of the paper turns `s` into `u`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum Law {
     /// Eq. (15): `u = −(c/a)(W + c0) s/‖s‖` for `s ≠ 0`, else 0. Chatters (Remark 1).
     Sign,
@@ -17,8 +24,18 @@ pub enum Law {
 
 /// Gains and estimates of the controller (9), (12), (14), (20). [`Gains::paper`] holds the
 /// values of Section 4.
+///
+/// With the `serde` feature these are the keys of a scenario's `[controller]` section for
+/// `kind = "tsm"`, every key optional (its value in [`Gains::paper`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
 pub struct Gains {
+    /// Which law, (15) or (20). By default (20).
+    pub law: Law,
     /// `ω0` in (12) `[1/s²]`-scaled weight on `sig(e)^α1`. Paper: 2.
     pub omega0: f64,
     /// `ω1` in (12), weight on `sig(ė)^α2`. Paper: 6.
@@ -41,8 +58,9 @@ pub struct Gains {
     pub w1: f64,
     /// Weight `w2` of the disturbance bound `α` in (14). Paper: 0.02.
     pub w2: f64,
-    /// Which law, (15) or (20). By default (20).
-    pub law: Law,
+    /// The force bound `F_bound` of the disturbance bound (2), `α = ‖J_dᵀ‖₂ F_bound` `[N]`
+    /// (not given by the paper: docs/interpretation.md). By default 1.
+    pub f_bound: f64,
 }
 
 impl Gains {
@@ -61,23 +79,25 @@ impl Gains {
             w1: 1.0,
             w2: 0.02,
             law: Law::BoundaryLayer,
+            f_bound: 1.0,
         }
     }
 
     /// Checks Theorem 1's conditions and the law's: `ω0, ω1, c0 > 0`, `c' > 1`,
-    /// `a > 0`, `b1, b2 ≥ 0`, `0 ≤ b1 + b2 < a`, `ε > 0`, `0 < α1 < 1`, `w1, w2 ≥ 0`, all finite.
+    /// `a > 0`, `b1, b2 ≥ 0`, `0 ≤ b1 + b2 < a`, `ε > 0`, `0 < α1 < 1`, `w1, w2 ≥ 0`,
+    /// `F_bound ≥ 0`, all finite.
     ///
     /// # Errors
     /// [`Error::InvalidGain`] naming the first offending gain.
     pub fn validate(&self) -> Result<(), Error> {
-        let check = |name, value: f64, ok: bool, expected| {
+        let check = |name, value: f64, ok: bool, expected: &str| {
             if value.is_finite() && ok {
                 Ok(())
             } else {
                 Err(Error::InvalidGain {
                     name,
                     value,
-                    expected,
+                    expected: expected.to_string(),
                 })
             }
         };
@@ -96,9 +116,21 @@ impl Gains {
         check("b1", self.b1, self.b1 >= 0.0, ">= 0")?;
         check("b2", self.b2, self.b2 >= 0.0, ">= 0")?;
         let sum = self.b1 + self.b2;
-        check("b1 + b2", sum, sum < self.a, "0 <= b1 + b2 < a")?;
+        if !(sum.is_finite() && sum < self.a) {
+            return Err(Error::InvalidGain {
+                name: "b2",
+                value: self.b2,
+                expected: format!("0 <= b1 + b2 < a (b1 + b2 = {sum:?}, a = {:?})", self.a),
+            });
+        }
         check("w1", self.w1, self.w1 >= 0.0, ">= 0")?;
         check("w2", self.w2, self.w2 >= 0.0, ">= 0")?;
+        check(
+            "f_bound",
+            self.f_bound,
+            self.f_bound >= 0.0,
+            "a finite force bound >= 0 [N]",
+        )?;
         Ok(())
     }
 
@@ -119,10 +151,15 @@ impl Default for Gains {
     }
 }
 
-/// Element-wise sign-preserving power `sig(x)^a = sign(x) |x|^a` (SPEC: required, since
-/// `α2 = 3/4` has an even denominator). `sig(0)^a = 0`.
-pub fn sig<const N: usize>(x: &SVector<f64, N>, a: f64) -> SVector<f64, N> {
-    SVector::from(Power::of(a).sig_lanes(&(*x).into()))
+/// Element-wise sign-preserving power `sig(x)^a = sign(x) |x|^a` (required, not a style
+/// choice: `α2 = 3/4` has an even denominator; docs/interpretation.md). `sig(0)^a = 0`.
+pub fn sig<N: Dim>(x: &OVector<f64, N>, a: f64) -> OVector<f64, N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let mut out = x.clone();
+    Power::of(a).sig_into(x.as_slice(), out.as_mut_slice());
+    out
 }
 
 /// How close (absolute) an exponent must be to `3/4` or `3/5` to be taken as that fraction:
@@ -170,36 +207,38 @@ impl Power {
         p.copysign(x)
     }
 
-    /// [`Power::sig`] of every lane, bit for bit: the exponent dispatched once and the lanes
-    /// free of branches (zero by a select; for `3/5`, one test of all lanes for an input off
-    /// [`pow_3_5`]'s fast path, which sends the set lane by lane to `sig`), so that the
-    /// compiler evaluates them side by side in vector registers.
+    /// [`Power::sig`] of every lane of `x` into `out` (of the same length), bit for bit: the
+    /// exponent dispatched once and the lanes free of branches (zero by a select; for `3/5`,
+    /// one test of all lanes for an input off [`pow_3_5`]'s fast path, which sends the set
+    /// lane by lane to `sig`), so that the compiler evaluates them side by side in vector
+    /// registers (for a fixed-size vector the length is a constant after inlining).
     #[inline(always)]
-    fn sig_lanes<const N: usize>(self, x: &[f64; N]) -> [f64; N] {
-        let mut out = [0.0; N];
+    fn sig_into(self, x: &[f64], out: &mut [f64]) {
         let odd = |p: f64, x: f64| if x == 0.0 { 0.0 } else { p.copysign(x) };
+        let out = &mut out[..x.len()];
         match self {
             Self::ThreeQuarters => {
                 // Stage by stage over all lanes, so that each stage is one vector operation
                 // (the square roots are the bottleneck: scalar, they issue one at a time).
-                let r = x.map(|v| v.abs().sqrt());
-                let q = r.map(f64::sqrt);
-                for i in 0..N {
-                    out[i] = odd(r[i] * q[i], x[i]);
+                for (o, v) in out.iter_mut().zip(x) {
+                    *o = v.abs().sqrt();
+                }
+                for (o, &v) in out.iter_mut().zip(x) {
+                    let r = *o;
+                    *o = odd(r * r.sqrt(), v);
                 }
             }
             Self::ThreeFifths if x.iter().fold(true, |ok, v| ok & pow_3_5_fast(v.abs())) => {
-                for i in 0..N {
-                    out[i] = odd(pow_3_5_normal(x[i].abs()), x[i]);
+                for (o, &v) in out.iter_mut().zip(x) {
+                    *o = odd(pow_3_5_normal(v.abs()), v);
                 }
             }
             _ => {
-                for i in 0..N {
-                    out[i] = self.sig(x[i]);
+                for (o, &v) in out.iter_mut().zip(x) {
+                    *o = self.sig(v);
                 }
             }
         }
-        out
     }
 }
 
@@ -268,97 +307,20 @@ fn pow_3_5_normal(x: f64) -> f64 {
     (f * TWO_POW[r] * scale) * (g * g)
 }
 
-/// What the law needs from the plant at one instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LawInput<const N: usize, const M: usize> {
-    /// Task error `e = f(q) − p_d(t)`, measured with the true kinematics.
-    pub e: SVector<f64, N>,
-    /// Its rate `ė = J(q) q̇ − ṗ_d(t)`.
-    pub e_dot: SVector<f64, N>,
-    /// Desired task acceleration `p̈_d(t)`.
-    pub pdd_d: SVector<f64, N>,
-    /// `‖q̇‖²` for the bound (14).
-    pub qd_norm_sq: f64,
-    /// Disturbance bound `α` of (2), `‖d‖ ≤ α`.
-    pub alpha: f64,
-    /// Estimated extended Jacobian `Ĵ` (N×N).
-    pub j_hat: SMatrix<f64, N, N>,
-    /// Estimated control matrix `B̂` (N×M), full row rank.
-    pub b_hat: SMatrix<f64, N, M>,
-    /// `B̂B̂ᵀ` (lower triangle read), if the plant forms it more cheaply than the law would
-    /// (see [`allocate_with_gram`]); `None`: the law forms it from `b_hat`.
-    pub b_hat_gram: Option<SMatrix<f64, N, N>>,
+/// What the TSM law fixes at the start of a run: `ė(0)`, so that `s(0) = 0` (12).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TsmStart<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// `ė(0)`.
+    pub e_dot0: OVector<f64, N>,
 }
 
-/// What the task-space part of the law needs ([`Tsm::task_space`]): a [`LawInput`] without
-/// the estimates `Ĵ`, `B̂` that only the allocation (9) uses.
+/// The TSM controller (9), (12), (14), (15)/(20) with validated gains, for any number of
+/// task coordinates. Immutable.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskInput<const N: usize> {
-    /// Task error `e = f(q) − p_d(t)`.
-    pub e: SVector<f64, N>,
-    /// Its rate `ė = J(q) q̇ − ṗ_d(t)`.
-    pub e_dot: SVector<f64, N>,
-    /// Desired task acceleration `p̈_d(t)`.
-    pub pdd_d: SVector<f64, N>,
-    /// `‖q̇‖²` for the bound (14).
-    pub qd_norm_sq: f64,
-    /// Disturbance bound `α` of (2).
-    pub alpha: f64,
-}
-
-/// The task-space part of the law's output ([`Tsm::task_space`]): a [`LawOutput`] without
-/// the plant input `v`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskOutput<const N: usize> {
-    /// Sliding vector `s`, eq. (12).
-    pub s: SVector<f64, N>,
-    /// `‖s‖`.
-    pub s_norm: f64,
-    /// Bound `W`, eq. (14).
-    pub w_bound: f64,
-    /// Task-space control `u`, eq. (15) or (20).
-    pub u: SVector<f64, N>,
-    /// Its gain: `u = gain · s` ([`Tsm::task_gain`]). A plant that allocates `u` linearly,
-    /// as (9) does, can allocate `s` while `W` is still being computed and scale after.
-    pub gain: f64,
-    /// `ż`, the rate of the law's state.
-    pub z_dot: SVector<f64, N>,
-    /// `‖s‖ < ε`.
-    pub in_boundary_layer: bool,
-}
-
-/// The law's memory: the integral `z` of (12) and the initial error rate `ė(0)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TsmState<const N: usize> {
-    /// `z = ∫₀ᵗ (ω0 sig(e)^α1 + ω1 sig(ė)^α2) dτ`, `z(0) = 0`.
-    pub z: SVector<f64, N>,
-    /// `ė(0)`, fixed at the start of the run.
-    pub e_dot0: SVector<f64, N>,
-}
-
-/// Everything one evaluation of the law produces.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LawOutput<const N: usize, const M: usize> {
-    /// Sliding vector `s`, eq. (12).
-    pub s: SVector<f64, N>,
-    /// `‖s‖`.
-    pub s_norm: f64,
-    /// Bound `W`, eq. (14).
-    pub w_bound: f64,
-    /// Task-space control `u`, eq. (15) or (20).
-    pub u: SVector<f64, N>,
-    /// Commanded plant input `v = B̂⁺ Ĵᵀ u`, eq. (9).
-    pub v: SVector<f64, M>,
-    /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the rate of the law's state.
-    pub z_dot: SVector<f64, N>,
-    /// `‖s‖ < ε` (law (20) is in its linear region).
-    pub in_boundary_layer: bool,
-}
-
-/// The TSM controller (9), (12), (14), (15)/(20) with validated gains, for `N` task
-/// coordinates. Immutable.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Tsm<const N: usize> {
+pub struct Tsm {
     gains: Gains,
     c: f64,
     alpha2: f64,
@@ -367,7 +329,7 @@ pub struct Tsm<const N: usize> {
     power2: Power,
 }
 
-impl<const N: usize> Tsm<N> {
+impl Tsm {
     /// Validates `gains` and derives `c` and `α2`.
     ///
     /// # Errors
@@ -398,25 +360,19 @@ impl<const N: usize> Tsm<N> {
         self.alpha2
     }
 
-    /// The state at `t = 0`: `z = 0`, `ė(0)` as given, so that `s(0) = 0`.
-    pub fn initial_state(&self, e_dot0: &SVector<f64, N>) -> TsmState<N> {
-        TsmState {
-            z: SVector::zeros(),
-            e_dot0: *e_dot0,
-        }
-    }
-
     /// `ż = ω0 sig(e)^α1 + ω1 sig(ė)^α2`, the integrand of (12).
     // Inlined into the caller's pass where that measured faster: by 5–8 % for the x86-64
     // baseline and with AVX2; with AVX-512 it measured 7 % slower (docs/results.md).
     #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
-    pub fn z_rate(&self, e: &SVector<f64, N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
+    pub fn z_rate<N: Dim>(&self, e: &OVector<f64, N>, e_dot: &OVector<f64, N>) -> OVector<f64, N>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         let (w0, w1) = (self.gains.omega0, self.gains.omega1);
-        let (a, b) = (
-            self.power1.sig_lanes(&(*e).into()),
-            self.power2.sig_lanes(&(*e_dot).into()),
-        );
-        SVector::from(std::array::from_fn(|i| a[i] * w0 + b[i] * w1))
+        let (mut a, mut b) = (e.clone(), e_dot.clone());
+        self.power1.sig_into(e.as_slice(), a.as_mut_slice());
+        self.power2.sig_into(e_dot.as_slice(), b.as_mut_slice());
+        a.zip_map(&b, |a, b| a * w0 + b * w1)
     }
 
     /// The slopes of the integrand: `(∂ż_i/∂e_i, ∂ż_i/∂ė_i) = (ω0 α1 |e_i|^{α1−1},
@@ -424,15 +380,18 @@ impl<const N: usize> Tsm<N> {
     /// `∂ż/∂ė`). They grow without bound at the cusps `e_i, ė_i → 0`; `|e_i|` and `|ė_i|` are
     /// floored at `floor` to keep them finite. An implicit integrator needs them exactly:
     /// a finite difference over a perturbation wider than `|e_i|` sees only the secant.
-    pub fn z_rate_slopes(
+    pub fn z_rate_slopes<N: Dim>(
         &self,
-        e: &SVector<f64, N>,
-        e_dot: &SVector<f64, N>,
+        e: &OVector<f64, N>,
+        e_dot: &OVector<f64, N>,
         floor: f64,
-    ) -> (SVector<f64, N>, SVector<f64, N>) {
+    ) -> (OVector<f64, N>, OVector<f64, N>)
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         let g = &self.gains;
         // m^{α−1} = sig(m)^α / m on the fast paths of `sig`.
-        let slope = |x: &SVector<f64, N>, a: f64, w: f64| {
+        let slope = |x: &OVector<f64, N>, a: f64, w: f64| {
             let m = x.map(|v| v.abs().max(floor));
             sig(&m, a).component_div(&m) * (w * a)
         };
@@ -443,24 +402,38 @@ impl<const N: usize> Tsm<N> {
     }
 
     /// Sliding vector (12) `s = ė − ė(0) + z`.
-    pub fn sliding(&self, state: &TsmState<N>, e_dot: &SVector<f64, N>) -> SVector<f64, N> {
-        e_dot - state.e_dot0 + state.z
+    pub fn sliding<N: Dim>(
+        &self,
+        start: &TsmStart<N>,
+        z: &OVector<f64, N>,
+        e_dot: &OVector<f64, N>,
+    ) -> OVector<f64, N>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        e_dot - &start.e_dot0 + z
     }
 
-    /// Bound (14) `W = w1 ‖q̇‖² + w2 α + ‖ż − p̈_d‖`.
-    pub fn bound(
+    /// Bound (14) `W = w1 ‖v‖² + w2 α + ‖ż − p̈_d‖`.
+    pub fn bound<N: Dim>(
         &self,
-        qd_norm_sq: f64,
+        v_norm_sq: f64,
         alpha: f64,
-        z_dot: &SVector<f64, N>,
-        pdd_d: &SVector<f64, N>,
-    ) -> f64 {
-        self.gains.w1 * qd_norm_sq + self.gains.w2 * alpha + (z_dot - pdd_d).norm()
+        z_dot: &OVector<f64, N>,
+        pdd_d: &OVector<f64, N>,
+    ) -> f64
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        self.gains.w1 * v_norm_sq + self.gains.w2 * alpha + (z_dot - pdd_d).norm()
     }
 
     /// The norm that `s` is divided by: `‖s‖` under (15) (`None` at `s = 0`, where `u = 0`),
     /// `max(‖s‖, ε)` under (20).
-    fn denominator(&self, s: &SVector<f64, N>) -> Option<f64> {
+    fn denominator<N: Dim>(&self, s: &OVector<f64, N>) -> Option<f64>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         let s_norm = s.norm();
         match self.gains.law {
             Law::Sign if s_norm == 0.0 => None,
@@ -470,14 +443,20 @@ impl<const N: usize> Tsm<N> {
     }
 
     /// Task-space control `u(s, W)`, law (15) or (20) as the gains select.
-    pub fn task_control(&self, s: &SVector<f64, N>, w_bound: f64) -> SVector<f64, N> {
+    pub fn task_control<N: Dim>(&self, s: &OVector<f64, N>, w_bound: f64) -> OVector<f64, N>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         s * self.task_gain(s, w_bound)
     }
 
     /// The scalar `κ` of [`Tsm::task_control`]: both laws are `u = κ s`, with
     /// `κ = −(c/a)(W + c0)/‖s‖` under (15) (0 at `s = 0`) and `−(c/a)(W + c0)/max(‖s‖, ε)`
     /// under (20). The division needs `s` only, so it does not wait for `W`.
-    pub fn task_gain(&self, s: &SVector<f64, N>, w_bound: f64) -> f64 {
+    pub fn task_gain<N: Dim>(&self, s: &OVector<f64, N>, w_bound: f64) -> f64
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         let g = &self.gains;
         match self.denominator(s) {
             Some(denom) => (-(self.c / g.a) / denom) * (w_bound + g.c0),
@@ -487,250 +466,112 @@ impl<const N: usize> Tsm<N> {
 
     /// `∂u/∂W` of [`Tsm::task_control`] (which is affine in `W`): `−(c/a) s / max(‖s‖, ε)`
     /// under (20), `−(c/a) s/‖s‖` (0 at `s = 0`) under (15).
-    pub fn task_control_rate(&self, s: &SVector<f64, N>) -> SVector<f64, N> {
+    pub fn task_control_rate<N: Dim>(&self, s: &OVector<f64, N>) -> OVector<f64, N>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         match self.denominator(s) {
             Some(denom) => s * (-(self.c / self.gains.a) / denom),
-            None => SVector::zeros(),
+            None => s.map(|_| 0.0),
+        }
+    }
+}
+
+impl<N: Dim> Controller<N> for Tsm
+where
+    DefaultAllocator: Allocator<N> + Allocator<N, N>,
+{
+    type Start = TsmStart<N>;
+
+    fn name(&self) -> &'static str {
+        "tsm"
+    }
+
+    fn start(&self, input: &ControlInput<'_, N>) -> TsmStart<N> {
+        TsmStart {
+            e_dot0: input.e_dot.clone(),
         }
     }
 
-    /// The task-space part of the law: `ż`, `s` (12), `W` (14) and `u` (15)/(20), for a
-    /// plant that allocates `u` to its inputs itself (`v = B̂⁺ Ĵᵀ u`, eq. (9), is what
-    /// [`Tsm::evaluate`] adds: see [`allocate`]).
-    ///
-    /// # Errors
-    /// [`Error::NonFinite`] if an input is not finite.
+    /// `s` (12), `W` (14), `u = κ s` (15)/(20), `y = Ĵᵀ s` with `scale = κ` (the allocation
+    /// (9) is linear, so the plant can allocate `s` while the long chain of the powers and
+    /// `W` that `κ` waits for is still running), and `ż`.
     // Inlined into the caller's pass where that measured faster: by 5–8 % for the x86-64
     // baseline and with AVX2; with AVX-512 it measured 7 % slower (docs/results.md).
     #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
-    pub fn task_space(
+    fn control(
         &self,
-        state: &TsmState<N>,
-        input: &TaskInput<N>,
-    ) -> Result<TaskOutput<N>, Error> {
+        start: &TsmStart<N>,
+        z: &OVector<f64, N>,
+        input: &ControlInput<'_, N>,
+    ) -> Result<Command<N>, Error> {
+        let alpha = input.disturbance_gain * self.gains.f_bound;
+        if let Some(z_dot_fixed) = input.bound_rate {
+            // (12), (14), (20) with the ż inside W held (finite differences of the smooth
+            // part of the loop): u allocated as it is, not by the scaled s.
+            let z_dot = self.z_rate(input.e, input.e_dot);
+            let s = self.sliding(start, z, input.e_dot);
+            let w_bound = self.bound(input.v_norm_sq, alpha, z_dot_fixed, input.pdd_d);
+            let u = self.task_control(&s, w_bound);
+            return Ok(Command {
+                y: input.j_hat.tr_mul(&u),
+                scale: 1.0,
+                u,
+                s,
+                w_bound,
+                z_dot,
+            });
+        }
         // `&`, not `&&`: no early exit, so the test is a branch-free reduction.
-        let finite = input.e.iter().chain(input.e_dot.iter()).fold(
-            input.qd_norm_sq.is_finite() & input.alpha.is_finite(),
-            |ok, x| ok & x.is_finite(),
-        );
+        let finite = input
+            .e
+            .iter()
+            .chain(input.e_dot.iter())
+            .fold(input.v_norm_sq.is_finite() & alpha.is_finite(), |ok, x| {
+                ok & x.is_finite()
+            });
         if !finite {
             return Err(Error::NonFinite {
                 what: "task error, its rate or the bound's ingredients",
             });
         }
-        let z_dot = self.z_rate(&input.e, &input.e_dot);
-        let s = self.sliding(state, &input.e_dot);
-        let w_bound = self.bound(input.qd_norm_sq, input.alpha, &z_dot, &input.pdd_d);
+        let z_dot = self.z_rate(input.e, input.e_dot);
+        let s = self.sliding(start, z, input.e_dot);
+        let w_bound = self.bound(input.v_norm_sq, alpha, &z_dot, input.pdd_d);
         let gain = self.task_gain(&s, w_bound);
-        let s_norm = s.norm();
-        Ok(TaskOutput {
+        Ok(Command {
+            y: input.j_hat.tr_mul(&s),
+            scale: gain,
+            u: &s * gain,
             s,
-            s_norm,
             w_bound,
-            u: s * gain,
-            gain,
             z_dot,
-            in_boundary_layer: s_norm < self.gains.eps,
         })
     }
 
-    /// One full evaluation: `s`, `W`, `u`, `v = B̂⁺ Ĵᵀ u` and `ż` ([`Tsm::task_space`],
-    /// then the allocation (9)).
-    ///
-    /// # Errors
-    /// [`Error::RankDeficient`] if `B̂` has no right inverse; [`Error::NonFinite`] if an
-    /// input is not finite.
-    pub fn evaluate<const M: usize>(
+    /// The cusps of `sig(·)^α` in `ż` ([`Tsm::z_rate_slopes`], floored at `1e-15`) and the
+    /// bound's dependence on `ż`: `W ∋ ‖ż − p̈_d‖`, `∂W/∂ż = (ż − p̈_d)/‖ż − p̈_d‖`,
+    /// `∂y/∂W = Ĵᵀ ∂u/∂W` ([`Tsm::task_control_rate`]).
+    fn cusp(
         &self,
-        state: &TsmState<N>,
-        input: &LawInput<N, M>,
-    ) -> Result<LawOutput<N, M>, Error> {
-        let task = self.task_space(
-            state,
-            &TaskInput {
-                e: input.e,
-                e_dot: input.e_dot,
-                pdd_d: input.pdd_d,
-                qd_norm_sq: input.qd_norm_sq,
-                alpha: input.alpha,
-            },
-        )?;
-        let v = match &input.b_hat_gram {
-            Some(g) => allocate_with_gram(&input.b_hat, g, &input.j_hat, &task.u)?,
-            None => allocate(&input.b_hat, &input.j_hat, &task.u)?,
-        };
-        Ok(LawOutput {
-            s: task.s,
-            s_norm: task.s_norm,
-            w_bound: task.w_bound,
-            u: task.u,
-            v,
-            z_dot: task.z_dot,
-            in_boundary_layer: task.in_boundary_layer,
+        input: &ControlInput<'_, N>,
+        s: &OVector<f64, N>,
+        z_dot: &OVector<f64, N>,
+    ) -> Option<Cusp<N>> {
+        let (z_e, z_e_dot) = self.z_rate_slopes(input.e, input.e_dot, 1e-15);
+        let r = z_dot - input.pdd_d;
+        let r_norm = r.norm();
+        let through_rate =
+            (r_norm != 0.0).then(|| (input.j_hat.tr_mul(&self.task_control_rate(s)), r / r_norm));
+        Some(Cusp {
+            z_e,
+            z_e_dot,
+            through_rate,
         })
     }
 
-    /// Evaluates the law on a plant: [`crate::TaskSpacePlant::law_input`], then [`Tsm::evaluate`].
-    ///
-    /// # Errors
-    /// As [`Tsm::evaluate`].
-    pub fn control<const M: usize, P: crate::TaskSpacePlant<N, M>>(
-        &self,
-        plant: &P,
-        t: f64,
-        x: &P::State,
-        state: &TsmState<N>,
-    ) -> Result<LawOutput<N, M>, Error> {
-        self.evaluate(state, &plant.law_input(t, x))
-    }
-}
-
-/// Smallest admissible ratio of the smallest to the largest pivot `D_jj` of the
-/// factorisation `B̂B̂ᵀ = L D Lᵀ` (about `λ_min/λ_max`: a squared condition number of `1e12`);
-/// below it the allocation (9) reports [`Error::RankDeficient`].
-pub const RANK_TOL: f64 = 1e-12;
-
-/// Allocation (9): `v = B̂⁺ Ĵᵀ u` with the Moore–Penrose pseudo-inverse of the full-row-rank
-/// `B̂` (N×M, M ≥ N), `B̂⁺ = B̂ᵀ (B̂ B̂ᵀ)⁻¹`, via a factorisation of the Gram matrix `B̂B̂ᵀ`.
-///
-/// # Errors
-/// [`Error::RankDeficient`] if `B̂B̂ᵀ` is not positive definite or its pivots span more
-/// than twelve orders of magnitude.
-pub fn allocate<const N: usize, const M: usize>(
-    b_hat: &SMatrix<f64, N, M>,
-    j_hat: &SMatrix<f64, N, N>,
-    u: &SVector<f64, N>,
-) -> Result<SVector<f64, M>, Error> {
-    allocate_with_gram(b_hat, &gram(b_hat), j_hat, u)
-}
-
-/// [`allocate`] with the Gram matrix `gram = B̂B̂ᵀ` supplied by the caller (only its lower
-/// triangle is read): a plant whose `B̂(q)` is a rotation of constant parts can form it in
-/// a fraction of the `N(N+1)M/2` multiplications.
-///
-/// # Errors
-/// As [`allocate`].
-pub fn allocate_with_gram<const N: usize, const M: usize>(
-    b_hat: &SMatrix<f64, N, M>,
-    gram: &SMatrix<f64, N, N>,
-    j_hat: &SMatrix<f64, N, N>,
-    u: &SVector<f64, N>,
-) -> Result<SVector<f64, M>, Error> {
-    let y = j_hat.tr_mul(u);
-    Ok(b_hat.tr_mul(&GramLdl::new(gram)?.solve(&y)))
-}
-
-/// The lower triangle of the Gram matrix `B̂B̂ᵀ` (`N(N+1)/2` dot products of rows of `B̂`;
-/// the strict upper triangle is left zero).
-pub fn gram<const N: usize, const M: usize>(b_hat: &SMatrix<f64, N, M>) -> SMatrix<f64, N, N> {
-    let mut g = SMatrix::<f64, N, N>::zeros();
-    for i in 0..N {
-        for j in 0..=i {
-            g[(i, j)] = b_hat.row(i).dot(&b_hat.row(j));
-        }
-    }
-    g
-}
-
-/// The Moore–Penrose pseudo-inverse `B̂⁺ = B̂ᵀ (B̂B̂ᵀ)⁻¹` (M×N) of a full-row-rank `B̂`.
-///
-/// # Errors
-/// As [`allocate`].
-pub fn pseudo_inverse<const N: usize, const M: usize>(
-    b_hat: &SMatrix<f64, N, M>,
-) -> Result<SMatrix<f64, M, N>, Error> {
-    let ldl = GramLdl::new(&gram(b_hat))?;
-    let mut inv = SMatrix::<f64, N, N>::zeros();
-    for c in 0..N {
-        let mut e = SVector::<f64, N>::zeros();
-        e[c] = 1.0;
-        inv.set_column(c, &ldl.solve(&e));
-    }
-    Ok(b_hat.transpose() * inv)
-}
-
-/// The square-root-free Cholesky factorisation `B̂B̂ᵀ = L D Lᵀ` of a Gram matrix, written
-/// out on arrays: on the 6×11 hot path this is several times cheaper than nalgebra's
-/// general factorisation, and no square root sits on its critical path.
-struct GramLdl<const N: usize> {
-    /// `L` (unit lower, strict part).
-    l: [[f64; N]; N],
-    inv_d: [f64; N],
-}
-
-impl<const N: usize> GramLdl<N> {
-    /// # Errors
-    /// [`Error::RankDeficient`] if the Gram matrix is not positive definite or its pivots
-    /// `D_jj` (the squared pivots of `L Lᵀ`) span more than twelve orders of magnitude.
-    fn new(g: &SMatrix<f64, N, N>) -> Result<Self, Error> {
-        // l[i][k] = L_ik below the diagonal, l[k][i] = L_ik D_kk above it.
-        let mut l = [[0.0; N]; N];
-        let mut inv_d = [0.0; N];
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        // Full constant ranges with the triangle selected by index comparisons: unrolled
-        // by the compiler for small `N`, the comparisons fold away (no loop is left).
-        for j in 0..N {
-            let mut d = g[(j, j)];
-            for k in 0..N {
-                if k < j {
-                    d -= l[j][k] * l[k][j];
-                }
-            }
-            if !(d > 0.0) {
-                return Err(Error::RankDeficient {
-                    ratio: 0.0,
-                    tol: RANK_TOL,
-                });
-            }
-            lo = lo.min(d);
-            hi = hi.max(d);
-            inv_d[j] = 1.0 / d;
-            for i in 0..N {
-                if i > j {
-                    let mut acc = g[(i, j)];
-                    for k in 0..N {
-                        if k < j {
-                            acc -= l[i][k] * l[k][j];
-                        }
-                    }
-                    l[j][i] = acc;
-                    l[i][j] = acc * inv_d[j];
-                }
-            }
-        }
-        let ratio = lo / hi;
-        if !(ratio > RANK_TOL) {
-            return Err(Error::RankDeficient {
-                ratio,
-                tol: RANK_TOL,
-            });
-        }
-        Ok(Self { l, inv_d })
-    }
-
-    /// `(B̂B̂ᵀ)⁻¹ y` by forward substitution, scaling and back substitution.
-    fn solve(&self, y: &SVector<f64, N>) -> SVector<f64, N> {
-        let mut x = [0.0; N];
-        for i in 0..N {
-            let mut acc = y[i];
-            for k in 0..N {
-                if k < i {
-                    acc -= self.l[i][k] * x[k];
-                }
-            }
-            x[i] = acc;
-        }
-        for r in 0..N {
-            let i = N - 1 - r;
-            let mut acc = x[i] * self.inv_d[i];
-            for k in 0..N {
-                if k > i {
-                    acc -= self.l[k][i] * x[k];
-                }
-            }
-            x[i] = acc;
-        }
-        SVector::from(x)
+    fn boundary_layer(&self) -> Option<f64> {
+        Some(self.gains.eps)
     }
 }
 
@@ -738,8 +579,16 @@ impl<const N: usize> GramLdl<N> {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+    use nalgebra::SVector;
 
     type V3 = SVector<f64, 3>;
+
+    /// [`Power::sig_into`] on an array.
+    fn sig_lanes<const K: usize>(p: Power, x: &[f64; K]) -> [f64; K] {
+        let mut out = [0.0; K];
+        p.sig_into(x, &mut out);
+        out
+    }
 
     #[test]
     fn paper_gains_derive_c_and_alpha2() {
@@ -764,7 +613,7 @@ mod tests {
             let mut x = 1e-12;
             while x < 1e3 {
                 let lanes = [x, -x, 3.7 * x, -0.3 * x, x * x, -1.0 / x];
-                let got = p.sig_lanes(&lanes);
+                let got = sig_lanes(p, &lanes);
                 for i in 0..6 {
                     assert_eq!(
                         got[i].to_bits(),
@@ -778,7 +627,7 @@ mod tests {
             // A lane off the fast path (zero, subnormal, infinite, NaN) among normal ones.
             for odd in [0.0, -0.0, 5e-324, f64::INFINITY, f64::NAN] {
                 let lanes = [0.25, odd, -2.0];
-                let got = p.sig_lanes(&lanes);
+                let got = sig_lanes(p, &lanes);
                 for i in 0..3 {
                     let want = p.sig(lanes[i]);
                     assert!(
@@ -824,7 +673,7 @@ mod tests {
 
     #[test]
     fn z_rate_slopes_match_central_differences_away_from_the_cusps() {
-        let law: Tsm<3> = Tsm::new(Gains::paper()).unwrap();
+        let law: Tsm = Tsm::new(Gains::paper()).unwrap();
         let e = V3::new(0.3, -2e-3, 1.5);
         let ed = V3::new(-0.7, 4e-2, 2e-4);
         let (d1, d2) = law.z_rate_slopes(&e, &ed, 1e-15);
@@ -857,7 +706,7 @@ mod tests {
     #[test]
     fn law_20_by_hand() {
         // c = 24, a = 0.1: gain (c/a)(W + c0) = 240 (W + 0.77).
-        let law: Tsm<3> = Tsm::new(Gains::paper()).unwrap();
+        let law: Tsm = Tsm::new(Gains::paper()).unwrap();
         let w = 0.23; // W + c0 = 1
         // Outside the layer: ‖s‖ = 0.05 ≥ ε: u = −240 s/‖s‖.
         let s = V3::new(0.03, 0.0, 0.04);
@@ -868,7 +717,7 @@ mod tests {
         let u = law.task_control(&s, w);
         assert_relative_eq!(u, V3::new(-72.0, 0.0, -96.0), epsilon = 1e-9);
         // Law (15) at s = 0 is 0 and otherwise unit direction.
-        let sign: Tsm<3> = Tsm::new(Gains {
+        let sign: Tsm = Tsm::new(Gains {
             law: Law::Sign,
             ..Gains::paper()
         })
@@ -884,7 +733,7 @@ mod tests {
     #[test]
     fn task_control_rate_is_the_slope_in_w() {
         for law in [Law::BoundaryLayer, Law::Sign] {
-            let tsm: Tsm<3> = Tsm::new(Gains {
+            let tsm: Tsm = Tsm::new(Gains {
                 law,
                 ..Gains::paper()
             })
@@ -898,7 +747,7 @@ mod tests {
 
     #[test]
     fn bound_and_z_rate_by_hand() {
-        let law: Tsm<3> = Tsm::new(Gains::paper()).unwrap();
+        let law: Tsm = Tsm::new(Gains::paper()).unwrap();
         let e = V3::new(1.0, -1.0, 0.0);
         let ed = V3::new(16.0, 0.0, -1.0);
         // ż = 2 sig(e)^0.6 + 6 sig(ė)^0.75 = (2 + 6·8, −2, −6).
@@ -909,12 +758,11 @@ mod tests {
         let w = law.bound(4.0, 10.0, &zd, &pdd);
         assert_relative_eq!(w, 4.2 + 73.0f64.sqrt(), epsilon = 1e-12);
         // s = ė − ė(0) + z.
-        let st = TsmState {
-            z: V3::new(1.0, 2.0, 3.0),
+        let start = TsmStart {
             e_dot0: V3::new(16.0, 1.0, 1.0),
         };
         assert_relative_eq!(
-            law.sliding(&st, &ed),
+            law.sliding(&start, &V3::new(1.0, 2.0, 3.0), &ed),
             V3::new(1.0, 1.0, 1.0),
             epsilon = 1e-12
         );
@@ -933,36 +781,5 @@ mod tests {
         bad(Gains { eps: -1.0, ..p }, "eps");
         bad(Gains { alpha1: 1.0, ..p }, "alpha1");
         bad(Gains { c0: f64::NAN, ..p }, "c0");
-    }
-
-    #[test]
-    fn allocate_matches_the_normal_equations_solved_by_nalgebra() {
-        let b = SMatrix::<f64, 6, 11>::from_fn(|r, c| {
-            (((r * 11 + c) * (r * 11 + c)) as f64 * 0.73).sin()
-        });
-        let j = SMatrix::<f64, 6, 6>::from_fn(|r, c| ((r * 6 + c) as f64 * 0.29).cos());
-        let u = SVector::<f64, 6>::from_fn(|r, _| r as f64 - 2.0);
-        let v = allocate(&b, &j, &u).unwrap();
-        let want = b.transpose()
-            * (b * b.transpose())
-                .cholesky()
-                .unwrap()
-                .solve(&(j.transpose() * u));
-        assert_relative_eq!(v, want, epsilon = 1e-12);
-    }
-
-    #[test]
-    fn pseudo_inverse_is_a_right_inverse_and_rank_deficiency_is_named() {
-        let b = SMatrix::<f64, 2, 3>::new(1.0, 2.0, 0.0, 0.0, 1.0, 1.0);
-        let pinv = pseudo_inverse(&b).unwrap();
-        assert_relative_eq!(b * pinv, SMatrix::<f64, 2, 2>::identity(), epsilon = 1e-12);
-        // Moore–Penrose: B⁺ B is symmetric.
-        let p = pinv * b;
-        assert_relative_eq!(p, p.transpose(), epsilon = 1e-12);
-        let singular = SMatrix::<f64, 2, 3>::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0);
-        assert!(matches!(
-            pseudo_inverse(&singular),
-            Err(Error::RankDeficient { .. })
-        ));
     }
 }

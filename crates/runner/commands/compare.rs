@@ -7,11 +7,13 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::error::InputError;
-use crate::figures::{Figure, Series, render};
-use crate::output::write_atomic;
-use crate::run::{Outcome, execute};
-use crate::scenario::Scenario;
+use spacemanip_sim::Cancel;
+
+use crate::commands::run::{Outcome, execute};
+use crate::config::error::InputError;
+use crate::config::scenario::Scenario;
+use crate::present::figures::{Figure, Series, render};
+use crate::present::output::write_atomic;
 
 /// One compared scenario.
 struct Entry {
@@ -26,7 +28,12 @@ struct Entry {
 ///
 /// # Errors
 /// Bad input (any scenario), or I/O while writing (as a message).
-pub fn run(paths: &[PathBuf], set: &[String], out: &Path) -> Result<(), CompareError> {
+pub fn run(
+    paths: &[PathBuf],
+    set: &[String],
+    out: &Path,
+    cancel: &Cancel,
+) -> Result<(), CompareError> {
     let mut loaded = Vec::new();
     for p in paths {
         let sc = Scenario::load(p, set).map_err(CompareError::Input)?;
@@ -49,6 +56,7 @@ pub fn run(paths: &[PathBuf], set: &[String], out: &Path) -> Result<(), CompareE
                 &built,
                 Some(scenario.output.record_interval),
                 false,
+                cancel,
             );
             Entry {
                 label,
@@ -202,7 +210,10 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
 }
 
 /// One series per compared scenario: `(t, f(row))` over its recorded rows.
-fn overlay<'a>(entries: &'a [Entry], f: impl Fn(&spacemanip_sim::Eval) -> f64) -> Vec<Series<'a>> {
+fn overlay<'a>(
+    entries: &'a [Entry],
+    f: impl Fn(&crate::config::PaperEval) -> f64,
+) -> Vec<Series<'a>> {
     entries
         .iter()
         .enumerate()

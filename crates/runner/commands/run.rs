@@ -1,28 +1,27 @@
 //! One run of a built scenario, with the observers every command uses: the summary monitor,
-//! an optional recorder, a progress bar and the Ctrl-C flag.
+//! an optional recorder and a progress bar; a [`Cancel`] flag (set by the binary's signal
+//! handlers, or a Python binding) stops it at its next step.
 
 use std::ops::ControlFlow;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde_json::{Value, json};
 use spacemanip_sim::{
-    Error as SimError, Eval, Monitor, MonitorConfig, Observer, Recorder, Stats, Summary,
+    Cancel, Error as SimError, Monitor, MonitorConfig, Observer, Recorder, Stats, Summary,
     simulate_counting,
 };
 
-use crate::claims::{Claims, RunEnd};
-use crate::scenario::{Built, Scenario};
+use crate::commands::claims::{Claims, RunEnd};
+use crate::config::PaperEval;
+use crate::config::scenario::{Built, Scenario};
 
-/// Set by the Ctrl-C handler; observers stop the run when it is set.
-pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-/// Installs the Ctrl-C handler once (later calls are no-ops).
-pub fn install_interrupt_handler() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
-    });
+/// The summary monitor of a scenario's runs: its checkpoints, the law's boundary layer.
+pub fn monitor_for(scenario: &Scenario) -> Monitor {
+    Monitor::new(MonitorConfig {
+        checkpoints: scenario.checkpoints(),
+        eps: scenario.boundary_layer(),
+        ..MonitorConfig::default()
+    })
 }
 
 /// What a run produced, successful or not.
@@ -34,7 +33,7 @@ pub struct Outcome {
     /// Summary statistics over the accepted steps.
     pub summary: Summary,
     /// Recorded rows (empty without a recorder).
-    pub rows: Vec<Eval>,
+    pub rows: Vec<PaperEval>,
     /// Wall-clock time `[s]`.
     pub wall_s: f64,
 }
@@ -48,14 +47,11 @@ struct Progress {
     tick: u32,
 }
 
-impl Observer for Progress {
-    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+impl Observer<PaperEval> for Progress {
+    fn observe(&mut self, ev: &PaperEval) -> ControlFlow<()> {
         self.tick = self.tick.wrapping_add(1);
         if !self.tick.is_multiple_of(256) {
             return ControlFlow::Continue(());
-        }
-        if INTERRUPTED.load(Ordering::Relaxed) {
-            return ControlFlow::Break(());
         }
         if self.enabled {
             if self.bar.is_none() && self.start.elapsed().as_secs_f64() > 1.0 {
@@ -77,19 +73,17 @@ impl Observer for Progress {
     }
 }
 
-/// Runs `built`, recording every `record_interval` seconds if given.
+/// Runs `built`, recording every `record_interval` seconds if given, until its end or until
+/// `cancel` is set.
 pub fn execute(
     scenario: &Scenario,
     built: &Built,
     record_interval: Option<f64>,
     progress: bool,
+    cancel: &Cancel,
 ) -> Outcome {
     use std::io::IsTerminal;
-    let mut monitor = Monitor::new(MonitorConfig {
-        checkpoints: scenario.checkpoints(),
-        eps: scenario.controller.eps,
-        ..MonitorConfig::default()
-    });
+    let mut monitor = monitor_for(scenario);
     let mut recorder = record_interval.map(Recorder::new);
     let mut bar = Progress {
         start: Instant::now(),
@@ -102,18 +96,22 @@ pub fn execute(
     let mut stats = Stats::default();
     // The integrators check the state's health (finite, Ĵ non-singular) at every accepted
     // state, t = 0 included: a scenario whose Ĵ(q0) is singular fails at t = 0.
-    let mut observers = |ev: &Eval| -> ControlFlow<()> {
+    let mut observers = |ev: &PaperEval| -> ControlFlow<()> {
         monitor.observe(ev)?;
         if let Some(r) = recorder.as_mut() {
             r.observe(ev)?;
         }
         bar.observe(ev)
     };
+    let options = spacemanip_sim::Options {
+        cancel: Some(cancel.clone()),
+        ..built.options.clone()
+    };
     let result = simulate_counting(
         &built.closed_loop,
         &built.x0,
         &built.method,
-        &built.options,
+        &options,
         &mut observers,
         &mut stats,
     );

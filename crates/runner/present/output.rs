@@ -1,14 +1,12 @@
 //! Writing results: atomic files (temporary file, then rename), the output directory
-//! policy, `timeseries.csv`, `summary.json`, and reading replayed force series.
+//! policy, `timeseries.csv`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use spacemanip_disturbance::ForceProcess;
-use spacemanip_disturbance::ForceSignal;
-use spacemanip_sim::Eval;
+use crate::config::PaperEval;
 
-use crate::error::{InputError, fmt_num};
+use crate::config::error::InputError;
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
 ///
@@ -102,7 +100,7 @@ pub fn timeseries_header() -> Vec<String> {
 
 /// `timeseries.csv` of the recorded rows: `t` in plain decimal, the rest in the shortest
 /// round-trip scientific notation (`6.407012969818572e-7`).
-pub fn timeseries_csv(rows: &[Eval]) -> Vec<u8> {
+pub fn timeseries_csv(rows: &[PaperEval]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(timeseries_header()).expect("in-memory CSV");
     let mut rec: Vec<String> = Vec::with_capacity(60);
@@ -122,84 +120,6 @@ pub fn timeseries_csv(rows: &[Eval]) -> Vec<u8> {
         w.write_record(&rec).expect("in-memory CSV");
     }
     w.into_inner().expect("in-memory CSV")
-}
-
-/// Reads a replayed force series: CSV with a header `t,F1,F2`, then at least one row of
-/// three finite numbers, times strictly increasing.
-///
-/// # Errors
-/// [`InputError::Invalid`] naming the file, the row and its line, or [`InputError::Io`].
-pub fn read_force_csv(path: &Path) -> Result<ForceSignal, InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))?;
-    let bad = |key: String, line: u64, value: String| InputError::Invalid {
-        path: path.to_path_buf(),
-        key,
-        line: Some(line as usize),
-        value,
-        expected: "a header `t,F1,F2`, then rows of three finite numbers t [s], F1, F2 [N] \
-                   with strictly increasing t"
-            .into(),
-    };
-    let mut r = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .from_reader(text.as_bytes());
-    let header = r
-        .headers()
-        .map_err(|e| bad("header".into(), 1, e.to_string()))?
-        .clone();
-    let names = ["t", "F1", "F2"];
-    if header.len() != 3 || !header.iter().zip(names).all(|(h, n)| h == n) {
-        let got = header.iter().collect::<Vec<_>>().join(",");
-        return Err(bad("header".into(), 1, format!("{got:?}")));
-    }
-    let (mut times, mut values, mut lines) = (Vec::new(), Vec::new(), Vec::new());
-    for (k, rec) in r.records().enumerate() {
-        let row = format!("row {}", k + 1);
-        let rec = rec.map_err(|e| {
-            let line = e.position().map_or(k as u64 + 2, |p| p.line());
-            bad(row.clone(), line, e.to_string())
-        })?;
-        let line = rec.position().map_or(k as u64 + 2, |p| p.line());
-        if rec.len() != 3 {
-            return Err(bad(row, line, format!("{} fields", rec.len())));
-        }
-        let mut nums = [0.0; 3];
-        for (c, field) in rec.iter().enumerate() {
-            nums[c] = match field.parse::<f64>() {
-                Ok(x) if x.is_finite() => x,
-                _ => {
-                    return Err(bad(
-                        format!("{row}, {}", names[c]),
-                        line,
-                        format!("{field:?}"),
-                    ));
-                }
-            };
-        }
-        if let Some(&prev) = times.last()
-            && !(nums[0] > prev)
-        {
-            let value = format!("t = {} after t = {}", fmt_num(nums[0]), fmt_num(prev));
-            return Err(bad(row, line, value));
-        }
-        times.push(nums[0]);
-        values.push([nums[1], nums[2]]);
-        lines.push(line);
-    }
-    if times.is_empty() {
-        return Err(bad("rows".into(), 2, "no data rows".into()));
-    }
-    let process = ForceProcess::replay(times, values).map_err(|e| match e {
-        spacemanip_disturbance::Error::InvalidSeries { row, reason } => bad(
-            format!("row {}", row + 1),
-            lines.get(row).copied().unwrap_or(1),
-            reason,
-        ),
-        other => bad("rows".into(), 1, other.to_string()),
-    })?;
-    // Realising a replay draws nothing.
-    Ok(process.realise(0.0, &mut rand_pcg::Pcg64Mcg::new(0)))
 }
 
 /// The default output directory of a scenario.

@@ -10,15 +10,16 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
-use spacemanip_sim::{Eval, Monitor, MonitorConfig, Observer, simulate};
+use spacemanip_sim::{Cancel, Observer, Options, simulate};
 
-use crate::claims::{Claims, Verdict};
-use crate::error::InputError;
-use crate::figures::{Figure, Series, render};
-use crate::output::write_atomic;
-use crate::run::{num, run_end};
-use crate::scenario::{Draws, Scenario};
-use crate::seeds::{Stream, stream_seed};
+use crate::commands::claims::{Claims, Verdict};
+use crate::commands::run::{num, run_end};
+use crate::config::PaperEval;
+use crate::config::error::InputError;
+use crate::config::scenario::{Draws, Scenario};
+use crate::config::seeds::{Stream, stream_seed};
+use crate::present::figures::{Figure, Series, render};
+use crate::present::output::write_atomic;
 
 /// Number of intervals of the common time grid on which ‖e‖ is kept per run.
 const GRID_INTERVALS: usize = 500;
@@ -171,14 +172,11 @@ struct GridObserver {
     values: Vec<f64>,
 }
 
-impl Observer for GridObserver {
-    fn observe(&mut self, ev: &Eval) -> ControlFlow<()> {
+impl Observer<PaperEval> for GridObserver {
+    fn observe(&mut self, ev: &PaperEval) -> ControlFlow<()> {
         while self.next < self.times.len() && ev.t >= self.times[self.next] * (1.0 - 1e-12) {
             self.values.push(ev.e_norm().max(1e-300).log10());
             self.next += 1;
-        }
-        if crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
-            return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
     }
@@ -197,14 +195,11 @@ fn one_run(
     base: &Path,
     redraw: Redraw,
     run: u64,
+    cancel: &Cancel,
 ) -> Result<RunRow, InputError> {
     let draws = redraw.draws(run);
     let built = scenario.build_draws(base, draws)?;
-    let mut monitor = Monitor::new(MonitorConfig {
-        checkpoints: scenario.checkpoints(),
-        eps: scenario.controller.eps,
-        ..MonitorConfig::default()
-    });
+    let mut monitor = crate::commands::run::monitor_for(scenario);
     let times = grid_times(scenario.integrator.t_end);
     let mut grid = GridObserver {
         values: Vec::with_capacity(times.len()),
@@ -213,15 +208,19 @@ fn one_run(
     };
     let start = std::time::Instant::now();
     let result = {
-        let mut both = |ev: &Eval| -> ControlFlow<()> {
+        let mut both = |ev: &PaperEval| -> ControlFlow<()> {
             monitor.observe(ev)?;
             grid.observe(ev)
+        };
+        let options = Options {
+            cancel: Some(cancel.clone()),
+            ..built.options.clone()
         };
         simulate(
             &built.closed_loop,
             &built.x0,
             &built.method,
-            &built.options,
+            &options,
             &mut both,
         )
     };
@@ -283,6 +282,7 @@ pub fn run_mc(
     redraw: Redraw,
     out: &Path,
     quiet: bool,
+    cancel: &Cancel,
 ) -> Result<(), McError> {
     if runs == 0 {
         return Err(McError::Input(InputError::Argument {
@@ -299,13 +299,12 @@ pub fn run_mc(
         .build()
         .map_err(|e| McError::Other(e.to_string()))?;
     let bar = progress_bar(indices.len() as u64, quiet);
-    crate::run::install_interrupt_handler();
     let start = std::time::Instant::now();
     let rows: Result<Vec<RunRow>, InputError> = pool.install(|| {
         indices
             .par_iter()
             .map(|&r| {
-                let row = one_run(scenario, base, redraw, r);
+                let row = one_run(scenario, base, redraw, r, cancel);
                 bar.inc(1);
                 row
             })
@@ -341,7 +340,7 @@ pub fn run_mc(
             pct("both"),
         );
     }
-    if crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+    if cancel.is_cancelled() {
         return Err(McError::Interrupted);
     }
     Ok(())

@@ -9,15 +9,15 @@ use std::path::Path;
 use serde_json::Value;
 use spacemanip_model::{Model, Vec2};
 
-use crate::error::RunDirError;
-use crate::figures::{self, Plot};
-use crate::output::write_atomic;
-use crate::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
-use crate::scenario::Scenario;
-use crate::track::{self, Sample};
+use crate::config::error::RunDirError;
+use crate::config::scenario::Scenario;
+use crate::present::figures::{self, Plot};
+use crate::present::output::write_atomic;
+use crate::present::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
+use crate::present::track::{self, Sample};
 
-static TEMPLATE: &str = include_str!("assets/report.html");
-static SCRIPT: &str = include_str!("assets/report.js");
+static TEMPLATE: &str = include_str!("../assets/report.html");
+static SCRIPT: &str = include_str!("../assets/report.js");
 
 /// Column offsets of one row of the embedded data (each row is a flat array of numbers):
 /// `t`, 4 corners, 3 joints, end-effector, desired end-effector (x, y each), thrusts v1..v8,
@@ -298,7 +298,7 @@ fn summary_table(summary: &Value) -> String {
 /// # Panics
 /// If `rows` is empty.
 pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot]) -> String {
-    let model = Model::new(scenario.params()).expect("a validated scenario");
+    let model = Model::new(scenario.plant).expect("a validated scenario");
     let dirs = robot::flame_directions(&model);
     let frames = robot::frames(&model, rows);
     let last = frames.last().expect("at least one row");
@@ -448,7 +448,7 @@ mod tests {
         let r = data["rows"].as_array().unwrap();
         assert_eq!(r.len(), 5);
         assert!(r.iter().all(|row| row.as_array().unwrap().len() == 29));
-        let model = Model::new(scenario.params()).unwrap();
+        let model = Model::new(scenario.plant).unwrap();
         let ee = model.points(&rows[3].q).end_effector;
         assert!((r[3][15].as_f64().unwrap() - ee.x).abs() < 1e-6);
         assert!((r[3][16].as_f64().unwrap() - ee.y).abs() < 1e-6);

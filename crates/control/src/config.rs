@@ -1,0 +1,197 @@
+//! The laws as configuration values: which controller, with which gains.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, DimMin, OVector};
+
+use crate::{
+    Command, ComputedTorque, ControlInput, Controller, Cusp, Error, Gains, TransposePd, Tsm,
+    TsmStart,
+};
+
+/// Gains of the PD-type baselines ([`TransposePd`], [`ComputedTorque`]).
+///
+/// With the `serde` feature these are the keys of a scenario's `[controller]` section for
+/// `kind = "transpose-pd"` or `"computed-torque"`, every key optional.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
+pub struct PdGains {
+    /// Proportional gain `K_p` `[1/s²]`. By default 25.
+    pub kp: f64,
+    /// Derivative gain `K_d` `[1/s]`. By default 10.
+    pub kd: f64,
+}
+
+impl Default for PdGains {
+    fn default() -> Self {
+        Self { kp: 25.0, kd: 10.0 }
+    }
+}
+
+impl PdGains {
+    /// Both gains finite and `≥ 0`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidGain`] naming the gain.
+    pub fn validate(&self) -> Result<(), Error> {
+        for (name, value) in [("kp", self.kp), ("kd", self.kd)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::InvalidGain {
+                    name,
+                    value,
+                    expected: "a finite gain >= 0".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A controller chosen at run time, with its gains: the TSM law of the paper or a baseline.
+/// With the `serde` feature it serialises as a scenario's `[controller]` section (`kind`
+/// and the law's own keys).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(tag = "kind", rename_all = "kebab-case")
+)]
+pub enum ControllerConfig {
+    /// The TSM law (9), (12), (14), (15)/(20).
+    Tsm(Gains),
+    /// [`TransposePd`].
+    TransposePd(PdGains),
+    /// [`ComputedTorque`].
+    ComputedTorque(PdGains),
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self::Tsm(Gains::paper())
+    }
+}
+
+impl ControllerConfig {
+    /// The kinds, as scenario files name them.
+    pub const KINDS: [&'static str; 3] = ["tsm", "transpose-pd", "computed-torque"];
+
+    /// The kind's name.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Tsm(_) => "tsm",
+            Self::TransposePd(_) => "transpose-pd",
+            Self::ComputedTorque(_) => "computed-torque",
+        }
+    }
+
+    /// Checks the gains.
+    ///
+    /// # Errors
+    /// [`Error::InvalidGain`] naming the gain.
+    pub fn validate(&self) -> Result<(), Error> {
+        match self {
+            Self::Tsm(g) => g.validate(),
+            Self::TransposePd(g) | Self::ComputedTorque(g) => g.validate(),
+        }
+    }
+
+    /// The controller.
+    ///
+    /// # Errors
+    /// As [`ControllerConfig::validate`].
+    pub fn build(&self) -> Result<AnyController, Error> {
+        Ok(match *self {
+            Self::Tsm(g) => AnyController::Tsm(Tsm::new(g)?),
+            Self::TransposePd(g) => AnyController::TransposePd(TransposePd::new(g)?),
+            Self::ComputedTorque(g) => AnyController::ComputedTorque(ComputedTorque::new(g)?),
+        })
+    }
+}
+
+/// One of the controllers of this crate, chosen at run time ([`ControllerConfig::build`]).
+/// Adding a law is a file with its type and `Controller` impl, a variant here and one in
+/// [`ControllerConfig`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyController {
+    /// The paper's law.
+    Tsm(Tsm),
+    /// A baseline.
+    TransposePd(TransposePd),
+    /// A baseline.
+    ComputedTorque(ComputedTorque),
+}
+
+/// The memory of an [`AnyController`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnyStart<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// The TSM law's `ė(0)`.
+    Tsm(TsmStart<N>),
+    /// A stateless law.
+    None,
+}
+
+impl<N: Dim + DimMin<N, Output = N>> Controller<N> for AnyController
+where
+    DefaultAllocator: Allocator<N> + Allocator<N, N>,
+{
+    type Start = AnyStart<N>;
+
+    fn name(&self) -> &'static str {
+        match self {
+            Self::Tsm(c) => Controller::<N>::name(c),
+            Self::TransposePd(c) => Controller::<N>::name(c),
+            Self::ComputedTorque(c) => Controller::<N>::name(c),
+        }
+    }
+
+    fn start(&self, input: &ControlInput<'_, N>) -> AnyStart<N> {
+        match self {
+            Self::Tsm(c) => AnyStart::Tsm(c.start(input)),
+            Self::TransposePd(_) | Self::ComputedTorque(_) => AnyStart::None,
+        }
+    }
+
+    /// # Panics
+    /// If `start` was not made by this controller's [`Controller::start`].
+    #[inline(always)]
+    fn control(
+        &self,
+        start: &AnyStart<N>,
+        z: &OVector<f64, N>,
+        input: &ControlInput<'_, N>,
+    ) -> Result<Command<N>, Error> {
+        match (self, start) {
+            (Self::Tsm(c), AnyStart::Tsm(s)) => c.control(s, z, input),
+            (Self::TransposePd(c), _) => c.control(&(), z, input),
+            (Self::ComputedTorque(c), _) => c.control(&(), z, input),
+            (Self::Tsm(_), AnyStart::None) => {
+                unreachable!("a TSM law's start is made by its own `start`")
+            }
+        }
+    }
+
+    fn cusp(
+        &self,
+        input: &ControlInput<'_, N>,
+        s: &OVector<f64, N>,
+        z_dot: &OVector<f64, N>,
+    ) -> Option<Cusp<N>> {
+        match self {
+            Self::Tsm(c) => c.cusp(input, s, z_dot),
+            Self::TransposePd(_) | Self::ComputedTorque(_) => None,
+        }
+    }
+
+    fn boundary_layer(&self) -> Option<f64> {
+        match self {
+            Self::Tsm(c) => Controller::<N>::boundary_layer(c),
+            Self::TransposePd(_) | Self::ComputedTorque(_) => None,
+        }
+    }
+}

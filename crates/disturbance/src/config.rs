@@ -1,0 +1,184 @@
+//! A force process described as data: the `[disturbance]` section of a scenario file.
+
+use std::path::PathBuf;
+
+use crate::{Error, ForceProcess, Increment};
+
+/// Which force process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum ForceKind {
+    /// (24) with Brownian `η` ([`ForceProcess::Brownian`]). The default.
+    #[default]
+    Brownian,
+    /// A constant force `f0` ([`ForceProcess::Constant`]).
+    Constant,
+    /// Replay of a recorded series from a CSV file ([`ForceProcess::Replay`]; the caller
+    /// reads the file).
+    Replay,
+}
+
+/// A force process as configured: every field has a default (the paper's Brownian force
+/// (24) around `(0.3, 0.5)` N on a 1 ms grid); the fields a kind does not use are ignored.
+///
+/// With the `serde` feature this is the `[disturbance]` section of a scenario file.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
+pub struct ForceConfig {
+    /// `"brownian"`, `"constant"` or `"replay"`.
+    pub kind: ForceKind,
+    /// Brownian increments (docs/interpretation.md). By default `"paper"`.
+    pub increment: Increment,
+    /// Mean force of (24) `[N]`, one number per component of the plant's force. By default
+    /// `(0.3, 0.5)`.
+    pub mean: Vec<f64>,
+    /// Force grid step `h_F` `[s]`. By default 1e-3.
+    pub h_f: f64,
+    /// Constant force `[N]` (`kind = "constant"`). By default `(0.3, 0.5)`.
+    pub f0: Vec<f64>,
+    /// Replay file (CSV with a header `t,F1,F2[,F3]`) (`kind = "replay"`); the caller
+    /// resolves and reads it.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub file: Option<PathBuf>,
+}
+
+impl Default for ForceConfig {
+    fn default() -> Self {
+        Self {
+            kind: ForceKind::Brownian,
+            increment: Increment::Paper,
+            mean: vec![0.3, 0.5],
+            h_f: 1e-3,
+            f0: vec![0.3, 0.5],
+            file: None,
+        }
+    }
+}
+
+/// A field of a [`ForceConfig`] out of range: its key, its value as written, and what an
+/// admissible value looks like.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{key}` = {value} is invalid: expected {expected}")]
+pub struct InvalidConfig {
+    /// The key, e.g. `mean[1]`.
+    pub key: String,
+    /// The value (numbers in their shortest round-trip form).
+    pub value: String,
+    /// What is admissible.
+    pub expected: String,
+}
+
+impl ForceConfig {
+    /// Checks every field for a plant whose force has `dim` components, whether or not the
+    /// kind uses it: `h_F` finite and > 0, `mean` and `f0` of `dim` finite numbers, a
+    /// non-empty `file` for a replay.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] naming the first offending field.
+    pub fn validate(&self, dim: usize) -> Result<(), InvalidConfig> {
+        let bad = |key: String, value: String, expected: String| {
+            Err(InvalidConfig {
+                key,
+                value,
+                expected,
+            })
+        };
+        if !(self.h_f.is_finite() && self.h_f > 0.0) {
+            return bad(
+                "h_f".into(),
+                format!("{:?}", self.h_f),
+                "a finite grid step > 0 [s]".into(),
+            );
+        }
+        for (key, values) in [("mean", &self.mean), ("f0", &self.f0)] {
+            if values.len() != dim {
+                return bad(
+                    key.into(),
+                    format!("{} numbers", values.len()),
+                    format!("{dim} numbers: the plant's force has {dim} components [N]"),
+                );
+            }
+            if let Some(k) = values.iter().position(|x| !x.is_finite()) {
+                return bad(
+                    format!("{key}[{k}]"),
+                    format!("{:?}", values[k]),
+                    "finite force components [N]".into(),
+                );
+            }
+        }
+        match &self.file {
+            None if self.kind == ForceKind::Replay => bad(
+                "file".into(),
+                "(absent)".into(),
+                "a CSV file of t,F1,F2 when kind = \"replay\"".into(),
+            ),
+            Some(f) if f.as_os_str().is_empty() => {
+                bad("file".into(), "\"\"".into(), "a CSV file of t,F1,F2".into())
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The process of a `brownian` or `constant` kind (`None` for a replay, whose series the
+    /// caller reads from [`ForceConfig::file`]).
+    ///
+    /// # Errors
+    /// As the constructors of [`ForceProcess`].
+    pub fn process(&self) -> Result<Option<ForceProcess>, Error> {
+        match self.kind {
+            ForceKind::Brownian => {
+                ForceProcess::brownian(&self.mean, self.increment, self.h_f).map(Some)
+            }
+            ForceKind::Constant => ForceProcess::constant(&self.f0).map(Some),
+            ForceKind::Replay => Ok(None),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_field_is_checked_with_its_key() {
+        assert_eq!(ForceConfig::default().validate(2), Ok(()));
+        let key = |c: ForceConfig, dim| c.validate(dim).unwrap_err().key;
+        assert_eq!(key(ForceConfig::default(), 3), "mean");
+        let c = ForceConfig {
+            mean: vec![0.3, f64::NAN],
+            ..ForceConfig::default()
+        };
+        assert_eq!(c.validate(2).unwrap_err().value, "NaN");
+        assert_eq!(key(c, 2), "mean[1]");
+        let c = ForceConfig {
+            h_f: 0.0,
+            ..ForceConfig::default()
+        };
+        assert_eq!(key(c, 2), "h_f");
+        let c = ForceConfig {
+            kind: ForceKind::Replay,
+            ..ForceConfig::default()
+        };
+        assert_eq!(c.validate(2).unwrap_err().value, "(absent)");
+        assert!(c.process().unwrap().is_none());
+        let c = ForceConfig {
+            f0: vec![1.0, 2.0, 3.0],
+            mean: vec![0.0; 3],
+            kind: ForceKind::Constant,
+            ..ForceConfig::default()
+        };
+        assert_eq!(c.validate(3), Ok(()));
+        assert_eq!(
+            c.process().unwrap(),
+            Some(ForceProcess::Constant([1.0, 2.0, 3.0]))
+        );
+    }
+}

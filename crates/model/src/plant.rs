@@ -1,0 +1,296 @@
+//! The controlled robot as a closed loop sees it: [`Plant`].
+//!
+//! In the Pinocchio spirit, a plant is an immutable model plus a caller-owned
+//! [`Plant::Workspace`] that [`Plant::evaluate`] fills at one state `(q, v)` and the accessor
+//! methods read — no allocation per call for fixed-size plants, one workspace per thread.
+//! A plant is everything between the controller's command and the task error: the
+//! equations of motion (1) `M(q) v̇ + C(q, v) v = B(q) u + d`, the actuators (the command
+//! `u` becomes the applied input by [`Plant::apply_actuators`], e.g. the paper's
+//! clip-and-double of push-only thrusters), the extended task map (5), (21)–(22) with its
+//! Jacobian `J` and bias `J̇ v`, and the frame at which the disturbance force enters (23).
+//!
+//! Dimensions are nalgebra [`Dim`]s, so the same loop serves a plant of fixed size (the
+//! paper's robot: `Const<6>` coordinates, `Const<11>` inputs) and one sized at run time (a
+//! URDF robot: `Dyn`). The extended task space is square: the task has `nv` coordinates.
+//!
+//! Configurations need not be Euclidean: a free-flying base has a unit quaternion
+//! (`nq = nv + 1`). An integrator then works in the chart `q = q_b ⊕ δ` around a base point
+//! `q_b` ([`Plant::retract`]), where `δ ∈ R^nv` obeys `δ̇ = dexp⁻¹_δ(v)`
+//! ([`Plant::chart_rate`]) — a Lie-group (Munthe-Kaas) integrator — and moves the base
+//! point to the new configuration after each step. A Euclidean plant (`q̇ = v`,
+//! [`Plant::is_euclidean`]) integrates `q` itself.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
+
+/// nalgebra's storage for every vector and matrix a plant of dimensions `(Nq, Nv, Nu)`
+/// exchanges with a loop: `q`, `v` and task vectors, inputs, `M`, `J`, `B`, `Bᵀ`.
+pub trait PlantStorage<Nq: Dim, Nv: Dim, Nu: Dim>:
+    Allocator<Nq>
+    + Allocator<Nv>
+    + Allocator<Nu>
+    + Allocator<Nv, Nv>
+    + Allocator<Nv, Nu>
+    + Allocator<Nu, Nv>
+{
+}
+
+impl<Nq: Dim, Nv: Dim, Nu: Dim> PlantStorage<Nq, Nv, Nu> for DefaultAllocator where
+    DefaultAllocator: Allocator<Nq>
+        + Allocator<Nv>
+        + Allocator<Nu>
+        + Allocator<Nv, Nv>
+        + Allocator<Nv, Nu>
+        + Allocator<Nu, Nv>
+{
+}
+
+/// A world-frame force on the disturbance frame `[N]`, `(x, y, z)`: a planar robot's lies in
+/// its plane (`z = 0`, [`Plant::force_dim`] = 2).
+pub type Force = [f64; 3];
+
+/// A sample `(p_d, ṗ_d, p̈_d)` of the desired task trajectory (task coordinates, `nv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskReference<Nv: Dim>
+where
+    DefaultAllocator: Allocator<Nv>,
+{
+    /// `p_d(t)`.
+    pub p: OVector<f64, Nv>,
+    /// `ṗ_d(t)`.
+    pub p_dot: OVector<f64, Nv>,
+    /// `p̈_d(t)`.
+    pub p_ddot: OVector<f64, Nv>,
+}
+
+/// The task kinematics of one evaluation ([`Plant::task`]), in task coordinates.
+#[derive(Debug, Clone, Copy)]
+pub struct TaskKinematics<'w, Nv: Dim>
+where
+    DefaultAllocator: Allocator<Nv> + Allocator<Nv, Nv>,
+{
+    /// The task vector `p = f(q)` (for an orientation coordinate: its current value).
+    pub p: &'w OVector<f64, Nv>,
+    /// Task error `e` (`f(q) − p_d` for position-like coordinates).
+    pub e: &'w OVector<f64, Nv>,
+    /// Its rate `ė = J v − ṗ_d`, the exact time derivative of `e`.
+    pub e_dot: &'w OVector<f64, Nv>,
+    /// The task Jacobian `J` (nv × nv): `ė = J v − ṗ_d`.
+    pub jacobian: &'w OMatrix<f64, Nv, Nv>,
+    /// The velocity-product bias `J̇ v`: `ë = J v̇ + J̇ v − p̈_d`.
+    pub bias: &'w OVector<f64, Nv>,
+}
+
+/// `B̂ B̂ᵀ` singular or too ill-conditioned for a structured allocation: the ratio of its
+/// smallest to largest pivot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RankDeficient {
+    /// Smallest over largest pivot of the factorisation (0 if a pivot is not positive).
+    pub ratio: f64,
+}
+
+/// How the commanded thruster forces become applied forces (Section 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum ThrusterMode {
+    /// The paper's post-processing: `v_i < 0 → 0`, else `v_i → 2 v_i` (push-only thrusters
+    /// in opposite pairs). The default.
+    #[default]
+    ClipAndDouble,
+    /// Apply the commanded forces unchanged (bidirectional thrusters).
+    Bidirectional,
+}
+
+impl ThrusterMode {
+    /// The applied force of one thruster commanded `v` `[N]`: clip-and-double applies a
+    /// commanded `v ≤ 0` as `+0` (so a commanded −0, from `u = κ s` at `s = 0`, never shows).
+    #[inline]
+    pub fn apply(self, v: f64) -> f64 {
+        match self {
+            Self::ClipAndDouble => {
+                if v <= 0.0 {
+                    0.0
+                } else {
+                    2.0 * v
+                }
+            }
+            Self::Bidirectional => v,
+        }
+    }
+
+    /// The slope `∂ apply/∂v` at a command `v`: 0 or 2 for clip-and-double, 1 unchanged.
+    #[inline]
+    pub fn slope(self, v: f64) -> f64 {
+        match self {
+            Self::ClipAndDouble => {
+                if v < 0.0 {
+                    0.0
+                } else {
+                    2.0
+                }
+            }
+            Self::Bidirectional => 1.0,
+        }
+    }
+}
+
+/// A robot drawn in the world frame `[m]` (planar robots at `z = 0`), for reports and
+/// animations: its root body as a box, the points its links join, its end-effectors and
+/// thrusters.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Drawing {
+    /// The root body's centre.
+    pub base_center: [f64; 3],
+    /// The root body's rotation (world from body), rows.
+    pub base_rotation: [[f64; 3]; 3],
+    /// The root body's half extents along its axes.
+    pub base_half_extents: [f64; 3],
+    /// Link segments `(from, to)`: mount to joint, joint to joint, joint to tip.
+    pub segments: Vec<([f64; 3], [f64; 3])>,
+    /// Joint origins.
+    pub joints: Vec<[f64; 3]>,
+    /// End-effector positions (the task's frames).
+    pub end_effectors: Vec<[f64; 3]>,
+    /// Thrusters: position and unit direction of the force they push with.
+    pub thrusters: Vec<([f64; 3], [f64; 3])>,
+}
+
+/// A robot under control, as the closed loop needs it (see the module documentation).
+///
+/// The loop calls [`Plant::evaluate`] once per right-hand side and reads everything else
+/// from the workspace; a method that takes `ws` reads the evaluation last written there.
+pub trait Plant: Send + Sync
+where
+    DefaultAllocator: PlantStorage<Self::Nq, Self::Nv, Self::Nu>,
+{
+    /// Dimension of a configuration `q` (`nq`).
+    type Nq: Dim;
+    /// Dimension of a generalised velocity `v` and of the task (`nv`).
+    type Nv: Dim;
+    /// Number of actuator inputs `u` (thrusters and joint motors).
+    type Nu: Dim;
+    /// The buffers [`Plant::evaluate`] fills.
+    type Workspace: Clone + Send + std::fmt::Debug;
+    /// A structured solver of the allocation (9), if the plant has one
+    /// ([`Plant::structured_allocator`]).
+    type Allocator: Clone + Send + Sync + std::fmt::Debug;
+
+    /// `nq`.
+    fn nq(&self) -> Self::Nq;
+    /// `nv`.
+    fn nv(&self) -> Self::Nv;
+    /// The number of inputs.
+    fn nu(&self) -> Self::Nu;
+    /// A workspace for [`Plant::evaluate`].
+    fn workspace(&self) -> Self::Workspace;
+    /// The components of the disturbance force that act: 2 (`x`, `y`) for a planar robot,
+    /// 3 in space.
+    fn force_dim(&self) -> usize;
+
+    /// Whether `q̇ = v` on a Euclidean configuration space (`nq = nv`): then an integrator
+    /// integrates `q` itself and never calls [`Plant::retract`] or [`Plant::chart_rate`].
+    fn is_euclidean(&self) -> bool;
+
+    /// The configuration `q_b ⊕ δ` of the chart at `q_b` (`δ`: nv local coordinates).
+    fn retract(
+        &self,
+        base: &OVector<f64, Self::Nq>,
+        delta: &OVector<f64, Self::Nv>,
+    ) -> OVector<f64, Self::Nq>;
+
+    /// `δ̇ = dexp⁻¹_δ(v)`: the rate of the chart coordinates `δ` at velocity `v`.
+    fn chart_rate(
+        &self,
+        delta: &OVector<f64, Self::Nv>,
+        v: &OVector<f64, Self::Nv>,
+    ) -> OVector<f64, Self::Nv>;
+
+    /// Evaluates the plant at `(q, v)` against the desired task sample `reference`, into `ws`:
+    /// the mass matrix, `C(q, v) v`, the task kinematics, the actuation map and the
+    /// disturbance map.
+    fn evaluate(
+        &self,
+        q: &OVector<f64, Self::Nq>,
+        v: &OVector<f64, Self::Nv>,
+        reference: &TaskReference<Self::Nv>,
+        ws: &mut Self::Workspace,
+    );
+
+    /// The mass matrix `M(q)` (nv × nv, symmetric positive definite).
+    fn mass_matrix<'w>(&self, ws: &'w Self::Workspace) -> &'w OMatrix<f64, Self::Nv, Self::Nv>;
+
+    /// `C(q, v) v` (nv): the velocity-product generalised forces.
+    fn nle<'w>(&self, ws: &'w Self::Workspace) -> &'w OVector<f64, Self::Nv>;
+
+    /// The task kinematics: `p`, `e`, `ė`, `J`, `J̇ v`.
+    fn task<'w>(&self, ws: &'w Self::Workspace) -> TaskKinematics<'w, Self::Nv>;
+
+    /// `M⁻¹ rhs`, or `None` if `M` is not positive definite.
+    fn solve_mass(
+        &self,
+        ws: &Self::Workspace,
+        rhs: &OVector<f64, Self::Nv>,
+    ) -> Option<OVector<f64, Self::Nv>>;
+
+    /// `B(q) u`: the generalised force of the inputs `u`.
+    fn actuate(&self, ws: &Self::Workspace, u: &OVector<f64, Self::Nu>) -> OVector<f64, Self::Nv>;
+
+    /// `B(q)ᵀ y` for a generalised force `y`.
+    fn actuate_transpose(
+        &self,
+        ws: &Self::Workspace,
+        y: &OVector<f64, Self::Nv>,
+    ) -> OVector<f64, Self::Nu>;
+
+    /// The dense actuation matrix `B(q)` (nv × nu).
+    fn actuation_matrix(&self, ws: &Self::Workspace) -> OMatrix<f64, Self::Nv, Self::Nu>;
+
+    /// The generalised force `J_dᵀ F` of a world-frame force `F` on the disturbance frame
+    /// (23).
+    fn disturbance(&self, ws: &Self::Workspace, force: &Force) -> OVector<f64, Self::Nv>;
+
+    /// `‖J_dᵀ‖₂`, the largest gain from a disturbance force to its generalised force: the
+    /// bound (2) is `α = ‖J_dᵀ‖₂ F_bound`.
+    fn disturbance_gain(&self, ws: &Self::Workspace) -> f64;
+
+    /// A structured solver of the allocation (9) `u = B̂⁺ y` for `B̂(q) = B(q) + ΔB`, built
+    /// once for the constant `ΔB` (nv × nu), with the rank test at `rank_tol`; `None` (the
+    /// default): the loop factorises `B̂B̂ᵀ` densely.
+    fn structured_allocator(
+        &self,
+        db: &OMatrix<f64, Self::Nv, Self::Nu>,
+        rank_tol: f64,
+    ) -> Option<Self::Allocator> {
+        let _ = (db, rank_tol);
+        None
+    }
+
+    /// `u = B̂⁺ y` with a [`Plant::structured_allocator`] at the state of `ws`.
+    ///
+    /// # Errors
+    /// [`RankDeficient`] if `B̂B̂ᵀ` fails the allocator's rank test.
+    fn allocate(
+        &self,
+        allocator: &Self::Allocator,
+        ws: &Self::Workspace,
+        y: &OVector<f64, Self::Nv>,
+    ) -> Result<OVector<f64, Self::Nu>, RankDeficient>;
+
+    /// The applied inputs of the commanded `u` (thruster post-processing, saturation).
+    fn apply_actuators(&self, u: &OVector<f64, Self::Nu>) -> OVector<f64, Self::Nu>;
+
+    /// The slope of [`Plant::apply_actuators`] at `u`, applied to a change `du` of the
+    /// command (element-wise for the actuators of this crate).
+    fn actuator_slope(
+        &self,
+        u: &OVector<f64, Self::Nu>,
+        du: &OVector<f64, Self::Nu>,
+    ) -> OVector<f64, Self::Nu>;
+
+    /// The robot at configuration `q`, for drawing.
+    fn drawing(&self, q: &OVector<f64, Self::Nq>) -> Drawing;
+}

@@ -1,0 +1,445 @@
+//! Integrator and initial-state settings as configuration values: the `[integrator]` and
+//! `[initial]` sections of a scenario file (with the `serde` feature), validated here once.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix};
+use rand::Rng;
+use spacemanip_control::Uncertainty;
+
+use crate::{Method, OnUnstable, Options, StabilityGuard};
+
+/// Integrator names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum MethodKind {
+    /// Fixed-step RK4 ([`Method::Rk4`]).
+    Rk4,
+    /// Adaptive ROS34PW2 ([`Method::Rosenbrock`]). The default.
+    #[default]
+    Rosenbrock,
+}
+
+/// A field of a configuration out of range: its key, its value as written and what an
+/// admissible value looks like.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{key}` = {value} is invalid: expected {expected}")]
+pub struct InvalidConfig {
+    /// The key, e.g. `rtol`.
+    pub key: String,
+    /// The value (numbers in their shortest round-trip form).
+    pub value: String,
+    /// What is admissible.
+    pub expected: String,
+}
+
+fn invalid(key: &str, value: impl Into<String>, expected: impl Into<String>) -> InvalidConfig {
+    InvalidConfig {
+        key: key.into(),
+        value: value.into(),
+        expected: expected.into(),
+    }
+}
+
+/// An integrator and its run-time settings, every field with a default (the adaptive method
+/// at the library defaults over the paper's 25 s); the settings of the other method are
+/// kept and ignored.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
+pub struct IntegratorConfig {
+    /// `"rk4"` or `"rosenbrock"`.
+    pub method: MethodKind,
+    /// Final time `[s]`. By default 25.
+    pub t_end: f64,
+    /// RK4 step `[s]`. By default 5e-6.
+    pub dt: f64,
+    /// Zero-order-hold period of the controller `[s]` (absent: the law at every stage).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub control_dt: Option<f64>,
+    /// Rosenbrock relative tolerance. By default [`Method::ROSENBROCK_RTOL`].
+    pub rtol: f64,
+    /// Rosenbrock absolute tolerance. By default [`Method::ROSENBROCK_ATOL`].
+    pub atol: f64,
+    /// Rosenbrock largest step `[s]`. By default [`Method::ROSENBROCK_H_MAX`].
+    pub h_max: f64,
+    /// Rosenbrock: accepted steps between Jacobian refreshes. By default
+    /// [`Method::ROSENBROCK_JACOBIAN_REUSE`].
+    pub jacobian_reuse: u32,
+    /// `"error"`, `"warn"` or `"ignore"`: RK4 outside its stability region. By default
+    /// `"error"`.
+    pub on_unstable: OnUnstable,
+    /// Period of the RK4 stability checks `[s]`. By default 0.25.
+    pub guard_interval: f64,
+}
+
+impl Default for IntegratorConfig {
+    fn default() -> Self {
+        Self {
+            method: MethodKind::Rosenbrock,
+            t_end: 25.0,
+            dt: 5e-6,
+            control_dt: None,
+            rtol: Method::ROSENBROCK_RTOL,
+            atol: Method::ROSENBROCK_ATOL,
+            h_max: Method::ROSENBROCK_H_MAX,
+            jacobian_reuse: Method::ROSENBROCK_JACOBIAN_REUSE,
+            on_unstable: OnUnstable::Error,
+            guard_interval: 0.25,
+        }
+    }
+}
+
+impl IntegratorConfig {
+    /// Checks every field, whichever method uses it.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] naming the first offending field.
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
+        let num = |x: f64| format!("{x:?}");
+        let t_end = self.t_end;
+        if !(t_end.is_finite() && t_end > 0.0) {
+            return Err(invalid("t_end", num(t_end), "a finite time > 0 [s]"));
+        }
+        let within = format!("<= t_end = {t_end:?} [s]");
+        if !(self.dt.is_finite() && self.dt > 0.0 && self.dt <= t_end) {
+            return Err(invalid("dt", num(self.dt), format!("0 < dt {within}")));
+        }
+        if let Some(c) = self.control_dt
+            && !(c.is_finite() && c > 0.0 && c <= t_end)
+        {
+            return Err(invalid(
+                "control_dt",
+                num(c),
+                format!("0 < control_dt {within}"),
+            ));
+        }
+        for (key, v) in [("rtol", self.rtol), ("atol", self.atol)] {
+            if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                return Err(invalid(key, num(v), "a tolerance in (0, 1)"));
+            }
+        }
+        if !(self.h_max.is_finite() && self.h_max > 0.0) {
+            return Err(invalid("h_max", num(self.h_max), "a finite step > 0 [s]"));
+        }
+        if self.jacobian_reuse == 0 {
+            return Err(invalid("jacobian_reuse", "0", "an integer >= 1"));
+        }
+        if !(self.guard_interval.is_finite() && self.guard_interval > 0.0) {
+            return Err(invalid(
+                "guard_interval",
+                num(self.guard_interval),
+                "a finite period > 0 [s]",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The integrator.
+    pub fn method(&self) -> Method {
+        match self.method {
+            MethodKind::Rk4 => Method::Rk4 {
+                dt: self.dt,
+                control_dt: self.control_dt,
+            },
+            MethodKind::Rosenbrock => Method::Rosenbrock {
+                rtol: self.rtol,
+                atol: self.atol,
+                h_max: self.h_max,
+                control_dt: self.control_dt,
+                jacobian_reuse: self.jacobian_reuse,
+            },
+        }
+    }
+
+    /// The run-time options with the adaptive method's stop times `stop_times` `[s]`.
+    pub fn options(&self, stop_times: Vec<f64>) -> Options {
+        Options {
+            t_end: self.t_end,
+            stop_times,
+            guard: StabilityGuard {
+                on_unstable: self.on_unstable,
+                interval: self.guard_interval,
+            },
+            cancel: None,
+        }
+    }
+}
+
+/// The initial state: `q(0)`, `v(0)` and a seeded perturbation of `q(0)`, every field with a
+/// default (the paper's robot at rest in its initial configuration).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
+pub struct InitialConfig {
+    /// `q(0)` (the plant's `nq` coordinates). By default the paper's
+    /// `(0, 0, 0, −0.458, 2.19, −0.161)`.
+    pub q: Vec<f64>,
+    /// `v(0)` (the plant's `nv` rates). By default zero.
+    pub qd: Vec<f64>,
+    /// Standard deviation of a seeded perturbation added to `q(0)` (0: none). By default 0.
+    pub q_sigma: f64,
+}
+
+impl Default for InitialConfig {
+    fn default() -> Self {
+        Self {
+            q: vec![0.0, 0.0, 0.0, -0.458, 2.19, -0.161],
+            qd: vec![0.0; 6],
+            q_sigma: 0.0,
+        }
+    }
+}
+
+impl InitialConfig {
+    /// Checks the lengths against the plant's `nq` coordinates and `nv` rates (described,
+    /// for the message, by `q_names` and `v_names`), finiteness, and `q_sigma ≥ 0`.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] naming the first offending field.
+    pub fn validate(&self, q_names: &str, v_names: &str) -> Result<(), InvalidConfig> {
+        for (key, values, names) in [("q", &self.q, q_names), ("qd", &self.qd, v_names)] {
+            let want = names.split(", ").count();
+            if values.len() != want {
+                return Err(invalid(
+                    key,
+                    format!("{} numbers", values.len()),
+                    format!("{want} numbers ({names})"),
+                ));
+            }
+            if let Some(k) = values.iter().position(|x| !x.is_finite()) {
+                return Err(invalid(
+                    &format!("{key}[{k}]"),
+                    format!("{:?}", values[k]),
+                    "finite numbers",
+                ));
+            }
+        }
+        if !(self.q_sigma.is_finite() && self.q_sigma >= 0.0) {
+            return Err(invalid(
+                "q_sigma",
+                format!("{:?}", self.q_sigma),
+                "a finite standard deviation >= 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The model error (27) the controller sees: every element of `ΔJ` (nv × nv) and `ΔB`
+/// (nv × nu) drawn as `sigma · N(0, 1)` from the run's seed, or given explicitly (either or
+/// both).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
+pub struct UncertaintyConfig {
+    /// Standard deviation of each element of `ΔJ`, `ΔB`. By default 0.1 (the paper).
+    pub sigma: f64,
+    /// An explicit `ΔJ` (rows), replacing its draw.
+    #[cfg_attr(
+        feature = "serde",
+        serde(rename = "dJ", skip_serializing_if = "Option::is_none")
+    )]
+    pub dj: Option<Vec<Vec<f64>>>,
+    /// An explicit `ΔB` (rows), replacing its draw.
+    #[cfg_attr(
+        feature = "serde",
+        serde(rename = "dB", skip_serializing_if = "Option::is_none")
+    )]
+    pub db: Option<Vec<Vec<f64>>>,
+}
+
+impl Default for UncertaintyConfig {
+    fn default() -> Self {
+        Self {
+            sigma: 0.1,
+            dj: None,
+            db: None,
+        }
+    }
+}
+
+impl UncertaintyConfig {
+    /// Checks `sigma` (finite, ≥ 0) and the explicit matrices' shapes (`nv × nv`,
+    /// `nv × nu`) and elements (finite).
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] naming the first offending field, row or element.
+    pub fn validate(&self, nv: usize, nu: usize) -> Result<(), InvalidConfig> {
+        if !(self.sigma.is_finite() && self.sigma >= 0.0) {
+            return Err(invalid(
+                "sigma",
+                format!("{:?}", self.sigma),
+                "a finite standard deviation >= 0",
+            ));
+        }
+        for (key, m, cols) in [("dJ", &self.dj, nv), ("dB", &self.db, nu)] {
+            let Some(m) = m else { continue };
+            let expected = format!("{nv} rows of {cols} finite numbers");
+            if m.len() != nv {
+                return Err(invalid(key, format!("{} rows", m.len()), expected));
+            }
+            for (r, row) in m.iter().enumerate() {
+                if row.len() != cols {
+                    return Err(invalid(
+                        &format!("{key}[{r}]"),
+                        format!("{} numbers", row.len()),
+                        expected,
+                    ));
+                }
+                if let Some(c) = row.iter().position(|x| !x.is_finite()) {
+                    return Err(invalid(
+                        &format!("{key}[{r}][{c}]"),
+                        format!("{:?}", row[c]),
+                        expected,
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The model error for `n` task coordinates and `m` inputs: drawn from `rng` (always,
+    /// so that the stream does not depend on which matrix is explicit), then the explicit
+    /// matrices in place of the draws.
+    ///
+    /// # Panics
+    /// If an explicit matrix has not the validated shape.
+    pub fn uncertainty<N: Dim, M: Dim, R: Rng + ?Sized>(
+        &self,
+        n: N,
+        m: M,
+        rng: &mut R,
+    ) -> Uncertainty<N, M>
+    where
+        DefaultAllocator: Allocator<N, N> + Allocator<N, M>,
+    {
+        let mut u = Uncertainty::draw(self.sigma, n, m, rng);
+        if let Some(dj) = &self.dj {
+            u.dj = OMatrix::from_fn_generic(n, n, |r, c| dj[r][c]);
+        }
+        if let Some(db) = &self.db {
+            u.db = OMatrix::from_fn_generic(n, m, |r, c| db[r][c]);
+        }
+        u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_integrator_field_is_checked_by_name() {
+        assert_eq!(IntegratorConfig::default().validate(), Ok(()));
+        let key = |c: IntegratorConfig| c.validate().unwrap_err().key;
+        let d = IntegratorConfig::default;
+        assert_eq!(key(IntegratorConfig { t_end: 0.0, ..d() }), "t_end");
+        assert_eq!(key(IntegratorConfig { dt: 30.0, ..d() }), "dt");
+        assert_eq!(
+            key(IntegratorConfig {
+                control_dt: Some(-1.0),
+                ..d()
+            }),
+            "control_dt"
+        );
+        assert_eq!(key(IntegratorConfig { rtol: 1.0, ..d() }), "rtol");
+        assert_eq!(
+            key(IntegratorConfig {
+                atol: f64::NAN,
+                ..d()
+            }),
+            "atol"
+        );
+        assert_eq!(key(IntegratorConfig { h_max: 0.0, ..d() }), "h_max");
+        assert_eq!(
+            key(IntegratorConfig {
+                jacobian_reuse: 0,
+                ..d()
+            }),
+            "jacobian_reuse"
+        );
+        let e = IntegratorConfig {
+            guard_interval: f64::INFINITY,
+            ..d()
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.value.as_str()),
+            ("guard_interval", "inf")
+        );
+        // The library method agrees with the configuration's ranges.
+        let c = IntegratorConfig { rtol: 1.0, ..d() };
+        assert!(c.method().validate(c.t_end).is_err());
+        assert!(d().method().validate(25.0).is_ok());
+    }
+
+    #[test]
+    fn uncertainty_shapes_are_checked_and_explicit_matrices_replace_the_draws() {
+        use rand::SeedableRng;
+        let c = UncertaintyConfig {
+            dj: Some(vec![vec![0.5; 2]; 2]),
+            ..UncertaintyConfig::default()
+        };
+        assert_eq!(c.validate(2, 3), Ok(()));
+        let u = c.uncertainty(
+            nalgebra::U2,
+            nalgebra::U3,
+            &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+        );
+        assert!(u.dj.iter().all(|&x| x == 0.5));
+        // ΔB keeps its draw, which is the one without an explicit ΔJ (the stream is the same).
+        let drawn = UncertaintyConfig::default().uncertainty(
+            nalgebra::U2,
+            nalgebra::U3,
+            &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+        );
+        assert_eq!(u.db, drawn.db);
+        assert_ne!(drawn.dj, u.dj);
+        let e = c.validate(3, 3).unwrap_err();
+        assert_eq!((e.key.as_str(), e.value.as_str()), ("dJ", "2 rows"));
+        let c = UncertaintyConfig {
+            db: Some(vec![vec![0.0, 1.0, f64::NAN], vec![0.0; 3]]),
+            ..UncertaintyConfig::default()
+        };
+        assert_eq!(c.validate(2, 3).unwrap_err().key, "dB[0][2]");
+        let c = UncertaintyConfig {
+            sigma: -1.0,
+            ..UncertaintyConfig::default()
+        };
+        assert_eq!(c.validate(2, 3).unwrap_err().key, "sigma");
+    }
+
+    #[test]
+    fn initial_state_lengths_are_the_plants() {
+        let names = "x_c, y_c, θ, y1, y2, y3";
+        assert_eq!(InitialConfig::default().validate(names, names), Ok(()));
+        let c = InitialConfig {
+            q: vec![0.0; 5],
+            ..InitialConfig::default()
+        };
+        let e = c.validate(names, names).unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.value.as_str(), e.expected.as_str()),
+            ("q", "5 numbers", "6 numbers (x_c, y_c, θ, y1, y2, y3)")
+        );
+        let c = InitialConfig {
+            qd: vec![0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0],
+            ..InitialConfig::default()
+        };
+        assert_eq!(c.validate(names, names).unwrap_err().key, "qd[2]");
+    }
+}

@@ -1,0 +1,397 @@
+//! The one driver of every stepper: [`simulate`] owns the stop times, the zero-order hold
+//! of the control, the input's breakpoints, the observers and the cancel flag; a stepper
+//! ([`crate::stepper`]) only advances the state.
+//!
+//! - [`Method::Rk4`]: classic fixed-step RK4, the law evaluated at every stage (continuous
+//!   control, as the paper simulates it) or held over a control period (zero-order hold).
+//!   Explicit: stable only for `dt ≲ 2.785/|λ_max|`; the [`StabilityGuard`] estimates
+//!   `λ_max` from the system's Jacobian and refuses or flags a step outside the stability
+//!   region.
+//! - [`Method::Rosenbrock`]: the L-stable, stiffly accurate four-stage Rosenbrock–W method
+//!   ROS34PW2 with an embedded second-order solution for error control
+//!   ([`crate::Ros34pw2`]), stepping exactly onto every stop time, input breakpoint and
+//!   control tick, with a Jacobian whose smooth part is a finite difference reused across
+//!   steps and whose non-smooth part is analytic at every step
+//!   ([`crate::System::analytic_jacobian`]).
+//!
+//! Every accepted state is handed to an [`Observer`] with its full observation, which the
+//! stepper uses as its first stage (no extra right-hand-side evaluation).
+
+use nalgebra::DefaultAllocator;
+use nalgebra::allocator::Allocator;
+
+use crate::Error;
+use crate::stepper::{Adaptive, FixedRk4, Stepper};
+use crate::system::{Cancel, Observed, Observer, System};
+
+/// Which integrator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// Fixed-step RK4 with step `dt` `[s]`; `control_dt` `[s]`, if given, holds the law's
+    /// output over that period (zero-order hold), else the law is evaluated at every stage.
+    Rk4 {
+        /// Step `[s]`.
+        dt: f64,
+        /// Zero-order-hold period of the controller `[s]`.
+        control_dt: Option<f64>,
+    },
+    /// Adaptive ROS34PW2 Rosenbrock–W with error control.
+    Rosenbrock {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance (same units as the state).
+        atol: f64,
+        /// Largest step `[s]`.
+        h_max: f64,
+        /// Zero-order-hold period of the controller `[s]`, if any.
+        control_dt: Option<f64>,
+        /// Recompute the Jacobian after this many accepted steps (and after a rejection).
+        jacobian_reuse: u32,
+    },
+}
+
+impl Method {
+    /// Default relative tolerance of [`Method::rosenbrock_default`]. With
+    /// [`Method::ROSENBROCK_ATOL`], measured against RK4 at `dt = 2e-6` s on the 25 s paper
+    /// scenario, `‖e‖` at 1, 3, 10, 25 s is within 1 % for both `examples/paper.rs` (model
+    /// error seed 1, force seed 2: within 0.15 %) and `configs/paper.toml` (seed 1: within
+    /// 0.84 %, at `‖e‖(25 s) = 2.9e-9` m); `1e-5`/`1e-9` keeps the latter within 0.2 % (the
+    /// figures of `spacemanip converge`, docs/results.md). Over 200 Monte Carlo realisations,
+    /// against runs at `1e-6`/`1e-10`: the largest `‖e‖` after 3 s within 0.68 %, `‖e‖(25 s)`
+    /// within 2.8 % in 95 % of them (a single instant, often in a dip of `‖e‖(t)`).
+    pub const ROSENBROCK_RTOL: f64 = 1e-4;
+    /// Default absolute tolerance of [`Method::rosenbrock_default`] (same units as the
+    /// state; it governs the small `q̇` and `z`). See [`Method::ROSENBROCK_RTOL`].
+    pub const ROSENBROCK_ATOL: f64 = 1e-8;
+
+    /// Default largest step of [`Method::rosenbrock`] `[s]`: the default force grid `h_F`.
+    pub const ROSENBROCK_H_MAX: f64 = 1e-3;
+    /// Default Jacobian refresh period of [`Method::rosenbrock`] (accepted steps).
+    pub const ROSENBROCK_JACOBIAN_REUSE: u32 = 100;
+
+    /// The adaptive method with the given tolerances and the defaults for the rest:
+    /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
+    /// anyway), no zero-order hold, and a Jacobian refreshed every 100 accepted steps (and
+    /// after a rejection; the W-method keeps its order with a stale Jacobian).
+    pub const fn rosenbrock(rtol: f64, atol: f64) -> Self {
+        Self::Rosenbrock {
+            rtol,
+            atol,
+            h_max: Self::ROSENBROCK_H_MAX,
+            control_dt: None,
+            jacobian_reuse: Self::ROSENBROCK_JACOBIAN_REUSE,
+        }
+    }
+
+    /// [`Method::rosenbrock`] at [`Method::ROSENBROCK_RTOL`], [`Method::ROSENBROCK_ATOL`].
+    pub const fn rosenbrock_default() -> Self {
+        Self::rosenbrock(Self::ROSENBROCK_RTOL, Self::ROSENBROCK_ATOL)
+    }
+
+    /// Short name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Rk4 { .. } => "rk4",
+            Self::Rosenbrock { .. } => "ros34pw2",
+        }
+    }
+
+    /// Checks the settings for a run to `t_end` (the ranges of
+    /// [`crate::IntegratorConfig::validate`], which checks every field of a configuration
+    /// whatever its method).
+    ///
+    /// # Errors
+    /// [`Error::InvalidSetting`] naming the setting.
+    pub fn validate(&self, t_end: f64) -> Result<(), Error> {
+        let bad = |name, value: f64, expected: String| {
+            Err(Error::InvalidSetting {
+                name,
+                value,
+                expected,
+            })
+        };
+        if !(t_end.is_finite() && t_end > 0.0) {
+            return bad("t_end", t_end, "a finite time > 0 [s]".into());
+        }
+        let within = format!("<= t_end = {t_end:?} [s]");
+        let cdt = match *self {
+            Self::Rk4 { dt, control_dt } => {
+                if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
+                    return bad("dt", dt, format!("0 < dt {within}"));
+                }
+                control_dt
+            }
+            Self::Rosenbrock {
+                rtol,
+                atol,
+                h_max,
+                control_dt,
+                jacobian_reuse,
+            } => {
+                for (name, v) in [("rtol", rtol), ("atol", atol)] {
+                    if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                        return bad(name, v, "a tolerance in (0, 1)".into());
+                    }
+                }
+                if !(h_max.is_finite() && h_max > 0.0) {
+                    return bad("h_max", h_max, "a finite step > 0 [s]".into());
+                }
+                if jacobian_reuse == 0 {
+                    return bad("jacobian_reuse", 0.0, "an integer >= 1".into());
+                }
+                control_dt
+            }
+        };
+        if let Some(c) = cdt
+            && !(c.is_finite() && c > 0.0 && c <= t_end)
+        {
+            return bad("control_dt", c, format!("0 < control_dt {within}"));
+        }
+        Ok(())
+    }
+}
+
+/// What to do when a fixed step lies outside the stability region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum OnUnstable {
+    /// Refuse before the run / stop the run with [`Error::Unstable`]. The default.
+    #[default]
+    Error,
+    /// Run on and record a [`Warning`].
+    Warn,
+    /// Do not check.
+    Ignore,
+}
+
+/// The stability guard of explicit integrators: the fastest closed-loop mode is estimated
+/// from the eigenvalues of a finite-difference Jacobian of `f(t, x)` before the run and
+/// every `interval` seconds during it, and compared with RK4's stability region.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StabilityGuard {
+    /// Policy. By default [`OnUnstable::Error`].
+    pub on_unstable: OnUnstable,
+    /// Period of the checks during the run `[s]`. By default 0.25 s.
+    pub interval: f64,
+}
+
+impl Default for StabilityGuard {
+    fn default() -> Self {
+        Self {
+            on_unstable: OnUnstable::Error,
+            interval: 0.25,
+        }
+    }
+}
+
+/// A recorded, non-fatal finding of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warning {
+    /// Time `[s]`.
+    pub t: f64,
+    /// What happened.
+    pub message: String,
+}
+
+/// Run-time settings besides the method.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Options {
+    /// Final time `[s]`.
+    pub t_end: f64,
+    /// Times the adaptive integrator must land on exactly (e.g. the summary's 1, 3, 10 s).
+    pub stop_times: Vec<f64>,
+    /// Stability guard of the explicit integrator.
+    pub guard: StabilityGuard,
+    /// A flag that stops the run at its next accepted step ([`Error::Interrupted`]).
+    pub cancel: Option<Cancel>,
+}
+
+/// Counters and findings of one run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps (adaptive method).
+    pub rejected: u64,
+    /// Right-hand-side evaluations, including those for Jacobians and guard checks.
+    pub rhs_evaluations: u64,
+    /// Finite-difference Jacobians formed.
+    pub jacobians: u64,
+    /// LU factorisations of the iteration matrix.
+    pub factorisations: u64,
+    /// Largest spectral-radius estimate `|λ|` of `∂f/∂x` seen by the guard `[1/s]`.
+    pub lambda_max: f64,
+    /// Smallest stable RK4 step implied by the guard's estimates `[s]` (∞ if not checked).
+    pub dt_stable: f64,
+    /// Guard checks performed.
+    pub guard_checks: u64,
+    /// Non-fatal findings.
+    pub warnings: Vec<Warning>,
+}
+
+/// Simulates `sys` from `x0` at `t = 0` to `options.t_end`.
+///
+/// # Errors
+/// Invalid settings, numerical faults (with the time and the state), an unstable step
+/// under [`OnUnstable::Error`], or [`Error::Interrupted`] if the observer or the cancel
+/// flag stops the run.
+pub fn simulate<S: System>(
+    sys: &S,
+    x0: &nalgebra::OVector<f64, S::Nx>,
+    method: &Method,
+    options: &Options,
+    observer: &mut dyn Observer<S::Observation>,
+) -> Result<Stats, Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    let mut stats = Stats::default();
+    simulate_counting(sys, x0, method, options, observer, &mut stats).map(|()| stats)
+}
+
+/// As [`simulate`], with the counters written to `stats` as the run goes, so that they
+/// survive a failure (steps and evaluations up to the fault or the interruption).
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_counting<S: System>(
+    sys: &S,
+    x0: &nalgebra::OVector<f64, S::Nx>,
+    method: &Method,
+    options: &Options,
+    observer: &mut dyn Observer<S::Observation>,
+    stats: &mut Stats,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    method.validate(options.t_end)?;
+    *stats = Stats {
+        dt_stable: f64::INFINITY,
+        ..Stats::default()
+    };
+    match *method {
+        Method::Rk4 { dt, control_dt } => drive(
+            sys,
+            x0,
+            FixedRk4::new(dt, options.t_end, options.guard),
+            control_dt,
+            options,
+            observer,
+            stats,
+        ),
+        Method::Rosenbrock {
+            rtol,
+            atol,
+            h_max,
+            control_dt,
+            jacobian_reuse,
+        } => drive(
+            sys,
+            x0,
+            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end),
+            control_dt,
+            options,
+            observer,
+            stats,
+        ),
+    }
+}
+
+/// Hands an observation to the observer; then the cancel flag stops the run as a `Break`
+/// does (the observers have seen the state the run stops at).
+fn observe<O: Observed<D>, D: nalgebra::Dim>(
+    observer: &mut dyn Observer<O>,
+    obs: &O,
+    cancel: Option<&Cancel>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<D>,
+{
+    let flow = observer.observe(obs);
+    if flow.is_break() || cancel.is_some_and(Cancel::is_cancelled) {
+        return Err(Error::Interrupted { t: obs.time() });
+    }
+    Ok(())
+}
+
+/// The driver loop: at each accepted time, the step's end bound (the next stop time, input
+/// breakpoint or control tick), the held control when a control period begins, the
+/// observation, the stepper's checks, the observer, then one step.
+fn drive<S: System, St: Stepper<S>>(
+    sys: &S,
+    x0: &nalgebra::OVector<f64, S::Nx>,
+    mut stepper: St,
+    control_dt: Option<f64>,
+    options: &Options,
+    observer: &mut dyn Observer<S::Observation>,
+    stats: &mut Stats,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    let t_end = options.t_end;
+    let mut stops: Vec<f64> = options
+        .stop_times
+        .iter()
+        .copied()
+        .filter(|&t| t > 0.0 && t < t_end)
+        .collect();
+    stops.push(t_end);
+    stops.sort_by(f64::total_cmp);
+    let mut next_stop = 0usize;
+
+    let mut ws = sys.workspace();
+    let mut obs = sys.observation();
+    let mut t = 0.0;
+    let mut x = x0.clone();
+    let mut reference = sys.reference(0.0);
+    let mut held: Option<S::Held> = None;
+    let mut next_hold = 0.0;
+    loop {
+        // Where this step must end: the next stop time, input breakpoint or control tick.
+        while next_stop < stops.len() && stops[next_stop] <= t * (1.0 + 1e-12) {
+            next_stop += 1;
+        }
+        let mut bound = stops.get(next_stop).copied().unwrap_or(t_end);
+        if let Some(b) = sys.next_breakpoint(t) {
+            bound = bound.min(b);
+        }
+        let input = sys.input_at(t);
+        if let Some(c) = control_dt {
+            if t >= next_hold - 1e-9 * c {
+                sys.observe(&mut ws, t, &reference, &x, &input, None, false, &mut obs)?;
+                stats.rhs_evaluations += 1;
+                held = Some(sys.hold(&obs));
+                next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
+            }
+            bound = bound.min(next_hold);
+        }
+        let hd = held.as_ref();
+        sys.observe(
+            &mut ws,
+            t,
+            &reference,
+            &x,
+            &input,
+            hd,
+            stepper.wants_analytic_jacobian(),
+            &mut obs,
+        )?;
+        stats.rhs_evaluations += 1;
+        stepper.check(sys, &mut ws, &obs, hd, stats)?;
+        observe(observer, &obs, options.cancel.as_ref())?;
+        if t >= t_end * (1.0 - 1e-12) {
+            return Ok(());
+        }
+        let step = stepper.step(sys, &mut ws, &obs, hd, bound, stats)?;
+        t = step.t;
+        x = step.x;
+        reference = step.reference.unwrap_or_else(|| sys.reference(t));
+        sys.recenter(&mut ws, &mut x);
+    }
+}

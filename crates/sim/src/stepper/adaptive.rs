@@ -1,0 +1,213 @@
+//! The adaptive ROS34PW2 stepper with error control, landing on the driver's bounds.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, OMatrix, OVector};
+
+use super::linear::IterationMatrix;
+use super::ros34pw2::Ros34pw2;
+use super::{Step, Stepper, fd_jacobian};
+use crate::system::{Observed, System};
+use crate::{Error, Stats};
+
+/// A finite-difference linearisation `(∂f/∂x, ∂f/∂t)` of the right-hand side.
+type TimeJacobian<Nx> = (OMatrix<f64, Nx, Nx>, OVector<f64, Nx>);
+
+/// ROS34PW2 with a PI step-size control (Gustafsson) on its filtered embedded error
+/// estimate. Each step ends exactly on the driver's bound (the next stop time, input
+/// breakpoint or control tick) if it reaches it, splitting the way there into `n` equal
+/// steps rather than steps and a sliver, so that the piecewise-constant inputs never jump
+/// inside a step. Its `W` is the smooth part of the Jacobian by finite differences
+/// ([`System::rhs_smooth`]), reused for `jacobian_reuse` accepted steps (and refreshed after
+/// a rejection), plus the analytic non-smooth part at every step
+/// ([`System::analytic_jacobian`]); `L` solves the iteration matrix.
+pub struct Adaptive<S: System, L>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+    jacobian_reuse: u32,
+    t_end: f64,
+    /// The next step size to try `[s]`.
+    h: f64,
+    err_prev: f64,
+    since_jac: u32,
+    /// The finite-difference part `(∂f/∂x, ∂f/∂t)`.
+    fd: TimeJacobian<S::Nx>,
+    stepper: Ros34pw2<S::Nx, L>,
+}
+
+impl<S: System, L: IterationMatrix<S::Nx>> Adaptive<S, L>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    /// The stepper for `sys` with relative and absolute tolerances, the largest step
+    /// `h_max` `[s]`, the Jacobian's reuse period (accepted steps, at least 1) and the final
+    /// time `t_end` `[s]` (for the step-size underflow test).
+    pub fn new(sys: &S, rtol: f64, atol: f64, h_max: f64, jacobian_reuse: u32, t_end: f64) -> Self {
+        let n = sys.nx();
+        let jac = OMatrix::<f64, S::Nx, S::Nx>::zeros_generic(n, n);
+        let f_t = OVector::<f64, S::Nx>::zeros_generic(n, nalgebra::U1);
+        Self {
+            rtol,
+            atol,
+            h_max,
+            jacobian_reuse: jacobian_reuse.max(1),
+            t_end,
+            h: h_max.min(1e-5),
+            err_prev: 1.0,
+            since_jac: u32::MAX,
+            fd: (jac.clone(), f_t.clone()),
+            stepper: Ros34pw2::with_solver(jac, f_t),
+        }
+    }
+
+    /// The smooth part of the Jacobian `∂f/∂x` and of the time derivative `∂f/∂t` (input
+    /// held) by forward differences of [`System::rhs_smooth`] at `obs`.
+    fn fd_jacobian_t(
+        sys: &S,
+        ws: &mut S::Workspace,
+        obs: &S::Observation,
+        held: Option<&S::Held>,
+        stats: &mut Stats,
+    ) -> Result<TimeJacobian<S::Nx>, Error> {
+        let jac = fd_jacobian(sys, ws, obs, held, true, stats)?;
+        let (t, x, f0) = (obs.time(), obs.state(), obs.rate());
+        let dt = 1e-7 * t.abs().max(1.0);
+        let f_t = (sys.rhs_smooth(
+            ws,
+            t + dt,
+            &sys.reference(t + dt),
+            x,
+            &obs.input(),
+            held,
+            obs,
+        )? - f0)
+            / dt;
+        stats.rhs_evaluations += 1;
+        Ok((jac, f_t))
+    }
+
+    /// Hands the stepper `W = W_fd + W_analytic`.
+    fn install(&mut self, sys: &S, obs: &S::Observation) {
+        let (jac, f_t) = self.stepper.jacobian_mut();
+        jac.copy_from(&self.fd.0);
+        f_t.copy_from(&self.fd.1);
+        sys.analytic_jacobian(obs, jac, f_t);
+    }
+}
+
+impl<S: System, L: IterationMatrix<S::Nx>> Stepper<S> for Adaptive<S, L>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    fn wants_analytic_jacobian(&self) -> bool {
+        true
+    }
+
+    fn step(
+        &mut self,
+        sys: &S,
+        ws: &mut S::Workspace,
+        obs: &S::Observation,
+        held: Option<&S::Held>,
+        bound: f64,
+        stats: &mut Stats,
+    ) -> Result<Step<S>, Error> {
+        let (t, x, f0, force) = (obs.time(), obs.state(), obs.rate(), obs.input());
+        if self.since_jac >= self.jacobian_reuse {
+            self.fd = Self::fd_jacobian_t(sys, ws, obs, held, stats)?;
+            self.since_jac = 0;
+        }
+        self.install(sys, obs);
+        loop {
+            self.h = self.h.min(self.h_max);
+            let h = self.h;
+            // Land exactly on the bound in n equal steps rather than steps and a sliver.
+            let to_bound = bound - t;
+            let n = (to_bound / h - 1e-9).ceil().max(1.0);
+            let (h_step, t1) = if n == 1.0 {
+                (to_bound, bound)
+            } else {
+                (to_bound / n, t + to_bound / n)
+            };
+            if h_step < 1e-14 * self.t_end.max(1.0) {
+                return Err(Error::StepSizeUnderflow {
+                    t,
+                    h: h_step,
+                    state: x.iter().copied().collect(),
+                });
+            }
+            let before = self.stepper.factorisations();
+            let outcome = self.stepper.step(
+                |tc, xc: &OVector<f64, S::Nx>| {
+                    stats.rhs_evaluations += 1;
+                    sys.rhs(ws, tc, &sys.reference(tc), xc, &force, held)
+                },
+                t,
+                x,
+                f0,
+                h_step,
+            );
+            stats.factorisations += self.stepper.factorisations() - before;
+            let outcome = match outcome {
+                Ok(Some(step)) => Ok((step.x, step.error)),
+                Ok(None) => {
+                    return Err(Error::NonFinite {
+                        what: "Rosenbrock iteration matrix (singular)",
+                        t,
+                        state: x.iter().copied().collect(),
+                    });
+                }
+                Err(e) => Err(e),
+            };
+            let err = match &outcome {
+                Ok((x_new, est)) => {
+                    let sum: f64 = (0..x.len())
+                        .map(|i| {
+                            let sc = self.atol + self.rtol * x[i].abs().max(x_new[i].abs());
+                            (est[i] / sc).powi(2)
+                        })
+                        .sum();
+                    (sum / x.len() as f64).sqrt()
+                }
+                // A trial point outside the model's domain counts as a failed step.
+                Err(_) => f64::INFINITY,
+            };
+            // PI step-size control (Gustafsson), exponents for an order-2 error estimate.
+            let fac = if err == 0.0 {
+                4.0
+            } else if err.is_finite() {
+                (0.9 * err.powf(-0.7 / 3.0) * self.err_prev.powf(0.4 / 3.0)).clamp(0.2, 4.0)
+            } else {
+                0.25
+            };
+            if err <= 1.0 {
+                let (x_new, _) = outcome.expect("finite error implies a step");
+                let truncated = h_step < h;
+                stats.steps += 1;
+                self.since_jac = self.since_jac.saturating_add(1);
+                self.err_prev = err.max(1e-4);
+                self.h = if truncated {
+                    h.max(h_step * fac)
+                } else {
+                    h_step * fac
+                };
+                return Ok(Step {
+                    t: if t1 == bound { bound } else { t1 },
+                    x: x_new,
+                    reference: None,
+                });
+            }
+            stats.rejected += 1;
+            self.h = h_step * fac.min(0.5);
+            if self.since_jac > 0 {
+                // A stale Jacobian may be the cause: refresh it before shrinking further.
+                self.fd = Self::fd_jacobian_t(sys, ws, obs, held, stats)?;
+                self.since_jac = 0;
+                self.install(sys, obs);
+            }
+        }
+    }
+}

@@ -1,0 +1,211 @@
+//! Classic fixed-step RK4 with its stability guard.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, OMatrix};
+
+use super::{Step, Stepper, fd_jacobian};
+use crate::system::{Observed, System};
+use crate::{Error, OnUnstable, StabilityGuard, Stats, Warning};
+
+/// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
+pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
+
+/// RK4 at the fixed steps `t_k = k dt` (no accumulated rounding; the last step may be
+/// shorter), every stage evaluated with the input at its own time (the step does not stop at
+/// the input's breakpoints). Its [`StabilityGuard`] estimates the fastest mode from a
+/// finite-difference Jacobian every `interval` seconds and refuses or flags a step outside
+/// RK4's stability region.
+#[derive(Debug, Clone)]
+pub struct FixedRk4 {
+    dt: f64,
+    t_end: f64,
+    /// Steps taken.
+    k: u64,
+    guard: StabilityGuard,
+    next_guard: f64,
+}
+
+impl FixedRk4 {
+    /// Steps of `dt` `[s]` to `t_end` `[s]` under the guard `guard`.
+    pub fn new(dt: f64, t_end: f64, guard: StabilityGuard) -> Self {
+        Self {
+            dt,
+            t_end,
+            k: 0,
+            guard,
+            next_guard: 0.0,
+        }
+    }
+}
+
+/// `|R(z)|` of classic RK4, `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24`.
+fn rk4_amplification(z: nalgebra::Complex<f64>) -> f64 {
+    let one = nalgebra::Complex::new(1.0, 0.0);
+    (one + z * (one + z * (one / 2.0 + z * (one / 6.0 + z / 24.0)))).norm()
+}
+
+/// Largest `h` such that `|R(hλ)| ≤ 1` for every eigenvalue `λ` that the integrator must
+/// damp (`Re λ < 0`, `|λ|` above a millionth of the spectral radius). Returns
+/// `(spectral radius, h_max)`.
+fn rk4_stable_step(jac: &nalgebra::DMatrix<f64>) -> (f64, f64) {
+    let eig = jac.complex_eigenvalues();
+    let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
+    let mut h_max = f64::INFINITY;
+    for l in eig.iter().filter(|l| l.re < 0.0 && l.norm() > 1e-6 * rho) {
+        // |R(hλ)| ≤ 1 holds on [0, h*] and fails just after: bisection for h*.
+        let (mut lo, mut hi) = (0.0, 3.0 / l.norm());
+        if rk4_amplification(l * hi) <= 1.0 {
+            continue;
+        }
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if rk4_amplification(l * mid) <= 1.0 {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        h_max = h_max.min(lo);
+    }
+    (rho, h_max)
+}
+
+/// The stability guard at an observed state; an error if the policy says so.
+fn guard_check<S: System>(
+    sys: &S,
+    ws: &mut S::Workspace,
+    obs: &S::Observation,
+    dt: f64,
+    held: Option<&S::Held>,
+    guard: &StabilityGuard,
+    stats: &mut Stats,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    if guard.on_unstable == OnUnstable::Ignore {
+        return Ok(());
+    }
+    let jac: OMatrix<f64, _, _> = fd_jacobian(sys, ws, obs, held, false, stats)?;
+    let n = jac.nrows();
+    let (rho, h_max) = rk4_stable_step(&nalgebra::DMatrix::from_fn(n, n, |r, c| jac[(r, c)]));
+    stats.guard_checks += 1;
+    stats.lambda_max = stats.lambda_max.max(rho);
+    stats.dt_stable = stats.dt_stable.min(h_max);
+    if dt > h_max {
+        let err = Error::Unstable {
+            method: "rk4",
+            dt,
+            lambda: rho,
+            dt_max: h_max,
+            t: obs.time(),
+        };
+        match guard.on_unstable {
+            OnUnstable::Error => return Err(err),
+            OnUnstable::Warn => {
+                if stats
+                    .warnings
+                    .iter()
+                    .all(|w| !w.message.starts_with("step dt"))
+                {
+                    stats.warnings.push(Warning {
+                        t: obs.time(),
+                        message: err.to_string(),
+                    });
+                }
+            }
+            OnUnstable::Ignore => {}
+        }
+    }
+    Ok(())
+}
+
+impl<S: System> Stepper<S> for FixedRk4
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    fn wants_analytic_jacobian(&self) -> bool {
+        false
+    }
+
+    fn check(
+        &mut self,
+        sys: &S,
+        ws: &mut S::Workspace,
+        obs: &S::Observation,
+        held: Option<&S::Held>,
+        stats: &mut Stats,
+    ) -> Result<(), Error> {
+        let t = obs.time();
+        // Before each step (not at the final state, after which none follows).
+        if t < self.t_end * (1.0 - 1e-12) && t >= self.next_guard {
+            guard_check(sys, ws, obs, self.dt, held, &self.guard, stats)?;
+            self.next_guard += self.guard.interval;
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn step(
+        &mut self,
+        sys: &S,
+        ws: &mut S::Workspace,
+        obs: &S::Observation,
+        held: Option<&S::Held>,
+        _bound: f64,
+        stats: &mut Stats,
+    ) -> Result<Step<S>, Error> {
+        let (k, dt) = (self.k, self.dt);
+        let t = k as f64 * dt;
+        let t1 = ((k + 1) as f64 * dt).min(self.t_end);
+        let h = t1 - t;
+        let x = obs.state();
+        // A steady input over the step is used at every stage; else each stage's own.
+        let steady = sys.input_on(t, t1);
+        let f_at = |s: f64| steady.unwrap_or_else(|| sys.input_at(s));
+        let k1 = obs.rate();
+        let (t_mid, f_mid) = (t + 0.5 * h, f_at(t + 0.5 * h));
+        let mid = sys.reference(t_mid);
+        let k2 = sys.rhs(ws, t_mid, &mid, &(x + k1 * (0.5 * h)), &f_mid, held)?;
+        let k3 = sys.rhs(ws, t_mid, &mid, &(x + &k2 * (0.5 * h)), &f_mid, held)?;
+        // The trajectory at a step's end is the next step's start: sampled once.
+        let reference = sys.reference(t1);
+        // The last stage sits on t1: with a steady input it uses the step's value.
+        let k4 = sys.rhs(
+            ws,
+            t1,
+            &reference,
+            &(x + &k3 * h),
+            &steady.unwrap_or_else(|| sys.input_at(t1)),
+            held,
+        )?;
+        let x_new = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        stats.rhs_evaluations += 3;
+        stats.steps += 1;
+        self.k += 1;
+        Ok(Step {
+            t: t1,
+            x: x_new,
+            reference: Some(reference),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rk4_real_stability_limit() {
+        let z = |x: f64| nalgebra::Complex::new(x, 0.0);
+        assert!(rk4_amplification(z(-RK4_REAL_STABILITY_LIMIT + 1e-9)) <= 1.0);
+        assert!(rk4_amplification(z(-RK4_REAL_STABILITY_LIMIT - 1e-6)) > 1.0);
+        // A diagonal Jacobian with λ = −1e5: h_max = 2.785e-5.
+        let mut jac = nalgebra::DMatrix::zeros(3, 3);
+        jac[(0, 0)] = -1e5;
+        jac[(1, 1)] = -1.0;
+        let (rho, h) = rk4_stable_step(&jac);
+        assert_eq!(rho, 1e5);
+        assert!((h * 1e5 - RK4_REAL_STABILITY_LIMIT).abs() < 1e-9, "{h}");
+    }
+}

@@ -1,0 +1,292 @@
+//! ROS34PW2 (Rang & Angermann 2005), the L-stable, stiffly accurate four-stage
+//! Rosenbrock–W method of order 3 with an embedded order-2 error estimate, for
+//! `ẋ = f(t, x)`, `x ∈ R^D` ([`Ros34pw2`]); a W-method: its order holds for any Jacobian
+//! approximation `W`.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
+
+use super::linear::{DenseLu, IterationMatrix};
+
+/// ROS34PW2 (Rang & Angermann 2005): four stages, order 3, embedded order 2, L-stable,
+/// stiffly accurate, a W-method (order kept with an approximate Jacobian). In the form
+/// `(I − γhW) k_i = h f(t + c_i h, x + Σ a_ij k_j) + hW Σ g_ij k_j + γ_i h² f_t`,
+/// `x₁ = x + Σ b_i k_i`, error estimate `Σ (b_i − b̂_i) k_i`.
+pub(crate) const W_GAMMA: f64 = 4.358_665_215_084_590_0e-1;
+const W_A: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [8.717_330_430_169_180_1e-1, 0.0, 0.0],
+    [8.445_706_001_536_942_3e-1, -1.129_906_423_648_418_5e-1, 0.0],
+    [0.0, 0.0, 1.0],
+];
+const W_G: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [-8.717_330_430_169_180_1e-1, 0.0, 0.0],
+    [-9.033_805_701_304_408_2e-1, 5.418_067_238_809_532_6e-2, 0.0],
+    [
+        2.421_238_070_609_534_6e-1,
+        -1.223_250_583_904_514_7,
+        5.452_602_553_351_021_4e-1,
+    ],
+];
+const W_B: [f64; 4] = [
+    2.421_238_070_609_534_6e-1,
+    -1.223_250_583_904_514_7,
+    1.545_260_255_335_102_0,
+    4.358_665_215_084_590_0e-1,
+];
+const W_BHAT: [f64; 4] = [
+    3.781_090_314_581_936_9e-1,
+    -9.604_229_221_242_317_8e-2,
+    0.5,
+    2.179_332_607_542_295_0e-1,
+];
+
+/// The coefficients of the matrix-vector-free form of ROS34PW2 (Hairer & Wanner, *Solving
+/// ODEs II*, IV.7): with `u_i = Σ_{j≤i} Γ_ij k_j`, `Γ = γI + (g_ij)`, a stage reads
+/// `(I/(γh) − W) u_i = f(t + c_i h, x + Σ_j α̃_ij u_j) + Σ_j (μ_ij/h) u_j + γ_i h f_t`,
+/// so that no product with `W` is formed; `x₁ = x + Σ m_i u_i` and the embedded error is
+/// `Σ ê_i u_i`.
+struct Transformed {
+    /// `α̃ = A Γ⁻¹` (strictly lower).
+    alpha: [[f64; 4]; 4],
+    /// `μ = −(Γ⁻¹ − I/γ)` (strictly lower).
+    mu: [[f64; 4]; 4],
+    /// `c_i = Σ_j a_ij`.
+    c: [f64; 4],
+    /// `γ_i = γ + Σ_j g_ij`.
+    gamma: [f64; 4],
+    /// `m = bᵀ Γ⁻¹`.
+    m: [f64; 4],
+    /// `ê = (b − b̂)ᵀ Γ⁻¹`.
+    e: [f64; 4],
+}
+
+const fn transformed() -> Transformed {
+    // Γ⁻¹ of the lower-triangular Γ by forward substitution, column by column.
+    let mut gamma_full = [[0.0; 4]; 4];
+    let mut i = 0;
+    while i < 4 {
+        let mut j = 0;
+        while j < i {
+            gamma_full[i][j] = W_G[i][j];
+            j += 1;
+        }
+        gamma_full[i][i] = W_GAMMA;
+        i += 1;
+    }
+    let mut inv = [[0.0; 4]; 4];
+    let mut col = 0;
+    while col < 4 {
+        let mut r = col;
+        while r < 4 {
+            let mut acc = if r == col { 1.0 } else { 0.0 };
+            let mut k = col;
+            while k < r {
+                acc -= gamma_full[r][k] * inv[k][col];
+                k += 1;
+            }
+            inv[r][col] = acc / gamma_full[r][r];
+            r += 1;
+        }
+        col += 1;
+    }
+    let mut t = Transformed {
+        alpha: [[0.0; 4]; 4],
+        mu: [[0.0; 4]; 4],
+        c: [0.0; 4],
+        gamma: [0.0; 4],
+        m: [0.0; 4],
+        e: [0.0; 4],
+    };
+    let mut i = 0;
+    while i < 4 {
+        let mut j = 0;
+        while j < 4 {
+            let mut acc = 0.0;
+            let mut k = 0;
+            while k < 3 {
+                acc += W_A[i][k] * inv[k][j];
+                k += 1;
+            }
+            t.alpha[i][j] = acc;
+            if j < i {
+                t.mu[i][j] = -inv[i][j];
+            }
+            t.m[j] += W_B[i] * inv[i][j];
+            t.e[j] += (W_B[i] - W_BHAT[i]) * inv[i][j];
+            j += 1;
+        }
+        let mut k = 0;
+        t.gamma[i] = W_GAMMA;
+        while k < 3 {
+            t.c[i] += W_A[i][k];
+            t.gamma[i] += W_G[i][k];
+            k += 1;
+        }
+        i += 1;
+    }
+    t
+}
+
+const ROS: Transformed = transformed();
+
+/// The result of one [`Ros34pw2::step`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RosStep<D: Dim>
+where
+    DefaultAllocator: Allocator<D>,
+{
+    /// The third-order solution `x₁ = x + Σ b_i k_i`.
+    pub x: OVector<f64, D>,
+    /// The filtered embedded error estimate `(I − γhW)⁻¹ Σ (b_i − b̂_i) k_i`: `O(h³)` on
+    /// the non-stiff components, damped by `1/(γh|λ|)` on the stiff ones.
+    pub error: OVector<f64, D>,
+}
+
+/// How many iteration matrices `σI − W` a [`Ros34pw2`] keeps factorised.
+const LU_CACHE: usize = 4;
+
+/// The ROS34PW2 Rosenbrock–W stepper for `ẋ = f(t, x)`, `x ∈ R^D`, with its Jacobian
+/// approximation `W ≈ ∂f/∂x`, `f_t ≈ ∂f/∂t`, and a small cache of factorised iteration
+/// matrices (of type `S`: dense by default, [`KinematicLu`] for the closed loop).
+///
+/// The cache is keyed by the step: a step `h` within a relative `1e-9` of a cached `h_c`
+/// reuses `(I − γ h_c W)`, i.e. takes the W-method step with the matrix `(h_c/h) W` —
+/// legitimate, since ROS34PW2 keeps its order for any `W` — so equal sub-steps of a force
+/// cell that differ only by rounding never refactorise.
+#[derive(Debug, Clone)]
+pub struct Ros34pw2<D: Dim, S = DenseLu<D>>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D>,
+{
+    jac: OMatrix<f64, D, D>,
+    f_t: OVector<f64, D>,
+    lus: Vec<(f64, S)>,
+    factorisations: u64,
+}
+
+impl<D: Dim> Ros34pw2<D>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D>,
+{
+    /// A stepper with Jacobian approximation `jac` (D×D) and time derivative `f_t`, and
+    /// dense factorisations.
+    pub fn new(jac: OMatrix<f64, D, D>, f_t: OVector<f64, D>) -> Self {
+        Self::with_solver(jac, f_t)
+    }
+}
+
+impl<D: Dim, S: IterationMatrix<D>> Ros34pw2<D, S>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D>,
+{
+    /// A stepper with Jacobian approximation `jac`, time derivative `f_t` and the
+    /// iteration-matrix type `S`.
+    pub fn with_solver(jac: OMatrix<f64, D, D>, f_t: OVector<f64, D>) -> Self {
+        Self {
+            jac,
+            f_t,
+            lus: Vec::with_capacity(LU_CACHE),
+            factorisations: 0,
+        }
+    }
+
+    /// Replaces the Jacobian approximation (and drops the factorisations).
+    pub fn set_jacobian(&mut self, jac: OMatrix<f64, D, D>, f_t: OVector<f64, D>) {
+        self.jac = jac;
+        self.f_t = f_t;
+        self.lus.clear();
+    }
+
+    /// The Jacobian approximation and `∂f/∂t`, to edit in place (drops the factorisations).
+    pub fn jacobian_mut(&mut self) -> (&mut OMatrix<f64, D, D>, &mut OVector<f64, D>) {
+        self.lus.clear();
+        (&mut self.jac, &mut self.f_t)
+    }
+
+    /// LU factorisations of `I − γhW` so far.
+    pub fn factorisations(&self) -> u64 {
+        self.factorisations
+    }
+
+    /// The index of a factorisation usable for step `h`, factorising if needed.
+    fn factorised(&mut self, h: f64) -> usize {
+        if let Some(i) = self
+            .lus
+            .iter()
+            .position(|(hc, _)| (hc - h).abs() <= 1e-9 * h)
+        {
+            return i;
+        }
+        if self.lus.len() == LU_CACHE {
+            self.lus.remove(0);
+        }
+        self.lus
+            .push((h, S::factor(&self.jac, 1.0 / (W_GAMMA * h))));
+        self.factorisations += 1;
+        self.lus.len() - 1
+    }
+
+    /// One step of size `h` `[s]` from `(t, x)` given `f0 = f(t, x)`:
+    /// `(I − γ h W) k_i = h f(t + c_i h, x + Σ a_ij k_j) + h W Σ g_ij k_j + γ_i h² f_t`,
+    /// computed in the equivalent matrix-vector-free form of Hairer & Wanner (`u_i = Σ_j Γ_ij
+    /// k_j`), without products by `W`.
+    ///
+    /// Returns `Ok(None)` if the iteration matrix is singular.
+    ///
+    /// # Errors
+    /// Whatever `f` returns at a stage.
+    pub fn step<E>(
+        &mut self,
+        mut f: impl FnMut(f64, &OVector<f64, D>) -> Result<OVector<f64, D>, E>,
+        t: f64,
+        x: &OVector<f64, D>,
+        f0: &OVector<f64, D>,
+        h: f64,
+    ) -> Result<Option<RosStep<D>>, E> {
+        let idx = self.factorised(h);
+        // The cached matrix belongs to h_c ≈ h: with W' = (h_c/h) W, σ'I − W' = (h_c/h)(σ_c I
+        // − W), so the stages of the W-method with W' are the cached solves scaled by h/h_c.
+        let (hc, lu) = &self.lus[idx];
+        let (hc, ratio, inv_h) = (*hc, h / *hc, 1.0 / h);
+        let zero = x.map(|_| 0.0);
+        let mut u = [zero.clone(), zero.clone(), zero.clone(), zero.clone()];
+        for i in 0..4 {
+            let mut xi = x.clone();
+            let mut rhs = &self.f_t * (ROS.gamma[i] * h);
+            for j in 0..i {
+                if ROS.alpha[i][j] != 0.0 {
+                    xi += &u[j] * ROS.alpha[i][j];
+                }
+                rhs += &u[j] * (ROS.mu[i][j] * inv_h);
+            }
+            if i == 0 {
+                rhs += f0;
+            } else {
+                rhs += f(t + ROS.c[i] * h, &xi)?;
+            }
+            match lu.solve(&rhs) {
+                Some(ui) => u[i] = ui * ratio,
+                None => return Ok(None),
+            }
+        }
+        let mut x_new = x.clone();
+        let mut error = zero;
+        for i in 0..4 {
+            x_new += &u[i] * ROS.m[i];
+            error += &u[i] * ROS.e[i];
+        }
+        // Filter the estimate through (I − γhW)⁻¹ = σ(σI − W)⁻¹ (Shampine's device, as in
+        // RADAU5): the embedded solution is not L-stable, and its raw difference would chase
+        // the fast transient (τ ≈ 4 µs) that every force jump excites and the L-stable x₁
+        // damps. Non-stiff components (|hλ| ≪ 1) keep their estimate.
+        let Some(error) = lu.solve(&error) else {
+            return Ok(None);
+        };
+        Ok(Some(RosStep {
+            x: x_new,
+            error: error / (W_GAMMA * hc),
+        }))
+    }
+}
