@@ -46,7 +46,7 @@ fn paper_scenario_short_horizon_writes_every_output() {
         assert!(s.get(key).is_some(), "summary.json lacks {key}");
     }
     assert_eq!(s["scenario"]["integrator"]["t_end"], 0.2);
-    // ‖e‖ starts near 2.7e-4 (SPEC) and the controller reduces it.
+    // ‖e‖ starts near 2.7e-4 (docs/interpretation.md) and the controller reduces it.
     let e0: f64 = csv
         .lines()
         .nth(1)
@@ -329,7 +329,7 @@ fn paper_scenario_to_25_s_holds_the_first_claim_and_not_the_second() {
         .fold(f64::NEG_INFINITY, f64::max);
     let thrust_max = s["thrust_max"].as_f64().unwrap();
     assert!(thrust_csv > 1.0 && thrust_max >= thrust_csv, "{thrust_max}");
-    // ‖e(0)‖ ≈ 2.7e-4 (SPEC: the run starts next to the trajectory).
+    // ‖e(0)‖ ≈ 2.7e-4 (docs/interpretation.md: the run starts next to the trajectory).
     assert!((rows[0][e] - 2.7446e-4).abs() < 1e-8, "{}", rows[0][e]);
     // Regression snapshot (this implementation's values, docs/results.md; no independent
     // reference exists for them): ‖e‖ at 1, 3, 10, 25 s and the largest thrust.

@@ -43,6 +43,9 @@ where
 
     /// # Errors
     /// [`Error::SingularJacobian`] if `Ĵ` cannot be inverted.
+    // Kept out of line: a baseline's solve inlined into the loop's pass slows the TSM
+    // law's path that shares it (`AnyController`).
+    #[inline(never)]
     fn control(
         &self,
         _start: &(),

@@ -111,6 +111,29 @@ impl ControllerConfig {
     }
 }
 
+#[cfg(feature = "serde")]
+impl ControllerConfig {
+    /// Reads the gains of the controller named `kind` (one of [`ControllerConfig::KINDS`])
+    /// from a section without its `kind` key, so that an unknown or mistyped key is
+    /// reported against the keys of that kind (serde's internally tagged form would lose
+    /// the key's path). `Ok(None)`: no controller has that name.
+    ///
+    /// # Errors
+    /// The deserializer's error for a key the kind does not have or a mistyped value.
+    pub fn deserialize_kind<'de, D: serde::Deserializer<'de>>(
+        kind: &str,
+        section: D,
+    ) -> Result<Option<Self>, D::Error> {
+        use serde::Deserialize;
+        Ok(Some(match kind {
+            "tsm" => Self::Tsm(Gains::deserialize(section)?),
+            "transpose-pd" => Self::TransposePd(PdGains::deserialize(section)?),
+            "computed-torque" => Self::ComputedTorque(PdGains::deserialize(section)?),
+            _ => return Ok(None),
+        }))
+    }
+}
+
 /// One of the controllers of this crate, chosen at run time ([`ControllerConfig::build`]).
 /// Adding a law is a file with its type and `Controller` impl, a variant here and one in
 /// [`ControllerConfig`].

@@ -63,8 +63,9 @@ impl Default for ForceConfig {
     }
 }
 
-/// A field of a [`ForceConfig`] out of range: its key, its value as written, and what an
-/// admissible value looks like.
+/// A field of a configuration (a [`ForceConfig`], and the sections of the crates built on
+/// this one) out of range: its key, its value as written, and what an admissible value
+/// looks like.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("`{key}` = {value} is invalid: expected {expected}")]
 pub struct InvalidConfig {
@@ -74,6 +75,17 @@ pub struct InvalidConfig {
     pub value: String,
     /// What is admissible.
     pub expected: String,
+}
+
+impl InvalidConfig {
+    /// The error for `key`.
+    pub fn new(key: &str, value: impl Into<String>, expected: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            value: value.into(),
+            expected: expected.into(),
+        }
+    }
 }
 
 impl ForceConfig {

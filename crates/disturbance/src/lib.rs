@@ -28,7 +28,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 mod config;
 
-pub use config::{ForceConfig, ForceKind};
+pub use config::{ForceConfig, ForceKind, InvalidConfig};
 
 /// A world-frame force `[N]`: `(x, y, z)`; a planar process leaves `z = 0`.
 pub type Force = [f64; 3];
@@ -281,7 +281,9 @@ impl ForceSignal {
         match self {
             Self::Constant(f) => *f,
             Self::Grid { h, values } => {
-                let k = (t / h + BOUNDARY_TOL).floor().max(0.0) as usize;
+                // `as` truncates, which is `floor` on the non-negative values `max` leaves
+                // (and maps NaN to 0): no call to libm's `floor` at every step.
+                let k = (t / h + BOUNDARY_TOL).max(0.0) as usize;
                 values[k.min(values.len() - 1)]
             }
             Self::Samples { times, values } => {
@@ -305,7 +307,10 @@ impl ForceSignal {
         match self {
             Self::Constant(_) => None,
             Self::Grid { h, values } => {
-                let k = (t / h + BOUNDARY_TOL).floor().max(-1.0) + 1.0;
+                // floor(x) for x ≥ −1 without libm: truncation is floor for x ≥ 0, and every
+                // x in [−1, 0) has floor −1.
+                let x = t / h + BOUNDARY_TOL;
+                let k = if x >= 0.0 { (x as u64) as f64 } else { -1.0 } + 1.0;
                 (k < values.len() as f64).then(|| k * h)
             }
             Self::Samples { times, .. } => {

@@ -88,7 +88,7 @@ fn check_mode(increment: Increment) {
 #[test]
 fn paper_mode_variance_is_h_t_squared_over_two_and_scales_with_h() {
     check_mode(Increment::Paper);
-    // The literal `paper` reading makes the spread depend on h_F (SPEC): ten times the step,
+    // The literal `paper` reading makes the spread depend on h_F (docs/interpretation.md): ten times the step,
     // ten times the variance at the same time.
     let ratio = variance(Increment::Paper, 0.01, 1.0) / variance(Increment::Paper, 0.001, 1.0);
     assert!((ratio - 9.909).abs() < 1e-3, "{ratio}");

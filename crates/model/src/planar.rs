@@ -37,7 +37,7 @@ pub struct Dynamics {
 }
 
 /// The control matrix (25) `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0], [0, I3]]`
-/// (SPEC reading) at one attitude `θ = q₂`, as an operator.
+/// (docs/interpretation.md) at one attitude `θ = q₂`, as an operator.
 ///
 /// Only the attitude and the thruster arm enter, and `B_spacecraft` is a sign pattern, so
 /// `B v` and `Bᵀ y` cost a rotation and a few additions (instead of the 66 multiplications
@@ -280,6 +280,24 @@ impl Model {
     /// lower one is mirrored. The attitude's `sin_cos` is shared with `B(q)`.
     #[allow(non_snake_case)] // M, J, B are the paper's names.
     pub fn evaluate(&self, q: &Vec6, qd: &Vec6) -> Dynamics {
+        let mut dy = Dynamics {
+            M: Mat6::zeros(),
+            c_qd: Vec6::zeros(),
+            p: Vec6::zeros(),
+            J: Mat6::zeros(),
+            jdot_qd: Vec6::zeros(),
+            B: ControlMatrix {
+                sin_cos: (0.0, 1.0),
+                thruster_arm: self.params.thruster_arm,
+            },
+        };
+        self.evaluate_into(q, qd, &mut dy);
+        dy
+    }
+
+    /// [`Model::evaluate`] written into `out` (a workspace's buffers: no copy of the result).
+    #[allow(non_snake_case)] // M, J, B are the paper's names.
+    pub fn evaluate_into(&self, q: &Vec6, qd: &Vec6, out: &mut Dynamics) {
         let p = &self.params;
         let g = self.geometry(q);
         let w = Self::angular_rates(qd);
@@ -346,7 +364,7 @@ impl Model {
             q[1],
             q[2],
         );
-        Dynamics {
+        *out = Dynamics {
             M,
             c_qd,
             p: pos,
@@ -356,7 +374,7 @@ impl Model {
                 sin_cos: g.sin_cos,
                 thruster_arm: p.thruster_arm,
             },
-        }
+        };
     }
 
     /// The thruster block `B_spacecraft` (3×8) of eq. (25) in the body frame: rows are the
@@ -372,7 +390,7 @@ impl Model {
     }
 
     /// Control matrix (25), read as
-    /// `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0_{3×3}], [0_{3×8}, I3]]` (SPEC).
+    /// `B(q) = blockdiag(Rot(θ), I3) · [[B_spacecraft, 0_{3×3}], [0_{3×8}, I3]]` (docs/interpretation.md).
     pub fn control_matrix(&self, q: &Vec6) -> Mat6x11 {
         ControlMatrix {
             sin_cos: math::sin_cos(q[2]),
@@ -505,7 +523,7 @@ pub const THRUSTER_PAIRS: [(usize, usize); 4] = [(0, 3), (1, 6), (2, 5), (4, 7)]
 mod tests {
     use super::*;
 
-    /// The written-out `B(q)` equals the product form of eq. (25) (SPEC reading).
+    /// The written-out `B(q)` equals the product form of eq. (25) as docs/interpretation.md reads it.
     #[test]
     fn control_matrix_equals_the_block_product_of_eq_25() {
         let model = Model::new(Params::default()).unwrap();
@@ -530,6 +548,7 @@ mod tests {
 
 /// `‖Aᵀ‖₂` of the 2×6 end-effector Jacobian `A`, rows 0–1 of `j`: `√λ_max(A Aᵀ)`, in
 /// closed form (the Gram entries summed in column order, as the matrix product would).
+#[inline]
 fn spectral_norm_2x6(j: &Mat6) -> f64 {
     let (mut g00, mut g01, mut g11) = (0.0, 0.0, 0.0);
     for c in 0..6 {
@@ -612,10 +631,10 @@ impl crate::Plant for Model {
         reference: &crate::TaskReference<C6>,
         ws: &mut PlanarWorkspace,
     ) {
-        let dy = Model::evaluate(self, q, v);
+        self.evaluate_into(q, v, &mut ws.dynamics);
+        let dy = &ws.dynamics;
         ws.e = dy.p - reference.p;
         ws.e_dot = dy.J * v - reference.p_dot;
-        ws.dynamics = dy;
     }
 
     #[inline]
@@ -636,6 +655,8 @@ impl crate::Plant for Model {
             e_dot: &ws.e_dot,
             jacobian: &ws.dynamics.J,
             bias: &ws.dynamics.jdot_qd,
+            reference_acceleration: None,
+            time_rates: None,
         }
     }
 

@@ -79,7 +79,17 @@ where
     pub jacobian: &'w OMatrix<f64, Nv, Nv>,
     /// The velocity-product bias `J̇ v`: `ë = J v̇ + J̇ v − p̈_d`.
     pub bias: &'w OVector<f64, Nv>,
+    /// The reference acceleration `a_d` of `ë = J v̇ + J̇ v − a_d` where it is not the
+    /// trajectory's own `p̈_d` (orientation coordinates: `spacemanip_model::robot`); `None`:
+    /// `a_d = p̈_d`.
+    pub reference_acceleration: Option<&'w OVector<f64, Nv>>,
+    /// `(∂e/∂t, ∂ė/∂t)` at fixed `(q, v)` where they are not `(−ṗ_d, −p̈_d)`; `None`: they
+    /// are.
+    pub time_rates: Option<TimeRates<'w, Nv>>,
 }
+
+/// `(∂e/∂t, ∂ė/∂t)` of a task at fixed `(q, v)` ([`TaskKinematics::time_rates`]).
+pub type TimeRates<'w, Nv> = (&'w OVector<f64, Nv>, &'w OVector<f64, Nv>);
 
 /// `B̂ B̂ᵀ` singular or too ill-conditioned for a structured allocation: the ratio of its
 /// smallest to largest pivot.
@@ -228,6 +238,20 @@ where
 
     /// The task kinematics: `p`, `e`, `ė`, `J`, `J̇ v`.
     fn task<'w>(&self, ws: &'w Self::Workspace) -> TaskKinematics<'w, Self::Nv>;
+
+    /// The controller's model of `M(q)` (for model-based laws), where it differs from the
+    /// plant's own (e.g. scaled link inertias). By default [`Plant::mass_matrix`].
+    fn model_mass_matrix<'w>(
+        &self,
+        ws: &'w Self::Workspace,
+    ) -> &'w OMatrix<f64, Self::Nv, Self::Nv> {
+        self.mass_matrix(ws)
+    }
+
+    /// The controller's model of `C(q, v) v`. By default [`Plant::nle`].
+    fn model_nle<'w>(&self, ws: &'w Self::Workspace) -> &'w OVector<f64, Self::Nv> {
+        self.nle(ws)
+    }
 
     /// `M⁻¹ rhs`, or `None` if `M` is not positive definite.
     fn solve_mass(

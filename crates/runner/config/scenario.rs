@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{DimName, U6, U11};
 use serde::{Deserialize, Serialize};
-use spacemanip_control::{AnyController, ControllerConfig, Gains, PdGains};
+use spacemanip_control::{AnyController, ControllerConfig, Gains};
 use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal};
 use spacemanip_model::{Model, Params, Vec6};
 use spacemanip_sim::{
@@ -421,28 +421,32 @@ fn controller_section(
             ));
         }
     };
-    fn read<T: serde::de::DeserializeOwned>(
-        table: toml::Table,
-    ) -> Result<T, serde_path_to_error::Error<toml::de::Error>> {
-        serde_path_to_error::deserialize(toml::Value::Table(table))
-    }
-    let located_schema = |e: serde_path_to_error::Error<toml::de::Error>| {
-        let key = schema_key("controller", &e);
-        located(overrides, &key, |from_file| {
-            InputError::schema(path, if from_file { text } else { "" }, "controller", e)
-        })
-    };
-    match kind.as_str() {
-        "tsm" => read::<Gains>(table)
-            .map(ControllerConfig::Tsm)
-            .map_err(located_schema),
-        "transpose-pd" => read::<PdGains>(table)
-            .map(ControllerConfig::TransposePd)
-            .map_err(located_schema),
-        "computed-torque" => read::<PdGains>(table)
-            .map(ControllerConfig::ComputedTorque)
-            .map_err(located_schema),
-        other => {
+    let kind_from_set = overrides
+        .iter()
+        .any(|o| o.split('=').next().map(str::trim) == Some("controller.kind"));
+    let mut track = serde_path_to_error::Track::new();
+    let read = ControllerConfig::deserialize_kind(
+        &kind,
+        serde_path_to_error::Deserializer::new(toml::Value::Table(table), &mut track),
+    );
+    match read {
+        Ok(Some(config)) => Ok(config),
+        Err(e) => {
+            let e = serde_path_to_error::Error::new(track.path(), e);
+            let key = schema_key("controller", &e);
+            let mut error = located(overrides, &key, |from_file| {
+                InputError::schema(path, if from_file { text } else { "" }, "controller", e)
+            });
+            if kind_from_set && let InputError::Schema { message, .. } = &mut error {
+                message.push_str(&format!(
+                    "; to switch the controller with --set, replace the whole section: \
+                     --set 'controller={{kind=\"{kind}\"}}'"
+                ));
+            }
+            Err(error)
+        }
+        Ok(None) => {
+            let other = kind.as_str();
             let known = ControllerConfig::KINDS.map(String::from);
             let mut message = format!(
                 "unknown variant `{other}`, expected one of {}",

@@ -21,25 +21,13 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::{DimName, U6, U11};
-use rand::SeedableRng;
-use spacemanip_control::Uncertainty;
-use spacemanip_disturbance::{ForceProcess, Increment};
+use nalgebra::U6;
 use spacemanip_sim::*;
 
 type PaperLoop = ClosedLoop<spacemanip_model::Model, spacemanip_control::Tsm, PaperTrajectory>;
 
 fn scenario(t_end: f64, force_seed: u64) -> (PaperLoop, LoopState<U6>) {
-    let uncertainty = Uncertainty::draw(
-        0.1,
-        U6::name(),
-        U11::name(),
-        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
-    );
-    let force = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
-        .unwrap()
-        .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(force_seed));
-    ClosedLoop::paper(uncertainty, force)
+    ClosedLoop::paper_seeded(1, force_seed, t_end)
 }
 
 fn run(cl: &PaperLoop, x0: &LoopState<U6>, method: &Method, t_end: f64) -> Summary {

@@ -11,10 +11,6 @@
 
 use std::hint::black_box;
 
-use nalgebra::{DimName, U6, U11};
-use rand::SeedableRng;
-use spacemanip_control::Uncertainty;
-use spacemanip_disturbance::{ForceProcess, Increment};
 use spacemanip_model::{Model, Params, Vec6, Vec11};
 use spacemanip_sim::*;
 
@@ -44,17 +40,8 @@ fn per_call(seconds: f64, mut f: impl FnMut()) -> f64 {
 
 fn main() {
     let t_end = 25.0;
-    let uncertainty = Uncertainty::draw(
-        0.1,
-        U6::name(),
-        U11::name(),
-        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
-    );
-    let force = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
-        .unwrap()
-        .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
     let model = Model::new(Params::default()).unwrap();
-    let (cl, x0) = ClosedLoop::paper(uncertainty, force);
+    let (cl, x0) = ClosedLoop::paper_seeded(1, 2, t_end);
 
     let q = Vec6::from([0.1, -0.2, 0.3, -0.458, 2.19, -0.161]);
     let qd = Vec6::from([0.01, 0.02, -0.03, 0.1, -0.2, 0.3]);

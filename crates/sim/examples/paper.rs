@@ -3,10 +3,6 @@
 //!
 //! `cargo run --release -p spacemanip-sim --example paper -- [rk4 DT | ros2 RTOL ATOL [H_MAX [JACOBIAN_REUSE]]]`
 
-use nalgebra::{DimName, U6, U11};
-use rand::SeedableRng;
-use spacemanip_control::Uncertainty;
-use spacemanip_disturbance::{ForceProcess, Increment};
 use spacemanip_sim::*;
 
 fn main() {
@@ -32,17 +28,7 @@ fn main() {
         }
     };
     let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));
-    // Separate streams, so that the model error does not depend on the horizon.
-    let uncertainty = Uncertainty::draw(
-        0.1,
-        U6::name(),
-        U11::name(),
-        &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
-    );
-    let force = ForceProcess::brownian(&[0.3, 0.5], Increment::Paper, 1e-3)
-        .unwrap()
-        .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(2));
-    let (cl, x0) = ClosedLoop::paper(uncertainty, force);
+    let (cl, x0) = ClosedLoop::paper_seeded(1, 2, t_end);
     let options = Options {
         t_end,
         stop_times: vec![1.0, 3.0, 10.0],

@@ -7,7 +7,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimMul, DimProd, OMatrix, OVector, U1, U3};
 use spacemanip_control::{
-    Command, ControlInput, Controller, Cusp, Error as ControlError, RANK_TOL, Uncertainty, allocate,
+    ControlInput, Controller, Cusp, Error as ControlError, RANK_TOL, Uncertainty, allocate,
 };
 use spacemanip_disturbance::{Force, ForceSignal};
 use spacemanip_model::{Plant, PlantStorage, TaskReference};
@@ -21,6 +21,10 @@ pub type StateDim<Nv> = DimProd<Nv, U3>;
 
 /// The loop's state `(ξ, v, z)`.
 pub type LoopState<Nv> = OVector<f64, StateDim<Nv>>;
+
+/// An observation with the analytic non-smooth Jacobian at the same state
+/// ([`ClosedLoop::evaluate_with_cusp`]).
+pub type EvalWithCusp<P> = (Eval<P>, Option<CuspJacobian<<P as Plant>::Nv>>);
 
 /// The three blocks `(ξ, v, z)` of a [`LoopState`], each of length `nv`.
 type StateParts<Nv> = (OVector<f64, Nv>, OVector<f64, Nv>, OVector<f64, Nv>);
@@ -72,8 +76,6 @@ where
     pub force: Force,
     /// Wrench mismatch `‖B (v_applied − v_cmd)‖` of the post-processing.
     pub wrench_mismatch: f64,
-    /// The analytic non-smooth Jacobian (observed with it, for the TSM law).
-    pub cusp: Option<CuspJacobian<P::Nv>>,
 }
 
 // Written out: a derive would ask `P: Clone` (and `Debug`, `PartialEq`) of the plant,
@@ -98,7 +100,6 @@ where
             v_applied: self.v_applied.clone(),
             force: self.force,
             wrench_mismatch: self.wrench_mismatch,
-            cusp: self.cusp.clone(),
         }
     }
 
@@ -117,7 +118,6 @@ where
         self.v_applied.clone_from(&source.v_applied);
         self.force.clone_from(&source.force);
         self.wrench_mismatch.clone_from(&source.wrench_mismatch);
-        self.cusp.clone_from(&source.cusp);
     }
 }
 
@@ -140,7 +140,6 @@ where
             && self.v_applied == other.v_applied
             && self.force == other.force
             && self.wrench_mismatch == other.wrench_mismatch
-            && self.cusp == other.cusp
     }
 }
 
@@ -164,7 +163,6 @@ where
             .field("v_applied", &self.v_applied)
             .field("force", &self.force)
             .field("wrench_mismatch", &self.wrench_mismatch)
-            .field("cusp", &self.cusp)
             .finish()
     }
 }
@@ -272,6 +270,9 @@ where
     pub plant: P::Workspace,
     /// `q_b` of `q = q_b ⊕ δ`.
     pub base: OVector<f64, P::Nq>,
+    /// The analytic non-smooth Jacobian of the last observation made with it (for the TSM
+    /// law), for [`System::analytic_jacobian`].
+    pub cusp: Option<CuspJacobian<P::Nv>>,
 }
 
 impl<P: Plant> Clone for LoopWorkspace<P>
@@ -282,6 +283,7 @@ where
         Self {
             plant: self.plant.clone(),
             base: self.base.clone(),
+            cusp: self.cusp.clone(),
         }
     }
 }
@@ -324,21 +326,6 @@ where
     }
 }
 
-/// What one pass through [`ClosedLoop::core`] computes.
-struct Core<P: Plant>
-where
-    P::Nv: DimMul<U3>,
-    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
-{
-    x_dot: LoopState<P::Nv>,
-    command: Command<P::Nv>,
-    u: OVector<f64, P::Nv>,
-    v_cmd: OVector<f64, P::Nu>,
-    v_applied: OVector<f64, P::Nu>,
-    wrench_mismatch: f64,
-    cusp: Option<CuspJacobian<P::Nv>>,
-}
-
 /// The closed loop. Immutable: share one between threads; a run's mutable state is its
 /// state vector and its [`LoopWorkspace`].
 #[derive(Debug, Clone)]
@@ -378,41 +365,47 @@ fn determinant_and_bound<N: Dim>(a: &OMatrix<f64, N, N>) -> (f64, f64)
 where
     DefaultAllocator: Allocator<N, N> + Allocator<N>,
 {
-    let n = a.nrows();
     // One square root of the product of the squared row norms (no overflow or underflow
     // for Jacobians within 1e±25 of unit scale).
+    if let Some(a6) = (a as &dyn std::any::Any).downcast_ref::<spacemanip_model::Mat6>() {
+        let mut product = 1.0;
+        for r in 0..6 {
+            let mut sum = 0.0;
+            for c in 0..6 {
+                sum += a6[(r, c)] * a6[(r, c)];
+            }
+            product *= sum;
+        }
+        let hadamard = product.sqrt();
+        return (spacemanip_model::math::determinant(a6), hadamard);
+    }
+    let n = a.nrows();
     let hadamard = (0..n)
         .map(|r| (0..n).map(|c| a[(r, c)] * a[(r, c)]).sum::<f64>())
         .product::<f64>()
         .sqrt();
-    let det = match (a as &dyn std::any::Any).downcast_ref::<spacemanip_model::Mat6>() {
-        Some(a6) => spacemanip_model::math::determinant(a6),
-        None => {
-            let mut m = nalgebra::DMatrix::from_fn(n, n, |r, c| a[(r, c)]);
-            let mut det = 1.0;
-            for k in 0..n {
-                let p = (k..n)
-                    .max_by(|&i, &j| m[(i, k)].abs().total_cmp(&m[(j, k)].abs()))
-                    .unwrap_or(k);
-                if m[(p, k)] == 0.0 {
-                    return (0.0, hadamard);
-                }
-                if p != k {
-                    m.swap_rows(p, k);
-                    det = -det;
-                }
-                let pivot = m[(k, k)];
-                det *= pivot;
-                for r in k + 1..n {
-                    let f = m[(r, k)] / pivot;
-                    for c in k + 1..n {
-                        m[(r, c)] -= f * m[(k, c)];
-                    }
-                }
-            }
-            det
+    let mut m = nalgebra::DMatrix::from_fn(n, n, |r, c| a[(r, c)]);
+    let mut det = 1.0;
+    for k in 0..n {
+        let p = (k..n)
+            .max_by(|&i, &j| m[(i, k)].abs().total_cmp(&m[(j, k)].abs()))
+            .unwrap_or(k);
+        if m[(p, k)] == 0.0 {
+            return (0.0, hadamard);
         }
-    };
+        if p != k {
+            m.swap_rows(p, k);
+            det = -det;
+        }
+        let pivot = m[(k, k)];
+        det *= pivot;
+        for r in k + 1..n {
+            let f = m[(r, k)] / pivot;
+            for c in k + 1..n {
+                m[(r, c)] -= f * m[(k, c)];
+            }
+        }
+    }
     (det, hadamard)
 }
 
@@ -445,13 +438,13 @@ where
         let start = controller.start(&ControlInput {
             e: task.e,
             e_dot: task.e_dot,
-            pdd_d: &reference.p_ddot,
+            pdd_d: task.reference_acceleration.unwrap_or(&reference.p_ddot),
             bias: task.bias,
             v_norm_sq: v0.norm_squared(),
             disturbance_gain: plant.disturbance_gain(&ws),
             j_hat: &j_hat,
-            mass: plant.mass_matrix(&ws),
-            nle: plant.nle(&ws),
+            mass: plant.model_mass_matrix(&ws),
+            nle: plant.model_nle(&ws),
             bound_rate: None,
         });
         let allocator = plant.structured_allocator(&uncertainty.db, RANK_TOL);
@@ -539,10 +532,12 @@ where
         LoopWorkspace {
             plant: self.plant.workspace(),
             base: self.q0.clone(),
+            cusp: None,
         }
     }
 
     /// `(ξ, v, z)` of a state.
+    #[inline]
     fn split(&self, x: &LoopState<P::Nv>) -> StateParts<P::Nv> {
         let nv = self.plant.nv();
         let n = nv.value();
@@ -554,6 +549,7 @@ where
     }
 
     /// The configuration of a state: `ξ` itself on a Euclidean plant, else `q_b ⊕ δ`.
+    #[inline]
     pub fn configuration(
         &self,
         ws: &LoopWorkspace<P>,
@@ -598,8 +594,9 @@ where
     }
 
     /// The shared part of every evaluation: plant, law, allocation, actuators and `ẋ`; an
-    /// observing `pass` adds the health check and the wrench mismatch (else 0), which only an
-    /// observer needs, and the cusp Jacobian on request.
+    /// observing `pass` adds the health check, fills `obs` with the diagnostics only an
+    /// observer needs (written in place: an observation is large) and, on request, the cusp
+    /// Jacobian into the workspace.
     #[inline(always)]
     #[allow(clippy::too_many_lines)]
     fn core(
@@ -611,7 +608,8 @@ where
         force: &Force,
         held: Option<&Held<P::Nv, P::Nu>>,
         pass: Pass<'_, P::Nv>,
-    ) -> Result<Core<P>, Error> {
+        obs: Option<&mut Eval<P>>,
+    ) -> Result<LoopState<P::Nv>, Error> {
         let diagnostics = pass.observes();
         if diagnostics && !all_finite(x) {
             return Err(Error::NonFinite {
@@ -638,13 +636,13 @@ where
         let input = ControlInput {
             e: task.e,
             e_dot: task.e_dot,
-            pdd_d: &reference.p_ddot,
+            pdd_d: task.reference_acceleration.unwrap_or(&reference.p_ddot),
             bias: task.bias,
             v_norm_sq: v.norm_squared(),
             disturbance_gain: plant.disturbance_gain(pw),
             j_hat: &j_hat,
-            mass: plant.mass_matrix(pw),
-            nle: plant.nle(pw),
+            mass: plant.model_mass_matrix(pw),
+            nle: plant.model_nle(pw),
             bound_rate: match pass {
                 Pass::FixedBoundRate(z_dot) => Some(z_dot),
                 _ => None,
@@ -697,10 +695,8 @@ where
                 state: Self::state_vec(x),
             });
         }
-        let wrench_mismatch = if diagnostics {
-            plant.actuate(pw, &(&v_applied - &v_cmd)).norm()
-        } else {
-            0.0
+        let Some(obs) = obs else {
+            return Ok(x_dot);
         };
         let cusp = match pass {
             Pass::ObserveWithCusp => self
@@ -709,15 +705,21 @@ where
                 .and_then(|c| self.cusp(pw, reference, task.jacobian, &c, &v_cmd, held.is_some())),
             _ => None,
         };
-        Ok(Core {
-            x_dot,
-            command,
-            u,
-            v_cmd,
-            v_applied,
-            wrench_mismatch,
-            cusp,
-        })
+        obs.wrench_mismatch = plant.actuate(pw, &(&v_applied - &v_cmd)).norm();
+        obs.t = t;
+        obs.x.copy_from(x);
+        obs.e.copy_from(task.e);
+        obs.e_dot.copy_from(task.e_dot);
+        obs.s = command.s;
+        obs.w_bound = command.w_bound;
+        obs.u = u;
+        obs.v_cmd = v_cmd;
+        obs.v_applied = v_applied;
+        obs.force = *force;
+        obs.q = q;
+        obs.x_dot.copy_from(&x_dot);
+        ws.cusp = cusp;
+        Ok(x_dot)
     }
 
     /// The analytic non-smooth Jacobian from the law's cusps at one pass:
@@ -750,8 +752,14 @@ where
         let z_qd = OMatrix::<f64, P::Nv, P::Nv>::from_fn_generic(nv, nv, |r, k| {
             c.z_e_dot[r] * jacobian[(r, k)]
         });
-        let z_t =
-            -c.z_e.component_mul(&reference.p_dot) - c.z_e_dot.component_mul(&reference.p_ddot);
+        // ∂ż/∂t = D1 ∂e/∂t + D2 ∂ė/∂t at fixed (q, v): −D1 ṗ_d − D2 p̈_d for position-like
+        // coordinates.
+        let z_t = match self.plant.task(ws).time_rates {
+            None => {
+                -c.z_e.component_mul(&reference.p_dot) - c.z_e_dot.component_mul(&reference.p_ddot)
+            }
+            Some((e_t, e_dot_t)) => c.z_e.component_mul(e_t) + c.z_e_dot.component_mul(e_dot_t),
+        };
         let zero = OVector::<f64, P::Nv>::zeros_generic(nv, U1);
         let mut jac = CuspJacobian {
             z_q,
@@ -809,19 +817,39 @@ where
         force: &Force,
         held: Option<&Held<P::Nv, P::Nu>>,
     ) -> Result<Eval<P>, Error> {
+        self.observe_fresh(t, x, force, held, false)
+            .map(|(obs, _)| obs)
+    }
+
+    /// [`ClosedLoop::evaluate`] and the analytic non-smooth Jacobian at the same state
+    /// ([`CuspJacobian`]; `None` for a smooth law).
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::evaluate`].
+    pub fn evaluate_with_cusp(
+        &self,
+        t: f64,
+        x: &LoopState<P::Nv>,
+        force: &Force,
+        held: Option<&Held<P::Nv, P::Nu>>,
+    ) -> Result<EvalWithCusp<P>, Error> {
+        self.observe_fresh(t, x, force, held, true)
+    }
+
+    /// An observation in a fresh workspace.
+    fn observe_fresh(
+        &self,
+        t: f64,
+        x: &LoopState<P::Nv>,
+        force: &Force,
+        held: Option<&Held<P::Nv, P::Nu>>,
+        with_cusp: bool,
+    ) -> Result<EvalWithCusp<P>, Error> {
         let mut ws = self.new_workspace();
         let mut obs = self.observation();
-        self.observe(
-            &mut ws,
-            t,
-            &self.reference(t),
-            x,
-            force,
-            held,
-            true,
-            &mut obs,
-        )?;
-        Ok(obs)
+        let reference = self.reference(t);
+        self.observe(&mut ws, t, &reference, x, force, held, with_cusp, &mut obs)?;
+        Ok((obs, ws.cusp))
     }
 
     /// `ẋ = f(t, x)` as [`ClosedLoop::evaluate`] computes it, without the diagnostics.
@@ -861,12 +889,39 @@ where
             force,
             held,
             Pass::FixedBoundRate(z_dot),
+            None,
         )
-        .map(|c| c.x_dot)
     }
 }
 
 impl ClosedLoop<spacemanip_model::Model, spacemanip_control::Tsm, crate::PaperTrajectory> {
+    /// [`ClosedLoop::paper`] with the paper's draws, for examples and benchmarks that need
+    /// one fixed realisation: `ΔJ`, `ΔB` at σ = 0.1 (27) from PCG-64 seeded with
+    /// `uncertainty_seed`, the Brownian force (24) around `(0.3, 0.5)` N on a 1 ms grid
+    /// (`paper` increments) over `t_end` `[s]` from PCG-64 seeded with `force_seed`.
+    pub fn paper_seeded(
+        uncertainty_seed: u64,
+        force_seed: u64,
+        t_end: f64,
+    ) -> (Self, LoopState<nalgebra::U6>) {
+        use nalgebra::DimName;
+        use rand::SeedableRng;
+        let uncertainty = Uncertainty::draw(
+            0.1,
+            nalgebra::U6::name(),
+            nalgebra::U11::name(),
+            &mut rand_pcg::Pcg64Mcg::seed_from_u64(uncertainty_seed),
+        );
+        let force = spacemanip_disturbance::ForceProcess::brownian(
+            &[0.3, 0.5],
+            spacemanip_disturbance::Increment::Paper,
+            1e-3,
+        )
+        .expect("the paper's force process is valid")
+        .realise(t_end, &mut rand_pcg::Pcg64Mcg::seed_from_u64(force_seed));
+        Self::paper(uncertainty, force)
+    }
+
     /// The paper's Section 4 loop with the given model error and force: the default
     /// [`Params`](spacemanip_model::Params) (clip-and-double thrusters), the TSM law with
     /// [`Gains::paper`](spacemanip_control::Gains::paper) (20) (`F_bound = 1` N), the
@@ -935,7 +990,6 @@ where
             v_applied: zero_u,
             force: [0.0; 3],
             wrench_mismatch: 0.0,
-            cusp: None,
         }
     }
 
@@ -969,8 +1023,7 @@ where
         input: &Force,
         held: Option<&Held<P::Nv, P::Nu>>,
     ) -> Result<LoopState<P::Nv>, Error> {
-        self.core(ws, t, reference, x, input, held, Pass::Rhs)
-            .map(|c| c.x_dot)
+        self.core(ws, t, reference, x, input, held, Pass::Rhs, None)
     }
 
     fn rhs_smooth(
@@ -992,8 +1045,8 @@ where
             input,
             held,
             Pass::FixedBoundRate(&z_dot),
+            None,
         )
-        .map(|c| c.x_dot)
     }
 
     fn observe(
@@ -1012,22 +1065,7 @@ where
         } else {
             Pass::Observe
         };
-        let c = self.core(ws, t, reference, x, input, held, pass)?;
-        let task = self.plant.task(&ws.plant);
-        obs.t = t;
-        obs.q = self.configuration(ws, x);
-        obs.x.copy_from(x);
-        obs.x_dot = c.x_dot;
-        obs.e.copy_from(task.e);
-        obs.e_dot.copy_from(task.e_dot);
-        obs.s = c.command.s;
-        obs.w_bound = c.command.w_bound;
-        obs.u = c.u;
-        obs.v_cmd = c.v_cmd;
-        obs.v_applied = c.v_applied;
-        obs.force = *input;
-        obs.wrench_mismatch = c.wrench_mismatch;
-        obs.cusp = c.cusp;
+        self.core(ws, t, reference, x, input, held, pass, Some(obs))?;
         Ok(())
     }
 
@@ -1042,11 +1080,12 @@ where
     /// bound term added to the rows of `v̇`.
     fn analytic_jacobian(
         &self,
-        obs: &Eval<P>,
+        ws: &LoopWorkspace<P>,
+        _obs: &Eval<P>,
         jac: &mut OMatrix<f64, StateDim<P::Nv>, StateDim<P::Nv>>,
         f_t: &mut LoopState<P::Nv>,
     ) {
-        let Some(c) = &obs.cusp else {
+        let Some(c) = &ws.cusp else {
             return;
         };
         let nv = self.plant.nv();
@@ -1115,7 +1154,7 @@ mod tests {
             m[k] -= h;
             (zdot(t, &p) - zdot(t, &m)) / (2.0 * h)
         };
-        let cusp = |x: &State| cl.evaluate(t, x, &F, None).unwrap().cusp;
+        let cusp = |x: &State| cl.evaluate_with_cusp(t, x, &F, None).unwrap().1;
         let cj = cusp(&x).unwrap();
         let (dq, dt) = (cj.z_q, cj.z_t);
         for k in 0..6 {
@@ -1144,7 +1183,7 @@ mod tests {
         // A baseline has no z.
         let pd = TransposePd::new(PdGains { kp: 1.0, kd: 1.0 }).unwrap();
         let (pd, _) = cl.clone().with_controller(pd, &x);
-        assert!(pd.evaluate(t, &x, &F, None).unwrap().cusp.is_none());
+        assert!(pd.evaluate_with_cusp(t, &x, &F, None).unwrap().1.is_none());
     }
 
     #[test]
@@ -1164,8 +1203,8 @@ mod tests {
         // The q̈ rows: d/dx rhs = d/dx rhs_fixed_bound_rate + qdd_w (∂W/∂x)ᵀ, away from the
         // cusps; q columns at rest (the omitted O(‖q̇‖) term vanishes), q̇ columns in motion.
         let check = |x: &State, columns: std::ops::Range<usize>| {
-            let ev = cl.evaluate(t, x, &f, None).unwrap();
-            let (z_dot, c): (Vec6, _) = (ev.x_dot.fixed_rows::<6>(12).into(), ev.cusp.unwrap());
+            let (ev, c) = cl.evaluate_with_cusp(t, x, &f, None).unwrap();
+            let (z_dot, c): (Vec6, _) = (ev.x_dot.fixed_rows::<6>(12).into(), c.unwrap());
             assert!(c.qdd_w.amax() > 0.0);
             for k in columns {
                 let h = 1e-7;

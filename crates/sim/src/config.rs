@@ -23,25 +23,10 @@ pub enum MethodKind {
     Rosenbrock,
 }
 
-/// A field of a configuration out of range: its key, its value as written and what an
-/// admissible value looks like.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("`{key}` = {value} is invalid: expected {expected}")]
-pub struct InvalidConfig {
-    /// The key, e.g. `rtol`.
-    pub key: String,
-    /// The value (numbers in their shortest round-trip form).
-    pub value: String,
-    /// What is admissible.
-    pub expected: String,
-}
+pub use spacemanip_disturbance::InvalidConfig;
 
 fn invalid(key: &str, value: impl Into<String>, expected: impl Into<String>) -> InvalidConfig {
-    InvalidConfig {
-        key: key.into(),
-        value: value.into(),
-        expected: expected.into(),
-    }
+    InvalidConfig::new(key, value, expected)
 }
 
 /// An integrator and its run-time settings, every field with a default (the adaptive method

@@ -352,13 +352,14 @@ where
     let mut reference = sys.reference(0.0);
     let mut held: Option<S::Held> = None;
     let mut next_hold = 0.0;
+    let heeds_bound = stepper.heeds_bound();
     loop {
         // Where this step must end: the next stop time, input breakpoint or control tick.
         while next_stop < stops.len() && stops[next_stop] <= t * (1.0 + 1e-12) {
             next_stop += 1;
         }
         let mut bound = stops.get(next_stop).copied().unwrap_or(t_end);
-        if let Some(b) = sys.next_breakpoint(t) {
+        if heeds_bound && let Some(b) = sys.next_breakpoint(t) {
             bound = bound.min(b);
         }
         let input = sys.input_at(t);

@@ -204,7 +204,8 @@ impl HypothesisSample {
         // (13): R = J̇v + J M⁻¹ (d − C v) − p̈_d + ż.
         let z_dot = ev.z_dot();
         let d = plant.disturbance(pw, force);
-        let r = task.bias + J * chol.solve(&(&d - plant.nle(pw))) - &reference.p_ddot + &z_dot;
+        let pdd_d = task.reference_acceleration.unwrap_or(&reference.p_ddot);
+        let r = task.bias + J * chol.solve(&(&d - plant.nle(pw))) - pdd_d + &z_dot;
         let alpha = plant.disturbance_gain(pw) * g.f_bound;
         let v_cmd = &b_pinv * (j_hat.transpose() * &ev.u);
         let v_applied = plant.apply_actuators(&v_cmd);
@@ -841,7 +842,7 @@ mod tests {
         assert!(s.input_norm > 1.0 && s.s_norm >= 0.05, "{s:?}");
         let nominal = nominal_lambda_min(bi.plant(), &q0()).unwrap();
         assert!((s.lambda_min - nominal).abs() < 1e-12 * nominal);
-        // Clip-and-double with the exact B keeps the net wrench (SPEC): no extra drift.
+        // Clip-and-double with the exact B keeps the net wrench (docs/interpretation.md): no extra drift.
         let (cd, _) = mk(ThrusterMode::ClipAndDouble);
         let s = HypothesisSample::evaluate(&cd, 0.1, &x, &f).unwrap();
         assert!(s.post_processing_norm < 1e-9 * s.input_norm, "{s:?}");

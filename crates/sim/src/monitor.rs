@@ -173,14 +173,17 @@ where
             let prev = sm.e_norm_max_after_settle.unwrap_or(0.0);
             sm.e_norm_max_after_settle = Some(prev.max(e_norm));
         }
-        for &v in ev.v_applied.iter().take(c.thrusters) {
+        // Slices, not nalgebra's strided iterators: this runs at every accepted step.
+        let applied = ev.v_applied.as_slice();
+        let (thrusts, torques) = applied.split_at(c.thrusters.min(applied.len()));
+        for &v in thrusts {
             sm.thrust_min = sm.thrust_min.min(v);
             sm.thrust_max = sm.thrust_max.max(v);
             if t >= c.thrust_after {
                 sm.thrust_max_after = sm.thrust_max_after.max(v);
             }
         }
-        for &v in ev.v_applied.iter().skip(c.thrusters) {
+        for &v in torques {
             sm.joint_torque_absmax = sm.joint_torque_absmax.max(v.abs());
         }
         sm.wrench_mismatch_max = sm.wrench_mismatch_max.max(ev.wrench_mismatch);
@@ -198,7 +201,7 @@ where
                 sm.v_increase_max = sm.v_increase_max.max((v_now - v_prev) / v_prev);
             }
             if s_norm < c.eps && sm.reaching_time.is_some() {
-                for (p, s) in prev.iter().zip(ev.s.iter()) {
+                for (p, s) in prev.iter().zip(ev.s.as_slice()) {
                     if p * s < 0.0 {
                         self.flips += 1;
                     }
@@ -323,7 +326,6 @@ mod tests {
             v_applied: v,
             force: [0.0; 3],
             wrench_mismatch: t,
-            cusp: None,
         }
     }
 

@@ -124,15 +124,16 @@ where
     fn hold(&self, obs: &Self::Observation) -> Self::Held;
 
     /// Completes a finite-difference Jacobian `jac` of [`System::rhs_smooth`] and its time
-    /// derivative `f_t` with the analytic pieces of `obs` (observed `with_jacobian`). By
-    /// default nothing.
+    /// derivative `f_t` with the analytic pieces of the observation `obs` (observed
+    /// `with_jacobian`, which left them in `ws`). By default nothing.
     fn analytic_jacobian(
         &self,
+        ws: &Self::Workspace,
         obs: &Self::Observation,
         jac: &mut OMatrix<f64, Self::Nx, Self::Nx>,
         f_t: &mut OVector<f64, Self::Nx>,
     ) {
-        let _ = (obs, jac, f_t);
+        let _ = (ws, obs, jac, f_t);
     }
 
     /// After an accepted step: moves what must move between steps (the base point of a

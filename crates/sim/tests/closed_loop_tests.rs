@@ -185,7 +185,7 @@ fn rosenbrock_agrees_with_fine_rk4() {
     );
 }
 
-/// Regression (SPEC, Numerics): RK4 at dt = 1e-4 is far outside the stability region; the
+/// Regression (docs/interpretation.md, Numerics): RK4 at dt = 1e-4 is far outside the stability region; the
 /// guard refuses it before the first step with an error that names dt and the estimate.
 #[test]
 fn issue_4_rk4_outside_stability_region_is_refused() {

@@ -90,11 +90,11 @@ where
     }
 
     /// Hands the stepper `W = W_fd + W_analytic`.
-    fn install(&mut self, sys: &S, obs: &S::Observation) {
+    fn install(&mut self, sys: &S, ws: &S::Workspace, obs: &S::Observation) {
         let (jac, f_t) = self.stepper.jacobian_mut();
         jac.copy_from(&self.fd.0);
         f_t.copy_from(&self.fd.1);
-        sys.analytic_jacobian(obs, jac, f_t);
+        sys.analytic_jacobian(ws, obs, jac, f_t);
     }
 }
 
@@ -120,7 +120,7 @@ where
             self.fd = Self::fd_jacobian_t(sys, ws, obs, held, stats)?;
             self.since_jac = 0;
         }
-        self.install(sys, obs);
+        self.install(sys, ws, obs);
         loop {
             self.h = self.h.min(self.h_max);
             let h = self.h;
@@ -206,7 +206,7 @@ where
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
                 self.fd = Self::fd_jacobian_t(sys, ws, obs, held, stats)?;
                 self.since_jac = 0;
-                self.install(sys, obs);
+                self.install(sys, ws, obs);
             }
         }
     }

@@ -41,6 +41,13 @@ where
     /// ([`System::analytic_jacobian`]).
     fn wants_analytic_jacobian(&self) -> bool;
 
+    /// Whether [`Stepper::step`] heeds its `bound` (an adaptive stepper lands on stop times,
+    /// input breakpoints and control ticks; a fixed-step one steps on its own grid). By
+    /// default it does; the driver skips looking for the bound of one that does not.
+    fn heeds_bound(&self) -> bool {
+        true
+    }
+
     /// Checks at an accepted state before the observers see it (the explicit method's
     /// stability guard). By default nothing.
     ///

@@ -128,6 +128,10 @@ where
         false
     }
 
+    fn heeds_bound(&self) -> bool {
+        false
+    }
+
     fn check(
         &mut self,
         sys: &S,
