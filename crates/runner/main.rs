@@ -3,7 +3,7 @@
 //! and writes time series, summaries and figures. The only crate of the workspace that does
 //! I/O.
 
-use spacemanip::commands::{check, compare, converge, mc, model as model_cmd, run, tune};
+use spacemanip::commands::{check, compare, converge, journal, mc, model as model_cmd, run, tune};
 use spacemanip::config::{self as error, scenario};
 use spacemanip::present::{animate, figures, output, report, track};
 
@@ -83,6 +83,11 @@ enum Command {
         /// Which draws each run redoes: a subset of force,uncertainty,initial (or all, none).
         #[arg(long, default_value = "all")]
         redraw: String,
+        /// Continue the sweep whose journal the output directory holds, running only the
+        /// runs it lacks (the same command line, `--resume` added); an empty or absent
+        /// directory starts afresh.
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
         #[command(flatten)]
         io: RunArgs,
         /// No progress bar, no summary on standard error.
@@ -136,6 +141,10 @@ enum Command {
         /// Search the 3^5 grid of the ranges instead of random samples.
         #[arg(long)]
         grid: bool,
+        /// Continue the search whose journal the output directory holds (the same command
+        /// line, `--resume` added); an empty or absent directory starts afresh.
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
         #[command(flatten)]
         io: RunArgs,
     },
@@ -239,9 +248,12 @@ fn main() -> ExitCode {
             threads,
             shard,
             redraw,
+            resume,
             io,
             quiet,
-        } => cmd_mc(&scenario, runs, threads, &shard, &redraw, &io, quiet),
+        } => cmd_mc(
+            &scenario, runs, threads, &shard, &redraw, resume, &io, quiet,
+        ),
         Command::Merge { dirs, out, force } => output::prepare_dir(&out, force)
             .map_err(Failure::from)
             .and_then(|()| mc::merge(&dirs, &out).map_err(Failure::from)),
@@ -252,6 +264,12 @@ fn main() -> ExitCode {
                 .map_err(Failure::from)
                 .and_then(|()| {
                     compare::run(&scenarios, &io.set, &dir, cancel()).map_err(Failure::from)
+                })
+                .and_then(|()| {
+                    interrupted_check(
+                        &dir,
+                        "compare.csv and compare.json mark the interrupted runs",
+                    )
                 })
         }
         Command::Converge {
@@ -264,8 +282,9 @@ fn main() -> ExitCode {
             samples,
             seeds,
             grid,
+            resume,
             io,
-        } => cmd_tune(&scenario, samples, seeds, grid, &io),
+        } => cmd_tune(&scenario, samples, seeds, grid, resume, &io),
         Command::Check {
             scenario,
             estimate_a,
@@ -422,7 +441,9 @@ impl From<mc::McError> for Failure {
             mc::McError::Input(e) => e.into(),
             mc::McError::Interrupted => Self {
                 code: EXIT_OTHER,
-                message: "error: interrupted; runs.csv marks the interrupted runs".into(),
+                message: "error: interrupted; runs.csv marks the interrupted runs; the same \
+                          command line with --resume runs them"
+                    .into(),
             },
             mc::McError::Other(m) => Self {
                 code: EXIT_OTHER,
@@ -438,6 +459,7 @@ fn cmd_mc(
     threads: Option<usize>,
     shard: &str,
     redraw: &str,
+    resume: bool,
     io: &RunArgs,
     quiet: bool,
 ) -> Result<(), Failure> {
@@ -454,7 +476,7 @@ fn cmd_mc(
         .into());
     }
     let dir = command_dir(out, &scenario, "mc");
-    output::prepare_dir(&dir, force)?;
+    prepare_sweep_dir(&dir, force, resume)?;
     install_signal_handlers();
     mc::run_mc(
         &scenario,
@@ -463,6 +485,7 @@ fn cmd_mc(
         threads,
         shard,
         redraw,
+        resume,
         &dir,
         quiet,
         cancel(),
@@ -496,7 +519,41 @@ fn cmd_converge(path: &Path, reference_dt: f64, io: &RunArgs) -> Result<(), Fail
         &dir,
         cancel(),
     )
-    .map_err(input_or_other)
+    .map_err(input_or_other)?;
+    interrupted_check(
+        &dir,
+        "converge.csv and converge.json mark the interrupted settings",
+    )
+}
+
+/// Exit 1 if a signal stopped the command: its outputs, written consistently, say
+/// `"status": "interrupted"`; `what` says what they hold.
+fn interrupted_check(dir: &Path, what: &str) -> Result<(), Failure> {
+    if cancel().is_cancelled() {
+        return Err(Failure {
+            code: EXIT_OTHER,
+            message: format!("error: interrupted; {what}, in {}", dir.display()),
+        });
+    }
+    Ok(())
+}
+
+/// The output directory of a journaled sweep: with `resume`, one holding a journal is
+/// continued and an empty or absent one started; otherwise as [`output::prepare_dir`].
+fn prepare_sweep_dir(dir: &Path, force: bool, resume: bool) -> Result<(), InputError> {
+    if resume && dir.join(journal::FILE_NAME).is_file() {
+        return Ok(());
+    }
+    output::prepare_dir(dir, force).map_err(|e| match e {
+        InputError::Output { path, message } if resume => InputError::Output {
+            path,
+            message: format!(
+                "{message}; --resume continues only a directory holding a sweep's {}",
+                journal::FILE_NAME
+            ),
+        },
+        e => e,
+    })
 }
 
 fn cmd_tune(
@@ -504,13 +561,14 @@ fn cmd_tune(
     samples: usize,
     seeds: u64,
     grid: bool,
+    resume: bool,
     io: &RunArgs,
 ) -> Result<(), Failure> {
     let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     let dir = command_dir(out, &scenario, "tune");
     tune::check(&scenario, seeds)?;
-    output::prepare_dir(&dir, force)?;
+    prepare_sweep_dir(&dir, force, resume)?;
     install_signal_handlers();
     tune::run(
         &scenario,
@@ -518,10 +576,15 @@ fn cmd_tune(
         samples,
         seeds,
         grid,
+        resume,
         &dir,
         cancel(),
     )
-    .map_err(input_or_other)
+    .map_err(input_or_other)?;
+    interrupted_check(
+        &dir,
+        "tune.csv ranks the candidates whose runs all finished",
+    )
 }
 
 fn cmd_check(path: &Path, estimate_a: bool, run_index: u64, io: &RunArgs) -> Result<(), Failure> {

@@ -35,3 +35,36 @@ pub fn sim(scenario: &Path, out: &Path, args: &[&str]) -> Output {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// The file without the wall-time column (CSV) or fields (JSON, at any depth).
+pub fn without_wall(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    if path.extension().is_some_and(|e| e == "json") {
+        fn strip(v: &mut serde_json::Value) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    m.remove("wall_s");
+                    m.values_mut().for_each(strip);
+                }
+                serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+                _ => {}
+            }
+        }
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        strip(&mut v);
+        return serde_json::to_string_pretty(&v).unwrap();
+    }
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    match header.iter().position(|h| *h == "wall_s") {
+        None => text,
+        Some(k) => text
+            .lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(k);
+                f.join(",")
+            })
+            .collect::<Vec<_>>()
+            .join("\n"),
+    }
+}

@@ -11,5 +11,6 @@ mod loader_fuzz;
 mod mc;
 mod model;
 mod report;
+mod resume;
 mod sim;
 mod tune;

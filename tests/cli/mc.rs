@@ -1,6 +1,6 @@
 //! `spacemanip mc` and `merge`: deterministic for any thread count and any sharding.
 
-use crate::common::{bin, config};
+use crate::common::{bin, config, without_wall};
 use std::path::Path;
 
 const ARGS: &[&str] = &[
@@ -22,29 +22,6 @@ fn mc(out: &Path, extra: &[&str]) {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
-/// The file without the wall-time column/field, which is the only non-deterministic part.
-fn without_wall(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap();
-    if path.extension().is_some_and(|e| e == "json") {
-        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
-        v.as_object_mut().unwrap().remove("wall_s");
-        return v.to_string();
-    }
-    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-    match header.iter().position(|h| *h == "wall_s") {
-        None => text,
-        Some(k) => text
-            .lines()
-            .map(|l| {
-                let mut f: Vec<&str> = l.split(',').collect();
-                f.remove(k);
-                f.join(",")
-            })
-            .collect::<Vec<_>>()
-            .join("\n"),
-    }
 }
 
 #[test]

@@ -175,7 +175,11 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
         &out.join("compare.csv"),
         &w.into_inner().map_err(|e| e.to_string())?,
     )?;
-    let text = serde_json::to_string_pretty(&json!({ "scenarios": docs })).expect("JSON") + "\n";
+    let interrupted = entries.iter().any(|e| e.outcome.status() == "interrupted");
+    let status = if interrupted { "interrupted" } else { "ok" };
+    let text = serde_json::to_string_pretty(&json!({ "status": status, "scenarios": docs }))
+        .expect("JSON")
+        + "\n";
     write_atomic(&out.join("compare.json"), text.as_bytes())?;
 
     render(

@@ -199,10 +199,13 @@ pub fn run(
         &w.into_inner().map_err(|e| Err(e.to_string()))?,
     )
     .map_err(Err)?;
-    let text =
-        serde_json::to_string_pretty(&json!({"reference_dt": reference_dt, "settings": docs}))
-            .expect("JSON")
-            + "\n";
+    let interrupted = outcomes.iter().any(|o| o.status() == "interrupted");
+    let status = if interrupted { "interrupted" } else { "ok" };
+    let text = serde_json::to_string_pretty(
+        &json!({"status": status, "reference_dt": reference_dt, "settings": docs}),
+    )
+    .expect("JSON")
+        + "\n";
     write_atomic(&out.join("converge.json"), text.as_bytes()).map_err(Err)?;
     Ok(())
 }

@@ -13,6 +13,7 @@ use serde_json::{Value, json};
 use spacemanip_sim::{Cancel, Observer, Options, simulate};
 
 use crate::commands::claims::{Claims, Verdict};
+use crate::commands::journal::{self, Identity, Journal};
 use crate::commands::run::{num, run_end};
 use crate::config::PaperEval;
 use crate::config::error::InputError;
@@ -269,10 +270,56 @@ struct McMeta {
     scenario: Scenario,
 }
 
-/// Runs the Monte Carlo and writes its outputs to `out`.
+impl McMeta {
+    /// The sweep's identity for its journal.
+    fn identity(&self) -> Identity {
+        Identity::new(
+            "mc",
+            vec![
+                (
+                    "scenario",
+                    serde_json::to_value(&self.scenario).expect("scenario serialises"),
+                ),
+                ("--runs", json!(self.runs)),
+                (
+                    "--shard",
+                    json!(format!("{}/{}", self.shard.index, self.shard.count)),
+                ),
+                ("--redraw", json!(self.redraw.words())),
+            ],
+        )
+    }
+}
+
+/// Opens the sweep's journal in `out`: continues it with `resume` if `out` holds one (the
+/// rows it records), else starts one.
+fn open_journal(
+    out: &Path,
+    identity: &Identity,
+    resume: bool,
+) -> Result<(Journal, Vec<Value>), McError> {
+    if resume
+        && let Some((journal, resumed)) = Journal::resume(out, identity).map_err(McError::Input)?
+    {
+        // Even under --quiet: the journal was changed.
+        if let Some(line) = resumed.dropped_line {
+            eprintln!(
+                "{}: dropped line {line}, a record the interruption cut short",
+                out.join(journal::FILE_NAME).display()
+            );
+        }
+        return Ok((journal, resumed.records));
+    }
+    let journal = Journal::create(out, identity).map_err(McError::Other)?;
+    Ok((journal, Vec::new()))
+}
+
+/// Runs the Monte Carlo and writes its outputs to `out`, journaling each finished run
+/// ([`journal`]); with `resume`, continues the journal `out` holds (only the runs it lacks
+/// are run, and the outputs equal an uninterrupted run's but for wall times).
 ///
 /// # Errors
-/// Bad input, or I/O while writing (as a message).
+/// Bad input (a journal of another sweep among it), or I/O while writing (as a message).
 pub fn run_mc(
     scenario: &Scenario,
     base: &Path,
@@ -280,6 +327,7 @@ pub fn run_mc(
     threads: Option<usize>,
     shard: Shard,
     redraw: Redraw,
+    resume: bool,
     out: &Path,
     quiet: bool,
     cancel: &Cancel,
@@ -291,33 +339,62 @@ pub fn run_mc(
             expected: "at least one run".into(),
         }));
     }
-    let indices: Vec<u64> = (0..runs)
-        .filter(|r| r % shard.count == shard.index)
-        .collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| McError::Other(e.to_string()))?;
-    let bar = progress_bar(indices.len() as u64, quiet);
-    let start = std::time::Instant::now();
-    let rows: Result<Vec<RunRow>, InputError> = pool.install(|| {
-        indices
-            .par_iter()
-            .map(|&r| {
-                let row = one_run(scenario, base, redraw, r, cancel);
-                bar.inc(1);
-                row
-            })
-            .collect()
-    });
-    bar.finish_and_clear();
-    let rows = rows.map_err(McError::Input)?;
     let meta = McMeta {
         runs,
         redraw,
         shard,
         scenario: scenario.clone(),
     };
+    let (journal, records) = open_journal(out, &meta.identity(), resume)?;
+    let grid_len = grid_times(scenario.integrator.t_end).len();
+    let journal_path = out.join(journal::FILE_NAME);
+    let mut done: BTreeMap<u64, RunRow> = BTreeMap::new();
+    for (k, record) in records.iter().enumerate() {
+        let bad = |message: String| {
+            McError::Input(InputError::Output {
+                path: journal_path.clone(),
+                message: format!("record {} (line {}): {message}", k + 1, k + 2),
+            })
+        };
+        let row = RunRow::from_journal(record, grid_len).map_err(bad)?;
+        if row.run >= runs || row.run % shard.count != shard.index {
+            return Err(bad(format!("run {} is not a run of this shard", row.run)));
+        }
+        if done.insert(row.run, row).is_some() {
+            return Err(bad(
+                "a run recorded twice (two processes writing one directory?)".into(),
+            ));
+        }
+    }
+    let todo: Vec<u64> = (0..runs)
+        .filter(|r| r % shard.count == shard.index && !done.contains_key(r))
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| McError::Other(e.to_string()))?;
+    let bar = progress_bar((todo.len() + done.len()) as u64, quiet);
+    bar.inc(done.len() as u64);
+    let start = std::time::Instant::now();
+    let fresh: Result<Vec<RunRow>, InputError> = pool.install(|| {
+        todo.par_iter()
+            .map(|&r| {
+                let row = one_run(scenario, base, redraw, r, cancel)?;
+                // An interrupted run is not finished: a resumed sweep runs it again.
+                if row.status != "interrupted" {
+                    journal.append(&row.journal_record());
+                }
+                bar.inc(1);
+                Ok(row)
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let journaled = journal.finish();
+    let fresh = fresh.map_err(McError::Input)?;
+    journaled.map_err(McError::Other)?;
+    let mut rows: Vec<RunRow> = done.into_values().chain(fresh).collect();
+    rows.sort_by_key(|r| r.run);
     write_outputs(out, &meta, &rows, start.elapsed().as_secs_f64()).map_err(McError::Other)?;
     if !quiet {
         let s = aggregate(&meta, &rows);
@@ -395,22 +472,7 @@ fn runs_csv(rows: &[RunRow]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(RUNS_HEADER).expect("in-memory CSV");
     for r in rows {
-        w.write_record([
-            r.run.to_string(),
-            r.force_seed.to_string(),
-            r.uncertainty_seed.to_string(),
-            r.status.clone(),
-            sci(r.e_norm_max_after_3s),
-            sci(r.e_norm_at_end),
-            sci(r.thrust_min),
-            sci(r.thrust_max),
-            sci(r.joint_torque_absmax),
-            r.tracking.csv().to_string(),
-            r.thrust.csv().to_string(),
-            format!("{:.6}", r.wall_s),
-            r.error.clone(),
-        ])
-        .expect("in-memory CSV");
+        w.write_record(r.record()).expect("in-memory CSV");
     }
     w.into_inner().expect("in-memory CSV")
 }
@@ -422,10 +484,126 @@ fn grid_csv(times: &[f64], rows: &[RunRow]) -> Vec<u8> {
     w.write_record(&header).expect("in-memory CSV");
     for r in rows {
         let mut rec = vec![r.run.to_string()];
-        rec.extend(r.grid.iter().map(|&x| sci(x)));
+        rec.extend(r.grid_record());
         w.write_record(&rec).expect("in-memory CSV");
     }
     w.into_inner().expect("in-memory CSV")
+}
+
+impl RunRow {
+    /// Its `runs.csv` record (the numbers in shortest round-trip notation, so that reading
+    /// them back gives the same bits).
+    fn record(&self) -> Vec<String> {
+        vec![
+            self.run.to_string(),
+            self.force_seed.to_string(),
+            self.uncertainty_seed.to_string(),
+            self.status.clone(),
+            sci(self.e_norm_max_after_3s),
+            sci(self.e_norm_at_end),
+            sci(self.thrust_min),
+            sci(self.thrust_max),
+            sci(self.joint_torque_absmax),
+            self.tracking.csv().to_string(),
+            self.thrust.csv().to_string(),
+            format!("{:.6}", self.wall_s),
+            self.error.clone(),
+        ]
+    }
+
+    /// Its `enorm_grid.csv` values.
+    fn grid_record(&self) -> impl Iterator<Item = String> + '_ {
+        self.grid.iter().map(|&x| sci(x))
+    }
+
+    /// The row of a `runs.csv` record ([`RunRow::record`]), without its grid; `Err` says
+    /// what is wrong.
+    fn from_record<S: AsRef<str>>(rec: &[S]) -> Result<Self, String> {
+        if rec.len() != RUNS_HEADER.len() {
+            return Err(format!(
+                "{} fields; expected {}",
+                rec.len(),
+                RUNS_HEADER.len()
+            ));
+        }
+        let field = |k: usize| rec[k].as_ref();
+        let f = |k: usize| -> Result<f64, String> {
+            field(k)
+                .parse()
+                .map_err(|_| format!("bad number {:?}", field(k)))
+        };
+        let verdict = |k: usize| -> Result<Verdict, String> {
+            Verdict::from_csv(field(k))
+                .ok_or_else(|| format!("bad claim {:?} (expected true, false or empty)", field(k)))
+        };
+        let u = |k: usize| -> Result<u64, String> {
+            field(k)
+                .parse()
+                .map_err(|_| format!("bad integer {:?}", field(k)))
+        };
+        Ok(Self {
+            run: u(0)?,
+            force_seed: u(1)?,
+            uncertainty_seed: u(2)?,
+            status: field(3).to_string(),
+            e_norm_max_after_3s: f(4)?,
+            e_norm_at_end: f(5)?,
+            thrust_min: f(6)?,
+            thrust_max: f(7)?,
+            joint_torque_absmax: f(8)?,
+            tracking: verdict(9)?,
+            thrust: verdict(10)?,
+            wall_s: f(11)?,
+            error: field(12).to_string(),
+            grid: Vec::new(),
+        })
+    }
+
+    /// Grid values read back ([`RunRow::grid_record`]).
+    fn parse_grid<S: AsRef<str>>(values: &[S]) -> Result<Vec<f64>, String> {
+        values
+            .iter()
+            .map(|x| {
+                x.as_ref()
+                    .parse::<f64>()
+                    .map_err(|_| format!("bad number {:?}", x.as_ref()))
+            })
+            .collect()
+    }
+
+    /// Its journal record: the `runs.csv` record and the grid, as strings.
+    fn journal_record(&self) -> Value {
+        json!({"row": self.record(), "grid": self.grid_record().collect::<Vec<_>>()})
+    }
+
+    /// The row of a journal record, checked to be a finished run of this sweep with
+    /// `grid_len` grid values.
+    fn from_journal(record: &Value, grid_len: usize) -> Result<Self, String> {
+        let strings = |key: &str| -> Result<Vec<&str>, String> {
+            record[key]
+                .as_array()
+                .ok_or_else(|| format!("no `{key}` list"))?
+                .iter()
+                .map(|v| {
+                    v.as_str()
+                        .ok_or_else(|| format!("`{key}` holds a non-string"))
+                })
+                .collect()
+        };
+        let mut row = Self::from_record(&strings("row")?)?;
+        if row.status != "ok" && row.status != "failed" {
+            return Err(format!("run {} has status {:?}", row.run, row.status));
+        }
+        row.grid = Self::parse_grid(&strings("grid")?)?;
+        if row.grid.len() != grid_len {
+            return Err(format!(
+                "run {} has {} grid values; expected {grid_len}",
+                row.run,
+                row.grid.len()
+            ));
+        }
+        Ok(row)
+    }
 }
 
 /// Nearest-rank percentile of sorted finite values.
@@ -493,7 +671,9 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
         _ => None,
     };
     let failed = rows.iter().filter(|r| r.status != "ok").count();
+    let interrupted = rows.iter().any(|r| r.status == "interrupted");
     json!({
+        "status": if interrupted { "interrupted" } else { "ok" },
         "runs": n,
         "runs_requested": meta.runs,
         "failed": failed,
@@ -657,40 +837,8 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     }
     for rec in r.records() {
         let rec = rec.map_err(|e| bad(&runs_path, e.to_string()))?;
-        let f = |k: usize| -> Result<f64, InputError> {
-            rec[k]
-                .parse()
-                .map_err(|_| bad(&runs_path, format!("bad number {:?}", &rec[k])))
-        };
-        let verdict = |k: usize| -> Result<Verdict, InputError> {
-            Verdict::from_csv(&rec[k]).ok_or_else(|| {
-                bad(
-                    &runs_path,
-                    format!("bad claim {:?} (expected true, false or empty)", &rec[k]),
-                )
-            })
-        };
-        let u = |k: usize| -> Result<u64, InputError> {
-            rec[k]
-                .parse()
-                .map_err(|_| bad(&runs_path, format!("bad integer {:?}", &rec[k])))
-        };
-        rows.push(RunRow {
-            run: u(0)?,
-            force_seed: u(1)?,
-            uncertainty_seed: u(2)?,
-            status: rec[3].to_string(),
-            e_norm_max_after_3s: f(4)?,
-            e_norm_at_end: f(5)?,
-            thrust_min: f(6)?,
-            thrust_max: f(7)?,
-            joint_torque_absmax: f(8)?,
-            tracking: verdict(9)?,
-            thrust: verdict(10)?,
-            wall_s: f(11)?,
-            error: rec[12].to_string(),
-            grid: Vec::new(),
-        });
+        let fields: Vec<&str> = rec.iter().collect();
+        rows.push(RunRow::from_record(&fields).map_err(|m| bad(&runs_path, m))?);
     }
     let grid_path = dir.join("enorm_grid.csv");
     let mut g = csv::Reader::from_path(&grid_path).map_err(|e| bad(&grid_path, e.to_string()))?;
@@ -731,14 +879,8 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
                 ),
             ));
         }
-        row.grid = rec
-            .iter()
-            .skip(1)
-            .map(|x| {
-                x.parse::<f64>()
-                    .map_err(|_| bad(&grid_path, format!("bad number {x:?}")))
-            })
-            .collect::<Result<_, _>>()?;
+        let values: Vec<&str> = rec.iter().skip(1).collect();
+        row.grid = RunRow::parse_grid(&values).map_err(|m| bad(&grid_path, m))?;
         grid_rows += 1;
     }
     if grid_rows != rows.len() {
@@ -762,6 +904,21 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), McError> {
     let mut first: Option<McMeta> = None;
     for d in dirs {
         let (meta, rows) = read_shard(d).map_err(McError::Input)?;
+        let interrupted: Vec<u64> = rows
+            .iter()
+            .filter(|r| r.status == "interrupted")
+            .map(|r| r.run)
+            .take(10)
+            .collect();
+        if !interrupted.is_empty() {
+            return Err(McError::Input(InputError::Output {
+                path: d.clone(),
+                message: format!(
+                    "is an interrupted shard (runs {interrupted:?}… interrupted); finish it \
+                     with its own `mc … --resume` command line first"
+                ),
+            }));
+        }
         if let Some(f) = &first {
             let differs = if f.scenario != meta.scenario {
                 Some("the resolved scenario".to_string())

@@ -1,6 +1,6 @@
 //! What each command computes, over a scenario's [`crate::config::Built`] runs: one run with
 //! its observers ([`run`]), the paper's claims on a run ([`claims`]), Monte Carlo and shard
-//! merging ([`mc`]), side-by-side comparison ([`compare`]), integrator accuracy
+//! merging ([`mc`]) with its crash-safe [`journal`], side-by-side comparison ([`compare`]), integrator accuracy
 //! ([`converge`]), the gain search ([`tune`]), Theorem 1's hypotheses ([`check`]) and the
 //! model at one state ([`model`]).
 
@@ -8,6 +8,7 @@ pub mod check;
 pub mod claims;
 pub mod compare;
 pub mod converge;
+pub mod journal;
 pub mod mc;
 pub mod model;
 pub mod run;

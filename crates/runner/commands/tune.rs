@@ -14,7 +14,12 @@ use rand::RngExt;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
-use crate::commands::claims::{Claims, SETTLE_TIME};
+use std::collections::BTreeMap;
+
+use serde_json::{Value, json};
+
+use crate::commands::claims::{Claims, RunEnd, SETTLE_TIME};
+use crate::commands::journal::{self, Identity, Journal};
 use crate::commands::mc::Redraw;
 use crate::commands::run::execute;
 use crate::config::error::InputError;
@@ -105,7 +110,62 @@ pub fn candidates(scenario: &Scenario, samples: usize, grid: bool) -> Vec<Candid
     out
 }
 
-/// A candidate's evaluation.
+/// One Monte Carlo run of one candidate: what its score needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RunScore {
+    margin: f64,
+    /// `max ‖e‖` after 3 s (`∞` for a run that failed).
+    e_max: f64,
+    thrust_max: f64,
+    thrust_min: f64,
+    wall_s: f64,
+}
+
+impl RunScore {
+    /// Its journal record (numbers in shortest round-trip notation: the same bits back).
+    fn journal_record(&self, candidate: usize, run: u64) -> Value {
+        let f = |x: f64| format!("{x:e}");
+        json!({
+            "candidate": candidate,
+            "run": run,
+            "margin": f(self.margin),
+            "e_max": f(self.e_max),
+            "thrust_max": f(self.thrust_max),
+            "thrust_min": f(self.thrust_min),
+            "wall_s": f(self.wall_s),
+        })
+    }
+
+    fn from_journal(record: &Value) -> Result<((usize, u64), Self), String> {
+        let f = |key: &str| -> Result<f64, String> {
+            record[key]
+                .as_str()
+                .and_then(|x| x.parse().ok())
+                .ok_or_else(|| format!("`{key}` is not a number in a string"))
+        };
+        let index = |key: &str| {
+            record[key]
+                .as_u64()
+                .ok_or_else(|| format!("`{key}` is not an index"))
+        };
+        let candidate = usize::try_from(index("candidate")?).map_err(|e| e.to_string())?;
+        Ok((
+            (candidate, index("run")?),
+            Self {
+                margin: f("margin")?,
+                e_max: f("e_max")?,
+                thrust_max: f("thrust_max")?,
+                thrust_min: f("thrust_min")?,
+                wall_s: f("wall_s")?,
+            },
+        ))
+    }
+}
+
+/// One (candidate, run) pair's score, `None` if the run was interrupted.
+type Scored1 = ((usize, u64), Option<RunScore>);
+
+/// A candidate's evaluation: the worst over its runs.
 struct Scored {
     candidate: Candidate,
     margin: f64,
@@ -116,45 +176,63 @@ struct Scored {
     wall_s: f64,
 }
 
-fn evaluate(
-    scenario: &Scenario,
-    base: &Path,
-    c: Candidate,
-    seeds: u64,
-    cancel: &Cancel,
-) -> Result<Scored, InputError> {
+impl Scored {
+    /// The score of `candidate` over its runs' scores, in run order.
+    fn of(candidate: Candidate, runs: &[RunScore]) -> Self {
+        let mut s = Self {
+            candidate,
+            margin: f64::INFINITY,
+            feasible_runs: 0,
+            worst_e: 0.0,
+            worst_thrust_max: 0.0,
+            worst_thrust_min: f64::INFINITY,
+            wall_s: 0.0,
+        };
+        for r in runs {
+            s.margin = s.margin.min(r.margin);
+            s.feasible_runs += usize::from(r.margin >= 0.0);
+            s.worst_e = s.worst_e.max(r.e_max);
+            s.worst_thrust_max = s.worst_thrust_max.max(r.thrust_max);
+            s.worst_thrust_min = s.worst_thrust_min.min(r.thrust_min);
+            s.wall_s += r.wall_s;
+        }
+        s
+    }
+}
+
+/// The scenario with the candidate's gains.
+fn with_gains(scenario: &Scenario, c: Candidate) -> Scenario {
     let mut sc = scenario.clone();
     let ControllerConfig::Tsm(g) = &mut sc.controller else {
         unreachable!("checked: tune applies to the TSM law")
     };
     (g.c_prime, g.c0, g.omega0, g.omega1, g.eps) = (c.c_prime, c.c0, c.omega0, c.omega1, c.eps);
-    let redraw = Redraw::parse("all")?;
-    let (mut margin, mut feasible, mut wall) = (f64::INFINITY, 0, 0.0);
-    let (mut worst_e, mut worst_v_max, mut worst_v_min) = (0.0f64, 0.0f64, f64::INFINITY);
-    for run in 0..seeds {
-        let built = sc.build_draws(base, redraw.draws(run))?;
-        let o = execute(&sc, &built, None, false, cancel);
-        let s = &o.summary;
-        let m = Claims::margin(s, o.end());
-        margin = margin.min(m);
-        feasible += usize::from(m >= 0.0);
-        worst_e = worst_e.max(match (&o.error, s.e_norm_max_after_settle) {
+    sc
+}
+
+/// Run `run` of a candidate's scenario `sc`; `None` if it was interrupted (not finished).
+fn score_run(
+    sc: &Scenario,
+    base: &Path,
+    run: u64,
+    cancel: &Cancel,
+) -> Result<Option<RunScore>, InputError> {
+    let built = sc.build_draws(base, Redraw::parse("all")?.draws(run))?;
+    let o = execute(sc, &built, None, false, cancel);
+    if matches!(o.end(), RunEnd::Interrupted { .. }) {
+        return Ok(None);
+    }
+    let s = &o.summary;
+    Ok(Some(RunScore {
+        margin: Claims::margin(s, o.end()),
+        e_max: match (&o.error, s.e_norm_max_after_settle) {
             (None, Some(e)) => e,
             _ => f64::INFINITY,
-        });
-        worst_v_max = worst_v_max.max(s.thrust_max);
-        worst_v_min = worst_v_min.min(s.thrust_min);
-        wall += o.wall_s;
-    }
-    Ok(Scored {
-        candidate: c,
-        margin,
-        feasible_runs: feasible,
-        worst_e,
-        worst_thrust_max: worst_v_max,
-        worst_thrust_min: worst_v_min,
-        wall_s: wall,
-    })
+        },
+        thrust_max: s.thrust_max,
+        thrust_min: s.thrust_min,
+        wall_s: o.wall_s,
+    }))
 }
 
 /// Checks that `tune` applies: a TSM scenario and at least one seed.
@@ -189,26 +267,122 @@ pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
     Ok(())
 }
 
-/// Runs the search and writes `tune.csv` (ranked) to `out`; prints the top ten.
+/// The search's identity for its journal.
+fn identity(scenario: &Scenario, samples: usize, seeds: u64, grid: bool) -> Identity {
+    Identity::new(
+        "tune",
+        vec![
+            (
+                "scenario",
+                serde_json::to_value(scenario).expect("scenario serialises"),
+            ),
+            (
+                "--samples",
+                if grid {
+                    json!("(--grid)")
+                } else {
+                    json!(samples)
+                },
+            ),
+            ("--seeds", json!(seeds)),
+            ("--grid", json!(grid)),
+        ],
+    )
+}
+
+/// Runs the search and writes `tune.csv` (ranked) and `tune.json` to `out`; prints the top
+/// ten. Each finished (candidate, run) pair is journaled ([`crate::commands::journal`]);
+/// with `resume` the journal in `out` is continued and only the missing pairs run. An
+/// interrupted search ranks the candidates whose runs all finished and says so
+/// (`"status": "interrupted"` in tune.json).
 ///
 /// # Errors
-/// Bad input (e.g. a non-TSM scenario), or I/O (as `Err(Err(msg))`).
+/// Bad input (e.g. a non-TSM scenario, a journal of another search), or I/O (as
+/// `Err(Err(msg))`).
 pub fn run(
     scenario: &Scenario,
     base: &Path,
     samples: usize,
     seeds: u64,
     grid: bool,
+    resume: bool,
     out: &Path,
     cancel: &Cancel,
 ) -> Result<(), Result<InputError, String>> {
     check(scenario, seeds).map_err(Ok)?;
+    let start = std::time::Instant::now();
     let list = candidates(scenario, samples, grid);
-    let scored: Result<Vec<Scored>, InputError> = list
-        .par_iter()
-        .map(|&c| evaluate(scenario, base, c, seeds, cancel))
+    let id = identity(scenario, samples, seeds, grid);
+    let resumed = if resume {
+        Journal::resume(out, &id).map_err(Ok)?
+    } else {
+        None
+    };
+    let (journal, records) = match resumed {
+        Some((j, r)) => {
+            if let Some(line) = r.dropped_line {
+                eprintln!(
+                    "{}: dropped line {line}, a record the interruption cut short",
+                    out.join(journal::FILE_NAME).display()
+                );
+            }
+            (j, r.records)
+        }
+        None => (Journal::create(out, &id).map_err(Err)?, Vec::new()),
+    };
+    let journal_path = out.join(journal::FILE_NAME);
+    let mut done: BTreeMap<(usize, u64), RunScore> = BTreeMap::new();
+    for (k, record) in records.iter().enumerate() {
+        let bad = |message: String| {
+            Ok(InputError::Output {
+                path: journal_path.clone(),
+                message: format!("record {} (line {}): {message}", k + 1, k + 2),
+            })
+        };
+        let (key, score) = RunScore::from_journal(record).map_err(bad)?;
+        if key.0 >= list.len() || key.1 >= seeds {
+            return Err(bad(format!(
+                "candidate {} run {} is not a pair of this search",
+                key.0, key.1
+            )));
+        }
+        if done.insert(key, score).is_some() {
+            return Err(bad(
+                "a pair recorded twice (two processes writing one directory?)".into(),
+            ));
+        }
+    }
+    let todo: Vec<(usize, u64)> = (0..list.len())
+        .flat_map(|k| (0..seeds).map(move |r| (k, r)))
+        .filter(|key| !done.contains_key(key))
         .collect();
-    let scored = scored.map_err(Ok)?;
+    let fresh: Result<Vec<Scored1>, InputError> = todo
+        .par_iter()
+        .map(|&(k, r)| {
+            let score = score_run(&with_gains(scenario, list[k]), base, r, cancel)?;
+            if let Some(s) = &score {
+                journal.append(&s.journal_record(k, r));
+            }
+            Ok(((k, r), score))
+        })
+        .collect();
+    let journaled = journal.finish();
+    let fresh = fresh.map_err(Ok)?;
+    journaled.map_err(Err)?;
+    done.extend(fresh.into_iter().filter_map(|(key, s)| s.map(|s| (key, s))));
+    // A candidate is scored once all its runs finished.
+    let mut scored: Vec<Scored> = Vec::new();
+    let mut indices: Vec<usize> = Vec::new();
+    for (k, &c) in list.iter().enumerate() {
+        let runs: Vec<RunScore> = (0..seeds)
+            .filter_map(|r| done.get(&(k, r)).copied())
+            .collect();
+        if runs.len() as u64 == seeds {
+            scored.push(Scored::of(c, &runs));
+            indices.push(k);
+        }
+    }
+    let interrupted = scored.len() < list.len();
     // Stable ranking: margin descending, then the candidate order.
     let mut order: Vec<usize> = (0..scored.len()).collect();
     order.sort_by(|&a, &b| {
@@ -252,13 +426,13 @@ pub fn run(
     for (rank, &k) in order.iter().enumerate() {
         let s = &scored[k];
         let c = s.candidate;
+        let label = match indices[k] {
+            0 => "scenario".to_string(),
+            i => i.to_string(),
+        };
         w.write_record([
             (rank + 1).to_string(),
-            if k == 0 {
-                "scenario".to_string()
-            } else {
-                k.to_string()
-            },
+            label.clone(),
             format!("{:e}", c.c_prime),
             format!("{:e}", c.c0),
             format!("{:e}", c.omega0),
@@ -273,15 +447,11 @@ pub fn run(
             format!("{:.6}", s.wall_s),
         ])
         .map_err(|e| Err(e.to_string()))?;
-        if rank < 10 || k == 0 {
+        if rank < 10 || indices[k] == 0 {
             println!(
                 "{:>4} {:>9} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>8.4} {:>9.3} {:>6}/{:<2} {:>12.3e} {:>10.4}",
                 rank + 1,
-                if k == 0 {
-                    "scenario".to_string()
-                } else {
-                    k.to_string()
-                },
+                label,
                 c.c_prime,
                 c.c0,
                 c.omega0,
@@ -300,5 +470,23 @@ pub fn run(
         &w.into_inner().map_err(|e| Err(e.to_string()))?,
     )
     .map_err(Err)?;
+    let summary = json!({
+        "status": if interrupted { "interrupted" } else { "ok" },
+        "candidates": list.len(),
+        "candidates_ranked": scored.len(),
+        "seeds": seeds,
+        "feasible": scored.iter().filter(|s| s.margin >= 0.0).count(),
+        "wall_s": start.elapsed().as_secs_f64(),
+        "scenario": serde_json::to_value(scenario).expect("scenario serialises"),
+    });
+    let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
+    write_atomic(&out.join("tune.json"), text.as_bytes()).map_err(Err)?;
+    if interrupted {
+        eprintln!(
+            "interrupted: {} of {} candidates ranked (those whose runs all finished)",
+            scored.len(),
+            list.len()
+        );
+    }
     Ok(())
 }

@@ -64,14 +64,33 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), InputError> {
 
 /// Whether `name` is a file a run writes (or a temporary file of [`write_atomic`]).
 fn is_run_output(name: &str) -> bool {
-    name == "timeseries.csv"
-        || name == "summary.json"
-        || (name.starts_with("fig") && (name.ends_with(".png") || name.ends_with(".svg")))
+    const FILES: [&str; 14] = [
+        "timeseries.csv",
+        "summary.json",
+        "runs.csv",
+        "enorm_grid.csv",
+        "mc.json",
+        "tune.csv",
+        "tune.json",
+        "compare.csv",
+        "compare.json",
+        "converge.csv",
+        "converge.json",
+        "check.csv",
+        "check.json",
+        crate::commands::journal::FILE_NAME,
+    ];
+    let figure = ["fig", "mc_", "compare_", "check"]
+        .iter()
+        .any(|p| name.starts_with(p));
+    FILES.contains(&name)
+        || (figure && (name.ends_with(".png") || name.ends_with(".svg")))
         || (name.starts_with('.') && name.contains(".tmp-"))
 }
 
-/// Removes the files of a previous run from `dir` (under `--force`), so that the directory
-/// never mixes two runs (e.g. old figures beside a new time series). Other files stay.
+/// Removes the files of a previous run or sweep from `dir` (under `--force`), its journal
+/// among them, so that the directory never mixes two runs (e.g. old figures beside a new
+/// time series). Other files stay.
 fn remove_previous_outputs(dir: &Path) -> std::io::Result<()> {
     for entry in std::fs::read_dir(dir)? {
         let entry = entry?;
