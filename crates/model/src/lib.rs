@@ -36,6 +36,7 @@
 
 mod error;
 pub mod math;
+pub mod multibody;
 mod params;
 
 pub use error::Error;

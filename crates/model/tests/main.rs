@@ -3,5 +3,6 @@
 //! conservation laws of free flight.
 
 mod conservation;
+mod multibody_reference;
 mod pinocchio;
 mod properties;

@@ -1,0 +1,500 @@
+//! Reading URDF files: the elements that affect the dynamics, with their line numbers.
+//!
+//! The XML layer is [`roxmltree`] with its default options, which refuse a document type
+//! declaration (`<!DOCTYPE … [ <!ENTITY … > ]>`) and never read a file or a URL; before
+//! it, the text is scanned for `<!DOCTYPE` and `<!ENTITY` and refused outright, so neither
+//! an entity-expansion bomb nor an external entity (`SYSTEM "file:///…"`) is ever expanded
+//! or opened. The file is bounded ([`MAX_FILE_BYTES`]) and so is the XML tree
+//! ([`MAX_XML_NODES`]).
+//!
+//! Read: `<robot>`, `<link name>` with `<inertial>` (`<origin xyz rpy>`, `<mass value>`,
+//! `<inertia ixx ixy ixz iyy iyz izz>`), `<joint name type>` with `<parent link>`,
+//! `<child link>`, `<origin>`, `<axis xyz>` (default `1 0 0`), `<limit lower upper effort
+//! velocity>` and `<mimic>` (refused). Everything else — visuals, collisions, meshes
+//! (`package://…`, never opened), materials, transmissions, gazebo tags, comments — is
+//! ignored.
+
+use std::path::Path;
+
+use nalgebra::Matrix3;
+
+use super::spatial::{Inertia, Placement, Vec3};
+use crate::Error;
+
+/// The largest URDF file accepted `[bytes]` (8 MiB; real robots' files are below 1 MiB).
+pub const MAX_FILE_BYTES: u64 = 8 * 1024 * 1024;
+/// The largest XML tree accepted (nodes, including text and comments).
+pub const MAX_XML_NODES: u32 = 1_000_000;
+
+/// The type of a URDF joint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UrdfJointType {
+    /// `revolute`: a hinge with limits.
+    Revolute,
+    /// `continuous`: a hinge without position limits (one angle here, nq = nv = 1).
+    Continuous,
+    /// `prismatic`: a slider.
+    Prismatic,
+    /// `fixed`: no motion; the child is merged into the parent body.
+    Fixed,
+}
+
+/// Joint limits from `<limit>`; absent values are unbounded (`±∞`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Lower position limit `[rad]` or `[m]` (`−∞` if none).
+    pub lower: f64,
+    /// Upper position limit `[rad]` or `[m]` (`+∞` if none).
+    pub upper: f64,
+    /// Largest effort `[N·m]` or `[N]` (`+∞` if none).
+    pub effort: f64,
+    /// Largest speed `[rad/s]` or `[m/s]` (`+∞` if none).
+    pub velocity: f64,
+}
+
+impl Limits {
+    /// No limits at all.
+    pub const UNBOUNDED: Limits = Limits {
+        lower: f64::NEG_INFINITY,
+        upper: f64::INFINITY,
+        effort: f64::INFINITY,
+        velocity: f64::INFINITY,
+    };
+}
+
+/// A `<link>`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfLink {
+    /// Its name.
+    pub name: String,
+    /// 1-based line of `<link>`.
+    pub line: u32,
+    /// The inertia in the link frame (zero without `<inertial>`).
+    pub inertia: Inertia,
+    /// 1-based line of `<inertial>` (that of `<link>` without one).
+    pub inertial_line: u32,
+}
+
+/// A `<joint>`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfJoint {
+    /// Its name.
+    pub name: String,
+    /// 1-based line of `<joint>`.
+    pub line: u32,
+    /// Its type.
+    pub kind: UrdfJointType,
+    /// The parent link's name.
+    pub parent: String,
+    /// The child link's name.
+    pub child: String,
+    /// The joint frame in the parent link's frame (`<origin>`).
+    pub origin: Placement,
+    /// The unit axis in the joint frame (`<axis>`, normalised).
+    pub axis: Vec3,
+    /// `<limit>` (unbounded for continuous and fixed joints).
+    pub limits: Limits,
+}
+
+/// A parsed URDF: the links and joints in file order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfRobot {
+    /// `<robot name>`.
+    pub name: String,
+    /// The links, in file order.
+    pub links: Vec<UrdfLink>,
+    /// The joints, in file order.
+    pub joints: Vec<UrdfJoint>,
+    /// Non-fatal findings (inertias that break the triangle inequality, …).
+    pub warnings: Vec<String>,
+}
+
+/// Reads and parses a URDF file.
+///
+/// # Errors
+/// [`Error::Io`] if it cannot be read, [`Error::FileTooLarge`] beyond [`MAX_FILE_BYTES`],
+/// and everything [`parse`] reports.
+pub fn read(path: &Path) -> Result<UrdfRobot, Error> {
+    let io = |e: std::io::Error| Error::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(Error::Io {
+            path: path.display().to_string(),
+            message: "not a regular file".to_string(),
+        });
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(Error::FileTooLarge {
+            path: path.display().to_string(),
+            size: meta.len(),
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    // Read at most one byte past the limit (the file may grow after the metadata call).
+    std::fs::File::open(path)
+        .map_err(io)?
+        .take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(Error::FileTooLarge {
+            path: path.display().to_string(),
+            size: bytes.len() as u64,
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    let text = String::from_utf8(bytes).map_err(|e| Error::Xml {
+        line: line_of_offset_bytes(e.as_bytes(), e.utf8_error().valid_up_to()),
+        column: 0,
+        message: "the file is not UTF-8 text".to_string(),
+    })?;
+    parse(&text)
+}
+
+fn line_of_offset_bytes(bytes: &[u8], offset: usize) -> u32 {
+    1 + bytes[..offset.min(bytes.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count() as u32
+}
+
+/// Parses URDF text.
+///
+/// # Errors
+/// [`Error::FileTooLarge`] beyond [`MAX_FILE_BYTES`], [`Error::DtdRefused`] for any document
+/// type or entity declaration, [`Error::Xml`] for malformed XML, [`Error::NoRobot`] without
+/// a `<robot>` root, and the element errors ([`Error::MissingAttribute`],
+/// [`Error::InvalidValue`], [`Error::NegativeMass`], [`Error::InertiaNotPositive`],
+/// [`Error::ZeroAxis`], [`Error::UnsupportedJoint`], [`Error::MimicJoint`]), each with the
+/// element's line.
+pub fn parse(text: &str) -> Result<UrdfRobot, Error> {
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(Error::FileTooLarge {
+            path: "<text>".to_string(),
+            size: text.len() as u64,
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    for marker in ["<!DOCTYPE", "<!ENTITY"] {
+        if let Some(pos) = text.find(marker) {
+            return Err(Error::DtdRefused {
+                line: line_of_offset_bytes(text.as_bytes(), pos),
+                declaration: marker[2..].to_string(),
+            });
+        }
+    }
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: false,
+        nodes_limit: MAX_XML_NODES,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| {
+        let pos = e.pos();
+        Error::Xml {
+            line: pos.row,
+            column: pos.col,
+            message: e.to_string(),
+        }
+    })?;
+    let root = doc.root_element();
+    if root.tag_name().name() != "robot" {
+        return Err(Error::NoRobot {
+            found: root.tag_name().name().to_string(),
+            line: line(&doc, root),
+        });
+    }
+    let mut robot = UrdfRobot {
+        name: root.attribute("name").unwrap_or("").to_string(),
+        links: Vec::new(),
+        joints: Vec::new(),
+        warnings: Vec::new(),
+    };
+    for node in root.children().filter(|n| n.is_element()) {
+        match node.tag_name().name() {
+            "link" => {
+                let link = parse_link(&doc, node, &mut robot.warnings)?;
+                robot.links.push(link);
+            }
+            "joint" => robot.joints.push(parse_joint(&doc, node)?),
+            _ => {}
+        }
+    }
+    Ok(robot)
+}
+
+fn line(doc: &roxmltree::Document, node: roxmltree::Node) -> u32 {
+    doc.text_pos_at(node.range().start).row
+}
+
+/// `<tag name="…">` as `link "name"` for messages.
+fn describe(node: roxmltree::Node) -> String {
+    match node.attribute("name") {
+        Some(n) => format!("<{} name=\"{}\">", node.tag_name().name(), n),
+        None => format!("<{}>", node.tag_name().name()),
+    }
+}
+
+fn required<'a>(
+    doc: &roxmltree::Document,
+    node: roxmltree::Node<'a, 'a>,
+    attr: &'static str,
+    context: &str,
+) -> Result<&'a str, Error> {
+    node.attribute(attr).ok_or_else(|| Error::MissingAttribute {
+        element: format!("{context}{}", describe(node)),
+        attribute: attr,
+        line: line(doc, node),
+    })
+}
+
+fn numbers<const K: usize>(
+    doc: &roxmltree::Document,
+    node: roxmltree::Node,
+    attr: &'static str,
+    text: &str,
+    context: &str,
+) -> Result<[f64; K], Error> {
+    let bad = || Error::InvalidValue {
+        element: format!("{context}{}", describe(node)),
+        attribute: attr,
+        line: line(doc, node),
+        value: text.chars().take(80).collect(),
+        expected: if K == 1 {
+            "a finite number"
+        } else {
+            "three finite numbers separated by spaces"
+        },
+    };
+    let mut out = [0.0; K];
+    let mut count = 0;
+    for tok in text.split_whitespace() {
+        if count == K {
+            return Err(bad());
+        }
+        let v: f64 = tok.parse().map_err(|_| bad())?;
+        if !v.is_finite() {
+            return Err(bad());
+        }
+        out[count] = v;
+        count += 1;
+    }
+    if count != K {
+        return Err(bad());
+    }
+    Ok(out)
+}
+
+fn optional_numbers<const K: usize>(
+    doc: &roxmltree::Document,
+    node: roxmltree::Node,
+    attr: &'static str,
+    default: [f64; K],
+    context: &str,
+) -> Result<[f64; K], Error> {
+    match node.attribute(attr) {
+        Some(t) => numbers::<K>(doc, node, attr, t, context),
+        None => Ok(default),
+    }
+}
+
+fn child<'a>(node: roxmltree::Node<'a, 'a>, tag: &str) -> Option<roxmltree::Node<'a, 'a>> {
+    node.children()
+        .find(|n| n.is_element() && n.tag_name().name() == tag)
+}
+
+fn origin(
+    doc: &roxmltree::Document,
+    parent: roxmltree::Node,
+    context: &str,
+) -> Result<Placement, Error> {
+    match child(parent, "origin") {
+        None => Ok(Placement::IDENTITY),
+        Some(o) => {
+            let xyz = optional_numbers::<3>(doc, o, "xyz", [0.0; 3], context)?;
+            let rpy = optional_numbers::<3>(doc, o, "rpy", [0.0; 3], context)?;
+            Ok(Placement::from_xyz_rpy(xyz, rpy))
+        }
+    }
+}
+
+fn parse_link(
+    doc: &roxmltree::Document,
+    node: roxmltree::Node,
+    warnings: &mut Vec<String>,
+) -> Result<UrdfLink, Error> {
+    let name = required(doc, node, "name", "")?.to_string();
+    let link_line = line(doc, node);
+    let ctx = format!("{} ", describe(node));
+    let Some(inertial) = child(node, "inertial") else {
+        return Ok(UrdfLink {
+            name,
+            line: link_line,
+            inertia: Inertia::ZERO,
+            inertial_line: link_line,
+        });
+    };
+    let inertial_line = line(doc, inertial);
+    let frame = origin(doc, inertial, &ctx)?;
+    let mass = match child(inertial, "mass") {
+        Some(m) => {
+            let t = required(doc, m, "value", &ctx)?;
+            numbers::<1>(doc, m, "value", t, &ctx)?[0]
+        }
+        None => 0.0,
+    };
+    if mass < 0.0 {
+        return Err(Error::NegativeMass {
+            link: name,
+            line: inertial_line,
+            value: mass,
+        });
+    }
+    let (i, i_line) = match child(inertial, "inertia") {
+        Some(n) => {
+            let mut v = [0.0; 6];
+            for (k, attr) in ["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]
+                .into_iter()
+                .enumerate()
+            {
+                let t = required(doc, n, attr, &ctx)?;
+                v[k] = numbers::<1>(doc, n, attr, t, &ctx)?[0];
+            }
+            (v, line(doc, n))
+        }
+        None => ([0.0; 6], inertial_line),
+    };
+    let rot = Matrix3::new(i[0], i[1], i[2], i[1], i[3], i[4], i[2], i[4], i[5]);
+    // Positive semi-definite, up to rounding of the printed digits.
+    let eig = rot.symmetric_eigenvalues();
+    let scale = eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
+    let min = eig.min();
+    if min < -1e-9 * scale.max(1e-300) {
+        return Err(Error::InertiaNotPositive {
+            link: name,
+            line: i_line,
+            eigenvalue: min,
+        });
+    }
+    // Principal moments must satisfy the triangle inequality for a real body; many
+    // published URDFs break it slightly (Pinocchio loads them): a warning.
+    let mut e = [eig[0].max(0.0), eig[1].max(0.0), eig[2].max(0.0)];
+    e.sort_by(f64::total_cmp);
+    if e[0] + e[1] < e[2] * (1.0 - 1e-9) {
+        warnings.push(format!(
+            "line {i_line}: link \"{name}\": the principal moments of inertia ({:.6e}, {:.6e}, \
+             {:.6e}) kg·m² break the triangle inequality (no real body has them); loaded anyway",
+            e[0], e[1], e[2]
+        ));
+    }
+    let body = Inertia {
+        mass,
+        com: Vec3::zeros(),
+        rotational: rot,
+    };
+    Ok(UrdfLink {
+        name,
+        line: link_line,
+        inertia: body.transformed(&frame),
+        inertial_line,
+    })
+}
+
+fn parse_joint(doc: &roxmltree::Document, node: roxmltree::Node) -> Result<UrdfJoint, Error> {
+    let name = required(doc, node, "name", "")?.to_string();
+    let joint_line = line(doc, node);
+    let ctx = format!("{} ", describe(node));
+    let type_name = required(doc, node, "type", "")?;
+    let kind = match type_name {
+        "revolute" => UrdfJointType::Revolute,
+        "continuous" => UrdfJointType::Continuous,
+        "prismatic" => UrdfJointType::Prismatic,
+        "fixed" => UrdfJointType::Fixed,
+        "floating" | "planar" => {
+            return Err(Error::UnsupportedJoint {
+                joint: name,
+                line: joint_line,
+                kind: type_name.to_string(),
+            });
+        }
+        other => {
+            return Err(Error::InvalidValue {
+                element: describe(node),
+                attribute: "type",
+                line: joint_line,
+                value: other.chars().take(80).collect(),
+                expected: "revolute, continuous, prismatic or fixed",
+            });
+        }
+    };
+    if let Some(m) = child(node, "mimic") {
+        return Err(Error::MimicJoint {
+            joint: name,
+            line: line(doc, m),
+            leader: m.attribute("joint").unwrap_or("").to_string(),
+        });
+    }
+    let link_of = |tag: &'static str| -> Result<String, Error> {
+        let n = child(node, tag).ok_or_else(|| Error::MissingElement {
+            element: describe(node),
+            child: tag,
+            line: joint_line,
+        })?;
+        Ok(required(doc, n, "link", &ctx)?.to_string())
+    };
+    let parent = link_of("parent")?;
+    let child_link = link_of("child")?;
+    let origin = origin(doc, node, &ctx)?;
+    let mut axis = Vec3::x();
+    if let Some(a) = child(node, "axis") {
+        let v = optional_numbers::<3>(doc, a, "xyz", [1.0, 0.0, 0.0], &ctx)?;
+        axis = Vec3::new(v[0], v[1], v[2]);
+        let n = axis.norm();
+        if kind != UrdfJointType::Fixed {
+            if !(n > 1e-12) {
+                return Err(Error::ZeroAxis {
+                    joint: name,
+                    line: line(doc, a),
+                });
+            }
+            axis /= n;
+        }
+    }
+    let mut limits = Limits::UNBOUNDED;
+    if let Some(l) = child(node, "limit") {
+        let get = |attr: &'static str, default: f64| -> Result<f64, Error> {
+            Ok(optional_numbers::<1>(doc, l, attr, [default], &ctx)?[0])
+        };
+        if matches!(kind, UrdfJointType::Revolute | UrdfJointType::Prismatic) {
+            limits.lower = get("lower", 0.0)?;
+            limits.upper = get("upper", 0.0)?;
+            if limits.lower > limits.upper {
+                return Err(Error::InvalidValue {
+                    element: format!("{ctx}<limit>"),
+                    attribute: "upper",
+                    line: line(doc, l),
+                    value: format!("{} (lower {})", limits.upper, limits.lower),
+                    expected: "upper >= lower",
+                });
+            }
+        }
+        if kind != UrdfJointType::Fixed {
+            limits.effort = get("effort", f64::INFINITY)?;
+            limits.velocity = get("velocity", f64::INFINITY)?;
+        }
+    }
+    Ok(UrdfJoint {
+        name,
+        line: joint_line,
+        kind,
+        parent,
+        child: child_link,
+        origin,
+        axis,
+        limits,
+    })
+}
