@@ -54,8 +54,34 @@ pub fn check_file(path: &Path) -> Vec<(&'static str, f64)> {
     assert!((model.total_mass() - doc["mass"].as_f64().unwrap()).abs() < 1e-12);
     let frame = model.frame_id(doc["frame"].as_str().unwrap()).unwrap();
     let mut data = Data::new(&model);
-    let keys = ["M", "nle", "ddq", "com", "h", "frame_position", "frame_J"];
-    let mut worst = vec![0.0f64; keys.len()];
+    if let Some(order) = doc.get("joint_order") {
+        // Pinocchio's joint order (its root joint first, for a floating or planar base).
+        let theirs: Vec<&str> = order
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_str().unwrap())
+            .collect();
+        let skip = usize::from(root != RootJoint::Fixed);
+        let ours: Vec<&str> = model.joints().iter().map(|j| j.name.as_str()).collect();
+        assert_eq!(ours, theirs[skip..], "{}", path.display());
+    }
+    let keys = [
+        "M",
+        "nle",
+        "ddq",
+        "com",
+        "h",
+        "frame_position",
+        "frame_J",
+        "frame_jdot_v",
+        "frames",
+        "integrate",
+        "difference",
+        "kinetic_energy",
+    ];
+    // NaN: the file does not have the key.
+    let mut worst = vec![f64::NAN; keys.len()];
     let states = doc["states"].as_array().unwrap();
     assert!(states.len() >= 10);
     for st in states {
@@ -75,7 +101,31 @@ pub fn check_file(path: &Path) -> Vec<(&'static str, f64)> {
         let h = multibody::momentum(&model, &data);
         let pos = multibody::frame_placement(&model, &data, frame).translation;
         let jac = rows(multibody::frame_jacobian(&model, &mut data, frame));
-        let ours: [Vec<f64>; 7] = [
+        let jdot = multibody::frame_jdot_v(&model, &data, frame);
+        let mut frames = Vec::new();
+        let mut frames_ref = Vec::new();
+        if let Some(map) = st.get("frames").and_then(|f| f.as_object()) {
+            for (name, r) in map {
+                let id = model.frame_id(name).unwrap();
+                let p = multibody::frame_placement(&model, &data, id).translation;
+                frames.extend_from_slice(p.as_slice());
+                frames.extend(rows(multibody::frame_jacobian(&model, &mut data, id)));
+                let a = multibody::frame_jdot_v(&model, &data, id);
+                frames.extend(a.linear.iter().chain(a.angular.iter()));
+                frames_ref.extend(flat(&r["position"]));
+                frames_ref.extend(flat(&r["J"]));
+                frames_ref.extend(flat(&r["jdot_v"]));
+            }
+        }
+        let ke = multibody::kinetic_energy(&model, &data);
+        let dt = doc["dt"].as_f64().unwrap_or(0.0);
+        let mut qi = vec![0.0; model.nq()];
+        multibody::integrate(&model, &q, &v, dt, &mut qi);
+        let mut dq = vec![0.0; model.nv()];
+        if let Some(qn) = st.get("q_next") {
+            multibody::difference(&model, &q, &flat(qn), &mut dq);
+        }
+        let ours: [Vec<f64>; 12] = [
             m,
             nle,
             ddq,
@@ -83,10 +133,28 @@ pub fn check_file(path: &Path) -> Vec<(&'static str, f64)> {
             h.linear.iter().chain(h.angular.iter()).copied().collect(),
             pos.as_slice().to_vec(),
             jac,
+            jdot.linear
+                .iter()
+                .chain(jdot.angular.iter())
+                .copied()
+                .collect(),
+            frames,
+            qi,
+            dq,
+            vec![ke],
         ];
         for (k, key) in keys.iter().enumerate() {
-            let e = rel_err(&ours[k], &flat(&st[*key]));
-            worst[k] = worst[k].max(e);
+            let reference = match (*key, st.get(*key)) {
+                ("frames", Some(_)) => frames_ref.clone(),
+                (_, Some(r)) => flat(r),
+                (_, None) => continue,
+            };
+            let e = rel_err(&ours[k], &reference);
+            worst[k] = if worst[k].is_nan() {
+                e
+            } else {
+                worst[k].max(e)
+            };
         }
     }
     keys.iter().copied().zip(worst).collect()
@@ -100,18 +168,39 @@ fn every_reference_file_matches_pinocchio() {
         .filter(|p| p.to_string_lossy().ends_with("_pinocchio.json"))
         .collect();
     files.sort();
-    assert!(files.len() >= 3, "{files:?}");
+    assert!(files.len() >= 12, "{files:?}");
     let mut failures = Vec::new();
     for f in &files {
         let errs = check_file(f);
         let name = f.file_name().unwrap().to_string_lossy();
-        let line: Vec<String> = errs.iter().map(|(k, e)| format!("{k} {e:.1e}")).collect();
+        let line: Vec<String> = errs
+            .iter()
+            .filter(|(_, e)| !e.is_nan())
+            .map(|(k, e)| format!("{k} {e:.1e}"))
+            .collect();
         eprintln!("{name}: {}", line.join(", "));
         for (k, e) in errs {
-            if !(e <= TOL) {
+            if !e.is_nan() && !(e <= TOL) {
                 failures.push(format!("{name}: {k} error {e:e}"));
             }
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The example robots of `configs/robots/` are the tested ones, byte for byte.
+#[test]
+fn config_robots_are_the_tested_files() {
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/robots");
+    let mut n = 0;
+    for e in std::fs::read_dir(&configs).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "urdf") {
+            let name = p.file_name().unwrap();
+            let tested = std::fs::read(data_dir().join(name)).unwrap();
+            assert_eq!(std::fs::read(&p).unwrap(), tested, "{}", p.display());
+            n += 1;
+        }
+    }
+    assert!(n >= 4);
 }

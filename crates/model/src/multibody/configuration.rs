@@ -109,7 +109,8 @@ pub fn integrate(model: &Model, q: &[f64], v: &[f64], dt: f64, q_out: &mut [f64]
 }
 
 /// `v_out = q1 ⊖ q0` (Pinocchio `difference(model, q0, q1)`): the velocity that takes `q0`
-/// to `q1` in unit time, `q0 ⊕ v_out = q1` — for the free-flyer `log6(M0⁻¹ M1)`.
+/// to `q1` in unit time, `q0 ⊕ v_out = q1` — for the free-flyer `log6(M0⁻¹ M1)`, for a
+/// continuous joint the shortest turn in `(−π, π]`.
 ///
 /// # Panics
 /// On wrong lengths.
@@ -149,8 +150,19 @@ pub fn difference(model: &Model, q0: &[f64], q1: &[f64], v_out: &mut [f64]) {
             }
         }
     }
-    for k in 0..model.joints().len() {
-        v_out[nvr + k] = q1[nqr + k] - q0[nqr + k];
+    for (k, joint) in model.joints().iter().enumerate() {
+        let d = q1[nqr + k] - q0[nqr + k];
+        v_out[nvr + k] = if joint.kind == super::urdf::UrdfJointType::Continuous {
+            // The shortest turn, in (−π, π], as Pinocchio's (cos, sin) joint gives.
+            let w = d.rem_euclid(std::f64::consts::TAU);
+            if w > std::f64::consts::PI {
+                w - std::f64::consts::TAU
+            } else {
+                w
+            }
+        } else {
+            d
+        };
     }
 }
 
