@@ -4,6 +4,7 @@
 
 mod conservation;
 mod multibody_paper;
+mod multibody_physics;
 mod multibody_reference;
 mod pinocchio;
 mod properties;
