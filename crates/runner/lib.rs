@@ -29,3 +29,4 @@ pub mod scenario;
 pub mod seeds;
 pub mod track;
 pub mod tune;
+pub mod urdf_cmd;

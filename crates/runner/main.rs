@@ -7,7 +7,7 @@
 // `crate::scenario`, `crate::run`, … valid here.
 use spacemanip::{
     animate, check, compare, converge, error, figures, mc, model_cmd, output, report, run,
-    scenario, track, tune,
+    scenario, track, tune, urdf_cmd,
 };
 
 use std::path::{Path, PathBuf};
@@ -163,17 +163,52 @@ enum Command {
         #[arg(long, default_value_t = 480)]
         width: u32,
     },
-    /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON.
+    /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON;
+    /// with `--urdf`, any robot's (nq, nv, M, nle, ddq, com, h; frame_position, frame_J).
     #[command(after_help = EXIT_CODES)]
     Model {
-        /// Generalised coordinates `q1,…,q6` [m, m, rad, rad, rad, rad].
+        /// Generalised coordinates: `q1,…,q6` [m, m, rad, rad, rad, rad] for the paper's
+        /// robot; with `--urdf`, nq numbers in Pinocchio's layout (see `--list`).
         #[arg(long, allow_hyphen_values = true)]
-        q: String,
-        /// Generalised velocities `qd1,…,qd6`.
-        #[arg(long, allow_hyphen_values = true)]
-        qd: String,
+        q: Option<String>,
+        /// Generalised velocity (Pinocchio's `v`; `--qd` is an alias): `qd1,…,qd6`, or nv
+        /// numbers with `--urdf`.
+        #[arg(long = "v", visible_alias = "qd", allow_hyphen_values = true)]
+        v: Option<String>,
         /// Take the plant parameters from this scenario (default: the paper's).
         scenario: Option<PathBuf>,
+        /// A robot's URDF file instead of the paper's robot.
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// With `--urdf`: how the root link moves, free-flyer, planar or fixed.
+        #[arg(long, default_value = "free-flyer")]
+        root: String,
+        /// With `--urdf`: generalised forces for `ddq` (default zero).
+        #[arg(long, allow_hyphen_values = true)]
+        tau: Option<String>,
+        /// With `--urdf`: also print this frame's position and Jacobian (a link or joint name).
+        #[arg(long)]
+        frame: Option<String>,
+        /// With `--urdf`: list the joints with their q and v indices, and the frames.
+        #[arg(long)]
+        list: bool,
+    },
+    /// Time CRBA, nle, ABA, CRBA + nle + solve and a frame Jacobian on a URDF robot (ns per
+    /// call, best of 7 × CALLS calls over 64 random states, as Pinocchio's bench_urdf).
+    #[command(after_help = EXIT_CODES)]
+    BenchDynamics {
+        /// The robot's URDF file.
+        #[arg(long)]
+        urdf: PathBuf,
+        /// free-flyer, planar or fixed.
+        #[arg(long, default_value = "free-flyer")]
+        root: String,
+        /// The frame of the Jacobian (a link or joint name).
+        #[arg(long)]
+        frame: String,
+        /// Calls per repetition.
+        #[arg(long, default_value_t = 20_000)]
+        calls: usize,
     },
 }
 
@@ -263,9 +298,23 @@ fn main() -> ExitCode {
             width,
         } => animate::from_run_dir(&run_dir, &gif, &animate::Options { fps, speed, width })
             .map_err(run_dir_failure),
-        Command::Model { q, qd, scenario } => {
-            model_cmd::run(&q, &qd, scenario.as_deref()).map_err(Failure::from)
-        }
+        Command::Model {
+            q,
+            v,
+            scenario,
+            urdf,
+            root,
+            tau,
+            frame,
+            list,
+        } => cmd_model(q, v, scenario, urdf, root, tau, frame, list),
+        Command::BenchDynamics {
+            urdf,
+            root,
+            frame,
+            calls,
+        } => urdf_cmd::bench_dynamics(&urdf, &root, &frame, calls).map_err(urdf_failure),
+
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -274,6 +323,68 @@ fn main() -> ExitCode {
             ExitCode::from(f.code as u8)
         }
     }
+}
+
+fn urdf_failure(e: urdf_cmd::UrdfCmdError) -> Failure {
+    Failure {
+        code: EXIT_BAD_INPUT,
+        message: format!("error: {e}"),
+    }
+}
+
+/// `spacemanip model`: the paper's robot (`--q`, `--qd`, optional scenario), or a URDF robot.
+fn cmd_model(
+    q: Option<String>,
+    v: Option<String>,
+    scenario: Option<PathBuf>,
+    urdf: Option<PathBuf>,
+    root: String,
+    tau: Option<String>,
+    frame: Option<String>,
+    list: bool,
+) -> Result<(), Failure> {
+    let Some(urdf) = urdf else {
+        let only_urdf = [
+            ("--tau", tau.is_some()),
+            ("--frame", frame.is_some()),
+            ("--list", list),
+        ];
+        if let Some((name, _)) = only_urdf.iter().find(|(_, given)| *given) {
+            return Err(InputError::Argument {
+                name: name.to_string(),
+                value: "(given)".to_string(),
+                expected: "--urdf FILE with it (the paper's robot has no such option)".to_string(),
+            }
+            .into());
+        }
+        let missing = |name: &str| InputError::Argument {
+            name: name.to_string(),
+            value: "(missing)".to_string(),
+            expected: "six comma-separated finite numbers".to_string(),
+        };
+        let q = q.ok_or_else(|| missing("--q"))?;
+        let v = v.ok_or_else(|| missing("--qd"))?;
+        return model_cmd::run(&q, &v, scenario.as_deref()).map_err(Failure::from);
+    };
+    if let Some(s) = scenario {
+        return Err(InputError::Argument {
+            name: "SCENARIO".to_string(),
+            value: s.display().to_string(),
+            expected: "no scenario with --urdf (a scenario sets the paper robot's parameters)"
+                .to_string(),
+        }
+        .into());
+    }
+    let args = urdf_cmd::ModelArgs {
+        urdf,
+        root,
+        q,
+        v,
+        tau,
+        frame,
+        list,
+    };
+    urdf_cmd::model(&args).map_err(urdf_failure)
 }
 
 fn run_dir_failure(e: error::RunDirError) -> Failure {
