@@ -314,7 +314,6 @@ fn main() -> ExitCode {
             frame,
             calls,
         } => urdf_cmd::bench_dynamics(&urdf, &root, &frame, calls).map_err(urdf_failure),
-
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -154,7 +154,9 @@ pub fn model(args: &ModelArgs) -> Result<(), UrdfCmdError> {
     };
     let mut data = Data::new(&model);
     let m = rows(multibody::crba(&model, &mut data, &q));
-    let nle = multibody::nle(&model, &mut data, &q, &v).as_slice().to_vec();
+    let nle = multibody::nle(&model, &mut data, &q, &v)
+        .as_slice()
+        .to_vec();
     let ddq = multibody::aba(&model, &mut data, &q, &v, &tau)
         .as_slice()
         .to_vec();

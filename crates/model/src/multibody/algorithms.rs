@@ -89,25 +89,116 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
         RootJoint::Fixed => {}
     }
     let q_off = model.root.nq();
-    for i in 1..model.parent.len() {
+    let n = model.parent.len();
+    // The joints' sines and cosines, four at a time (one vectorised evaluation each).
+    let angles = &q[q_off..];
+    let mut k = 0;
+    while k < n - 1 {
+        let mut x = [0.0; 4];
+        let m = (n - 1 - k).min(4);
+        x[..m].copy_from_slice(&angles[k..k + m]);
+        let (sn, cs) = crate::math::sin_cos_lanes(x);
+        for l in 0..m {
+            data.sin_cos[k + l] = (sn[l], cs[l]);
+        }
+        k += 4;
+    }
+    for i in 1..n {
         let parent = data.o_m[model.parent[i]];
         let tree = &model.tree_placement[i];
-        let axis = model.axes[i];
-        let qi = q[q_off + i - 1];
-        // Joint frame before the joint's own motion: o_m[λ] · X_tree.
-        let joint_frame = parent.compose(tree);
-        let a_w: Vec3 = match axis {
-            JointAxis::RevoluteX | JointAxis::PrismaticX => joint_frame.rotation.column(0).into(),
-            JointAxis::RevoluteY | JointAxis::PrismaticY => joint_frame.rotation.column(1).into(),
-            JointAxis::RevoluteZ | JointAxis::PrismaticZ => joint_frame.rotation.column(2).into(),
-            JointAxis::Revolute(a) | JointAxis::Prismatic(a) => joint_frame.rotation * a,
+        let (sn, cs) = data.sin_cos[i - 1];
+        let qi = angles[i - 1];
+        // liMi = X_tree · X_J(q): rotate the two columns the joint mixes.
+        if model.tree_rotation_identity[i] {
+            // X_tree is a pure translation (rpy = 0, the common case): R_i = R_λ R_J.
+            let r = &parent.rotation;
+            let (r0, r1, r2): (Vec3, Vec3, Vec3) =
+                (r.column(0).into(), r.column(1).into(), r.column(2).into());
+            let joint_origin = r * tree.translation + parent.translation;
+            let (rot, a_w, origin) = match model.axes[i] {
+                JointAxis::RevoluteX => (
+                    Matrix3::from_columns(&[r0, r1 * cs + r2 * sn, r2 * cs - r1 * sn]),
+                    r0,
+                    joint_origin,
+                ),
+                JointAxis::RevoluteY => (
+                    Matrix3::from_columns(&[r0 * cs - r2 * sn, r1, r0 * sn + r2 * cs]),
+                    r1,
+                    joint_origin,
+                ),
+                JointAxis::RevoluteZ => (
+                    Matrix3::from_columns(&[r0 * cs + r1 * sn, r1 * cs - r0 * sn, r2]),
+                    r2,
+                    joint_origin,
+                ),
+                JointAxis::Revolute(a) => (
+                    r * super::spatial::rotation_about(&a, sn, cs),
+                    r * a,
+                    joint_origin,
+                ),
+                JointAxis::PrismaticX => (*r, r0, joint_origin + r0 * qi),
+                JointAxis::PrismaticY => (*r, r1, joint_origin + r1 * qi),
+                JointAxis::PrismaticZ => (*r, r2, joint_origin + r2 * qi),
+                JointAxis::Prismatic(a) => {
+                    let aw = r * a;
+                    (*r, aw, joint_origin + aw * qi)
+                }
+            };
+            data.o_s[i] = if model.axes[i].is_revolute() {
+                Motion::new(joint_origin.cross(&a_w), a_w)
+            } else {
+                Motion::new(a_w, Vec3::zeros())
+            };
+            data.o_m[i] = Placement::new(rot, origin);
+            continue;
+        }
+        let t = &tree.rotation;
+        let (t0, t1, t2): (Vec3, Vec3, Vec3) =
+            (t.column(0).into(), t.column(1).into(), t.column(2).into());
+        let (rot, trans, axis_local) = match model.axes[i] {
+            JointAxis::RevoluteX => (
+                Matrix3::from_columns(&[t0, t1 * cs + t2 * sn, t2 * cs - t1 * sn]),
+                tree.translation,
+                t0,
+            ),
+            JointAxis::RevoluteY => (
+                Matrix3::from_columns(&[t0 * cs - t2 * sn, t1, t0 * sn + t2 * cs]),
+                tree.translation,
+                t1,
+            ),
+            JointAxis::RevoluteZ => (
+                Matrix3::from_columns(&[t0 * cs + t1 * sn, t1 * cs - t0 * sn, t2]),
+                tree.translation,
+                t2,
+            ),
+            JointAxis::Revolute(a) => (
+                t * super::spatial::rotation_about(&a, sn, cs),
+                tree.translation,
+                t * a,
+            ),
+            JointAxis::PrismaticX => (*t, tree.translation + t0 * qi, t0),
+            JointAxis::PrismaticY => (*t, tree.translation + t1 * qi, t1),
+            JointAxis::PrismaticZ => (*t, tree.translation + t2 * qi, t2),
+            JointAxis::Prismatic(a) => {
+                let aw = t * a;
+                (*t, tree.translation + aw * qi, aw)
+            }
         };
-        data.o_s[i] = if axis.is_revolute() {
-            Motion::new(joint_frame.translation.cross(&a_w), a_w)
+        let a_w = parent.rotation * axis_local;
+        let joint_origin = parent.rotation * tree.translation + parent.translation;
+        data.o_s[i] = if model.axes[i].is_revolute() {
+            Motion::new(joint_origin.cross(&a_w), a_w)
         } else {
             Motion::new(a_w, Vec3::zeros())
         };
-        data.o_m[i] = joint_frame.compose(&axis.placement(qi));
+        data.o_m[i] = Placement::new(
+            parent.rotation * rot,
+            if model.axes[i].is_revolute() {
+                joint_origin
+            } else {
+                parent.rotation * trans + parent.translation
+            },
+        );
     }
 }
 
@@ -177,10 +268,9 @@ fn moves(model: &Model, i: usize) -> bool {
 #[allow(non_snake_case)] // M is the standard name.
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::DMatrix<f64> {
     forward_kinematics(model, data, q);
-    world_inertias(model, data);
     let n = model.parent.len();
     for i in 0..n {
-        data.ycrb[i] = data.o_i[i];
+        data.ycrb[i] = model.inertias[i].to_world(&data.o_m[i]);
     }
     for i in (1..n).rev() {
         let yi = data.ycrb[i];

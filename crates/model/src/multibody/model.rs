@@ -251,6 +251,8 @@ pub struct Model {
     pub(crate) parent: Vec<usize>,
     /// The joint frame of body `i` in its parent body's frame, `X_tree` (Featherstone §4.2).
     pub(crate) tree_placement: Vec<Placement>,
+    /// Whether `X_tree`'s rotation is the identity (a fast path of forward kinematics).
+    pub(crate) tree_rotation_identity: Vec<bool>,
     /// The axis of body `i`'s joint (`axes[0]` unused).
     pub(crate) axes: Vec<JointAxis>,
     /// Each body's inertia (its links merged) in the body frame.
@@ -404,6 +406,7 @@ impl Model {
             nv: root.nv(),
             parent: vec![usize::MAX],
             tree_placement: vec![Placement::IDENTITY],
+            tree_rotation_identity: vec![true],
             axes: vec![JointAxis::RevoluteZ],
             inertias: vec![Inertia::ZERO],
             support: vec![Vec::new()],
@@ -473,6 +476,9 @@ impl Model {
                     }
                     model.parent.push(parent);
                     model.tree_placement.push(frame);
+                    model
+                        .tree_rotation_identity
+                        .push(frame.rotation == Matrix3::identity());
                     model.axes.push(JointAxis::new(revolute, j.axis));
                     model.inertias.push(Inertia::ZERO);
                     let mut support = model.support[parent].clone();
@@ -882,6 +888,8 @@ fn check_vector(
 pub struct Data {
     /// Body placements in the world (`oMi`).
     pub(crate) o_m: Vec<Placement>,
+    /// `(sin, cos)` of each tree joint's coordinate.
+    pub(crate) sin_cos: Vec<(f64, f64)>,
     /// Body spatial velocities, world frame, about the world origin.
     pub(crate) o_v: Vec<Motion>,
     /// Body spatial accelerations, world frame, about the world origin.
@@ -932,6 +940,7 @@ impl Data {
         let nv = model.nv;
         Data {
             o_m: vec![Placement::IDENTITY; n],
+            sin_cos: vec![(0.0, 1.0); n],
             o_v: vec![Motion::ZERO; n],
             o_a: vec![Motion::ZERO; n],
             o_s: vec![Motion::ZERO; n],

@@ -384,14 +384,32 @@ impl Inertia {
     }
 
     /// The inertia in world form, for a body whose frame is at `placement` in the world.
-    #[inline]
+    #[inline(always)]
     pub fn to_world(&self, placement: &Placement) -> WorldInertia {
-        let r = placement.rotation;
+        let r = &placement.rotation;
         let c = placement.act_point(&self.com);
         let h = c * self.mass;
-        // I_O = R I_c Rᵀ + m [c]×ᵀ [c]× = R I_c Rᵀ + m (|c|² 1 − c cᵀ).
-        let ic = r * self.rotational * r.transpose();
-        let io = ic + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * self.mass;
+        // I_O = R I_c Rᵀ + m [c]×ᵀ [c]× = R I_c Rᵀ + m (|c|² 1 − c cᵀ); the symmetric
+        // product from its six distinct entries.
+        let a = r * self.rotational;
+        let dot = |i: usize, j: usize| {
+            a[(i, 0)] * r[(j, 0)] + a[(i, 1)] * r[(j, 1)] + a[(i, 2)] * r[(j, 2)]
+        };
+        let (xx, yy, zz) = (dot(0, 0), dot(1, 1), dot(2, 2));
+        let (xy, xz, yz) = (dot(0, 1), dot(0, 2), dot(1, 2));
+        let m = self.mass;
+        let (cx, cy, cz) = (c.x, c.y, c.z);
+        let io = Matrix3::new(
+            xx + m * (cy * cy + cz * cz),
+            xy - h.x * cy,
+            xz - h.x * cz,
+            xy - h.x * cy,
+            yy + m * (cx * cx + cz * cz),
+            yz - h.y * cz,
+            xz - h.x * cz,
+            yz - h.y * cz,
+            zz + m * (cx * cx + cy * cy),
+        );
         WorldInertia {
             mass: self.mass,
             first_moment: h,
@@ -435,7 +453,7 @@ impl WorldInertia {
     };
 
     /// `I m`: the momentum of a body moving with `m` (world frame, about the origin).
-    #[inline]
+    #[inline(always)]
     pub fn mul(&self, m: &Motion) -> Force {
         Force {
             linear: m.linear * self.mass - self.first_moment.cross(&m.angular),
