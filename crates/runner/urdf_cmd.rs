@@ -209,6 +209,13 @@ pub fn listing(model: &Model) -> String {
         model.nv()
     );
     let (nqr, nvr) = (model.root().nq(), model.root().nv());
+    let width = model
+        .joints()
+        .iter()
+        .map(|j| j.name.len() + 2)
+        .chain(std::iter::once("root_joint".len()))
+        .max()
+        .unwrap_or(0);
     if nqr > 0 {
         let what = match model.root() {
             RootJoint::FreeFlyer => {
@@ -218,7 +225,8 @@ pub fn listing(model: &Model) -> String {
         };
         let _ = writeln!(
             out,
-            "  root_joint    {:<10}  q[0..{nqr}]  v[0..{nvr}]  ({what})",
+            "  {:<width$}  {:<10}  q[0..{nqr}]  v[0..{nvr}]  ({what})",
+            "root_joint",
             model.root().name()
         );
     }
@@ -233,7 +241,7 @@ pub fn listing(model: &Model) -> String {
         let l = &j.limits;
         let _ = writeln!(
             out,
-            "  {:<12}  {kind:<10}  q[{}]  v[{}]  axis ({}, {}, {})  limits [{}, {}]  effort {}  velocity {}  (line {})",
+            "  {:<width$}  {kind:<10}  q[{}]  v[{}]  axis ({}, {}, {})  limits [{}, {}]  effort {}  velocity {}  (line {})",
             format!("\"{}\"", j.name),
             j.idx_q,
             j.idx_v,

@@ -13,3 +13,4 @@ mod model;
 mod report;
 mod sim;
 mod tune;
+mod urdf;

@@ -233,8 +233,13 @@ pub enum Error {
         second_line: u32,
     },
     /// The robot has no links.
-    #[error("the robot has no <link>")]
-    NoLinks,
+    #[error("line {line}: <robot name=\"{robot}\"> has no <link>")]
+    NoLinks {
+        /// The robot's name.
+        robot: String,
+        /// The line of `<robot>`.
+        line: u32,
+    },
     /// A moving joint carries nothing: its whole subtree has no mass (or, for a revolute
     /// joint, neither mass nor rotational inertia), so the mass matrix is singular.
     #[error(
@@ -263,8 +268,15 @@ pub enum Error {
         pivot: f64,
     },
     /// More degrees of freedom than the limit.
-    #[error("the robot has {nv} degrees of freedom, more than the limit {limit}")]
+    #[error(
+        "line {line}: joint \"{joint}\": the robot has more than {limit} degrees of freedom \
+         (this joint would be number {nv}), the limit of this tool"
+    )]
     TooManyDofs {
+        /// The joint past the limit.
+        joint: String,
+        /// Its line.
+        line: u32,
         /// The robot's nv so far.
         nv: usize,
         /// The limit [`crate::multibody::MAX_NV`].

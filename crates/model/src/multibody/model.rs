@@ -301,7 +301,10 @@ impl Model {
     /// [`Error::TooManyDofs`], [`Error::MasslessSubtree`], [`Error::SingularMassMatrix`].
     pub fn from_urdf(robot: &UrdfRobot, root: RootJoint) -> Result<Self, Error> {
         if robot.links.is_empty() {
-            return Err(Error::NoLinks);
+            return Err(Error::NoLinks {
+                robot: robot.name.clone(),
+                line: robot.line,
+            });
         }
         let mut link_index: HashMap<&str, usize> = HashMap::new();
         for (k, l) in robot.links.iter().enumerate() {
@@ -470,6 +473,8 @@ impl Model {
                     let revolute = j.kind != UrdfJointType::Prismatic;
                     if model.nv + 1 > MAX_NV {
                         return Err(Error::TooManyDofs {
+                            joint: j.name.clone(),
+                            line: j.line,
                             nv: model.nv + 1,
                             limit: MAX_NV,
                         });
@@ -587,7 +592,7 @@ impl Model {
         if self.root != RootJoint::Fixed && !(mass[0] > 0.0) {
             return Err(Error::SingularMassMatrix {
                 index: 0,
-                dof: format!("the {} root", self.root.name()),
+                dof: self.describe_velocity_index(0),
                 pivot: 0.0,
             });
         }
@@ -635,7 +640,12 @@ impl Model {
     /// `"joint \"elbow\" (line 30)"` or `"the free-flyer root (v[4])"`.
     pub fn describe_velocity_index(&self, index: usize) -> String {
         if index < self.root.nv() {
-            return format!("the {} root (v[{index}])", self.root.name());
+            let line = self.links.first().map_or(0, |l| l.line);
+            return format!(
+                "the {} root of link \"{}\" (v[{index}], line {line})",
+                self.root.name(),
+                self.root_link
+            );
         }
         match self.joints.get(index - self.root.nv()) {
             Some(j) => format!("joint \"{}\" (line {})", j.name, j.line),
@@ -846,8 +856,8 @@ impl Model {
             {
                 return Err(bad("rotational inertia not symmetric".to_string()));
             }
-            let min = new.rotational.symmetric_eigenvalues().min();
-            if min < -1e-9 * new.rotational.amax() {
+            let min = super::spatial::symmetric_eigenvalues3(&new.rotational)[0];
+            if !(min >= -1e-9 * new.rotational.amax()) {
                 return Err(bad(format!(
                     "rotational inertia not positive semi-definite (eigenvalue {min:e})"
                 )));

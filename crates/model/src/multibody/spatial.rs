@@ -330,6 +330,29 @@ pub fn rotation_about(axis: &Vec3, sin: f64, cos: f64) -> Rotation {
     Matrix3::identity() * cos + k * sin + axis * axis.transpose() * (1.0 - cos)
 }
 
+/// The eigenvalues of a symmetric 3 × 3 matrix, ascending, in closed form (Smith 1961:
+/// the trigonometric solution of the characteristic cubic). No iteration: non-finite input
+/// gives NaN, never a hang.
+pub fn symmetric_eigenvalues3(a: &Matrix3<f64>) -> [f64; 3] {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let mut e = if p1 == 0.0 {
+        [a[(0, 0)], a[(1, 1)], a[(2, 2)]]
+    } else {
+        let q = a.trace() / 3.0;
+        let p2 =
+            (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        let b = (a - Matrix3::identity() * q) / p;
+        let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+        let phi = r.acos() / 3.0;
+        let e1 = q + 2.0 * p * phi.cos();
+        let e3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+        [e3, 3.0 * q - e1 - e3, e1]
+    };
+    e.sort_by(f64::total_cmp);
+    e
+}
+
 /// A rigid body's inertia in its own frame (Featherstone §2.13, Pinocchio `Inertia`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inertia {
@@ -586,6 +609,26 @@ mod tests {
             + (Matrix3::identity() * body.com.norm_squared() - body.com * body.com.transpose())
                 * body.mass;
         assert!((local.rotational - io).amax() < 1e-14);
+    }
+
+    #[test]
+    fn closed_form_eigenvalues_equal_nalgebra_s() {
+        let a = Matrix3::new(0.3, 0.01, -0.02, 0.01, 0.25, 0.03, -0.02, 0.03, 0.2);
+        let mut want: Vec<f64> = a.symmetric_eigenvalues().iter().copied().collect();
+        want.sort_by(f64::total_cmp);
+        let got = symmetric_eigenvalues3(&a);
+        for k in 0..3 {
+            assert!((got[k] - want[k]).abs() < 1e-14, "{got:?} vs {want:?}");
+        }
+        assert_eq!(
+            symmetric_eigenvalues3(&Matrix3::from_diagonal(&Vec3::new(3.0, 1.0, 2.0))),
+            [1.0, 2.0, 3.0]
+        );
+        assert!(
+            symmetric_eigenvalues3(&(a * f64::NAN))
+                .iter()
+                .all(|x| x.is_nan())
+        );
     }
 
     #[test]

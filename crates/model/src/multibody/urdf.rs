@@ -101,6 +101,8 @@ pub struct UrdfJoint {
 pub struct UrdfRobot {
     /// `<robot name>`.
     pub name: String,
+    /// 1-based line of `<robot>`.
+    pub line: u32,
     /// The links, in file order.
     pub links: Vec<UrdfLink>,
     /// The joints, in file order.
@@ -193,12 +195,22 @@ pub fn parse(text: &str) -> Result<UrdfRobot, Error> {
         nodes_limit: MAX_XML_NODES,
         ..roxmltree::ParsingOptions::default()
     };
-    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| {
-        let pos = e.pos();
-        Error::Xml {
-            line: pos.row,
-            column: pos.col,
-            message: e.to_string(),
+    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| match e {
+        // roxmltree has no position for these: the end of the text is where it shows.
+        roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => {
+            Error::Xml {
+                line: 1 + text.matches('\n').count() as u32,
+                column: 0,
+                message: "the text ends inside an element that is never closed".to_string(),
+            }
+        }
+        _ => {
+            let pos = e.pos();
+            Error::Xml {
+                line: pos.row,
+                column: pos.col,
+                message: e.to_string(),
+            }
         }
     })?;
     let root = doc.root_element();
@@ -210,6 +222,7 @@ pub fn parse(text: &str) -> Result<UrdfRobot, Error> {
     }
     let mut robot = UrdfRobot {
         name: root.attribute("name").unwrap_or("").to_string(),
+        line: line(&doc, root),
         links: Vec::new(),
         joints: Vec::new(),
         warnings: Vec::new(),
@@ -370,10 +383,10 @@ fn parse_link(
     };
     let rot = Matrix3::new(i[0], i[1], i[2], i[1], i[3], i[4], i[2], i[4], i[5]);
     // Positive semi-definite, up to rounding of the printed digits.
-    let eig = rot.symmetric_eigenvalues();
+    let eig = super::spatial::symmetric_eigenvalues3(&rot);
     let scale = eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
-    let min = eig.min();
-    if min < -1e-9 * scale.max(1e-300) {
+    let min = eig[0];
+    if !(min >= -1e-9 * scale) {
         return Err(Error::InertiaNotPositive {
             link: name,
             line: i_line,

@@ -1,0 +1,6 @@
+<?xml version="1.0"?>
+<!DOCTYPE robot [ <!ENTITY secret SYSTEM "file:///etc/passwd"> ]>
+<robot name="bad">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <link name="&secret;"/>
+</robot>
