@@ -9,7 +9,7 @@
 
 use super::model::{Data, Model};
 
-const NONE: usize = usize::MAX;
+pub(crate) const NONE: usize = usize::MAX;
 
 /// Factorises `M = Lᵀ D L` in place of a copy of `data.M` (`data.ltdl`): `D` on the
 /// diagonal, `L`'s strictly lower entries `L_ki` stored transposed, at `(i, k)` above it
@@ -19,29 +19,40 @@ const NONE: usize = usize::MAX;
 /// # Errors
 /// `(index, pivot)` of the first pivot `D_kk` that is not `> 0` (M not positive definite).
 pub fn ltdl_factor(model: &Model, data: &mut Data) -> Result<(), (usize, f64)> {
-    let lambda = &model.dof_parent;
+    let (lambda, run) = (&model.dof_parent, &model.run_start);
     let n = model.nv;
     data.ltdl.copy_from(&data.M);
-    // Column-major: entry (r, c) at c n + r. M is symmetric, so the row-k entries H_kj of
-    // the lower triangle can be read and written in column k as H_jk (contiguous).
+    // Column-major: entry (r, c) at c n + r. M is symmetric, so the entries H_kj (j < k)
+    // of row k are read and written in column k as H_jk, contiguous; the ancestors of a
+    // dof come in a few runs of consecutive indices, so the inner loop is an axpy over
+    // slices.
     let h = data.ltdl.as_mut_slice();
     for k in (0..n).rev() {
-        let col_k = k * n;
-        let hkk = h[col_k + k];
+        let hkk = h[k * n + k];
         if !(hkk > 0.0) {
             return Err((k, hkk));
         }
         let inv = 1.0 / hkk;
+        // Columns i < k come before column k in memory.
+        let (head, tail) = h.split_at_mut(k * n);
+        let col_k = &mut tail[..n];
         let mut i = lambda[k];
         while i != NONE {
-            // a = H_ki / H_kk, kept in the upper triangle H_ik (= H_ki by symmetry).
-            let a = h[col_k + i] * inv;
-            let mut j = i;
-            while j != NONE {
-                h[i * n + j] -= h[col_k + j] * a;
-                j = lambda[j];
+            // a = H_ki / H_kk; row i's entries H_ij (j ≤ i, its ancestors) lose H_kj a.
+            let a = col_k[i] * inv;
+            let col_i = &mut head[i * n..(i + 1) * n];
+            let mut hi = i;
+            loop {
+                let lo = run[hi];
+                for (x, y) in col_i[lo..=hi].iter_mut().zip(&col_k[lo..=hi]) {
+                    *x -= y * a;
+                }
+                hi = lambda[lo];
+                if hi == NONE {
+                    break;
+                }
             }
-            h[col_k + i] = a;
+            col_k[i] = a;
             i = lambda[i];
         }
     }
@@ -54,29 +65,37 @@ pub fn ltdl_factor(model: &Model, data: &mut Data) -> Result<(), (usize, f64)> {
 /// If `b.len() != model.nv()`.
 pub fn ltdl_solve(model: &Model, data: &Data, b: &mut [f64]) {
     assert_eq!(b.len(), model.nv, "b has {} entries, expected nv", b.len());
-    let lambda = &model.dof_parent;
+    let (lambda, run) = (&model.dof_parent, &model.run_start);
     let n = model.nv;
     // L_ij (i > j) is kept at (j, i) of the column-major array: column i, row j.
     let l = data.ltdl.as_slice();
-    // Lᵀ y = b, from the leaves.
+    // Lᵀ y = b, from the leaves: b_j −= L_ij b_i for the ancestors j of i.
     for i in (0..n).rev() {
-        let mut j = lambda[i];
         let bi = b[i];
-        while j != NONE {
-            b[j] -= l[i * n + j] * bi;
-            j = lambda[j];
+        let col = &l[i * n..(i + 1) * n];
+        let mut hi = lambda[i];
+        while hi != NONE {
+            let lo = run[hi];
+            for (x, y) in b[lo..=hi].iter_mut().zip(&col[lo..=hi]) {
+                *x -= y * bi;
+            }
+            hi = lambda[lo];
         }
     }
     for i in 0..n {
         b[i] /= l[i * n + i];
     }
-    // L x = y, from the root.
+    // L x = y, from the root: x_i = y_i − Σ_j L_ij x_j over the ancestors j.
     for i in 0..n {
-        let mut j = lambda[i];
+        let col = &l[i * n..(i + 1) * n];
         let mut s = b[i];
-        while j != NONE {
-            s -= l[i * n + j] * b[j];
-            j = lambda[j];
+        let mut hi = lambda[i];
+        while hi != NONE {
+            let lo = run[hi];
+            for (x, y) in col[lo..=hi].iter().zip(&b[lo..=hi]) {
+                s -= x * y;
+            }
+            hi = lambda[lo];
         }
         b[i] = s;
     }

@@ -263,6 +263,10 @@ pub struct Model {
     /// The expanded parent array of the velocity indices (Featherstone §6.5): the dof
     /// before each in the path to the root (`usize::MAX` for none).
     pub(crate) dof_parent: Vec<usize>,
+    /// For each velocity index `i`, the lowest index of the run `run_start[i] ..= i` of
+    /// consecutive indices that are all ancestors of `i` (or `i` itself): the path to the
+    /// root is a few such contiguous runs, so the factorisation works on slices.
+    pub(crate) run_start: Vec<usize>,
     pub(crate) gravity: Vec3,
     pub(crate) joints: Vec<JointInfo>,
     pub(crate) frames: Vec<Frame>,
@@ -414,6 +418,7 @@ impl Model {
             inertias: vec![Inertia::ZERO],
             support: vec![Vec::new()],
             dof_parent: Vec::new(),
+            run_start: Vec::new(),
             gravity: Vec3::zeros(),
             joints: Vec::new(),
             frames: Vec::new(),
@@ -611,6 +616,12 @@ impl Model {
                 }
             })
             .collect();
+        self.run_start = (0..self.nv).collect();
+        for i in 1..self.nv {
+            if self.dof_parent[i] == i - 1 {
+                self.run_start[i] = self.run_start[i - 1];
+            }
+        }
         self.frame_index.clear();
         // Links first, then joints: a name used by both finds the link.
         for pass in [FrameKind::Link, FrameKind::Joint] {
