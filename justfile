@@ -27,6 +27,19 @@ bench *args:
 bench-portable *args:
     cargo bench {{ if args == "" { "--workspace" } else { args } }}
 
+# Where Pinocchio's C++ timing program lives (`just pinocchio_bench=DIR bench-pinocchio`).
+pinocchio_bench := justfile_directory() + "/../shared/bench/pinocchio"
+
+# Pinocchio 4.1 (C++) and ours side by side on the reference robots: ns per call of CRBA,
+# nle, ABA, CRBA + nle + solve, FK + a frame Jacobian, and the ratios. Our default
+# (portable) release build against build.sh's (-O3, no -march=native). Needs
+# `pip install pin==4.1.0` and `apt-get install -y libeigen3-dev liburdfdom-headers-dev g++`.
+bench-pinocchio *args:
+    cargo build --release --bin spacemanip
+    mkdir -p "{{justfile_directory()}}/target/pinocchio-bench"
+    bash "{{pinocchio_bench}}/build.sh" "{{justfile_directory()}}/target/pinocchio-bench"
+    python3 "{{justfile_directory()}}/crates/model/benches/compare_pinocchio.py" "{{justfile_directory()}}/target/pinocchio-bench/bench_urdf" "${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/release/spacemanip" {{args}}
+
 # Formatting and lints, as CI checks them.
 lint:
     cargo fmt --all --check

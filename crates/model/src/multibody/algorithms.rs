@@ -11,7 +11,7 @@
 use nalgebra::{Matrix3, Vector6};
 
 use super::model::{Data, JointAxis, Model, RootJoint};
-use super::spatial::{Force, Motion, Placement, Vec3, spatial_mul};
+use super::spatial::{Force, Motion, Placement, Vec3, WorldInertia, spatial_mul};
 
 /// The world acceleration that gravity is equivalent to, `(−g, 0)` (Featherstone §5.3).
 #[inline]
@@ -94,17 +94,21 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     let angles = &q[q_off..];
     let mut k = 0;
     while k < n - 1 {
-        let mut x = [0.0; 4];
         let m = (n - 1 - k).min(4);
-        x[..m].copy_from_slice(&angles[k..k + m]);
+        // Built lane by lane (a memcpy here would make the vector loads stall).
+        let x: [f64; 4] = std::array::from_fn(|l| angles.get(k + l).copied().unwrap_or(0.0));
         let (sn, cs) = crate::math::sin_cos_lanes(x);
         for l in 0..m {
             data.sin_cos[k + l] = (sn[l], cs[l]);
         }
         k += 4;
     }
+    // The previous body's placement stays in registers: in a chain it is the parent, and
+    // reloading it right after storing it stalls on store forwarding.
+    let mut prev = m0;
     for i in 1..n {
-        let parent = data.o_m[model.parent[i]];
+        let p = model.parent[i];
+        let parent = if p == i - 1 { prev } else { data.o_m[p] };
         let tree = &model.tree_placement[i];
         let (sn, cs) = data.sin_cos[i - 1];
         let qi = angles[i - 1];
@@ -149,7 +153,8 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
             } else {
                 Motion::new(a_w, Vec3::zeros())
             };
-            data.o_m[i] = Placement::new(rot, origin);
+            prev = Placement::new(rot, origin);
+            data.o_m[i] = prev;
             continue;
         }
         let t = &tree.rotation;
@@ -191,7 +196,7 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
         } else {
             Motion::new(a_w, Vec3::zeros())
         };
-        data.o_m[i] = Placement::new(
+        prev = Placement::new(
             parent.rotation * rot,
             if model.axes[i].is_revolute() {
                 joint_origin
@@ -199,6 +204,7 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
                 parent.rotation * trans + parent.translation
             },
         );
+        data.o_m[i] = prev;
     }
 }
 
@@ -269,44 +275,56 @@ fn moves(model: &Model, i: usize) -> bool {
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::DMatrix<f64> {
     forward_kinematics(model, data, q);
     let n = model.parent.len();
-    for i in 0..n {
-        data.ycrb[i] = model.inertias[i].to_world(&data.o_m[i]);
-    }
-    for i in (1..n).rev() {
-        let yi = data.ycrb[i];
-        data.ycrb[model.parent[i]] += yi;
-    }
+    let nv = model.nv;
     let nvr = model.root.nv();
-    let M = &mut data.M;
-    for i in 1..n {
+    let fixed = model.root == RootJoint::Fixed;
+    for y in &mut data.ycrb {
+        *y = WorldInertia::ZERO;
+    }
+    // One pass from the leaves: body i's composite inertia is complete once its subtree
+    // (higher indices) is done; its column of M follows at once.
+    let m = data.M.as_mut_slice();
+    for i in (1..n).rev() {
+        let own = model.inertias[i].to_world(&data.o_m[i]);
+        let mut yi = data.ycrb[i];
+        yi += own;
+        let p = model.parent[i];
+        if p > 0 || !fixed {
+            data.ycrb[p] += yi;
+        }
         let col = nvr + i - 1;
-        let f = data.ycrb[i].mul(&data.o_s[i]);
+        let f = yi.mul(&data.o_s[i]);
         for &j in &model.support[i] {
             let row = nvr + j - 1;
             let x = data.o_s[j].dot(&f);
-            M[(row, col)] = x;
-            M[(col, row)] = x;
+            m[col * nv + row] = x;
+            m[row * nv + col] = x;
         }
         match model.root {
             RootJoint::FreeFlyer => {
                 let fb = data.o_m[0].act_inv_force(&f);
                 for k in 0..3 {
-                    M[(k, col)] = fb.linear[k];
-                    M[(col, k)] = fb.linear[k];
-                    M[(3 + k, col)] = fb.angular[k];
-                    M[(col, 3 + k)] = fb.angular[k];
+                    m[col * nv + k] = fb.linear[k];
+                    m[k * nv + col] = fb.linear[k];
+                    m[col * nv + 3 + k] = fb.angular[k];
+                    m[(3 + k) * nv + col] = fb.angular[k];
                 }
             }
             RootJoint::Planar => {
                 for k in 0..3 {
                     let x = data.root_s[k].dot(&f);
-                    M[(k, col)] = x;
-                    M[(col, k)] = x;
+                    m[col * nv + k] = x;
+                    m[k * nv + col] = x;
                 }
             }
             RootJoint::Fixed => {}
         }
     }
+    if !fixed {
+        let own = model.inertias[0].to_world(&data.o_m[0]);
+        data.ycrb[0] += own;
+    }
+    let M = &mut data.M;
     match model.root {
         RootJoint::FreeFlyer => {
             // The whole robot's inertia in the base frame: [[m 1, −[h]×], [[h]×, I]].
