@@ -249,3 +249,41 @@ fn difference_inverts_integrate() {
         }
     }
 }
+
+#[test]
+fn generalized_forces_do_the_virtual_work_of_the_force() {
+    // τ · δq = F · δp for a force F at a frame's origin (virtual work), and a wrench on the
+    // base equals the sum of its forces; the frame Jacobian's transpose agrees.
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(21);
+    for root in [RootJoint::FreeFlyer, RootJoint::Planar, RootJoint::Fixed] {
+        let model = robot("two_arm_hub.urdf", root);
+        let mut data = Data::new(&model);
+        let (q, dv) = random_state(&model, &mut rng, 1.0);
+        let f = model.frame_id("right_ee").unwrap();
+        let force = nalgebra::Vector3::new(0.3, -1.2, 0.7);
+        let mut tau = vec![0.0; model.nv()];
+        multibody::forward_kinematics(&model, &mut data, &q);
+        multibody::frame_force_to_generalized(&model, &data, f, &force, &mut tau);
+        let jt = multibody::frame_jacobian(&model, &mut data, f).clone();
+        for k in 0..model.nv() {
+            let want: f64 = (0..3).map(|r| jt[(r, k)] * force[r]).sum();
+            assert!((tau[k] - want).abs() < 1e-12, "{root:?} {k}");
+        }
+        let h = 1e-6;
+        let (mut qp, mut qm) = (vec![0.0; model.nq()], vec![0.0; model.nq()]);
+        multibody::integrate(&model, &q, &dv, h, &mut qp);
+        multibody::integrate(&model, &q, &dv, -h, &mut qm);
+        multibody::forward_kinematics(&model, &mut data, &qp);
+        let pp = multibody::frame_placement(&model, &data, f).translation;
+        multibody::forward_kinematics(&model, &mut data, &qm);
+        let pm = multibody::frame_placement(&model, &data, f).translation;
+        let work: f64 = force.dot(&((pp - pm) / (2.0 * h)));
+        let power: f64 = tau.iter().zip(&dv).map(|(a, b)| a * b).sum();
+        assert!(
+            (work - power).abs() < 1e-7 * (1.0 + work.abs()),
+            "{root:?}: {work} vs {power}"
+        );
+        // The root frame is body 0's.
+        assert_eq!(model.frames()[model.root_frame()].body, 0);
+    }
+}

@@ -643,6 +643,27 @@ pub fn frame_force_to_generalized(
     force: &Vec3,
     out: &mut [f64],
 ) {
+    let body = model.frames[frame].body;
+    let p = frame_placement(model, data, frame).translation;
+    // The force at p as a world wrench about the origin: (F, p × F).
+    body_wrench_to_generalized(model, data, body, &Force::new(*force, p.cross(force)), out);
+}
+
+/// The generalised force (dim nv, into `out`) of a wrench applied to body `body`, given in
+/// the world frame about the world origin (`force` `[N]`, `moment` `[N·m]` as a
+/// [`Force`]), after [`forward_kinematics`]: `τ = Σ_j S_jᵀ w` over the joints that move
+/// the body (for a free-flyer's base dofs, the wrench in the base frame). E.g. the thrust
+/// `F` of a thruster at world point `p` on the base is `Force::new(F, p × F)` on body 0.
+///
+/// # Panics
+/// If `out.len() != model.nv()`.
+pub fn body_wrench_to_generalized(
+    model: &Model,
+    data: &Data,
+    body: usize,
+    wrench: &Force,
+    out: &mut [f64],
+) {
     assert_eq!(
         out.len(),
         model.nv,
@@ -650,15 +671,11 @@ pub fn frame_force_to_generalized(
         out.len()
     );
     out.fill(0.0);
-    let body = model.frames[frame].body;
-    let p = frame_placement(model, data, frame).translation;
-    // The force at p as a world wrench about the origin: (F, p × F); τ_j = S_j · wrench.
-    let wrench = Force::new(*force, p.cross(force));
     let nvr = model.root.nv();
     if body > 0 || model.root != RootJoint::Fixed {
         match model.root {
             RootJoint::FreeFlyer => {
-                let fb = data.o_m[0].act_inv_force(&wrench);
+                let fb = data.o_m[0].act_inv_force(wrench);
                 for k in 0..3 {
                     out[k] = fb.linear[k];
                     out[3 + k] = fb.angular[k];
@@ -666,13 +683,13 @@ pub fn frame_force_to_generalized(
             }
             _ => {
                 for k in 0..nvr {
-                    out[k] = data.root_s[k].dot(&wrench);
+                    out[k] = data.root_s[k].dot(wrench);
                 }
             }
         }
     }
     for &b in &model.support[body] {
-        out[nvr + b - 1] = data.o_s[b].dot(&wrench);
+        out[nvr + b - 1] = data.o_s[b].dot(wrench);
     }
 }
 

@@ -680,6 +680,11 @@ impl Model {
         &self.root_link
     }
 
+    /// The frame of the root link (body 0): where a spacecraft's thrusters are mounted.
+    pub fn root_frame(&self) -> usize {
+        self.frame_index[self.root_link.as_str()]
+    }
+
     /// Configuration size `nq` (7 + joints for a free-flyer, 3 + joints planar, joints fixed).
     pub fn nq(&self) -> usize {
         self.nq

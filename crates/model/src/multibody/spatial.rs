@@ -372,6 +372,17 @@ impl Inertia {
         rotational: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
     };
 
+    /// The inertia with its mass scaled by `mass_factor` and its rotational inertia about
+    /// the centre of mass by `inertia_factor` (the centre of mass kept): a controller's
+    /// model of a body whose URDF values are uncertain.
+    pub fn scaled(&self, mass_factor: f64, inertia_factor: f64) -> Inertia {
+        Inertia {
+            mass: self.mass * mass_factor,
+            com: self.com,
+            rotational: self.rotational * inertia_factor,
+        }
+    }
+
     /// The same body seen from a parent frame, with `placement` the body frame in the
     /// parent: centre `R c + p`, rotational inertia `R I Rᵀ`.
     pub fn transformed(&self, placement: &Placement) -> Inertia {
