@@ -37,7 +37,7 @@ pinocchio_bench := justfile_directory() + "/../shared/bench/pinocchio"
 bench-pinocchio *args:
     cargo build --release --bin spacemanip
     mkdir -p "{{justfile_directory()}}/target/pinocchio-bench"
-    bash "{{pinocchio_bench}}/build.sh" "{{justfile_directory()}}/target/pinocchio-bench"
+    bash "{{pinocchio_bench}}/build.sh" "{{justfile_directory()}}/target/pinocchio-bench" >&2
     python3 "{{justfile_directory()}}/crates/model/benches/compare_pinocchio.py" "{{justfile_directory()}}/target/pinocchio-bench/bench_urdf" "${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/release/spacemanip" {{args}}
 
 # Formatting and lints, as CI checks them.

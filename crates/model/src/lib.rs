@@ -25,6 +25,32 @@
 //! (no spatial algebra, one `sin_cos` per body), allocation-free and easy to audit; it is
 //! checked against Pinocchio's CRBA and RNEA in the tests.
 //!
+//! # Any robot: [`multibody`]
+//!
+//! The module [`multibody`] reads any robot from a URDF file — a free-flying, planar or
+//! fixed base carrying a tree of revolute, continuous, prismatic and fixed joints — with
+//! Pinocchio's conventions and Featherstone's algorithms (forward kinematics, frame
+//! Jacobians and `J̇v`, CRBA, RNEA, ABA, momentum, `q ⊕ v`, RKMK-4); it matches Pinocchio
+//! 4.1 to 1e-13 and is faster than it (`docs/model.md`). The paper's robot through it
+//! equals the closed form of [`Model`] to 1e-12.
+//!
+//! ```
+//! use spacemanip_model::multibody::{self, Data, Model, RootJoint};
+//! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/robots/freeflyer_arm3.urdf");
+//! let model = Model::from_urdf_file(path.as_ref(), RootJoint::FreeFlyer).unwrap();
+//! let mut data = Data::new(&model);
+//! let q = model.neutral();
+//! let m = multibody::crba(&model, &mut data, q.as_slice());
+//! assert_eq!(m.shape(), (9, 9));
+//! assert!((m[(0, 0)] - model.total_mass()).abs() < 1e-12);
+//! let ee = model.frame_id("ee").unwrap();
+//! multibody::forward_kinematics(&model, &mut data, q.as_slice());
+//! let j = multibody::frame_jacobian(&model, &mut data, ee);
+//! assert_eq!(j.shape(), (6, 9));
+//! ```
+//!
+//! # Example: the paper's robot in closed form
+//!
 //! ```
 //! use spacemanip_model::{Model, Params, Vec6};
 //! let model = Model::new(Params::default()).unwrap();

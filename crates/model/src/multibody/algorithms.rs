@@ -263,7 +263,7 @@ fn moves(model: &Model, i: usize) -> bool {
 }
 
 /// The mass matrix `M(q)` by the composite-rigid-body algorithm (Featherstone §6.2,
-/// Algorithm 6.2 / Table 6.2), in world coordinates: composite inertias `Ic_i` summed
+/// Table 6.2), in world coordinates: composite inertias `Ic_i` summed
 /// from the leaves, then `M_ji = S_jᵀ Ic_i S_i` for every joint `j` supporting `i`.
 ///
 /// `q` (dim nq). Returns `M` (nv × nv, symmetric, both triangles filled)
@@ -346,7 +346,7 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::D
 }
 
 /// Inverse dynamics `τ = M(q) a + C(q, v) v + g(q)` by the recursive Newton–Euler
-/// algorithm (Featherstone §5.3, Algorithm 5.1 / Table 5.1), world coordinates.
+/// algorithm (Featherstone §5.3, Table 5.1), world coordinates.
 ///
 /// `q` (dim nq), `v`, `a` (dim nv): for a free-flyer `a[0..6]` is the rate of the base
 /// velocity expressed in the base frame, as Pinocchio's. Returns `τ` (dim nv): for a
@@ -443,7 +443,7 @@ fn root_forces(model: &Model, data: &mut Data) {
 }
 
 /// Forward dynamics `q̈ = M⁻¹ (τ − C(q, v) v − g(q))` by the articulated-body algorithm
-/// (Featherstone §7.3, Algorithm 7.3 / Table 7.1), in world coordinates (as Pinocchio 3's
+/// (Featherstone §7.3, Table 7.1), in world coordinates (as Pinocchio 3's
 /// `aba` with the `WORLD` convention). The root's articulated inertia is solved directly:
 /// a 6 × 6 `LDLᵀ` for a free-flyer, 3 × 3 for a planar base.
 ///

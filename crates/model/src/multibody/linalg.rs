@@ -1,5 +1,5 @@
 //! Joint-space linear algebra: the mass matrix's sparse `Lᵀ D L` factorisation
-//! (Featherstone §6.5, Algorithm 6.3 "LTDL" and the back-substitutions of Table 6.4),
+//! (Featherstone §6.5: the "LTDL" factorisation of Table 6.3 and the back-substitutions of Table 6.4),
 //! which exploits the branches of the tree: `L` has the sparsity of the expanded parent
 //! array, so no fill-in occurs and the cost is `Σ depth²` instead of `nv³ / 6`.
 //!

@@ -73,7 +73,7 @@ impl Motion {
         }
     }
 
-    /// The motion cross product `self × m` (Featherstone eq. 2.31, `crm`).
+    /// The motion cross product `self × m` (Featherstone §2.9, `crm`).
     #[inline]
     pub fn cross(&self, m: &Motion) -> Motion {
         Motion {
@@ -82,7 +82,7 @@ impl Motion {
         }
     }
 
-    /// The force cross product `self ×* f` (Featherstone eq. 2.32, `crf`).
+    /// The force cross product `self ×* f` (Featherstone §2.9, `crf`).
     #[inline]
     pub fn cross_force(&self, f: &Force) -> Force {
         Force {
@@ -91,7 +91,7 @@ impl Motion {
         }
     }
 
-    /// The scalar product with a force: power `[W]` (Featherstone eq. 2.6).
+    /// The scalar product with a force: power `[W]`.
     #[inline]
     pub fn dot(&self, f: &Force) -> f64 {
         self.linear.dot(&f.linear) + self.angular.dot(&f.angular)
@@ -395,7 +395,7 @@ impl Inertia {
     }
 
     /// The inertia of two bodies rigidly joined, both expressed in the same frame (parallel
-    /// axis theorem; Featherstone eq. 2.63).
+    /// axis theorem; Featherstone §2.13).
     pub fn merged(&self, other: &Inertia) -> Inertia {
         let m = self.mass + other.mass;
         if !(m > 0.0) {
@@ -466,7 +466,7 @@ impl Inertia {
 
 /// A body (or composite) inertia about the world origin, world axes, in ten numbers:
 /// mass `m`, first moment `h = m c`, rotational inertia about the origin `I_O`
-/// (Featherstone eq. 2.62 with the origin as the reference point). The spatial matrix is
+/// (Featherstone §2.13, with the origin as the reference point). The spatial matrix is
 /// `[[m 1, −[h]×], [[h]×, I_O]]` in Pinocchio's `(linear; angular)` order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorldInertia {
@@ -582,7 +582,7 @@ mod tests {
 
     #[test]
     fn power_is_invariant_under_placements() {
-        // m·f is frame-independent: act_motion and act_force are dual (Featherstone eq. 2.25).
+        // m·f is frame-independent: act_motion and act_force are dual (Featherstone §2.8).
         let x = sample_placement();
         let m = Motion::new(Vec3::new(0.1, 0.2, -0.3), Vec3::new(-0.5, 0.4, 0.9));
         let f = Force::new(Vec3::new(1.0, -2.0, 0.5), Vec3::new(0.3, 0.1, -0.7));
