@@ -287,3 +287,70 @@ fn generalized_forces_do_the_virtual_work_of_the_force() {
         assert_eq!(model.frames()[model.root_frame()].body, 0);
     }
 }
+
+#[test]
+fn limits_names_and_indices_come_from_the_urdf() {
+    let model = robot("arm7_spacecraft.urdf", RootJoint::FreeFlyer);
+    assert_eq!((model.nq(), model.nv()), (14, 13));
+    let j4 = model.joint("arm_joint4").unwrap();
+    assert_eq!((j4.idx_q, j4.idx_v), (10, 9));
+    assert_eq!(
+        (
+            j4.limits.lower,
+            j4.limits.upper,
+            j4.limits.effort,
+            j4.limits.velocity
+        ),
+        (-2.09, 2.09, 176.0, 1.31)
+    );
+    assert_eq!(j4.axis.axis(), nalgebra::Vector3::new(0.0, -1.0, 0.0));
+    assert_eq!(model.root_link(), "bus");
+    // A continuous joint has no position limits, and keeps its effort and speed.
+    let tree = robot("tree_mixed.urdf", RootJoint::Fixed);
+    let t = tree.joint("b_turret").unwrap();
+    assert!(t.limits.lower == f64::NEG_INFINITY && t.limits.upper == f64::INFINITY);
+    assert_eq!((t.limits.effort, t.limits.velocity), (30.0, 2.0));
+    // Fixed joints and links are frames too, on the body they were merged into.
+    let tool = tree.frame_id("tool").unwrap();
+    let turret = tree.frame_id("b_turret").unwrap();
+    assert_eq!(tree.frames()[tool].body, tree.frames()[turret].body);
+}
+
+#[test]
+fn scaled_link_inertias_scale_the_mass_matrix() {
+    // M is linear in the inertial parameters: doubling every mass and inertia doubles M;
+    // scaling one link changes only what that link's body contributes.
+    let model = robot("tree_mixed.urdf", RootJoint::FreeFlyer);
+    let doubled = model
+        .with_link_inertias(|l| l.inertia.scaled(2.0, 2.0))
+        .unwrap();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(8);
+    let (q, _) = random_state(&model, &mut rng, 1.0);
+    let m1 = multibody::crba(&model, &mut Data::new(&model), &q).clone();
+    let m2 = multibody::crba(&doubled, &mut Data::new(&doubled), &q).clone();
+    assert!((m2 - m1.clone() * 2.0).amax() < 1e-12 * m1.amax());
+    assert!((doubled.total_mass() - 2.0 * model.total_mass()).abs() < 1e-12);
+    let heavier_probe = model
+        .with_link_inertias(|l| {
+            if l.name == "probe" {
+                l.inertia.scaled(1.5, 1.0)
+            } else {
+                l.inertia
+            }
+        })
+        .unwrap();
+    assert!((heavier_probe.total_mass() - model.total_mass() - 0.15).abs() < 1e-12);
+    let bad = model
+        .with_link_inertias(|l| l.inertia.scaled(-1.0, 1.0))
+        .unwrap_err();
+    assert!(bad.to_string().contains("mass"), "{bad}");
+    // Removing all mass below a joint is refused as at load time.
+    let massless = model.with_link_inertias(|l| {
+        if l.name == "probe" {
+            l.inertia.scaled(0.0, 0.0)
+        } else {
+            l.inertia
+        }
+    });
+    assert!(massless.unwrap_err().to_string().contains("c_probe"));
+}
