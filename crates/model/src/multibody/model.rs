@@ -908,7 +908,9 @@ fn check_vector(
 }
 
 /// The workspace of the algorithms for one [`Model`]: every buffer they need, allocated
-/// once ([`Data::new`]); no algorithm allocates. One per thread.
+/// once ([`Data::new`]); no algorithm allocates. One per thread. The algorithms index it
+/// by the model's sizes: a `Data` made for another model makes them panic (or, for one of
+/// the same sizes, hold that model's results until recomputed).
 #[derive(Debug, Clone)]
 #[allow(non_snake_case)] // M is the standard name of the mass matrix.
 pub struct Data {
