@@ -14,3 +14,4 @@ mod report;
 mod resume;
 mod sim;
 mod tune;
+mod urdf;

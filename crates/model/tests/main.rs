@@ -3,5 +3,9 @@
 //! conservation laws of free flight.
 
 mod conservation;
+mod multibody_fuzz;
+mod multibody_paper;
+mod multibody_physics;
+mod multibody_reference;
 mod pinocchio;
 mod properties;

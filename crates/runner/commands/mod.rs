@@ -1,8 +1,9 @@
 //! What each command computes, over a scenario's [`crate::config::Built`] runs: one run with
 //! its observers ([`run`]), the paper's claims on a run ([`claims`]), Monte Carlo and shard
-//! merging ([`mc`]) with its crash-safe [`journal`], side-by-side comparison ([`compare`]), integrator accuracy
-//! ([`converge`]), the gain search ([`tune`]), Theorem 1's hypotheses ([`check`]) and the
-//! model at one state ([`model`]).
+//! merging ([`mc`]) with its crash-safe [`journal`], side-by-side comparison
+//! ([`compare`]), integrator accuracy ([`converge`]), the gain search ([`tune`]), Theorem 1's
+//! hypotheses ([`check`]), the model at one state ([`model`]) and any URDF robot's dynamics
+//! ([`urdf`]).
 
 pub mod check;
 pub mod claims;
@@ -13,3 +14,4 @@ pub mod mc;
 pub mod model;
 pub mod run;
 pub mod tune;
+pub mod urdf;
