@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use spacemanip::config::scenario::{Scenario, base_dir};
+use spacemanip::config::scenario::{AnyLoop, Scenario, base_dir};
 use spacemanip_sim::{Monitor, MonitorConfig, simulate};
 
 fn paper_config(c: &mut Criterion) {
@@ -31,12 +31,15 @@ fn paper_config(c: &mut Criterion) {
         ];
         let scenario = Scenario::load(path, &overrides).expect("configs/paper.toml loads");
         let built = scenario.build(&base_dir(path), 0).expect("builds");
+        let AnyLoop::Paper(closed_loop, x0) = &built.closed_loop else {
+            unreachable!("configs/paper.toml is the paper's robot")
+        };
         g.bench_function(label, |b| {
             b.iter(|| {
                 let mut monitor = Monitor::new(MonitorConfig::default());
                 simulate(
-                    &built.closed_loop,
-                    &built.x0,
+                    &**closed_loop,
+                    x0,
                     &built.method,
                     &built.options,
                     &mut monitor,

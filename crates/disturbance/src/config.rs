@@ -48,6 +48,10 @@ pub struct ForceConfig {
     /// resolves and reads it.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub file: Option<PathBuf>,
+    /// The frame the force acts on, for URDF robots (a link or joint name; by default the
+    /// frame of the task's first position). The paper's robot: its end-effector.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub frame: Option<String>,
 }
 
 impl Default for ForceConfig {
@@ -59,6 +63,7 @@ impl Default for ForceConfig {
             h_f: 1e-3,
             f0: vec![0.3, 0.5],
             file: None,
+            frame: None,
         }
     }
 }

@@ -49,6 +49,13 @@
 //! assert_eq!(j.shape(), (6, 9));
 //! ```
 //!
+//! # A URDF robot under control: [`robot`]
+//!
+//! [`robot::Robot`] puts a multibody model under the closed loop's [`Plant`] interface:
+//! thrusters on its root body, motors on its joints, an extended task declared as a list of
+//! positions, orientations, the base pose and joint angles (orientation errors
+//! `log(R_dᵀ R)` with exact rates, [`so3`]).
+//!
 //! # Example: the paper's robot in closed form
 //!
 //! ```
@@ -67,6 +74,8 @@ pub mod multibody;
 mod params;
 mod planar;
 pub mod plant;
+pub mod robot;
+pub mod so3;
 
 pub use allocation::PlanarAllocator;
 pub use error::Error;

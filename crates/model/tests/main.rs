@@ -9,3 +9,4 @@ mod multibody_physics;
 mod multibody_reference;
 mod pinocchio;
 mod properties;
+mod robot;

@@ -6,14 +6,20 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
+use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
 use serde_json::{Value, json};
-use spacemanip_sim::hypotheses::{HypothesisChecker, HypothesisSample, estimate_a};
-use spacemanip_sim::{Cancel, Observer, simulate};
+use spacemanip_control::AnyController;
+use spacemanip_model::Plant;
+use spacemanip_sim::hypotheses::{
+    AEstimate, HypothesisChecker, HypothesisReport, HypothesisSample, estimate_a,
+};
+use spacemanip_sim::{
+    Cancel, ClosedLoop, Eval, LoopState, LoopStorage, Observer, Summary, Trajectory, simulate,
+};
 
 use crate::commands::run::num;
-use crate::config::PaperEval;
 use crate::config::error::InputError;
-use crate::config::scenario::Scenario;
+use crate::config::scenario::{AnyLoop, Built, Scenario};
 use crate::present::figures::{Figure, Series, render};
 use crate::present::output::write_atomic;
 
@@ -59,64 +65,20 @@ pub fn run(
     cancel: &Cancel,
 ) -> Result<(), CheckError> {
     let built = scenario.build(base, run_index).map_err(CheckError::Input)?;
-    let cl = &built.closed_loop;
-    let mut checker = HypothesisChecker::new(cl).map_err(|e| {
-        CheckError::Input(InputError::Argument {
-            name: "controller.kind".into(),
-            value: scenario.controller_name().into(),
-            expected: format!("the TSM law ({e})"),
-        })
-    })?;
-    let mut monitor = crate::commands::run::monitor_for(scenario);
-    let interval = scenario.output.record_interval;
-    let mut next = 0.0;
-    let mut samples: Vec<HypothesisSample> = Vec::new();
-    let mut sample_error = None;
-    let start = std::time::Instant::now();
-    let result = {
-        let mut observers = |ev: &PaperEval| -> ControlFlow<()> {
-            monitor.observe(ev)?;
-            checker.observe(ev)?;
-            if ev.t >= next - 1e-9 * interval {
-                next = ((ev.t / interval + 1e-9).floor() + 1.0) * interval;
-                match HypothesisSample::from_eval(cl, ev) {
-                    Ok(s) => samples.push(s),
-                    Err(e) => {
-                        sample_error = Some(e.to_string());
-                        return ControlFlow::Break(());
-                    }
-                }
-            }
-            ControlFlow::Continue(())
-        };
-        let options = spacemanip_sim::Options {
-            cancel: Some(cancel.clone()),
-            ..built.options.clone()
-        };
-        simulate(cl, &built.x0, &built.method, &options, &mut observers)
-    };
-    let wall_s = start.elapsed().as_secs_f64();
-    let report = checker.report();
-    let a_est = if estimate {
-        let times: Vec<f64> = (0..=250)
-            .map(|k| scenario.integrator.t_end * k as f64 / 250.0)
-            .collect();
-        let q0 = built.x0.fixed_rows::<6>(0).into_owned();
-        Some(
-            estimate_a(cl.plant(), cl.trajectory(), &q0, &times)
-                .map_err(|e| CheckError::Numerical(e.to_string()))?,
-        )
-    } else {
-        None
-    };
-
+    let checked = match &built.closed_loop {
+        AnyLoop::Paper(cl, x0) => check_loop(scenario, &built, cl, x0, estimate, cancel),
+        AnyLoop::Robot(cl, x0) => check_loop(scenario, &built, cl, x0, estimate, cancel),
+    }?;
+    let Checked {
+        report,
+        samples,
+        failure,
+        a_est,
+        summary,
+        wall_s,
+    } = checked;
     let g = scenario.gains().expect("applicable: the TSM law");
     let ff = report.first_failure;
-    let failure = checker
-        .error()
-        .map(ToString::to_string)
-        .or(sample_error)
-        .or_else(|| result.as_ref().err().map(ToString::to_string));
     let doc = json!({
         "status": if failure.is_none() { "ok" } else { "failed" },
         "error": failure,
@@ -137,9 +99,9 @@ pub fn run(
             "a": a.a, "t": a.t, "q": a.q, "a_max": a.a_max, "samples": a.samples,
         })),
         "run": {
-            "e_norm_max_after_3s": monitor.summary().e_norm_max_after_settle.map(num),
-            "thrust_max": num(monitor.summary().thrust_max),
-            "t_final": monitor.summary().t_final,
+            "e_norm_max_after_3s": summary.e_norm_max_after_settle.map(num),
+            "thrust_max": num(summary.thrust_max),
+            "t_final": summary.t_final,
         },
         "wall_s": wall_s,
         "scenario": serde_json::to_value(scenario).expect("scenario serialises"),
@@ -156,6 +118,95 @@ pub fn run(
         None => Ok(()),
         Some(m) => Err(CheckError::Numerical(m)),
     }
+}
+
+/// What a checked run gave.
+struct Checked {
+    report: HypothesisReport,
+    samples: Vec<HypothesisSample>,
+    failure: Option<String>,
+    a_est: Option<AEstimate>,
+    summary: Summary,
+    wall_s: f64,
+}
+
+/// The check on one plant's loop.
+fn check_loop<P, T>(
+    scenario: &Scenario,
+    built: &Built,
+    cl: &ClosedLoop<P, AnyController, T>,
+    x0: &LoopState<P::Nv>,
+    estimate: bool,
+    cancel: &Cancel,
+) -> Result<Checked, CheckError>
+where
+    P: Plant,
+    P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let mut checker = HypothesisChecker::new(cl).map_err(|e| {
+        CheckError::Input(InputError::Argument {
+            name: "controller.kind".into(),
+            value: scenario.controller_name().into(),
+            expected: format!("the TSM law ({e})"),
+        })
+    })?;
+    let mut monitor = crate::commands::run::monitor_for(scenario);
+    let interval = scenario.output.record_interval;
+    let mut next = 0.0;
+    let mut samples: Vec<HypothesisSample> = Vec::new();
+    let mut sample_error = None;
+    let start = std::time::Instant::now();
+    let result = {
+        let mut observers = |ev: &Eval<P>| -> ControlFlow<()> {
+            monitor.observe(ev)?;
+            checker.observe(ev)?;
+            if ev.t >= next - 1e-9 * interval {
+                next = ((ev.t / interval + 1e-9).floor() + 1.0) * interval;
+                match HypothesisSample::from_eval(cl, ev) {
+                    Ok(s) => samples.push(s),
+                    Err(e) => {
+                        sample_error = Some(e.to_string());
+                        return ControlFlow::Break(());
+                    }
+                }
+            }
+            ControlFlow::Continue(())
+        };
+        let options = spacemanip_sim::Options {
+            cancel: Some(cancel.clone()),
+            ..built.options.clone()
+        };
+        simulate(cl, x0, &built.method, &options, &mut observers)
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    let report = checker.report();
+    let a_est = if estimate {
+        let times: Vec<f64> = (0..=250)
+            .map(|k| scenario.integrator.t_end * k as f64 / 250.0)
+            .collect();
+        let q0 = cl.configuration(&cl.new_workspace(), x0);
+        Some(
+            estimate_a(cl.plant(), cl.trajectory(), &q0, &times)
+                .map_err(|e| CheckError::Numerical(e.to_string()))?,
+        )
+    } else {
+        None
+    };
+    let failure = checker
+        .error()
+        .map(ToString::to_string)
+        .or(sample_error)
+        .or_else(|| result.as_ref().err().map(ToString::to_string));
+    Ok(Checked {
+        report,
+        samples,
+        failure,
+        a_est,
+        summary: monitor.summary(),
+        wall_s,
+    })
 }
 
 fn samples_csv(samples: &[HypothesisSample]) -> Vec<u8> {

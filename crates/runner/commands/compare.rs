@@ -18,6 +18,8 @@ use crate::present::output::write_atomic;
 /// One compared scenario.
 struct Entry {
     label: String,
+    /// The scenario file's directory (for the summary's `scenario_dir`).
+    dir: PathBuf,
     scenario: Scenario,
     outcome: Outcome,
     method: &'static str,
@@ -39,9 +41,9 @@ pub fn run(
         let sc = Scenario::load(p, set).map_err(CompareError::Input)?;
         let base = p.parent().map(Path::to_path_buf).unwrap_or_default();
         let built = sc.build(&base, 0).map_err(CompareError::Input)?;
-        loaded.push((sc, built));
+        loaded.push((sc, built, base));
     }
-    let mut labels: Vec<String> = loaded.iter().map(|(s, _)| s.name.clone()).collect();
+    let mut labels: Vec<String> = loaded.iter().map(|(s, _, _)| s.name.clone()).collect();
     for (k, l) in labels.clone().iter().enumerate() {
         if labels.iter().filter(|x| *x == l).count() > 1 {
             labels[k] = format!("{l} ({})", paths[k].display());
@@ -50,7 +52,7 @@ pub fn run(
     let entries: Vec<Entry> = loaded
         .into_par_iter()
         .zip(labels)
-        .map(|((scenario, built), label)| {
+        .map(|((scenario, built, dir), label)| {
             let outcome = execute(
                 &scenario,
                 &built,
@@ -60,6 +62,7 @@ pub fn run(
             );
             Entry {
                 label,
+                dir,
                 method: built.method.name(),
                 scenario,
                 outcome,
@@ -168,6 +171,9 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
         ])
         .map_err(|e| e.to_string())?;
         let mut summary = e.outcome.summary_json(&e.scenario, e.method);
+        if let Ok(dir) = std::path::absolute(&e.dir) {
+            summary["scenario_dir"] = json!(dir);
+        }
         summary["label"] = json!(e.label);
         docs.push(summary);
     }
@@ -189,7 +195,7 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
             title: "log10 ||e||: controllers on the same plant, force and model error",
             x_label: "t [s]",
             y_label: "log10 ||e|| [-]",
-            series: overlay(entries, |r| r.e_norm().max(1e-300).log10()),
+            series: overlay(entries, |_, r| r.e_norm.max(1e-300).log10()),
             hline: Some(-6.0),
         },
     )?;
@@ -200,10 +206,9 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
             title: "Largest applied thruster force max_i v_i(t)",
             x_label: "t [s]",
             y_label: "v [N]",
-            series: overlay(entries, |r| {
-                r.v_applied
+            series: overlay(entries, |e, r| {
+                r.v[..e.outcome.names.thrusters]
                     .iter()
-                    .take(8)
                     .copied()
                     .fold(f64::NEG_INFINITY, f64::max)
             }),
@@ -216,14 +221,14 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
 /// One series per compared scenario: `(t, f(row))` over its recorded rows.
 fn overlay<'a>(
     entries: &'a [Entry],
-    f: impl Fn(&crate::config::PaperEval) -> f64,
+    f: impl Fn(&Entry, &crate::present::track::Sample) -> f64,
 ) -> Vec<Series<'a>> {
     entries
         .iter()
         .enumerate()
         .map(|(k, e)| Series {
             label: &e.label,
-            points: e.outcome.rows.iter().map(|r| (r.t, f(r))).collect(),
+            points: e.outcome.rows.iter().map(|r| (r.t, f(e, r))).collect(),
             colour: k,
         })
         .collect()

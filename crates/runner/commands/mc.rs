@@ -15,10 +15,11 @@ use spacemanip_sim::{Cancel, Observer, Options, simulate};
 use crate::commands::claims::{Claims, Verdict};
 use crate::commands::journal::{self, Identity, Journal};
 use crate::commands::run::{num, run_end};
-use crate::config::PaperEval;
 use crate::config::error::InputError;
+use crate::config::scenario::AnyLoop;
 use crate::config::scenario::{Draws, Scenario};
 use crate::config::seeds::{Stream, stream_seed};
+use crate::config::{PaperEval, RobotEval};
 use crate::present::figures::{Figure, Series, render};
 use crate::present::output::write_atomic;
 
@@ -173,10 +174,11 @@ struct GridObserver {
     values: Vec<f64>,
 }
 
-impl Observer<PaperEval> for GridObserver {
-    fn observe(&mut self, ev: &PaperEval) -> ControlFlow<()> {
-        while self.next < self.times.len() && ev.t >= self.times[self.next] * (1.0 - 1e-12) {
-            self.values.push(ev.e_norm().max(1e-300).log10());
+impl GridObserver {
+    /// An accepted `(t, ‖e‖)`.
+    fn observe(&mut self, t: f64, e_norm: f64) -> ControlFlow<()> {
+        while self.next < self.times.len() && t >= self.times[self.next] * (1.0 - 1e-12) {
+            self.values.push(e_norm.max(1e-300).log10());
             self.next += 1;
         }
         ControlFlow::Continue(())
@@ -208,22 +210,25 @@ fn one_run(
         next: 0,
     };
     let start = std::time::Instant::now();
-    let result = {
-        let mut both = |ev: &PaperEval| -> ControlFlow<()> {
-            monitor.observe(ev)?;
-            grid.observe(ev)
-        };
-        let options = Options {
-            cancel: Some(cancel.clone()),
-            ..built.options.clone()
-        };
-        simulate(
-            &built.closed_loop,
-            &built.x0,
-            &built.method,
-            &options,
-            &mut both,
-        )
+    let options = Options {
+        cancel: Some(cancel.clone()),
+        ..built.options.clone()
+    };
+    let result = match &built.closed_loop {
+        AnyLoop::Paper(cl, x0) => {
+            let mut both = |ev: &PaperEval| -> ControlFlow<()> {
+                monitor.observe(ev)?;
+                grid.observe(ev.t, ev.e_norm())
+            };
+            simulate(&**cl, x0, &built.method, &options, &mut both)
+        }
+        AnyLoop::Robot(cl, x0) => {
+            let mut both = |ev: &RobotEval| -> ControlFlow<()> {
+                monitor.observe(ev)?;
+                grid.observe(ev.t, ev.e_norm())
+            };
+            simulate(&**cl, x0, &built.method, &options, &mut both)
+        }
     };
     let wall_s = start.elapsed().as_secs_f64();
     let s = monitor.summary();

@@ -5,23 +5,41 @@
 use std::ops::ControlFlow;
 use std::time::Instant;
 
+use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
 use serde_json::{Value, json};
+use spacemanip_control::AnyController;
+use spacemanip_model::Plant;
 use spacemanip_sim::{
-    Cancel, Error as SimError, Monitor, MonitorConfig, Observer, Recorder, Stats, Summary,
-    simulate_counting,
+    Cancel, ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, Monitor, MonitorConfig,
+    Observer, Recorder, Stats, Summary, Trajectory, simulate_counting,
 };
 
 use crate::commands::claims::{Claims, RunEnd};
-use crate::config::PaperEval;
-use crate::config::scenario::{Built, Scenario};
+use crate::config::scenario::{AnyLoop, Built, Scenario};
+use crate::present::track::{Names, Sample};
 
-/// The summary monitor of a scenario's runs: its checkpoints, the law's boundary layer.
+/// The summary monitor of a scenario's runs: its checkpoints, the law's boundary layer, the
+/// robot's thrusters and joint limits.
 pub fn monitor_for(scenario: &Scenario) -> Monitor {
+    let (thrusters, joint_limits) = match scenario.resolved_robot() {
+        Some(r) => (r.robot.thrusters().len(), r.robot.joint_limits()),
+        None => (8, Vec::new()),
+    };
     Monitor::new(MonitorConfig {
         checkpoints: scenario.checkpoints(),
         eps: scenario.boundary_layer(),
+        thrusters,
+        joint_limits,
         ..MonitorConfig::default()
     })
+}
+
+/// The column and figure names of a scenario's runs.
+pub fn names_for(scenario: &Scenario) -> Names {
+    match scenario.resolved_robot() {
+        Some(r) => Names::robot(&r.robot),
+        None => Names::paper(),
+    }
 }
 
 /// What a run produced, successful or not.
@@ -33,7 +51,9 @@ pub struct Outcome {
     /// Summary statistics over the accepted steps.
     pub summary: Summary,
     /// Recorded rows (empty without a recorder).
-    pub rows: Vec<PaperEval>,
+    pub rows: Vec<Sample>,
+    /// What the rows' entries are called.
+    pub names: Names,
     /// Wall-clock time `[s]`.
     pub wall_s: f64,
 }
@@ -47,29 +67,26 @@ struct Progress {
     tick: u32,
 }
 
-impl Observer<PaperEval> for Progress {
-    fn observe(&mut self, ev: &PaperEval) -> ControlFlow<()> {
+impl Progress {
+    fn observe(&mut self, t: f64) {
         self.tick = self.tick.wrapping_add(1);
-        if !self.tick.is_multiple_of(256) {
-            return ControlFlow::Continue(());
+        if !self.tick.is_multiple_of(256) || !self.enabled {
+            return;
         }
-        if self.enabled {
-            if self.bar.is_none() && self.start.elapsed().as_secs_f64() > 1.0 {
-                let bar = indicatif::ProgressBar::new(1000);
-                bar.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{bar:40} {percent:>3}% t = {msg} s, ETA {eta}",
-                    )
-                    .expect("static template"),
-                );
-                self.bar = Some(bar);
-            }
-            if let Some(bar) = &self.bar {
-                bar.set_position((1000.0 * ev.t / self.t_end) as u64);
-                bar.set_message(format!("{:.2}", ev.t));
-            }
+        if self.bar.is_none() && self.start.elapsed().as_secs_f64() > 1.0 {
+            let bar = indicatif::ProgressBar::new(1000);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {percent:>3}% t = {msg} s, ETA {eta}",
+                )
+                .expect("static template"),
+            );
+            self.bar = Some(bar);
         }
-        ControlFlow::Continue(())
+        if let Some(bar) = &self.bar {
+            bar.set_position((1000.0 * t / self.t_end) as u64);
+            bar.set_message(format!("{t:.2}"));
+        }
     }
 }
 
@@ -82,9 +99,35 @@ pub fn execute(
     progress: bool,
     cancel: &Cancel,
 ) -> Outcome {
+    match &built.closed_loop {
+        AnyLoop::Paper(cl, x0) => {
+            execute_loop(scenario, built, cl, x0, record_interval, progress, cancel)
+        }
+        AnyLoop::Robot(cl, x0) => {
+            execute_loop(scenario, built, cl, x0, record_interval, progress, cancel)
+        }
+    }
+}
+
+/// [`execute`] for one plant's loop.
+fn execute_loop<P, T>(
+    scenario: &Scenario,
+    built: &Built,
+    cl: &ClosedLoop<P, AnyController, T>,
+    x0: &LoopState<P::Nv>,
+    record_interval: Option<f64>,
+    progress: bool,
+    cancel: &Cancel,
+) -> Outcome
+where
+    P: Plant,
+    P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
     use std::io::IsTerminal;
     let mut monitor = monitor_for(scenario);
-    let mut recorder = record_interval.map(Recorder::new);
+    let mut recorder = record_interval.map(Recorder::<P>::new);
     let mut bar = Progress {
         start: Instant::now(),
         t_end: built.options.t_end,
@@ -96,35 +139,38 @@ pub fn execute(
     let mut stats = Stats::default();
     // The integrators check the state's health (finite, Ĵ non-singular) at every accepted
     // state, t = 0 included: a scenario whose Ĵ(q0) is singular fails at t = 0.
-    let mut observers = |ev: &PaperEval| -> ControlFlow<()> {
+    let mut observers = |ev: &Eval<P>| -> ControlFlow<()> {
         monitor.observe(ev)?;
         if let Some(r) = recorder.as_mut() {
             r.observe(ev)?;
         }
-        bar.observe(ev)
+        bar.observe(ev.t);
+        ControlFlow::Continue(())
     };
     let options = spacemanip_sim::Options {
         cancel: Some(cancel.clone()),
         ..built.options.clone()
     };
-    let result = simulate_counting(
-        &built.closed_loop,
-        &built.x0,
-        &built.method,
-        &options,
-        &mut observers,
-        &mut stats,
-    );
+    let result = simulate_counting(cl, x0, &built.method, &options, &mut observers, &mut stats);
     if let Some(b) = bar.bar.take() {
         b.finish_and_clear();
     }
     let wall_s = start.elapsed().as_secs_f64();
+    let force_dim = cl.plant().force_dim();
     Outcome {
         // The counters are kept on failure too: steps and evaluations up to the fault.
         stats: Some(stats),
         error: result.err(),
         summary: monitor.summary(),
-        rows: recorder.map(|r| r.rows()).unwrap_or_default(),
+        rows: recorder
+            .map(|r| {
+                r.rows()
+                    .iter()
+                    .map(|ev| Sample::of(ev, force_dim))
+                    .collect()
+            })
+            .unwrap_or_default(),
+        names: names_for(scenario),
         wall_s,
     }
 }
@@ -235,6 +281,22 @@ impl Outcome {
                 "dt_stable_rk4": num(stats.dt_stable),
             },
             "warnings": stats.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
+            "impulse": {
+                "per_thruster": self.names.inputs.iter().take(s.impulse.len()).zip(&s.impulse)
+                    .map(|(n, i)| (n.clone(), num(*i))).collect::<serde_json::Map<_, _>>(),
+                "total": num(s.impulse.iter().sum()),
+            },
+            "joint_limits": if scenario.resolved_robot().is_some_and(|r| !r.robot.joint_limits().is_empty()) {
+                json!({
+                    "steps_outside": s.joint_limits.steps,
+                    "first_time": s.joint_limits.first_time,
+                    "worst_excess": num(s.joint_limits.worst_excess),
+                    "worst_joint": s.joint_limits.worst_joint,
+                })
+            } else {
+                Value::Null
+            },
+            "program": crate::commands::journal::program(),
             "wall_s": self.wall_s,
             "seed": scenario.seed,
             "scenario": serde_json::to_value(scenario).expect("scenario serialises"),

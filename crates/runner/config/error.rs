@@ -97,6 +97,14 @@ pub enum InputError {
         /// What is admissible.
         expected: String,
     },
+    /// A file a key names is not what it should be (a URDF, a trajectory table).
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong (element, line, value).
+        message: String,
+    },
     /// The output directory.
     #[error("output directory {path}: {message}")]
     Output {

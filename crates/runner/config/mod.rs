@@ -9,8 +9,11 @@
 pub mod error;
 pub mod overrides;
 pub mod replay;
+pub mod robot;
 pub mod scenario;
 pub mod seeds;
 
 pub use error::{EXIT_BAD_INPUT, EXIT_NUMERICAL, EXIT_OTHER, InputError, RunDirError};
-pub use scenario::{Built, Draws, OutputCfg, PaperEval, PaperLoop, Scenario};
+pub use scenario::{
+    AnyLoop, Built, Draws, OutputCfg, PaperEval, PaperLoop, RobotEval, RobotLoop, Scenario,
+};

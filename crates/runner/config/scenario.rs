@@ -5,17 +5,19 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{DimName, U6, U11};
+use nalgebra::{DVector, Dim, DimName, Dyn, U6, U11};
 use serde::{Deserialize, Serialize};
 use spacemanip_control::{AnyController, ControllerConfig, Gains};
 use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal};
-use spacemanip_model::{Model, Params, Vec6};
+use spacemanip_model::robot::{Robot, RobotConfig};
+use spacemanip_model::{Model, Params, Plant, Vec6};
 use spacemanip_sim::{
     ClosedLoop, InitialConfig, IntegratorConfig, InvalidConfig, LoopState, Method, Options,
-    PaperTrajectory, UncertaintyConfig,
+    PaperTrajectory, TaskConfig, TaskTrajectory, UncertaintyConfig,
 };
 
 use crate::config::error::{InputError, find_key_line, fmt_num};
+use crate::config::robot::{Cache, Located, ResolvedRobot};
 use crate::config::seeds::{Stream, rng_for};
 
 /// The closed loop of a scenario: the paper's robot under a controller chosen by the
@@ -24,6 +26,20 @@ pub type PaperLoop = ClosedLoop<Model, AnyController, PaperTrajectory>;
 
 /// An accepted instant of a [`PaperLoop`].
 pub type PaperEval = spacemanip_sim::Eval<Model>;
+
+/// The closed loop of a URDF robot scenario.
+pub type RobotLoop = ClosedLoop<Robot, AnyController, TaskTrajectory>;
+
+/// An accepted instant of a [`RobotLoop`].
+pub type RobotEval = spacemanip_sim::Eval<Robot>;
+
+/// A scenario's closed loop and its initial state: the paper's robot, or a URDF robot.
+pub enum AnyLoop {
+    /// The paper's robot (closed form; loops are boxed, they are large).
+    Paper(Box<PaperLoop>, LoopState<U6>),
+    /// A URDF robot.
+    Robot(Box<RobotLoop>, DVector<f64>),
+}
 
 /// A whole scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,6 +65,16 @@ pub struct Scenario {
     pub integrator: IntegratorConfig,
     /// Outputs.
     pub output: OutputCfg,
+    /// A URDF robot in place of the paper's (`[plant]` and `[trajectory]` then do not
+    /// apply).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotConfig>,
+    /// A URDF robot's extended task: its coordinates with their trajectories.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub task: Vec<TaskConfig>,
+    /// The robot resolved against its URDF when the scenario loaded.
+    #[serde(skip)]
+    pub resolved: Cache,
 }
 
 impl Default for Scenario {
@@ -64,6 +90,9 @@ impl Default for Scenario {
             initial: InitialConfig::default(),
             integrator: IntegratorConfig::default(),
             output: OutputCfg::default(),
+            robot: None,
+            task: Vec::new(),
+            resolved: Cache::default(),
         }
     }
 }
@@ -93,10 +122,8 @@ impl Default for OutputCfg {
 
 /// Everything a run needs, built from a scenario and a run index.
 pub struct Built {
-    /// The closed loop.
-    pub closed_loop: PaperLoop,
-    /// Its initial state.
-    pub x0: LoopState<U6>,
+    /// The closed loop and its initial state.
+    pub closed_loop: AnyLoop,
     /// The integrator.
     pub method: Method,
     /// Run-time options.
@@ -177,6 +204,58 @@ impl Scenario {
                 message,
             }));
         }
+        let section_error = |key: &str, message: String| {
+            located(overrides, key, |from_file| InputError::Schema {
+                path: path.to_path_buf(),
+                key: key.to_string(),
+                line: if from_file {
+                    find_key_line(text, key)
+                } else {
+                    None
+                },
+                message,
+            })
+        };
+        if let Some(t) = table.get("task")
+            && !t
+                .as_array()
+                .is_some_and(|a| a.iter().all(toml::Value::is_table))
+        {
+            return Err(section_error(
+                "task",
+                format!(
+                    "expected an array of tables `[[task]]`, found {}",
+                    t.type_str()
+                ),
+            ));
+        }
+        let is_robot = table.contains_key("robot");
+        if is_robot {
+            for paper_only in ["plant", "trajectory"] {
+                if table.contains_key(paper_only) {
+                    return Err(section_error(
+                        paper_only,
+                        format!(
+                            "[{paper_only}] describes the paper's robot; a scenario with \
+                             [robot] takes its model from the URDF and its trajectory from \
+                             [[task]]"
+                        ),
+                    ));
+                }
+            }
+        } else if table.contains_key("task") {
+            return Err(section_error(
+                "task",
+                "[[task]] declares a URDF robot's task: it needs a [robot] section".into(),
+            ));
+        }
+        let given = |section: &str, key: &str| {
+            table
+                .get(section)
+                .and_then(toml::Value::as_table)
+                .is_some_and(|t| t.contains_key(key))
+        };
+        let (q_given, qd_given) = (given("initial", "q"), given("initial", "qd"));
         // The controller's section is read on its own: its `kind` selects the type (and
         // the keys) of the rest.
         let controller = table.remove("controller");
@@ -201,12 +280,86 @@ impl Scenario {
                 )
             })
         })?;
+        let place = |(key, e): Located| place_error(path, text, overrides, &key, e);
+        let force_dim = if is_robot {
+            let resolved =
+                crate::config::robot::resolve(&scenario, &base_dir(path), q_given, qd_given)
+                    .map_err(place)?;
+            let robot = &resolved.robot;
+            let (nv, nu) = (robot.model().nv(), robot.nu().value());
+            let key_of = |section: &str, e: InvalidConfig| {
+                place((
+                    format!("{section}.{}", e.key),
+                    InputError::Invalid {
+                        path: Default::default(),
+                        key: String::new(),
+                        line: None,
+                        value: e.value,
+                        expected: e.expected,
+                    },
+                ))
+            };
+            scenario
+                .uncertainty
+                .validate(nv, nu)
+                .map_err(|e| key_of("uncertainty", e))?;
+            scenario
+                .disturbance
+                .validate(robot.force_dim())
+                .map_err(|e| key_of("disturbance", e))?;
+            // The resolved initial state, so that the echoed scenario reproduces the run.
+            scenario.initial.q = resolved.q0.as_slice().to_vec();
+            scenario.initial.qd = resolved.v0.as_slice().to_vec();
+            scenario.initial.base_position = None;
+            scenario.initial.base_rotation = None;
+            scenario.initial.joints.clear();
+            let dim = robot.force_dim();
+            scenario.resolved = Cache(Some(std::sync::Arc::new(resolved)));
+            dim
+        } else {
+            if scenario.disturbance.frame.is_some() {
+                return Err(place((
+                    "disturbance.frame".into(),
+                    InputError::Schema {
+                        path: Default::default(),
+                        key: String::new(),
+                        line: None,
+                        message: "the paper's robot takes its force on the end-effector; \
+                                  `frame` names a URDF robot's frame"
+                            .into(),
+                    },
+                )));
+            }
+            Model::FORCE_DIM
+        };
         if scenario.disturbance.kind == ForceKind::Replay {
             let file = scenario.replay_path(&base_dir(path)).expect("validated");
-            crate::config::replay::read_force_csv(&file, Model::FORCE_DIM)
+            crate::config::replay::read_force_csv(&file, force_dim)
                 .map_err(|source| key_error(path, text, overrides, "disturbance.file", source))?;
         }
         Ok(scenario)
+    }
+
+    /// The resolved URDF robot of a robot scenario.
+    pub fn resolved_robot(&self) -> Option<&ResolvedRobot> {
+        self.resolved.0.as_deref()
+    }
+
+    /// Resolves a robot scenario read back from a run's `summary.json` (its `scenario`,
+    /// whose `initial.q`, `initial.qd` are explicit) against its URDF, with relative files
+    /// under `base` (the original scenario file's directory, `scenario_dir` of the
+    /// summary). Nothing to do for the paper's robot.
+    ///
+    /// # Errors
+    /// As when the scenario loaded (a URDF or table gone or changed since).
+    pub fn resolve_robot(&mut self, base: &Path) -> Result<(), InputError> {
+        if self.robot.is_none() {
+            return Ok(());
+        }
+        let resolved = crate::config::robot::resolve(self, base, true, true)
+            .map_err(|(key, e)| place_error(Path::new("summary.json"), "", &[], &key, e))?;
+        self.resolved = Cache(Some(std::sync::Arc::new(resolved)));
+        Ok(())
     }
 
     /// An error about what `key` of the scenario file at `path` names (e.g. `output.dir`
@@ -240,11 +393,13 @@ impl Scenario {
                 "a non-empty name without path separators, not starting with `.`",
             );
         }
-        if let Err(spacemanip_model::Error::InvalidParameter {
-            name,
-            value,
-            expected,
-        }) = self.plant.validate()
+        let paper = self.robot.is_none();
+        if paper
+            && let Err(spacemanip_model::Error::InvalidParameter {
+                name,
+                value,
+                expected,
+            }) = self.plant.validate()
         {
             return fail(format!("plant.{name}"), fmt_num(value), expected);
         }
@@ -256,20 +411,61 @@ impl Scenario {
         {
             return fail(format!("controller.{name}"), fmt_num(value), expected);
         }
-        let (nv, nu) = (U6::DIM, U11::DIM);
-        section("uncertainty", self.uncertainty.validate(nv, nu))?;
         let d = &self.disturbance;
-        if let Err(e) = d.validate(Model::FORCE_DIM) {
-            return fail(format!("disturbance.{}", e.key), e.value, e.expected);
-        }
-        if let Err((name, value)) = self.trajectory.validate() {
+        if paper {
+            // A robot's sizes come from its URDF: checked once it is resolved.
+            let (nv, nu) = (U6::DIM, U11::DIM);
+            section("uncertainty", self.uncertainty.validate(nv, nu))?;
+            if let Err(e) = d.validate(Model::FORCE_DIM) {
+                return fail(format!("disturbance.{}", e.key), e.value, e.expected);
+            }
+            if let Err((name, value)) = self.trajectory.validate() {
+                return fail(
+                    format!("trajectory.{name}"),
+                    fmt_num(value),
+                    "a finite number",
+                );
+            }
+            section("initial", self.initial.validate(COORDINATES, COORDINATES))?;
+            for (key, given) in [
+                (
+                    "initial.base_position",
+                    self.initial.base_position.is_some(),
+                ),
+                (
+                    "initial.base_rotation",
+                    self.initial.base_rotation.is_some(),
+                ),
+                ("initial.joints", !self.initial.joints.is_empty()),
+            ] {
+                if given {
+                    return fail(
+                        key,
+                        "given",
+                        "no such key for the paper's robot: set `initial.q`",
+                    );
+                }
+            }
+            for (key, sigma) in [
+                ("uncertainty.mass_sigma", self.uncertainty.mass_sigma),
+                ("uncertainty.inertia_sigma", self.uncertainty.inertia_sigma),
+            ] {
+                if sigma != 0.0 {
+                    return fail(
+                        key,
+                        fmt_num(sigma),
+                        "0 for the paper's robot (its model errors are ΔJ, ΔB); link \
+                         inertia errors are for URDF robots",
+                    );
+                }
+            }
+        } else if !(self.initial.q_sigma.is_finite() && self.initial.q_sigma >= 0.0) {
             return fail(
-                format!("trajectory.{name}"),
-                fmt_num(value),
-                "a finite number",
+                "initial.q_sigma",
+                fmt_num(self.initial.q_sigma),
+                "a finite standard deviation >= 0",
             );
         }
-        section("initial", self.initial.validate(COORDINATES, COORDINATES))?;
         let g = &self.integrator;
         section("integrator", g.validate())?;
         // The Brownian force is drawn up front, one cell per h_f: bound its memory.
@@ -338,6 +534,9 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::build`].
     pub fn build_draws(&self, base: &Path, draws: Draws) -> Result<Built, InputError> {
+        if let Some(r) = self.resolved_robot() {
+            return self.build_robot(base, draws, r);
+        }
         let model = Model::new(self.plant).expect("validated");
         let controller = self.controller.build().expect("validated");
         let uncertainty = self.uncertainty.uncertainty(
@@ -375,8 +574,81 @@ impl Scenario {
             &qd0,
         );
         Ok(Built {
-            closed_loop,
-            x0,
+            closed_loop: AnyLoop::Paper(Box::new(closed_loop), x0),
+            method: self.integrator.method(),
+            options: self.integrator.options(self.checkpoints()),
+        })
+    }
+
+    /// The force realisation of a build (`dim` components).
+    fn force(&self, base: &Path, draws: Draws, dim: usize) -> Result<ForceSignal, InputError> {
+        Ok(match self.disturbance.process().expect("validated") {
+            Some(process) => process.realise(
+                self.integrator.t_end,
+                &mut rng_for(self.seed, draws.force, Stream::Force),
+            ),
+            None => crate::config::replay::read_force_csv(
+                &self.replay_path(base).expect("validated"),
+                dim,
+            )?,
+        })
+    }
+
+    /// [`Scenario::build_draws`] for a URDF robot: `ΔJ`, `ΔB` then the link inertia errors
+    /// from the uncertainty stream, the force, the initial perturbation `q(0) ⊕ δ` with
+    /// `δ ~ q_sigma N(0, 1)` (nv entries, so a quaternion stays a unit one), the task's
+    /// trajectory from the perturbed `q(0)`.
+    fn build_robot(
+        &self,
+        base: &Path,
+        draws: Draws,
+        r: &ResolvedRobot,
+    ) -> Result<Built, InputError> {
+        use rand_distr::Distribution;
+        let controller = self.controller.build().expect("validated");
+        let mut robot = r.robot.clone();
+        let (nv, nu) = (robot.model().nv(), robot.nu().value());
+        let mut rng = rng_for(self.seed, draws.uncertainty, Stream::Uncertainty);
+        let uncertainty = self.uncertainty.uncertainty(Dyn(nv), Dyn(nu), &mut rng);
+        let (sm, si) = (self.uncertainty.mass_sigma, self.uncertainty.inertia_sigma);
+        if sm > 0.0 || si > 0.0 {
+            let mut factor = |sigma: f64| {
+                let x: f64 = rand_distr::StandardNormal.sample(&mut rng);
+                (sigma * x).exp()
+            };
+            let scaled = robot
+                .model()
+                .with_link_inertias(|l| {
+                    let (fm, fi) = (factor(sm), factor(si));
+                    l.inertia.scaled(fm, fi)
+                })
+                .expect("positive factors keep an inertia valid");
+            robot = robot
+                .with_controller_model(scaled)
+                .expect("the same dimensions");
+        }
+        let force = self.force(base, draws, robot.force_dim())?;
+        let mut q0 = r.q0.clone();
+        if self.initial.q_sigma > 0.0 {
+            let mut rng = rng_for(self.seed, draws.initial, Stream::Initial);
+            let delta = DVector::from_fn(nv, |_, _| {
+                let x: f64 = rand_distr::StandardNormal.sample(&mut rng);
+                self.initial.q_sigma * x
+            });
+            q0 = robot.retract(&q0, &delta);
+        }
+        let trajectory = crate::config::robot::trajectory(self, r, &q0);
+        let (closed_loop, x0) = ClosedLoop::new(
+            robot,
+            controller,
+            uncertainty,
+            trajectory,
+            force,
+            &q0,
+            &r.v0,
+        );
+        Ok(Built {
+            closed_loop: AnyLoop::Robot(Box::new(closed_loop), x0),
             method: self.integrator.method(),
             options: self.integrator.options(self.checkpoints()),
         })
@@ -470,7 +742,8 @@ fn section(name: &str, r: Result<(), InvalidConfig>) -> Invalid {
 }
 
 /// The tables of a scenario.
-const SECTIONS: [&str; 8] = [
+const SECTIONS: [&str; 9] = [
+    "robot",
     "plant",
     "controller",
     "uncertainty",
@@ -546,6 +819,48 @@ fn located(overrides: &[String], key: &str, make: impl FnOnce(bool) -> InputErro
         },
         None => make(true),
     }
+}
+
+/// A located error of the robot resolution placed in the scenario: a range or schema
+/// error gets the file, the key and its line (or the `--set` argument); an error about a
+/// file the key names is wrapped with the key.
+fn place_error(
+    path: &Path,
+    text: &str,
+    overrides: &[String],
+    key: &str,
+    e: InputError,
+) -> InputError {
+    located(overrides, key, |from_file| {
+        let line = if from_file {
+            find_key_line(text, key)
+        } else {
+            None
+        };
+        match e {
+            InputError::Schema { message, .. } => InputError::Schema {
+                path: path.to_path_buf(),
+                key: key.to_string(),
+                line,
+                message,
+            },
+            InputError::Invalid {
+                value, expected, ..
+            } => InputError::Invalid {
+                path: path.to_path_buf(),
+                key: key.to_string(),
+                line,
+                value,
+                expected,
+            },
+            other => InputError::Key {
+                path: path.to_path_buf(),
+                key: key.to_string(),
+                line,
+                source: Box::new(other),
+            },
+        }
+    })
 }
 
 /// An error about what `key` of the scenario at `path` (with `text`) names.

@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::present::output::write_atomic;
-use crate::present::track::Sample;
+use crate::present::track::{Names, Sample};
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -233,12 +233,12 @@ pub fn render(dir: &Path, fig: &Figure) -> Result<Plot, String> {
     })
 }
 
-/// The paper's Figs 2–15 as SVG only (nothing written), e.g. for the report.
+/// The run's figures as SVG only (nothing written), e.g. for the report.
 ///
 /// # Errors
 /// As [`render_svg`].
-pub fn paper_svgs(rows: &[Sample]) -> Result<Vec<Plot>, String> {
-    paper_set(rows, &mut |fig| {
+pub fn run_svgs(rows: &[Sample], names: &Names) -> Result<Vec<Plot>, String> {
+    figure_set(rows, names, &mut |fig| {
         let (svg, axis) = render_svg(fig)?;
         Ok(Plot {
             stem: fig.stem.to_string(),
@@ -249,17 +249,19 @@ pub fn paper_svgs(rows: &[Sample]) -> Result<Vec<Plot>, String> {
     })
 }
 
-/// The paper's Figs 2–15 from a recorded run: log10‖e‖, thrusters v1..v8, joint torques
-/// v9..v11 (applied), and the force F1, F2, written to `dir` as SVG and PNG.
+/// The run's figures written to `dir` as SVG and PNG: for the paper's robot its Figs 2–15
+/// (log10‖e‖, thrusters v1..v8, joint torques v9..v11, applied, the force F1, F2); for a
+/// URDF robot the same, one figure per thruster and motor by name and per force component.
 ///
 /// # Errors
 /// As [`render`].
-pub fn paper_figures(dir: &Path, rows: &[Sample]) -> Result<Vec<Plot>, String> {
-    paper_set(rows, &mut |fig| render(dir, fig))
+pub fn run_figures(dir: &Path, rows: &[Sample], names: &Names) -> Result<Vec<Plot>, String> {
+    figure_set(rows, names, &mut |fig| render(dir, fig))
 }
 
-fn paper_set(
+fn figure_set(
     rows: &[Sample],
+    names: &Names,
     draw_one: &mut dyn FnMut(&Figure) -> Result<Plot, String>,
 ) -> Result<Vec<Plot>, String> {
     let col = |f: &dyn Fn(&Sample) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
@@ -292,41 +294,47 @@ fn paper_set(
         col(&|r| r.e_norm.max(1e-300).log10()),
         Some(-6.0),
     )?;
-    for k in 0..8 {
-        one(
-            format!("fig{:02}_v{}", k + 3, k + 1),
+    let paper = names == &Names::paper();
+    let mut fig = 3;
+    for (k, v) in names.v.iter().enumerate() {
+        let thruster = k < names.thrusters;
+        let title = if paper && thruster {
             format!(
-                "Fig. {}: force v{} of thruster {} (applied)",
-                k + 3,
+                "Fig. {fig}: force v{} of thruster {} (applied)",
                 k + 1,
                 k + 1
-            ),
-            "v [N]",
+            )
+        } else if paper {
+            format!("Fig. {fig}: torque v{} of joint {}", k + 1, k - 7)
+        } else {
+            format!("Fig. {fig}: {} (applied)", names.inputs[k])
+        };
+        one(
+            format!("fig{fig:02}_{v}"),
+            title,
+            if thruster { "v [N]" } else { "v [N m]" },
             col(&|r| r.v[k]),
             None,
         )?;
+        fig += 1;
     }
-    for k in 0..3 {
-        one(
-            format!("fig{:02}_v{}", k + 11, k + 9),
-            format!("Fig. {}: torque v{} of joint {}", k + 11, k + 9, k + 1),
-            "v [N m]",
-            col(&|r| r.v[8 + k]),
-            None,
-        )?;
-    }
-    for k in 0..2 {
-        one(
-            format!("fig{:02}_F{}", k + 14, k + 1),
+    for (k, f) in names.force.iter().enumerate() {
+        let title = if paper {
             format!(
-                "Fig. {}: disturbing force F_x{} on the end-effector",
-                k + 14,
+                "Fig. {fig}: disturbing force F_x{} on the end-effector",
                 k + 1
-            ),
+            )
+        } else {
+            format!("Fig. {fig}: disturbing force {f} on the disturbance frame")
+        };
+        one(
+            format!("fig{fig:02}_{f}"),
+            title,
             "F [N]",
             col(&|r| r.force[k]),
             None,
         )?;
+        fig += 1;
     }
     Ok(out)
 }

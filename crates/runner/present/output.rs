@@ -4,9 +4,8 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::config::PaperEval;
-
 use crate::config::error::InputError;
+use crate::present::track::{Names, Sample};
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
 ///
@@ -101,41 +100,25 @@ fn remove_previous_outputs(dir: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// The column names of `timeseries.csv`.
-pub fn timeseries_header() -> Vec<String> {
-    let mut h = vec!["t".to_string()];
-    fn idx(p: &str, n: usize) -> impl Iterator<Item = String> + '_ {
-        (1..=n).map(move |k| format!("{p}{k}"))
-    }
-    h.extend(idx("q", 6));
-    h.extend(idx("qd", 6));
-    h.extend(idx("e", 6));
-    h.extend(["e_norm", "s_norm", "W"].map(String::from));
-    h.extend(idx("v", 11));
-    h.extend(idx("vcmd", 11));
-    h.extend(["F1", "F2"].map(String::from));
-    h
-}
-
-/// `timeseries.csv` of the recorded rows: `t` in plain decimal, the rest in the shortest
-/// round-trip scientific notation (`6.407012969818572e-7`).
-pub fn timeseries_csv(rows: &[PaperEval]) -> Vec<u8> {
+/// `timeseries.csv` of the recorded rows, columns [`Names::header`]: `t` in plain decimal,
+/// the rest in the shortest round-trip scientific notation (`6.407012969818572e-7`).
+pub fn timeseries_csv(rows: &[Sample], names: &Names) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(timeseries_header()).expect("in-memory CSV");
+    w.write_record(names.header()).expect("in-memory CSV");
     let mut rec: Vec<String> = Vec::with_capacity(60);
-    for ev in rows {
+    let sci = |x: &f64| format!("{x:e}");
+    for r in rows {
         rec.clear();
-        rec.push(ev.t.to_string());
-        let sci = |x: &f64| format!("{x:e}");
-        rec.extend(ev.x.iter().take(12).map(sci));
-        rec.extend(ev.e.iter().map(sci));
-        rec.push(sci(&ev.e_norm()));
-        rec.push(sci(&ev.s_norm()));
-        rec.push(sci(&ev.w_bound));
-        rec.extend(ev.v_applied.iter().map(sci));
-        rec.extend(ev.v_cmd.iter().map(sci));
-        rec.push(sci(&ev.force[0]));
-        rec.push(sci(&ev.force[1]));
+        rec.push(r.t.to_string());
+        rec.extend(r.q.iter().map(sci));
+        rec.extend(r.qd.iter().map(sci));
+        rec.extend(r.e.iter().map(sci));
+        rec.push(sci(&r.e_norm));
+        rec.push(sci(&r.s_norm));
+        rec.push(sci(&r.w));
+        rec.extend(r.v.iter().map(sci));
+        rec.extend(r.v_cmd.iter().map(sci));
+        rec.extend(r.force.iter().map(sci));
         w.write_record(&rec).expect("in-memory CSV");
     }
     w.into_inner().expect("in-memory CSV")

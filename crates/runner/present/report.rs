@@ -361,14 +361,34 @@ pub fn write(
 /// # Errors
 /// A message naming the file.
 pub fn read_run(dir: &Path) -> Result<(Scenario, Value, Vec<Sample>), String> {
+    let (scenario, summary, _, rows) = read_run_names(dir)?;
+    Ok((scenario, summary, rows))
+}
+
+/// As [`read_run`], with the run's column names.
+///
+/// # Errors
+/// As [`read_run`].
+pub fn read_run_names(dir: &Path) -> Result<(Scenario, Value, track::Names, Vec<Sample>), String> {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let summary: Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let scenario: Scenario = serde_json::from_value(summary["scenario"].clone())
         .map_err(|e| format!("{}: `scenario`: {e}", path.display()))?;
-    let rows = track::read_csv(&dir.join("timeseries.csv"))?;
-    Ok((scenario, summary, rows))
+    if scenario.robot.is_some() {
+        return Err(format!(
+            "{}: the report and the animation draw the paper's robot; this run is of a URDF \
+             robot ({}): use its figures and timeseries.csv",
+            path.display(),
+            scenario
+                .robot
+                .as_ref()
+                .map_or(String::new(), |r| r.urdf.display().to_string())
+        ));
+    }
+    let (names, rows) = track::read_csv(&dir.join("timeseries.csv"))?;
+    Ok((scenario, summary, names, rows))
 }
 
 /// `spacemanip report RUN_DIR`: re-renders the figures from `timeseries.csv` and writes
@@ -377,14 +397,14 @@ pub fn read_run(dir: &Path) -> Result<(Scenario, Value, Vec<Sample>), String> {
 /// # Errors
 /// [`RunDirError::Read`] as [`read_run`], [`RunDirError::Write`] as [`write()`].
 pub fn from_run_dir(dir: &Path) -> Result<(), RunDirError> {
-    let (scenario, summary, rows) = read_run(dir).map_err(RunDirError::Read)?;
+    let (scenario, summary, names, rows) = read_run_names(dir).map_err(RunDirError::Read)?;
     if rows.is_empty() {
         return Err(RunDirError::Read(format!(
             "{}: no recorded rows to report",
             dir.display()
         )));
     }
-    let plots = figures::paper_svgs(&rows).map_err(RunDirError::Write)?;
+    let plots = figures::run_svgs(&rows, &names).map_err(RunDirError::Write)?;
     write(dir, &scenario, &summary, &rows, &plots).map_err(RunDirError::Write)
 }
 
@@ -427,14 +447,18 @@ mod tests {
         let rows: Vec<Sample> = (0..5)
             .map(|k| Sample {
                 t: 0.1 * f64::from(k),
-                q: spacemanip_model::Vec6::new(0.0, 0.0, 0.1 * f64::from(k), 0.5, 0.4, 0.3),
-                e: spacemanip_model::Vec6::zeros(),
+                q: vec![0.0, 0.0, 0.1 * f64::from(k), 0.5, 0.4, 0.3],
+                qd: vec![0.0; 6],
+                e: vec![0.0; 6],
                 e_norm: 1e-4,
-                v: [0.5; 11],
-                force: [0.3, 0.5],
+                s_norm: 0.0,
+                w: 0.0,
+                v: vec![0.5; 11],
+                v_cmd: vec![0.5; 11],
+                force: vec![0.3, 0.5],
             })
             .collect();
-        let plots = figures::paper_svgs(&rows).unwrap();
+        let plots = figures::run_svgs(&rows, &track::Names::paper()).unwrap();
         let summary = serde_json::json!({"status": "ok", "t_final": 0.4, "scenario": {}});
         let page = html(&scenario, &summary, &rows, &plots);
         assert!(!page.contains("{{"), "unfilled placeholder");
@@ -449,7 +473,9 @@ mod tests {
         assert_eq!(r.len(), 5);
         assert!(r.iter().all(|row| row.as_array().unwrap().len() == 29));
         let model = Model::new(scenario.plant).unwrap();
-        let ee = model.points(&rows[3].q).end_effector;
+        let ee = model
+            .points(&spacemanip_model::Vec6::from_column_slice(&rows[3].q))
+            .end_effector;
         assert!((r[3][15].as_f64().unwrap() - ee.x).abs() < 1e-6);
         assert!((r[3][16].as_f64().unwrap() - ee.y).abs() < 1e-6);
     }

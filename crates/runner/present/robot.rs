@@ -93,7 +93,7 @@ impl Frame {
 pub fn frames(model: &Model, rows: &[Sample]) -> Vec<Frame> {
     rows.iter()
         .map(|r| {
-            let p = model.points(&r.q);
+            let p = model.points(&spacemanip_model::Vec6::from_column_slice(&r.q));
             Frame {
                 t: r.t,
                 corners: p.corners,
@@ -170,11 +170,15 @@ mod tests {
         v[0] = 0.8;
         let row = Sample {
             t: 0.0,
-            q: Vec6::new(0.1, -0.2, theta, 0.3, 0.2, 0.1),
-            e: Vec6::zeros(),
+            q: vec![0.1, -0.2, theta, 0.3, 0.2, 0.1],
+            qd: vec![0.0; 6],
+            e: vec![0.0; 6],
             e_norm: 0.0,
-            v,
-            force: [0.3, 0.5],
+            s_norm: 0.0,
+            w: 0.0,
+            v: v.to_vec(),
+            v_cmd: v.to_vec(),
+            force: vec![0.3, 0.5],
         };
         let f = &frames(&model, &[row])[0];
         let (base, tip) = f.flame(0, &dirs);

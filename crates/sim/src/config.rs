@@ -173,6 +173,20 @@ pub struct InitialConfig {
     pub qd: Vec<f64>,
     /// Standard deviation of a seeded perturbation added to `q(0)` (0: none). By default 0.
     pub q_sigma: f64,
+    /// URDF robots without `q`: the base's initial position `[m]` (world), over the
+    /// model's neutral configuration.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub base_position: Option<[f64; 3]>,
+    /// URDF robots without `q`: the base's initial orientation as a rotation vector
+    /// `[rad]` (world; a planar base: `[0, 0, θ]`).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub base_rotation: Option<[f64; 3]>,
+    /// URDF robots without `q`: joint coordinates by name `[rad or m]`.
+    #[cfg_attr(
+        feature = "serde",
+        serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")
+    )]
+    pub joints: std::collections::BTreeMap<String, f64>,
 }
 
 impl Default for InitialConfig {
@@ -181,6 +195,9 @@ impl Default for InitialConfig {
             q: vec![0.0, 0.0, 0.0, -0.458, 2.19, -0.161],
             qd: vec![0.0; 6],
             q_sigma: 0.0,
+            base_position: None,
+            base_rotation: None,
+            joints: std::collections::BTreeMap::new(),
         }
     }
 }
@@ -244,6 +261,19 @@ pub struct UncertaintyConfig {
         serde(rename = "dB", skip_serializing_if = "Option::is_none")
     )]
     pub db: Option<Vec<Vec<f64>>>,
+    /// URDF robots: the relative error of each link's mass in the controller's model
+    /// (model-based laws): the factor `exp(mass_sigma · N(0, 1))` per link, drawn after
+    /// `ΔJ`, `ΔB`. By default 0 (the exact model).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "is_zero"))]
+    pub mass_sigma: f64,
+    /// The same for each link's rotational inertia. By default 0.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "is_zero"))]
+    pub inertia_sigma: f64,
+}
+
+#[cfg(feature = "serde")]
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for UncertaintyConfig {
@@ -252,6 +282,8 @@ impl Default for UncertaintyConfig {
             sigma: 0.1,
             dj: None,
             db: None,
+            mass_sigma: 0.0,
+            inertia_sigma: 0.0,
         }
     }
 }
@@ -263,12 +295,18 @@ impl UncertaintyConfig {
     /// # Errors
     /// [`InvalidConfig`] naming the first offending field, row or element.
     pub fn validate(&self, nv: usize, nu: usize) -> Result<(), InvalidConfig> {
-        if !(self.sigma.is_finite() && self.sigma >= 0.0) {
-            return Err(invalid(
-                "sigma",
-                format!("{:?}", self.sigma),
-                "a finite standard deviation >= 0",
-            ));
+        for (key, value) in [
+            ("sigma", self.sigma),
+            ("mass_sigma", self.mass_sigma),
+            ("inertia_sigma", self.inertia_sigma),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(invalid(
+                    key,
+                    format!("{value:?}"),
+                    "a finite standard deviation >= 0",
+                ));
+            }
         }
         for (key, m, cols) in [("dJ", &self.dj, nv), ("dB", &self.db, nu)] {
             let Some(m) = m else { continue };

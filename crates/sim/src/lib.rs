@@ -40,6 +40,8 @@ pub mod hypotheses;
 mod monitor;
 pub mod stepper;
 mod system;
+mod task_config;
+mod task_trajectory;
 mod trajectory;
 
 pub use closed_loop::{
@@ -54,9 +56,11 @@ pub use hypotheses::{
     AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, TsmLaw,
     estimate_a,
 };
-pub use monitor::{Chatter, Monitor, MonitorConfig, Recorder, Summary};
+pub use monitor::{Chatter, LimitViolations, Monitor, MonitorConfig, Recorder, Summary};
 pub use stepper::{
     DenseLu, IterationMatrix, KinematicLu, RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep,
 };
 pub use system::{Cancel, Observed, Observer, System};
+pub use task_config::{BlockShape, TaskConfig, TaskKind, TrajectoryConfig, TrajectoryKind};
+pub use task_trajectory::{BlockTrajectory, Profile, Spline, TaskTrajectory};
 pub use trajectory::{PaperTrajectory, Trajectory};

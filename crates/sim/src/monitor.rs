@@ -23,6 +23,21 @@ pub struct MonitorConfig {
     /// How many of the inputs, from the first, are thrusters (`[N]`, the thrust range);
     /// the others are joint torques (`[N·m]`). By default 8 (the paper's robot).
     pub thrusters: usize,
+    /// Joint position limits to watch: `(name, index in q, lower, upper)`. By default none.
+    pub joint_limits: Vec<(String, usize, f64, f64)>,
+}
+
+/// Joint-limit violations over a run ([`MonitorConfig::joint_limits`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LimitViolations {
+    /// Accepted steps at which some joint was outside its limits.
+    pub steps: u64,
+    /// The first time one was `[s]`.
+    pub first_time: Option<f64>,
+    /// The largest excess beyond a limit `[rad or m]` (0 if none).
+    pub worst_excess: f64,
+    /// The joint of the largest excess.
+    pub worst_joint: Option<String>,
 }
 
 impl Default for MonitorConfig {
@@ -33,6 +48,7 @@ impl Default for MonitorConfig {
             thrust_after: 0.1,
             eps: 0.01,
             thrusters: 8,
+            joint_limits: Vec::new(),
         }
     }
 }
@@ -83,6 +99,11 @@ pub struct Summary {
     pub e_norm_final: f64,
     /// Accepted observations.
     pub observations: u64,
+    /// Total impulse of each thruster `∫ |v_i| dt` `[N·s]` (trapezoidal over the accepted
+    /// steps): the propellant use, up to the specific impulse.
+    pub impulse: Vec<f64>,
+    /// Joint-limit violations (all zero without limits).
+    pub joint_limits: LimitViolations,
 }
 
 /// Observer computing a [`Summary`].
@@ -97,6 +118,8 @@ pub struct Monitor {
     flips: u64,
     flip_samples: u64,
     s_over_eps: Vec<(f64, f64)>,
+    /// The previous observation's time and applied thrusts.
+    last_thrust: Option<(f64, Vec<f64>)>,
 }
 
 impl Monitor {
@@ -117,6 +140,7 @@ impl Monitor {
             flips: 0,
             flip_samples: 0,
             s_over_eps: Vec::new(),
+            last_thrust: None,
         }
     }
 
@@ -187,6 +211,41 @@ where
             sm.joint_torque_absmax = sm.joint_torque_absmax.max(v.abs());
         }
         sm.wrench_mismatch_max = sm.wrench_mismatch_max.max(ev.wrench_mismatch);
+        // ∫|v_i| dt by the trapezoidal rule, from one accepted step to the next.
+        match &mut self.last_thrust {
+            Some((t_prev, prev)) => {
+                let dt = t - *t_prev;
+                for ((acc, p), &v) in sm.impulse.iter_mut().zip(prev.iter_mut()).zip(thrusts) {
+                    *acc += 0.5 * (p.abs() + v.abs()) * dt;
+                    *p = v;
+                }
+                *t_prev = t;
+            }
+            None => {
+                sm.impulse = vec![0.0; thrusts.len()];
+                self.last_thrust = Some((t, thrusts.to_vec()));
+            }
+        }
+        if !c.joint_limits.is_empty() {
+            let q = ev.q.as_slice();
+            let mut outside = false;
+            for (name, k, lo, hi) in &c.joint_limits {
+                let excess = (lo - q[*k]).max(q[*k] - hi);
+                if excess > 0.0 {
+                    outside = true;
+                    let jl = &mut sm.joint_limits;
+                    if excess > jl.worst_excess {
+                        jl.worst_excess = excess;
+                        jl.worst_joint = Some(name.clone());
+                    }
+                }
+            }
+            if outside {
+                let jl = &mut sm.joint_limits;
+                jl.steps += 1;
+                jl.first_time.get_or_insert(t);
+            }
+        }
 
         let s_norm = ev.s_norm();
         if s_norm >= c.eps {

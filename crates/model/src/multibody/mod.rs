@@ -45,6 +45,7 @@ pub use algorithms::{
     forward_kinematics_velocity, frame_force_to_generalized, frame_jacobian, frame_jdot_v,
     frame_placement, frame_velocity, kinetic_energy, momentum, momentum_rate, nle, rnea,
 };
+pub(crate) use configuration::dexp_inv_left;
 pub use configuration::{difference, integrate, normalize};
 pub use linalg::{ltdl_factor, ltdl_solve};
 pub use model::{Data, Frame, FrameKind, JointAxis, JointInfo, LinkInfo, MAX_NV, Model, RootJoint};

@@ -14,6 +14,11 @@ pub const MAX_NV: usize = 256;
 
 /// How the robot's root link is attached to the world.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
 pub enum RootJoint {
     /// A free-flying base (Pinocchio's `JointModelFreeFlyer`): `q = (x, y, z, qx, qy, qz,
     /// qw)` — the base frame's origin in the world `[m]` and its orientation as a unit
@@ -693,6 +698,11 @@ impl Model {
     /// Velocity size `nv` (6 + joints, 3 + joints, joints).
     pub fn nv(&self) -> usize {
         self.nv
+    }
+
+    /// The parent body of body `body` (body 0, the root, is its own).
+    pub fn parent_body(&self, body: usize) -> usize {
+        if body == 0 { 0 } else { self.parent[body] }
     }
 
     /// Number of bodies, the root body included (one per moving joint, plus one).

@@ -1,0 +1,553 @@
+//! A URDF robot under the closed loop's `Plant` interface, against independent references:
+//! the paper's robot through its URDF equals the closed form (`M`, `C v`, the task, `J`,
+//! `J̇v`, `B`, the disturbance map); on a 3-D free-flyer, the task error's rate, its
+//! Jacobian, the split of `ë` and the time rates against finite differences along moving
+//! states and references; the actuation and disturbance maps by virtual work.
+
+use nalgebra::{DVector, Dyn, Rotation3, Vector3};
+use rand::{RngExt, SeedableRng};
+use spacemanip_model::multibody::{self, Data, Model as Multibody, RootJoint};
+use spacemanip_model::robot::{Motor, Robot, RobotError, RobotSpec, TaskCoordinate, Thruster};
+use spacemanip_model::{Model, Params, Plant, TaskReference, ThrusterMode, Vec6, Vec11, so3};
+
+fn urdf(name: &str) -> String {
+    format!("{}/tests/data/robots/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The paper's eight thrusters (25): body-frame directions and torques `±w`, at the corners
+/// `(±w, ±w)` of the spacecraft, two per corner counter-clockwise from `(+, +)`.
+fn paper_thrusters() -> Vec<Thruster> {
+    let w = 0.2;
+    let spec = [
+        ((-1.0, 0.0), (w, w)),
+        ((0.0, -1.0), (w, w)),
+        ((0.0, -1.0), (-w, w)),
+        ((1.0, 0.0), (-w, w)),
+        ((1.0, 0.0), (-w, -w)),
+        ((0.0, 1.0), (-w, -w)),
+        ((0.0, 1.0), (w, -w)),
+        ((-1.0, 0.0), (w, -w)),
+    ];
+    spec.iter()
+        .enumerate()
+        .map(|(k, &((dx, dy), (x, y)))| Thruster {
+            name: format!("v{}", k + 1),
+            position: [x, y, 0.0],
+            direction: [dx, dy, 0.0],
+            max_force: None,
+        })
+        .collect()
+}
+
+fn paper_robot() -> Robot {
+    let model =
+        Multibody::from_urdf_file(urdf("paper_planar.urdf").as_ref(), RootJoint::Planar).unwrap();
+    Robot::new(RobotSpec {
+        model,
+        thrusters: paper_thrusters(),
+        thruster_mode: ThrusterMode::ClipAndDouble,
+        motors: None,
+        task: vec![
+            TaskCoordinate::Position { frame: "ee".into() },
+            TaskCoordinate::Orientation { frame: "ee".into() },
+            TaskCoordinate::BasePose,
+        ],
+        disturbance_frame: "ee".into(),
+        controller_model: None,
+    })
+    .unwrap()
+}
+
+fn close(a: &[f64], b: &[f64], tol: f64, what: &str) {
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() <= tol * scale, "{what}[{k}]: {x} vs {y}");
+    }
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+}
+
+#[test]
+fn the_papers_robot_through_its_urdf_equals_the_closed_form() {
+    let robot = paper_robot();
+    let paper = Model::new(Params::default()).unwrap();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+    let mut ws = robot.workspace();
+    for _ in 0..32 {
+        let q6 = Vec6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let v6 = Vec6::from_fn(|_, _| rng.random_range(-0.5..0.5));
+        let dy = paper.evaluate(&q6, &v6);
+        // A reference near the current task value (angles within ±π of it).
+        let p_d = dy.p + Vec6::from_fn(|_, _| rng.random_range(-0.3..0.3));
+        let reference = TaskReference::<Dyn> {
+            p: DVector::from_column_slice(p_d.as_slice()),
+            p_dot: DVector::from_fn(6, |_, _| rng.random_range(-0.1..0.1)),
+            p_ddot: DVector::from_fn(6, |_, _| rng.random_range(-0.1..0.1)),
+        };
+        let (q, v) = (
+            DVector::from_column_slice(q6.as_slice()),
+            DVector::from_column_slice(v6.as_slice()),
+        );
+        robot.evaluate(&q, &v, &reference, &mut ws);
+        close(
+            robot.mass_matrix(&ws).as_slice(),
+            dy.M.as_slice(),
+            1e-12,
+            "M",
+        );
+        close(robot.nle(&ws).as_slice(), dy.c_qd.as_slice(), 1e-12, "C v");
+        let task = robot.task(&ws);
+        close(task.jacobian.as_slice(), dy.J.as_slice(), 1e-12, "J");
+        close(task.bias.as_slice(), dy.jdot_qd.as_slice(), 1e-12, "J̇v");
+        let e_paper = dy.p - p_d;
+        close(task.e.as_slice(), e_paper.as_slice(), 1e-12, "e");
+        let edot_paper = dy.J * v6 - Vec6::from_column_slice(reference.p_dot.as_slice());
+        close(task.e_dot.as_slice(), edot_paper.as_slice(), 1e-12, "ė");
+        // Position-like coordinates: the reference acceleration is the trajectory's own.
+        close(
+            task.reference_acceleration.unwrap().as_slice(),
+            reference.p_ddot.as_slice(),
+            0.0,
+            "a_d",
+        );
+        let b = robot.actuation_matrix(&ws);
+        close(
+            b.as_slice(),
+            paper.control_matrix(&q6).as_slice(),
+            1e-12,
+            "B",
+        );
+        let f = [0.3, -0.7, 0.0];
+        let d = robot.disturbance(&ws, &f);
+        let d_paper = dy.disturbance(&nalgebra::Vector2::new(0.3, -0.7));
+        close(d.as_slice(), d_paper.as_slice(), 1e-12, "d");
+        let je = dy.J.fixed_rows::<2>(0);
+        let gain = (je * je.transpose()).symmetric_eigenvalues().max().sqrt();
+        assert!((robot.disturbance_gain(&ws) - gain).abs() < 1e-12 * gain);
+        // The actuators: the paper's clip-and-double.
+        let u = DVector::from_fn(11, |_, _| rng.random_range(-1.0..1.0));
+        let u11 = Vec11::from_column_slice(u.as_slice());
+        close(
+            robot.apply_actuators(&u).as_slice(),
+            paper.apply_actuators(&u11).as_slice(),
+            0.0,
+            "applied",
+        );
+    }
+    assert_eq!(robot.input_names()[8..], ["joint1", "joint2", "joint3"]);
+}
+
+/// The free-flyer with a 3-joint arm: task base pose (6) + end-effector position (3).
+fn freeflyer(task: Vec<TaskCoordinate>) -> Robot {
+    let model =
+        Multibody::from_urdf_file(urdf("freeflyer_arm3.urdf").as_ref(), RootJoint::FreeFlyer)
+            .unwrap();
+    // Twelve thrusters: a pair of opposite pushes along each axis at two corners.
+    let mut thrusters = Vec::new();
+    for (k, (pos, dir)) in [
+        ([0.3, 0.3, 0.0], [1.0, 0.0, 0.0]),
+        ([0.3, 0.3, 0.0], [-1.0, 0.0, 0.0]),
+        ([-0.3, -0.3, 0.0], [0.0, 1.0, 0.0]),
+        ([-0.3, -0.3, 0.0], [0.0, -1.0, 0.0]),
+        ([0.3, 0.0, 0.3], [0.0, 0.0, 1.0]),
+        ([0.3, 0.0, 0.3], [0.0, 0.0, -1.0]),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        thrusters.push(Thruster {
+            name: format!("t{k}"),
+            position: pos,
+            direction: dir,
+            max_force: None,
+        });
+    }
+    Robot::new(RobotSpec {
+        model,
+        thrusters,
+        thruster_mode: ThrusterMode::Bidirectional,
+        motors: None,
+        task,
+        disturbance_frame: "ee".into(),
+        controller_model: None,
+    })
+    .unwrap()
+}
+
+/// A state and a moving reference: positions linear, rotations about a fixed axis with a
+/// quadratic angle, so that `ω̇_d ≠ 0`.
+struct Motion3 {
+    q: DVector<f64>,
+    v: DVector<f64>,
+    a: DVector<f64>,
+    p0: DVector<f64>,
+    p_dot: DVector<f64>,
+    p_ddot: DVector<f64>,
+}
+
+fn reference_at(robot: &Robot, m: &Motion3, t: f64) -> TaskReference<Dyn> {
+    let n = m.p0.len();
+    let mut r = TaskReference::<Dyn> {
+        p: DVector::zeros(n),
+        p_dot: DVector::zeros(n),
+        p_ddot: DVector::zeros(n),
+    };
+    let root = robot.model().root();
+    for (c, (o, d)) in robot.task_coordinates().iter().zip(robot.task_layout()) {
+        let rot = c.rotation_block(root).map(|k| o + k);
+        for k in o..o + d {
+            if rot.is_some_and(|r| (r..r + 3).contains(&k)) {
+                continue;
+            }
+            r.p[k] = m.p0[k] + m.p_dot[k] * t + 0.5 * m.p_ddot[k] * t * t;
+            r.p_dot[k] = m.p_dot[k] + m.p_ddot[k] * t;
+            r.p_ddot[k] = m.p_ddot[k];
+        }
+        if let Some(o) = rot {
+            // R_d(t) = exp(θ(t) a) R_0, θ = c1 t + c2 t²/2, a = p_dot/|p_dot|, c2 = |p_ddot|.
+            let axis = Vector3::new(m.p_dot[o], m.p_dot[o + 1], m.p_dot[o + 2]);
+            let (c1, c2) = (axis.norm(), m.p_ddot[o].abs());
+            let a = axis / c1;
+            let r0 = so3::exp(&Vector3::new(m.p0[o], m.p0[o + 1], m.p0[o + 2]));
+            let theta = c1 * t + 0.5 * c2 * t * t;
+            let phi = so3::log(&(Rotation3::new(a * theta) * r0));
+            for k in 0..3 {
+                r.p[o + k] = phi[k];
+                r.p_dot[o + k] = a[k] * (c1 + c2 * t);
+                r.p_ddot[o + k] = a[k] * c2;
+            }
+        }
+    }
+    r
+}
+
+/// `(e, ė)` at time `t` along `q(t) = q ⊕ (v t + a t²/2)`, `v(t) = v + a t`.
+fn error_at(robot: &Robot, m: &Motion3, t: f64) -> (DVector<f64>, DVector<f64>) {
+    let delta = &m.v * t + &m.a * (0.5 * t * t);
+    let q = robot.retract(&m.q, &delta);
+    let v = &m.v + &m.a * t;
+    let mut ws = robot.workspace();
+    robot.evaluate(&q, &v, &reference_at(robot, m, t), &mut ws);
+    let task = robot.task(&ws);
+    (task.e.clone(), task.e_dot.clone())
+}
+
+fn motion(robot: &Robot, seed: u64) -> Motion3 {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let nv = robot.model().nv();
+    let mut q = robot.model().neutral();
+    for k in 0..3 {
+        q[k] = rng.random_range(-0.5..0.5);
+    }
+    let rot = nalgebra::UnitQuaternion::from_rotation_matrix(&Rotation3::new(Vector3::new(
+        0.3, -0.2, 0.4,
+    )))
+    .coords;
+    q.as_mut_slice()[3..7].copy_from_slice(rot.as_slice());
+    for k in 7..robot.model().nq() {
+        q[k] = rng.random_range(-1.0..1.0);
+    }
+    let mut ws = robot.workspace();
+    let zero = TaskReference::<Dyn> {
+        p: DVector::zeros(nv),
+        p_dot: DVector::zeros(nv),
+        p_ddot: DVector::zeros(nv),
+    };
+    robot.evaluate(&q, &DVector::zeros(nv), &zero, &mut ws);
+    // A reference off the current pose by tenths (the orientation error well below π).
+    let mut p0 = robot.task(&ws).p.clone();
+    for k in 0..nv {
+        p0[k] += rng.random_range(-0.2..0.2);
+    }
+    Motion3 {
+        v: DVector::from_fn(nv, |_, _| rng.random_range(-0.6..0.6)),
+        a: DVector::from_fn(nv, |_, _| rng.random_range(-0.6..0.6)),
+        p_dot: DVector::from_fn(nv, |_, _| rng.random_range(-0.3..0.3)),
+        p_ddot: DVector::from_fn(nv, |_, _| rng.random_range(0.05..0.3)),
+        q,
+        p0,
+    }
+}
+
+#[test]
+fn orientation_and_position_errors_have_exact_rates_jacobians_and_accelerations() {
+    for task in [
+        vec![
+            TaskCoordinate::BasePose,
+            TaskCoordinate::Position { frame: "ee".into() },
+        ],
+        vec![
+            TaskCoordinate::Orientation { frame: "ee".into() },
+            TaskCoordinate::Position { frame: "ee".into() },
+            TaskCoordinate::Joint {
+                joint: "elbow".into(),
+            },
+            TaskCoordinate::Joint {
+                joint: "shoulder_yaw".into(),
+            },
+            TaskCoordinate::Joint {
+                joint: "shoulder_pitch".into(),
+            },
+        ],
+    ] {
+        let labels: Vec<String> = task.iter().map(TaskCoordinate::label).collect();
+        let robot = freeflyer(task);
+        for seed in 0..4 {
+            let m = motion(&robot, seed);
+            let h = 1e-5;
+            let mut ws = robot.workspace();
+            robot.evaluate(&m.q, &m.v, &reference_at(&robot, &m, 0.0), &mut ws);
+            let task = robot.task(&ws);
+            // ė = d/dt e along the motion and the moving reference.
+            let (e_p, edot_p) = error_at(&robot, &m, h);
+            let (e_m, edot_m) = error_at(&robot, &m, -h);
+            let fd = (&e_p - &e_m) / (2.0 * h);
+            close(
+                fd.as_slice(),
+                task.e_dot.as_slice(),
+                1e-7,
+                &format!("ė {labels:?}"),
+            );
+            // ë = J v̇ + b − a_d.
+            let fdd = (&edot_p - &edot_m) / (2.0 * h);
+            let an = task.jacobian * &m.a + task.bias - task.reference_acceleration.unwrap();
+            close(
+                fdd.as_slice(),
+                an.as_slice(),
+                1e-6,
+                &format!("ë {labels:?}"),
+            );
+            // J = ∂ė/∂v.
+            let nv = m.v.len();
+            for c in 0..nv {
+                let mut vp = m.v.clone();
+                vp[c] += h;
+                let mut ws2 = robot.workspace();
+                robot.evaluate(&m.q, &vp, &reference_at(&robot, &m, 0.0), &mut ws2);
+                let col = (robot.task(&ws2).e_dot - task.e_dot) / h;
+                close(
+                    col.as_slice(),
+                    task.jacobian.column(c).as_slice(),
+                    1e-6,
+                    "J",
+                );
+            }
+            // ∂e/∂t, ∂ė/∂t at fixed (q, v).
+            let at_t = |t: f64| {
+                let mut w = robot.workspace();
+                robot.evaluate(&m.q, &m.v, &reference_at(&robot, &m, t), &mut w);
+                let k = robot.task(&w);
+                (k.e.clone(), k.e_dot.clone())
+            };
+            let ((a, b), (c, d)) = (at_t(h), at_t(-h));
+            let (e_t, edot_t) = task.time_rates.unwrap();
+            close(
+                ((a - c) / (2.0 * h)).as_slice(),
+                e_t.as_slice(),
+                1e-7,
+                "∂e/∂t",
+            );
+            close(
+                ((b - d) / (2.0 * h)).as_slice(),
+                edot_t.as_slice(),
+                1e-6,
+                "∂ė/∂t",
+            );
+        }
+    }
+}
+
+#[test]
+fn thrusters_motors_and_the_disturbance_do_the_virtual_work_of_their_forces() {
+    let robot = freeflyer(vec![
+        TaskCoordinate::BasePose,
+        TaskCoordinate::Position { frame: "ee".into() },
+    ]);
+    let model = robot.model();
+    let m = motion(&robot, 11);
+    let mut ws = robot.workspace();
+    robot.evaluate(&m.q, &m.v, &reference_at(&robot, &m, 0.0), &mut ws);
+    let b = robot.actuation_matrix(&ws);
+    // The world position of a body-fixed point of the root at q ⊕ v t.
+    let point = |t: f64, r: &[f64; 3]| {
+        let q = robot.retract(&m.q, &(&m.v * t));
+        let mut data = Data::new(model);
+        multibody::forward_kinematics(model, &mut data, q.as_slice());
+        multibody::frame_placement(model, &data, model.root_frame()).act_point(&Vector3::from(*r))
+    };
+    let h = 1e-6;
+    let root = {
+        let mut data = Data::new(model);
+        multibody::forward_kinematics(model, &mut data, m.q.as_slice());
+        multibody::frame_placement(model, &data, model.root_frame())
+    };
+    for (k, t) in robot.thrusters().iter().enumerate() {
+        let velocity = (point(h, &t.position) - point(-h, &t.position)) / (2.0 * h);
+        let force = root.rotation * Vector3::from(t.direction);
+        let power = force.dot(&velocity);
+        let tau_v = b.column(k).dot(&m.v);
+        assert!(
+            (power - tau_v).abs() < 1e-7,
+            "thruster {k}: {power} vs {tau_v}"
+        );
+    }
+    let n_thr = robot.thrusters().len();
+    for (j, motor) in robot.motors().iter().enumerate() {
+        let idx = model.joint(&motor.joint).unwrap().idx_v;
+        assert_eq!(b.column(n_thr + j).dot(&m.v), m.v[idx]);
+    }
+    // The force on the end-effector.
+    let ee = model.frame_id("ee").unwrap();
+    let ee_at = |t: f64| {
+        let q = robot.retract(&m.q, &(&m.v * t));
+        let mut data = Data::new(model);
+        multibody::forward_kinematics(model, &mut data, q.as_slice());
+        multibody::frame_placement(model, &data, ee).translation
+    };
+    let velocity = (ee_at(h) - ee_at(-h)) / (2.0 * h);
+    let f = [0.4, -0.2, 0.9];
+    let power = Vector3::from(f).dot(&velocity);
+    assert!((robot.disturbance(&ws, &f).dot(&m.v) - power).abs() < 1e-7);
+}
+
+#[test]
+fn the_chart_rate_makes_the_chart_follow_the_body_velocity() {
+    let robot = freeflyer(vec![
+        TaskCoordinate::BasePose,
+        TaskCoordinate::Position { frame: "ee".into() },
+    ]);
+    let m = motion(&robot, 3);
+    let delta = DVector::from_fn(9, |i, _| 0.05 * ((i as f64) - 4.0));
+    let rate = robot.chart_rate(&delta, &m.v);
+    let h = 1e-6;
+    // q_b ⊕ (δ + δ̇ h) and (q_b ⊕ δ) ⊕ v h agree to O(h²) (and O(|δ|⁴ h)).
+    let a = robot.retract(&m.q, &(&delta + &rate * h));
+    let b = robot.retract(&robot.retract(&m.q, &delta), &(&m.v * h));
+    let mut diff = DVector::zeros(9);
+    multibody::difference(
+        robot.model(),
+        b.as_slice(),
+        a.as_slice(),
+        diff.as_mut_slice(),
+    );
+    assert!(diff.norm() < 1e-4 * h * m.v.norm(), "{}", diff.norm());
+}
+
+#[test]
+fn bad_robots_are_refused_with_the_element_and_the_value() {
+    let model = || {
+        Multibody::from_urdf_file(urdf("freeflyer_arm3.urdf").as_ref(), RootJoint::FreeFlyer)
+            .unwrap()
+    };
+    let spec = |task: Vec<TaskCoordinate>, thrusters: Vec<Thruster>, mode| RobotSpec {
+        model: model(),
+        thrusters,
+        thruster_mode: mode,
+        motors: None,
+        task,
+        disturbance_frame: "ee".into(),
+        controller_model: None,
+    };
+    let ok_task = || {
+        vec![
+            TaskCoordinate::BasePose,
+            TaskCoordinate::Position { frame: "ee".into() },
+        ]
+    };
+    let t = |pos: [f64; 3], dir: [f64; 3]| Thruster {
+        name: "x".into(),
+        position: pos,
+        direction: dir,
+        max_force: None,
+    };
+    let err = |s: RobotSpec| Robot::new(s).unwrap_err().to_string();
+    let e = err(spec(
+        vec![TaskCoordinate::Position { frame: "ee".into() }],
+        vec![],
+        ThrusterMode::Bidirectional,
+    ));
+    assert!(
+        e.contains("3 coordinates") && e.contains("nv = 9") && e.contains("position(ee) 3"),
+        "{e}"
+    );
+    let e = err(spec(
+        vec![
+            TaskCoordinate::BasePose,
+            TaskCoordinate::Position {
+                frame: "hand".into(),
+            },
+        ],
+        vec![],
+        ThrusterMode::Bidirectional,
+    ));
+    assert!(
+        e.contains("unknown frame `hand`") && e.contains("ee"),
+        "{e}"
+    );
+    let e = err(spec(
+        ok_task(),
+        vec![t([0.3, 0.0, 0.0], [1.0, 1.0, 0.0])],
+        ThrusterMode::Bidirectional,
+    ));
+    assert!(
+        e.contains("length 1.414") && e.contains("unit vector"),
+        "{e}"
+    );
+    let e = err(spec(
+        ok_task(),
+        vec![t([0.3, 0.0, 0.0], [0.0, 0.0, 0.0])],
+        ThrusterMode::Bidirectional,
+    ));
+    assert!(e.contains("length 0"), "{e}");
+    let e = err(spec(
+        ok_task(),
+        vec![
+            t([0.3, 0.1, 0.0], [1.0, 0.0, 0.0]),
+            t([0.3, -0.1, 0.0], [-1.0, 0.0, 0.0]),
+        ],
+        ThrusterMode::ClipAndDouble,
+    ));
+    assert!(
+        e.contains("thruster 0") && e.contains("no partner with the opposite wrench"),
+        "{e}"
+    );
+    // Opposite forces on one line are partners.
+    assert!(
+        Robot::new(spec(
+            ok_task(),
+            vec![
+                t([0.3, 0.1, 0.0], [1.0, 0.0, 0.0]),
+                t([0.6, 0.1, 0.0], [-1.0, 0.0, 0.0])
+            ],
+            ThrusterMode::ClipAndDouble,
+        ))
+        .is_ok()
+    );
+    let mut s = spec(ok_task(), vec![], ThrusterMode::Bidirectional);
+    s.motors = Some(vec![Motor {
+        joint: "wrist".into(),
+        max_effort: None,
+    }]);
+    let e = err(s);
+    assert!(e.contains("joint `wrist`") && e.contains("elbow"), "{e}");
+    // A planar robot's thrusters push in its plane.
+    let planar =
+        Multibody::from_urdf_file(urdf("paper_planar.urdf").as_ref(), RootJoint::Planar).unwrap();
+    let e = Robot::new(RobotSpec {
+        model: planar,
+        thrusters: vec![t([0.2, 0.2, 0.0], [0.0, 0.0, 1.0])],
+        thruster_mode: ThrusterMode::Bidirectional,
+        motors: None,
+        task: vec![
+            TaskCoordinate::Position { frame: "ee".into() },
+            TaskCoordinate::Orientation { frame: "ee".into() },
+            TaskCoordinate::BasePose,
+        ],
+        disturbance_frame: "ee".into(),
+        controller_model: None,
+    })
+    .unwrap_err();
+    assert!(
+        matches!(e, RobotError::BadThruster { .. }) && e.to_string().contains("x–y plane"),
+        "{e}"
+    );
+}

@@ -1,0 +1,535 @@
+//! The extended task of a URDF robot as configuration: a scenario's `[[task]]` list, each
+//! coordinate with its desired trajectory ([`TaskTrajectory`]), validated here once.
+
+use nalgebra::Vector3;
+use spacemanip_model::robot::TaskCoordinate;
+use spacemanip_model::so3;
+
+use crate::config::InvalidConfig;
+use crate::task_trajectory::{BlockTrajectory, Profile, Spline};
+use crate::trajectory::PaperTrajectory;
+
+/// What a task coordinate measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum TaskKind {
+    /// A frame origin's position (`frame`).
+    Position,
+    /// A frame's orientation (`frame`).
+    Orientation,
+    /// The root frame's position and orientation.
+    BasePose,
+    /// A joint's coordinate (`joint`).
+    Joint,
+}
+
+/// How a task coordinate's desired value moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum TrajectoryKind {
+    /// Its initial value plus `offset` (default 0). The default.
+    #[default]
+    Hold,
+    /// A fixed `value`.
+    Constant,
+    /// A minimum-jerk quintic from the held value to `to` (absolute) or by `by`
+    /// (relative), from `start` over `duration`.
+    Quintic,
+    /// `amplitude · (sin(2π frequency t + phase) − sin phase)` about the held value.
+    Sinusoid,
+    /// The paper's (26), for a planar end-effector position or a planar base pose.
+    Paper,
+    /// A CSV table `t,v1,…` (`file`), interpolated by a natural cubic spline.
+    Csv,
+}
+
+/// A coordinate's trajectory: `kind` and its keys (see [`TrajectoryKind`]). A 3-D
+/// orientation moves about a fixed axis: its vectors are rotation vectors (axis × angle,
+/// world frame) applied to the held orientation, and its table is the angle about `axis`.
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
+pub struct TrajectoryConfig {
+    /// The kind (default `hold`).
+    pub kind: TrajectoryKind,
+    /// Added to the initial value (hold, quintic's start, sinusoid's centre).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub offset: Option<Vec<f64>>,
+    /// The value of `constant`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub value: Option<Vec<f64>>,
+    /// Quintic's absolute target.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub to: Option<Vec<f64>>,
+    /// Quintic's change.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub by: Option<Vec<f64>>,
+    /// Quintic's start `[s]` (default 0).
+    pub start: f64,
+    /// Quintic's duration `[s]`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub duration: Option<f64>,
+    /// Sinusoid's amplitude.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub amplitude: Option<Vec<f64>>,
+    /// Sinusoid's frequency `[Hz]`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub frequency: Option<f64>,
+    /// Sinusoid's phase `[rad]` (default 0).
+    pub phase: f64,
+    /// The CSV table, relative to the scenario file.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub file: Option<std::path::PathBuf>,
+    /// The fixed axis of a 3-D orientation's table (world frame, normalised).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub axis: Option<[f64; 3]>,
+    /// The paper's trajectory parameters (`paper`; default the paper's).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub paper: Option<PaperTrajectory>,
+}
+
+/// One `[[task]]` entry.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
+pub struct TaskConfig {
+    /// What it measures.
+    pub kind: TaskKind,
+    /// The frame of a position or orientation (a link or joint name).
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "Option::is_none")
+    )]
+    pub frame: Option<String>,
+    /// The joint of a joint coordinate.
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "Option::is_none")
+    )]
+    pub joint: Option<String>,
+    /// Its desired trajectory (default: hold the initial value).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub trajectory: TrajectoryConfig,
+}
+
+fn invalid(key: &str, value: impl Into<String>, expected: impl Into<String>) -> InvalidConfig {
+    InvalidConfig::new(key, value, expected)
+}
+
+fn list(v: &[f64]) -> String {
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+impl TaskConfig {
+    /// The model's task coordinate.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] (`frame` or `joint`) for a missing or superfluous name.
+    pub fn coordinate(&self) -> Result<TaskCoordinate, InvalidConfig> {
+        let need = |key: &str, v: &Option<String>| {
+            v.clone().ok_or_else(|| {
+                invalid(
+                    key,
+                    "absent",
+                    format!("the {key} name a `{:?}` coordinate measures", self.kind)
+                        .to_lowercase(),
+                )
+            })
+        };
+        let refuse = |key: &str, v: &Option<String>| match v {
+            Some(name) => Err(invalid(
+                key,
+                format!("{name:?}"),
+                format!("no `{key}` for this kind of coordinate"),
+            )),
+            None => Ok(()),
+        };
+        Ok(match self.kind {
+            TaskKind::Position => {
+                refuse("joint", &self.joint)?;
+                TaskCoordinate::Position {
+                    frame: need("frame", &self.frame)?,
+                }
+            }
+            TaskKind::Orientation => {
+                refuse("joint", &self.joint)?;
+                TaskCoordinate::Orientation {
+                    frame: need("frame", &self.frame)?,
+                }
+            }
+            TaskKind::BasePose => {
+                refuse("frame", &self.frame)?;
+                refuse("joint", &self.joint)?;
+                TaskCoordinate::BasePose
+            }
+            TaskKind::Joint => {
+                refuse("frame", &self.frame)?;
+                TaskCoordinate::Joint {
+                    joint: need("joint", &self.joint)?,
+                }
+            }
+        })
+    }
+}
+
+/// The shape of a coordinate's entries: `dim` in all, of which the last three are a 3-D
+/// rotation (vector) if `rotation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockShape {
+    /// Entries.
+    pub dim: usize,
+    /// Whether the last three are a 3-D orientation.
+    pub rotation: bool,
+    /// Whether it is a planar position (2) or planar base pose (3) (what `paper` accepts).
+    pub planar_paper: Option<bool>,
+}
+
+impl TrajectoryConfig {
+    /// Checks the keys of the kind against the coordinate's `shape`: lengths, finiteness,
+    /// a positive duration, which keys the kind takes. Keys are named `trajectory.<key>`.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] for the first offending key.
+    pub fn validate(&self, shape: BlockShape) -> Result<(), InvalidConfig> {
+        let dim = shape.dim;
+        let vec = |key: &str, v: &Option<Vec<f64>>, required: bool| -> Result<(), InvalidConfig> {
+            match v {
+                None if required => Err(invalid(
+                    &format!("trajectory.{key}"),
+                    "absent",
+                    format!("{dim} numbers for `kind = \"{}\"`", kind_name(self.kind)),
+                )),
+                None => Ok(()),
+                Some(x) if x.len() != dim || !x.iter().all(|v| v.is_finite()) => Err(invalid(
+                    &format!("trajectory.{key}"),
+                    list(x),
+                    format!(
+                        "{dim} finite numbers (one per entry of the coordinate{})",
+                        if shape.rotation {
+                            "; rotations as rotation vectors [rad]"
+                        } else {
+                            ""
+                        }
+                    ),
+                )),
+                Some(_) => Ok(()),
+            }
+        };
+        let unused = |key: &str, present: bool| {
+            if present {
+                Err(invalid(
+                    &format!("trajectory.{key}"),
+                    "given",
+                    format!("no `{key}` with `kind = \"{}\"`", kind_name(self.kind)),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        vec("offset", &self.offset, false)?;
+        let k = self.kind;
+        unused(
+            "value",
+            k != TrajectoryKind::Constant && self.value.is_some(),
+        )?;
+        unused("to", k != TrajectoryKind::Quintic && self.to.is_some())?;
+        unused("by", k != TrajectoryKind::Quintic && self.by.is_some())?;
+        unused(
+            "duration",
+            k != TrajectoryKind::Quintic && self.duration.is_some(),
+        )?;
+        unused(
+            "amplitude",
+            k != TrajectoryKind::Sinusoid && self.amplitude.is_some(),
+        )?;
+        unused(
+            "frequency",
+            k != TrajectoryKind::Sinusoid && self.frequency.is_some(),
+        )?;
+        unused("file", k != TrajectoryKind::Csv && self.file.is_some())?;
+        unused("axis", k != TrajectoryKind::Csv && self.axis.is_some())?;
+        unused("paper", k != TrajectoryKind::Paper && self.paper.is_some())?;
+        if !self.start.is_finite() {
+            return Err(invalid(
+                "trajectory.start",
+                format!("{}", self.start),
+                "a finite time [s]",
+            ));
+        }
+        if !self.phase.is_finite() {
+            return Err(invalid(
+                "trajectory.phase",
+                format!("{}", self.phase),
+                "a finite phase [rad]",
+            ));
+        }
+        match k {
+            TrajectoryKind::Hold => Ok(()),
+            TrajectoryKind::Constant => vec("value", &self.value, true),
+            TrajectoryKind::Quintic => {
+                match (&self.to, &self.by) {
+                    (Some(_), Some(_)) => {
+                        return Err(invalid(
+                            "trajectory.by",
+                            "given with `to`",
+                            "either `to` (absolute) or `by` (relative)",
+                        ));
+                    }
+                    (None, None) => {
+                        return Err(invalid(
+                            "trajectory.to",
+                            "absent",
+                            "a target: `to` (absolute) or `by` (relative)",
+                        ));
+                    }
+                    _ => {}
+                }
+                vec("to", &self.to, false)?;
+                vec("by", &self.by, false)?;
+                match self.duration {
+                    Some(d) if d.is_finite() && d > 0.0 => Ok(()),
+                    other => Err(invalid(
+                        "trajectory.duration",
+                        other.map_or("absent".into(), |d| format!("{d}")),
+                        "a duration > 0 [s]",
+                    )),
+                }
+            }
+            TrajectoryKind::Sinusoid => {
+                vec("amplitude", &self.amplitude, true)?;
+                match self.frequency {
+                    Some(f) if f.is_finite() && f >= 0.0 => Ok(()),
+                    other => Err(invalid(
+                        "trajectory.frequency",
+                        other.map_or("absent".into(), |d| format!("{d}")),
+                        "a frequency >= 0 [Hz]",
+                    )),
+                }
+            }
+            TrajectoryKind::Paper => {
+                if shape.planar_paper.is_none() {
+                    return Err(invalid(
+                        "trajectory.kind",
+                        "\"paper\"",
+                        "the paper's (26) on a planar robot's end-effector position or base \
+                         pose",
+                    ));
+                }
+                if let Some(p) = &self.paper
+                    && let Err((name, v)) = p.validate()
+                {
+                    return Err(invalid(
+                        &format!("trajectory.paper.{name}"),
+                        format!("{v}"),
+                        "a finite number",
+                    ));
+                }
+                Ok(())
+            }
+            TrajectoryKind::Csv => {
+                if self.file.is_none() {
+                    return Err(invalid(
+                        "trajectory.file",
+                        "absent",
+                        "a CSV file `t,v1,…` (relative to the scenario)",
+                    ));
+                }
+                if shape.rotation {
+                    match self.axis {
+                        Some(a)
+                            if a.iter().all(|x| x.is_finite())
+                                && Vector3::from(a).norm() > 1e-12 => {}
+                        other => {
+                            return Err(invalid(
+                                "trajectory.axis",
+                                other.map_or("absent".into(), |a| list(&a)),
+                                "the non-zero axis [x, y, z] the tabulated angle turns about",
+                            ));
+                        }
+                    }
+                } else if self.axis.is_some() {
+                    return Err(invalid(
+                        "trajectory.axis",
+                        "given",
+                        "no `axis`: only a 3-D orientation's table is an angle about an axis",
+                    ));
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The number of value columns a CSV of this coordinate has (after `t`): one per entry,
+    /// the rotation counted as one angle.
+    pub fn csv_columns(shape: BlockShape) -> usize {
+        if shape.rotation {
+            shape.dim - 2
+        } else {
+            shape.dim
+        }
+    }
+
+    /// The trajectory blocks of one coordinate, starting from its initial value `p0` (dim
+    /// entries; a rotation as the rotation vector of the initial orientation), with the
+    /// table `(t, columns)` of a `csv` kind. Returns `(offset within the coordinate, block)`.
+    ///
+    /// # Panics
+    /// If [`TrajectoryConfig::validate`] did not pass for `shape`.
+    pub fn blocks(
+        &self,
+        shape: BlockShape,
+        p0: &[f64],
+        table: Option<(&[f64], &[Vec<f64>])>,
+    ) -> Vec<(usize, BlockTrajectory)> {
+        let n_lin = if shape.rotation {
+            shape.dim - 3
+        } else {
+            shape.dim
+        };
+        let zeros = vec![0.0; shape.dim];
+        let offset = self.offset.as_deref().unwrap_or(&zeros);
+        let profile = match self.kind {
+            TrajectoryKind::Quintic => Profile::Quintic {
+                start: self.start,
+                duration: self.duration.expect("validated"),
+            },
+            TrajectoryKind::Sinusoid => Profile::Sinusoid {
+                frequency: self.frequency.expect("validated"),
+                phase: self.phase,
+            },
+            _ => Profile::Hold,
+        };
+        if self.kind == TrajectoryKind::Paper {
+            return vec![(
+                0,
+                BlockTrajectory::Paper {
+                    trajectory: self.paper.unwrap_or_default(),
+                    base: shape.planar_paper.expect("validated"),
+                },
+            )];
+        }
+        let mut out = Vec::new();
+        // The position-like entries.
+        if n_lin > 0 {
+            let held: Vec<f64> = (0..n_lin).map(|k| p0[k] + offset[k]).collect();
+            let block = match self.kind {
+                TrajectoryKind::Hold => BlockTrajectory::Linear {
+                    from: held,
+                    delta: vec![0.0; n_lin],
+                    profile: Profile::Hold,
+                },
+                TrajectoryKind::Constant => BlockTrajectory::Linear {
+                    from: self.value.as_ref().expect("validated")[..n_lin].to_vec(),
+                    delta: vec![0.0; n_lin],
+                    profile: Profile::Hold,
+                },
+                TrajectoryKind::Quintic => {
+                    let delta: Vec<f64> = match (&self.to, &self.by) {
+                        (Some(to), _) => (0..n_lin).map(|k| to[k] - held[k]).collect(),
+                        (None, Some(by)) => by[..n_lin].to_vec(),
+                        _ => unreachable!("validated"),
+                    };
+                    BlockTrajectory::Linear {
+                        from: held,
+                        delta,
+                        profile,
+                    }
+                }
+                TrajectoryKind::Sinusoid => BlockTrajectory::Linear {
+                    from: held,
+                    delta: self.amplitude.as_ref().expect("validated")[..n_lin].to_vec(),
+                    profile,
+                },
+                TrajectoryKind::Csv => {
+                    let (t, cols) = table.expect("a csv kind has its table");
+                    BlockTrajectory::Table(
+                        cols[..n_lin]
+                            .iter()
+                            .map(|c| Spline::new(t.to_vec(), c.clone()))
+                            .collect(),
+                    )
+                }
+                TrajectoryKind::Paper => unreachable!("handled above"),
+            };
+            out.push((0, block));
+        }
+        if shape.rotation {
+            let r = |v: &[f64]| Vector3::new(v[n_lin], v[n_lin + 1], v[n_lin + 2]);
+            let r0 = so3::exp(&r(p0));
+            let held = so3::exp(&r(offset)) * r0;
+            let block = match self.kind {
+                TrajectoryKind::Hold => BlockTrajectory::Rotation {
+                    start: held,
+                    rotation: Vector3::zeros(),
+                    profile: Profile::Hold,
+                },
+                TrajectoryKind::Constant => BlockTrajectory::Rotation {
+                    start: so3::exp(&r(self.value.as_ref().expect("validated"))),
+                    rotation: Vector3::zeros(),
+                    profile: Profile::Hold,
+                },
+                TrajectoryKind::Quintic => {
+                    let target = match (&self.to, &self.by) {
+                        (Some(to), _) => so3::exp(&r(to)),
+                        (None, Some(by)) => so3::exp(&r(by)) * held,
+                        _ => unreachable!("validated"),
+                    };
+                    BlockTrajectory::Rotation {
+                        start: held,
+                        rotation: so3::log(&(target * held.inverse())),
+                        profile,
+                    }
+                }
+                TrajectoryKind::Sinusoid => BlockTrajectory::Rotation {
+                    start: held,
+                    rotation: r(self.amplitude.as_ref().expect("validated")),
+                    profile,
+                },
+                TrajectoryKind::Csv => {
+                    let (t, cols) = table.expect("a csv kind has its table");
+                    let a = Vector3::from(self.axis.expect("validated")).normalize();
+                    BlockTrajectory::RotationTable {
+                        start: held,
+                        axis: a,
+                        angle: Spline::new(t.to_vec(), cols[n_lin].clone()),
+                    }
+                }
+                TrajectoryKind::Paper => unreachable!("handled above"),
+            };
+            out.push((n_lin, block));
+        }
+        out
+    }
+}
+
+/// The scenario name of a kind.
+fn kind_name(k: TrajectoryKind) -> &'static str {
+    match k {
+        TrajectoryKind::Hold => "hold",
+        TrajectoryKind::Constant => "constant",
+        TrajectoryKind::Quintic => "quintic",
+        TrajectoryKind::Sinusoid => "sinusoid",
+        TrajectoryKind::Paper => "paper",
+        TrajectoryKind::Csv => "csv",
+    }
+}
