@@ -251,6 +251,9 @@ pub struct Robot {
     disturbance_frame: usize,
     /// Frames the task reads (drawn as end-effectors).
     task_frames: Vec<usize>,
+    /// The distinct frames an evaluation needs (the task's, the root's, the disturbance's),
+    /// each evaluated once into the workspace's [`FrameEval`]s.
+    frames_used: Vec<usize>,
     base_half_extents: [f64; 3],
 }
 
@@ -278,7 +281,19 @@ pub struct RobotWorkspace {
     /// The disturbance frame's linear Jacobian rows (force_dim × nv).
     jd: DMatrix<f64>,
     d_gain: f64,
-    frame_j: DMatrix<f64>,
+    /// One per [`Robot`]'s `frames_used`.
+    frames: Vec<FrameEval>,
+    /// A thruster's generalised force.
+    column: Vec<f64>,
+}
+
+/// A frame at one evaluation: its world placement, Jacobian (6 × nv, linear rows first,
+/// world-aligned) and `J̇ v`.
+#[derive(Debug, Clone)]
+struct FrameEval {
+    placement: crate::multibody::spatial::Placement,
+    jacobian: DMatrix<f64>,
+    jdot_v: crate::multibody::spatial::Motion,
 }
 
 fn v3(a: [f64; 3]) -> Vec3 {
@@ -505,6 +520,16 @@ impl Robot {
                 "the controller's model has other dimensions than the robot".into(),
             ));
         }
+        let mut frames_used: Vec<usize> = Vec::new();
+        for f in task_frames
+            .iter()
+            .copied()
+            .chain([model.root_frame(), disturbance_frame])
+        {
+            if !frames_used.contains(&f) {
+                frames_used.push(f);
+            }
+        }
         // The base box: the thrusters' extent, at least 5 cm on each side.
         let mut half = [0.05f64; 3];
         for t in &spec.thrusters {
@@ -526,6 +551,7 @@ impl Robot {
             blocks,
             disturbance_frame,
             task_frames,
+            frames_used,
             base_half_extents: half,
         })
     }
@@ -660,11 +686,8 @@ impl Robot {
             let o = b.offset;
             match b.kind {
                 BlockKind::Position { frame, dim } => {
-                    let pl = multibody::frame_placement(model, &ws.data, frame);
-                    ws.frame_j
-                        .copy_from(multibody::frame_jacobian(model, &mut ws.data, frame));
-                    let jf = &ws.frame_j;
-                    let jdv = multibody::frame_jdot_v(model, &ws.data, frame);
+                    let fe = &ws.frames[self.slot(frame)];
+                    let (pl, jf, jdv) = (fe.placement, &fe.jacobian, fe.jdot_v);
                     for k in 0..dim {
                         ws.p[o + k] = pl.translation[k];
                         ws.e[o + k] = pl.translation[k] - r.p[o + k];
@@ -681,11 +704,8 @@ impl Robot {
                     }
                 }
                 BlockKind::Angle { frame } => {
-                    let pl = multibody::frame_placement(model, &ws.data, frame);
-                    ws.frame_j
-                        .copy_from(multibody::frame_jacobian(model, &mut ws.data, frame));
-                    let jf = &ws.frame_j;
-                    let jdv = multibody::frame_jdot_v(model, &ws.data, frame);
+                    let fe = &ws.frames[self.slot(frame)];
+                    let (pl, jf, jdv) = (fe.placement, &fe.jacobian, fe.jdot_v);
                     let phi = pl.rotation[(1, 0)].atan2(pl.rotation[(0, 0)]);
                     let e = wrap_angle(phi - r.p[o]);
                     ws.p[o] = phi;
@@ -702,11 +722,8 @@ impl Robot {
                     ws.e_dot_t[o] = -r.p_ddot[o];
                 }
                 BlockKind::Orientation { frame } => {
-                    let pl = multibody::frame_placement(model, &ws.data, frame);
-                    ws.frame_j
-                        .copy_from(multibody::frame_jacobian(model, &mut ws.data, frame));
-                    let jf = &ws.frame_j;
-                    let jdv = multibody::frame_jdot_v(model, &ws.data, frame);
+                    let fe = &ws.frames[self.slot(frame)];
+                    let (pl, jf, jdv) = (fe.placement, &fe.jacobian, fe.jdot_v);
                     let rot = pl.rotation;
                     let phi_d = Vector3::new(r.p[o], r.p[o + 1], r.p[o + 2]);
                     let w_d = Vector3::new(r.p_dot[o], r.p_dot[o + 1], r.p_dot[o + 2]);
@@ -733,8 +750,9 @@ impl Robot {
                     // − A Rᵀ ω̇_d.
                     let e_t = -(art * w_d);
                     let e_dot_t = so3::right_jacobian_inv_rate(&e, &e_t) * (rt * rel) - art * wd_d;
+                    let p_now = so3::log_matrix(&rot);
                     for k in 0..3 {
-                        ws.p[o + k] = so3::log_matrix(&rot)[k];
+                        ws.p[o + k] = p_now[k];
                         ws.e[o + k] = e[k];
                         ws.e_dot[o + k] = e_dot[k];
                         ws.bias[o + k] = bias[k];
@@ -760,12 +778,20 @@ impl Robot {
         }
     }
 
+    /// The workspace slot of frame `frame` (one of `frames_used`).
+    #[inline]
+    fn slot(&self, frame: usize) -> usize {
+        self.frames_used
+            .iter()
+            .position(|&f| f == frame)
+            .expect("every frame a block reads is cached")
+    }
+
     /// `B(q)` into `ws.b` after the kinematics.
     fn actuation(&self, ws: &mut RobotWorkspace) {
         let model = &self.model;
         let nv = model.nv();
-        let root = multibody::frame_placement(model, &ws.data, model.root_frame());
-        let mut col = vec![0.0; nv];
+        let root = ws.frames[self.slot(model.root_frame())].placement;
         for (k, t) in self.thrusters.iter().enumerate() {
             let f = root.rotation * v3(t.direction);
             let at = root.act_point(&v3(t.position));
@@ -774,10 +800,10 @@ impl Robot {
                 &ws.data,
                 0,
                 &Wrench::new(f, at.cross(&f)),
-                &mut col,
+                &mut ws.column,
             );
             for r in 0..nv {
-                ws.b[(r, k)] = col[r];
+                ws.b[(r, k)] = ws.column[r];
             }
         }
         let n_thr = self.thrusters.len();
@@ -888,7 +914,16 @@ impl Plant for Robot {
             b: DMatrix::zeros(nv, nu),
             jd: DMatrix::zeros(fd, nv),
             d_gain: 0.0,
-            frame_j: DMatrix::zeros(6, nv),
+            frames: self
+                .frames_used
+                .iter()
+                .map(|_| FrameEval {
+                    placement: crate::multibody::spatial::Placement::IDENTITY,
+                    jacobian: DMatrix::zeros(6, nv),
+                    jdot_v: crate::multibody::spatial::Motion::ZERO,
+                })
+                .collect(),
+            column: vec![0.0; nv],
         }
     }
 
@@ -933,19 +968,30 @@ impl Plant for Robot {
     ) {
         let model = &self.model;
         let (qs, vs) = (q.as_slice(), v.as_slice());
-        ws.nle
-            .copy_from(multibody::nle(model, &mut ws.data, qs, vs));
-        // CRBA repeats the kinematics of the same q; the velocities of nle stay valid.
-        ws.m.copy_from(multibody::crba(model, &mut ws.data, qs));
+        // M and C v from one pass of the kinematics (placements and velocities stay in
+        // `data` for the frames below).
+        multibody::crba_nle(model, &mut ws.data, qs, vs);
+        ws.nle.copy_from(ws.data.tau());
+        ws.m.copy_from(ws.data.M());
         ws.chol_ok = cholesky_into(&ws.m, &mut ws.chol);
         if let (Some(cm), Some(cd)) = (&self.controller_model, ws.controller_data.as_mut()) {
-            ws.model_nle.copy_from(multibody::nle(cm, cd, qs, vs));
-            ws.model_m.copy_from(multibody::crba(cm, cd, qs));
+            multibody::crba_nle(cm, cd, qs, vs);
+            ws.model_nle.copy_from(cd.tau());
+            ws.model_m.copy_from(cd.M());
+        }
+        for (slot, &f) in self.frames_used.iter().enumerate() {
+            let placement = multibody::frame_placement(model, &ws.data, f);
+            let jdot_v = multibody::frame_jdot_v(model, &ws.data, f);
+            let jacobian = multibody::frame_jacobian(model, &mut ws.data, f);
+            let fe = &mut ws.frames[slot];
+            fe.placement = placement;
+            fe.jdot_v = jdot_v;
+            fe.jacobian.copy_from(jacobian);
         }
         self.evaluate_task(ws, qs, v, reference);
         self.actuation(ws);
         let fd = self.force_dim();
-        let jf = multibody::frame_jacobian(model, &mut ws.data, self.disturbance_frame);
+        let jf = &ws.frames[self.slot(self.disturbance_frame)].jacobian;
         for k in 0..fd {
             for c in 0..model.nv() {
                 ws.jd[(k, c)] = jf[(k, c)];

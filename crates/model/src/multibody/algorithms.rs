@@ -274,6 +274,26 @@ fn moves(model: &Model, i: usize) -> bool {
 #[allow(non_snake_case)] // M is the standard name.
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::DMatrix<f64> {
     forward_kinematics(model, data, q);
+    crba_after_kinematics(model, data);
+    &data.M
+}
+
+/// [`crba`] and [`nle`] at one state with one pass of the kinematics (placements,
+/// subspaces, velocities): `M` in [`Data::M`], `C(q, v) v + g(q)` in [`Data::tau`], and the
+/// body velocities and velocity-product accelerations that [`frame_jdot_v`] reads.
+///
+/// # Panics
+/// On wrong lengths.
+pub fn crba_nle(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
+    forward_kinematics_velocity(model, data, q, v);
+    world_inertias(model, data);
+    rnea_passes(model, data, None);
+    crba_after_kinematics(model, data);
+}
+
+/// CRBA's composite inertias and the columns of `M` after [`forward_kinematics`].
+#[allow(non_snake_case)] // M is the standard name.
+fn crba_after_kinematics(model: &Model, data: &mut Data) {
     let n = model.parent.len();
     let nv = model.nv;
     let nvr = model.root.nv();
@@ -342,7 +362,6 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::D
         }
         RootJoint::Fixed => {}
     }
-    &data.M
 }
 
 /// Inverse dynamics `τ = M(q) a + C(q, v) v + g(q)` by the recursive Newton–Euler
