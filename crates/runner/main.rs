@@ -7,6 +7,7 @@ use spacemanip::commands::{
     check, compare, converge, journal, mc, model as model_cmd, run, tune, urdf as urdf_cmd,
 };
 use spacemanip::config::{self as error, scenario};
+use spacemanip::present::scene::View;
 use spacemanip::present::{animate, figures, output, report};
 
 use std::path::{Path, PathBuf};
@@ -188,6 +189,10 @@ enum Command {
         /// Width of the GIF `[px]` (height follows the robot's extent).
         #[arg(long, default_value_t = 480)]
         width: u32,
+        /// A URDF robot's view: xy (from +z), xz (from −y), yz (from +x) or iso (from
+        /// (1, 1, 1)); by default xy for a planar root, else iso.
+        #[arg(long, value_parser = parse_view)]
+        view: Option<View>,
     },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON;
     /// with `--urdf`, any robot's (nq, nv, M, nle, ddq, com, h; frame_position, frame_J).
@@ -335,8 +340,18 @@ fn main() -> ExitCode {
             fps,
             speed,
             width,
-        } => animate::from_run_dir(&run_dir, &gif, &animate::Options { fps, speed, width })
-            .map_err(run_dir_failure),
+            view,
+        } => animate::from_run_dir(
+            &run_dir,
+            &gif,
+            &animate::Options {
+                fps,
+                speed,
+                width,
+                view,
+            },
+        )
+        .map_err(run_dir_failure),
         Command::Model {
             q,
             v,
@@ -434,7 +449,12 @@ fn run_dir_failure(e: error::RunDirError) -> Failure {
 
 /// The directory containing the scenario file (for relative paths inside it).
 fn base_dir(path: &Path) -> PathBuf {
-    path.parent().map(Path::to_path_buf).unwrap_or_default()
+    spacemanip::config::scenario::base_dir(path)
+}
+
+/// `--view NAME`.
+fn parse_view(name: &str) -> Result<View, String> {
+    View::parse(name).ok_or_else(|| format!("`{name}`: expected xy, xz, yz or iso"))
 }
 
 fn cmd_sim(

@@ -161,6 +161,179 @@ fn animate_writes_one_gif_frame_per_tenth_of_a_second() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
 
+/// A short run of the 3-D free-flyer (`configs/robots/freeflyer_arm3.urdf`, twelve
+/// thrusters) with its report, in a fresh directory.
+fn short_robot_run() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = crate::common::root().join("configs/robots/freeflyer_arm3.urdf");
+    let mut toml = format!(
+        "name = \"ff-report\"\nseed = 2\n[robot]\nurdf = {:?}\nroot = \"free-flyer\"\n\
+         thrusters = \"bidirectional\"\n",
+        urdf.display().to_string()
+    );
+    // Twelve thrusters: two on each face of the box, pushing tangentially.
+    for (k, (p, d)) in [
+        ([0.5, 0.3, 0.0], [0.0, 0.0, 1.0]),
+        ([0.5, -0.3, 0.0], [0.0, 0.0, 1.0]),
+        ([-0.5, 0.3, 0.0], [0.0, 0.0, 1.0]),
+        ([-0.5, -0.3, 0.0], [0.0, 0.0, 1.0]),
+        ([0.0, 0.5, 0.3], [1.0, 0.0, 0.0]),
+        ([0.0, 0.5, -0.3], [1.0, 0.0, 0.0]),
+        ([0.0, -0.5, 0.3], [1.0, 0.0, 0.0]),
+        ([0.0, -0.5, -0.3], [1.0, 0.0, 0.0]),
+        ([0.3, 0.0, 0.5], [0.0, 1.0, 0.0]),
+        ([-0.3, 0.0, 0.5], [0.0, 1.0, 0.0]),
+        ([0.3, 0.0, -0.5], [0.0, 1.0, 0.0]),
+        ([-0.3, 0.0, -0.5], [0.0, 1.0, 0.0]),
+    ]
+    .iter()
+    .enumerate()
+    {
+        toml += &format!(
+            "[[robot.thruster]]\nname = \"t{}\"\nposition = {p:?}\ndirection = {d:?}\n",
+            k + 1
+        );
+    }
+    toml += "[[task]]\nkind = \"base-pose\"\n\
+             [[task]]\nkind = \"position\"\nframe = \"ee\"\n\
+             trajectory = { kind = \"quintic\", by = [0.05, 0.03, -0.02], duration = 1.0 }\n\
+             [disturbance]\nmean = [0.3, 0.5, 0.1]\n\
+             [initial]\njoints = { shoulder_pitch = 0.5, elbow = 1.0 }\n\
+             [integrator]\nt_end = 0.6\n";
+    let scenario = dir.path().join("ff.toml");
+    std::fs::write(&scenario, toml).unwrap();
+    let out = dir.path().join("run");
+    let o = sim(&scenario, &out, &["--report"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    (dir, out)
+}
+
+/// The end-effector's world position at the recorded `t`, from `spacemanip model --urdf`
+/// (the model, not the report's drawing code).
+fn robot_ee_at(run: &Path, t: &str) -> [f64; 3] {
+    let t: f64 = t.parse().unwrap();
+    let csv = std::fs::read_to_string(run.join("timeseries.csv")).unwrap();
+    let row: Vec<String> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect::<Vec<_>>())
+        .find(|v| (v[0].parse::<f64>().unwrap() - t).abs() < 1e-9)
+        .unwrap_or_else(|| panic!("no row at t = {t}"));
+    let q = row[1..11].join(",");
+    let o = bin()
+        .arg("model")
+        .arg("--urdf")
+        .arg(crate::common::root().join("configs/robots/freeflyer_arm3.urdf"))
+        .args([
+            "--root",
+            "free-flyer",
+            "--q",
+            &q,
+            "--v",
+            "0,0,0,0,0,0,0,0,0",
+        ])
+        .args(["--frame", "ee"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let p = doc["frame_position"].as_array().unwrap();
+    std::array::from_fn(|k| p[k].as_f64().unwrap())
+}
+
+/// The embedded data of a report page.
+fn page_data(page: &str) -> serde_json::Value {
+    serde_json::from_str(between(page, "id=\"data\">", "</script>")).unwrap()
+}
+
+#[test]
+fn a_urdf_robot_report_is_a_3d_scene_of_the_model() {
+    let (_tmp, run) = short_robot_run();
+    let page = std::fs::read_to_string(run.join("report.html")).unwrap();
+    for external in [" src=", "href=\"http", "@import", "url(http", "<link"] {
+        assert!(!page.contains(external), "external reference {external:?}");
+    }
+    // One figure per thruster and motor (12 + 3), ‖e‖ and the force; the robot drawn.
+    let figures = page.matches("<figure class=\"plot\"").count();
+    assert_eq!(page.matches("<svg").count(), figures + 1);
+    assert!(figures >= 15, "{figures} figures");
+    for id in [
+        "face6", "flame12", "joint3", "frame1", "links", "force", "desired1", "actual1",
+    ] {
+        assert!(page.contains(&format!("id=\"{id}\"")), "no #{id}");
+    }
+    for v in ["xy", "xz", "yz", "iso"] {
+        assert!(
+            page.contains(&format!("data-view=\"{v}\"")),
+            "no {v} button"
+        );
+    }
+    let data = page_data(&page);
+    assert_eq!(data["kind"], "scene");
+    assert_eq!(data["default_view"], "iso");
+    assert_eq!(data["counts"]["thrusters"], 12);
+    assert_eq!(data["counts"]["joints"], 3);
+    let csv = std::fs::read_to_string(run.join("timeseries.csv")).unwrap();
+    let rows = data["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), csv.lines().count() - 1);
+    // The tracked frame in the data is where the model puts the end-effector.
+    let tracked = data["layout"]["tracked"].as_u64().unwrap() as usize;
+    for (i, t) in [(0, "0"), (30, "0.3"), (rows.len() - 1, "0.6")] {
+        let ee = robot_ee_at(&run, t);
+        for k in 0..3 {
+            let drawn = rows[i][tracked + k].as_f64().unwrap();
+            assert!((drawn - ee[k]).abs() < 2e-6, "t = {t}: {drawn} vs {ee:?}");
+        }
+    }
+    // The static drawing is the last row in the iso view: the end-effector's circle sits at
+    // ((−x + y)/√2, (−x − y + 2z)/√6).
+    let ee = robot_ee_at(&run, "0.6");
+    let circle = between(&page, "<circle id=\"frame1\"", ">");
+    let (u, v) = (
+        (-ee[0] + ee[1]) / 2f64.sqrt(),
+        (-ee[0] - ee[1] + 2.0 * ee[2]) / 6f64.sqrt(),
+    );
+    assert!((attr(circle, "cx") - u).abs() < 2e-6 && (attr(circle, "cy") - v).abs() < 2e-6);
+    // `report` of the files writes the same page.
+    std::fs::remove_file(run.join("report.html")).unwrap();
+    let o = bin().arg("report").arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(run.join("report.html")).unwrap(),
+        page
+    );
+    // The animation, in a chosen view.
+    let gif = run.join("robot.gif");
+    let o = bin()
+        .arg("animate")
+        .arg(&run)
+        .arg("--gif")
+        .arg(&gif)
+        .args(["--fps", "10", "--width", "160", "--view", "xz"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut d = gif::DecodeOptions::new()
+        .read_info(std::fs::File::open(&gif).unwrap())
+        .unwrap();
+    assert_eq!(d.width(), 160);
+    let mut frames = 0;
+    while d.read_next_frame().unwrap().is_some() {
+        frames += 1;
+    }
+    assert_eq!(frames, 7, "t = 0, 0.1, …, 0.6 s");
+    let o = bin()
+        .arg("animate")
+        .arg(&run)
+        .arg("--gif")
+        .arg(&gif)
+        .args(["--view", "top"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("xy, xz, yz or iso"), "{}", stderr(&o));
+}
+
 /// Headless Chromium, if installed.
 fn chromium() -> Option<PathBuf> {
     let path = std::env::var_os("PATH")?;
@@ -297,5 +470,73 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
     // Keep a copy for a person to look at when asked to.
     if let Some(dir) = std::env::var_os("SPACEMANIP_SCREENSHOT_DIR") {
         std::fs::copy(&shot, Path::new(&dir).join("report-screenshot.png")).unwrap();
+    }
+}
+
+#[test]
+fn browser_draws_a_3d_robot_where_the_model_puts_it_in_every_view() {
+    let Some(chromium) = chromium() else {
+        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
+        assert!(
+            !ci,
+            "CI is set but chromium is not on PATH (.ci/run installs it)"
+        );
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr().lock(),
+            "SKIPPED browser_draws_a_3d_robot_where_the_model_puts_it_in_every_view: chromium not on PATH (apt-get install chromium)"
+        );
+        return;
+    };
+    let (_tmp, run) = short_robot_run();
+    let page = run.join("report.html");
+    let (r2, r6) = (2f64.sqrt(), 6f64.sqrt());
+    for (t, view) in [("0.3", "xz"), ("0.45", "yz"), ("0.2", "iso"), ("0.5", "xy")] {
+        let url = format!("file://{}#t={t}&view={view}", page.display());
+        let o = run_limited(headless(&chromium).arg("--dump-dom").arg(&url));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let dom = String::from_utf8(o.stdout).unwrap();
+        let drawn = between(&dom, "<output id=\"ee-drawn\"", ">");
+        assert_eq!(between(drawn, "data-t=\"", "\""), t);
+        assert_eq!(between(drawn, "data-view=\"", "\""), view);
+        let ee = robot_ee_at(&run, t);
+        for (k, key) in ["data-x", "data-y", "data-z"].iter().enumerate() {
+            assert!(
+                (attr(drawn, key) - ee[k]).abs() < 2e-6,
+                "t = {t}: {key} vs {ee:?}"
+            );
+        }
+        let [x, y, z] = ee;
+        let (u, v) = match view {
+            "xy" => (x, y),
+            "xz" => (x, z),
+            "yz" => (y, z),
+            _ => ((-x + y) / r2, (-x - y + 2.0 * z) / r6),
+        };
+        let circle = between(&dom, "<circle id=\"frame1\"", ">");
+        assert!(
+            (attr(circle, "cx") - u).abs() < 2e-6 && (attr(circle, "cy") - v).abs() < 2e-6,
+            "{view}: circle at ({}, {}), expected ({u}, {v})",
+            attr(circle, "cx"),
+            attr(circle, "cy")
+        );
+        // The page switched to the view: its button is on, the view box is the view's.
+        assert!(
+            dom.contains(&format!("data-view=\"{view}\" class=\"on\"")),
+            "{view} button"
+        );
+        assert!(dom.contains(&format!("aria-label=\"the robot, {view} view\"")));
+    }
+    if let Some(dir) = std::env::var_os("SPACEMANIP_SCREENSHOT_DIR") {
+        for view in ["iso", "xz"] {
+            let shot = Path::new(&dir).join(format!("report-3d-{view}.png"));
+            let o = run_limited(
+                headless(&chromium)
+                    .arg("--window-size=1280,1400")
+                    .arg(format!("--screenshot={}", shot.display()))
+                    .arg(format!("file://{}#t=0.6&view={view}", page.display())),
+            );
+            assert!(o.status.success(), "{}", stderr(&o));
+        }
     }
 }

@@ -94,9 +94,10 @@ impl InvalidConfig {
 }
 
 impl ForceConfig {
-    /// Checks every field for a plant whose force has `dim` components, whether or not the
-    /// kind uses it: `h_F` finite and > 0, `mean` and `f0` of `dim` finite numbers, a
-    /// non-empty `file` for a replay.
+    /// Checks every field for a plant whose force has `dim` components: `h_F` finite and
+    /// positive, `mean` and `f0` finite numbers — `dim` of them for the one the kind uses (`mean`
+    /// for a Brownian force, `f0` for a constant one), so that a 3-D robot's Brownian force
+    /// needs no `f0` — and a non-empty `file` for a replay.
     ///
     /// # Errors
     /// [`InvalidConfig`] naming the first offending field.
@@ -115,8 +116,11 @@ impl ForceConfig {
                 "a finite grid step > 0 [s]".into(),
             );
         }
-        for (key, values) in [("mean", &self.mean), ("f0", &self.f0)] {
-            if values.len() != dim {
+        for (key, values, used) in [
+            ("mean", &self.mean, self.kind == ForceKind::Brownian),
+            ("f0", &self.f0, self.kind == ForceKind::Constant),
+        ] {
+            if used && values.len() != dim {
                 return bad(
                     key.into(),
                     format!("{} numbers", values.len()),
@@ -193,6 +197,18 @@ mod tests {
             ..ForceConfig::default()
         };
         assert_eq!(c.validate(3), Ok(()));
+        // Only the field the kind uses must have the plant's dimension.
+        let brownian_3d = ForceConfig {
+            mean: vec![0.1, 0.2, 0.3],
+            ..ForceConfig::default()
+        };
+        assert_eq!(brownian_3d.validate(3), Ok(()));
+        assert_eq!(key(brownian_3d.clone(), 2), "mean");
+        let constant_2 = ForceConfig {
+            kind: ForceKind::Constant,
+            ..brownian_3d
+        };
+        assert_eq!(key(constant_2, 3), "f0");
         assert_eq!(
             c.process().unwrap(),
             Some(ForceProcess::Constant([1.0, 2.0, 3.0]))

@@ -599,6 +599,11 @@ impl Robot {
         &self.motors
     }
 
+    /// The frame the end-effector disturbance acts at (an index into the model's frames).
+    pub fn disturbance_frame(&self) -> usize {
+        self.disturbance_frame
+    }
+
     /// The task coordinates.
     pub fn task_coordinates(&self) -> &[TaskCoordinate] {
         &self.task

@@ -776,7 +776,11 @@ fn number(key: &str, value: f64, ok: bool, expected: &str) -> Invalid {
 
 /// The directory of the scenario file (relative paths inside it are relative to it).
 pub fn base_dir(path: &Path) -> PathBuf {
-    path.parent().map(Path::to_path_buf).unwrap_or_default()
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        // A bare file name (`ff.toml`): the working directory.
+        _ => PathBuf::from("."),
+    }
 }
 
 /// The key path of a deserialisation error in the section `prefix` (`""`: the file), as

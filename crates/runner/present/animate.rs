@@ -11,6 +11,7 @@ use crate::config::error::RunDirError;
 use crate::present::figures;
 use crate::present::report;
 use crate::present::robot::{self, Frame};
+use crate::present::scene::{P2, Scene, View};
 
 /// How to animate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +22,9 @@ pub struct Options {
     pub speed: f64,
     /// Width `[px]`; the height follows the robot's extent. By default 480.
     pub width: u32,
+    /// A URDF robot's view; by default `xy` for a planar root, else `iso`. The paper's robot
+    /// is always drawn in its plane.
+    pub view: Option<View>,
 }
 
 /// The recorded row shown in each GIF frame: the row nearest to `t0 + j · speed / fps`.
@@ -216,9 +220,148 @@ pub fn from_run_dir(dir: &Path, gif: &Path, opts: &Options) -> Result<(), RunDir
             dir.display()
         )));
     }
+    if let Some(resolved) = scenario.resolved_robot() {
+        let scene = Scene::new(&resolved.robot, &rows);
+        let view = opts.view.unwrap_or(scene.default_view);
+        return write_scene_gif(gif, &scene, view, opts).map_err(RunDirError::Write);
+    }
     let model = Model::new(scenario.plant).map_err(|e| RunDirError::Read(e.to_string()))?;
     let frames = robot::frames(&model, &rows);
     write_gif(gif, &frames, &model, opts).map_err(RunDirError::Write)
+}
+
+/// Writes the GIF of a URDF robot's `scene` in `view` to `path`: the root body's faces, the
+/// flames, links, joints, end-effector frames, force arrow and the tracked frames' paths.
+///
+/// # Errors
+/// Drawing or encoding errors, with the path.
+pub fn write_scene_gif(
+    path: &Path,
+    scene: &Scene,
+    view: View,
+    opts: &Options,
+) -> Result<(), String> {
+    figures::register();
+    let (lo, hi) = scene.bounds(view, 0.05);
+    let w = opts.width;
+    let h = ((f64::from(w) * (hi.1 - lo.1) / (hi.0 - lo.0)).round() as u32).clamp(120, 4 * w);
+    let delay_ms = (1000.0 / opts.fps).round() as u32;
+    let err = |e: String| format!("{}: {e}", path.display());
+    let root = BitMapBackend::gif(path, (w, h), delay_ms)
+        .map_err(|e| err(e.to_string()))?
+        .into_drawing_area();
+    let times: Vec<f64> = scene.rows.iter().map(|r| r.t).collect();
+    let label_size = (f64::from(w) / 28.0).max(10.0);
+    let desired: Vec<Vec<P2>> = (0..scene.tracked.len())
+        .map(|k| {
+            scene
+                .rows
+                .iter()
+                .map(|r| view.project(&r.desired[k]))
+                .collect()
+        })
+        .collect();
+    for i in frame_rows(&times, opts) {
+        let shapes = scene.shapes(i, view);
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let mut chart = ChartBuilder::on(&root)
+            .build_cartesian_2d(lo.0..hi.0, lo.1..hi.1)
+            .map_err(|e| err(e.to_string()))?;
+        let e = |x: DrawingAreaErrorKind<_>| err(x.to_string());
+        for (k, path) in desired.iter().enumerate() {
+            chart
+                .draw_series([PathElement::new(
+                    path.clone(),
+                    RGBColor(140, 210, 140).stroke_width(4),
+                )])
+                .map_err(e)?;
+            let actual: Vec<P2> = scene.rows[..=i]
+                .iter()
+                .map(|r| view.project(&r.tracked[k]))
+                .collect();
+            chart
+                .draw_series([PathElement::new(
+                    actual,
+                    RGBColor(220, 0, 0).stroke_width(1),
+                )])
+                .map_err(e)?;
+        }
+        for face in &shapes.faces {
+            chart
+                .draw_series([Polygon::new(
+                    face.to_vec(),
+                    RGBColor(201, 211, 224).mix(0.35).filled(),
+                )])
+                .map_err(e)?;
+            let mut outline = face.to_vec();
+            outline.push(face[0]);
+            chart
+                .draw_series([PathElement::new(outline, RGBColor(51, 68, 85))])
+                .map_err(e)?;
+        }
+        for flame in shapes.flames.iter().flatten() {
+            chart
+                .draw_series([Polygon::new(flame.to_vec(), RGBColor(255, 136, 0).filled())])
+                .map_err(e)?;
+        }
+        for seg in &shapes.segments {
+            chart
+                .draw_series([PathElement::new(
+                    seg.to_vec(),
+                    RGBColor(51, 51, 51).stroke_width(4),
+                )])
+                .map_err(e)?;
+        }
+        chart
+            .draw_series(
+                shapes
+                    .joints
+                    .iter()
+                    .map(|&j| Circle::new(j, 5, WHITE.filled())),
+            )
+            .map_err(e)?;
+        chart
+            .draw_series(
+                shapes
+                    .joints
+                    .iter()
+                    .map(|&j| Circle::new(j, 5, RGBColor(51, 51, 51).stroke_width(1))),
+            )
+            .map_err(e)?;
+        let [tail, head] = shapes.force;
+        if tail != head {
+            chart
+                .draw_series([PathElement::new(
+                    vec![tail, head],
+                    RGBColor(128, 0, 255).stroke_width(2),
+                )])
+                .map_err(e)?;
+        }
+        chart
+            .draw_series(
+                shapes
+                    .frames
+                    .iter()
+                    .map(|&p| Circle::new(p, 4, RGBColor(220, 0, 0).filled())),
+            )
+            .map_err(e)?;
+        let f = &scene.rows[i].force;
+        root.draw(&Text::new(
+            format!(
+                "t = {:.2} s   {} view   F = ({:.2}, {:.2}, {:.2}) N",
+                times[i],
+                view.name(),
+                f[0],
+                f[1],
+                f[2]
+            ),
+            (8, 6),
+            ("sans-serif", label_size).into_font(),
+        ))
+        .map_err(|x| err(x.to_string()))?;
+        root.present().map_err(|x| err(x.to_string()))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -232,6 +375,7 @@ mod tests {
             fps: 10.0,
             speed: 1.0,
             width: 100,
+            view: None,
         };
         let rows = frame_rows(&times, &o);
         assert_eq!(rows.len(), 21);

@@ -7,4 +7,5 @@ pub mod figures;
 pub mod output;
 pub mod report;
 pub mod robot;
+pub mod scene;
 pub mod track;

@@ -14,10 +14,27 @@ use crate::config::scenario::Scenario;
 use crate::present::figures::{self, Plot};
 use crate::present::output::write_atomic;
 use crate::present::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
+use crate::present::scene::{P2, Scene, SceneRow, View};
 use crate::present::track::{self, Sample};
 
 static TEMPLATE: &str = include_str!("../assets/report.html");
 static SCRIPT: &str = include_str!("../assets/report.js");
+
+/// The legend of the paper's robot.
+fn paper_legend() -> String {
+    format!(
+        "<ul id=\"legend\">\n\
+         <li><span class=\"swatch\" style=\"background:#c9d3e0;border:1px solid #345\"></span>spacecraft body (thrusters 1–8 counter-clockwise from the (+,+) corner, two per corner)</li>\n\
+         <li><span class=\"swatch\" style=\"background:#f80\"></span>thruster flame, {} m per N of applied thrust</li>\n\
+         <li><span class=\"swatch\" style=\"background:#333\"></span>links 1–3</li>\n\
+         <li><span class=\"swatch\" style=\"background:#80f\"></span>end-effector force (F1, F2), {} m per N</li>\n\
+         <li><span class=\"swatch\" style=\"background:#0a0;opacity:0.5\"></span>desired end-effector path</li>\n\
+         <li><span class=\"swatch\" style=\"background:#d00\"></span>actual end-effector path (so far)</li>\n\
+         </ul>",
+        num(FLAME_M_PER_N),
+        num(ARROW_M_PER_N)
+    )
+}
 
 /// Column offsets of one row of the embedded data (each row is a flat array of numbers):
 /// `t`, 4 corners, 3 joints, end-effector, desired end-effector (x, y each), thrusts v1..v8,
@@ -293,15 +310,35 @@ fn summary_table(summary: &Value) -> String {
     s + "</table>"
 }
 
-/// The page.
+/// The page: the paper's robot in its plane, a URDF robot as a 3-D scene.
 ///
 /// # Panics
-/// If `rows` is empty.
+/// If `rows` is empty, or the scenario is a robot's that was not resolved.
 pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot]) -> String {
-    let model = Model::new(scenario.plant).expect("a validated scenario");
-    let dirs = robot::flame_directions(&model);
-    let frames = robot::frames(&model, rows);
-    let last = frames.last().expect("at least one row");
+    let last = rows.last().expect("at least one row");
+    let (robot, legend, views, data) = if scenario.robot.is_some() {
+        let robot = &scenario
+            .resolved_robot()
+            .expect("a resolved robot scenario")
+            .robot;
+        let scene = Scene::new(robot, rows);
+        (
+            scene_svg(&scene, scene.default_view),
+            scene_legend(&scene),
+            views_html(scene.default_view),
+            scene_data_json(&scene),
+        )
+    } else {
+        let model = Model::new(scenario.plant).expect("a validated scenario");
+        let dirs = robot::flame_directions(&model);
+        let frames = robot::frames(&model, rows);
+        (
+            robot_svg(&frames, &dirs),
+            paper_legend(),
+            String::new(),
+            data_json(&frames, &dirs),
+        )
+    };
     let scenario_toml = toml::to_string(scenario).unwrap_or_else(|e| e.to_string());
     let status = summary["status"].as_str().unwrap_or("unknown");
     let fill = [
@@ -312,13 +349,13 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
         ("{{VERSION}}", env!("CARGO_PKG_VERSION").into()),
         ("{{LAST}}", (rows.len() - 1).to_string()),
         ("{{T_LAST}}", format!("{:.3}", last.t)),
-        ("{{FLAME}}", num(FLAME_M_PER_N)),
-        ("{{ARROW}}", num(ARROW_M_PER_N)),
-        ("{{ROBOT}}", robot_svg(&frames, &dirs)),
+        ("{{VIEWS}}", views),
+        ("{{ROBOT}}", robot),
+        ("{{LEGEND}}", legend),
         ("{{FIGURES}}", figures_html(plots)),
         ("{{SUMMARY}}", summary_table(summary)),
         ("{{SCENARIO}}", escape(&scenario_toml)),
-        ("{{DATA}}", data_json(&frames, &dirs)),
+        ("{{DATA}}", data),
         ("{{SCRIPT}}", SCRIPT.into()),
     ];
     // One pass over the template, so that text filled in is never scanned for placeholders.
@@ -334,6 +371,287 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
         rest = &rest[i + key.len()..];
     }
     out + rest
+}
+
+/// The view buttons of a 3-D page (shown by the script).
+fn views_html(default: View) -> String {
+    let mut s = String::from("<span id=\"views\">view");
+    for v in View::ALL {
+        let on = if v == default { " class=\"on\"" } else { "" };
+        let _ = write!(
+            s,
+            " <button type=\"button\" data-view=\"{0}\"{on}>{0}</button>",
+            v.name()
+        );
+    }
+    s + "</span>\n"
+}
+
+/// The legend of a URDF robot's scene.
+fn scene_legend(scene: &Scene) -> String {
+    let list = |names: &[String]| escape(&names.join(", "));
+    format!(
+        "<ul id=\"legend\">\n\
+         <li><span class=\"swatch\" style=\"background:#c9d3e0;border:1px solid #345\"></span>root body (its box); thrusters {}</li>\n\
+         <li><span class=\"swatch\" style=\"background:#f80\"></span>thruster flame, opposite to the force it pushes with, {} m per N of applied thrust</li>\n\
+         <li><span class=\"swatch\" style=\"background:#333\"></span>links, between joint origins</li>\n\
+         <li><span class=\"swatch\" style=\"background:#d00\"></span>end-effector frames: {}</li>\n\
+         <li><span class=\"swatch\" style=\"background:#80f\"></span>disturbance force, {} m per N</li>\n\
+         <li><span class=\"swatch\" style=\"background:#0a0;opacity:0.5\"></span>desired path of {}</li>\n\
+         <li><span class=\"swatch\" style=\"background:#d00;opacity:0.6\"></span>actual path (so far)</li>\n\
+         <li>orthographic views: xy from +z, xz from −y, yz from +x, iso from (1, 1, 1); z up</li>\n\
+         </ul>",
+        list(&scene.thrusters),
+        num(scene.flame_m_per_n),
+        list(&scene.frame_names),
+        num(scene.arrow_m_per_n),
+        if scene.tracked.is_empty() {
+            "no position task".to_string()
+        } else {
+            list(&scene.tracked)
+        },
+    )
+}
+
+/// The scene's screen-space sizes: joint and frame dot radii `[m]`, from the default view.
+fn dot_radii(scene: &Scene) -> (f64, f64) {
+    let (lo, hi) = scene.bounds(scene.default_view, 0.0);
+    let side = (hi.0 - lo.0).max(hi.1 - lo.1);
+    (0.012 * side, 0.01 * side)
+}
+
+/// Column offsets of a scene row (a flat array): `t`, the root body's centre (3) and
+/// rotation (9, rows), the link segments (6 each), the joints, the end-effector frames, the
+/// position tasks' frames and their desired positions (3 each), the thrusters' world
+/// position and direction (6 each), the applied thrusts, where the force acts (3) and the
+/// force (3).
+fn scene_layout(scene: &Scene) -> Vec<(&'static str, usize)> {
+    let r = &scene.rows[0];
+    let d = &r.drawing;
+    let sizes = [
+        ("t", 1),
+        ("center", 3),
+        ("rotation", 9),
+        ("segments", 6 * d.segments.len()),
+        ("joints", 3 * d.joints.len()),
+        ("frames", 3 * r.frames.len()),
+        ("tracked", 3 * r.tracked.len()),
+        ("desired", 3 * r.desired.len()),
+        ("thrusters", 6 * d.thrusters.len()),
+        ("thrust", r.thrust.len()),
+        ("force_at", 3),
+        ("force", 3),
+        ("end", 0),
+    ];
+    let mut offset = 0;
+    sizes
+        .iter()
+        .map(|&(k, n)| {
+            offset += n;
+            (k, offset - n)
+        })
+        .collect()
+}
+
+/// The embedded data of a 3-D page: layout, counts, views (axes and view boxes), scales and
+/// one row per recorded instant.
+fn scene_data_json(scene: &Scene) -> String {
+    let layout = scene_layout(scene);
+    let width = layout.last().expect("the end").1;
+    let r0 = &scene.rows[0];
+    let v3 = |p: &[f64; 3]| format!("[{},{},{}]", num(p[0]), num(p[1]), num(p[2]));
+    let (r_joint, r_frame) = dot_radii(scene);
+    let mut s = String::from("{\"kind\":\"scene\",\"layout\":{");
+    s += &layout
+        .iter()
+        .map(|(k, v)| format!("\"{k}\":{v}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let _ = write!(
+        s,
+        "}},\"counts\":{{\"segments\":{},\"joints\":{},\"frames\":{},\"tracked\":{},\"thrusters\":{}}},",
+        r0.drawing.segments.len(),
+        r0.drawing.joints.len(),
+        r0.frames.len(),
+        r0.tracked.len(),
+        r0.drawing.thrusters.len()
+    );
+    let _ = write!(
+        s,
+        "\"half_extents\":{},\"flame_m_per_n\":{},\"flame_width\":{},\"arrow_m_per_n\":{},\"r_joint\":{},\"r_frame\":{},\"default_view\":\"{}\",\"tracked_frame\":{},\"views\":{{",
+        v3(&r0.drawing.base_half_extents),
+        num(scene.flame_m_per_n),
+        num(scene.flame_width()),
+        num(scene.arrow_m_per_n),
+        num(r_joint),
+        num(r_frame),
+        scene.default_view.name(),
+        scene
+            .tracked
+            .first()
+            .and_then(|n| scene.frame_names.iter().position(|f| f == n))
+            .map_or("null".into(), |i| i.to_string()),
+    );
+    let views: Vec<String> = View::ALL
+        .iter()
+        .map(|&v| {
+            let (right, up) = v.axes();
+            let (lo, hi) = scene.bounds(v, 0.05);
+            format!(
+                "\"{}\":{{\"right\":{},\"up\":{},\"box\":[{},{},{},{}]}}",
+                v.name(),
+                v3(&right),
+                v3(&up),
+                num(lo.0),
+                num(lo.1),
+                num(hi.0 - lo.0),
+                num(hi.1 - lo.1)
+            )
+        })
+        .collect();
+    s += &views.join(",");
+    s += "},\"rows\":[";
+    let mut row = Vec::with_capacity(width);
+    for (i, r) in scene.rows.iter().enumerate() {
+        let d = &r.drawing;
+        row.clear();
+        row.push(r.t);
+        row.extend(d.base_center);
+        d.base_rotation.iter().for_each(|x| row.extend(x));
+        d.segments
+            .iter()
+            .for_each(|(a, b)| row.extend(a.iter().chain(b)));
+        d.joints.iter().for_each(|p| row.extend(p));
+        r.frames.iter().for_each(|p| row.extend(p));
+        r.tracked.iter().for_each(|p| row.extend(p));
+        r.desired.iter().for_each(|p| row.extend(p));
+        d.thrusters
+            .iter()
+            .for_each(|(a, b)| row.extend(a.iter().chain(b)));
+        row.extend(&r.thrust);
+        row.extend(r.force_at);
+        row.extend(r.force);
+        debug_assert_eq!(row.len(), width);
+        if i > 0 {
+            s.push(',');
+        }
+        s.push('[');
+        s += &row.iter().map(|&x| num(x)).collect::<Vec<_>>().join(",");
+        s.push(']');
+    }
+    s += "]}";
+    s
+}
+
+fn pt2(p: &P2) -> String {
+    format!("{},{}", num(p.0), num(p.1))
+}
+
+/// A URDF robot at the last row as static SVG in `view` (screen y up); the script redraws
+/// it and switches views.
+fn scene_svg(scene: &Scene, view: View) -> String {
+    let (lo, hi) = scene.bounds(view, 0.05);
+    let (w, h) = (hi.0 - lo.0, hi.1 - lo.1);
+    let height = (640.0 * h / w).round().clamp(200.0, 900.0);
+    let last = scene.rows.len() - 1;
+    let shapes = scene.shapes(last, view);
+    let (r_joint, r_frame) = dot_radii(scene);
+    let mut s = format!(
+        "<svg id=\"robot\" xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"{height}\" \
+         viewBox=\"{} {} {} {}\" role=\"img\" aria-label=\"the robot, {} view\">\n\
+         <defs><marker id=\"head\" viewBox=\"0 0 10 10\" refX=\"9\" refY=\"5\" markerWidth=\"6\" \
+         markerHeight=\"6\" orient=\"auto-start-reverse\"><path d=\"M0,0 L10,5 L0,10 z\" fill=\"#80f\"/></marker></defs>\n\
+         <g transform=\"scale(1,-1)\">\n",
+        num(lo.0),
+        num(-hi.1),
+        num(w),
+        num(h),
+        view.name()
+    );
+    let ns = "vector-effect=\"non-scaling-stroke\"";
+    let path = |of: &dyn Fn(&SceneRow) -> [f64; 3]| {
+        scene
+            .rows
+            .iter()
+            .map(|r| pt2(&view.project(&of(r))))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for k in 0..scene.tracked.len() {
+        let _ = writeln!(
+            s,
+            "<polyline id=\"desired{}\" class=\"desired\" {ns} points=\"{}\"/>",
+            k + 1,
+            path(&|r| r.desired[k])
+        );
+        let _ = writeln!(
+            s,
+            "<polyline id=\"actual{}\" class=\"actual\" {ns} points=\"{}\"/>",
+            k + 1,
+            path(&|r| r.tracked[k])
+        );
+    }
+    for (f, face) in shapes.faces.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "<polygon id=\"face{}\" class=\"face\" {ns} points=\"{}\"/>",
+            f + 1,
+            face.iter().map(pt2).collect::<Vec<_>>().join(" ")
+        );
+    }
+    for (k, flame) in shapes.flames.iter().enumerate() {
+        let points = flame.map_or(String::new(), |f| {
+            f.iter().map(pt2).collect::<Vec<_>>().join(" ")
+        });
+        let _ = writeln!(
+            s,
+            "<polygon id=\"flame{}\" class=\"flame\" {ns} points=\"{points}\"><title>thruster {}</title></polygon>",
+            k + 1,
+            escape(&scene.thrusters[k])
+        );
+    }
+    let d: String = shapes
+        .segments
+        .iter()
+        .map(|[a, b]| format!("M{} L{} ", pt2(a), pt2(b)))
+        .collect();
+    let _ = writeln!(
+        s,
+        "<path id=\"links\" class=\"link\" {ns} d=\"{}\"/>",
+        d.trim_end()
+    );
+    for (k, j) in shapes.joints.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "<circle id=\"joint{}\" class=\"joint\" {ns} cx=\"{}\" cy=\"{}\" r=\"{}\"/>",
+            k + 1,
+            num(j.0),
+            num(j.1),
+            num(r_joint)
+        );
+    }
+    let [tail, head] = shapes.force;
+    let _ = writeln!(
+        s,
+        "<line id=\"force\" class=\"force\" {ns} marker-end=\"url(#head)\" x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\"/>",
+        num(tail.0),
+        num(tail.1),
+        num(head.0),
+        num(head.1)
+    );
+    for (k, p) in shapes.frames.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "<circle id=\"frame{}\" class=\"ee\" cx=\"{}\" cy=\"{}\" r=\"{}\"><title>{}</title></circle>",
+            k + 1,
+            num(p.0),
+            num(p.1),
+            num(r_frame),
+            escape(&scene.frame_names[k])
+        );
+    }
+    s += "</g>\n</svg>";
+    s
 }
 
 /// Writes `dir/report.html`.
@@ -374,20 +692,35 @@ pub fn read_run_names(dir: &Path) -> Result<(Scenario, Value, track::Names, Vec<
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let summary: Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let scenario: Scenario = serde_json::from_value(summary["scenario"].clone())
+    let mut scenario: Scenario = serde_json::from_value(summary["scenario"].clone())
         .map_err(|e| format!("{}: `scenario`: {e}", path.display()))?;
     if scenario.robot.is_some() {
-        return Err(format!(
-            "{}: the report and the animation draw the paper's robot; this run is of a URDF \
-             robot ({}): use its figures and timeseries.csv",
-            path.display(),
-            scenario
-                .robot
-                .as_ref()
-                .map_or(String::new(), |r| r.urdf.display().to_string())
-        ));
+        // The URDF and tables, relative to the original scenario file.
+        let base = summary["scenario_dir"].as_str().ok_or_else(|| {
+            format!(
+                "{}: `scenario_dir` absent: cannot find the robot's URDF",
+                path.display()
+            )
+        })?;
+        scenario
+            .resolve_robot(Path::new(base))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    let (names, rows) = track::read_csv(&dir.join("timeseries.csv"))?;
+    let csv = dir.join("timeseries.csv");
+    let (mut names, rows) = track::read_csv(&csv)?;
+    if let Some(resolved) = scenario.resolved_robot() {
+        // What each input is (thruster or motor, its unit) comes from the robot.
+        let of_robot = track::Names::robot(&resolved.robot);
+        if of_robot.header() != names.header() {
+            return Err(format!(
+                "{}: its columns are not those of the robot of summary.json ({}): was the \
+                 URDF or the scenario changed since the run?",
+                csv.display(),
+                resolved.robot.input_names().join(", ")
+            ));
+        }
+        names = of_robot;
+    }
     Ok((scenario, summary, names, rows))
 }
 
