@@ -94,9 +94,10 @@ impl InvalidConfig {
 }
 
 impl ForceConfig {
-    /// Checks every field for a plant whose force has `dim` components, whether or not the
-    /// kind uses it: `h_F` finite and > 0, `mean` and `f0` of `dim` finite numbers, a
-    /// non-empty `file` for a replay.
+    /// Checks every field for a plant whose force has `dim` components: `h_F` finite and
+    /// > 0, `mean` and `f0` finite, the one the kind uses (`mean` for brownian, `f0` for
+    /// constant) of `dim` numbers (the other keeps its 2-component default on a 3-D robot),
+    /// a non-empty `file` for a replay.
     ///
     /// # Errors
     /// [`InvalidConfig`] naming the first offending field.
@@ -115,8 +116,11 @@ impl ForceConfig {
                 "a finite grid step > 0 [s]".into(),
             );
         }
-        for (key, values) in [("mean", &self.mean), ("f0", &self.f0)] {
-            if values.len() != dim {
+        for (key, values, used) in [
+            ("mean", &self.mean, self.kind == ForceKind::Brownian),
+            ("f0", &self.f0, self.kind == ForceKind::Constant),
+        ] {
+            if used && values.len() != dim {
                 return bad(
                     key.into(),
                     format!("{} numbers", values.len()),
@@ -169,6 +173,18 @@ mod tests {
         assert_eq!(ForceConfig::default().validate(2), Ok(()));
         let key = |c: ForceConfig, dim| c.validate(dim).unwrap_err().key;
         assert_eq!(key(ForceConfig::default(), 3), "mean");
+        // The field the kind does not use keeps its 2-component default on a 3-D plant.
+        let c = ForceConfig {
+            mean: vec![0.3, 0.5, -0.2],
+            ..ForceConfig::default()
+        };
+        assert_eq!(c.validate(3), Ok(()));
+        let c = ForceConfig {
+            kind: ForceKind::Constant,
+            mean: vec![0.0; 3],
+            ..ForceConfig::default()
+        };
+        assert_eq!(key(c, 3), "f0");
         let c = ForceConfig {
             mean: vec![0.3, f64::NAN],
             ..ForceConfig::default()
