@@ -12,6 +12,7 @@ mod mc;
 mod model;
 mod report;
 mod resume;
+mod robots;
 mod sim;
 mod tune;
 mod urdf;
