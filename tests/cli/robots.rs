@@ -17,7 +17,14 @@ fn e_norm_initial(out: &Path) -> f64 {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let k = header.iter().position(|h| *h == "e_norm").unwrap();
-    lines.next().unwrap().split(',').nth(k).unwrap().parse().unwrap()
+    lines
+        .next()
+        .unwrap()
+        .split(',')
+        .nth(k)
+        .unwrap()
+        .parse()
+        .unwrap()
 }
 
 /// Each example starts a few centimetres and degrees off its task and is pulled in: after
@@ -57,7 +64,10 @@ fn every_example_robot_is_pulled_onto_its_task() {
         let header = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
         let header = header.lines().next().unwrap();
         assert!(header.contains(&format!(",e{nv},")), "{name}: {header}");
-        assert!(!header.contains(&format!(",e{},", nv + 1)), "{name}: {header}");
+        assert!(
+            !header.contains(&format!(",e{},", nv + 1)),
+            "{name}: {header}"
+        );
     }
 }
 
@@ -98,7 +108,11 @@ fn check_and_mc_run_on_the_3d_free_flyer() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = runs.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let rows: Vec<Vec<&str>> = runs
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
     assert_eq!(rows.len(), 2, "{runs}");
     for r in &rows {
         assert_eq!(r[3], "ok", "{runs}");
@@ -109,7 +123,7 @@ fn check_and_mc_run_on_the_3d_free_flyer() {
 }
 
 /// `configs/paper-urdf.toml` is `configs/paper.toml` through the URDF path: with RK4 at
-/// dt = 5e-6 (a fixed step sequence), `‖e‖` agrees to 1e-9 relative, and the states of the
+/// dt = 5e-6 (a fixed step sequence), `‖e‖` at 1 s agrees to 1e-9 relative, and the states of the
 /// two runs agree sample by sample.
 #[test]
 fn the_papers_robot_as_urdf_reproduces_the_planar_model() {
@@ -120,7 +134,7 @@ fn the_papers_robot_as_urdf_reproduces_the_planar_model() {
         "--set",
         "integrator.dt=5e-6",
         "--set",
-        "integrator.t_end=0.3",
+        "integrator.t_end=1.0",
         "--set",
         "output.figures=false",
     ];
@@ -130,11 +144,11 @@ fn the_papers_robot_as_urdf_reproduces_the_planar_model() {
         let out = dir.path().join(name);
         let o = sim(&config(&format!("{name}.toml")), &out, &args);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
-        e.push(summary(&out)["e_norm_final"].as_f64().unwrap());
+        e.push(summary(&out)["e_norm_at"]["1"].as_f64().unwrap());
         series.push(std::fs::read_to_string(out.join("timeseries.csv")).unwrap());
     }
     let rel = (e[0] - e[1]).abs() / e[0];
-    assert!(rel < 1e-9, "||e(0.3 s)|| {} vs {}: {rel:e}", e[0], e[1]);
+    assert!(rel < 1e-9, "||e(1 s)|| {} vs {}: {rel:e}", e[0], e[1]);
     // The q columns (x_e, y_e, φ_3 … against the URDF's x_c, y_c, θ, q1..q3 differ in
     // order, so compare e and its norm, which both define identically).
     let col = |text: &str, name: &str| -> Vec<f64> {
