@@ -173,6 +173,18 @@ mod tests {
         assert_eq!(ForceConfig::default().validate(2), Ok(()));
         let key = |c: ForceConfig, dim| c.validate(dim).unwrap_err().key;
         assert_eq!(key(ForceConfig::default(), 3), "mean");
+        // The field the kind does not use keeps its 2-component default on a 3-D plant.
+        let c = ForceConfig {
+            mean: vec![0.3, 0.5, -0.2],
+            ..ForceConfig::default()
+        };
+        assert_eq!(c.validate(3), Ok(()));
+        let c = ForceConfig {
+            kind: ForceKind::Constant,
+            mean: vec![0.0; 3],
+            ..ForceConfig::default()
+        };
+        assert_eq!(key(c, 3), "f0");
         let c = ForceConfig {
             mean: vec![0.3, f64::NAN],
             ..ForceConfig::default()
