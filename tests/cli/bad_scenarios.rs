@@ -77,7 +77,7 @@ fn run_with_timeout(cmd: &mut Command) -> Option<Output> {
 #[test]
 fn corpus_is_large_and_every_case_checks_key_line_or_argument() {
     let cases = corpus();
-    assert!(cases.len() >= 30, "only {} bad scenarios", cases.len());
+    assert!(cases.len() >= 99, "only {} bad scenarios", cases.len());
     for c in &cases {
         let name = c.path.file_name().unwrap().to_str().unwrap();
         assert!(c.expects.len() >= 2, "{name}: fewer than two fragments");

@@ -1197,6 +1197,13 @@ pub struct ThrusterConfig {
         serde(default, skip_serializing_if = "Option::is_none")
     )]
     pub name: Option<String>,
+    /// The body it is mounted on: the root link (absent: the root). A thruster on any other
+    /// body is refused: thrusters are modelled as forces on the root body only.
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "Option::is_none")
+    )]
+    pub body: Option<String>,
     /// Where it acts in the root body's frame `[m]`.
     pub position: [f64; 3],
     /// The unit direction it pushes along (root body frame).

@@ -92,13 +92,35 @@ pub fn resolve(
     let model = Multibody::from_urdf_file(&urdf, rc.root).map_err(|e| {
         (
             "robot.urdf".to_string(),
-            InputError::File {
-                path: urdf.clone(),
-                message: e.to_string(),
+            match e {
+                // The model's message names the file already: name it once.
+                spacemanip_model::Error::Io { message, .. } => InputError::Io {
+                    path: urdf.clone(),
+                    message,
+                },
+                e => InputError::File {
+                    path: urdf.clone(),
+                    message: e.to_string(),
+                },
             },
         )
     })?;
     let root = model.root();
+    for (k, t) in rc.thruster.iter().enumerate() {
+        if let Some(body) = &t.body
+            && body != model.root_link()
+        {
+            return Err(schema(
+                format!("robot.thruster[{k}].body"),
+                format!(
+                    "`{body}` is not the root body: thrusters act on the root link `{}` \
+                     (position and direction in its frame); a thruster on another body is \
+                     not modelled",
+                    model.root_link()
+                ),
+            ));
+        }
+    }
     if sc.task.is_empty() {
         return Err(schema(
             "task",

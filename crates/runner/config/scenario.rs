@@ -838,15 +838,22 @@ fn place_error(
             None
         };
         match e {
-            InputError::Schema { message, .. } => InputError::Schema {
+            // An error of the key itself; one with a path of its own is about the file the
+            // key names (a trajectory table), kept with its file and line below.
+            InputError::Schema {
+                message, path: p, ..
+            } if p.as_os_str().is_empty() => InputError::Schema {
                 path: path.to_path_buf(),
                 key: key.to_string(),
                 line,
                 message,
             },
             InputError::Invalid {
-                value, expected, ..
-            } => InputError::Invalid {
+                value,
+                expected,
+                path: p,
+                ..
+            } if p.as_os_str().is_empty() => InputError::Invalid {
                 path: path.to_path_buf(),
                 key: key.to_string(),
                 line,
