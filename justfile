@@ -40,6 +40,16 @@ bench-pinocchio *args:
     bash "{{pinocchio_bench}}/build.sh" "{{justfile_directory()}}/target/pinocchio-bench" >&2
     python3 "{{justfile_directory()}}/crates/model/benches/compare_pinocchio.py" "{{justfile_directory()}}/target/pinocchio-bench/bench_urdf" "${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/release/spacemanip" {{args}}
 
+# Mutation testing (cargo-mutants, installed if absent): every mutant of the control, model,
+# disturbance and closed-loop (sim) crates against its crate's tests, one job at a time, in
+# its own target directory; results in mutants.out/ (caught.txt, missed.txt, …). Slow (hours
+# on two cores): not run by CI. A part: `just mutants -p spacemanip-control`, or
+# `just mutants -f crates/sim/src/monitor.rs`; `just mutants --list` counts the mutants.
+# Survivors and their reasons: docs/testing.md.
+mutants *args:
+    command -v cargo-mutants >/dev/null 2>&1 || cargo install cargo-mutants --locked
+    CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/mutants" cargo mutants --jobs 1 {{ if args == "" { "-p spacemanip-control -p spacemanip-model -p spacemanip-disturbance -p spacemanip-sim" } else { args } }}
+
 # Formatting and lints, as CI checks them.
 lint:
     cargo fmt --all --check
