@@ -218,3 +218,70 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::U6;
+
+    use super::*;
+
+    #[test]
+    fn every_kind_is_validated_built_and_named() {
+        let tsm = ControllerConfig::Tsm(Gains::paper());
+        let pd = ControllerConfig::TransposePd(PdGains::default());
+        let ct = ControllerConfig::ComputedTorque(PdGains::default());
+        for (c, kind) in [(tsm, "tsm"), (pd, "transpose-pd"), (ct, "computed-torque")] {
+            assert_eq!(c.validate(), Ok(()));
+            assert_eq!(c.kind(), kind);
+            assert_eq!(Controller::<U6>::name(&c.build().unwrap()), kind);
+        }
+        let bad_tsm = ControllerConfig::Tsm(Gains {
+            eps: 0.0,
+            ..Gains::paper()
+        });
+        let bad_pd = PdGains {
+            kd: -1.0,
+            ..PdGains::default()
+        };
+        for (c, name) in [
+            (bad_tsm, "eps"),
+            (ControllerConfig::TransposePd(bad_pd), "kd"),
+            (ControllerConfig::ComputedTorque(bad_pd), "kd"),
+        ] {
+            let err = c.validate().unwrap_err();
+            assert!(
+                matches!(err, Error::InvalidGain { name: n, .. } if n == name),
+                "{err}"
+            );
+            assert!(c.build().is_err());
+        }
+    }
+
+    /// The boundary layer of the chattering diagnostics: the TSM law's `ε`, none for the
+    /// baselines (directly and through [`AnyController`]).
+    #[test]
+    fn only_the_tsm_law_has_a_boundary_layer() {
+        let g = Gains {
+            eps: 0.037,
+            ..Gains::paper()
+        };
+        let tsm = ControllerConfig::Tsm(g).build().unwrap();
+        assert_eq!(Controller::<U6>::boundary_layer(&tsm), Some(0.037));
+        for c in [
+            ControllerConfig::TransposePd(PdGains::default()),
+            ControllerConfig::ComputedTorque(PdGains::default()),
+        ] {
+            let any = c.build().unwrap();
+            assert_eq!(Controller::<U6>::boundary_layer(&any), None);
+            match any {
+                AnyController::TransposePd(b) => {
+                    assert_eq!(Controller::<U6>::boundary_layer(&b), None)
+                }
+                AnyController::ComputedTorque(b) => {
+                    assert_eq!(Controller::<U6>::boundary_layer(&b), None)
+                }
+                AnyController::Tsm(_) => unreachable!(),
+            }
+        }
+    }
+}

@@ -781,5 +781,59 @@ mod tests {
         bad(Gains { eps: -1.0, ..p }, "eps");
         bad(Gains { alpha1: 1.0, ..p }, "alpha1");
         bad(Gains { c0: f64::NAN, ..p }, "c0");
+        // Each bound at its edge: the strict ones refuse it, the `>= 0` ones accept 0.
+        let named = |g: Gains| match g.validate() {
+            Err(Error::InvalidGain { name, .. }) => name,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(named(Gains { a: 0.0, ..p }), "a");
+        assert_eq!(named(Gains { w1: -1e-12, ..p }), "w1");
+        assert_eq!(named(Gains { w2: -1e-12, ..p }), "w2");
+        assert_eq!(
+            named(Gains {
+                f_bound: -1e-12,
+                ..p
+            }),
+            "f_bound"
+        );
+        let zeros = Gains {
+            w1: 0.0,
+            w2: 0.0,
+            f_bound: 0.0,
+            ..p
+        };
+        assert_eq!(zeros.validate(), Ok(()));
+        bad(Gains { omega1: 0.0, ..p }, "omega1");
+        bad(Gains { alpha1: 0.0, ..p }, "alpha1");
+        bad(Gains { eps: 0.0, ..p }, "eps");
+        bad(Gains { c0: 0.0, ..p }, "c0");
+        bad(Gains { b1: -1e-12, ..p }, "b1");
+        bad(Gains { b2: -1e-12, ..p }, "b2");
+        bad(
+            Gains {
+                b1: 0.05,
+                b2: 0.05,
+                ..p
+            },
+            "b1 + b2",
+        );
+        assert_eq!(
+            Gains {
+                b1: 0.0,
+                b2: 0.0,
+                ..p
+            }
+            .validate(),
+            Ok(())
+        );
+        assert_eq!(
+            Gains {
+                b1: 0.05,
+                b2: 0.0499,
+                ..p
+            }
+            .validate(),
+            Ok(())
+        );
     }
 }

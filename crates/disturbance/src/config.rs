@@ -186,6 +186,13 @@ mod tests {
         };
         assert_eq!(c.validate(2).unwrap_err().value, "(absent)");
         assert!(c.process().unwrap().is_none());
+        // An empty file name is refused by any kind (it would name the scenario's directory).
+        let c = ForceConfig {
+            file: Some(std::path::PathBuf::new()),
+            ..ForceConfig::default()
+        };
+        assert_eq!(key(c.clone(), 2), "file");
+        assert_eq!(c.validate(2).unwrap_err().value, "\"\"");
         let c = ForceConfig {
             f0: vec![1.0, 2.0, 3.0],
             mean: vec![0.0; 3],

@@ -365,6 +365,14 @@ mod tests {
         assert_eq!(s.at(1.0), [3.0, 4.0, 0.0]);
         assert_eq!(s.next_breakpoint(0.2), Some(1.0));
         assert!(ForceProcess::replay(vec![0.0, 0.0], vec![[0.0; 3]; 2]).is_err());
+        // A sample time is reached up to a relative rounding of 1e-9: at t = 1000 s a clock
+        // 5e-7 s short of it (an accumulated step sum) holds the new sample, 5e-6 s short the
+        // old one.
+        let p = ForceProcess::replay(vec![0.0, 1000.0], vec![[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+            .unwrap();
+        let s = p.realise(2000.0, &mut Pcg64Mcg::seed_from_u64(0));
+        assert_eq!(s.at(1000.0 - 5e-7), [2.0, 0.0, 0.0]);
+        assert_eq!(s.at(1000.0 - 5e-6), [1.0, 0.0, 0.0]);
     }
 
     #[test]
