@@ -365,6 +365,20 @@ mod tests {
         assert_eq!(s.at(1.0), [3.0, 4.0, 0.0]);
         assert_eq!(s.next_breakpoint(0.2), Some(1.0));
         assert!(ForceProcess::replay(vec![0.0, 0.0], vec![[0.0; 3]; 2]).is_err());
+        // Each refusal on its own: no rows, a time without its force, a non-finite time, a
+        // non-finite force component.
+        let row = |times: Vec<f64>, values: Vec<Force>| match ForceProcess::replay(times, values) {
+            Err(Error::InvalidSeries { row, .. }) => row,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(row(vec![], vec![]), 0);
+        assert_eq!(row(vec![0.0, 1.0], vec![[0.0; 3]]), 0);
+        assert_eq!(row(vec![0.0, f64::NAN], vec![[0.0; 3]; 2]), 1);
+        assert_eq!(
+            row(vec![0.0, 1.0], vec![[0.0; 3], [0.0, f64::INFINITY, 0.0]]),
+            1
+        );
+        assert_eq!(row(vec![0.0, 1.0, 0.5], vec![[0.0; 3]; 3]), 2);
         // A sample time is reached up to a relative rounding of 1e-9: at t = 1000 s a clock
         // 5e-7 s short of it (an accumulated step sum) holds the new sample, 5e-6 s short the
         // old one.
