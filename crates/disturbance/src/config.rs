@@ -194,6 +194,12 @@ mod tests {
         assert_eq!(key(c.clone(), 2), "file");
         assert_eq!(c.validate(2).unwrap_err().value, "\"\"");
         let c = ForceConfig {
+            kind: ForceKind::Replay,
+            file: Some("force.csv".into()),
+            ..ForceConfig::default()
+        };
+        assert_eq!(c.validate(2), Ok(()));
+        let c = ForceConfig {
             f0: vec![1.0, 2.0, 3.0],
             mean: vec![0.0; 3],
             kind: ForceKind::Constant,

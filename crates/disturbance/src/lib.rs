@@ -354,6 +354,10 @@ mod tests {
         assert_eq!(s.on_interval(0.0, 0.1), Some([0.0, 0.0, 0.0]));
         assert!((s.max_norm() - 8f64.sqrt()).abs() < 1e-15);
         assert_eq!(s.on_interval(0.05, 0.15), None);
+        // The value held on a later cell is the one at its middle, not at its start.
+        assert_eq!(s.on_interval(0.1, 0.2), Some([1.0, 1.0, 0.0]));
+        // Before the grid starts the next breakpoint is its start.
+        assert_eq!(s.next_breakpoint(-0.05), Some(0.0));
     }
 
     #[test]
@@ -387,6 +391,13 @@ mod tests {
         let s = p.realise(2000.0, &mut Pcg64Mcg::seed_from_u64(0));
         assert_eq!(s.at(1000.0 - 5e-7), [2.0, 0.0, 0.0]);
         assert_eq!(s.at(1000.0 - 5e-6), [1.0, 0.0, 0.0]);
+        // The same relative tolerance for the breakpoints: reached up to rounding, the sample
+        // at 1000 s is no longer ahead, and an interval ending within rounding of it holds.
+        assert_eq!(s.next_breakpoint(999.0), Some(1000.0));
+        assert_eq!(s.next_breakpoint(1000.0 - 5e-7), None);
+        assert_eq!(s.next_breakpoint(1000.0 - 5e-6), Some(1000.0));
+        assert_eq!(s.on_interval(900.0, 1000.0 + 5e-7), Some([1.0, 0.0, 0.0]));
+        assert_eq!(s.on_interval(900.0, 1000.0 + 5e-6), None);
     }
 
     #[test]
