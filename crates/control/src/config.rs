@@ -257,6 +257,88 @@ mod tests {
         }
     }
 
+    /// The analytic cusps of the TSM law pass through [`AnyController`]; the baselines have
+    /// none.
+    #[test]
+    fn the_tsm_laws_cusps_pass_through() {
+        use nalgebra::{SMatrix, SVector};
+        let (e, e_dot) = (
+            SVector::<f64, 2>::new(1e-3, -2e-3),
+            SVector::<f64, 2>::new(0.0, 3e-3),
+        );
+        let (zero, j_hat) = (SVector::zeros(), SMatrix::<f64, 2, 2>::identity());
+        let input = ControlInput {
+            e: &e,
+            e_dot: &e_dot,
+            pdd_d: &zero,
+            bias: &zero,
+            v_norm_sq: 0.0,
+            disturbance_gain: 0.0,
+            j_hat: &j_hat,
+            mass: &j_hat,
+            nle: &zero,
+            bound_rate: None,
+        };
+        let (s, z_dot) = (
+            SVector::<f64, 2>::new(0.2, -0.1),
+            SVector::<f64, 2>::new(0.5, 0.25),
+        );
+        let tsm = Tsm::new(Gains::paper()).unwrap();
+        let want = Controller::<nalgebra::U2>::cusp(&tsm, &input, &s, &z_dot);
+        assert!(want.is_some());
+        assert_eq!(
+            Controller::<nalgebra::U2>::cusp(&AnyController::Tsm(tsm), &input, &s, &z_dot),
+            want
+        );
+        let pd = ControllerConfig::TransposePd(PdGains::default())
+            .build()
+            .unwrap();
+        assert_eq!(
+            Controller::<nalgebra::U2>::cusp(&pd, &input, &s, &z_dot),
+            None
+        );
+    }
+
+    #[test]
+    fn the_baselines_keep_their_gains() {
+        let g = PdGains { kp: 3.0, kd: 4.0 };
+        assert_eq!(ComputedTorque::new(g).unwrap().gains(), &g);
+        assert_eq!(TransposePd::new(g).unwrap().gains(), &g);
+    }
+
+    /// A `[controller]` section's keys are read as the gains of the kind it names.
+    #[cfg(feature = "serde")]
+    #[test]
+    fn each_kind_reads_its_own_gains() {
+        use serde::de::value::{Error as DeError, MapDeserializer};
+        let read = |kind: &str, keys: Vec<(&'static str, f64)>| {
+            ControllerConfig::deserialize_kind(
+                kind,
+                MapDeserializer::<_, DeError>::new(keys.into_iter()),
+            )
+        };
+        let pd = PdGains { kp: 3.0, kd: 4.0 };
+        let keys = || vec![("kp", 3.0), ("kd", 4.0)];
+        assert_eq!(
+            read("transpose-pd", keys()).unwrap(),
+            Some(ControllerConfig::TransposePd(pd))
+        );
+        assert_eq!(
+            read("computed-torque", keys()).unwrap(),
+            Some(ControllerConfig::ComputedTorque(pd))
+        );
+        let tsm = Gains {
+            eps: 0.02,
+            ..Gains::paper()
+        };
+        assert_eq!(
+            read("tsm", vec![("eps", 0.02)]).unwrap(),
+            Some(ControllerConfig::Tsm(tsm))
+        );
+        assert_eq!(read("pid", keys()).unwrap(), None);
+        assert!(read("tsm", keys()).is_err());
+    }
+
     /// The boundary layer of the chattering diagnostics: the TSM law's `ε`, none for the
     /// baselines (directly and through [`AnyController`]).
     #[test]

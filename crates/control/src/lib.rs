@@ -201,3 +201,27 @@ where
         None
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{SMatrix, SVector};
+
+    use super::*;
+
+    /// `v = scale · B̂⁺ y` by hand: for `B̂ = [[1, 0, 0], [0, 1, 1]]`, `B̂B̂ᵀ = diag(1, 2)`,
+    /// so `B̂⁺ (1, 2) = B̂ᵀ (1, 1) = (1, 1, 1)`, scaled by 2.5.
+    #[test]
+    fn inputs_are_the_scaled_minimum_norm_allocation() {
+        let command = Command {
+            y: SVector::<f64, 2>::new(1.0, 2.0),
+            scale: 2.5,
+            u: SVector::zeros(),
+            s: SVector::zeros(),
+            w_bound: 0.0,
+            z_dot: SVector::zeros(),
+        };
+        let b_hat = SMatrix::<f64, 2, 3>::new(1.0, 0.0, 0.0, 0.0, 1.0, 1.0);
+        let v = command.inputs(&b_hat).unwrap();
+        assert!((v - SVector::<f64, 3>::repeat(2.5)).amax() < 1e-15, "{v}");
+    }
+}
