@@ -595,6 +595,20 @@ mod tests {
         let g = Gains::paper();
         assert_relative_eq!(g.c(), 24.0, epsilon = 1e-12);
         assert_relative_eq!(g.alpha2(), 0.75, epsilon = 1e-15);
+        // The law keeps its gains and derives the same numbers (other gains than the
+        // default ones, so that a default in their place shows): α1 = 1/3 gives
+        // α2 = (2/3)/(4/3) = 1/2; c = 2 / (1 − 0.05/0.1) = 4.
+        let g = Gains {
+            alpha1: 1.0 / 3.0,
+            c_prime: 2.0,
+            b1: 0.02,
+            b2: 0.03,
+            ..Gains::paper()
+        };
+        let law: Tsm = Tsm::new(g).unwrap();
+        assert_eq!(law.gains(), &g);
+        assert_relative_eq!(law.alpha2(), 0.5, epsilon = 1e-15);
+        assert_relative_eq!(law.c(), 4.0, epsilon = 1e-12);
     }
 
     #[test]
