@@ -595,6 +595,20 @@ mod tests {
         let g = Gains::paper();
         assert_relative_eq!(g.c(), 24.0, epsilon = 1e-12);
         assert_relative_eq!(g.alpha2(), 0.75, epsilon = 1e-15);
+        // The law keeps its gains and derives the same numbers (other gains than the
+        // default ones, so that a default in their place shows): α1 = 1/3 gives
+        // α2 = (2/3)/(4/3) = 1/2; c = 2 / (1 − 0.05/0.1) = 4.
+        let g = Gains {
+            alpha1: 1.0 / 3.0,
+            c_prime: 2.0,
+            b1: 0.02,
+            b2: 0.03,
+            ..Gains::paper()
+        };
+        let law: Tsm = Tsm::new(g).unwrap();
+        assert_eq!(law.gains(), &g);
+        assert_relative_eq!(law.alpha2(), 0.5, epsilon = 1e-15);
+        assert_relative_eq!(law.c(), 4.0, epsilon = 1e-12);
     }
 
     #[test]
@@ -781,5 +795,59 @@ mod tests {
         bad(Gains { eps: -1.0, ..p }, "eps");
         bad(Gains { alpha1: 1.0, ..p }, "alpha1");
         bad(Gains { c0: f64::NAN, ..p }, "c0");
+        // Each bound at its edge: the strict ones refuse it, the `>= 0` ones accept 0.
+        let named = |g: Gains| match g.validate() {
+            Err(Error::InvalidGain { name, .. }) => name,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(named(Gains { a: 0.0, ..p }), "a");
+        assert_eq!(named(Gains { w1: -1e-12, ..p }), "w1");
+        assert_eq!(named(Gains { w2: -1e-12, ..p }), "w2");
+        assert_eq!(
+            named(Gains {
+                f_bound: -1e-12,
+                ..p
+            }),
+            "f_bound"
+        );
+        let zeros = Gains {
+            w1: 0.0,
+            w2: 0.0,
+            f_bound: 0.0,
+            ..p
+        };
+        assert_eq!(zeros.validate(), Ok(()));
+        bad(Gains { omega1: 0.0, ..p }, "omega1");
+        bad(Gains { alpha1: 0.0, ..p }, "alpha1");
+        bad(Gains { eps: 0.0, ..p }, "eps");
+        bad(Gains { c0: 0.0, ..p }, "c0");
+        bad(Gains { b1: -1e-12, ..p }, "b1");
+        bad(Gains { b2: -1e-12, ..p }, "b2");
+        bad(
+            Gains {
+                b1: 0.05,
+                b2: 0.05,
+                ..p
+            },
+            "b1 + b2",
+        );
+        assert_eq!(
+            Gains {
+                b1: 0.0,
+                b2: 0.0,
+                ..p
+            }
+            .validate(),
+            Ok(())
+        );
+        assert_eq!(
+            Gains {
+                b1: 0.05,
+                b2: 0.0499,
+                ..p
+            }
+            .validate(),
+            Ok(())
+        );
     }
 }

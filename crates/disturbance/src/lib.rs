@@ -354,6 +354,10 @@ mod tests {
         assert_eq!(s.on_interval(0.0, 0.1), Some([0.0, 0.0, 0.0]));
         assert!((s.max_norm() - 8f64.sqrt()).abs() < 1e-15);
         assert_eq!(s.on_interval(0.05, 0.15), None);
+        // The value held on a later cell is the one at its middle, not at its start.
+        assert_eq!(s.on_interval(0.1, 0.2), Some([1.0, 1.0, 0.0]));
+        // Before the grid starts the next breakpoint is its start.
+        assert_eq!(s.next_breakpoint(-0.05), Some(0.0));
     }
 
     #[test]
@@ -365,6 +369,35 @@ mod tests {
         assert_eq!(s.at(1.0), [3.0, 4.0, 0.0]);
         assert_eq!(s.next_breakpoint(0.2), Some(1.0));
         assert!(ForceProcess::replay(vec![0.0, 0.0], vec![[0.0; 3]; 2]).is_err());
+        // Each refusal on its own: no rows, a time without its force, a non-finite time, a
+        // non-finite force component.
+        let row = |times: Vec<f64>, values: Vec<Force>| match ForceProcess::replay(times, values) {
+            Err(Error::InvalidSeries { row, .. }) => row,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(row(vec![], vec![]), 0);
+        assert_eq!(row(vec![0.0, 1.0], vec![[0.0; 3]]), 0);
+        assert_eq!(row(vec![0.0, f64::NAN], vec![[0.0; 3]; 2]), 1);
+        assert_eq!(
+            row(vec![0.0, 1.0], vec![[0.0; 3], [0.0, f64::INFINITY, 0.0]]),
+            1
+        );
+        assert_eq!(row(vec![0.0, 1.0, 0.5], vec![[0.0; 3]; 3]), 2);
+        // A sample time is reached up to a relative rounding of 1e-9: at t = 1000 s a clock
+        // 5e-7 s short of it (an accumulated step sum) holds the new sample, 5e-6 s short the
+        // old one.
+        let p = ForceProcess::replay(vec![0.0, 1000.0], vec![[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+            .unwrap();
+        let s = p.realise(2000.0, &mut Pcg64Mcg::seed_from_u64(0));
+        assert_eq!(s.at(1000.0 - 5e-7), [2.0, 0.0, 0.0]);
+        assert_eq!(s.at(1000.0 - 5e-6), [1.0, 0.0, 0.0]);
+        // The same relative tolerance for the breakpoints: reached up to rounding, the sample
+        // at 1000 s is no longer ahead, and an interval ending within rounding of it holds.
+        assert_eq!(s.next_breakpoint(999.0), Some(1000.0));
+        assert_eq!(s.next_breakpoint(1000.0 - 5e-7), None);
+        assert_eq!(s.next_breakpoint(1000.0 - 5e-6), Some(1000.0));
+        assert_eq!(s.on_interval(900.0, 1000.0 + 5e-7), Some([1.0, 0.0, 0.0]));
+        assert_eq!(s.on_interval(900.0, 1000.0 + 5e-6), None);
     }
 
     #[test]
