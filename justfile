@@ -45,3 +45,11 @@ lint:
     cargo fmt --all --check
     cargo clippy --workspace --all-targets -- -D warnings
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
+# The Python package (crates/python): builds the CLI (the tests compare with it) and the
+# extension (maturin, release), installs it with pip, runs its pytest suite. Needs
+# `pip install maturin pytest numpy pin matplotlib pandas` and Debian's `parallel`.
+test-python *args:
+    cargo build --release --bin spacemanip
+    PIP_BREAK_SYSTEM_PACKAGES=1 python3 -m pip install --no-build-isolation --no-deps ./crates/python
+    cd crates/python && python3 -m pytest {{ if args == "" { "tests" } else { args } }}

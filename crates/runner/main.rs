@@ -7,7 +7,7 @@ use spacemanip::commands::{
     check, compare, converge, journal, mc, model as model_cmd, run, tune, urdf as urdf_cmd,
 };
 use spacemanip::config::{self as error, scenario};
-use spacemanip::present::{animate, figures, output, report};
+use spacemanip::present::{animate, output, report};
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -465,36 +465,19 @@ fn cmd_sim(
         !quiet,
         cancel(),
     );
-    let io = |message: String| Failure {
+    // The time series up to a fault is kept: write everything that was recorded.
+    run::write_sim_outputs(
+        &dir,
+        sc,
+        &base_dir(path),
+        built.method.name(),
+        &outcome,
+        report,
+    )
+    .map_err(|message| Failure {
         code: EXIT_OTHER,
         message: format!("error: writing outputs: {message}"),
-    };
-    // The time series up to a fault is kept: write everything that was recorded.
-    output::write_atomic(
-        &dir.join("timeseries.csv"),
-        &output::timeseries_csv(&outcome.rows, &outcome.names),
-    )
-    .map_err(io)?;
-    let samples = &outcome.rows;
-    let mut plots = Vec::new();
-    if sc.output.figures && !samples.is_empty() {
-        plots = figures::run_figures(&dir, samples, &outcome.names).map_err(io)?;
-    }
-    let mut summary = outcome.summary_json(sc, built.method.name());
-    // Where the scenario's relative files (a URDF, tables) are, for `spacemanip report`.
-    if let Ok(dir) = std::path::absolute(base_dir(path)) {
-        summary["scenario_dir"] = serde_json::json!(dir);
-    }
-    let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
-    output::write_atomic(&dir.join("summary.json"), text.as_bytes()).map_err(io)?;
-    if report && !samples.is_empty() {
-        if plots.is_empty() {
-            plots = figures::run_svgs(samples, &outcome.names).map_err(io)?;
-        }
-        // As `spacemanip report` sees it: numbers as read back from summary.json.
-        let summary: serde_json::Value = serde_json::from_str(&text).expect("JSON just written");
-        report::write(&dir, sc, &summary, samples, &plots).map_err(io)?;
-    }
+    })?;
 
     let s = &outcome.summary;
     if !quiet {

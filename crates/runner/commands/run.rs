@@ -3,6 +3,7 @@
 //! handlers, or a Python binding) stops it at its next step.
 
 use std::ops::ControlFlow;
+use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
@@ -210,6 +211,60 @@ pub fn run_end(error: Option<&SimError>, t_final: f64) -> RunEnd {
             t: e.time().unwrap_or(t_final),
         },
     }
+}
+
+/// The `summary.json` document of `spacemanip sim`: [`Outcome::summary_json`] with
+/// `scenario_dir`, the absolute directory that the scenario's relative files (a URDF,
+/// tables) are relative to (for `spacemanip report`).
+pub fn sim_summary(
+    scenario: &Scenario,
+    scenario_dir: &Path,
+    method_name: &str,
+    outcome: &Outcome,
+) -> Value {
+    let mut summary = outcome.summary_json(scenario, method_name);
+    if let Ok(dir) = std::path::absolute(scenario_dir) {
+        summary["scenario_dir"] = json!(dir);
+    }
+    summary
+}
+
+/// Writes what `spacemanip sim` writes to the prepared directory `dir`: `timeseries.csv`
+/// (everything recorded, also up to a fault), the figures if the scenario asks for them,
+/// `summary.json` ([`sim_summary`]) and, with `report`, `report.html`. Returns the summary.
+///
+/// # Errors
+/// I/O while writing, as a message naming the file.
+pub fn write_sim_outputs(
+    dir: &Path,
+    scenario: &Scenario,
+    scenario_dir: &Path,
+    method_name: &str,
+    outcome: &Outcome,
+    report: bool,
+) -> Result<Value, String> {
+    use crate::present::{figures, output, report as report_page};
+    output::write_atomic(
+        &dir.join("timeseries.csv"),
+        &output::timeseries_csv(&outcome.rows, &outcome.names),
+    )?;
+    let samples = &outcome.rows;
+    let mut plots = Vec::new();
+    if scenario.output.figures && !samples.is_empty() {
+        plots = figures::run_figures(dir, samples, &outcome.names)?;
+    }
+    let summary = sim_summary(scenario, scenario_dir, method_name, outcome);
+    let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
+    output::write_atomic(&dir.join("summary.json"), text.as_bytes())?;
+    if report && !samples.is_empty() {
+        if plots.is_empty() {
+            plots = figures::run_svgs(samples, &outcome.names)?;
+        }
+        // As `spacemanip report` sees it: numbers as read back from summary.json.
+        let summary: Value = serde_json::from_str(&text).expect("JSON just written");
+        report_page::write(dir, scenario, &summary, samples, &plots)?;
+    }
+    Ok(summary)
 }
 
 /// `NaN`/`∞` are not JSON: they become `null`.

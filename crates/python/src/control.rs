@@ -1,0 +1,198 @@
+//! `control.Tsm`: the paper's TSM law ([`spacemanip_control::Tsm`]) for any number of task
+//! coordinates, with its state explicit, so that it can drive a plant written in Python.
+
+use nalgebra::{DMatrix, DVector};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, ToPyArray};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use spacemanip_control::{ControlInput, Controller, Gains, Law, Tsm as RsTsm, TsmStart};
+
+use crate::NumericalError;
+
+/// A 1-D float64 array as a vector, checked to have `n` entries (any `n` if `None`).
+fn vector(a: &PyReadonlyArray1<'_, f64>, what: &str, n: Option<usize>) -> PyResult<DVector<f64>> {
+    let view = a.as_array();
+    if let Some(n) = n
+        && view.len() != n
+    {
+        return Err(PyValueError::new_err(format!(
+            "`{what}` has {} entries, expected {n} (as `e`)",
+            view.len()
+        )));
+    }
+    Ok(DVector::from_iterator(view.len(), view.iter().copied()))
+}
+
+/// A 2-D float64 array as a matrix, checked to be `rows × cols` (`cols` free if `None`).
+fn matrix(
+    a: &PyReadonlyArray2<'_, f64>,
+    what: &str,
+    rows: usize,
+    cols: Option<usize>,
+) -> PyResult<DMatrix<f64>> {
+    let view = a.as_array();
+    let (r, c) = view.dim();
+    if r != rows || cols.is_some_and(|n| n != c) {
+        return Err(PyValueError::new_err(format!(
+            "`{what}` is {r} × {c}, expected {rows} × {}",
+            cols.map_or("m".to_string(), |c| c.to_string())
+        )));
+    }
+    Ok(DMatrix::from_fn(r, c, |i, j| view[(i, j)]))
+}
+
+/// The TSM controller (9), (12), (14), (15)/(20) with validated gains.
+#[pyclass(module = "spacemanip._native", frozen)]
+pub struct Tsm {
+    law: RsTsm,
+}
+
+#[pymethods]
+impl Tsm {
+    /// Gains by keyword (the `[controller]` keys of a scenario); the others are the paper's.
+    #[new]
+    #[pyo3(signature = (**gains))]
+    fn new(gains: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let mut g = Gains::paper();
+        if let Some(d) = gains {
+            for (k, v) in d.iter() {
+                let key: String = k.extract()?;
+                if key == "law" {
+                    let name: String = v.extract()?;
+                    g.law = match name.as_str() {
+                        "boundary-layer" => Law::BoundaryLayer,
+                        "sign" => Law::Sign,
+                        _ => {
+                            return Err(PyValueError::new_err(format!(
+                                "`law` = \"{name}\" is invalid: expected \"boundary-layer\" (20) or \"sign\" (15)"
+                            )));
+                        }
+                    };
+                    continue;
+                }
+                let x: f64 = v.extract().map_err(|_| {
+                    PyValueError::new_err(format!("`{key}` = {v} is invalid: expected a number"))
+                })?;
+                let slot = match key.as_str() {
+                    "omega0" => &mut g.omega0,
+                    "omega1" => &mut g.omega1,
+                    "alpha1" => &mut g.alpha1,
+                    "eps" => &mut g.eps,
+                    "c_prime" => &mut g.c_prime,
+                    "c0" => &mut g.c0,
+                    "a" => &mut g.a,
+                    "b1" => &mut g.b1,
+                    "b2" => &mut g.b2,
+                    "w1" => &mut g.w1,
+                    "w2" => &mut g.w2,
+                    "f_bound" => &mut g.f_bound,
+                    _ => {
+                        return Err(PyValueError::new_err(format!(
+                            "unknown gain `{key}`: expected one of law, omega0, omega1, alpha1, \
+                             eps, c_prime, c0, a, b1, b2, w1, w2, f_bound"
+                        )));
+                    }
+                };
+                *slot = x;
+            }
+        }
+        let law = RsTsm::new(g).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(Self { law })
+    }
+
+    /// The gains as a dict, with the derived `c` and `alpha2`.
+    #[getter]
+    fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let g = self.law.gains();
+        let d = PyDict::new(py);
+        let law = match g.law {
+            Law::Sign => "sign",
+            Law::BoundaryLayer => "boundary-layer",
+        };
+        d.set_item("law", law)?;
+        for (k, v) in [
+            ("omega0", g.omega0),
+            ("omega1", g.omega1),
+            ("alpha1", g.alpha1),
+            ("eps", g.eps),
+            ("c_prime", g.c_prime),
+            ("c0", g.c0),
+            ("a", g.a),
+            ("b1", g.b1),
+            ("b2", g.b2),
+            ("w1", g.w1),
+            ("w2", g.w2),
+            ("f_bound", g.f_bound),
+            ("c", self.law.c()),
+            ("alpha2", self.law.alpha2()),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// One evaluation of the law; see `spacemanip.control.Tsm.evaluate`.
+    #[pyo3(signature = (z, e, e_dot, e_dot0, pdd_d, j_hat, b_hat = None, v_norm_sq = 0.0, disturbance_gain = 0.0))]
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        z: PyReadonlyArray1<'_, f64>,
+        e: PyReadonlyArray1<'_, f64>,
+        e_dot: PyReadonlyArray1<'_, f64>,
+        e_dot0: PyReadonlyArray1<'_, f64>,
+        pdd_d: PyReadonlyArray1<'_, f64>,
+        j_hat: PyReadonlyArray2<'_, f64>,
+        b_hat: Option<PyReadonlyArray2<'_, f64>>,
+        v_norm_sq: f64,
+        disturbance_gain: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let e = vector(&e, "e", None)?;
+        let n = e.len();
+        let z = vector(&z, "z", Some(n))?;
+        let e_dot = vector(&e_dot, "e_dot", Some(n))?;
+        let e_dot0 = vector(&e_dot0, "e_dot0", Some(n))?;
+        let pdd_d = vector(&pdd_d, "pdd_d", Some(n))?;
+        let j_hat = matrix(&j_hat, "j_hat", n, Some(n))?;
+        let b_hat = b_hat.map(|b| matrix(&b, "b_hat", n, None)).transpose()?;
+        let zeros = DVector::zeros(n);
+        let mass = DMatrix::identity(n, n);
+        let input = ControlInput {
+            e: &e,
+            e_dot: &e_dot,
+            pdd_d: &pdd_d,
+            bias: &zeros,
+            v_norm_sq,
+            disturbance_gain,
+            j_hat: &j_hat,
+            mass: &mass,
+            nle: &zeros,
+            bound_rate: None,
+        };
+        let start = TsmStart { e_dot0 };
+        let cmd = self
+            .law
+            .control(&start, &z, &input)
+            .map_err(|err| NumericalError::new_err(err.to_string()))?;
+        let d = PyDict::new(py);
+        d.set_item("s", cmd.s.as_slice().to_pyarray(py))?;
+        d.set_item("u", cmd.u.as_slice().to_pyarray(py))?;
+        d.set_item("w_bound", cmd.w_bound)?;
+        d.set_item("z_dot", cmd.z_dot.as_slice().to_pyarray(py))?;
+        let y: DVector<f64> = &cmd.y * cmd.scale;
+        d.set_item("y", y.as_slice().to_pyarray(py))?;
+        if let Some(b) = b_hat {
+            let v = cmd
+                .inputs(&b)
+                .map_err(|err| NumericalError::new_err(err.to_string()))?;
+            d.set_item("inputs", PyArray1::from_slice(py, v.as_slice()))?;
+        }
+        Ok(d)
+    }
+}
+
+/// Adds the class.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Tsm>()?;
+    Ok(())
+}

@@ -1,0 +1,80 @@
+"""Bad input raises ScenarioError (a ValueError) with the CLI's own message; a numerical
+failure raises NumericalError with its time, state and the run up to it."""
+
+import subprocess
+
+import numpy as np
+import pytest
+
+import spacemanip
+
+
+def cli_error(cli, *args):
+    p = subprocess.run([str(cli), *map(str, args)], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.startswith("error: ")
+    return p.stderr[len("error: "):].strip()
+
+
+def test_bad_key_in_file_names_file_key_and_line(cli, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[controller]\nkind = "tsm"\neps = -0.5\n')
+    with pytest.raises(spacemanip.ScenarioError) as info:
+        spacemanip.simulate(bad)
+    message = str(info.value)
+    assert isinstance(info.value, ValueError)
+    assert "bad.toml:4" in message and "controller.eps" in message, message
+    assert message == cli_error(cli, "sim", bad, "--out", tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_set_value_as_the_cli(repo, cli, tmp_path):
+    path = repo / "configs/paper.toml"
+    with pytest.raises(spacemanip.ScenarioError) as info:
+        spacemanip.simulate(path, set={"controller.eps": float("nan")})
+    assert "`controller.eps` = NaN" in str(info.value)
+    assert str(info.value) == cli_error(cli, "sim", path, "--set", "controller.eps=nan",
+                                        "--out", tmp_path / "o")
+
+
+def test_unknown_key_and_syntax(repo):
+    with pytest.raises(spacemanip.ScenarioError, match="controler"):
+        spacemanip.simulate(repo / "configs/paper.toml", set={"controler.eps": 0.1})
+    with pytest.raises(spacemanip.ScenarioError, match="<string>:2"):
+        spacemanip.simulate('name = "x"\n[controller\n')
+    with pytest.raises(spacemanip.ScenarioError, match="set"):
+        spacemanip.simulate(repo / "configs/paper.toml", set={"controller.eps": object()})
+    with pytest.raises(spacemanip.ScenarioError, match="nonexistent.toml"):
+        spacemanip.simulate("nonexistent.toml")
+
+
+def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
+    with pytest.raises(spacemanip.ScenarioError, match="runs"):
+        spacemanip.monte_carlo(repo / "configs/paper.toml", runs=0, out=tmp_path / "mc")
+    with pytest.raises(spacemanip.ScenarioError, match="root"):
+        spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf", root="wobbly")
+    bad = tmp_path / "bad.urdf"
+    bad.write_text('<robot name="r">\n<link name="a"/>\n<joint name="j" type="revolute">\n'
+                   '<parent link="a"/><child link="nope"/></joint>\n</robot>\n')
+    with pytest.raises(spacemanip.ScenarioError, match="bad.urdf"):
+        spacemanip.Robot.from_urdf(bad)
+    robot = spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf")
+    with pytest.raises(ValueError, match="`q` has 3 entries, expected"):
+        robot.mass_matrix(np.zeros(3))
+    with pytest.raises(ValueError, match="no_such_frame"):
+        robot.frame_position(robot.neutral(), "no_such_frame")
+
+
+def test_numerical_failure_carries_time_state_and_run(repo):
+    # An RK4 step far outside the stability region of the stiff closed loop.
+    with pytest.raises(spacemanip.NumericalError) as info:
+        spacemanip.simulate(repo / "configs/paper.toml",
+                            set={"integrator.t_end": 2, "integrator.method": "rk4",
+                                 "integrator.dt": 0.05})
+    e = info.value
+    assert e.time is not None and 0 <= e.time <= 2
+    assert isinstance(e.state, np.ndarray) and e.state.size > 0
+    assert e.kind in ("unstable_step", "non_finite", "j_hat_singular",
+                      "mass_matrix_not_positive_definite", "control_non_finite")
+    assert e.run.status == "failed"
+    assert e.run.summary["error_kind"] == e.kind

@@ -1,0 +1,64 @@
+"""The examples run (short settings), so they cannot rot; and the TSM law from Python
+equals the one inside the closed loop."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import spacemanip
+from spacemanip.control import Tsm
+
+
+def test_paper_example_writes_the_figure(repo, tmp_path):
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "enorm.png"
+    p = subprocess.run([sys.executable, str(repo / "examples/python/paper.py"),
+                        "--t-end", "0.5", "--png", str(png)],
+                       capture_output=True, text=True, check=True)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "||e||(" in p.stdout and "wrote" in p.stdout
+
+
+def test_own_plant_converges(repo):
+    p = subprocess.run([sys.executable, str(repo / "examples/python/own_plant.py"),
+                        "--t-end", "2", "--dt", "2e-4"],
+                       capture_output=True, text=True, check=True)
+    lines = dict(line.split(" = ") for line in p.stdout.splitlines())
+    e0 = float(lines["||e||( 0.0 s)"].split()[0])
+    e2 = float(lines["||e||( 2.0 s)"].split()[0])
+    assert e0 > 0.05 and e2 < 1e-4 * e0, p.stdout
+
+
+def test_tsm_evaluate_is_the_laws_equations():
+    law = Tsm(c_prime=3.0, eps=0.02)
+    g = law.gains
+    assert g["c"] == pytest.approx(3.0 / (1 - (g["b1"] + g["b2"]) / g["a"]))
+    assert g["alpha2"] == pytest.approx(2 * 0.6 / 1.6)
+    rng = np.random.default_rng(1)
+    n = 3
+    z, e, ed, ed0, pdd = (rng.normal(size=n) for _ in range(5))
+    jh = np.eye(n) + 0.1 * rng.normal(size=(n, n))
+    vq = 0.7
+    out = law.evaluate(z, e, ed, ed0, pdd, jh, v_norm_sq=vq, disturbance_gain=0.5)
+    sig = lambda x, a: np.sign(x) * np.abs(x) ** a
+    z_dot = g["omega0"] * sig(e, g["alpha1"]) + g["omega1"] * sig(ed, g["alpha2"])  # (12)
+    s = ed - ed0 + z  # (12)
+    W = g["w1"] * vq + g["w2"] * 0.5 * g["f_bound"] + np.linalg.norm(z_dot - pdd)  # (14)
+    u = -(g["c"] / g["a"]) * (W + g["c0"]) * s / max(np.linalg.norm(s), g["eps"])  # (20)
+    np.testing.assert_allclose(out["z_dot"], z_dot, rtol=1e-12)
+    np.testing.assert_allclose(out["s"], s, rtol=1e-12)
+    assert out["w_bound"] == pytest.approx(W, rel=1e-12)
+    np.testing.assert_allclose(out["u"], u, rtol=1e-12)
+    np.testing.assert_allclose(out["y"], jh.T @ u, rtol=1e-12)
+    bh = rng.normal(size=(n, 5))
+    v = law.evaluate(z, e, ed, ed0, pdd, jh, b_hat=bh)["inputs"]
+    y = law.evaluate(z, e, ed, ed0, pdd, jh)["y"]
+    np.testing.assert_allclose(bh @ v, y, rtol=1e-9)  # B̂ B̂⁺ y = y (9)
+    with pytest.raises(ValueError, match="c_prime"):
+        Tsm(c_prime=0.5)
+    with pytest.raises(ValueError, match="unknown gain `omega`"):
+        Tsm(omega=1.0)
+    with pytest.raises(ValueError, match="`e_dot` has 2 entries"):
+        law.evaluate(z, e, ed[:2], ed0, pdd, jh)
