@@ -35,8 +35,10 @@ def disturbance(t):
 
 
 def run(t_end=3.0, dt=1e-4):
-    law = Tsm(eps=0.01)
-    q, qd = np.array([0.15, -0.05]), np.zeros(2)
+    # Faster than the paper's ω0 = 2, ω1 = 6 (tuned for its small initial error): on s = 0,
+    # ë = −ω0 sig(e)^α1 − ω1 sig(ė)^α2 (12) settles a 5 cm error in about a second.
+    law = Tsm(omega0=40.0, omega1=8.0, eps=0.01)
+    q, qd = np.array([0.15, -0.04]), np.zeros(2)
     p, pd, _ = desired(0.0)
     e_dot0 = qd - pd
     z = law.initial_state(2)
@@ -51,7 +53,7 @@ def run(t_end=3.0, dt=1e-4):
 
     ts, errs = [0.0], [float(np.linalg.norm(q - p))]
     t = 0.0
-    for _ in range(int(round(t_end / dt))):
+    for step in range(int(round(t_end / dt))):
         k1 = rates(t, q, qd, z)
         k2 = rates(t + dt / 2, q + dt / 2 * k1[0], qd + dt / 2 * k1[1], z + dt / 2 * k1[2])
         k3 = rates(t + dt / 2, q + dt / 2 * k2[0], qd + dt / 2 * k2[1], z + dt / 2 * k2[2])
@@ -59,7 +61,7 @@ def run(t_end=3.0, dt=1e-4):
         q = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         qd = qd + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
         z = z + dt / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        t += dt
+        t = (step + 1) * dt
         ts.append(t)
         errs.append(float(np.linalg.norm(q - desired(t)[0])))
     return np.array(ts), np.array(errs)
@@ -72,7 +74,7 @@ def main():
     args = ap.parse_args()
     t, e = run(args.t_end, args.dt)
     for when in (0.0, 0.5, 1.0, 2.0, 3.0):
-        if when <= t[-1]:
+        if when <= t[-1] + 1e-9:
             k = int(np.searchsorted(t, when - 1e-12))
             print(f"||e||({when:4.1f} s) = {e[k]:.4e} m")
 

@@ -29,6 +29,7 @@ def main():
     s = run.summary
     for t, e in s["e_norm_at"].items():
         print(f"||e||({t} s) = {e:.4e}")
+    print(f"||e||({run.t[-1]:g} s, final) = {run.e_norm[-1]:.4e}")
     print("claims:", {k: v for k, v in s["claims"].items()})
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.semilogy(run.t, run.e_norm)

@@ -34,8 +34,8 @@ def without_wall(summary):
 @pytest.mark.parametrize("scenario,sets", [
     ("configs/paper.toml", SHORT),
     ("configs/paper-urdf.toml", {"integrator.t_end": 0.5}),
-    ("configs/robots/../paper.toml", {"integrator.t_end": 0.3, "integrator.method": "rk4",
-                                      "integrator.dt": 1e-4, "controller.eps": 0.02}),
+    ("configs/robots/../paper.toml", {"integrator.t_end": 0.05, "integrator.method": "rk4",
+                                      "integrator.dt": 5e-6, "controller.eps": 0.02}),
 ])
 def test_simulate_equals_cli(repo, cli, tmp_path, scenario, sets):
     path = repo / scenario
@@ -80,7 +80,7 @@ def test_text_scenario_and_set_values(repo):
     # Lists, strings and booleans become TOML as the CLI's --set reads them.
     c = spacemanip.simulate(repo / "configs/paper.toml", set={
         "integrator.t_end": 0.2, "initial.q": [0.0, 0.0, 0.0, -0.4, 2.1, -0.1],
-        "integrator.method": "rk4", "integrator.dt": 1e-4, "output.figures": False})
+        "integrator.method": "rk4", "integrator.dt": 5e-6, "output.figures": False})
     assert c.summary["integrator"] != b.summary["integrator"]
     assert c.summary["scenario"]["output"]["figures"] is False
 
@@ -98,7 +98,7 @@ def test_monte_carlo_equals_cli(repo, cli, tmp_path):
     assert len(mc.runs["run"]) == 3
     with open(tmp_path / "cli" / "runs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    for col in ("e_norm_at_end", "thrust_max", "e_norm_max_after_3s"):
+    for col in ("e_norm_at_25", "thrust_max", "e_norm_max_after_3s"):
         theirs = [float(r[col]) if r[col] != "" else np.nan for r in rows]
         np.testing.assert_array_equal(mc.runs[col], theirs, err_msg=col)
     assert mc.runs["status"] == [r["status"] for r in rows]

@@ -66,15 +66,22 @@ def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
 
 
 def test_numerical_failure_carries_time_state_and_run(repo):
-    # An RK4 step far outside the stability region of the stiff closed loop.
+    # An RK4 step far outside the stability region of the stiff closed loop, the guard
+    # off: the state blows up within a few steps.
+    sets = {"integrator.t_end": 2, "integrator.method": "rk4", "integrator.dt": 1e-3,
+            "integrator.on_unstable": "ignore"}
     with pytest.raises(spacemanip.NumericalError) as info:
-        spacemanip.simulate(repo / "configs/paper.toml",
-                            set={"integrator.t_end": 2, "integrator.method": "rk4",
-                                 "integrator.dt": 0.05})
+        spacemanip.simulate(repo / "configs/paper.toml", set=sets)
     e = info.value
-    assert e.time is not None and 0 <= e.time <= 2
-    assert isinstance(e.state, np.ndarray) and e.state.size > 0
-    assert e.kind in ("unstable_step", "non_finite", "j_hat_singular",
-                      "mass_matrix_not_positive_definite", "control_non_finite")
-    assert e.run.status == "failed"
+    assert e.time is not None and 0 < e.time < 0.1
+    assert isinstance(e.state, np.ndarray) and e.state.size == 18  # (q, q̇, z)
+    assert e.kind in ("non_finite", "control_non_finite")
+    assert f"at t = {e.time} s" in str(e)
+    assert e.run.status == "failed" and e.run.t[-1] <= e.time
     assert e.run.summary["error_kind"] == e.kind
+    assert e.run.summary["error_time"] == e.time
+    # With the guard on, the step is refused at t = 0, before any state is recorded.
+    with pytest.raises(spacemanip.NumericalError, match="stability region") as info:
+        spacemanip.simulate(repo / "configs/paper.toml",
+                            set={**sets, "integrator.on_unstable": "error"})
+    assert info.value.kind == "unstable_step" and info.value.time == 0

@@ -28,7 +28,8 @@ def test_own_plant_converges(repo):
     lines = dict(line.split(" = ") for line in p.stdout.splitlines())
     e0 = float(lines["||e||( 0.0 s)"].split()[0])
     e2 = float(lines["||e||( 2.0 s)"].split()[0])
-    assert e0 > 0.05 and e2 < 1e-4 * e0, p.stdout
+    # Finite-time convergence (12): from 6 cm to the round-off of the integration.
+    assert e0 > 0.05 and e2 < 1e-9, p.stdout
 
 
 def test_tsm_evaluate_is_the_laws_equations():

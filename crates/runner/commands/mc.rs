@@ -201,7 +201,6 @@ fn one_run(
     cancel: &Cancel,
 ) -> Result<RunRow, InputError> {
     let draws = redraw.draws(run);
-    let built = scenario.build_draws(base, draws)?;
     let mut monitor = crate::commands::run::monitor_for(scenario);
     let times = grid_times(scenario.integrator.t_end);
     let mut grid = GridObserver {
@@ -210,24 +209,31 @@ fn one_run(
         next: 0,
     };
     let start = std::time::Instant::now();
-    let options = Options {
-        cancel: Some(cancel.clone()),
-        ..built.options.clone()
-    };
-    let result = match &built.closed_loop {
-        AnyLoop::Paper(cl, x0) => {
-            let mut both = |ev: &PaperEval| -> ControlFlow<()> {
-                monitor.observe(ev)?;
-                grid.observe(ev.t, ev.e_norm())
-            };
-            simulate(&**cl, x0, &built.method, &options, &mut both)
-        }
-        AnyLoop::Robot(cl, x0) => {
-            let mut both = |ev: &RobotEval| -> ControlFlow<()> {
-                monitor.observe(ev)?;
-                grid.observe(ev.t, ev.e_norm())
-            };
-            simulate(&**cl, x0, &built.method, &options, &mut both)
+    // A run not started when the sweep is interrupted is not built either: its draws (a
+    // long force grid) would delay the stop by their cost, once per remaining run.
+    let result = if cancel.is_cancelled() {
+        Err(spacemanip_sim::Error::Interrupted { t: 0.0 })
+    } else {
+        let built = scenario.build_draws(base, draws)?;
+        let options = Options {
+            cancel: Some(cancel.clone()),
+            ..built.options.clone()
+        };
+        match &built.closed_loop {
+            AnyLoop::Paper(cl, x0) => {
+                let mut both = |ev: &PaperEval| -> ControlFlow<()> {
+                    monitor.observe(ev)?;
+                    grid.observe(ev.t, ev.e_norm())
+                };
+                simulate(&**cl, x0, &built.method, &options, &mut both)
+            }
+            AnyLoop::Robot(cl, x0) => {
+                let mut both = |ev: &RobotEval| -> ControlFlow<()> {
+                    monitor.observe(ev)?;
+                    grid.observe(ev.t, ev.e_norm())
+                };
+                simulate(&**cl, x0, &built.method, &options, &mut both)
+            }
         }
     };
     let wall_s = start.elapsed().as_secs_f64();
