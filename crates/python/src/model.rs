@@ -17,7 +17,7 @@ use crate::ScenarioError;
 type ArrayIn<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 
 /// The entries of a 1-D float64 array (contiguous or not), checked to have `n` of them.
-fn entries<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str, n: usize) -> PyResult<Vec<f64>> {
+fn entries(a: &PyReadonlyArray1<'_, f64>, what: &str, n: usize) -> PyResult<Vec<f64>> {
     let view = a.as_array();
     if view.len() != n {
         return Err(PyValueError::new_err(format!(

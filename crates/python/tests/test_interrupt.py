@@ -44,3 +44,34 @@ def test_sigint_interrupts_within_half_a_second(repo, what):
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def test_other_threads_run_while_rust_simulates(repo):
+    import threading
+
+    import spacemanip
+
+    count = 0
+    stop = threading.Event()
+
+    def spin():
+        nonlocal count
+        while not stop.is_set():
+            count += 1
+
+    th = threading.Thread(target=spin)
+    th.start()
+    try:
+        time.sleep(0.05)
+        before = count
+        t0 = time.perf_counter()
+        spacemanip.simulate(repo / "configs/paper.toml", set={"integrator.t_end": 10})
+        elapsed = time.perf_counter() - t0
+        during = count - before
+    finally:
+        stop.set()
+        th.join()
+    # With the GIL held for the whole run the spinning thread would stall; released, it
+    # counts at its own pace (millions per second).
+    assert elapsed > 0.1, elapsed
+    assert during > 10_000 * elapsed, (during, elapsed)
