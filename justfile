@@ -47,9 +47,11 @@ lint:
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
 # The Python package (crates/python): builds the CLI (the tests compare with it) and the
-# extension (maturin, release), installs it with pip, runs its pytest suite. Needs
-# `pip install maturin pytest numpy pin matplotlib pandas` and Debian's `parallel`.
+# extension (maturin, in the dev profile that `just test` already built the workspace in:
+# the same numbers as a release build, bit for bit), installs it with pip, runs its pytest
+# suite. Needs `pip install maturin pytest numpy pin matplotlib pandas` and Debian's
+# `parallel`. `pip install ./crates/python` alone builds the release extension.
 test-python *args:
-    cargo build --release --bin spacemanip
-    PIP_BREAK_SYSTEM_PACKAGES=1 python3 -m pip install --no-build-isolation --no-deps ./crates/python
-    cd crates/python && python3 -m pytest {{ if args == "" { "tests" } else { args } }}
+    cargo build --bin spacemanip
+    PIP_BREAK_SYSTEM_PACKAGES=1 MATURIN_PEP517_ARGS="--profile dev" python3 -m pip install --no-build-isolation --no-deps ./crates/python
+    cd crates/python && SPACEMANIP_BIN="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/debug/spacemanip" python3 -m pytest {{ if args == "" { "tests" } else { args } }}

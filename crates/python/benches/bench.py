@@ -25,6 +25,7 @@ import numpy as np
 import spacemanip
 
 REPO = Path(__file__).resolve().parents[3]
+ALTERNATIONS = 5
 ROBOTS = [("arm7_spacecraft.urdf", "free-flyer", "tool0"),
           ("freeflyer_arm3.urdf", "free-flyer", "elbow"),
           ("paper_planar.urdf", "planar", "link3")]
@@ -77,23 +78,28 @@ def loop_ns(states, calls, reps=7):
 
 def bench_aba(cli, calls):
     rng = np.random.default_rng(1)
-    print("Robot.aba: Python call vs Rust call (ns per call, best of 7 x", calls, "calls)")
+    print(f"Robot.aba: Python call vs Rust call (ns per call; each the best of 7 x {calls} "
+          f"calls, minimum over {ALTERNATIONS} interleaved rounds)")
     print(f"{'robot':<22} {'root':<10} {'nv':>3} {'Rust':>8} {'Python':>8} {'overhead':>9}"
           f" {'(loop alone)':>12}")
     rows = []
     for urdf, root, frame in ROBOTS:
         path = REPO / "configs" / "robots" / urdf
-        rust = json.loads(subprocess.run(
-            [str(cli), "bench-dynamics", "--urdf", str(path), "--root", root, "--frame", frame,
-             "--calls", str(calls)], capture_output=True, text=True, check=True).stdout)
         robot = spacemanip.Robot.from_urdf(path, root=root)
         states = random_states(robot, 64, rng)
-        py = python_ns(robot, states, calls)
-        bare = loop_ns(states, calls)
-        over = py - rust["aba_ns"]
+        # Interleaved: the machine's load drifts; each side's minimum over the rounds.
+        rust, py, bare = [], [], []
+        for _ in range(ALTERNATIONS):
+            out = subprocess.run(
+                [str(cli), "bench-dynamics", "--urdf", str(path), "--root", root, "--frame",
+                 frame, "--calls", str(calls)], capture_output=True, text=True, check=True)
+            rust.append(json.loads(out.stdout)["aba_ns"])
+            py.append(python_ns(robot, states, calls))
+            bare.append(loop_ns(states, calls))
+        over = min(py) - min(rust)
         rows.append((urdf, root, over))
-        print(f"{urdf:<22} {root:<10} {robot.nv:>3} {rust['aba_ns']:>8.1f} {py:>8.1f} "
-              f"{over:>9.1f} {bare:>12.1f}")
+        print(f"{urdf:<22} {root:<10} {robot.nv:>3} {min(rust):>8.1f} {min(py):>8.1f} "
+              f"{over:>9.1f} {min(bare):>12.1f}")
     return rows
 
 
