@@ -13,7 +13,7 @@ the same runner library as the ``spacemanip`` command line: the results are the 
   written in Python.
 
 Units are SI throughout: m, rad, s, kg, N, N·m. While Rust works the GIL is released, and
-Ctrl-C stops a run within 0.1 s with ``KeyboardInterrupt``. Bad input raises
+Ctrl-C stops a run (the tests bound it at 0.5 s) with ``KeyboardInterrupt``. Bad input raises
 :class:`ScenarioError` (a ``ValueError``) with the CLI's message (file, key, line, value,
 what was expected); a numerical failure raises :class:`NumericalError`.
 """
