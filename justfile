@@ -47,8 +47,8 @@ lint:
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
 # The Python package (crates/python): builds the CLI (the tests compare with it) and the
-# extension (maturin, in the dev profile that `just test` already built the workspace in:
-# the same numbers as a release build, bit for bit), installs it with pip, runs its pytest
+# extension (maturin), both in the dev profile, whose timeseries.csv of configs/paper.toml
+# equals the release build's byte for byte; installs it with pip, runs its pytest
 # suite. Needs `pip install maturin pytest numpy pin matplotlib pandas` and Debian's
 # `parallel`. `pip install ./crates/python` alone builds the release extension.
 test-python *args:
