@@ -80,6 +80,23 @@ mod tests {
     use nalgebra::{Const, Dyn};
     use rand::SeedableRng;
 
+    /// (27) by hand: `Ĵ = J + ΔJ`, `B̂ = B + ΔB`.
+    #[test]
+    fn estimates_add_the_errors() {
+        use nalgebra::{Matrix2, Matrix2x3};
+        let u = Uncertainty {
+            dj: Matrix2::new(0.5, -1.0, 2.0, 0.25),
+            db: Matrix2x3::new(1.0, 0.0, -2.0, 0.5, 3.0, 1.0),
+        };
+        let j = Matrix2::new(2.0, 3.0, -1.0, 4.0);
+        let b = Matrix2x3::new(2.0, 1.0, 1.0, -1.0, 2.0, 4.0);
+        assert_eq!(u.jacobian_estimate(&j), Matrix2::new(2.5, 2.0, 1.0, 4.25));
+        assert_eq!(
+            u.control_matrix_estimate(&b),
+            Matrix2x3::new(3.0, 1.0, -1.0, -0.5, 5.0, 5.0)
+        );
+    }
+
     #[test]
     fn draw_has_the_requested_spread_and_order() {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
