@@ -95,9 +95,9 @@ impl InvalidConfig {
 
 impl ForceConfig {
     /// Checks every field for a plant whose force has `dim` components: `h_F` finite and
-    /// > 0, `mean` and `f0` finite, the one the kind uses (`mean` for brownian, `f0` for
-    /// constant) of `dim` numbers (the other keeps its 2-component default on a 3-D robot),
-    /// a non-empty `file` for a replay.
+    /// positive, `mean` and `f0` finite, the one the kind uses (`mean` for brownian, `f0`
+    /// for constant) of `dim` numbers (the other keeps its 2-component default on a 3-D
+    /// robot), a non-empty `file` for a replay.
     ///
     /// # Errors
     /// [`InvalidConfig`] naming the first offending field.
