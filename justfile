@@ -56,12 +56,13 @@ lint:
     cargo clippy --workspace --all-targets -- -D warnings
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
-# The Python package (crates/python): builds the CLI (the tests compare with it) and the
+# The Python package (crates/python): builds the CLI (the tests compare with it; `cargo test
+# --workspace --no-run` reuses `just test`'s build, whose features it shares) and the
 # extension (maturin), both in the dev profile, whose timeseries.csv of configs/paper.toml
 # equals the release build's byte for byte; installs it with pip, runs its pytest
 # suite. Needs `pip install maturin pytest numpy pin matplotlib pandas` and Debian's
 # `parallel`. `pip install ./crates/python` alone builds the release extension.
 test-python *args:
-    cargo build --bin spacemanip
+    cargo test --workspace --no-run
     PIP_BREAK_SYSTEM_PACKAGES=1 MATURIN_PEP517_ARGS="--profile dev" python3 -m pip install --no-build-isolation --no-deps ./crates/python
     cd crates/python && SPACEMANIP_BIN="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/debug/spacemanip" python3 -m pytest {{ if args == "" { "tests" } else { args } }}
