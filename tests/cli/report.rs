@@ -334,6 +334,27 @@ fn a_urdf_robot_report_is_a_3d_scene_of_the_model() {
     assert!(stderr(&o).contains("xy, xz, yz or iso"), "{}", stderr(&o));
 }
 
+/// Chromium for the browser test `test`; without it, a failure under CI and otherwise a
+/// visible skip.
+fn chromium_or_skip(test: &str) -> Option<PathBuf> {
+    let found = chromium();
+    if found.is_none() {
+        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
+        assert!(
+            !ci,
+            "CI is set but chromium is not on PATH (.ci/run installs it)"
+        );
+        // Written to the process's standard error directly: libtest captures `eprintln!` of
+        // a passing test, which would hide that the test checked nothing.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr().lock(),
+            "SKIPPED {test}: chromium not on PATH (apt-get install chromium)"
+        );
+    }
+    found
+}
+
 /// Headless Chromium, if installed.
 fn chromium() -> Option<PathBuf> {
     let path = std::env::var_os("PATH")?;
@@ -383,19 +404,8 @@ fn headless(chromium: &Path) -> Command {
 
 #[test]
 fn browser_draws_the_end_effector_where_the_csv_puts_it() {
-    let Some(chromium) = chromium() else {
-        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
-        assert!(
-            !ci,
-            "CI is set but chromium is not on PATH (.ci/run installs it)"
-        );
-        // Written to the process's standard error directly: libtest captures `eprintln!` of
-        // a passing test, which would hide that the test checked nothing.
-        use std::io::Write;
-        let _ = writeln!(
-            std::io::stderr().lock(),
-            "SKIPPED browser_draws_the_end_effector_where_the_csv_puts_it: chromium not on PATH (apt-get install chromium)"
-        );
+    let Some(chromium) = chromium_or_skip("browser_draws_the_end_effector_where_the_csv_puts_it")
+    else {
         return;
     };
     let (_tmp, run) = short_run();
@@ -475,17 +485,9 @@ fn browser_draws_the_end_effector_where_the_csv_puts_it() {
 
 #[test]
 fn browser_draws_a_3d_robot_where_the_model_puts_it_in_every_view() {
-    let Some(chromium) = chromium() else {
-        let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
-        assert!(
-            !ci,
-            "CI is set but chromium is not on PATH (.ci/run installs it)"
-        );
-        use std::io::Write;
-        let _ = writeln!(
-            std::io::stderr().lock(),
-            "SKIPPED browser_draws_a_3d_robot_where_the_model_puts_it_in_every_view: chromium not on PATH (apt-get install chromium)"
-        );
+    let Some(chromium) =
+        chromium_or_skip("browser_draws_a_3d_robot_where_the_model_puts_it_in_every_view")
+    else {
         return;
     };
     let (_tmp, run) = short_robot_run();

@@ -312,21 +312,14 @@ pub fn write_scene_gif(
                 )])
                 .map_err(e)?;
         }
+        // Each joint a white disc with a dark rim.
         chart
-            .draw_series(
-                shapes
-                    .joints
-                    .iter()
-                    .map(|&j| Circle::new(j, 5, WHITE.filled())),
-            )
-            .map_err(e)?;
-        chart
-            .draw_series(
-                shapes
-                    .joints
-                    .iter()
-                    .map(|&j| Circle::new(j, 5, RGBColor(51, 51, 51).stroke_width(1))),
-            )
+            .draw_series(shapes.joints.iter().flat_map(|&j| {
+                [
+                    Circle::new(j, 5, WHITE.filled()),
+                    Circle::new(j, 5, RGBColor(51, 51, 51).stroke_width(1)),
+                ]
+            }))
             .map_err(e)?;
         let [tail, head] = shapes.force;
         if tail != head {

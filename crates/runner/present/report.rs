@@ -115,15 +115,20 @@ fn data_json(frames: &[Frame], dirs: &[[f64; 2]; 8]) -> String {
         row.extend(f.thrust);
         row.extend([f.force.x, f.force.y]);
         debug_assert_eq!(row.len(), 29);
-        if i > 0 {
-            s.push(',');
-        }
-        s.push('[');
-        s += &row.iter().map(|&x| num(x)).collect::<Vec<_>>().join(",");
-        s.push(']');
+        push_row(&mut s, i, &row);
     }
     s += "]}";
     s
+}
+
+/// Appends row `i` of the embedded data, a JSON array of compact numbers.
+fn push_row(s: &mut String, i: usize, row: &[f64]) {
+    if i > 0 {
+        s.push(',');
+    }
+    s.push('[');
+    *s += &row.iter().map(|&x| num(x)).collect::<Vec<_>>().join(",");
+    s.push(']');
 }
 
 /// The robot at the last frame as static SVG (world frame, y up); the script redraws it.
@@ -532,12 +537,7 @@ fn scene_data_json(scene: &Scene) -> String {
         row.extend(r.force_at);
         row.extend(r.force);
         debug_assert_eq!(row.len(), width);
-        if i > 0 {
-            s.push(',');
-        }
-        s.push('[');
-        s += &row.iter().map(|&x| num(x)).collect::<Vec<_>>().join(",");
-        s.push(']');
+        push_row(&mut s, i, &row);
     }
     s += "]}";
     s
