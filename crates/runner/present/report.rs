@@ -327,11 +327,12 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
             .expect("a resolved robot scenario")
             .robot;
         let scene = Scene::new(robot, rows);
+        let frame = Framing::of(&scene);
         (
-            scene_svg(&scene, scene.default_view),
+            scene_svg(&scene, &frame),
             scene_legend(&scene),
             views_html(scene.default_view),
-            scene_data_json(&scene),
+            scene_data_json(&scene, &frame),
         )
     } else {
         let model = Model::new(scenario.plant).expect("a validated scenario");
@@ -418,11 +419,30 @@ fn scene_legend(scene: &Scene) -> String {
     )
 }
 
-/// The scene's screen-space sizes: joint and frame dot radii `[m]`, from the default view.
-fn dot_radii(scene: &Scene) -> (f64, f64) {
-    let (lo, hi) = scene.bounds(scene.default_view, 0.0);
-    let side = (hi.0 - lo.0).max(hi.1 - lo.1);
-    (0.012 * side, 0.01 * side)
+/// Each view's box (a 5 % margin) and the dot radii `[m]` (joints, frames: from the default
+/// view's box), computed once per page.
+struct Framing {
+    boxes: [(P2, P2); 4],
+    radii: (f64, f64),
+}
+
+impl Framing {
+    fn of(scene: &Scene) -> Self {
+        let boxes = View::ALL.map(|v| scene.bounds(v, 0.05));
+        let (lo, hi) = boxes[View::ALL
+            .iter()
+            .position(|&v| v == scene.default_view)
+            .expect("a view")];
+        let side = (hi.0 - lo.0).max(hi.1 - lo.1);
+        Framing {
+            boxes,
+            radii: (0.011 * side, 0.009 * side),
+        }
+    }
+
+    fn of_view(&self, view: View) -> (P2, P2) {
+        self.boxes[View::ALL.iter().position(|&v| v == view).expect("a view")]
+    }
 }
 
 /// Column offsets of a scene row (a flat array): `t`, the root body's centre (3) and
@@ -460,12 +480,12 @@ fn scene_layout(scene: &Scene) -> Vec<(&'static str, usize)> {
 
 /// The embedded data of a 3-D page: layout, counts, views (axes and view boxes), scales and
 /// one row per recorded instant.
-fn scene_data_json(scene: &Scene) -> String {
+fn scene_data_json(scene: &Scene, frame: &Framing) -> String {
     let layout = scene_layout(scene);
     let width = layout.last().expect("the end").1;
     let r0 = &scene.rows[0];
     let v3 = |p: &[f64; 3]| format!("[{},{},{}]", num(p[0]), num(p[1]), num(p[2]));
-    let (r_joint, r_frame) = dot_radii(scene);
+    let (r_joint, r_frame) = frame.radii;
     let mut s = String::from("{\"kind\":\"scene\",\"layout\":{");
     s += &layout
         .iter()
@@ -501,7 +521,7 @@ fn scene_data_json(scene: &Scene) -> String {
         .iter()
         .map(|&v| {
             let (right, up) = v.axes();
-            let (lo, hi) = scene.bounds(v, 0.05);
+            let (lo, hi) = frame.of_view(v);
             format!(
                 "\"{}\":{{\"right\":{},\"up\":{},\"box\":[{},{},{},{}]}}",
                 v.name(),
@@ -547,15 +567,16 @@ fn pt2(p: &P2) -> String {
     format!("{},{}", num(p.0), num(p.1))
 }
 
-/// A URDF robot at the last row as static SVG in `view` (screen y up); the script redraws
-/// it and switches views.
-fn scene_svg(scene: &Scene, view: View) -> String {
-    let (lo, hi) = scene.bounds(view, 0.05);
+/// A URDF robot at the last row as static SVG in its default view (screen y up); the script
+/// redraws it and switches views.
+fn scene_svg(scene: &Scene, frame: &Framing) -> String {
+    let view = scene.default_view;
+    let (lo, hi) = frame.of_view(view);
     let (w, h) = (hi.0 - lo.0, hi.1 - lo.1);
     let height = (640.0 * h / w).round().clamp(200.0, 900.0);
     let last = scene.rows.len() - 1;
     let shapes = scene.shapes(last, view);
-    let (r_joint, r_frame) = dot_radii(scene);
+    let (r_joint, r_frame) = frame.radii;
     let mut s = format!(
         "<svg id=\"robot\" xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"{height}\" \
          viewBox=\"{} {} {} {}\" role=\"img\" aria-label=\"the robot, {} view\">\n\
