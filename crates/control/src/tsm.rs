@@ -782,6 +782,153 @@ mod tests {
         );
     }
 
+    type M3 = nalgebra::SMatrix<f64, 3, 3>;
+
+    /// One instant's inputs: `ė(0)` is fixed by `e_dot0`, `Ĵ` is not symmetric (so that
+    /// `Ĵᵀ` and `Ĵ` differ) and the rest of the model is unused by the TSM.
+    fn input<'a>(
+        (e, e_dot, pdd_d): (&'a V3, &'a V3, &'a V3),
+        j_hat: &'a M3,
+        (v_norm_sq, disturbance_gain): (f64, f64),
+        bound_rate: Option<&'a V3>,
+    ) -> ControlInput<'a, nalgebra::U3> {
+        ControlInput {
+            e,
+            e_dot,
+            pdd_d,
+            bias: pdd_d,
+            v_norm_sq,
+            disturbance_gain,
+            j_hat,
+            mass: j_hat,
+            nle: pdd_d,
+            bound_rate,
+        }
+    }
+
+    fn j_hat() -> M3 {
+        M3::new(1.0, 2.0, 0.0, -1.0, 3.0, 0.5, 0.0, 0.25, 2.0)
+    }
+
+    /// [`Controller::control`] by hand: (12), (14) with `α = ‖J_dᵀ‖₂ F_bound` (2), (20),
+    /// `y = Ĵᵀ s` scaled by `κ`, with `F_bound ≠ 1` so that `α`'s product shows.
+    #[test]
+    fn control_is_12_14_and_20_by_hand() {
+        let law: Tsm = Tsm::new(Gains {
+            f_bound: 2.0,
+            ..Gains::paper()
+        })
+        .unwrap();
+        let (e, ed, pdd) = (
+            V3::new(1.0, -1.0, 0.0),
+            V3::new(16.0, 0.0, -1.0),
+            V3::new(50.0, 1.0, 2.0),
+        );
+        let j = j_hat();
+        // ‖v‖² = 4, ‖J_dᵀ‖₂ = 5: α = 5 · 2 = 10.
+        let at = input((&e, &ed, &pdd), &j, (4.0, 5.0), None);
+        let start = TsmStart {
+            e_dot0: V3::new(16.0, 1.0, 1.0),
+        };
+        let cmd = law.control(&start, &V3::new(1.0, 2.0, 3.0), &at).unwrap();
+        // ż = (50, −2, −6) (`bound_and_z_rate_by_hand`), s = (1, 1, 1),
+        // W = 1·4 + 0.02·10 + ‖(0, −3, −8)‖, u = −(24/0.1)(W + 0.77) s/√3 (‖s‖ > ε).
+        let w = 4.2 + 73.0f64.sqrt();
+        let u = V3::repeat(-240.0 * (w + 0.77) / 3.0f64.sqrt());
+        assert_relative_eq!(cmd.z_dot, V3::new(50.0, -2.0, -6.0), epsilon = 1e-12);
+        assert_relative_eq!(cmd.s, V3::repeat(1.0), epsilon = 1e-12);
+        assert_relative_eq!(cmd.w_bound, w, epsilon = 1e-12);
+        assert_relative_eq!(cmd.u, u, max_relative = 1e-12);
+        assert_relative_eq!(cmd.y * cmd.scale, j.transpose() * u, max_relative = 1e-12);
+        // With ż held (`bound_rate`), u is allocated as it is.
+        let held = V3::new(50.0, -2.0, -6.0);
+        let at = input((&e, &ed, &pdd), &j, (4.0, 5.0), Some(&held));
+        let fd = law.control(&start, &V3::new(1.0, 2.0, 3.0), &at).unwrap();
+        assert_eq!(fd.scale, 1.0);
+        assert_relative_eq!(fd.w_bound, w, epsilon = 1e-12);
+        assert_relative_eq!(fd.y, j.transpose() * u, max_relative = 1e-12);
+    }
+
+    /// A non-finite task error, rate, `‖v‖²` or `α` is refused, alone or with another.
+    #[test]
+    fn control_refuses_non_finite_inputs() {
+        let law: Tsm = Tsm::new(Gains::paper()).unwrap();
+        let (pdd, j) = (V3::new(0.1, 0.2, 0.3), j_hat());
+        let start = TsmStart {
+            e_dot0: V3::zeros(),
+        };
+        let run = |e: V3, ed: V3, v_norm_sq: f64, gain: f64| {
+            let at = input((&e, &ed, &pdd), &j, (v_norm_sq, gain), None);
+            law.control(&start, &V3::zeros(), &at)
+        };
+        let (e, ed) = (V3::new(0.01, -0.02, 0.03), V3::new(0.1, 0.0, -0.1));
+        assert!(run(e, ed, 0.5, 2.0).is_ok());
+        let refused = |r: Result<Command<nalgebra::U3>, Error>| {
+            assert!(matches!(r, Err(Error::NonFinite { .. })), "{r:?}")
+        };
+        for k in 0..3 {
+            let mut bad = e;
+            bad[k] = f64::NAN;
+            refused(run(bad, ed, 0.5, 2.0));
+            let mut bad = ed;
+            bad[k] = f64::INFINITY;
+            refused(run(e, bad, 0.5, 2.0));
+        }
+        refused(run(e, ed, f64::NAN, 2.0));
+        refused(run(e, ed, 0.5, f64::INFINITY));
+        refused(run(e, ed, f64::INFINITY, f64::NAN));
+        // Two at once (an exclusive-or of the flags would pass an even number of them).
+        let mut bad_e = e;
+        bad_e[0] = f64::NAN;
+        let mut bad_ed = ed;
+        bad_ed[2] = f64::NEG_INFINITY;
+        refused(run(bad_e, bad_ed, 0.5, 2.0));
+    }
+
+    /// [`Controller::cusp`]'s `through_rate` is the slope of `y` in the `ż` that the bound
+    /// (14) holds (`bound_rate`): `∂y/∂ż = (∂y/∂W)(∂W/∂ż)ᵀ`, against central differences,
+    /// with `p̈_d ≠ 0`.
+    #[test]
+    fn cusp_through_rate_is_the_slope_of_y_in_the_held_rate() {
+        let (e, ed, pdd) = (
+            V3::new(0.02, -0.01, 0.005),
+            V3::new(0.3, 0.1, -0.2),
+            V3::new(0.7, -0.4, 0.9),
+        );
+        let j = j_hat();
+        let z = V3::new(0.01, 0.02, -0.03);
+        for law in [Law::BoundaryLayer, Law::Sign] {
+            let tsm: Tsm = Tsm::new(Gains {
+                law,
+                ..Gains::paper()
+            })
+            .unwrap();
+            let start = TsmStart {
+                e_dot0: V3::new(0.1, 0.2, 0.3),
+            };
+            let held = V3::new(1.1, 0.3, -0.5);
+            let at = input((&e, &ed, &pdd), &j, (0.5, 2.0), Some(&held));
+            let cmd = tsm.control(&start, &z, &at).unwrap();
+            let cusp = Controller::<nalgebra::U3>::cusp(&tsm, &at, &cmd.s, &held).unwrap();
+            let (dy_dw, dw_dz) = cusp.through_rate.expect("ż ≠ p̈_d");
+            let h = 1e-6;
+            for k in 0..3 {
+                let y_at = |d: f64| {
+                    let mut r = held;
+                    r[k] += d;
+                    let at = input((&e, &ed, &pdd), &j, (0.5, 2.0), Some(&r));
+                    tsm.control(&start, &z, &at).unwrap().y
+                };
+                let slope = (y_at(h) - y_at(-h)) / (2.0 * h);
+                assert_relative_eq!(dy_dw * dw_dz[k], slope, max_relative = 1e-7);
+            }
+            // At ż = p̈_d the norm has no derivative: no through-rate.
+            let at = input((&e, &ed, &pdd), &j, (0.5, 2.0), None);
+            let none = Controller::<nalgebra::U3>::cusp(&tsm, &at, &cmd.s, &pdd).unwrap();
+            assert_eq!(none.through_rate, None);
+        }
+    }
+
     #[test]
     fn gains_are_validated_by_name() {
         let bad = |g: Gains, name: &str| {
