@@ -396,3 +396,65 @@ where
         sys.recenter(&mut ws, &mut x);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names reports and `summary.json` use.
+    #[test]
+    fn methods_are_named_for_reports() {
+        let rk4 = Method::Rk4 {
+            dt: 1e-4,
+            control_dt: None,
+        };
+        assert_eq!(rk4.name(), "rk4");
+        assert_eq!(Method::rosenbrock_default().name(), "ros34pw2");
+    }
+
+    /// Each refusal names its setting; the edges of each range are where its doc puts them.
+    #[test]
+    fn settings_are_validated_by_name() {
+        let refused = |m: Method, t_end: f64| match m.validate(t_end) {
+            Err(Error::InvalidSetting { name, .. }) => name,
+            other => panic!("{m:?} at t_end = {t_end}: {other:?}"),
+        };
+        let rk4 = |dt, control_dt| Method::Rk4 { dt, control_dt };
+        assert_eq!(rk4(1e-3, None).validate(1.0), Ok(()));
+        assert_eq!(rk4(1.0, Some(1.0)).validate(1.0), Ok(()));
+        for t_end in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+            assert_eq!(refused(rk4(1e-3, None), t_end), "t_end");
+        }
+        for dt in [0.0, -1e-3, 1.5, f64::NAN] {
+            assert_eq!(refused(rk4(dt, None), 1.0), "dt");
+        }
+        for c in [0.0, 1.5, f64::INFINITY] {
+            assert_eq!(refused(rk4(1e-3, Some(c)), 1.0), "control_dt");
+        }
+        let ros = |rtol, atol, h_max, jacobian_reuse, control_dt| Method::Rosenbrock {
+            rtol,
+            atol,
+            h_max,
+            control_dt,
+            jacobian_reuse,
+        };
+        assert_eq!(ros(1e-4, 1e-8, 1e-3, 1, Some(0.5)).validate(1.0), Ok(()));
+        // h_max may exceed t_end (the last step is cut short).
+        assert_eq!(ros(1e-4, 1e-8, 5.0, 1, None).validate(1.0), Ok(()));
+        for v in [0.0, 1.0, -1e-4, f64::NAN] {
+            assert_eq!(refused(ros(v, 1e-8, 1e-3, 1, None), 1.0), "rtol");
+            assert_eq!(refused(ros(1e-4, v, 1e-3, 1, None), 1.0), "atol");
+        }
+        for h in [0.0, -1.0, f64::INFINITY] {
+            assert_eq!(refused(ros(1e-4, 1e-8, h, 1, None), 1.0), "h_max");
+        }
+        assert_eq!(
+            refused(ros(1e-4, 1e-8, 1e-3, 0, None), 1.0),
+            "jacobian_reuse"
+        );
+        assert_eq!(
+            refused(ros(1e-4, 1e-8, 1e-3, 1, Some(2.0)), 1.0),
+            "control_dt"
+        );
+    }
+}

@@ -438,6 +438,54 @@ mod tests {
     }
 
     #[test]
+    fn joint_limit_violations_and_impulse_by_hand() {
+        let config = MonitorConfig {
+            joint_limits: vec![
+                ("elbow".into(), 4, -0.5, 0.5),
+                ("wrist".into(), 5, 0.0, 1.0),
+            ],
+            ..MonitorConfig::default()
+        };
+        // (t, q4, q5, thrust): outside at 0.1 s (elbow by 0.2), at 0.2 s (both; the wrist by
+        // 0.3, the worst), inside at 0.3 s, outside at 0.4 s (wrist by 0.05).
+        let trace = [
+            (0.0, 0.2, 0.5, 1.0),
+            (0.1, 0.7, 0.5, -3.0),
+            (0.2, 0.6, -0.3, 2.0),
+            (0.3, 0.0, 1.0, 0.0),
+            (0.4, 0.0, 1.05, 0.0),
+        ];
+        let evals: Vec<Eval> = trace
+            .iter()
+            .map(|&(t, q4, q5, thrust)| {
+                let mut e = ev(t, 0.0, s(0.0), thrust, 0.0);
+                (e.q[4], e.q[5]) = (q4, q5);
+                e
+            })
+            .collect();
+        let sm = run(config, &evals);
+        assert_eq!(
+            sm.joint_limits,
+            LimitViolations {
+                steps: 3,
+                first_time: Some(0.1),
+                worst_excess: 0.3,
+                worst_joint: Some("wrist".into()),
+            }
+        );
+        // ∫|v| dt, trapezoidal: ½(1 + 3)·0.1 + ½(3 + 2)·0.1 + ½(2 + 0)·0.1 = 0.55 for the
+        // thrusters at full thrust, half that for v4.
+        assert_eq!(sm.impulse.len(), 8);
+        for (i, &impulse) in sm.impulse.iter().enumerate() {
+            let want = if i == 3 { 0.275 } else { 0.55 };
+            assert!((impulse - want).abs() < 1e-12, "thruster {i}: {impulse}");
+        }
+        // No limits configured: nothing is counted.
+        let free = run(MonitorConfig::default(), &evals);
+        assert_eq!(free.joint_limits, LimitViolations::default());
+    }
+
+    #[test]
     fn reaching_time_and_v_increase_outside_the_layer() {
         let eps = 0.01;
         // s(0) = 0 lies in the layer: reached at t = 0.

@@ -533,3 +533,469 @@ fn kind_name(k: TrajectoryKind) -> &'static str {
         TrajectoryKind::Csv => "csv",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task_trajectory::TaskTrajectory;
+    use crate::trajectory::Trajectory;
+    use nalgebra::Rotation3;
+
+    const POSITION: BlockShape = BlockShape {
+        dim: 3,
+        rotation: false,
+        planar_paper: None,
+    };
+    /// A 3-D pose: a position and a rotation vector.
+    const POSE: BlockShape = BlockShape {
+        dim: 6,
+        rotation: true,
+        planar_paper: None,
+    };
+    const PLANAR_EE: BlockShape = BlockShape {
+        dim: 2,
+        rotation: false,
+        planar_paper: Some(false),
+    };
+
+    fn of(kind: TrajectoryKind) -> TrajectoryConfig {
+        TrajectoryConfig {
+            kind,
+            ..TrajectoryConfig::default()
+        }
+    }
+
+    fn blocks(
+        c: &TrajectoryConfig,
+        shape: BlockShape,
+        p0: &[f64],
+    ) -> Vec<(usize, BlockTrajectory)> {
+        c.validate(shape).unwrap();
+        c.blocks(shape, p0, None)
+    }
+
+    fn linear(from: &[f64], delta: &[f64], profile: Profile) -> Vec<(usize, BlockTrajectory)> {
+        vec![(
+            0,
+            BlockTrajectory::Linear {
+                from: from.to_vec(),
+                delta: delta.to_vec(),
+                profile,
+            },
+        )]
+    }
+
+    #[test]
+    fn position_blocks_of_each_kind() {
+        let p0 = [1.0, 2.0, 3.0];
+        let hold = TrajectoryConfig {
+            offset: Some(vec![0.5, 0.0, -1.0]),
+            ..of(TrajectoryKind::Hold)
+        };
+        assert_eq!(
+            blocks(&hold, POSITION, &p0),
+            linear(&[1.5, 2.0, 2.0], &[0.0; 3], Profile::Hold)
+        );
+        let constant = TrajectoryConfig {
+            value: Some(vec![4.0, 5.0, 6.0]),
+            ..of(TrajectoryKind::Constant)
+        };
+        assert_eq!(
+            blocks(&constant, POSITION, &p0),
+            linear(&[4.0, 5.0, 6.0], &[0.0; 3], Profile::Hold)
+        );
+        let quintic = |to: Option<Vec<f64>>, by: Option<Vec<f64>>| TrajectoryConfig {
+            offset: Some(vec![0.5, 0.0, 0.0]),
+            to,
+            by,
+            start: 0.5,
+            duration: Some(2.0),
+            ..of(TrajectoryKind::Quintic)
+        };
+        let profile = Profile::Quintic {
+            start: 0.5,
+            duration: 2.0,
+        };
+        // `to` is absolute (from the held value, offset included), `by` relative.
+        assert_eq!(
+            blocks(&quintic(Some(vec![2.0, 2.0, 2.0]), None), POSITION, &p0),
+            linear(&[1.5, 2.0, 3.0], &[0.5, 0.0, -1.0], profile)
+        );
+        assert_eq!(
+            blocks(&quintic(None, Some(vec![0.25, -1.0, 0.0])), POSITION, &p0),
+            linear(&[1.5, 2.0, 3.0], &[0.25, -1.0, 0.0], profile)
+        );
+        let sinusoid = TrajectoryConfig {
+            amplitude: Some(vec![0.1, 0.2, 0.0]),
+            frequency: Some(0.25),
+            phase: 0.3,
+            ..of(TrajectoryKind::Sinusoid)
+        };
+        assert_eq!(
+            blocks(&sinusoid, POSITION, &p0),
+            linear(
+                &p0,
+                &[0.1, 0.2, 0.0],
+                Profile::Sinusoid {
+                    frequency: 0.25,
+                    phase: 0.3
+                }
+            )
+        );
+        // A table: a spline per column, through its knots.
+        let csv = TrajectoryConfig {
+            file: Some("path.csv".into()),
+            ..of(TrajectoryKind::Csv)
+        };
+        csv.validate(POSITION).unwrap();
+        let t = [0.0, 1.0, 3.0];
+        let cols = [vec![1.0, 2.0, 0.0], vec![0.0; 3], vec![-1.0, 1.0, 4.0]];
+        let trajectory = TaskTrajectory::new(3, csv.blocks(POSITION, &p0, Some((&t, &cols))));
+        for (k, &tk) in t.iter().enumerate() {
+            let p = trajectory.sample(tk).p;
+            assert_eq!(p.as_slice(), [cols[0][k], cols[1][k], cols[2][k]]);
+        }
+    }
+
+    /// `paper` gives the paper's block; the other kinds on the same planar coordinate do not.
+    #[test]
+    fn paper_blocks_only_for_the_paper_kind() {
+        let paper = blocks(&of(TrajectoryKind::Paper), PLANAR_EE, &[1.0, 2.0]);
+        assert_eq!(
+            paper,
+            vec![(
+                0,
+                BlockTrajectory::Paper {
+                    trajectory: PaperTrajectory::default(),
+                    base: false,
+                }
+            )]
+        );
+        assert_eq!(
+            blocks(&of(TrajectoryKind::Hold), PLANAR_EE, &[1.0, 2.0]),
+            linear(&[1.0, 2.0], &[0.0; 2], Profile::Hold)
+        );
+        // Not on a coordinate that is neither a planar position nor a planar base pose.
+        let err = of(TrajectoryKind::Paper).validate(POSITION).unwrap_err();
+        assert_eq!(err.key, "trajectory.kind");
+    }
+
+    /// The orientation block of a pose: held (offset composed in the world frame), moved
+    /// `to` an absolute or `by` a relative rotation, and a table's angle about its axis.
+    #[test]
+    fn orientation_blocks_reach_their_targets() {
+        let z = |a: f64| Vector3::new(0.0, 0.0, a);
+        // Position (1, 0, 0), orientation 0.3 rad about z; the offset turns it by 0.2 more.
+        let p0 = [1.0, 0.0, 0.0, 0.0, 0.0, 0.3];
+        let offset = Some(vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.2]);
+        let at =
+            |c: &TrajectoryConfig, t: f64| TaskTrajectory::new(6, blocks(c, POSE, &p0)).sample(t).p;
+        let hold = TrajectoryConfig {
+            offset: offset.clone(),
+            ..of(TrajectoryKind::Hold)
+        };
+        let p = at(&hold, 7.0);
+        assert!(
+            (p - nalgebra::DVector::from_row_slice(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.5])).amax() < 1e-15
+        );
+        let quintic = |to, by| TrajectoryConfig {
+            offset: offset.clone(),
+            to,
+            by,
+            duration: Some(2.0),
+            ..of(TrajectoryKind::Quintic)
+        };
+        // To 1.0 rad about z (and the position to the origin); by 0.25 rad about z.
+        let to = quintic(Some(vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), None);
+        let by = quintic(None, Some(vec![0.0, 1.0, 0.0, 0.0, 0.0, 0.25]));
+        for (c, want) in [(&to, [0.0, 0.0, 0.0, 1.0]), (&by, [1.0, 1.0, 0.0, 0.75])] {
+            let start = at(c, 0.0);
+            assert!((start.fixed_rows::<3>(3) - z(0.5)).amax() < 1e-15);
+            let end = at(c, 2.0);
+            assert!(
+                (end.fixed_rows::<3>(0) - Vector3::new(want[0], want[1], want[2])).amax() < 1e-15
+            );
+            assert!(
+                (end.fixed_rows::<3>(3) - z(want[3])).amax() < 1e-12,
+                "{end}"
+            );
+        }
+        // The table turns about its (normalised) axis from the held orientation.
+        let csv = TrajectoryConfig {
+            offset: offset.clone(),
+            file: Some("angle.csv".into()),
+            axis: Some([0.0, 0.0, 2.0]),
+            ..of(TrajectoryKind::Csv)
+        };
+        csv.validate(POSE).unwrap();
+        let t = [0.0, 1.0];
+        let cols = [vec![0.0; 2], vec![0.0; 2], vec![0.0; 2], vec![0.0, 0.4]];
+        let trajectory = TaskTrajectory::new(6, csv.blocks(POSE, &p0, Some((&t, &cols))));
+        let end = trajectory.sample(1.0).p;
+        assert!((end.fixed_rows::<3>(3) - z(0.9)).amax() < 1e-12, "{end}");
+        // A constant orientation is absolute; a sinusoid's amplitude is its rotation.
+        let constant = TrajectoryConfig {
+            value: Some(vec![0.0, 0.0, 0.0, 0.1, 0.0, 0.0]),
+            ..of(TrajectoryKind::Constant)
+        };
+        let rotation = &blocks(&constant, POSE, &p0)[1];
+        assert_eq!(
+            rotation,
+            &(
+                3,
+                BlockTrajectory::Rotation {
+                    start: Rotation3::new(Vector3::new(0.1, 0.0, 0.0)),
+                    rotation: Vector3::zeros(),
+                    profile: Profile::Hold,
+                }
+            )
+        );
+        let sinusoid = TrajectoryConfig {
+            amplitude: Some(vec![0.0, 0.0, 0.0, 0.0, 0.1, 0.0]),
+            frequency: Some(1.0),
+            ..of(TrajectoryKind::Sinusoid)
+        };
+        match &blocks(&sinusoid, POSE, &p0)[1] {
+            (3, BlockTrajectory::Rotation { rotation, .. }) => {
+                assert_eq!(rotation, &Vector3::new(0.0, 0.1, 0.0));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Each refusal names its key.
+    #[test]
+    fn trajectory_keys_are_validated_by_name() {
+        let refused = |c: TrajectoryConfig, shape: BlockShape, key: &str| {
+            let err = c.validate(shape).expect_err(key);
+            assert_eq!(err.key, key, "{err:?}");
+        };
+        let three = Some(vec![1.0, 2.0, 3.0]);
+        // Lengths and finiteness.
+        refused(
+            TrajectoryConfig {
+                offset: Some(vec![1.0, 2.0]),
+                ..of(TrajectoryKind::Hold)
+            },
+            POSITION,
+            "trajectory.offset",
+        );
+        refused(
+            TrajectoryConfig {
+                value: Some(vec![1.0, f64::NAN, 3.0]),
+                ..of(TrajectoryKind::Constant)
+            },
+            POSITION,
+            "trajectory.value",
+        );
+        refused(of(TrajectoryKind::Constant), POSITION, "trajectory.value");
+        // Keys the kind does not take.
+        for (c, key) in [
+            (
+                TrajectoryConfig {
+                    value: three.clone(),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.value",
+            ),
+            (
+                TrajectoryConfig {
+                    to: three.clone(),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.to",
+            ),
+            (
+                TrajectoryConfig {
+                    by: three.clone(),
+                    ..of(TrajectoryKind::Sinusoid)
+                },
+                "trajectory.by",
+            ),
+            (
+                TrajectoryConfig {
+                    duration: Some(1.0),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.duration",
+            ),
+            (
+                TrajectoryConfig {
+                    amplitude: three.clone(),
+                    ..of(TrajectoryKind::Quintic)
+                },
+                "trajectory.amplitude",
+            ),
+            (
+                TrajectoryConfig {
+                    frequency: Some(1.0),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.frequency",
+            ),
+            (
+                TrajectoryConfig {
+                    file: Some("x.csv".into()),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.file",
+            ),
+            (
+                TrajectoryConfig {
+                    axis: Some([0.0, 0.0, 1.0]),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.axis",
+            ),
+            (
+                TrajectoryConfig {
+                    paper: Some(PaperTrajectory::default()),
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.paper",
+            ),
+            (
+                TrajectoryConfig {
+                    start: f64::INFINITY,
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.start",
+            ),
+            (
+                TrajectoryConfig {
+                    phase: f64::NAN,
+                    ..of(TrajectoryKind::Hold)
+                },
+                "trajectory.phase",
+            ),
+        ] {
+            refused(c, POSITION, key);
+        }
+        // A quintic needs exactly one target and a positive duration.
+        let quintic = |to, by, duration| TrajectoryConfig {
+            to,
+            by,
+            duration,
+            ..of(TrajectoryKind::Quintic)
+        };
+        refused(quintic(None, None, Some(1.0)), POSITION, "trajectory.to");
+        refused(
+            quintic(three.clone(), three.clone(), Some(1.0)),
+            POSITION,
+            "trajectory.by",
+        );
+        refused(
+            quintic(Some(vec![1.0]), None, Some(1.0)),
+            POSITION,
+            "trajectory.to",
+        );
+        refused(
+            quintic(None, Some(vec![1.0]), Some(1.0)),
+            POSITION,
+            "trajectory.by",
+        );
+        for d in [None, Some(0.0), Some(-1.0), Some(f64::NAN)] {
+            refused(
+                quintic(three.clone(), None, d),
+                POSITION,
+                "trajectory.duration",
+            );
+        }
+        assert_eq!(
+            quintic(three.clone(), None, Some(1e-3)).validate(POSITION),
+            Ok(())
+        );
+        // A sinusoid needs its amplitude and a frequency ≥ 0.
+        let sinusoid = |amplitude, frequency| TrajectoryConfig {
+            amplitude,
+            frequency,
+            ..of(TrajectoryKind::Sinusoid)
+        };
+        refused(sinusoid(None, Some(1.0)), POSITION, "trajectory.amplitude");
+        for f in [None, Some(-1e-9), Some(f64::INFINITY)] {
+            refused(sinusoid(three.clone(), f), POSITION, "trajectory.frequency");
+        }
+        assert_eq!(
+            sinusoid(three.clone(), Some(0.0)).validate(POSITION),
+            Ok(())
+        );
+        // The paper's parameters are finite.
+        let paper = PaperTrajectory {
+            amp: f64::NAN,
+            ..PaperTrajectory::default()
+        };
+        refused(
+            TrajectoryConfig {
+                paper: Some(paper),
+                ..of(TrajectoryKind::Paper)
+            },
+            PLANAR_EE,
+            "trajectory.paper.amp",
+        );
+        // A table needs its file; an orientation's table its axis, a position's none.
+        let csv = |axis| TrajectoryConfig {
+            file: Some("t.csv".into()),
+            axis,
+            ..of(TrajectoryKind::Csv)
+        };
+        refused(of(TrajectoryKind::Csv), POSITION, "trajectory.file");
+        refused(csv(Some([0.0, 0.0, 1.0])), POSITION, "trajectory.axis");
+        for axis in [None, Some([0.0; 3]), Some([f64::NAN, 0.0, 1.0])] {
+            refused(csv(axis), POSE, "trajectory.axis");
+        }
+        assert_eq!(csv(Some([1e-6, 0.0, 0.0])).validate(POSE), Ok(()));
+        assert_eq!(csv(None).validate(POSITION), Ok(()));
+    }
+
+    #[test]
+    fn task_coordinates_need_their_one_name() {
+        let task = |kind, frame: Option<&str>, joint: Option<&str>| TaskConfig {
+            kind,
+            frame: frame.map(Into::into),
+            joint: joint.map(Into::into),
+            trajectory: TrajectoryConfig::default(),
+        };
+        let ee = Some("ee");
+        assert_eq!(
+            task(TaskKind::Position, ee, None).coordinate(),
+            Ok(TaskCoordinate::Position { frame: "ee".into() })
+        );
+        assert_eq!(
+            task(TaskKind::Orientation, ee, None).coordinate(),
+            Ok(TaskCoordinate::Orientation { frame: "ee".into() })
+        );
+        assert_eq!(
+            task(TaskKind::BasePose, None, None).coordinate(),
+            Ok(TaskCoordinate::BasePose)
+        );
+        assert_eq!(
+            task(TaskKind::Joint, None, Some("elbow")).coordinate(),
+            Ok(TaskCoordinate::Joint {
+                joint: "elbow".into()
+            })
+        );
+        let key = |t: TaskConfig| t.coordinate().unwrap_err().key;
+        assert_eq!(key(task(TaskKind::Position, None, None)), "frame");
+        assert_eq!(key(task(TaskKind::Position, ee, Some("j"))), "joint");
+        assert_eq!(key(task(TaskKind::Orientation, None, None)), "frame");
+        assert_eq!(key(task(TaskKind::Orientation, ee, Some("j"))), "joint");
+        assert_eq!(key(task(TaskKind::BasePose, ee, None)), "frame");
+        assert_eq!(key(task(TaskKind::BasePose, None, Some("j"))), "joint");
+        assert_eq!(key(task(TaskKind::Joint, None, None)), "joint");
+        assert_eq!(key(task(TaskKind::Joint, ee, Some("j"))), "frame");
+    }
+
+    #[test]
+    fn csv_columns_count_a_rotation_as_one_angle() {
+        assert_eq!(TrajectoryConfig::csv_columns(POSITION), 3);
+        assert_eq!(TrajectoryConfig::csv_columns(POSE), 4);
+        assert_eq!(
+            TrajectoryConfig::csv_columns(BlockShape {
+                dim: 3,
+                rotation: true,
+                planar_paper: None
+            }),
+            1
+        );
+    }
+}
