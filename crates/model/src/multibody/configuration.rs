@@ -14,11 +14,12 @@ fn se3_exp(v: &Vec3, w: &Vec3) -> (UnitQuaternion<f64>, Vec3) {
     let t = t2.sqrt();
     let rot = UnitQuaternion::from_scaled_axis(*w);
     // V = 1 + (1 − cos θ)/θ² [ω]× + (θ − sin θ)/θ³ [ω]×².
+    // `1 − cos θ = 2 sin²(θ/2)`: no cancellation in `a` just above the series' range.
     let (a, b) = if t < 1e-4 {
         (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
-        let (s, c) = t.sin_cos();
-        ((1.0 - c) / t2, (t - s) / (t2 * t))
+        let half = (0.5 * t).sin();
+        (2.0 * half * half / t2, (t - t.sin()) / (t2 * t))
     };
     let k = skew(w);
     let trans = v + k * v * a + k * (k * v) * b;
@@ -38,13 +39,15 @@ fn se3_log(rot: &UnitQuaternion<f64>, p: &Vec3) -> (Vec3, Vec3) {
     let s = qv.norm();
     let t = 2.0 * s.atan2(qw);
     let w: Vec3 = if s < 1e-12 { qv * 2.0 } else { qv * (t / s) };
-    // V⁻¹ = 1 − ½ [ω]× + (1/θ²)(1 − θ sin θ / (2 (1 − cos θ))) [ω]×².
+    // V⁻¹ = 1 − ½ [ω]× + (1/θ²)(1 − θ sin θ / (2 (1 − cos θ))) [ω]×², the fraction written
+    // as (θ/2) cot(θ/2): the quotient of `sin θ` by `1 − cos θ` loses ~1e-9 of `v` near
+    // θ = 2e-4 (Pinocchio's `log6` as well), this form only rounding.
     let t2 = t * t;
     let c2 = if t < 1e-4 {
         1.0 / 12.0 + t2 / 720.0
     } else {
-        let (sn, cs) = t.sin_cos();
-        (1.0 - t * sn / (2.0 * (1.0 - cs))) / t2
+        let (sh, ch) = (0.5 * t).sin_cos();
+        (1.0 - 0.5 * t * ch / sh) / t2
     };
     let k = skew(&w);
     let v = p - k * p * 0.5 + k * (k * p) * c2;
