@@ -126,6 +126,49 @@ mod tests {
         assert!((p.total_mass() - 68.98).abs() < 1e-12);
     }
 
+    /// Each range at its edge: the strict ones refuse 0, `lc` accepts both ends of `[0, l]`.
+    #[test]
+    fn ranges_are_checked_at_their_edges() {
+        let name = |p: Params| match p.validate() {
+            Err(Error::InvalidParameter { name, .. }) => name,
+            other => panic!("{other:?}"),
+        };
+        let d = Params::default();
+        assert_eq!(name(Params { m0: 0.0, ..d }), "m0");
+        assert_eq!(name(Params { i0: 0.0, ..d }), "i0");
+        assert_eq!(
+            name(Params {
+                thruster_arm: 0.0,
+                ..d
+            }),
+            "thruster_arm"
+        );
+        assert_eq!(
+            name(Params {
+                thruster_arm: f64::INFINITY,
+                ..d
+            }),
+            "thruster_arm"
+        );
+        for (field, k) in [("l", 0), ("m", 1), ("i", 2)] {
+            let mut p = d;
+            match field {
+                "l" => p.l[k] = 0.0,
+                "m" => p.m[k] = 0.0,
+                _ => p.i[k] = 0.0,
+            }
+            assert_eq!(name(p), format!("{field}[{k}]"));
+        }
+        let mut p = d;
+        p.mount[1] = f64::NAN;
+        assert_eq!(name(p), "mount[1]");
+        let mut p = d;
+        p.lc = [0.0, d.l[1], 0.5 * d.l[2]];
+        assert_eq!(p.validate(), Ok(()));
+        p.lc[0] = -1e-12;
+        assert_eq!(name(p), "lc[0]");
+    }
+
     #[test]
     fn errors_name_field_and_value() {
         let mut p = Params::default();

@@ -42,6 +42,8 @@ fn free_floating_conserves_momentum_and_energy() {
         x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
         let (q, qd) = split(&x);
         let p = model.momentum(&q, &qd);
+        // `max` passes over a NaN: a non-finite momentum must fail here, not hide.
+        assert!(p.linear.iter().chain([&p.angular]).all(|x| x.is_finite()));
         dl = dl.max((p.linear - p0.linear).norm() / p0.linear.norm());
         da = da.max((p.angular - p0.angular).abs() / p0.angular.abs());
         de = de.max((model.kinetic_energy(&q, &qd) - e0).abs() / e0);

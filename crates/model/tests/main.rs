@@ -8,5 +8,6 @@ mod multibody_paper;
 mod multibody_physics;
 mod multibody_reference;
 mod pinocchio;
+mod planar_parts;
 mod properties;
 mod robot;

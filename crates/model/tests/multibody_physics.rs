@@ -344,6 +344,17 @@ fn scaled_link_inertias_scale_the_mass_matrix() {
         .with_link_inertias(|l| l.inertia.scaled(-1.0, 1.0))
         .unwrap_err();
     assert!(bad.to_string().contains("mass"), "{bad}");
+    // A rotational inertia asymmetric by a millionth of its size is refused.
+    let skewed = model
+        .with_link_inertias(|l| {
+            let mut inertia = l.inertia;
+            if l.name == "probe" {
+                inertia.rotational[(0, 1)] += 1e-6 * inertia.rotational.amax();
+            }
+            inertia
+        })
+        .unwrap_err();
+    assert!(skewed.to_string().contains("not symmetric"), "{skewed}");
     // Removing all mass below a joint is refused as at load time.
     let massless = model.with_link_inertias(|l| {
         if l.name == "probe" {
@@ -353,4 +364,146 @@ fn scaled_link_inertias_scale_the_mass_matrix() {
         }
     });
     assert!(massless.unwrap_err().to_string().contains("c_probe"));
+}
+
+/// The base's rotation (world from base) at `q`.
+fn base_rotation(model: &Model, q: &[f64]) -> nalgebra::Matrix3<f64> {
+    let mut data = Data::new(model);
+    multibody::forward_kinematics(model, &mut data, q);
+    multibody::frame_placement(model, &data, model.root_frame()).rotation
+}
+
+/// In a uniform field nothing moves relative to anything else: from rest, a free-flying
+/// robot's joints do not accelerate and its base falls with `g` (the free-flyer's linear
+/// acceleration in base axes, `Rᵀ g`; the planar base's in the world's, with `g` in its
+/// plane). RNEA gives zero force for that motion; ABA finds it.
+#[test]
+fn a_free_robot_falls_with_gravity_and_its_joints_stay_still() {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(21);
+    let g = nalgebra::Vector3::new(0.7, -9.81, 1.3);
+    for name in ROBOTS {
+        for root in [RootJoint::FreeFlyer, RootJoint::Planar] {
+            let mut model = robot(name, root);
+            let field = if root == RootJoint::Planar {
+                nalgebra::Vector3::new(g.x, g.y, 0.0)
+            } else {
+                g
+            };
+            model.set_gravity(field);
+            let (q, _) = random_state(&model, &mut rng, 1.0);
+            let nv = model.nv();
+            let mut want = vec![0.0; nv];
+            if root == RootJoint::FreeFlyer {
+                let local = base_rotation(&model, &q).transpose() * field;
+                want[..3].copy_from_slice(local.as_slice());
+            } else {
+                want[..2].copy_from_slice(&field.as_slice()[..2]);
+            }
+            let mut data = Data::new(&model);
+            let a = multibody::aba(&model, &mut data, &q, &vec![0.0; nv], &vec![0.0; nv]);
+            for k in 0..nv {
+                assert!(
+                    (a[k] - want[k]).abs() < 1e-9,
+                    "{name} {root:?} q̈[{k}] = {}",
+                    a[k]
+                );
+            }
+            let tau = multibody::rnea(&model, &mut data, &q, &vec![0.0; nv], &want);
+            assert!(tau.amax() < 1e-9, "{name} {root:?}: rnea {}", tau.amax());
+        }
+    }
+}
+
+/// The generalised gravity force `g(q) = RNEA(q, 0, 0)` is the gradient of the potential
+/// `U = −m gᵀ c(q)`, `c` the centre of mass, by central differences along each coordinate.
+#[test]
+fn gravity_forces_are_the_gradient_of_the_potential() {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(22);
+    let g = nalgebra::Vector3::new(0.4, -0.3, -9.81);
+    for name in ROBOTS {
+        let mut model = robot(name, RootJoint::FreeFlyer);
+        model.set_gravity(g);
+        let (q, _) = random_state(&model, &mut rng, 1.0);
+        let nv = model.nv();
+        let mut data = Data::new(&model);
+        let tau = multibody::rnea(&model, &mut data, &q, &vec![0.0; nv], &vec![0.0; nv]).clone();
+        let potential = |dq: &[f64]| {
+            let mut qk = vec![0.0; model.nq()];
+            multibody::integrate(&model, &q, dq, 1.0, &mut qk);
+            let mut data = Data::new(&model);
+            multibody::forward_kinematics(&model, &mut data, &qk);
+            -model.total_mass() * g.dot(&multibody::center_of_mass(&model, &data))
+        };
+        let h = 1e-5;
+        for k in 0..nv {
+            let mut dq = vec![0.0; nv];
+            dq[k] = h;
+            let up = potential(&dq);
+            dq[k] = -h;
+            let grad = (up - potential(&dq)) / (2.0 * h);
+            assert!(
+                (tau[k] - grad).abs() < 1e-6 * tau.amax(),
+                "{name} g[{k}]: {} vs {grad}",
+                tau[k]
+            );
+        }
+    }
+}
+
+/// The free-flyer's `q ⊕ v`: the base ends at `R0 exp([ω]×)` and `p0 + R0 V(ω) v` whatever the
+/// size of the rotation — its quaternion kept on the side of `q`'s beyond half a turn — and
+/// `⊖` inverts it to rounding also where the series of `V` and `V⁻¹` take over.
+#[test]
+fn the_free_flyer_integrates_any_rotation_and_its_difference_inverts_small_ones() {
+    let model = robot("freeflyer_arm3.urdf", RootJoint::FreeFlyer);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(23);
+    let (q, _) = random_state(&model, &mut rng, 1.0);
+    let r0 = base_rotation(&model, &q);
+    for angle in [4.0, 3.0, 1e-5, 5e-5, 2e-4] {
+        let axis = nalgebra::Vector3::new(0.3, -0.8, 0.5).normalize();
+        let mut v = vec![0.0; model.nv()];
+        v[..3].copy_from_slice(&[1.5, -2.0, 0.7]);
+        for k in 0..3 {
+            v[3 + k] = axis[k] * angle;
+        }
+        let mut q1 = vec![0.0; model.nq()];
+        multibody::integrate(&model, &q, &v, 1.0, &mut q1);
+        let want = r0 * nalgebra::Rotation3::from_scaled_axis(axis * angle).matrix();
+        let r1 = base_rotation(&model, &q1);
+        assert!((r1 - want).amax() < 1e-12, "rotation by {angle}");
+        let dot: f64 = (3..7).map(|k| q[k] * q1[k]).sum();
+        assert!(
+            dot >= 0.0,
+            "quaternion turned to the far side at {angle}: {dot}"
+        );
+        let mut d = vec![0.0; model.nv()];
+        multibody::difference(&model, &q, &q1, &mut d);
+        if angle < 3.0 {
+            for k in 0..model.nv() {
+                assert!(
+                    (d[k] - v[k]).abs() < 1e-12,
+                    "{angle}: d[{k}] = {} vs {}",
+                    d[k],
+                    v[k]
+                );
+            }
+        }
+    }
+}
+
+/// `Data::body_placement` is the body's place after forward kinematics: the root body's is
+/// the free-flyer's `(p, R(quaternion))`.
+#[test]
+fn the_root_bodys_placement_is_the_free_flyers_pose() {
+    let model = robot("tree_mixed.urdf", RootJoint::FreeFlyer);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(24);
+    let (q, _) = random_state(&model, &mut rng, 1.0);
+    let mut data = Data::new(&model);
+    multibody::forward_kinematics(&model, &mut data, &q);
+    let placement = data.body_placement(0);
+    let quaternion = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q[6], q[3], q[4], q[5],
+    ));
+    assert!((placement.translation - nalgebra::Vector3::new(q[0], q[1], q[2])).amax() < 1e-15);
+    assert!((placement.rotation - quaternion.to_rotation_matrix().matrix()).amax() < 1e-12);
 }

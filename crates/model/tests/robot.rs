@@ -7,7 +7,9 @@
 use nalgebra::{DVector, Dyn, Rotation3, Vector3};
 use rand::{RngExt, SeedableRng};
 use spacemanip_model::multibody::{self, Data, Model as Multibody, RootJoint};
-use spacemanip_model::robot::{Motor, Robot, RobotError, RobotSpec, TaskCoordinate, Thruster};
+use spacemanip_model::robot::{
+    Motor, Robot, RobotError, RobotSpec, RobotWorkspace, TaskCoordinate, Thruster,
+};
 use spacemanip_model::{Model, Params, Plant, TaskReference, ThrusterMode, Vec6, Vec11, so3};
 
 fn urdf(name: &str) -> String {
@@ -550,4 +552,253 @@ fn bad_robots_are_refused_with_the_element_and_the_value() {
         matches!(e, RobotError::BadThruster { .. }) && e.to_string().contains("x–y plane"),
         "{e}"
     );
+}
+
+/// `task_value` is the closed form's `p = f(q)` (21)–(22), angles unwrapped to `(−π, π]`;
+/// the angle errors are wrapped to `(−π, π]` against a reference whole turns away.
+#[test]
+fn task_values_are_the_closed_form_and_angle_errors_wrap() {
+    use std::f64::consts::{PI, TAU};
+    let robot = paper_robot();
+    let paper = Model::new(Params::default()).unwrap();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(8);
+    let mut ws = robot.workspace();
+    for _ in 0..16 {
+        let q6 = Vec6::from_fn(|_, _| rng.random_range(-4.0..4.0));
+        let q = DVector::from_column_slice(q6.as_slice());
+        let p = robot.task_value(q.as_slice());
+        let fk = paper.forward_kinematics(&q6);
+        for k in 0..6 {
+            if k == 2 || k == 5 {
+                assert!(-PI < p[k] && p[k] <= PI, "p[{k}] = {}", p[k]);
+                let turns = (p[k] - fk[k]) / TAU;
+                assert!((turns - turns.round()).abs() < 1e-12, "p[{k}]");
+            } else {
+                assert!(
+                    (p[k] - fk[k]).abs() < 1e-12,
+                    "p[{k}]: {} vs {}",
+                    p[k],
+                    fk[k]
+                );
+            }
+        }
+        // A reference off by δ, its angles also by whole turns: e = −δ.
+        let delta = DVector::from_fn(6, |_, _| rng.random_range(-0.5..0.5));
+        let mut p_d = &p + &delta;
+        for k in [2, 5] {
+            p_d[k] += TAU * f64::from(rng.random_range(-3..=3));
+        }
+        let reference = TaskReference::<Dyn> {
+            p: p_d,
+            p_dot: DVector::zeros(6),
+            p_ddot: DVector::zeros(6),
+        };
+        robot.evaluate(&q, &DVector::zeros(6), &reference, &mut ws);
+        close(
+            robot.task(&ws).e.as_slice(),
+            (-&delta).as_slice(),
+            1e-12,
+            "wrapped e",
+        );
+    }
+}
+
+/// A state of either robot: random coordinates for the planar one, [`motion`]'s for a
+/// free-flyer (its quaternion normalised), evaluated against a zero reference.
+fn evaluated_state(robot: &Robot, seed: u64) -> (DVector<f64>, RobotWorkspace) {
+    let nv = robot.model().nv();
+    let (q, v) = if robot.model().nq() == nv {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        (
+            DVector::from_fn(nv, |_, _| rng.random_range(-1.0..1.0)),
+            DVector::from_fn(nv, |_, _| rng.random_range(-0.5..0.5)),
+        )
+    } else {
+        let m = motion(robot, seed);
+        (m.q, m.v)
+    };
+    let zero = TaskReference::<Dyn> {
+        p: DVector::zeros(nv),
+        p_dot: DVector::zeros(nv),
+        p_ddot: DVector::zeros(nv),
+    };
+    let mut ws = robot.workspace();
+    robot.evaluate(&q, &v, &zero, &mut ws);
+    (v, ws)
+}
+
+/// [`Plant::solve_mass`] solves with the robot's own `M`: `M⁻¹ (M y) = y`.
+#[test]
+fn solve_mass_inverts_the_mass_matrix() {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(9);
+    for robot in [
+        paper_robot(),
+        freeflyer(vec![
+            TaskCoordinate::BasePose,
+            TaskCoordinate::Position { frame: "ee".into() },
+        ]),
+    ] {
+        let (v, ws) = evaluated_state(&robot, 5);
+        let n = v.len();
+        let y = DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+        let rhs = robot.mass_matrix(&ws) * &y;
+        let x = robot.solve_mass(&ws, &rhs).expect("M is positive definite");
+        close(x.as_slice(), y.as_slice(), 1e-10, "M⁻¹ M y");
+    }
+}
+
+/// The limits and the default motors are the URDF's: the finite `<limit lower upper>` of each
+/// joint in chain order after the free-flyer's 7 coordinates (a continuous joint has none),
+/// and a motor, unlimited, on every moving joint.
+#[test]
+fn joint_limits_and_default_motors_are_the_urdfs() {
+    let robot = freeflyer(vec![
+        TaskCoordinate::BasePose,
+        TaskCoordinate::Position { frame: "ee".into() },
+    ]);
+    let arm = ["shoulder_yaw", "shoulder_pitch", "elbow"];
+    let want: Vec<_> = arm
+        .iter()
+        .enumerate()
+        .map(|(k, name)| (name.to_string(), 7 + k, -3.0, 3.0))
+        .collect();
+    assert_eq!(robot.joint_limits(), want);
+    let motors: Vec<_> = robot
+        .motors()
+        .iter()
+        .map(|m| (m.joint.as_str(), m.max_effort))
+        .collect();
+    assert_eq!(motors, arm.map(|a| (a, None)).to_vec());
+    let mut names: Vec<String> = (0..6).map(|k| format!("t{k}")).collect();
+    names.extend(arm.map(String::from));
+    assert_eq!(robot.input_names(), names);
+    // The tree: every limited joint, whatever its place, and not the continuous `b_turret`.
+    let tree =
+        Multibody::from_urdf_file(urdf("tree_mixed.urdf").as_ref(), RootJoint::Fixed).unwrap();
+    let mut limits: Vec<_> = Robot::new(RobotSpec {
+        model: tree,
+        thrusters: Vec::new(),
+        thruster_mode: ThrusterMode::Bidirectional,
+        motors: None,
+        task: [
+            "z_mast",
+            "b_turret",
+            "c_probe",
+            "a_left",
+            "left_elbow",
+            "M_right",
+            "right_slide",
+            "panel_hinge",
+        ]
+        .map(|j| TaskCoordinate::Joint { joint: j.into() })
+        .to_vec(),
+        disturbance_frame: "right_ee".into(),
+        controller_model: None,
+    })
+    .map(|r| {
+        r.joint_limits()
+            .into_iter()
+            .map(|(name, _, lo, hi)| (name, lo, hi))
+            .collect()
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    limits.sort_by(|a: &(String, f64, f64), b| a.0.cmp(&b.0));
+    let want = [
+        ("M_right", -3.0, 3.0),
+        ("a_left", -2.5, 2.5),
+        ("c_probe", -1.5, 1.5),
+        ("left_elbow", -2.0, 2.0),
+        ("panel_hinge", -1.0, 1.0),
+        ("right_slide", 0.0, 0.3),
+        ("z_mast", -0.2, 0.4),
+    ];
+    assert_eq!(
+        limits,
+        want.map(|(n, lo, hi)| (n.to_string(), lo, hi)).to_vec()
+    );
+}
+
+/// [`Plant::actuator_slope`] is the derivative of [`Plant::apply_actuators`] (central
+/// differences, exact on each linear piece), with thrust and torque limits: 0 beyond a limit.
+#[test]
+fn actuator_slopes_are_the_derivatives_of_the_applied_inputs() {
+    let base = freeflyer(vec![
+        TaskCoordinate::BasePose,
+        TaskCoordinate::Position { frame: "ee".into() },
+    ]);
+    let thrusters: Vec<Thruster> = base
+        .thrusters()
+        .iter()
+        .map(|t| Thruster {
+            max_force: Some(1.0),
+            ..t.clone()
+        })
+        .collect();
+    let motors = ["shoulder_yaw", "shoulder_pitch", "elbow"]
+        .map(|j| Motor {
+            joint: j.into(),
+            max_effort: Some(2.0),
+        })
+        .to_vec();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(10);
+    for mode in [ThrusterMode::ClipAndDouble, ThrusterMode::Bidirectional] {
+        let robot = Robot::new(RobotSpec {
+            model: base.model().clone(),
+            thrusters: thrusters.clone(),
+            thruster_mode: mode,
+            motors: Some(motors.clone()),
+            task: base.task_coordinates().to_vec(),
+            disturbance_frame: "ee".into(),
+            controller_model: None,
+        })
+        .unwrap();
+        // Commands away from the kinks at 0 and at the limits (thrust 1 N applied: a command
+        // of 1, or ½ doubled; torque ±2 N·m).
+        let thrust = [-1.5, -0.3, 0.2, 0.7, 1.3, 2.0];
+        let torque = [-3.0, 1.0, 2.5];
+        for _ in 0..8 {
+            let mut u = DVector::zeros(9);
+            for k in 0..6 {
+                u[k] = thrust[rng.random_range(0..6)];
+            }
+            for k in 0..3 {
+                u[6 + k] = torque[rng.random_range(0..3)];
+            }
+            let du = DVector::from_fn(9, |_, _| rng.random_range(-1.0..1.0));
+            let h = 1e-3;
+            let fd = (robot.apply_actuators(&(&u + &du * h))
+                - robot.apply_actuators(&(&u - &du * h)))
+                / (2.0 * h);
+            let slope = robot.actuator_slope(&u, &du);
+            close(slope.as_slice(), fd.as_slice(), 1e-9, "actuator slope");
+        }
+    }
+}
+
+/// `α`'s gain `‖J_dᵀ‖₂` is the largest singular value of the disturbance map `F ↦ J_dᵀ F`,
+/// built column by column from [`Plant::disturbance`] (2-D force on the planar robot, 3-D on
+/// the free-flyer).
+#[test]
+fn disturbance_gain_is_the_largest_singular_value_of_the_disturbance_map() {
+    for robot in [
+        paper_robot(),
+        freeflyer(vec![
+            TaskCoordinate::BasePose,
+            TaskCoordinate::Position { frame: "ee".into() },
+        ]),
+    ] {
+        for seed in 0..4 {
+            let (v, ws) = evaluated_state(&robot, 20 + seed);
+            let n = v.len();
+            let dim = robot.force_dim();
+            let map = nalgebra::DMatrix::from_fn(n, dim, |r, c| {
+                let mut f = [0.0; 3];
+                f[c] = 1.0;
+                robot.disturbance(&ws, &f)[r]
+            });
+            let sigma = map.singular_values().max();
+            let gain = robot.disturbance_gain(&ws);
+            assert!((gain - sigma).abs() < 1e-12 * sigma, "{gain} vs {sigma}");
+        }
+    }
 }

@@ -569,6 +569,36 @@ mod tests {
         Placement::from_xyz_rpy([0.3, -0.2, 0.5], [0.4, -0.7, 1.1])
     }
 
+    /// The closed form against nalgebra's iterative symmetric eigensolver, on matrices with
+    /// distinct, repeated and diagonal spectra. A repeated pair comes out to `√ε` of the
+    /// spread only (the `acos` of the cubic's discriminant near ±1: 1.0e-8 of it on
+    /// `(−3, ½, ½)`), a distinct spectrum to rounding.
+    #[test]
+    fn symmetric_eigenvalues3_are_nalgebras() {
+        let r = rotation_rpy([0.4, -0.7, 1.1]);
+        for (spectrum, tol) in [
+            ([1.0, 2.0, 5.0], 1e-14),
+            ([1e-3, 1.0, 1e3], 1e-14),
+            ([-3.0, 0.5, 0.5], 3e-8),
+            ([2.0, 2.0, 7.0], 3e-8),
+        ] {
+            let a = r * Matrix3::from_diagonal(&Vec3::from(spectrum)) * r.transpose();
+            let a = (a + a.transpose()) * 0.5;
+            let mut want: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
+            want.sort_by(f64::total_cmp);
+            let got = symmetric_eigenvalues3(&a);
+            let spread = spectrum[2] - spectrum[0];
+            for k in 0..3 {
+                assert!(
+                    (got[k] - want[k]).abs() < tol * spread,
+                    "{got:?} vs {want:?}"
+                );
+            }
+        }
+        let diagonal = Matrix3::from_diagonal(&Vec3::new(3.0, -1.0, 2.0));
+        assert_eq!(symmetric_eigenvalues3(&diagonal), [-1.0, 2.0, 3.0]);
+    }
+
     #[test]
     fn rpy_is_rz_ry_rx_and_orthonormal() {
         let rpy = [0.4, -0.7, 1.1];

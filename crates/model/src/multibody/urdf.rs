@@ -511,3 +511,35 @@ fn parse_joint(doc: &roxmltree::Document, node: roxmltree::Node) -> Result<UrdfJ
         limits,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Refusals found before the XML parser name the line they are on.
+    #[test]
+    fn refusals_before_parsing_name_their_line() {
+        let text =
+            "<?xml version=\"1.0\"?>\n<!-- a robot -->\n<!DOCTYPE robot>\n<robot name=\"r\"/>";
+        match parse(text) {
+            Err(Error::DtdRefused { line, declaration }) => {
+                assert_eq!((line, declaration.as_str()), (3, "DOCTYPE"));
+            }
+            other => panic!("{other:?}"),
+        }
+        // A byte that is not UTF-8 on the fourth line of a file.
+        let path =
+            std::env::temp_dir().join(format!("spacemanip-urdf-{}.urdf", std::process::id()));
+        std::fs::write(
+            &path,
+            b"<robot name=\"r\">\n  <link name=\"a\"/>\n\n  <link name=\"\xff\"/>\n</robot>\n",
+        )
+        .unwrap();
+        let result = read(&path);
+        std::fs::remove_file(&path).unwrap();
+        match result {
+            Err(Error::Xml { line, .. }) => assert_eq!(line, 4),
+            other => panic!("{other:?}"),
+        }
+    }
+}
