@@ -480,6 +480,19 @@ mod tests {
             let want = if i == 3 { 0.275 } else { 0.55 };
             assert!((impulse - want).abs() < 1e-12, "thruster {i}: {impulse}");
         }
+        // Two joints beyond their limits by the same amount: the first listed is named.
+        let mut tie = ev(0.0, 0.0, s(0.0), 0.0, 0.0);
+        (tie.q[4], tie.q[5]) = (0.75, 1.25);
+        let config = MonitorConfig {
+            joint_limits: vec![
+                ("elbow".into(), 4, -0.5, 0.5),
+                ("wrist".into(), 5, 0.0, 1.0),
+            ],
+            ..MonitorConfig::default()
+        };
+        let sm = run(config, &[tie]);
+        assert_eq!(sm.joint_limits.worst_joint.as_deref(), Some("elbow"));
+        assert_eq!(sm.joint_limits.worst_excess, 0.25);
         // No limits configured: nothing is counted.
         let free = run(MonitorConfig::default(), &evals);
         assert_eq!(free.joint_limits, LimitViolations::default());

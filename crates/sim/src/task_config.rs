@@ -789,6 +789,14 @@ mod tests {
             "trajectory.value",
         );
         refused(of(TrajectoryKind::Constant), POSITION, "trajectory.value");
+        // The value is shown as written.
+        let err = TrajectoryConfig {
+            offset: Some(vec![1.5, -2.0]),
+            ..of(TrajectoryKind::Hold)
+        }
+        .validate(POSITION)
+        .unwrap_err();
+        assert_eq!(err.value, "[1.5, -2]");
         // Keys the kind does not take.
         for (c, key) in [
             (
