@@ -1241,6 +1241,77 @@ mod tests {
         check(&x, 6..12);
     }
 
+    /// [`System::analytic_jacobian`] completes central differences of
+    /// [`System::rhs_smooth`] to those of [`System::rhs`] away from the cusps (every `ė_i`
+    /// well away from 0, so in motion): the `q̇` and `z` columns (the pieces leave out the
+    /// `O(‖q̇‖)` part of the `q` columns, which a W-method tolerates).
+    #[test]
+    fn the_analytic_pieces_complete_the_smooth_jacobian() {
+        use rand::SeedableRng;
+        let unc = Uncertainty::draw(
+            0.1,
+            U6::name(),
+            U11::name(),
+            &mut rand_pcg::Pcg64Mcg::seed_from_u64(6),
+        );
+        let (cl, mut x) = ClosedLoop::paper(unc, ForceSignal::constant(&[0.3, 0.5]));
+        let t = 0.4;
+        let (reference, input) = (cl.reference(t), cl.input_at(t));
+        let check = |x: &State, columns: std::ops::Range<usize>| {
+            let mut ws = cl.workspace();
+            let mut obs = cl.observation();
+            cl.observe(&mut ws, t, &reference, x, &input, None, true, &mut obs)
+                .unwrap();
+            let h = 1e-7;
+            let differences = |f: &mut dyn FnMut(&State) -> State| {
+                let mut jac = nalgebra::SMatrix::<f64, 18, 18>::zeros();
+                for k in 0..18 {
+                    let (mut p, mut m) = (*x, *x);
+                    p[k] += h;
+                    m[k] -= h;
+                    jac.set_column(k, &((f(&p) - f(&m)) / (2.0 * h)));
+                }
+                jac
+            };
+            let mut scratch = cl.workspace();
+            let full = differences(&mut |y| {
+                cl.rhs(&mut scratch, t, &reference, y, &input, None)
+                    .unwrap()
+            });
+            let mut jac = differences(&mut |y| {
+                cl.rhs_smooth(&mut scratch, t, &reference, y, &input, None, &obs)
+                    .unwrap()
+            });
+            let smooth = jac;
+            let mut f_t = State::zeros();
+            cl.analytic_jacobian(&ws, &obs, &mut jac, &mut f_t);
+            let scale = full.amax();
+            for k in columns {
+                let (got, want) = (jac.column(k), full.column(k));
+                assert!(
+                    (got - want).amax() < 1e-5 * scale,
+                    "column {k}: {got} vs {want}"
+                );
+                // The pieces matter for `q̇` (through `ė` in `ż` and `W`; `z` enters through
+                // `s` alone, which is smooth).
+                assert!(
+                    k >= 12 || (smooth.column(k) - want).amax() > 1e-3 * want.amax(),
+                    "column {k}"
+                );
+            }
+        };
+        for i in 0..6 {
+            x[i] += 0.01 * (i as f64 - 2.5);
+        }
+        for i in 12..18 {
+            x[i] = 0.02 * (i as f64 - 14.5);
+        }
+        for i in 6..12 {
+            x[i] = 0.01 * (i as f64 - 8.5);
+        }
+        check(&x, 6..18);
+    }
+
     #[test]
     fn determinant_and_bound_at_run_time_size_match_the_fixed_size_kernel() {
         let a = spacemanip_model::Mat6::from_fn(|r, c| {

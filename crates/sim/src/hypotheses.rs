@@ -881,6 +881,31 @@ mod tests {
             assert!(dec.observe(&ev).is_continue());
         }
         assert_eq!(dec.report().samples, 3);
+        // The tightest margin of (7)–(8), by hand.
+        let margin = HypothesisSample {
+            lambda_min: 0.5,
+            b1_term: 0.1,
+            b2_term: 0.15,
+            ..ok
+        };
+        assert!((margin.tight_margin() - 0.25).abs() < 1e-15);
+        // An observation the sample cannot be evaluated at stops the checker with its error.
+        let mut ev = cl.evaluate(0.2, &x, &f, None).unwrap();
+        ev.x[0] = f64::NAN;
+        let mut stopped = HypothesisChecker::new(&cl).unwrap();
+        assert!(stopped.observe(&ev).is_break());
+        assert!(stopped.error().is_some());
+        assert!(HypothesisChecker::new(&cl).unwrap().error().is_none());
+        // The TSM behind the configurable law has its Theorem 1 too.
+        let any = spacemanip_control::AnyController::Tsm(Tsm::new(Gains::paper()).unwrap());
+        let (any, _) = cl.clone().with_controller(any, &x);
+        let mut checker = HypothesisChecker::new(&any).unwrap();
+        assert!(
+            checker
+                .observe(&cl.evaluate(0.0, &x, &f, None).unwrap())
+                .is_continue()
+        );
+        assert_eq!(checker.report().samples, 1);
         // A baseline controller has no Theorem 1.
         let pd = spacemanip_control::AnyController::TransposePd(
             TransposePd::new(PdGains { kp: 1.0, kd: 1.0 }).unwrap(),

@@ -437,6 +437,25 @@ mod tests {
         assert_eq!(short.e_norm_at, vec![(1.0, 4e-4)]);
     }
 
+    /// Observations are equal field by field.
+    #[test]
+    fn observations_differ_in_any_field() {
+        let a = ev(0.5, 1e-3, s(0.02), 1.0, 0.1);
+        assert_eq!(a, a.clone());
+        let differs = |f: &dyn Fn(&mut Eval)| {
+            let mut b = a.clone();
+            f(&mut b);
+            assert_ne!(a, b);
+        };
+        differs(&|b| b.t = 0.6);
+        differs(&|b| b.q[1] = 0.1);
+        differs(&|b| b.s[0] = 0.1);
+        differs(&|b| b.w_bound = 1.0);
+        differs(&|b| b.v_applied[0] = 0.0);
+        differs(&|b| b.force[2] = 1.0);
+        differs(&|b| b.wrench_mismatch = 0.0);
+    }
+
     #[test]
     fn joint_limit_violations_and_impulse_by_hand() {
         let config = MonitorConfig {

@@ -797,6 +797,14 @@ mod tests {
         .validate(POSITION)
         .unwrap_err();
         assert_eq!(err.value, "[1.5, -2]");
+        // A key the kind does not take names the kind.
+        let err = TrajectoryConfig {
+            to: three.clone(),
+            ..of(TrajectoryKind::Sinusoid)
+        }
+        .validate(POSITION)
+        .unwrap_err();
+        assert_eq!(err.expected, "no `to` with `kind = \"sinusoid\"`");
         // Keys the kind does not take.
         for (c, key) in [
             (
@@ -991,6 +999,28 @@ mod tests {
         assert_eq!(key(task(TaskKind::BasePose, None, Some("j"))), "joint");
         assert_eq!(key(task(TaskKind::Joint, None, None)), "joint");
         assert_eq!(key(task(TaskKind::Joint, ee, Some("j"))), "frame");
+    }
+
+    /// A 3-D orientation alone is one rotation block, with no empty position block before it.
+    #[test]
+    fn an_orientation_alone_is_one_block() {
+        let shape = BlockShape {
+            dim: 3,
+            rotation: true,
+            planar_paper: None,
+        };
+        let b = blocks(&of(TrajectoryKind::Hold), shape, &[0.0, 0.0, 0.3]);
+        assert_eq!(
+            b,
+            vec![(
+                0,
+                BlockTrajectory::Rotation {
+                    start: Rotation3::new(Vector3::new(0.0, 0.0, 0.3)),
+                    rotation: Vector3::zeros(),
+                    profile: Profile::Hold,
+                }
+            )]
+        );
     }
 
     #[test]

@@ -287,3 +287,32 @@ fn zero_order_hold_holds_the_command_over_each_control_period() {
         "sampled {sampled:e}, frozen {frozen:e}"
     );
 }
+
+/// The stability guard watches explicit steps only: an adaptive run checks nothing and
+/// reports no stable step (∞), an RK4 run reports the step its estimate allows.
+#[test]
+fn only_explicit_runs_report_a_stable_step() {
+    let (cl, x0) = paper_loop(Uncertainty::default());
+    let options = Options {
+        t_end: 0.01,
+        ..Options::default()
+    };
+    let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
+    let adaptive = simulate(&cl, &x0, &Method::rosenbrock_default(), &options, &mut keep).unwrap();
+    assert_eq!(
+        (adaptive.guard_checks, adaptive.dt_stable),
+        (0, f64::INFINITY)
+    );
+    let rk4 = Method::Rk4 {
+        dt: 5e-6,
+        control_dt: None,
+    };
+    let explicit = simulate(&cl, &x0, &rk4, &options, &mut keep).unwrap();
+    assert!(explicit.guard_checks >= 1);
+    // The paper's loop at q(0): |λ| ≈ 3e5 /s, RK4's stable step ≈ 9.4e-6 s.
+    assert!(
+        explicit.dt_stable > 5e-6 && explicit.dt_stable < 2e-5,
+        "{}",
+        explicit.dt_stable
+    );
+}

@@ -527,6 +527,19 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        // A negative mass, at its `<inertial>`'s line; zero is a massless link.
+        let link = |mass: &str| {
+            format!(
+                "<robot name=\"r\">\n  <link name=\"a\">\n    <inertial>\n      <mass value=\"{mass}\"/>\n      <inertia ixx=\"1\" iyy=\"1\" izz=\"1\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/>\n    </inertial>\n  </link>\n</robot>\n"
+            )
+        };
+        match parse(&link("-0.5")) {
+            Err(Error::NegativeMass { link, line, value }) => {
+                assert_eq!((link.as_str(), line, value), ("a", 3, -0.5));
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(parse(&link("0")).is_ok());
         // A byte that is not UTF-8 on the fourth line of a file.
         let path =
             std::env::temp_dir().join(format!("spacemanip-urdf-{}.urdf", std::process::id()));
