@@ -580,6 +580,16 @@ mod tests {
             }),
         );
         assert!(two.chatter.sign_flip_fraction > 0.2 && two.chatter.flagged);
+        // Reached at t = 0, then flipping outside the layer: not chattering in it.
+        let outside = run(
+            MonitorConfig::default(),
+            &steps(&|k| match k {
+                0 => s(0.0),
+                _ => s(2.0 * eps * if k % 2 == 0 { 1.0 } else { -1.0 }),
+            }),
+        );
+        assert_eq!(outside.reaching_time, Some(0.0));
+        assert_eq!(outside.chatter.sign_flip_fraction, 0.0);
         // No flips, but ‖s‖ stuck at half the layer in the second half of the run.
         let stuck = run(
             MonitorConfig::default(),

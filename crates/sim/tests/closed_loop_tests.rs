@@ -316,3 +316,33 @@ fn only_explicit_runs_report_a_stable_step() {
         explicit.dt_stable
     );
 }
+
+/// Under `on_unstable = warn` a step outside the stability region is recorded once, however
+/// many guard checks find it.
+#[test]
+fn an_unstable_step_is_warned_about_once() {
+    let (cl, x0) = paper_loop(Uncertainty::default());
+    let options = Options {
+        t_end: 1e-3,
+        guard: StabilityGuard {
+            on_unstable: OnUnstable::Warn,
+            interval: 2e-4,
+        },
+        ..Options::default()
+    };
+    let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
+    let mut stats = Stats::default();
+    // Just outside (RK4's stable step here ≈ 9.4e-6 s): the run may or may not survive.
+    let rk4 = Method::Rk4 {
+        dt: 9.6e-6,
+        control_dt: None,
+    };
+    let _ = simulate_counting(&cl, &x0, &rk4, &options, &mut keep, &mut stats);
+    assert!(stats.guard_checks >= 3, "{}", stats.guard_checks);
+    assert_eq!(stats.warnings.len(), 1, "{:?}", stats.warnings);
+    assert!(
+        stats.warnings[0].message.starts_with("step dt"),
+        "{:?}",
+        stats.warnings
+    );
+}
