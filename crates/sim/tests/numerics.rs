@@ -67,6 +67,37 @@ fn global_error(problem: &Linear, n: usize, w_scale: f64) -> f64 {
     (y - problem.exact(1.0, &y0)).amax()
 }
 
+/// `I − γhW` is factorised once per step size and Jacobian: steps of a size met before
+/// reuse its factorisation (a cache of the last few), a new Jacobian drops them.
+#[test]
+fn ros34pw2_factorises_once_per_step_size() {
+    let problem = Linear {
+        l1: -2.0,
+        l2: -50.0,
+        c: 1.0,
+    };
+    let mut stepper = Ros34pw2::new(problem.a(), problem.f_t(0.0));
+    let mut y = V2::new(1.0, -0.5);
+    let mut step = |stepper: &mut Ros34pw2<nalgebra::U2>, t: f64, h: f64| {
+        let f0 = problem.f(t, &y);
+        y = stepper
+            .step(|tc, yc: &V2| Ok::<_, ()>(problem.f(tc, yc)), t, &y, &f0, h)
+            .unwrap()
+            .expect("non-singular iteration matrix")
+            .x;
+    };
+    for k in 0..5 {
+        step(&mut stepper, 0.01 * k as f64, 0.01);
+    }
+    assert_eq!(stepper.factorisations(), 1);
+    step(&mut stepper, 0.05, 0.005);
+    step(&mut stepper, 0.055, 0.01);
+    assert_eq!(stepper.factorisations(), 2);
+    stepper.set_jacobian(problem.a(), problem.f_t(0.065));
+    step(&mut stepper, 0.065, 0.01);
+    assert_eq!(stepper.factorisations(), 3);
+}
+
 fn observed_order(problem: &Linear, w_scale: f64) -> f64 {
     let e1 = global_error(problem, 40, w_scale);
     let e2 = global_error(problem, 80, w_scale);
