@@ -328,6 +328,69 @@ mod tests {
         }
         // Natural ends.
         assert!(sp.eval(0.0).2.abs() < 1e-12 && sp.eval(3.0).2.abs() < 1e-12);
+        // Outside the table (which here starts at t = 1 s): linear, on with the end rates.
+        let late: Vec<f64> = t.iter().map(|x| x + 1.0).collect();
+        let sp = Spline::new(late.clone(), y.clone());
+        for (end, beyond) in [(1.0, 0.5), (4.0, 4.75)] {
+            let (p, d, _) = sp.eval(end);
+            let inside = if end == 1.0 { end + 1e-9 } else { end - 1e-9 };
+            assert!((sp.eval(inside).1 - d).abs() < 1e-7, "rate at {end}");
+            let (pb, db, ddb) = sp.eval(beyond);
+            assert!(
+                (pb - (p + d * (beyond - end))).abs() < 1e-14,
+                "{pb} at {beyond}"
+            );
+            assert_eq!((db, ddb), (d, 0.0));
+        }
+    }
+
+    /// Blocks land at their offsets: two linear blocks around the paper's base block.
+    #[test]
+    fn blocks_fill_their_own_entries() {
+        let quintic = Profile::Quintic {
+            start: 0.0,
+            duration: 2.0,
+        };
+        let paper = PaperTrajectory::default();
+        let traj = TaskTrajectory::new(
+            7,
+            vec![
+                (
+                    0,
+                    BlockTrajectory::Linear {
+                        from: vec![1.0, 2.0],
+                        delta: vec![0.5, -1.0],
+                        profile: quintic,
+                    },
+                ),
+                (
+                    2,
+                    BlockTrajectory::Paper {
+                        trajectory: paper,
+                        base: true,
+                    },
+                ),
+                (
+                    5,
+                    BlockTrajectory::Table(vec![
+                        Spline::new(vec![0.0, 4.0], vec![3.0, 7.0]),
+                        Spline::new(vec![0.0, 4.0], vec![4.0, 0.0]),
+                    ]),
+                ),
+            ],
+        );
+        let t = 1.0;
+        let r = traj.sample(t);
+        let (s, sd, sdd) = quintic.eval(t);
+        let (pp, pd, pdd) = paper.eval(t);
+        let want_p = [1.0 + 0.5 * s, 2.0 - s, pp[3], pp[4], pp[5], 4.0, 3.0];
+        let want_pd = [0.5 * sd, -sd, pd[3], pd[4], pd[5], 1.0, -1.0];
+        let want_pdd = [0.5 * sdd, -sdd, pdd[3], pdd[4], pdd[5], 0.0, 0.0];
+        for k in 0..7 {
+            assert!((r.p[k] - want_p[k]).abs() < 1e-14, "p[{k}]");
+            assert!((r.p_dot[k] - want_pd[k]).abs() < 1e-14, "ṗ[{k}]");
+            assert!((r.p_ddot[k] - want_pdd[k]).abs() < 1e-14, "p̈[{k}]");
+        }
     }
 
     #[test]
