@@ -540,6 +540,16 @@ mod tests {
             other => panic!("{other:?}"),
         }
         assert!(parse(&link("0")).is_ok());
+        // More XML nodes than `MAX_XML_NODES` (in 4 MB, under the size limit) are refused
+        // by the parser, before any is read as URDF.
+        let mut big = String::from("<robot name=\"r\">\n  <link name=\"a\"/>\n");
+        big.push_str(&"<x/>".repeat(MAX_XML_NODES as usize));
+        big.push_str("\n</robot>\n");
+        assert!((big.len() as u64) < MAX_FILE_BYTES);
+        match parse(&big) {
+            Err(Error::Xml { message, .. }) => assert!(message.contains("nodes"), "{message}"),
+            other => panic!("{other:?}"),
+        }
         // A byte that is not UTF-8 on the fourth line of a file.
         let path =
             std::env::temp_dir().join(format!("spacemanip-urdf-{}.urdf", std::process::id()));
