@@ -545,6 +545,13 @@ mod tests {
             "{}",
             sm.v_increase_max
         );
+        // Leaving the layer (‖s‖ 0.5 ε → 2 ε) is not an increase outside it; after it, ‖s‖
+        // falls.
+        let leaving: Vec<Eval> = [(0.0, 0.5 * eps), (0.1, 2.0 * eps), (0.2, 1.5 * eps)]
+            .iter()
+            .map(|&(t, n)| ev(t, 0.0, s(n), 0.0, 0.0))
+            .collect();
+        assert_eq!(run(MonitorConfig::default(), &leaving).v_increase_max, 0.0);
         // Monotone decrease outside: no increase.
         let sm = run(MonitorConfig::default(), &evals[..2]);
         assert_eq!(sm.v_increase_max, 0.0);
