@@ -328,9 +328,11 @@ mod tests {
         }
         // Natural ends.
         assert!(sp.eval(0.0).2.abs() < 1e-12 && sp.eval(3.0).2.abs() < 1e-12);
-        // Outside the table (which here starts at t = 1 s): linear, on with the end rates.
+        // Outside the table (which here starts at t = 1 s, at y = 0.5): linear, on with the
+        // end rates.
         let late: Vec<f64> = t.iter().map(|x| x + 1.0).collect();
-        let sp = Spline::new(late.clone(), y.clone());
+        let raised: Vec<f64> = y.iter().map(|y| y + 0.5).collect();
+        let sp = Spline::new(late, raised);
         for (end, beyond) in [(1.0, 0.5), (4.0, 4.75)] {
             let (p, d, _) = sp.eval(end);
             let inside = if end == 1.0 { end + 1e-9 } else { end - 1e-9 };
