@@ -507,3 +507,55 @@ fn the_root_bodys_placement_is_the_free_flyers_pose() {
     assert!((placement.translation - nalgebra::Vector3::new(q[0], q[1], q[2])).amax() < 1e-15);
     assert!((placement.rotation - quaternion.to_rotation_matrix().matrix()).amax() < 1e-12);
 }
+
+/// Each joint type about each axis (the axis-aligned ones have their own code) moves its
+/// child as Rodrigues' formula and a translation along the axis say: one joint under a fixed
+/// root, its origin turned and offset, against nalgebra's rotations.
+#[test]
+fn every_joint_axis_moves_its_child_by_hand() {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    let (xyz, rpy) = ([0.1, -0.2, 0.3], [0.3, -0.5, 0.7]);
+    let origin = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+    for kind in ["revolute", "prismatic"] {
+        for axis in [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.6, 0.0, 0.8],
+        ] {
+            let text = format!(
+                r#"<robot name="r">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j" type="{kind}">
+    <parent link="base"/><child link="arm"/>
+    <origin xyz="{} {} {}" rpy="{} {} {}"/>
+    <axis xyz="{} {} {}"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+</robot>"#,
+                xyz[0], xyz[1], xyz[2], rpy[0], rpy[1], rpy[2], axis[0], axis[1], axis[2]
+            );
+            let model = Model::from_urdf_str(&text, RootJoint::Fixed).unwrap();
+            let q = 0.7;
+            let mut data = Data::new(&model);
+            multibody::forward_kinematics(&model, &mut data, &[q]);
+            let arm = model.frame_id("arm").unwrap();
+            let got = multibody::frame_placement(&model, &data, arm);
+            let a = Unit::new_normalize(Vector3::from(axis));
+            let (rot, trans) = if kind == "revolute" {
+                (
+                    origin * Rotation3::from_axis_angle(&a, q),
+                    Vector3::from(xyz),
+                )
+            } else {
+                (origin, Vector3::from(xyz) + origin * a.into_inner() * q)
+            };
+            assert!(
+                (got.rotation - rot.matrix()).amax() < 1e-14,
+                "{kind} {axis:?}"
+            );
+            assert!((got.translation - trans).amax() < 1e-14, "{kind} {axis:?}");
+        }
+    }
+}

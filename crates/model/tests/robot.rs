@@ -802,3 +802,62 @@ fn disturbance_gain_is_the_largest_singular_value_of_the_disturbance_map() {
         }
     }
 }
+
+/// A `[robot]` section's actuators: thrusters named by their order unless named, motors on
+/// every moving joint once a limit is given (per-joint limits over the common one), none
+/// otherwise; a limit on a joint without a motor is reported.
+#[test]
+fn a_robot_sections_actuators() {
+    use spacemanip_model::robot::{RobotConfig, ThrusterConfig};
+    let model =
+        Multibody::from_urdf_file(urdf("freeflyer_arm3.urdf").as_ref(), RootJoint::FreeFlyer)
+            .unwrap();
+    let thruster = |name: Option<&str>, x: f64| ThrusterConfig {
+        name: name.map(String::from),
+        body: None,
+        position: [x, 0.0, 0.0],
+        direction: [0.0, 1.0, 0.0],
+        max_force: Some(2.0),
+    };
+    let mut config = RobotConfig {
+        urdf: "freeflyer_arm3.urdf".into(),
+        root: RootJoint::FreeFlyer,
+        thrusters: ThrusterMode::Bidirectional,
+        thruster: vec![thruster(None, 0.1), thruster(Some("aft"), -0.1)],
+        motors: None,
+        max_effort: None,
+        effort_limits: Default::default(),
+    };
+    let (thrusters, motors) = config.actuators(&model);
+    let named: Vec<_> = thrusters
+        .iter()
+        .map(|t| (t.name.as_str(), t.position[0], t.max_force))
+        .collect();
+    assert_eq!(
+        named,
+        [("thruster1", 0.1, Some(2.0)), ("aft", -0.1, Some(2.0))]
+    );
+    assert_eq!(thrusters[1].direction, [0.0, 1.0, 0.0]);
+    assert_eq!(motors, None);
+    config.max_effort = Some(5.0);
+    config.effort_limits.insert("elbow".into(), 1.5);
+    let motor = |joint: &str, max_effort| Motor {
+        joint: joint.into(),
+        max_effort: Some(max_effort),
+    };
+    assert_eq!(
+        config.actuators(&model).1,
+        Some(vec![
+            motor("shoulder_yaw", 5.0),
+            motor("shoulder_pitch", 5.0),
+            motor("elbow", 1.5),
+        ])
+    );
+    assert_eq!(config.stray_limit(&model), None);
+    config.motors = Some(vec!["shoulder_pitch".into()]);
+    assert_eq!(
+        config.actuators(&model).1,
+        Some(vec![motor("shoulder_pitch", 5.0)])
+    );
+    assert_eq!(config.stray_limit(&model), Some("elbow"));
+}
