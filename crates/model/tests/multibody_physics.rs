@@ -537,6 +537,7 @@ fn every_joint_axis_moves_its_child_by_hand() {
                 xyz[0], xyz[1], xyz[2], rpy[0], rpy[1], rpy[2], axis[0], axis[1], axis[2]
             );
             let model = Model::from_urdf_str(&text, RootJoint::Fixed).unwrap();
+            assert_eq!(model.name(), "r");
             let q = 0.7;
             let mut data = Data::new(&model);
             multibody::forward_kinematics(&model, &mut data, &[q]);
@@ -557,5 +558,143 @@ fn every_joint_axis_moves_its_child_by_hand() {
             );
             assert!((got.translation - trans).amax() < 1e-14, "{kind} {axis:?}");
         }
+    }
+}
+
+/// A one-joint robot whose moving link has the given mass and inertia.
+fn one_joint(kind: &str, mass: f64, inertia: f64) -> Result<Model, spacemanip_model::Error> {
+    let text = format!(
+        r#"<robot name="r">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="wheel"><inertial><mass value="{mass}"/><inertia ixx="{inertia}" iyy="{inertia}" izz="{inertia}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j" type="{kind}">
+    <parent link="base"/><child link="wheel"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+</robot>"#
+    );
+    Model::from_urdf_str(&text, RootJoint::Fixed)
+}
+
+/// A joint must move something: a revolute joint a mass or an inertia (a massless flywheel
+/// is a rotor), a prismatic one a mass.
+#[test]
+fn a_joint_must_carry_what_it_moves() {
+    assert!(one_joint("revolute", 0.0, 0.1).is_ok());
+    assert!(one_joint("prismatic", 0.5, 0.0).is_ok());
+    for (kind, missing) in [("revolute", "mass or inertia"), ("prismatic", "mass")] {
+        let inertia = if kind == "prismatic" { 0.1 } else { 0.0 };
+        match one_joint(kind, 0.0, inertia) {
+            Err(spacemanip_model::Error::MasslessSubtree {
+                joint, missing: m, ..
+            }) => {
+                assert_eq!((joint.as_str(), m), ("j", missing));
+            }
+            other => panic!("{kind}: {other:?}"),
+        }
+    }
+}
+
+/// On a vector-space root (planar, fixed) RKMK-4 is classic RK4: against RK4 written out
+/// here over ABA.
+#[test]
+fn rkmk4_is_classic_rk4_on_a_vector_space_root() {
+    let model = robot("two_arm_hub.urdf", RootJoint::Planar);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(31);
+    let (q0, v0) = random_state(&model, &mut rng, 1.0);
+    let tau: Vec<f64> = (0..model.nv()).map(|k| 0.1 * (k as f64 - 2.0)).collect();
+    let dt = 0.01;
+    let (mut q, mut v) = (q0.clone(), v0.clone());
+    let mut data = Data::new(&model);
+    for _ in 0..5 {
+        multibody::integrate_rkmk4(&model, &mut data, &mut q, &mut v, &tau, dt);
+    }
+    let n = model.nv();
+    let f = |x: &DVector<f64>| -> DVector<f64> {
+        let mut d = Data::new(&model);
+        let a = multibody::aba(&model, &mut d, &x.as_slice()[..n], &x.as_slice()[n..], &tau);
+        let mut out = DVector::zeros(2 * n);
+        out.rows_mut(0, n).copy_from(&x.rows(n, n));
+        out.rows_mut(n, n).copy_from(a);
+        out
+    };
+    let mut x = DVector::from_iterator(2 * n, q0.iter().chain(&v0).copied());
+    for _ in 0..5 {
+        let k1 = f(&x);
+        let k2 = f(&(&x + &k1 * (dt / 2.0)));
+        let k3 = f(&(&x + &k2 * (dt / 2.0)));
+        let k4 = f(&(&x + &k3 * dt));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+    }
+    for k in 0..n {
+        assert!((q[k] - x[k]).abs() < 1e-12, "q[{k}]");
+        assert!((v[k] - x[n + k]).abs() < 1e-12, "v[{k}]");
+    }
+}
+
+/// The centroidal momentum is the linear momentum and the angular momentum about the centre
+/// of mass: unchanged when the whole free-flying robot is moved (its base-frame velocity
+/// kept), while the angular momentum about the origin changes by `d × p`.
+#[test]
+fn centroidal_momentum_does_not_depend_on_where_the_robot_is() {
+    let model = robot("arm7_spacecraft.urdf", RootJoint::FreeFlyer);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(32);
+    let (q, v) = random_state(&model, &mut rng, 1.0);
+    let at = |q: &[f64]| {
+        let mut data = Data::new(&model);
+        multibody::forward_kinematics_velocity(&model, &mut data, q, &v);
+        (
+            multibody::momentum(&model, &data),
+            multibody::centroidal_momentum(&model, &data),
+        )
+    };
+    let (h, g) = at(&q);
+    let d = nalgebra::Vector3::new(3.0, -2.0, 1.0);
+    let mut moved = q.clone();
+    for k in 0..3 {
+        moved[k] += d[k];
+    }
+    let (h2, g2) = at(&moved);
+    assert!((g.linear - h.linear).amax() < 1e-12 && h.linear.amax() > 1e-3);
+    assert!((g2.linear - g.linear).amax() < 1e-12);
+    assert!(
+        (g2.angular - g.angular).amax() < 1e-11,
+        "{} vs {}",
+        g2.angular,
+        g.angular
+    );
+    assert!((h2.angular - h.angular - d.cross(&h.linear)).amax() < 1e-11);
+    assert!((h2.angular - h.angular).amax() > 1e-3);
+}
+
+/// The free-flyer's `q ⊕ v` in the series range of `V(ω)` (`|ω| < 1e-4`) against its closed
+/// form in half-angle form: the series' terms are right to `1e-14` of `v`.
+#[test]
+fn the_series_of_the_se3_exponential_is_its_closed_form() {
+    use nalgebra::{Matrix3, Vector3};
+    let model = robot("freeflyer_arm3.urdf", RootJoint::FreeFlyer);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(33);
+    let (q, _) = random_state(&model, &mut rng, 1.0);
+    let r0 = base_rotation(&model, &q);
+    let lin = Vector3::new(1.5, -2.0, 0.7);
+    for angle in [2e-5, 6e-5, 9.9e-5] {
+        let w = Vector3::new(0.3, -0.8, 0.5).normalize() * angle;
+        let mut v = vec![0.0; model.nv()];
+        v[..3].copy_from_slice(lin.as_slice());
+        v[3..6].copy_from_slice(w.as_slice());
+        let mut q1 = vec![0.0; model.nq()];
+        multibody::integrate(&model, &q, &v, 1.0, &mut q1);
+        let k = Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0);
+        let half = (0.5 * angle).sin();
+        let a = 2.0 * half * half / (angle * angle);
+        let b = (angle - angle.sin()) / angle.powi(3);
+        let want = Vector3::new(q[0], q[1], q[2]) + r0 * (lin + k * lin * a + k * (k * lin) * b);
+        let got = Vector3::new(q1[0], q1[1], q1[2]);
+        assert!(
+            (got - want).amax() < 1e-14 * lin.norm(),
+            "{angle}: {}",
+            (got - want).amax()
+        );
     }
 }
