@@ -364,6 +364,28 @@ impl UncertaintyConfig {
 mod tests {
     use super::*;
 
+    /// A model error without mass or inertia errors writes neither key; with them, both.
+    #[cfg(feature = "serde")]
+    #[test]
+    fn zero_mass_and_inertia_errors_are_left_out_when_written() {
+        let plain = toml::to_string(&UncertaintyConfig::default()).unwrap();
+        assert!(
+            !plain.contains("mass_sigma") && !plain.contains("inertia_sigma"),
+            "{plain}"
+        );
+        let scaled = UncertaintyConfig {
+            mass_sigma: 0.05,
+            inertia_sigma: 0.1,
+            ..UncertaintyConfig::default()
+        };
+        let text = toml::to_string(&scaled).unwrap();
+        assert!(
+            text.contains("mass_sigma = 0.05") && text.contains("inertia_sigma = 0.1"),
+            "{text}"
+        );
+        assert_eq!(toml::from_str::<UncertaintyConfig>(&text).unwrap(), scaled);
+    }
+
     #[test]
     fn every_integrator_field_is_checked_by_name() {
         assert_eq!(IntegratorConfig::default().validate(), Ok(()));

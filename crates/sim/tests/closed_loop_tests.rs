@@ -216,6 +216,7 @@ fn issue_4_rk4_outside_stability_region_is_refused() {
         } => {
             assert_eq!(*dt, 1e-4);
             assert!(*lambda > 1e5 && *dt_max < 2e-5 && *t == 0.0, "{err}");
+            assert_eq!(err.time(), Some(0.0));
         }
         other => panic!("expected Unstable, got {other}"),
     }
@@ -345,4 +346,36 @@ fn an_unstable_step_is_warned_about_once() {
         "{:?}",
         stats.warnings
     );
+}
+
+/// An adaptive run steps exactly onto the stop times inside the run (checkpoints), and not
+/// onto those outside it.
+#[test]
+fn adaptive_runs_step_onto_their_stop_times() {
+    let (cl, x0) = paper_loop(Uncertainty::default());
+    let options = Options {
+        t_end: 0.01,
+        stop_times: vec![0.0031, 0.0072, 0.02, -1.0],
+        ..Options::default()
+    };
+    let mut times = Vec::new();
+    let mut keep = |ev: &Eval<Model>| {
+        times.push(ev.t);
+        std::ops::ControlFlow::Continue(())
+    };
+    simulate(&cl, &x0, &Method::rosenbrock_default(), &options, &mut keep).unwrap();
+    for stop in [0.0031, 0.0072, 0.01] {
+        assert!(times.contains(&stop), "no step ends at {stop}: {times:?}");
+    }
+    assert!(times.iter().all(|&t| (0.0..=0.01).contains(&t)));
+    // A setting error has no time.
+    let bad = Method::Rk4 {
+        dt: -1.0,
+        control_dt: None,
+    };
+    let err = simulate(&cl, &x0, &bad, &options, &mut |_: &Eval<Model>| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap_err();
+    assert_eq!(err.time(), None);
 }
