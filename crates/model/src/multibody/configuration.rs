@@ -41,7 +41,7 @@ fn se3_log(rot: &UnitQuaternion<f64>, p: &Vec3) -> (Vec3, Vec3) {
     let w: Vec3 = if s < 1e-12 { qv * 2.0 } else { qv * (t / s) };
     // V⁻¹ = 1 − ½ [ω]× + (1/θ²)(1 − θ sin θ / (2 (1 − cos θ))) [ω]×², the fraction written
     // as (θ/2) cot(θ/2): the quotient of `sin θ` by `1 − cos θ` loses ~1e-9 of `v` near
-    // θ = 2e-4 (Pinocchio's `log6` as well), this form only rounding.
+    // θ = 2e-4, this form only rounding.
     let t2 = t * t;
     let c2 = if t < 1e-4 {
         1.0 / 12.0 + t2 / 720.0
