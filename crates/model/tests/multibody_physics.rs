@@ -698,3 +698,34 @@ fn the_series_of_the_se3_exponential_is_its_closed_form() {
         );
     }
 }
+
+/// A joint's own motion `X_J(q)` for every axis kind: a rotation by `q` about the axis
+/// (Rodrigues, by nalgebra) or a translation by `q` along it.
+#[test]
+fn joint_motions_turn_or_slide_by_q_along_their_axis() {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    use spacemanip_model::multibody::JointAxis;
+    let tilted = Vector3::new(0.6, 0.0, 0.8);
+    let q = 0.7;
+    for (axis, dir, revolute) in [
+        (JointAxis::RevoluteX, Vector3::x(), true),
+        (JointAxis::RevoluteY, Vector3::y(), true),
+        (JointAxis::RevoluteZ, Vector3::z(), true),
+        (JointAxis::Revolute(tilted), tilted, true),
+        (JointAxis::PrismaticX, Vector3::x(), false),
+        (JointAxis::PrismaticY, Vector3::y(), false),
+        (JointAxis::PrismaticZ, Vector3::z(), false),
+        (JointAxis::Prismatic(tilted), tilted, false),
+    ] {
+        let x = axis.placement(q);
+        assert_eq!(axis.is_revolute(), revolute);
+        if revolute {
+            let r = Rotation3::from_axis_angle(&Unit::new_normalize(dir), q);
+            assert!((x.rotation - r.matrix()).amax() < 1e-15, "{axis:?}");
+            assert_eq!(x.translation, Vector3::zeros());
+        } else {
+            assert_eq!(x.rotation, nalgebra::Matrix3::identity());
+            assert!((x.translation - dir * q).amax() < 1e-15, "{axis:?}");
+        }
+    }
+}

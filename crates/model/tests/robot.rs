@@ -104,6 +104,15 @@ fn the_papers_robot_through_its_urdf_equals_the_closed_form() {
         close(task.e.as_slice(), e_paper.as_slice(), 1e-12, "e");
         let edot_paper = dy.J * v6 - Vec6::from_column_slice(reference.p_dot.as_slice());
         close(task.e_dot.as_slice(), edot_paper.as_slice(), 1e-12, "ė");
+        // e = p(q) − p_d(t): its partial time rates are −ṗ_d and −p̈_d.
+        let (e_t, e_dot_t) = task.time_rates.expect("a robot's task has time rates");
+        close(e_t.as_slice(), (-&reference.p_dot).as_slice(), 0.0, "∂e/∂t");
+        close(
+            e_dot_t.as_slice(),
+            (-&reference.p_ddot).as_slice(),
+            0.0,
+            "∂ė/∂t",
+        );
         // Position-like coordinates: the reference acceleration is the trajectory's own.
         close(
             task.reference_acceleration.unwrap().as_slice(),
@@ -860,4 +869,55 @@ fn a_robot_sections_actuators() {
         Some(vec![motor("shoulder_pitch", 5.0)])
     );
     assert_eq!(config.stray_limit(&model), Some("elbow"));
+}
+
+/// The task value of 3-D blocks is what `evaluate` measures (`p` at a zero reference): the
+/// base pose's position and rotation vector, the end-effector's position; the rotation vector
+/// is the frame's orientation. The disturbance acts at the named frame.
+#[test]
+fn task_values_of_3d_blocks_are_the_frames() {
+    let robot = freeflyer(vec![
+        TaskCoordinate::BasePose,
+        TaskCoordinate::Position { frame: "ee".into() },
+    ]);
+    let model = robot.model();
+    assert_eq!(robot.disturbance_frame(), model.frame_id("ee").unwrap());
+    for seed in 0..4 {
+        let m = motion(&robot, 40 + seed);
+        let p = robot.task_value(m.q.as_slice());
+        let mut ws = robot.workspace();
+        let zero = TaskReference::<Dyn> {
+            p: DVector::zeros(9),
+            p_dot: DVector::zeros(9),
+            p_ddot: DVector::zeros(9),
+        };
+        robot.evaluate(&m.q, &m.v, &zero, &mut ws);
+        close(
+            p.as_slice(),
+            robot.task(&ws).p.as_slice(),
+            1e-12,
+            "task value",
+        );
+        let mut data = Data::new(model);
+        multibody::forward_kinematics(model, &mut data, m.q.as_slice());
+        let base = multibody::frame_placement(model, &data, model.root_frame());
+        let ee = multibody::frame_placement(model, &data, model.frame_id("ee").unwrap());
+        close(
+            &p.as_slice()[..3],
+            base.translation.as_slice(),
+            1e-12,
+            "base position",
+        );
+        let turned = so3::exp(&Vector3::new(p[3], p[4], p[5]));
+        assert!(
+            (turned.matrix() - base.rotation).amax() < 1e-12,
+            "base rotation"
+        );
+        close(
+            &p.as_slice()[6..],
+            ee.translation.as_slice(),
+            1e-12,
+            "ee position",
+        );
+    }
 }
