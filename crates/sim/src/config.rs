@@ -393,6 +393,7 @@ mod tests {
         let d = IntegratorConfig::default;
         assert_eq!(key(IntegratorConfig { t_end: 0.0, ..d() }), "t_end");
         assert_eq!(key(IntegratorConfig { dt: 30.0, ..d() }), "dt");
+        assert_eq!(key(IntegratorConfig { dt: 0.0, ..d() }), "dt");
         assert_eq!(
             key(IntegratorConfig {
                 control_dt: Some(-1.0),
