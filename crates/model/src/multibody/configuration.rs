@@ -14,12 +14,13 @@ fn se3_exp(v: &Vec3, w: &Vec3) -> (UnitQuaternion<f64>, Vec3) {
     let t = t2.sqrt();
     let rot = UnitQuaternion::from_scaled_axis(*w);
     // V = 1 + (1 − cos θ)/θ² [ω]× + (θ − sin θ)/θ³ [ω]×².
-    // `1 − cos θ = 2 sin²(θ/2)`: no cancellation in `a` just above the series' range.
+    // `1 − cos θ = 2 sin²(θ/2)`: no cancellation in `a` just above the series' range; one
+    // `sin_cos` of `θ/2` gives `sin θ = 2 sin(θ/2) cos(θ/2)` as well.
     let (a, b) = if t < 1e-4 {
         (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
-        let half = (0.5 * t).sin();
-        (2.0 * half * half / t2, (t - t.sin()) / (t2 * t))
+        let (sh, ch) = (0.5 * t).sin_cos();
+        (2.0 * sh * sh / t2, (t - 2.0 * sh * ch) / (t2 * t))
     };
     let k = skew(w);
     let trans = v + k * v * a + k * (k * v) * b;
