@@ -3,7 +3,7 @@
 //! against an independent computation: the geometry by hand, the generalised momentum
 //! `M q̇`, an SVD of the disturbance map, central differences.
 
-use nalgebra::{DMatrix, Rotation2, SMatrix};
+use nalgebra::{DMatrix, Dim, Rotation2, SMatrix};
 use rand::{RngExt, SeedableRng};
 use spacemanip_model::{Model, Params, Plant, TaskReference, ThrusterMode, Vec2, Vec6, Vec11};
 
@@ -107,16 +107,24 @@ fn evaluated(m: &Model, q: &Vec6, qd: &Vec6) -> spacemanip_model::PlanarWorkspac
 fn disturbance_gain_is_the_largest_singular_value_of_the_disturbance_map() {
     let m = model();
     for (q, qd) in states(3, 16) {
-        let ws = evaluated(&m, &q, &qd);
-        let map = DMatrix::from_fn(6, 2, |r, c| {
-            let mut f = [0.0; 3];
-            f[c] = 1.0;
-            m.disturbance(&ws, &f)[r]
-        });
-        let sigma = map.singular_values().max();
-        let gain = m.disturbance_gain(&ws);
-        assert!((gain - sigma).abs() < 1e-12 * sigma, "{gain} vs {sigma}");
+        assert_gain_is_the_largest_singular_value(&m, &evaluated(&m, &q, &qd));
     }
+}
+
+/// Asserts `disturbance_gain = σ_max` of the map `F ↦ J_dᵀ F`, built column by column from
+/// [`Plant::disturbance`] (`force_dim` columns) at the evaluation in `ws`.
+pub fn assert_gain_is_the_largest_singular_value<P: Plant>(plant: &P, ws: &P::Workspace)
+where
+    nalgebra::DefaultAllocator: spacemanip_model::PlantStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let map = DMatrix::from_fn(plant.nv().value(), plant.force_dim(), |r, c| {
+        let mut f = [0.0; 3];
+        f[c] = 1.0;
+        plant.disturbance(ws, &f)[r]
+    });
+    let sigma = map.singular_values().max();
+    let gain = plant.disturbance_gain(ws);
+    assert!((gain - sigma).abs() < 1e-12 * sigma, "{gain} vs {sigma}");
 }
 
 /// [`Plant::actuator_slope`] is the derivative of [`Plant::apply_actuators`]: central

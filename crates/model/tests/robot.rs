@@ -797,17 +797,8 @@ fn disturbance_gain_is_the_largest_singular_value_of_the_disturbance_map() {
         ]),
     ] {
         for seed in 0..4 {
-            let (v, ws) = evaluated_state(&robot, 20 + seed);
-            let n = v.len();
-            let dim = robot.force_dim();
-            let map = nalgebra::DMatrix::from_fn(n, dim, |r, c| {
-                let mut f = [0.0; 3];
-                f[c] = 1.0;
-                robot.disturbance(&ws, &f)[r]
-            });
-            let sigma = map.singular_values().max();
-            let gain = robot.disturbance_gain(&ws);
-            assert!((gain - sigma).abs() < 1e-12 * sigma, "{gain} vs {sigma}");
+            let (_, ws) = evaluated_state(&robot, 20 + seed);
+            crate::planar_parts::assert_gain_is_the_largest_singular_value(&robot, &ws);
         }
     }
 }
