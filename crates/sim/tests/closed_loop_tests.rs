@@ -310,12 +310,10 @@ fn only_explicit_runs_report_a_stable_step() {
     };
     let explicit = simulate(&cl, &x0, &rk4, &options, &mut keep).unwrap();
     assert!(explicit.guard_checks >= 1);
-    // The paper's loop at q(0): |λ| ≈ 3e5 /s, RK4's stable step ≈ 9.4e-6 s.
-    assert!(
-        explicit.dt_stable > 5e-6 && explicit.dt_stable < 2e-5,
-        "{}",
-        explicit.dt_stable
-    );
+    // The loop's fastest mode at q(0) is real (|λ| ≈ 3e5 /s): the stable step is RK4's
+    // real-axis stability limit, |R(z)| = 1 at z = −2.785293563405…, over |λ|.
+    let z = explicit.dt_stable * explicit.lambda_max;
+    assert!((z - 2.785_293_563_405).abs() < 1e-6, "{z}");
 }
 
 /// Under `on_unstable = warn` a step outside the stability region is recorded once, however
@@ -332,12 +330,18 @@ fn an_unstable_step_is_warned_about_once() {
         ..Options::default()
     };
     let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
+    // Just outside the stable step the guard finds here: the run may or may not survive.
     let mut stats = Stats::default();
-    // Just outside (RK4's stable step here ≈ 9.4e-6 s): the run may or may not survive.
-    let rk4 = Method::Rk4 {
-        dt: 9.6e-6,
+    let probe = Method::Rk4 {
+        dt: 1e-6,
         control_dt: None,
     };
+    let _ = simulate_counting(&cl, &x0, &probe, &options, &mut keep, &mut stats);
+    let rk4 = Method::Rk4 {
+        dt: 1.02 * stats.dt_stable,
+        control_dt: None,
+    };
+    let mut stats = Stats::default();
     let _ = simulate_counting(&cl, &x0, &rk4, &options, &mut keep, &mut stats);
     assert!(stats.guard_checks >= 3, "{}", stats.guard_checks);
     assert_eq!(stats.warnings.len(), 1, "{:?}", stats.warnings);
