@@ -119,14 +119,20 @@ enum Command {
         #[command(flatten)]
         io: RunArgs,
     },
-    /// Measure accuracy: each integrator setting against a fine-step RK4 reference.
+    /// Measure accuracy: each integrator setting against a checked reference (RK4 at half
+    /// the stability guard's stable step, cross-checked at twice that step).
     #[command(after_help = EXIT_CODES)]
     Converge {
         /// The scenario file.
         scenario: PathBuf,
-        /// Step of the RK4 reference [s].
-        #[arg(long, default_value_t = 2e-6)]
-        reference_dt: f64,
+        /// Step of the RK4 reference [s] (default: half the guard's stable step); refused if
+        /// outside RK4's stability region.
+        #[arg(long)]
+        reference_dt: Option<f64>,
+        /// The most steps of an RK4 reference; beyond, the reference is the Rosenbrock
+        /// method at rtol = 1e-10, atol = 1e-14.
+        #[arg(long, default_value_t = converge::DEFAULT_MAX_STEPS)]
+        reference_max_steps: u64,
         #[command(flatten)]
         io: RunArgs,
     },
@@ -317,8 +323,16 @@ fn main() -> ExitCode {
         Command::Converge {
             scenario,
             reference_dt,
+            reference_max_steps,
             io,
-        } => cmd_converge(&scenario, reference_dt, &io),
+        } => cmd_converge(
+            &scenario,
+            converge::ReferenceRequest {
+                dt: reference_dt,
+                max_steps: reference_max_steps,
+            },
+            &io,
+        ),
         Command::Tune {
             scenario,
             samples,
@@ -511,6 +525,12 @@ fn cmd_sim(
         for (t, e) in &s.e_norm_at {
             eprintln!("  ||e||({t:>4} s) = {e:.4e}");
         }
+        if outcome.status() == "diverged" && outcome.error.is_none() {
+            eprintln!(
+                "  diverged: ||e|| grew from {:.4e} at t = 0 to {:.4e} at t = {} s",
+                s.e_norm_initial, s.e_norm_final, s.t_final
+            );
+        }
         let claims = outcome.claims();
         eprintln!(
             "  max ||e|| for t >= 3 s = {}; thrusters in [{:.4}, {:.4}] N; |joint torque| <= {:.4} N m",
@@ -624,21 +644,32 @@ impl From<compare::CompareError> for Failure {
     }
 }
 
-fn cmd_converge(path: &Path, reference_dt: f64, io: &RunArgs) -> Result<(), Failure> {
+fn cmd_converge(
+    path: &Path,
+    request: converge::ReferenceRequest,
+    io: &RunArgs,
+) -> Result<(), Failure> {
     let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     let dir = command_dir(out, &scenario, "converge");
     output::prepare_dir(&dir, force)?;
     install_signal_handlers();
-    converge::run(
-        &scenario,
-        &base_dir(path),
-        reference_dt,
-        &converge::default_settings(),
-        &dir,
-        cancel(),
-    )
-    .map_err(input_or_other)?;
+    converge::run(&scenario, &base_dir(path), request, None, &dir, cancel()).map_err(
+        |e| match e {
+            converge::ConvergeError::Input(e) => Failure::from(e),
+            converge::ConvergeError::NoReference(why) => Failure {
+                code: EXIT_NUMERICAL,
+                message: format!(
+                    "error: no valid reference: {why} (converge.json in {} says so)",
+                    dir.display()
+                ),
+            },
+            converge::ConvergeError::Other(m) => Failure {
+                code: EXIT_OTHER,
+                message: format!("error: {m}"),
+            },
+        },
+    )?;
     interrupted_check(
         &dir,
         "converge.csv and converge.json mark the interrupted settings",

@@ -23,8 +23,18 @@ fn converge_reports_every_setting_against_the_reference() {
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
     let settings = doc["settings"].as_array().unwrap();
-    assert_eq!(settings.len(), 10);
+    // The reference, its cross-check, six Rosenbrock and three RK4 settings.
+    assert_eq!(settings.len(), 11);
+    assert_eq!(settings[0]["role"], "reference");
+    assert_eq!(settings[0]["setting"], "rk4 dt=4e-6");
+    assert_eq!(settings[1]["role"], "cross-check");
+    assert_eq!(settings[1]["setting"], "rk4 dt=8e-6");
     assert_eq!(settings[0]["rel_diff_at"]["1"], 0.0);
+    assert!(
+        doc["reference"]["disagreement"].as_f64().unwrap() <= 1e-4,
+        "{}",
+        doc["reference"]
+    );
     // The tightest Rosenbrock setting agrees with the reference at t = 1 s to 0.1 %.
     let tight = settings
         .iter()
@@ -34,20 +44,112 @@ fn converge_reports_every_setting_against_the_reference() {
         tight["rel_diff_at"]["1"].as_f64().unwrap() < 1e-3,
         "{tight}"
     );
-    // RK4 just outside its stability region is flagged, not silently accepted.
-    let outside = settings
+    // RK4 just outside its stability region (1.1 times the stable step) is flagged as
+    // unstable, with the guard's warning printed, not silently accepted.
+    let rk4: Vec<&serde_json::Value> = settings
         .iter()
-        .find(|s| s["setting"] == "rk4 dt=1.2e-5")
-        .unwrap();
+        .filter(|s| s["role"] == "setting" && s["setting"].as_str().unwrap().starts_with("rk4"))
+        .collect();
+    assert_eq!(rk4.len(), 3);
+    assert_eq!(rk4[0]["status"], "unstable", "{}", rk4[0]);
+    assert!(!rk4[0]["warnings"].as_array().unwrap().is_empty());
     assert!(
-        !outside["warnings"].as_array().unwrap().is_empty(),
-        "{outside}"
+        String::from_utf8_lossy(&o.stderr).contains("outside the stability region"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
     );
+    for inside in &rk4[1..] {
+        assert_ne!(inside["status"], "unstable", "{inside}");
+    }
     assert!(
         std::fs::read_to_string(out.join("converge.csv"))
             .unwrap()
             .lines()
             .count()
-            == 11
+            == 12
+    );
+}
+
+/// Issue 25: a reference step outside RK4's stability region is refused with the guard's
+/// stable step (exit 2), and without `--reference-dt` the step is chosen inside it.
+#[test]
+fn issue_25_converge_refuses_an_unstable_reference_and_chooses_a_stable_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("unstable");
+    let o = bin()
+        .arg("converge")
+        .arg(config("paper.toml"))
+        .args([
+            "--set",
+            "integrator.t_end=0.5",
+            "--reference-dt",
+            "3e-5",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--reference-dt")
+            && err.contains("stability region")
+            && err.contains("stable step is"),
+        "{err}"
+    );
+    // Chosen: half the guard's stable step at t = 0, which the run confirms.
+    let out = dir.path().join("auto");
+    let o = bin()
+        .arg("converge")
+        .arg(config("paper.toml"))
+        .args(["--set", "integrator.t_end=0.2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
+    let reference = &doc["settings"][0];
+    let dt: f64 = reference["setting"].as_str().unwrap()["rk4 dt=".len()..]
+        .parse()
+        .unwrap();
+    let stable = doc["reference"]["dt_stable_rk4"].as_f64().unwrap();
+    assert!(2.0 * dt <= stable, "dt {dt} vs stable step {stable}");
+    assert!(
+        dt > 0.2 * stable,
+        "dt {dt} needlessly small against {stable}"
+    );
+}
+
+/// Issue 25: when the RK4 reference would exceed its budget, the reference is the tight
+/// Rosenbrock pair, cross-checked.
+#[test]
+fn issue_25_converge_falls_back_to_a_rosenbrock_reference_beyond_the_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("budget");
+    let o = bin()
+        .arg("converge")
+        .arg(config("paper.toml"))
+        .args([
+            "--set",
+            "integrator.t_end=0.2",
+            "--reference-max-steps",
+            "1000",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--reference-max-steps 1000"));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
+    assert_eq!(
+        doc["reference"]["setting"],
+        "rosenbrock rtol=1e-10 atol=1e-14"
+    );
+    assert_eq!(
+        doc["reference"]["cross_check"],
+        "rosenbrock rtol=1e-9 atol=1e-13"
     );
 }

@@ -480,7 +480,7 @@ fn missing_file_huge_file_unknown_frame_and_bad_states_are_exit_2() {
                 s("--frame"),
                 s("gripper"),
             ],
-            expects: vec![s("no frame named \"gripper\""), s("\"ee\"")],
+            expects: vec![s("no frame named \"gripper\""), s("`ee`")],
         },
         Case {
             name: "quaternion not unit",

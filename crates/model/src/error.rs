@@ -283,11 +283,11 @@ pub enum Error {
         limit: usize,
     },
     /// A frame name that the model does not have.
-    #[error("no frame named \"{name}\" (frames are the link and joint names, e.g. {examples})")]
+    #[error("no frame named \"{name}\" (frames are the link and joint names; {examples})")]
     UnknownFrame {
         /// The name asked for.
         name: String,
-        /// A few existing names.
+        /// Every frame, or the nearest ones ([`crate::names::not_a_frame`]).
         examples: String,
     },
     /// A root joint name that is not one of the three.

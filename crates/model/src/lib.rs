@@ -68,9 +68,11 @@
 //! ```
 
 mod allocation;
+pub mod bus;
 mod error;
 pub mod math;
 pub mod multibody;
+pub mod names;
 mod params;
 mod planar;
 pub mod plant;

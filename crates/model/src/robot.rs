@@ -166,11 +166,12 @@ pub struct RobotSpec {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RobotError {
     /// A frame name the URDF does not have.
-    #[error("unknown frame `{name}` (the URDF's links and joints: {known})")]
+    #[error("unknown frame `{name}` ({known})")]
     UnknownFrame {
         /// The name.
         name: String,
-        /// The known frame names, comma-separated (at most 20).
+        /// The frames of the URDF's links and joints, or the nearest ones
+        /// ([`crate::names::not_a_frame`]).
         known: String,
     },
     /// A joint name the URDF does not have, or one that cannot carry a motor or a task.
@@ -300,20 +301,6 @@ fn v3(a: [f64; 3]) -> Vec3 {
     Vec3::new(a[0], a[1], a[2])
 }
 
-fn known_frames(model: &Multibody) -> String {
-    let names: Vec<&str> = model.frames().iter().map(|f| f.name.as_str()).collect();
-    let mut s = names
-        .iter()
-        .take(20)
-        .copied()
-        .collect::<Vec<_>>()
-        .join(", ");
-    if names.len() > 20 {
-        s.push_str(&format!(", … ({} in all)", names.len()));
-    }
-    s
-}
-
 impl Robot {
     /// Resolves `spec` against its model: frames and joints by name, the task's size,
     /// the thrusters' directions and (for clip-and-double) their pairs.
@@ -326,21 +313,13 @@ impl Robot {
         let frame = |name: &str| {
             model.frame_id(name).map_err(|_| RobotError::UnknownFrame {
                 name: name.to_string(),
-                known: known_frames(&model),
+                known: crate::names::not_a_frame(&model, name),
             })
         };
         let joint = |name: &str| -> Result<&multibody::JointInfo, RobotError> {
             let j = model.joint(name).ok_or_else(|| RobotError::BadJoint {
                 name: name.to_string(),
-                message: format!(
-                    "no such joint (the moving joints: {})",
-                    model
-                        .joints()
-                        .iter()
-                        .map(|j| j.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
+                message: crate::names::not_a_moving_joint(&model, name),
             })?;
             Ok(j)
         };
@@ -554,6 +533,13 @@ impl Robot {
             frames_used,
             base_half_extents: half,
         })
+    }
+
+    /// The same robot with its root body drawn as a box of these half extents `[m]` (a
+    /// `[robot.bus]`'s `size`), instead of one sized from the thrusters.
+    pub fn with_base_half_extents(mut self, half: [f64; 3]) -> Self {
+        self.base_half_extents = half;
+        self
     }
 
     /// The same robot with the controller's model `model` (e.g. link inertias scaled by
@@ -1258,6 +1244,13 @@ pub struct RobotConfig {
         serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")
     )]
     pub effort_limits: std::collections::BTreeMap<String, f64>,
+    /// A spacecraft bus to mount the URDF's root link on ([`crate::bus`]); absent: the URDF's
+    /// root link is the root body.
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "Option::is_none")
+    )]
+    pub bus: Option<crate::bus::BusConfig>,
 }
 
 impl RobotConfig {

@@ -2,6 +2,7 @@
 //! RNEA on the same model, finite differences, the Christoffel form of `C q̇`, and the
 //! conservation laws of free flight.
 
+mod bus;
 mod conservation;
 mod multibody_fuzz;
 mod multibody_paper;

@@ -827,6 +827,7 @@ fn a_robot_sections_actuators() {
         motors: None,
         max_effort: None,
         effort_limits: Default::default(),
+        bus: None,
     };
     let (thrusters, motors) = config.actuators(&model);
     let named: Vec<_> = thrusters

@@ -7,14 +7,14 @@
 //!
 //! A claim is a statement about a whole run, so a verdict needs one: a violation observed is
 //! final ([`Verdict::Fails`]), a claim *holds* only on a run that reached its end, and a run
-//! that failed numerically (non-finite state, divergence, singular `Ĵ`, …) fails both claims
-//! whenever it failed. A run that ends before 3 s (`integrator.t_end < 3`) has no data for
+//! that diverged ([`RunEnd`]: its error grew, or its state ran away) or failed numerically
+//! (singular `Ĵ`, …) fails both claims whenever it did. A run that ends before 3 s (`integrator.t_end < 3`) has no data for
 //! the tracking claim, and an interrupted run that has not violated a claim has not
 //! established it: both are [`Verdict::NotEvaluated`], `null` in JSON, and are left out of a
 //! Monte Carlo's success rates (they are neither successes nor failures).
 
 use serde_json::Value;
-use spacemanip_sim::Summary;
+use spacemanip_sim::{Error as SimError, Summary};
 
 /// The tracking claim's settling time `[s]`: `‖e‖` is bounded for `t ≥ SETTLE_TIME`.
 pub const SETTLE_TIME: f64 = 3.0;
@@ -23,11 +23,25 @@ pub const E_NORM_BOUND: f64 = 1e-6;
 /// The thrust claim's range of every applied thruster force `[N]`.
 pub const THRUST_RANGE: (f64, f64) = (0.0, 1.0);
 
-/// How a run ended, as far as the claims are concerned.
+/// How a run ended: its `status` in every output (`summary.json`, `runs.csv`, the tables of
+/// `compare`, `converge` and `tune`) and what the claims make of it.
+///
+/// A run **diverged** when the loop did not hold the error it started with: it reached
+/// `t_end` with `‖e(t_end)‖ > max(‖e(0)‖, 1e-6)` (the tracking claim's bound, so that a run
+/// starting on the trajectory is not called diverged for an error it is allowed), or its
+/// state stopped being finite, or the adaptive step size underflowed (the solution ran away
+/// faster than any step can follow). Other numerical failures (a singular `Ĵ`, a
+/// rank-deficient `B̂`, `M` not positive definite, a step outside RK4's stability region)
+/// are **failed**: the simulation, not necessarily the law, could not go on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RunEnd {
-    /// The run reached `t_end`.
+    /// The run reached `t_end` and kept its error.
     Completed,
+    /// The loop diverged at time `t` `[s]` (`t_end` for a run that reached it).
+    Diverged {
+        /// Time at which the divergence was seen `[s]`.
+        t: f64,
+    },
     /// A numerical failure at time `t` `[s]`.
     Failed {
         /// Time of the failure `[s]`.
@@ -38,6 +52,37 @@ pub enum RunEnd {
         /// Time reached `[s]`.
         t: f64,
     },
+}
+
+impl RunEnd {
+    /// How a run that returned `error` (or none) ended, from its summary.
+    pub fn of(error: Option<&SimError>, summary: &Summary) -> Self {
+        match error {
+            None if !(summary.e_norm_final <= summary.e_norm_initial.max(E_NORM_BOUND)) => {
+                Self::Diverged { t: summary.t_final }
+            }
+            None => Self::Completed,
+            Some(SimError::Interrupted { t }) => Self::Interrupted { t: *t },
+            Some(e @ (SimError::NonFinite { .. } | SimError::StepSizeUnderflow { .. })) => {
+                Self::Diverged {
+                    t: e.time().unwrap_or(summary.t_final),
+                }
+            }
+            Some(e) => Self::Failed {
+                t: e.time().unwrap_or(summary.t_final),
+            },
+        }
+    }
+
+    /// `"ok"`, `"diverged"`, `"failed"` or `"interrupted"`.
+    pub fn status(self) -> &'static str {
+        match self {
+            Self::Completed => "ok",
+            Self::Diverged { .. } => "diverged",
+            Self::Failed { .. } => "failed",
+            Self::Interrupted { .. } => "interrupted",
+        }
+    }
 }
 
 /// The verdict on one claim.
@@ -112,7 +157,7 @@ impl Claims {
     /// The verdicts on a run that ended as `end`, from its [`Summary`] (every accepted step).
     pub fn evaluate(summary: &Summary, end: RunEnd) -> Self {
         let tracking = match (summary.e_norm_max_after_settle, end) {
-            (_, RunEnd::Failed { .. }) => Verdict::Fails,
+            (_, RunEnd::Failed { .. } | RunEnd::Diverged { .. }) => Verdict::Fails,
             (Some(e), _) if !(e <= E_NORM_BOUND) => Verdict::Fails,
             (Some(_), RunEnd::Completed) => Verdict::Holds,
             (_, RunEnd::Interrupted { t }) => {
@@ -126,7 +171,7 @@ impl Claims {
         let violated = summary.observations > 0
             && !(summary.thrust_min >= THRUST_RANGE.0 && summary.thrust_max <= THRUST_RANGE.1);
         let thrust = match end {
-            RunEnd::Failed { .. } => Verdict::Fails,
+            RunEnd::Failed { .. } | RunEnd::Diverged { .. } => Verdict::Fails,
             _ if violated => Verdict::Fails,
             RunEnd::Completed if summary.observations > 0 => Verdict::Holds,
             RunEnd::Completed => Verdict::NotEvaluated("no accepted step".into()),
@@ -214,6 +259,67 @@ mod tests {
         );
         assert_eq!(c.thrust, Verdict::Holds);
         assert_eq!(Claims::margin(&short, RunEnd::Completed), f64::NEG_INFINITY);
+    }
+
+    fn ended(e0: f64, e_final: f64) -> Summary {
+        Summary {
+            e_norm_initial: e0,
+            e_norm_final: e_final,
+            t_final: 20.0,
+            ..summary(Some(1e-8), (0.0, 0.5), 20.0)
+        }
+    }
+
+    #[test]
+    fn issue_25_a_run_whose_error_grew_diverged() {
+        // ‖e‖ from 0.09 m to 1.6 m: diverged at t_end, and no claim holds on it.
+        let end = RunEnd::of(None, &ended(0.09, 1.6));
+        assert_eq!(end, RunEnd::Diverged { t: 20.0 });
+        assert_eq!(end.status(), "diverged");
+        let c = Claims::evaluate(&ended(0.09, 1.6), end);
+        assert_eq!((c.tracking, c.thrust), (Verdict::Fails, Verdict::Fails));
+        assert_eq!(Claims::margin(&ended(0.09, 1.6), end), f64::NEG_INFINITY);
+        // Kept (and exactly kept) is ok; so is an error within the claim's bound from a
+        // start on the trajectory; a NaN final error is no proof of anything.
+        assert_eq!(RunEnd::of(None, &ended(0.09, 0.09)), RunEnd::Completed);
+        assert_eq!(RunEnd::of(None, &ended(0.0, 1e-6)), RunEnd::Completed);
+        assert_eq!(
+            RunEnd::of(None, &ended(0.0, 1.0000001e-6)).status(),
+            "diverged"
+        );
+        assert_eq!(
+            RunEnd::of(None, &ended(0.09, f64::NAN)).status(),
+            "diverged"
+        );
+        // A state that stops being finite, or a step that underflows, is a divergence at its
+        // time; a singular Ĵ is a failure; an interrupt is neither.
+        let s = ended(0.09, 0.01);
+        let non_finite = SimError::NonFinite {
+            what: "state",
+            t: 4.5,
+            state: vec![],
+        };
+        assert_eq!(
+            RunEnd::of(Some(&non_finite), &s),
+            RunEnd::Diverged { t: 4.5 }
+        );
+        let underflow = SimError::StepSizeUnderflow {
+            t: 0.459,
+            h: 1.6e-13,
+            state: vec![],
+        };
+        assert_eq!(
+            RunEnd::of(Some(&underflow), &s),
+            RunEnd::Diverged { t: 0.459 }
+        );
+        let singular = SimError::JacobianSingular {
+            t: 2.0,
+            det: 0.0,
+            state: vec![],
+        };
+        assert_eq!(RunEnd::of(Some(&singular), &s), RunEnd::Failed { t: 2.0 });
+        let stop = SimError::Interrupted { t: 3.0 };
+        assert_eq!(RunEnd::of(Some(&stop), &s).status(), "interrupted");
     }
 
     #[test]

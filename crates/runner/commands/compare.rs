@@ -9,7 +9,7 @@ use serde_json::json;
 
 use spacemanip_sim::Cancel;
 
-use crate::commands::run::{Outcome, execute};
+use crate::commands::run::{Outcome, e_norm_at, execute};
 use crate::config::error::InputError;
 use crate::config::scenario::Scenario;
 use crate::present::figures::{Figure, Series, render};
@@ -82,34 +82,36 @@ pub enum CompareError {
     Other(String),
 }
 
+/// The checkpoints of every compared run, in time order: a column each.
+fn checkpoint_union(entries: &[Entry]) -> Vec<f64> {
+    let mut times: Vec<f64> = entries
+        .iter()
+        .flat_map(|e| e.scenario.checkpoints())
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    times
+}
+
 fn print_table(entries: &[Entry]) {
+    let times = checkpoint_union(entries);
+    print!("{:<28} {:>9}", "scenario", "status");
+    for t in &times {
+        print!(" {:>11}", format!("|e|({t} s)"));
+    }
     println!(
-        "{:<28} {:>9} {:>11} {:>11} {:>11} {:>11} {:>10} {:>10} {:>8}",
-        "scenario",
-        "status",
-        "|e|(1 s)",
-        "|e|(3 s)",
-        "|e|(25 s)",
-        "max|e|>=3s",
-        "v_min [N]",
-        "v_max [N]",
-        "wall [s]"
+        " {:>11} {:>10} {:>10} {:>8}",
+        "max|e|>=3s", "v_min [N]", "v_max [N]", "wall [s]"
     );
     for e in entries {
         let s = &e.outcome.summary;
-        let at = |t: f64| {
-            s.e_norm_at
-                .iter()
-                .find(|(tt, _)| *tt == t)
-                .map_or("-".to_string(), |(_, v)| format!("{v:.3e}"))
-        };
+        print!("{:<28} {:>9}", e.label, e.outcome.status());
+        for &t in &times {
+            let cell = e_norm_at(s, t).map_or("-".to_string(), |v| format!("{v:.3e}"));
+            print!(" {cell:>11}");
+        }
         println!(
-            "{:<28} {:>9} {:>11} {:>11} {:>11} {:>11} {:>10.4} {:>10.4} {:>8.2}",
-            e.label,
-            e.outcome.status(),
-            at(1.0),
-            at(3.0),
-            at(25.0),
+            " {:>11} {:>10.4} {:>10.4} {:>8.2}",
             // Undefined for a run that did not reach its end or 3 s.
             match (&e.outcome.error, s.e_norm_max_after_settle) {
                 (None, Some(m)) => format!("{m:.3e}"),
@@ -123,40 +125,39 @@ fn print_table(entries: &[Entry]) {
 }
 
 fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
+    let times = checkpoint_union(entries);
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
-        "scenario",
-        "controller",
-        "status",
-        "e_norm_at_1",
-        "e_norm_at_3",
-        "e_norm_at_10",
-        "e_norm_at_25",
-        "e_norm_max_after_3s",
-        "thrust_min",
-        "thrust_max",
-        "joint_torque_absmax",
-        "steps",
-        "wall_s",
-    ])
-    .map_err(|e| e.to_string())?;
-    let mut docs = Vec::new();
+    let header: Vec<String> = ["scenario", "controller", "status"]
+        .into_iter()
+        .map(String::from)
+        .chain(times.iter().map(|t| format!("e_norm_at_{t}")))
+        .chain(
+            [
+                "e_norm_max_after_3s",
+                "thrust_min",
+                "thrust_max",
+                "joint_torque_absmax",
+                "steps",
+                "wall_s",
+            ]
+            .map(String::from),
+        )
+        .collect();
+    w.write_record(&header).map_err(|e| e.to_string())?;
     for e in entries {
         let s = &e.outcome.summary;
-        let at = |t: f64| {
-            s.e_norm_at
-                .iter()
-                .find(|(tt, _)| *tt == t)
-                .map_or(String::new(), |(_, v)| format!("{v:e}"))
-        };
-        w.write_record([
+        let record: Vec<String> = [
             e.label.clone(),
             e.scenario.controller_name().to_string(),
             e.outcome.status().to_string(),
-            at(1.0),
-            at(3.0),
-            at(10.0),
-            at(25.0),
+        ]
+        .into_iter()
+        .chain(
+            times
+                .iter()
+                .map(|&t| e_norm_at(s, t).map_or(String::new(), |v| format!("{v:e}"))),
+        )
+        .chain([
             s.e_norm_max_after_settle
                 .map_or(String::new(), |m| format!("{m:e}")),
             format!("{:e}", s.thrust_min),
@@ -169,7 +170,11 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
                 .to_string(),
             format!("{:.6}", e.outcome.wall_s),
         ])
-        .map_err(|e| e.to_string())?;
+        .collect();
+        w.write_record(&record).map_err(|e| e.to_string())?;
+    }
+    let mut docs = Vec::new();
+    for e in entries {
         let mut summary = e.outcome.summary_json(&e.scenario, e.method);
         if let Ok(dir) = std::path::absolute(&e.dir) {
             summary["scenario_dir"] = json!(dir);

@@ -1,18 +1,49 @@
 //! `spacemanip converge SCENARIO.toml`: accuracy is measured, not assumed. Runs each
-//! integrator setting and a fine-step RK4 reference on the same scenario (same force, same
-//! model error) and reports `‖e‖` at 1, 3, 10, 25 s, the largest thrust, the cost, and the
+//! integrator setting and a reference on the same scenario (same force, same model error)
+//! and reports `‖e‖` at the scenario's checkpoints, the largest thrust, the cost, and the
 //! relative difference to the reference.
+//!
+//! A reference is only as good as its own accuracy, so it is **checked before it is used**:
+//!
+//! 1. Its step is stable by the stability guard's own estimate. Unless `--reference-dt` is
+//!    given, the RK4 step is chosen as half the guard's stable step at `t = 0`
+//!    ([`stable_step_at_start`]); if the guard finds a faster mode later in the run, the
+//!    reference is run again at half that step (at most [`MAX_ATTEMPTS`] runs). A given step
+//!    outside the stability region is refused with the stable step.
+//! 2. It is cross-checked: a second run at twice the step (RK4's error is then 16 times the
+//!    reference's) must agree with it to [`AGREEMENT`] at every checkpoint.
+//! 3. When RK4 at half the stable step would take more than `--reference-max-steps` steps,
+//!    the reference is the Rosenbrock method at `rtol = 1e-10`, `atol = 1e-14` instead
+//!    (L-stable: no step limit), cross-checked against `rtol = 1e-9`, `atol = 1e-13`.
+//!
+//! When no reference passes, the command exits 3 with the reason and runs no setting
+//! against it ([`ConvergeError::NoReference`]).
 
 use std::path::Path;
 
 use rayon::prelude::*;
-use serde_json::json;
+use serde_json::{Value, json};
 
-use crate::commands::run::{Outcome, execute, num};
+use crate::commands::run::{Outcome, e_norm_at, execute, num};
 use crate::config::error::InputError;
 use crate::config::scenario::Scenario;
 use crate::present::output::write_atomic;
-use spacemanip_sim::{Cancel, MethodKind, OnUnstable};
+use spacemanip_sim::{Cancel, Error as SimError, MethodKind, OnUnstable};
+
+/// Relative agreement of the reference with its cross-check at every checkpoint: ten times
+/// finer than the 0.1 % by which a setting is judged against the reference.
+pub const AGREEMENT: f64 = 1e-4;
+/// Below this `‖e‖` `[m, rad]` a checkpoint's difference is judged absolutely (to
+/// `AGREEMENT × ABSOLUTE_FLOOR`): the tracking claim's bound `1e-6` is a million times
+/// larger, and round-off of a 25 s run is of this order.
+pub const ABSOLUTE_FLOOR: f64 = 1e-12;
+/// Runs of the RK4 reference at most: the first at half the stable step at `t = 0`, then at
+/// half of each faster mode the guard finds.
+pub const MAX_ATTEMPTS: usize = 3;
+/// The default budget of the RK4 reference `[steps]`.
+pub const DEFAULT_MAX_STEPS: u64 = 50_000_000;
+/// The Rosenbrock reference's tolerances `(rtol, atol)`, and its cross-check's.
+pub const ROSENBROCK_REFERENCE: [(f64, f64); 2] = [(1e-10, 1e-14), (1e-9, 1e-13)];
 
 /// One integrator setting.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,44 +60,81 @@ pub struct Setting {
     pub atol: f64,
 }
 
-/// The default sweep: the Rosenbrock method at six tolerance pairs (among them the
-/// library default `1e-4`/`1e-8` and `configs/paper.toml`'s `1e-5`/`1e-9`), RK4 at the two stable
-/// steps around the stability limit and one just outside it (run with `on_unstable = warn`,
-/// to show what a silent wrong answer looks like).
-pub fn default_settings() -> Vec<Setting> {
-    let ros = |rtol: f64, atol: f64| Setting {
-        label: format!("rosenbrock rtol={rtol:e} atol={atol:e}"),
-        method: MethodKind::Rosenbrock,
-        dt: 0.0,
-        rtol,
-        atol,
-    };
-    let rk4 = |dt: f64| Setting {
-        label: format!("rk4 dt={dt:e}"),
-        method: MethodKind::Rk4,
-        dt,
-        rtol: 0.0,
-        atol: 0.0,
-    };
-    vec![
-        ros(1e-4, 1e-8),
-        ros(3e-5, 3e-9),
-        ros(1e-5, 1e-9),
-        ros(3e-6, 3e-10),
-        ros(1e-6, 1e-10),
-        ros(1e-7, 1e-11),
-        rk4(1.2e-5),
-        rk4(8e-6),
-        rk4(5e-6),
-    ]
+impl Setting {
+    /// The Rosenbrock method at `rtol`, `atol`.
+    pub fn rosenbrock(rtol: f64, atol: f64) -> Self {
+        Self {
+            label: format!("rosenbrock rtol={rtol:e} atol={atol:e}"),
+            method: MethodKind::Rosenbrock,
+            dt: 0.0,
+            rtol,
+            atol,
+        }
+    }
+
+    /// RK4 at the step `dt` `[s]`.
+    pub fn rk4(dt: f64) -> Self {
+        Self {
+            label: format!("rk4 dt={dt:e}"),
+            method: MethodKind::Rk4,
+            dt,
+            rtol: 0.0,
+            atol: 0.0,
+        }
+    }
 }
 
-fn variant(base: &Scenario, s: &Setting) -> Scenario {
+/// How the reference is chosen (`--reference-dt`, `--reference-max-steps`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceRequest {
+    /// The RK4 step `[s]`, if given; chosen from the guard's stable step otherwise.
+    pub dt: Option<f64>,
+    /// The most steps an RK4 reference may take before the Rosenbrock reference is used.
+    pub max_steps: u64,
+}
+
+/// The default sweep: the Rosenbrock method at six tolerance pairs (among them the
+/// library default `1e-4`/`1e-8` and `configs/paper.toml`'s `1e-5`/`1e-9`), and RK4 at
+/// 0.45 and 0.7 of the stable step `dt_stable` `[s]` (inside the stability region) and at 1.1
+/// of it (just outside, run with `on_unstable = warn` to show what a silent wrong answer
+/// looks like).
+pub fn default_settings(dt_stable: f64) -> Vec<Setting> {
+    let mut settings: Vec<Setting> = [
+        (1e-4, 1e-8),
+        (3e-5, 3e-9),
+        (1e-5, 1e-9),
+        (3e-6, 3e-10),
+        (1e-6, 1e-10),
+        (1e-7, 1e-11),
+    ]
+    .into_iter()
+    .map(|(rtol, atol)| Setting::rosenbrock(rtol, atol))
+    .collect();
+    if dt_stable.is_finite() && dt_stable > 0.0 {
+        settings.extend(
+            [1.1, 0.7, 0.45]
+                .into_iter()
+                .map(|f| Setting::rk4(two_digits(f * dt_stable))),
+        );
+    }
+    settings
+}
+
+/// `x` rounded down to two significant digits (a step that reads well in a table and is not
+/// larger than asked).
+fn two_digits(x: f64) -> f64 {
+    let scale = 10f64.powi(x.log10().floor() as i32 - 1);
+    let rounded = (x / scale).floor() * scale;
+    // Printed digits, not a binary tail: 2.1e-7, not 2.0999999999999997e-7.
+    format!("{rounded:.1e}").parse().unwrap_or(rounded)
+}
+
+fn variant(base: &Scenario, s: &Setting, on_unstable: OnUnstable) -> Scenario {
     let mut sc = base.clone();
     sc.integrator.method = s.method;
     if s.method == MethodKind::Rk4 {
         sc.integrator.dt = s.dt;
-        sc.integrator.on_unstable = OnUnstable::Warn;
+        sc.integrator.on_unstable = on_unstable;
     } else {
         sc.integrator.rtol = s.rtol;
         sc.integrator.atol = s.atol;
@@ -74,61 +142,324 @@ fn variant(base: &Scenario, s: &Setting) -> Scenario {
     sc
 }
 
-fn e_at(o: &Outcome, t: f64) -> f64 {
-    o.summary
-        .e_norm_at
-        .iter()
-        .find(|(tt, _)| *tt == t)
-        .map_or(f64::NAN, |(_, v)| *v)
+/// Errors of `converge`.
+pub enum ConvergeError {
+    /// Bad input (exit 2), among them a `--reference-dt` outside RK4's stability region.
+    Input(InputError),
+    /// No reference could be had (exit 3): why.
+    NoReference(String),
+    /// I/O (exit 1).
+    Other(String),
 }
 
-/// Runs the sweep and the reference; prints the table; writes `converge.csv` and
-/// `converge.json` to `out`.
+/// The stability guard's largest stable RK4 step at the scenario's initial state `[s]`: one
+/// guard check of a run that ends after its first steps.
 ///
 /// # Errors
-/// Bad input, or I/O (as a message in `Err(Err(..))`).
+/// Bad input (the scenario cannot be built).
+pub fn stable_step_at_start(
+    scenario: &Scenario,
+    base: &Path,
+    cancel: &Cancel,
+) -> Result<f64, InputError> {
+    let mut probe = scenario.clone();
+    probe.integrator.method = MethodKind::Rk4;
+    probe.integrator.on_unstable = OnUnstable::Warn;
+    probe.integrator.dt = 1e-9;
+    probe.integrator.t_end = 1e-8;
+    probe.output.figures = false;
+    let built = probe.build(base, 0)?;
+    let o = execute(&probe, &built, None, false, cancel);
+    Ok(o.stats.map_or(f64::INFINITY, |s| s.dt_stable))
+}
+
+/// A checked reference: its setting and run, and its cross-check's.
+struct Reference {
+    setting: Setting,
+    outcome: Outcome,
+    check: Setting,
+    check_outcome: Outcome,
+    /// The guard's smallest stable step over the reference run `[s]` (∞ for Rosenbrock).
+    dt_stable: f64,
+    /// The largest relative difference between the two at a checkpoint.
+    disagreement: f64,
+    /// What was tried before, for converge.json.
+    attempts: Vec<Value>,
+}
+
+/// The largest difference between `a` and `b` at the checkpoints `times`, relative to `b`
+/// (absolute below [`ABSOLUTE_FLOOR`]); `∞` if either lacks a checkpoint.
+fn disagreement(a: &Outcome, b: &Outcome, times: &[f64]) -> f64 {
+    times
+        .iter()
+        .map(
+            |&t| match (e_norm_at(&a.summary, t), e_norm_at(&b.summary, t)) {
+                (Some(x), Some(y)) if x.is_finite() && y.is_finite() => {
+                    (x - y).abs() / y.abs().max(ABSOLUTE_FLOOR)
+                }
+                _ => f64::INFINITY,
+            },
+        )
+        .fold(0.0, f64::max)
+}
+
+fn run_pair(
+    scenario: &Scenario,
+    base: &Path,
+    pair: [&Setting; 2],
+    cancel: &Cancel,
+) -> Result<(Outcome, Outcome), InputError> {
+    let scenarios = pair.map(|s| variant(scenario, s, OnUnstable::Error));
+    let built = [scenarios[0].build(base, 0)?, scenarios[1].build(base, 0)?];
+    let (a, b) = rayon::join(
+        || execute(&scenarios[0], &built[0], None, false, cancel),
+        || execute(&scenarios[1], &built[1], None, false, cancel),
+    );
+    Ok((a, b))
+}
+
+fn attempt_doc(s: &Setting, o: &Outcome, why: &str) -> Value {
+    json!({
+        "setting": s.label,
+        "status": o.status(),
+        "error": o.error.as_ref().map(ToString::to_string),
+        "rejected_because": why,
+    })
+}
+
+/// Finds a reference that passes the checks of the module's docs; `Ok(None)` if interrupted.
+fn find_reference(
+    scenario: &Scenario,
+    base: &Path,
+    request: ReferenceRequest,
+    cancel: &Cancel,
+) -> Result<Option<Reference>, ConvergeError> {
+    let times = scenario.checkpoints();
+    let t_end = scenario.integrator.t_end;
+    let mut attempts = Vec::new();
+    let mut dt = match request.dt {
+        Some(dt) => dt,
+        None => {
+            let stable =
+                stable_step_at_start(scenario, base, cancel).map_err(ConvergeError::Input)?;
+            if !(stable.is_finite() && stable > 0.0) {
+                return Err(ConvergeError::NoReference(format!(
+                    "the stability guard found no stable RK4 step at t = 0 (estimate {stable:e} s)"
+                )));
+            }
+            two_digits(0.5 * stable)
+        }
+    };
+    let mut rk4 = request.dt.is_some() || t_end / dt <= request.max_steps as f64;
+    if !rk4 {
+        eprintln!(
+            "converge: RK4 at half the stable step ({dt:e} s) would take {:.3e} steps, more \
+             than --reference-max-steps {}; the reference is the Rosenbrock method at rtol = \
+             {:e}, atol = {:e}",
+            t_end / dt,
+            request.max_steps,
+            ROSENBROCK_REFERENCE[0].0,
+            ROSENBROCK_REFERENCE[0].1
+        );
+    }
+    let mut runs = 0;
+    loop {
+        let (setting, check) = if rk4 {
+            (Setting::rk4(dt), Setting::rk4(2.0 * dt))
+        } else {
+            let [(r0, a0), (r1, a1)] = ROSENBROCK_REFERENCE;
+            (Setting::rosenbrock(r0, a0), Setting::rosenbrock(r1, a1))
+        };
+        let (outcome, mut check_outcome) =
+            run_pair(scenario, base, [&setting, &check], cancel).map_err(ConvergeError::Input)?;
+        runs += 1;
+        // A given step may be stable while twice it is not: its cross-check is then at half
+        // the step instead.
+        let mut check = check;
+        if request.dt.is_some()
+            && outcome.error.is_none()
+            && matches!(check_outcome.error, Some(SimError::Unstable { .. }))
+        {
+            check = Setting::rk4(0.5 * dt);
+            let sc = variant(scenario, &check, OnUnstable::Error);
+            let b = sc.build(base, 0).map_err(ConvergeError::Input)?;
+            check_outcome = execute(&sc, &b, None, false, cancel);
+        }
+        if outcome.status() == "interrupted" || check_outcome.status() == "interrupted" {
+            return Ok(None);
+        }
+        // The smallest stable step either run's guard saw.
+        let dt_stable = [&outcome, &check_outcome]
+            .iter()
+            .filter_map(|o| o.stats.as_ref().map(|s| s.dt_stable))
+            .fold(f64::INFINITY, f64::min);
+        let unstable = [&outcome, &check_outcome]
+            .iter()
+            .find_map(|o| match &o.error {
+                Some(SimError::Unstable { dt_max, t, .. }) => Some((*dt_max, *t)),
+                _ => None,
+            });
+        let retry = |why: String, attempts: &mut Vec<Value>| {
+            attempts.push(attempt_doc(&setting, &outcome, &why));
+            why
+        };
+        if let Some(e) = outcome.error.as_ref().filter(|_| unstable.is_none()) {
+            let why = retry(format!("the reference run failed: {e}"), &mut attempts);
+            return Err(ConvergeError::NoReference(why));
+        }
+        if rk4 && (unstable.is_some() || 2.0 * dt > dt_stable) {
+            let (dt_max, t) = unstable.unwrap_or((dt_stable, f64::NAN));
+            if request.dt.is_some() && dt > dt_max {
+                return Err(ConvergeError::Input(InputError::Argument {
+                    name: "--reference-dt".into(),
+                    value: format!("{dt:e}"),
+                    expected: format!(
+                        "a step inside RK4's stability region: at t = {t} s the guard's \
+                         stable step is {dt_max:.3e} s (use at most half of it, or leave \
+                         --reference-dt out to have it chosen)"
+                    ),
+                }));
+            }
+            if request.dt.is_none() {
+                let why = retry(
+                    format!(
+                        "the guard's stable step fell to {dt_max:.3e} s (at t = {t} s), less \
+                         than twice the reference's {dt:e} s"
+                    ),
+                    &mut attempts,
+                );
+                dt = two_digits(0.5 * dt_max);
+                if runs >= MAX_ATTEMPTS {
+                    return Err(ConvergeError::NoReference(format!(
+                        "no stable RK4 reference in {MAX_ATTEMPTS} runs: {why}"
+                    )));
+                }
+                if t_end / dt > request.max_steps as f64 {
+                    rk4 = false;
+                }
+                continue;
+            }
+        }
+        if let Some(e) = &check_outcome.error {
+            let why = retry(
+                format!("its cross-check ({}) failed: {e}", check.label),
+                &mut attempts,
+            );
+            return Err(ConvergeError::NoReference(why));
+        }
+        let disagreement = disagreement(&check_outcome, &outcome, &times);
+        if !(disagreement <= AGREEMENT) {
+            let why = retry(
+                format!(
+                    "it disagrees with its cross-check ({}) by {:.3e} (relative) at a \
+                     checkpoint, more than {AGREEMENT:e}: the reference is not converged",
+                    check.label, disagreement
+                ),
+                &mut attempts,
+            );
+            return Err(ConvergeError::NoReference(why));
+        }
+        return Ok(Some(Reference {
+            setting,
+            outcome,
+            check,
+            check_outcome,
+            dt_stable,
+            disagreement,
+            attempts,
+        }));
+    }
+}
+
+/// A setting's status in the table: the run's ([`Outcome::status`]), or `unstable` for an RK4
+/// run whose step its guard found outside the stability region.
+fn setting_status(s: &Setting, o: &Outcome) -> &'static str {
+    let outside =
+        s.method == MethodKind::Rk4 && o.stats.as_ref().is_some_and(|st| s.dt > st.dt_stable);
+    match o.status() {
+        "ok" | "diverged" if outside => "unstable",
+        status => status,
+    }
+}
+
+/// Runs the reference, its cross-check and the sweep; prints the table and every run's
+/// warnings; writes `converge.csv` and `converge.json` to `out`. Without a valid reference,
+/// writes `converge.json` with the reason and returns [`ConvergeError::NoReference`].
+///
+/// # Errors
+/// Bad input, no reference, or I/O.
 pub fn run(
     scenario: &Scenario,
     base: &Path,
-    reference_dt: f64,
-    settings: &[Setting],
+    request: ReferenceRequest,
+    settings: Option<&[Setting]>,
     out: &Path,
     cancel: &Cancel,
-) -> Result<(), Result<InputError, String>> {
-    if !(reference_dt.is_finite() && reference_dt > 0.0) {
-        return Err(Ok(InputError::Argument {
+) -> Result<(), ConvergeError> {
+    if let Some(dt) = request.dt
+        && !(dt.is_finite() && dt > 0.0)
+    {
+        return Err(ConvergeError::Input(InputError::Argument {
             name: "--reference-dt".into(),
-            value: reference_dt.to_string(),
+            value: dt.to_string(),
             expected: "a step > 0 [s]".into(),
         }));
     }
-    let reference = Setting {
-        label: format!("reference rk4 dt={reference_dt:e}"),
-        method: MethodKind::Rk4,
-        dt: reference_dt,
-        rtol: 0.0,
-        atol: 0.0,
+    if request.max_steps == 0 {
+        return Err(ConvergeError::Input(InputError::Argument {
+            name: "--reference-max-steps".into(),
+            value: "0".into(),
+            expected: "at least one step".into(),
+        }));
+    }
+    let write_json = |doc: &Value| -> Result<(), ConvergeError> {
+        let text = serde_json::to_string_pretty(doc).expect("JSON") + "\n";
+        write_atomic(&out.join("converge.json"), text.as_bytes()).map_err(ConvergeError::Other)
     };
-    let all: Vec<Setting> = std::iter::once(reference)
-        .chain(settings.iter().cloned())
-        .collect();
+    let reference = match find_reference(scenario, base, request, cancel) {
+        Ok(Some(r)) => r,
+        Ok(None) => return write_json(&json!({"status": "interrupted", "settings": []})),
+        Err(ConvergeError::NoReference(why)) => {
+            write_json(&json!({"status": "no_reference", "reason": why, "settings": []}))?;
+            return Err(ConvergeError::NoReference(why));
+        }
+        Err(e) => return Err(e),
+    };
+    let defaults;
+    let settings = match settings {
+        Some(s) => s,
+        None => {
+            defaults = default_settings(reference.dt_stable);
+            &defaults
+        }
+    };
     let mut built = Vec::new();
-    for s in &all {
-        let sc = variant(scenario, s);
-        let b = sc.build(base, 0).map_err(Ok)?;
+    for s in settings {
+        let sc = variant(scenario, s, OnUnstable::Warn);
+        let b = sc.build(base, 0).map_err(ConvergeError::Input)?;
         built.push((sc, b));
     }
-    // Longest first (the reference), so the two cores stay busy.
-    let outcomes: Vec<Outcome> = built
+    let sweep: Vec<Outcome> = built
         .par_iter()
         .map(|(sc, b)| execute(sc, b, None, false, cancel))
         .collect();
-    let times: Vec<f64> = scenario.checkpoints();
-    let r = &outcomes[0];
-    let rel = |o: &Outcome, t: f64| (e_at(o, t) - e_at(r, t)).abs() / e_at(r, t);
+    let rows: Vec<(&Setting, &Outcome, &str)> = [
+        (&reference.setting, &reference.outcome, "reference"),
+        (&reference.check, &reference.check_outcome, "cross-check"),
+    ]
+    .into_iter()
+    .chain(settings.iter().zip(&sweep).map(|(s, o)| (s, o, "setting")))
+    .collect();
 
+    let times: Vec<f64> = scenario.checkpoints();
+    let r = &reference.outcome;
+    // The relative difference to the reference, where both reached the checkpoint.
+    let rel = |o: &Outcome, t: f64| match (e_norm_at(&o.summary, t), e_norm_at(&r.summary, t)) {
+        (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Some((x - y).abs() / y.abs()),
+        _ => None,
+    };
     let mut w = csv::Writer::from_writer(Vec::new());
-    let mut header: Vec<String> = vec!["setting".into(), "status".into()];
+    let mut header: Vec<String> = vec!["setting".into(), "role".into(), "status".into()];
     header.extend(times.iter().map(|t| format!("e_norm_at_{t}")));
     header.extend(times.iter().map(|t| format!("rel_diff_at_{t}")));
     header.extend(
@@ -141,8 +472,9 @@ pub fn run(
         ]
         .map(String::from),
     );
-    w.write_record(&header).map_err(|e| Err(e.to_string()))?;
-    print!("{:<40} {:>7}", "setting", "status");
+    w.write_record(&header)
+        .map_err(|e| ConvergeError::Other(e.to_string()))?;
+    print!("{:<40} {:>11}", "setting", "status");
     for t in &times {
         print!(" {:>11} {:>8}", format!("|e|({t})"), "rel");
     }
@@ -150,16 +482,25 @@ pub fn run(
         " {:>9} {:>9} {:>10} {:>8}",
         "v_max [N]", "steps", "rhs evals", "wall [s]"
     );
+    let cell = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:e}"));
     let mut docs = Vec::new();
-    for (s, o) in all.iter().zip(&outcomes) {
+    for (s, o, role) in &rows {
         let st = o.stats.clone().unwrap_or_default();
-        print!("{:<40} {:>7}", s.label, o.status());
-        let mut rec = vec![s.label.clone(), o.status().to_string()];
+        let status = setting_status(s, o);
+        let label = match *role {
+            "setting" => s.label.clone(),
+            role => format!("{role}: {}", s.label),
+        };
+        print!("{label:<40} {status:>11}");
+        let mut rec = vec![s.label.clone(), role.to_string(), status.to_string()];
         for &t in &times {
-            print!(" {:>11.4e} {:>7.2}%", e_at(o, t), 100.0 * rel(o, t));
-            rec.push(format!("{:e}", e_at(o, t)));
+            let e = e_norm_at(&o.summary, t);
+            let e_cell = e.map_or("-".to_string(), |v| format!("{v:.4e}"));
+            let rel_cell = rel(o, t).map_or("-".to_string(), |v| format!("{:.2}%", 100.0 * v));
+            print!(" {e_cell:>11} {rel_cell:>8}");
+            rec.push(cell(e));
         }
-        rec.extend(times.iter().map(|&t| format!("{:e}", rel(o, t))));
+        rec.extend(times.iter().map(|&t| cell(rel(o, t))));
         println!(
             " {:>9.4} {:>9} {:>10} {:>8.2}{}",
             o.summary.thrust_max,
@@ -172,6 +513,15 @@ pub fn run(
                 ""
             }
         );
+        if let Some(e) = &o.error {
+            eprintln!("converge: {label}: {e}");
+        }
+        for warning in &st.warnings {
+            eprintln!(
+                "converge: {label}: warning at t = {} s: {}",
+                warning.t, warning.message
+            );
+        }
         rec.extend([
             format!("{:e}", o.summary.thrust_max),
             st.steps.to_string(),
@@ -179,33 +529,68 @@ pub fn run(
             o.summary.chatter.flagged.to_string(),
             format!("{:.6}", o.wall_s),
         ]);
-        w.write_record(&rec).map_err(|e| Err(e.to_string()))?;
+        w.write_record(&rec)
+            .map_err(|e| ConvergeError::Other(e.to_string()))?;
         docs.push(json!({
             "setting": s.label,
-            "status": o.status(),
+            "role": role,
+            "status": status,
             "error": o.error.as_ref().map(ToString::to_string),
-            "e_norm_at": times.iter().map(|&t| (t.to_string(), num(e_at(o, t)))).collect::<serde_json::Map<_, _>>(),
-            "rel_diff_at": times.iter().map(|&t| (t.to_string(), num(rel(o, t)))).collect::<serde_json::Map<_, _>>(),
+            "e_norm_at": times.iter().map(|&t| (t.to_string(), e_norm_at(&o.summary, t).map_or(Value::Null, num))).collect::<serde_json::Map<_, _>>(),
+            "rel_diff_at": times.iter().map(|&t| (t.to_string(), rel(o, t).map_or(Value::Null, num))).collect::<serde_json::Map<_, _>>(),
             "thrust_max": num(o.summary.thrust_max),
             "steps": st.steps,
             "rhs_evaluations": st.rhs_evaluations,
             "chattering": o.summary.chatter.flagged,
-            "warnings": st.warnings.iter().map(|w| w.message.clone()).collect::<Vec<_>>(),
+            "dt_stable_rk4": num(st.dt_stable),
+            "warnings": st.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
             "wall_s": o.wall_s,
         }));
     }
     write_atomic(
         &out.join("converge.csv"),
-        &w.into_inner().map_err(|e| Err(e.to_string()))?,
+        &w.into_inner()
+            .map_err(|e| ConvergeError::Other(e.to_string()))?,
     )
-    .map_err(Err)?;
-    let interrupted = outcomes.iter().any(|o| o.status() == "interrupted");
-    let status = if interrupted { "interrupted" } else { "ok" };
-    let text = serde_json::to_string_pretty(
-        &json!({"status": status, "reference_dt": reference_dt, "settings": docs}),
-    )
-    .expect("JSON")
-        + "\n";
-    write_atomic(&out.join("converge.json"), text.as_bytes()).map_err(Err)?;
-    Ok(())
+    .map_err(ConvergeError::Other)?;
+    let interrupted = rows.iter().any(|(_, o, _)| o.status() == "interrupted");
+    write_json(&json!({
+        "status": if interrupted { "interrupted" } else { "ok" },
+        "reference": {
+            "setting": reference.setting.label,
+            "cross_check": reference.check.label,
+            "disagreement": num(reference.disagreement),
+            "agreement_required": AGREEMENT,
+            "dt_stable_rk4": num(reference.dt_stable),
+            "rejected": reference.attempts,
+        },
+        "settings": docs,
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_are_rounded_down_to_two_digits() {
+        assert_eq!(two_digits(2.15e-7), 2.1e-7);
+        assert_eq!(two_digits(1.1 * 1.0937e-5), 1.2e-5);
+        assert_eq!(two_digits(9.99e-6), 9.9e-6);
+        assert_eq!(two_digits(4e-6), 4e-6);
+    }
+
+    #[test]
+    fn the_sweep_brackets_the_stable_step() {
+        let s = default_settings(1.0937e-5);
+        let rk4: Vec<f64> = s
+            .iter()
+            .filter(|s| s.method == MethodKind::Rk4)
+            .map(|s| s.dt)
+            .collect();
+        assert_eq!(rk4, vec![1.2e-5, 7.6e-6, 4.9e-6]);
+        assert_eq!(s.len(), 9);
+        // No stable step known: no RK4 settings.
+        assert_eq!(default_settings(f64::INFINITY).len(), 6);
+    }
 }

@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use spacemanip_sim::{Cancel, Observer, Options, simulate};
 
-use crate::commands::claims::{Claims, Verdict};
+use crate::commands::claims::{Claims, RunEnd, Verdict};
 use crate::commands::journal::{self, Identity, Journal};
-use crate::commands::run::{num, run_end};
+use crate::commands::run::{e_norm_at, num};
 use crate::config::error::InputError;
 use crate::config::scenario::AnyLoop;
 use crate::config::scenario::{Draws, Scenario};
@@ -143,14 +143,17 @@ pub struct RunRow {
     pub force_seed: u64,
     /// Seed of its ΔJ/ΔB stream.
     pub uncertainty_seed: u64,
-    /// `ok`, `failed` or `interrupted`.
+    /// `ok`, `diverged`, `failed` or `interrupted` ([`RunEnd`]).
     pub status: String,
     /// The failure, if any (empty otherwise).
     pub error: String,
     /// `max ‖e‖` over `t ≥ 3` s.
     pub e_norm_max_after_3s: f64,
-    /// `‖e‖` at 25 s (or at the end of a shorter run).
-    pub e_norm_at_end: f64,
+    /// `‖e(0)‖`, the error the run started with.
+    pub e_norm_initial: f64,
+    /// `‖e‖` at each of the scenario's checkpoints ([`Scenario::checkpoints`], `t_end` the
+    /// last), `NaN` for one the run did not reach.
+    pub e_norm_at: Vec<f64>,
     /// Applied thruster range `[N]`.
     pub thrust_min: f64,
     /// Applied thruster range `[N]`.
@@ -238,20 +241,16 @@ fn one_run(
     };
     let wall_s = start.elapsed().as_secs_f64();
     let s = monitor.summary();
-    let status = match &result {
-        Ok(_) => "ok",
-        Err(spacemanip_sim::Error::Interrupted { .. }) => "interrupted",
-        Err(_) => "failed",
-    };
+    let end = RunEnd::of(result.as_ref().err(), &s);
     let mut values = grid.values;
     values.resize(grid.times.len(), f64::NAN);
     let ok = result.is_ok();
-    let claims = Claims::evaluate(&s, run_end(result.as_ref().err(), s.t_final));
+    let claims = Claims::evaluate(&s, end);
     Ok(RunRow {
         run,
         force_seed: stream_seed(scenario.seed, draws.force, Stream::Force),
         uncertainty_seed: stream_seed(scenario.seed, draws.uncertainty, Stream::Uncertainty),
-        status: status.into(),
+        status: end.status().into(),
         error: result
             .as_ref()
             .err()
@@ -261,7 +260,16 @@ fn one_run(
             (true, Some(e)) => e,
             _ => f64::NAN,
         },
-        e_norm_at_end: if ok { s.e_norm_final } else { f64::NAN },
+        e_norm_initial: if s.observations > 0 {
+            s.e_norm_initial
+        } else {
+            f64::NAN
+        },
+        e_norm_at: scenario
+            .checkpoints()
+            .iter()
+            .map(|&t| e_norm_at(&s, t).unwrap_or(f64::NAN))
+            .collect(),
         thrust_min: s.thrust_min,
         thrust_max: s.thrust_max,
         joint_torque_absmax: s.joint_torque_absmax,
@@ -358,6 +366,7 @@ pub fn run_mc(
     };
     let (journal, records) = open_journal(out, &meta.identity(), resume)?;
     let grid_len = grid_times(scenario.integrator.t_end).len();
+    let checkpoints = scenario.checkpoints().len();
     let journal_path = out.join(journal::FILE_NAME);
     let mut done: BTreeMap<u64, RunRow> = BTreeMap::new();
     for (k, record) in records.iter().enumerate() {
@@ -367,7 +376,7 @@ pub fn run_mc(
                 message: format!("record {} (line {}): {message}", k + 1, k + 2),
             })
         };
-        let row = RunRow::from_journal(record, grid_len).map_err(bad)?;
+        let row = RunRow::from_journal(record, checkpoints, grid_len).map_err(bad)?;
         if row.run >= runs || row.run % shard.count != shard.index {
             return Err(bad(format!("run {} is not a run of this shard", row.run)));
         }
@@ -418,9 +427,10 @@ pub fn run_mc(
             }
         };
         eprintln!(
-            "{} runs ({} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {}; 0 <= v <= 1 N: {}; both: {}",
+            "{} runs ({} diverged, {} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {}; 0 <= v <= 1 N: {}; both: {}",
             rows.len(),
-            s["failed"],
+            s["statuses"]["diverged"],
+            s["statuses"]["failed"],
             start.elapsed().as_secs_f64(),
             out.display(),
             pct("e_norm_le_1e-6_after_3s"),
@@ -463,13 +473,17 @@ fn sci(x: f64) -> String {
     format!("{x:e}")
 }
 
-const RUNS_HEADER: &[&str] = &[
+/// The columns of `runs.csv` before the checkpoints' `e_norm_at_<t>`.
+const RUNS_HEAD: &[&str] = &[
     "run",
     "force_seed",
     "uncertainty_seed",
     "status",
+    "e_norm_initial",
     "e_norm_max_after_3s",
-    "e_norm_at_25",
+];
+/// The columns of `runs.csv` after the checkpoints'.
+const RUNS_TAIL: &[&str] = &[
     "thrust_min",
     "thrust_max",
     "joint_torque_absmax",
@@ -479,9 +493,21 @@ const RUNS_HEADER: &[&str] = &[
     "error",
 ];
 
-fn runs_csv(rows: &[RunRow]) -> Vec<u8> {
+/// The header of `runs.csv` for runs with these checkpoints: one `e_norm_at_<t>` column per
+/// checkpoint, named by its time in seconds.
+fn runs_header(checkpoints: &[f64]) -> Vec<String> {
+    RUNS_HEAD
+        .iter()
+        .map(|c| c.to_string())
+        .chain(checkpoints.iter().map(|t| format!("e_norm_at_{t}")))
+        .chain(RUNS_TAIL.iter().map(|c| c.to_string()))
+        .collect()
+}
+
+fn runs_csv(checkpoints: &[f64], rows: &[RunRow]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(RUNS_HEADER).expect("in-memory CSV");
+    w.write_record(runs_header(checkpoints))
+        .expect("in-memory CSV");
     for r in rows {
         w.write_record(r.record()).expect("in-memory CSV");
     }
@@ -505,13 +531,17 @@ impl RunRow {
     /// Its `runs.csv` record (the numbers in shortest round-trip notation, so that reading
     /// them back gives the same bits).
     fn record(&self) -> Vec<String> {
-        vec![
+        [
             self.run.to_string(),
             self.force_seed.to_string(),
             self.uncertainty_seed.to_string(),
             self.status.clone(),
+            sci(self.e_norm_initial),
             sci(self.e_norm_max_after_3s),
-            sci(self.e_norm_at_end),
+        ]
+        .into_iter()
+        .chain(self.e_norm_at.iter().map(|&e| sci(e)))
+        .chain([
             sci(self.thrust_min),
             sci(self.thrust_max),
             sci(self.joint_torque_absmax),
@@ -519,7 +549,8 @@ impl RunRow {
             self.thrust.csv().to_string(),
             format!("{:.6}", self.wall_s),
             self.error.clone(),
-        ]
+        ])
+        .collect()
     }
 
     /// Its `enorm_grid.csv` values.
@@ -527,15 +558,12 @@ impl RunRow {
         self.grid.iter().map(|&x| sci(x))
     }
 
-    /// The row of a `runs.csv` record ([`RunRow::record`]), without its grid; `Err` says
-    /// what is wrong.
-    fn from_record<S: AsRef<str>>(rec: &[S]) -> Result<Self, String> {
-        if rec.len() != RUNS_HEADER.len() {
-            return Err(format!(
-                "{} fields; expected {}",
-                rec.len(),
-                RUNS_HEADER.len()
-            ));
+    /// The row of a `runs.csv` record ([`RunRow::record`]) of runs with `checkpoints`
+    /// checkpoints, without its grid; `Err` says what is wrong.
+    fn from_record<S: AsRef<str>>(rec: &[S], checkpoints: usize) -> Result<Self, String> {
+        let len = RUNS_HEAD.len() + checkpoints + RUNS_TAIL.len();
+        if rec.len() != len {
+            return Err(format!("{} fields; expected {len}", rec.len()));
         }
         let field = |k: usize| rec[k].as_ref();
         let f = |k: usize| -> Result<f64, String> {
@@ -552,20 +580,22 @@ impl RunRow {
                 .parse()
                 .map_err(|_| format!("bad integer {:?}", field(k)))
         };
+        let tail = RUNS_HEAD.len() + checkpoints;
         Ok(Self {
             run: u(0)?,
             force_seed: u(1)?,
             uncertainty_seed: u(2)?,
             status: field(3).to_string(),
-            e_norm_max_after_3s: f(4)?,
-            e_norm_at_end: f(5)?,
-            thrust_min: f(6)?,
-            thrust_max: f(7)?,
-            joint_torque_absmax: f(8)?,
-            tracking: verdict(9)?,
-            thrust: verdict(10)?,
-            wall_s: f(11)?,
-            error: field(12).to_string(),
+            e_norm_initial: f(4)?,
+            e_norm_max_after_3s: f(5)?,
+            e_norm_at: (RUNS_HEAD.len()..tail).map(f).collect::<Result<_, _>>()?,
+            thrust_min: f(tail)?,
+            thrust_max: f(tail + 1)?,
+            joint_torque_absmax: f(tail + 2)?,
+            tracking: verdict(tail + 3)?,
+            thrust: verdict(tail + 4)?,
+            wall_s: f(tail + 5)?,
+            error: field(tail + 6).to_string(),
             grid: Vec::new(),
         })
     }
@@ -588,8 +618,8 @@ impl RunRow {
     }
 
     /// The row of a journal record, checked to be a finished run of this sweep with
-    /// `grid_len` grid values.
-    fn from_journal(record: &Value, grid_len: usize) -> Result<Self, String> {
+    /// `checkpoints` checkpoints and `grid_len` grid values.
+    fn from_journal(record: &Value, checkpoints: usize, grid_len: usize) -> Result<Self, String> {
         let strings = |key: &str| -> Result<Vec<&str>, String> {
             record[key]
                 .as_array()
@@ -601,8 +631,8 @@ impl RunRow {
                 })
                 .collect()
         };
-        let mut row = Self::from_record(&strings("row")?)?;
-        if row.status != "ok" && row.status != "failed" {
+        let mut row = Self::from_record(&strings("row")?, checkpoints)?;
+        if !["ok", "diverged", "failed"].contains(&row.status.as_str()) {
             return Err(format!("run {} has status {:?}", row.run, row.status));
         }
         row.grid = Self::parse_grid(&strings("grid")?)?;
@@ -681,13 +711,26 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
         (Some(true), Some(true)) => Some(true),
         _ => None,
     };
-    let failed = rows.iter().filter(|r| r.status != "ok").count();
-    let interrupted = rows.iter().any(|r| r.status == "interrupted");
+    let count = |status: &str| rows.iter().filter(|r| r.status == status).count();
+    let interrupted = count("interrupted") > 0;
+    let checkpoints = meta.scenario.checkpoints();
+    let mut at = serde_json::Map::new();
+    for (k, t) in checkpoints.iter().enumerate() {
+        at.insert(
+            format!("{t}"),
+            percentiles(rows.iter().map(|r| r.e_norm_at[k])),
+        );
+    }
     json!({
         "status": if interrupted { "interrupted" } else { "ok" },
         "runs": n,
         "runs_requested": meta.runs,
-        "failed": failed,
+        "statuses": {
+            "ok": count("ok"),
+            "diverged": count("diverged"),
+            "failed": count("failed"),
+            "interrupted": count("interrupted"),
+        },
         "redraw": meta.redraw,
         "seed": meta.scenario.seed,
         "success": {
@@ -696,7 +739,8 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
             "both": claim_rate(rows.iter().map(both)),
         },
         "e_norm_max_after_3s": percentiles(rows.iter().map(|r| r.e_norm_max_after_3s)),
-        "e_norm_at_25": percentiles(rows.iter().map(|r| r.e_norm_at_end)),
+        "e_norm_initial": percentiles(rows.iter().map(|r| r.e_norm_initial)),
+        "e_norm_at": at,
         "thrust_min": percentiles(rows.iter().map(|r| r.thrust_min)),
         "thrust_max": percentiles(rows.iter().map(|r| r.thrust_max)),
         "joint_torque_absmax": percentiles(rows.iter().map(|r| r.joint_torque_absmax)),
@@ -707,7 +751,10 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
 fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let times = grid_times(meta.scenario.integrator.t_end);
-    write_atomic(&out.join("runs.csv"), &runs_csv(rows))?;
+    write_atomic(
+        &out.join("runs.csv"),
+        &runs_csv(&meta.scenario.checkpoints(), rows),
+    )?;
     write_atomic(&out.join("enorm_grid.csv"), &grid_csv(&times, rows))?;
     let meta_text = serde_json::to_string_pretty(meta).expect("JSON") + "\n";
     write_atomic(&out.join("mc.json"), meta_text.as_bytes())?;
@@ -840,16 +887,18 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     let mut rows: Vec<RunRow> = Vec::new();
     let mut r = csv::Reader::from_path(&runs_path).map_err(|e| bad(&runs_path, e.to_string()))?;
     let header = r.headers().map_err(|e| bad(&runs_path, e.to_string()))?;
-    if !header.iter().eq(RUNS_HEADER.iter().copied()) {
+    let checkpoints = meta.scenario.checkpoints();
+    let expected = runs_header(&checkpoints);
+    if !header.iter().eq(expected.iter().map(String::as_str)) {
         return Err(bad(
             &runs_path,
-            format!("header {header:?} is not that of a runs.csv: {RUNS_HEADER:?}"),
+            format!("header {header:?} is not that of this Monte Carlo's runs.csv: {expected:?}"),
         ));
     }
     for rec in r.records() {
         let rec = rec.map_err(|e| bad(&runs_path, e.to_string()))?;
         let fields: Vec<&str> = rec.iter().collect();
-        rows.push(RunRow::from_record(&fields).map_err(|m| bad(&runs_path, m))?);
+        rows.push(RunRow::from_record(&fields, checkpoints.len()).map_err(|m| bad(&runs_path, m))?);
     }
     let grid_path = dir.join("enorm_grid.csv");
     let mut g = csv::Reader::from_path(&grid_path).map_err(|e| bad(&grid_path, e.to_string()))?;

@@ -202,17 +202,6 @@ pub fn error_kind(e: &SimError) -> &'static str {
     }
 }
 
-/// How a run that returned `error` (or none) at final time `t_final` ended.
-pub fn run_end(error: Option<&SimError>, t_final: f64) -> RunEnd {
-    match error {
-        None => RunEnd::Completed,
-        Some(SimError::Interrupted { t }) => RunEnd::Interrupted { t: *t },
-        Some(e) => RunEnd::Failed {
-            t: e.time().unwrap_or(t_final),
-        },
-    }
-}
-
 /// The `summary.json` document of `spacemanip sim`: [`Outcome::summary_json`] with
 /// `scenario_dir`, the absolute directory that the scenario's relative files (a URDF,
 /// tables) are relative to (for `spacemanip report`).
@@ -267,24 +256,29 @@ pub fn write_sim_outputs(
     Ok(summary)
 }
 
+/// `‖e‖` at checkpoint `t` `[s]` of a run, if the run reached it.
+pub fn e_norm_at(summary: &Summary, t: f64) -> Option<f64> {
+    summary
+        .e_norm_at
+        .iter()
+        .find(|(tc, _)| *tc == t)
+        .map(|(_, e)| *e)
+}
+
 /// `NaN`/`∞` are not JSON: they become `null`.
 pub fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
 impl Outcome {
-    /// `"ok"`, `"failed"` or `"interrupted"`.
+    /// `"ok"`, `"diverged"`, `"failed"` or `"interrupted"` ([`RunEnd`]).
     pub fn status(&self) -> &'static str {
-        match &self.error {
-            None => "ok",
-            Some(SimError::Interrupted { .. }) => "interrupted",
-            Some(_) => "failed",
-        }
+        self.end().status()
     }
 
-    /// How the run ended, for the claims.
+    /// How the run ended: its status, and what the claims make of it.
     pub fn end(&self) -> RunEnd {
-        run_end(self.error.as_ref(), self.summary.t_final)
+        RunEnd::of(self.error.as_ref(), &self.summary)
     }
 
     /// The paper's claims on this run ([`crate::claims`]).
@@ -310,6 +304,7 @@ impl Outcome {
             "integrator": method_name,
             "e_norm_at": e_at,
             "e_norm_max_after_3s": s.e_norm_max_after_settle.map(num),
+            "e_norm_initial": num(s.e_norm_initial),
             "e_norm_final": num(s.e_norm_final),
             "thrust_min": num(s.thrust_min),
             "thrust_max": num(s.thrust_max),

@@ -89,7 +89,7 @@ pub fn resolve(
             },
         ));
     }
-    let model = Multibody::from_urdf_file(&urdf, rc.root).map_err(|e| {
+    let urdf_error = |e: spacemanip_model::Error| {
         (
             "robot.urdf".to_string(),
             match e {
@@ -104,7 +104,18 @@ pub fn resolve(
                 },
             },
         )
-    })?;
+    };
+    let mut parsed = spacemanip_model::multibody::urdf::read(&urdf).map_err(urdf_error)?;
+    if let Some(bus) = &rc.bus {
+        bus.mount(&mut parsed).map_err(|e| {
+            let key = match e.key.as_str() {
+                "" => "robot.bus".to_string(),
+                k => format!("robot.bus.{k}"),
+            };
+            schema(key, e.message)
+        })?;
+    }
+    let model = Multibody::from_urdf(&parsed, rc.root).map_err(urdf_error)?;
     let root = model.root();
     for (k, t) in rc.thruster.iter().enumerate() {
         if let Some(body) = &t.body
@@ -197,6 +208,10 @@ pub fn resolve(
         };
         schema(key, e.to_string())
     })?;
+    let robot = match rc.bus.as_ref().and_then(|b| b.size) {
+        Some(size) => robot.with_base_half_extents(size.map(|e| 0.5 * e)),
+        None => robot,
+    };
     // Trajectories and their tables.
     let mut tables = Vec::new();
     for (i, (t, c)) in sc.task.iter().zip(&task).enumerate() {
@@ -348,15 +363,7 @@ fn initial_configuration(
         let Some(j) = model.joint(name) else {
             return Err(schema(
                 key,
-                format!(
-                    "no such joint (the moving joints: {})",
-                    model
-                        .joints()
-                        .iter()
-                        .map(|j| j.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
+                spacemanip_model::names::not_a_moving_joint(model, name),
             ));
         };
         if !value.is_finite() {

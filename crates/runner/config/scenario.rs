@@ -256,6 +256,7 @@ impl Scenario {
                 .is_some_and(|t| t.contains_key(key))
         };
         let (q_given, qd_given) = (given("initial", "q"), given("initial", "qd"));
+        let force_given = [given("disturbance", "mean"), given("disturbance", "f0")];
         // The controller's section is read on its own: its `kind` selects the type (and
         // the keys) of the rest.
         let controller = table.remove("controller");
@@ -303,6 +304,14 @@ impl Scenario {
                 .uncertainty
                 .validate(nv, nu)
                 .map_err(|e| key_of("uncertainty", e))?;
+            // The default force (0.3, 0.5) N is the paper's, in its plane: a 3-D robot's is
+            // (0.3, 0.5, 0) N unless the file says otherwise.
+            let d = &mut scenario.disturbance;
+            for (values, given) in [&mut d.mean, &mut d.f0].into_iter().zip(force_given) {
+                if !given {
+                    values.resize(robot.force_dim(), 0.0);
+                }
+            }
             scenario
                 .disturbance
                 .validate(robot.force_dim())
@@ -511,12 +520,17 @@ impl Scenario {
         self.gains().map_or(Gains::paper().eps, |g| g.eps)
     }
 
-    /// The checkpoints of the summary inside `(0, t_end]`.
+    /// The summary's checkpoints, where `‖e‖` is reported by every command (`summary.json`'s
+    /// `e_norm_at`, the columns of `runs.csv`, `compare` and `converge`): 1, 3, 10 and 25 s,
+    /// those before `t_end`, and `t_end` itself.
     pub fn checkpoints(&self) -> Vec<f64> {
-        [1.0, 3.0, 10.0, 25.0]
+        let t_end = self.integrator.t_end;
+        let mut times: Vec<f64> = [1.0, 3.0, 10.0, 25.0]
             .into_iter()
-            .filter(|&t| t <= self.integrator.t_end)
-            .collect()
+            .filter(|&t| t < t_end)
+            .collect();
+        times.push(t_end);
+        times
     }
 
     /// Builds run `run` (0 for a single simulation): draws the model error, the force and
@@ -800,7 +814,9 @@ fn schema_key(prefix: &str, e: &serde_path_to_error::Error<toml::de::Error>) -> 
 
 /// The last `--set` argument that set `key`, a table containing it, or a value inside it.
 fn override_for<'a>(overrides: &'a [String], key: &str) -> Option<&'a String> {
-    let key = key.split([' ', '[']).next().unwrap_or(key);
+    let key = key.split(' ').next().unwrap_or(key);
+    // `a.b` is `a`'s override's and `a.b.c`'s; `task[1]` is `task[1].frame`'s and `task`'s.
+    let below = |r: &str| r.starts_with('.') || r.starts_with('[');
     overrides.iter().rev().find(|ov| {
         let Some((k, _)) = ov.split_once('=') else {
             return false;
@@ -808,8 +824,8 @@ fn override_for<'a>(overrides: &'a [String], key: &str) -> Option<&'a String> {
         let k = k.trim();
         !k.is_empty()
             && (k == key
-                || key.strip_prefix(k).is_some_and(|r| r.starts_with('.'))
-                || k.strip_prefix(key).is_some_and(|r| r.starts_with('.')))
+                || key.strip_prefix(k).is_some_and(below)
+                || k.strip_prefix(key).is_some_and(below))
     })
 }
 

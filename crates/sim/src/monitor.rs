@@ -97,6 +97,8 @@ pub struct Summary {
     pub t_final: f64,
     /// `‖e‖` at the final time.
     pub e_norm_final: f64,
+    /// `‖e‖` at the first observation (`t = 0`): the error the run started with.
+    pub e_norm_initial: f64,
     /// Accepted observations.
     pub observations: u64,
     /// Total impulse of each thruster `∫ |v_i| dt` `[N·s]` (trapezoidal over the accepted
@@ -186,6 +188,9 @@ where
         let sm = &mut self.summary;
         let t = ev.t;
         let e_norm = ev.e_norm();
+        if sm.observations == 0 {
+            sm.e_norm_initial = e_norm;
+        }
         while self.next_checkpoint < c.checkpoints.len()
             && t >= c.checkpoints[self.next_checkpoint] * (1.0 - 1e-12)
         {
@@ -431,6 +436,8 @@ mod tests {
             (sm.t_final, sm.e_norm_final, sm.observations),
             (5.0, 1e-7, 9)
         );
+        // The error the run started with is the first observation's, not a later one's.
+        assert_eq!(sm.e_norm_initial, 1e-2);
         // A run that ends before the settle time has no maximum there.
         let short = run(MonitorConfig::default(), &evals[..4]);
         assert_eq!(short.e_norm_max_after_settle, None);

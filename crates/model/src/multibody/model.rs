@@ -40,7 +40,7 @@ impl RootJoint {
     /// [`Error::UnknownRoot`] for any other name.
     pub fn from_name(name: &str) -> Result<Self, Error> {
         match name {
-            "free-flyer" | "freeflyer" | "floating" => Ok(Self::FreeFlyer),
+            "free-flyer" => Ok(Self::FreeFlyer),
             "planar" => Ok(Self::Planar),
             "fixed" => Ok(Self::Fixed),
             _ => Err(Error::UnknownRoot {
@@ -738,26 +738,15 @@ impl Model {
     /// The index of the frame called `name` (a link's, else a joint's).
     ///
     /// # Errors
-    /// [`Error::UnknownFrame`] naming a few existing frames.
+    /// [`Error::UnknownFrame`] naming every frame, or the nearest ones.
     pub fn frame_id(&self, name: &str) -> Result<usize, Error> {
-        self.frame_index.get(name).copied().ok_or_else(|| {
-            let mut examples: Vec<&str> = self
-                .frames
-                .iter()
-                .filter(|f| f.kind == FrameKind::Link)
-                .map(|f| f.name.as_str())
-                .collect();
-            examples.reverse();
-            examples.truncate(4);
-            Error::UnknownFrame {
+        self.frame_index
+            .get(name)
+            .copied()
+            .ok_or_else(|| Error::UnknownFrame {
                 name: name.to_string(),
-                examples: examples
-                    .iter()
-                    .map(|s| format!("\"{s}\""))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            }
-        })
+                examples: crate::names::not_a_frame(self, name),
+            })
     }
 
     /// Gravity in the world frame `[m/s²]` (zero unless set).
