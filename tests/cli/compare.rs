@@ -30,8 +30,18 @@ fn compare_writes_table_and_overlays() {
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 4);
     assert!(rows[1].starts_with("paper,tsm,ok"));
-    assert!(rows[2].starts_with("baseline-transpose-pd,transpose-pd,ok"));
-    assert!(rows[3].starts_with("baseline-computed-torque,computed-torque,ok"));
+    // Neither baseline holds the error it starts with (2.7e-4 m; the unknown force pushes
+    // them off): by the divergence rule of `RunEnd`, they diverged.
+    assert!(
+        rows[2].starts_with("baseline-transpose-pd,transpose-pd,diverged"),
+        "{}",
+        rows[2]
+    );
+    assert!(
+        rows[3].starts_with("baseline-computed-torque,computed-torque,diverged"),
+        "{}",
+        rows[3]
+    );
     for f in ["compare_log10_e_norm", "compare_thrust_max"] {
         assert!(out.join(format!("{f}.svg")).exists() && out.join(format!("{f}.png")).exists());
     }

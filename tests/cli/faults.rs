@@ -58,7 +58,13 @@ fn failing_run(out: &Path, sets: &[String]) -> (String, Value, usize) {
     assert!(err.contains("numerical failure"), "{err}");
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed");
+    // A state that stops being finite is a divergence; any other fault, a failure.
+    let diverged = summary["error_kind"] == "non_finite";
+    assert_eq!(
+        summary["status"],
+        if diverged { "diverged" } else { "failed" },
+        "{summary}"
+    );
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     assert!(csv.starts_with("t,q1,"), "timeseries.csv has its header");
     (err, summary, csv.lines().count() - 1)

@@ -168,3 +168,87 @@ fn the_papers_robot_as_urdf_reproduces_the_planar_model() {
         }
     }
 }
+
+/// Issue 25: a vendor-style arm (a massless `world` root link) flown on a bus given in the
+/// scenario, the URDF untouched: the bus carries the thrusters and the loop pulls the robot
+/// onto its task; the report's root box is the bus's `size`.
+#[test]
+fn issue_25_a_vendor_arm_flies_on_a_bus_from_the_scenario() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bus");
+    let scenario = crate::common::root().join("tests/robots/vendor-arm-on-bus.toml");
+    let o = sim(
+        &scenario,
+        &out,
+        &[
+            "--set",
+            "integrator.t_end=1.0",
+            "--set",
+            "output.figures=false",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["status"], "ok");
+    assert_eq!(s["scenario"]["robot"]["bus"]["mass"], 120.0);
+    let (e0, e1) = (
+        s["e_norm_initial"].as_f64().unwrap(),
+        s["e_norm_final"].as_f64().unwrap(),
+    );
+    assert!(e1 < e0, "||e|| {e0} -> {e1}");
+    // The 3-D default force: (0.3, 0.5, 0) N, a column per component.
+    assert_eq!(
+        s["scenario"]["disturbance"]["mean"],
+        serde_json::json!([0.3, 0.5, 0.0])
+    );
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains(",F3"), "a 3-D force");
+}
+
+/// Issue 25: a run whose loop loses the error it started with is `diverged` in `sim`'s
+/// summary and in a Monte Carlo's `runs.csv` and counts; no claim holds on it.
+#[test]
+fn issue_25_a_diverging_loop_is_reported_as_diverged() {
+    let dir = tempfile::tempdir().unwrap();
+    // The PD baseline lags the moving trajectory: ‖e‖ grows from 2.7e-4 m.
+    let args = [
+        "--set",
+        "integrator.t_end=1.0",
+        "--set",
+        "output.figures=false",
+    ];
+    let out = dir.path().join("pd");
+    let o = sim(&config("baseline-transpose-pd.toml"), &out, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["status"], "diverged");
+    assert!(
+        s["e_norm_final"].as_f64() > s["e_norm_initial"].as_f64(),
+        "{s}"
+    );
+    assert_eq!(s["claims"]["thrust_in_0_1_N"], false);
+    let mc = dir.path().join("mc");
+    let o = bin()
+        .arg("mc")
+        .arg(config("baseline-transpose-pd.toml"))
+        .args(["--runs", "2", "--quiet", "--out"])
+        .arg(&mc)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = summary(&mc);
+    assert_eq!(m["statuses"]["diverged"], 2, "{m}");
+    assert_eq!(m["success"]["both"]["successes"], 0);
+    let runs = std::fs::read_to_string(mc.join("runs.csv")).unwrap();
+    let header: Vec<&str> = runs.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == "status").unwrap();
+    assert!(header.contains(&"e_norm_initial") && header.contains(&"e_norm_at_1"));
+    assert!(
+        !header.iter().any(|h| h.starts_with("e_norm_at_25")),
+        "{header:?}"
+    );
+    for row in runs.lines().skip(1) {
+        assert_eq!(row.split(',').nth(k), Some("diverged"), "{row}");
+    }
+}

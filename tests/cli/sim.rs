@@ -386,19 +386,29 @@ fn issue_14_a_run_ending_before_3_s_leaves_the_tracking_claim_unevaluated() {
     assert!(o.status.success(), "{}", stderr(&o));
     let m = read_json(&mc.join("summary.json"));
     let tracking = &m["success"]["e_norm_le_1e-6_after_3s"];
-    assert_eq!(m["failed"], 0);
+    // Run 2's model error makes the loop lose the trajectory (‖e‖ 2.7e-4 → 1.2e-2 m in
+    // 0.2 s): diverged, and so it fails the claims; the other three leave tracking open.
+    assert_eq!(m["statuses"]["failed"], 0);
+    assert_eq!(m["statuses"]["diverged"], 1);
     assert_eq!(
         (tracking["n"].as_u64(), tracking["successes"].as_u64()),
-        (Some(0), Some(0))
+        (Some(1), Some(0))
     );
-    assert_eq!(tracking["not_evaluated"], 4);
-    assert!(tracking["rate"].is_null() && tracking["wilson95"].is_null());
+    assert_eq!(tracking["not_evaluated"], 3);
     assert_eq!(m["success"]["thrust_in_0_1_N"]["n"], 4);
-    assert!(stderr(&o).contains("||e|| <= 1e-6 for t >= 3 s: not evaluated (4 runs)"));
     let runs = std::fs::read_to_string(mc.join("runs.csv")).unwrap();
+    let header: Vec<&str> = runs.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     for line in runs.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!((f[4], f[9]), ("NaN", ""), "{line}");
+        let diverged = f[col("status")] == "diverged";
+        assert_eq!(f[col("run")] == "2", diverged, "{line}");
+        assert_eq!(f[col("e_norm_max_after_3s")], "NaN", "{line}");
+        assert_eq!(
+            f[col("converged")],
+            if diverged { "false" } else { "" },
+            "{line}"
+        );
     }
 }
 

@@ -222,7 +222,7 @@ impl RunData {
         &self.scenario.name
     }
 
-    /// `"ok"`, `"failed"` or `"interrupted"`.
+    /// `"ok"`, `"diverged"`, `"failed"` or `"interrupted"`.
     #[getter]
     fn status(&self) -> &'static str {
         self.outcome.status()

@@ -98,7 +98,7 @@ def test_monte_carlo_equals_cli(repo, cli, tmp_path):
     assert len(mc.runs["run"]) == 3
     with open(tmp_path / "cli" / "runs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    for col in ("e_norm_at_25", "thrust_max", "e_norm_max_after_3s"):
+    for col in ("e_norm_initial", "e_norm_at_0.3", "thrust_max", "e_norm_max_after_3s"):
         theirs = [float(r[col]) if r[col] != "" else np.nan for r in rows]
         np.testing.assert_array_equal(mc.runs[col], theirs, err_msg=col)
     assert mc.runs["status"] == [r["status"] for r in rows]

@@ -53,6 +53,9 @@ def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
         spacemanip.monte_carlo(repo / "configs/paper.toml", runs=0, out=tmp_path / "mc")
     with pytest.raises(spacemanip.ScenarioError, match="root"):
         spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf", root="wobbly")
+    # Issue 25: an almost-right name is refused too, not silently taken for a free-flyer.
+    with pytest.raises(spacemanip.ScenarioError, match="floating"):
+        spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf", root="floating")
     bad = tmp_path / "bad.urdf"
     bad.write_text('<robot name="r">\n<link name="a"/>\n<joint name="j" type="revolute">\n'
                    '<parent link="a"/><child link="nope"/></joint>\n</robot>\n')
@@ -77,7 +80,9 @@ def test_numerical_failure_carries_time_state_and_run(repo):
     assert isinstance(e.state, np.ndarray) and e.state.size == 18  # (q, q̇, z)
     assert e.kind in ("non_finite", "control_non_finite")
     assert f"at t = {e.time} s" in str(e)
-    assert e.run.status == "failed" and e.run.t[-1] <= e.time
+    # A state that stops being finite is a divergence; a law that fails on it, a failure.
+    assert e.run.status == ("diverged" if e.kind == "non_finite" else "failed")
+    assert e.run.t[-1] <= e.time
     assert e.run.summary["error_kind"] == e.kind
     assert e.run.summary["error_time"] == e.time
     # With the guard on, the step is refused at t = 0, before any state is recorded.

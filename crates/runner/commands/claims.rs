@@ -41,6 +41,8 @@ pub enum RunEnd {
     Diverged {
         /// Time at which the divergence was seen `[s]`.
         t: f64,
+        /// Whether the run reached `t_end` (its error grew) rather than stopping there.
+        reached_end: bool,
     },
     /// A numerical failure at time `t` `[s]`.
     Failed {
@@ -59,13 +61,17 @@ impl RunEnd {
     pub fn of(error: Option<&SimError>, summary: &Summary) -> Self {
         match error {
             None if !(summary.e_norm_final <= summary.e_norm_initial.max(E_NORM_BOUND)) => {
-                Self::Diverged { t: summary.t_final }
+                Self::Diverged {
+                    t: summary.t_final,
+                    reached_end: true,
+                }
             }
             None => Self::Completed,
             Some(SimError::Interrupted { t }) => Self::Interrupted { t: *t },
             Some(e @ (SimError::NonFinite { .. } | SimError::StepSizeUnderflow { .. })) => {
                 Self::Diverged {
                     t: e.time().unwrap_or(summary.t_final),
+                    reached_end: false,
                 }
             }
             Some(e) => Self::Failed {
@@ -193,13 +199,20 @@ impl Claims {
     /// The margin of `tune` over this run: decades of tracking margin
     /// `log10(1e-6 / max_{t≥3} ‖e‖)` or newtons of thrust margin `1 N − max v_i`, whichever
     /// is tighter, and the violation `min v_i < 0` if there is one; `−∞` for a run that failed
-    /// or has no tracking data. The lower end of `0 ≤ v_i` counts only when violated:
+    /// or has no tracking data (a run that diverged but reached its end keeps its margin: its
+    /// `‖e(t_end)‖ > 1e-6` makes it negative). The lower end of `0 ≤ v_i` counts only when violated:
     /// push-only (clip-and-double) thrusters sit at exactly 0 N whenever they are off, so its
     /// slack is 0 for every gain set and would make every feasible margin 0.
     pub fn margin(summary: &Summary, end: RunEnd) -> f64 {
         let below = summary.thrust_min - THRUST_RANGE.0;
         match (end, summary.e_norm_max_after_settle) {
-            (RunEnd::Completed, Some(e)) => (E_NORM_BOUND / e)
+            (
+                RunEnd::Completed
+                | RunEnd::Diverged {
+                    reached_end: true, ..
+                },
+                Some(e),
+            ) => (E_NORM_BOUND / e)
                 .log10()
                 .min(THRUST_RANGE.1 - summary.thrust_max)
                 .min(if below < 0.0 { below } else { f64::INFINITY }),
@@ -266,7 +279,7 @@ mod tests {
             e_norm_initial: e0,
             e_norm_final: e_final,
             t_final: 20.0,
-            ..summary(Some(1e-8), (0.0, 0.5), 20.0)
+            ..summary(Some(e_final), (0.0, 0.5), 20.0)
         }
     }
 
@@ -274,11 +287,19 @@ mod tests {
     fn issue_25_a_run_whose_error_grew_diverged() {
         // ‖e‖ from 0.09 m to 1.6 m: diverged at t_end, and no claim holds on it.
         let end = RunEnd::of(None, &ended(0.09, 1.6));
-        assert_eq!(end, RunEnd::Diverged { t: 20.0 });
+        assert_eq!(
+            end,
+            RunEnd::Diverged {
+                t: 20.0,
+                reached_end: true
+            }
+        );
         assert_eq!(end.status(), "diverged");
         let c = Claims::evaluate(&ended(0.09, 1.6), end);
         assert_eq!((c.tracking, c.thrust), (Verdict::Fails, Verdict::Fails));
-        assert_eq!(Claims::margin(&ended(0.09, 1.6), end), f64::NEG_INFINITY);
+        // Its margin is its own (negative: ‖e‖ ended above 1e-6), not −∞: tune still ranks it.
+        let m = Claims::margin(&ended(0.09, 1.6), end);
+        assert!(m < 0.0 && m.is_finite(), "{m}");
         // Kept (and exactly kept) is ok; so is an error within the claim's bound from a
         // start on the trajectory; a NaN final error is no proof of anything.
         assert_eq!(RunEnd::of(None, &ended(0.09, 0.09)), RunEnd::Completed);
@@ -299,10 +320,15 @@ mod tests {
             t: 4.5,
             state: vec![],
         };
+        let blown = RunEnd::of(Some(&non_finite), &s);
         assert_eq!(
-            RunEnd::of(Some(&non_finite), &s),
-            RunEnd::Diverged { t: 4.5 }
+            blown,
+            RunEnd::Diverged {
+                t: 4.5,
+                reached_end: false
+            }
         );
+        assert_eq!(Claims::margin(&s, blown), f64::NEG_INFINITY);
         let underflow = SimError::StepSizeUnderflow {
             t: 0.459,
             h: 1.6e-13,
@@ -310,7 +336,10 @@ mod tests {
         };
         assert_eq!(
             RunEnd::of(Some(&underflow), &s),
-            RunEnd::Diverged { t: 0.459 }
+            RunEnd::Diverged {
+                t: 0.459,
+                reached_end: false
+            }
         );
         let singular = SimError::JacobianSingular {
             t: 2.0,

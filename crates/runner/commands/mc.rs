@@ -892,7 +892,9 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     if !header.iter().eq(expected.iter().map(String::as_str)) {
         return Err(bad(
             &runs_path,
-            format!("header {header:?} is not that of this Monte Carlo's runs.csv: {expected:?}"),
+            format!(
+                "header {header:?} is not that of a runs.csv of this Monte Carlo: {expected:?}"
+            ),
         ));
     }
     for rec in r.records() {

@@ -164,7 +164,7 @@ class Run:
 
     @property
     def status(self) -> str:
-        """``"ok"``, ``"failed"`` (see NumericalError.run) or ``"interrupted"``."""
+        """``"ok"``, ``"diverged"``, ``"failed"`` (see NumericalError.run) or ``"interrupted"``."""
         return self._data.status
 
     def to_pandas(self) -> Any:
