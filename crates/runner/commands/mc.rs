@@ -364,6 +364,11 @@ pub fn run_mc(
         shard,
         scenario: scenario.clone(),
     };
+    if !quiet {
+        for w in scenario.warnings() {
+            eprintln!("warning: {w}");
+        }
+    }
     let (journal, records) = open_journal(out, &meta.identity(), resume)?;
     let grid_len = grid_times(scenario.integrator.t_end).len();
     let checkpoints = scenario.checkpoints().len();

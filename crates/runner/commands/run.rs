@@ -12,7 +12,7 @@ use spacemanip_control::AnyController;
 use spacemanip_model::Plant;
 use spacemanip_sim::{
     Cancel, ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, Monitor, MonitorConfig,
-    Observer, Recorder, Stats, Summary, Trajectory, simulate_counting,
+    Observer, Recorder, Stats, Summary, Trajectory, Warning, simulate_counting,
 };
 
 use crate::commands::claims::{Claims, RunEnd};
@@ -153,6 +153,10 @@ where
         ..built.options.clone()
     };
     let result = simulate_counting(cl, x0, &built.method, &options, &mut observers, &mut stats);
+    // What the settings imply, first: at t = 0, before anything the run found.
+    for (k, message) in scenario.warnings().into_iter().enumerate() {
+        stats.warnings.insert(k, Warning { t: 0.0, message });
+    }
     if let Some(b) = bar.bar.take() {
         b.finish_and_clear();
     }

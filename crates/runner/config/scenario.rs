@@ -553,9 +553,11 @@ impl Scenario {
         }
         let model = Model::new(self.plant).expect("validated");
         let controller = self.controller.build().expect("validated");
+        let (j0, b0) = self.model_at_start();
         let uncertainty = self.uncertainty.uncertainty(
             U6::name(),
             U11::name(),
+            self.uncertainty.factors(&j0, &b0),
             &mut rng_for(self.seed, draws.uncertainty, Stream::Uncertainty),
         );
         let t_end = self.integrator.t_end;
@@ -623,7 +625,11 @@ impl Scenario {
         let mut robot = r.robot.clone();
         let (nv, nu) = (robot.model().nv(), robot.nu().value());
         let mut rng = rng_for(self.seed, draws.uncertainty, Stream::Uncertainty);
-        let uncertainty = self.uncertainty.uncertainty(Dyn(nv), Dyn(nu), &mut rng);
+        let (j0, b0) = self.model_at_start();
+        let factors = self.uncertainty.factors(&j0, &b0);
+        let uncertainty = self
+            .uncertainty
+            .uncertainty(Dyn(nv), Dyn(nu), factors, &mut rng);
         let (sm, si) = (self.uncertainty.mass_sigma, self.uncertainty.inertia_sigma);
         if sm > 0.0 || si > 0.0 {
             let mut factor = |sigma: f64| {
@@ -666,6 +672,65 @@ impl Scenario {
             method: self.integrator.method(),
             options: self.integrator.options(self.checkpoints()),
         })
+    }
+
+    /// The true task Jacobian `J(q0)` (nv × nv) and actuation matrix `B(q0)` (nv × nu) at
+    /// the initial configuration (before its seeded perturbation): what a relative `sigma`
+    /// is relative to.
+    pub fn model_at_start(&self) -> (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>) {
+        match self.resolved_robot() {
+            Some(r) => {
+                let robot = &r.robot;
+                let nv = robot.model().nv();
+                let mut ws = robot.workspace();
+                let still = spacemanip_model::TaskReference {
+                    p: DVector::zeros(nv),
+                    p_dot: DVector::zeros(nv),
+                    p_ddot: DVector::zeros(nv),
+                };
+                robot.evaluate(&r.q0, &r.v0, &still, &mut ws);
+                (
+                    robot.task(&ws).jacobian.clone(),
+                    robot.actuation_matrix(&ws),
+                )
+            }
+            None => {
+                let model = Model::new(self.plant).expect("validated");
+                let q0 = Vec6::from_column_slice(&self.initial.q);
+                let (j, b) = (model.jacobian(&q0), model.control_matrix(&q0));
+                (
+                    nalgebra::DMatrix::from_fn(6, 6, |i, k| j[(i, k)]),
+                    nalgebra::DMatrix::from_fn(6, 11, |i, k| b[(i, k)]),
+                )
+            }
+        }
+    }
+
+    /// What the scenario's settings imply that a user should hear before the run: an
+    /// absolute `sigma` above 10 % of the root mean square of `J(q0)`'s or `B(q0)`'s elements
+    /// (a model error that large makes the loop diverge on many draws; `scale = "relative"`
+    /// gives `sigma` the same meaning on every robot).
+    pub fn warnings(&self) -> Vec<String> {
+        let u = &self.uncertainty;
+        if !u.scale.is_absolute() || u.sigma == 0.0 {
+            return Vec::new();
+        }
+        let (j0, b0) = self.model_at_start();
+        let mut out = Vec::new();
+        for (name, m, explicit) in [("ΔJ", &j0, u.dj.is_some()), ("ΔB", &b0, u.db.is_some())] {
+            let rms = spacemanip_sim::rms(m);
+            if !explicit && u.sigma > 0.1 * rms {
+                out.push(format!(
+                    "uncertainty.sigma = {} is {:.0} % of the root mean square of the elements \
+                     of {} at q(0) ({rms:.3e}): each element of {name} is that large; \
+                     scale = \"relative\" makes sigma a relative error",
+                    fmt_num(u.sigma),
+                    100.0 * u.sigma / rms,
+                    if name == "ΔJ" { "J" } else { "B" },
+                ));
+            }
+        }
+        out
     }
 
     /// Short name of the configured controller.

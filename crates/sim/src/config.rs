@@ -249,6 +249,12 @@ impl InitialConfig {
 pub struct UncertaintyConfig {
     /// Standard deviation of each element of `ΔJ`, `ΔB`. By default 0.1 (the paper).
     pub sigma: f64,
+    /// What `sigma` is relative to. By default [`UncertaintyScale::Absolute`] (the paper).
+    #[cfg_attr(
+        feature = "serde",
+        serde(skip_serializing_if = "UncertaintyScale::is_absolute")
+    )]
+    pub scale: UncertaintyScale,
     /// An explicit `ΔJ` (rows), replacing its draw.
     #[cfg_attr(
         feature = "serde",
@@ -271,6 +277,43 @@ pub struct UncertaintyConfig {
     pub inertia_sigma: f64,
 }
 
+/// What the model error's `sigma` is relative to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum UncertaintyScale {
+    /// Every element of `ΔJ`, `ΔB` is `sigma · N(0, 1)` in the matrices' own units, whatever
+    /// the robot's scale (the paper's (27)). The default.
+    #[default]
+    Absolute,
+    /// Every element of `ΔJ` is `sigma · N(0, 1)` times the root mean square of the
+    /// elements of `J(q0)`, and of `ΔB` times that of `B(q0)`: `sigma` is a relative error,
+    /// the same meaning on a 0.5 m arm and on a 5 m one.
+    Relative,
+}
+
+impl UncertaintyScale {
+    /// Whether it is the default.
+    pub fn is_absolute(&self) -> bool {
+        *self == Self::Absolute
+    }
+}
+
+/// The root mean square of the elements of `m` (0 for an empty matrix).
+pub fn rms<R: Dim, C: Dim, S: nalgebra::RawStorage<f64, R, C>>(
+    m: &nalgebra::Matrix<f64, R, C, S>,
+) -> f64 {
+    let n = m.nrows() * m.ncols();
+    if n == 0 {
+        0.0
+    } else {
+        (m.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt()
+    }
+}
+
 #[cfg(feature = "serde")]
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
@@ -280,6 +323,7 @@ impl Default for UncertaintyConfig {
     fn default() -> Self {
         Self {
             sigma: 0.1,
+            scale: UncertaintyScale::Absolute,
             dj: None,
             db: None,
             mass_sigma: 0.0,
@@ -334,9 +378,27 @@ impl UncertaintyConfig {
         Ok(())
     }
 
+    /// The factors of `ΔJ` and `ΔB` that `scale` asks for, from `J(q0)` and `B(q0)`:
+    /// `(1, 1)` when absolute, their elements' root mean squares ([`rms`]) when relative.
+    pub fn factors<N: Dim, M: Dim, SJ, SB>(
+        &self,
+        j: &nalgebra::Matrix<f64, N, N, SJ>,
+        b: &nalgebra::Matrix<f64, N, M, SB>,
+    ) -> (f64, f64)
+    where
+        SJ: nalgebra::RawStorage<f64, N, N>,
+        SB: nalgebra::RawStorage<f64, N, M>,
+    {
+        match self.scale {
+            UncertaintyScale::Absolute => (1.0, 1.0),
+            UncertaintyScale::Relative => (rms(j), rms(b)),
+        }
+    }
+
     /// The model error for `n` task coordinates and `m` inputs: drawn from `rng` (always,
-    /// so that the stream does not depend on which matrix is explicit), then the explicit
-    /// matrices in place of the draws.
+    /// so that the stream does not depend on which matrix is explicit), each draw of `ΔJ`
+    /// and `ΔB` times its factor of `factors` ([`UncertaintyConfig::factors`]), then the
+    /// explicit matrices in place of the draws.
     ///
     /// # Panics
     /// If an explicit matrix has not the validated shape.
@@ -344,12 +406,21 @@ impl UncertaintyConfig {
         &self,
         n: N,
         m: M,
+        factors: (f64, f64),
         rng: &mut R,
     ) -> Uncertainty<N, M>
     where
         DefaultAllocator: Allocator<N, N> + Allocator<N, M>,
     {
         let mut u = Uncertainty::draw(self.sigma, n, m, rng);
+        let (fj, fb) = factors;
+        // Exact for the default: ×1 keeps every bit.
+        if fj != 1.0 {
+            u.dj *= fj;
+        }
+        if fb != 1.0 {
+            u.db *= fb;
+        }
         if let Some(dj) = &self.dj {
             u.dj = OMatrix::from_fn_generic(n, n, |r, c| dj[r][c]);
         }
@@ -433,6 +504,45 @@ mod tests {
         assert!(d().method().validate(25.0).is_ok());
     }
 
+    /// Issue 25: a relative `sigma` scales each draw by the root mean square of `J(q0)`'s
+    /// (`B(q0)`'s) elements; an absolute one keeps the draws' bits.
+    #[test]
+    fn relative_sigma_scales_each_draw_by_the_rms_of_its_matrix() {
+        use rand::SeedableRng;
+        let j = nalgebra::Matrix2::new(3.0, 0.0, 0.0, 4.0);
+        let b = nalgebra::Matrix2x3::new(1.0, 1.0, 1.0, 1.0, 1.0, 1.0);
+        let relative = UncertaintyConfig {
+            scale: UncertaintyScale::Relative,
+            ..UncertaintyConfig::default()
+        };
+        // rms(J) = √((9 + 16) / 4) = 2.5, rms(B) = 1.
+        assert_eq!(relative.factors(&j, &b), (2.5, 1.0));
+        assert_eq!(UncertaintyConfig::default().factors(&j, &b), (1.0, 1.0));
+        let rng = || rand_pcg::Pcg64Mcg::seed_from_u64(4);
+        let abs = UncertaintyConfig::default().uncertainty(
+            nalgebra::U2,
+            nalgebra::U3,
+            (1.0, 1.0),
+            &mut rng(),
+        );
+        let rel = relative.uncertainty(nalgebra::U2, nalgebra::U3, (2.5, 3.0), &mut rng());
+        assert_eq!(rel.dj, abs.dj * 2.5);
+        assert_eq!(rel.db, abs.db * 3.0);
+        // Statistics: over many draws of a large ΔJ, the sample deviation is σ · rms(J).
+        let big =
+            nalgebra::DMatrix::<f64>::from_fn(40, 40, |r, c| ((r * 7 + c * 3) % 11) as f64 - 5.0);
+        let (fj, _) = relative.factors(&big, &big);
+        let u = relative.uncertainty(nalgebra::Dyn(40), nalgebra::Dyn(40), (fj, fj), &mut rng());
+        let n = 1600.0;
+        let sd = (u.dj.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+        // 1600 draws: the sample deviation is within 3·σ/√(2n) ≈ 5.3 % of σ at 3 standard errors.
+        assert!(
+            (sd / (0.1 * fj) - 1.0).abs() < 0.053,
+            "sd {sd} vs {}",
+            0.1 * fj
+        );
+    }
+
     #[test]
     fn uncertainty_shapes_are_checked_and_explicit_matrices_replace_the_draws() {
         use rand::SeedableRng;
@@ -444,6 +554,7 @@ mod tests {
         let u = c.uncertainty(
             nalgebra::U2,
             nalgebra::U3,
+            (1.0, 1.0),
             &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
         );
         assert!(u.dj.iter().all(|&x| x == 0.5));
@@ -451,6 +562,7 @@ mod tests {
         let drawn = UncertaintyConfig::default().uncertainty(
             nalgebra::U2,
             nalgebra::U3,
+            (1.0, 1.0),
             &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
         );
         assert_eq!(u.db, drawn.db);

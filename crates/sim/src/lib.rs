@@ -47,7 +47,10 @@ mod trajectory;
 pub use closed_loop::{
     ClosedLoop, CuspJacobian, Eval, Held, LoopState, LoopStorage, LoopWorkspace, StateDim,
 };
-pub use config::{InitialConfig, IntegratorConfig, InvalidConfig, MethodKind, UncertaintyConfig};
+pub use config::{
+    InitialConfig, IntegratorConfig, InvalidConfig, MethodKind, UncertaintyConfig,
+    UncertaintyScale, rms,
+};
 pub use driver::{
     Method, OnUnstable, Options, StabilityGuard, Stats, Warning, simulate, simulate_counting,
 };
