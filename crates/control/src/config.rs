@@ -199,6 +199,34 @@ where
         }
     }
 
+    /// # Panics
+    /// If `start` was not made by this controller's [`Controller::start`].
+    #[inline(always)]
+    fn control_into(
+        &self,
+        start: &AnyStart<N>,
+        z: &OVector<f64, N>,
+        input: &ControlInput<'_, N>,
+        out: &mut Command<N>,
+    ) -> Result<(), Error> {
+        match (self, start) {
+            (Self::Tsm(c), AnyStart::Tsm(s)) => c.control_into(s, z, input, out),
+            (Self::TransposePd(c), _) => c.control_into(&(), z, input, out),
+            (Self::ComputedTorque(c), _) => c.control_into(&(), z, input, out),
+            (Self::Tsm(_), AnyStart::None) => {
+                unreachable!("a TSM law's start is made by its own `start`")
+            }
+        }
+    }
+
+    fn reads_model(&self) -> bool {
+        match self {
+            Self::Tsm(c) => Controller::<N>::reads_model(c),
+            Self::TransposePd(c) => Controller::<N>::reads_model(c),
+            Self::ComputedTorque(c) => Controller::<N>::reads_model(c),
+        }
+    }
+
     fn cusp(
         &self,
         input: &ControlInput<'_, N>,
@@ -208,6 +236,19 @@ where
         match self {
             Self::Tsm(c) => c.cusp(input, s, z_dot),
             Self::TransposePd(_) | Self::ComputedTorque(_) => None,
+        }
+    }
+
+    fn cusp_into(
+        &self,
+        input: &ControlInput<'_, N>,
+        s: &OVector<f64, N>,
+        z_dot: &OVector<f64, N>,
+        out: &mut Cusp<N>,
+    ) -> bool {
+        match self {
+            Self::Tsm(c) => c.cusp_into(input, s, z_dot, out),
+            Self::TransposePd(_) | Self::ComputedTorque(_) => false,
         }
     }
 

@@ -127,6 +127,19 @@ impl<N: Dim> Command<N>
 where
     DefaultAllocator: Allocator<N>,
 {
+    /// A command of `n` zeros: the buffers [`Controller::control_into`] writes into.
+    pub fn zeros_generic(n: N) -> Self {
+        let zero = OVector::<f64, N>::zeros_generic(n, nalgebra::U1);
+        Self {
+            y: zero.clone(),
+            scale: 1.0,
+            u: zero.clone(),
+            s: zero.clone(),
+            w_bound: 0.0,
+            z_dot: zero,
+        }
+    }
+
     /// The plant's inputs `v = scale · B̂⁺ y` for its estimated actuation matrix `b_hat`
     /// (N × M, full row rank), by the general allocation (9) ([`allocate`]).
     ///
@@ -152,9 +165,31 @@ where
     pub z_e: OVector<f64, N>,
     /// `∂ż_i/∂ė_i`.
     pub z_e_dot: OVector<f64, N>,
-    /// If the command depends on `ż` through one scalar `φ` (the TSM's `W ∋ ‖ż − p̈_d‖`):
-    /// `(∂y/∂φ, ∂φ/∂ż)`.
-    pub through_rate: Option<(OVector<f64, N>, OVector<f64, N>)>,
+    /// Whether the command depends on `ż` through one scalar `φ` (the TSM's
+    /// `W ∋ ‖ż − p̈_d‖`); then `dy_dphi` and `dphi_dz` hold its slopes, else they are not read.
+    pub through_rate: bool,
+    /// `∂y/∂φ` (read if `through_rate`).
+    pub dy_dphi: OVector<f64, N>,
+    /// `∂φ/∂ż` (read if `through_rate`).
+    pub dphi_dz: OVector<f64, N>,
+}
+
+impl<N: Dim> Cusp<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Slopes of `n` zeros, no rate dependence: the buffers [`Controller::cusp_into`]
+    /// writes into.
+    pub fn zeros_generic(n: N) -> Self {
+        let zero = OVector::<f64, N>::zeros_generic(n, nalgebra::U1);
+        Self {
+            z_e: zero.clone(),
+            z_e_dot: zero.clone(),
+            through_rate: false,
+            dy_dphi: zero.clone(),
+            dphi_dz: zero,
+        }
+    }
 }
 
 /// A task-space control law with explicit memory: an immutable value (its gains).
@@ -183,6 +218,29 @@ where
         input: &ControlInput<'_, N>,
     ) -> Result<Command<N>, Error>;
 
+    /// [`Controller::control`] written into `out` (a command of this law's size, e.g. from
+    /// [`Command::zeros_generic`]), so that a loop sized at run time reuses its buffers. By
+    /// default the owned command moved in (which allocates for run-time sizes).
+    ///
+    /// # Errors
+    /// As [`Controller::control`].
+    fn control_into(
+        &self,
+        start: &Self::Start,
+        z: &OVector<f64, N>,
+        input: &ControlInput<'_, N>,
+        out: &mut Command<N>,
+    ) -> Result<(), Error> {
+        *out = self.control(start, z, input)?;
+        Ok(())
+    }
+
+    /// Whether the law reads the model `mass` and `nle` of its [`ControlInput`] (a plant
+    /// need not compute them for one that does not). By default `true`.
+    fn reads_model(&self) -> bool {
+        true
+    }
+
     /// The analytic non-smooth slopes at `input` with sliding vector `s` and state rate
     /// `z_dot` of [`Controller::control`]'s command; `None` (the default) for a smooth law.
     fn cusp(
@@ -193,6 +251,25 @@ where
     ) -> Option<Cusp<N>> {
         let _ = (input, s, z_dot);
         None
+    }
+
+    /// [`Controller::cusp`] written into `out` (of this law's size, e.g. from
+    /// [`Cusp::zeros_generic`]); `false` for a smooth law. By default the owned slopes moved
+    /// in.
+    fn cusp_into(
+        &self,
+        input: &ControlInput<'_, N>,
+        s: &OVector<f64, N>,
+        z_dot: &OVector<f64, N>,
+        out: &mut Cusp<N>,
+    ) -> bool {
+        match self.cusp(input, s, z_dot) {
+            Some(c) => {
+                *out = c;
+                true
+            }
+            None => false,
+        }
     }
 
     /// The width `ε` of the law's boundary layer, if it has one (for chattering

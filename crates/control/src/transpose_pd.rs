@@ -42,19 +42,34 @@ where
 
     fn control(
         &self,
+        start: &(),
+        z: &OVector<f64, N>,
+        input: &ControlInput<'_, N>,
+    ) -> Result<Command<N>, Error> {
+        let mut out = Command::zeros_generic(z.shape_generic().0);
+        self.control_into(start, z, input, &mut out)?;
+        Ok(out)
+    }
+
+    fn control_into(
+        &self,
         _start: &(),
         _z: &OVector<f64, N>,
         input: &ControlInput<'_, N>,
-    ) -> Result<Command<N>, Error> {
-        let u = -input.e * self.gains.kp - input.e_dot * self.gains.kd;
-        let zero = u.map(|_| 0.0);
-        Ok(Command {
-            y: input.j_hat.tr_mul(&u),
-            scale: 1.0,
-            u,
-            s: zero.clone(),
-            w_bound: 0.0,
-            z_dot: zero,
-        })
+        out: &mut Command<N>,
+    ) -> Result<(), Error> {
+        let (kp, kd) = (self.gains.kp, self.gains.kd);
+        out.u
+            .zip_zip_apply(input.e, input.e_dot, |u, e, ed| *u = -e * kp - ed * kd);
+        input.j_hat.tr_mul_to(&out.u, &mut out.y);
+        out.scale = 1.0;
+        out.s.fill(0.0);
+        out.w_bound = 0.0;
+        out.z_dot.fill(0.0);
+        Ok(())
+    }
+
+    fn reads_model(&self) -> bool {
+        false
     }
 }

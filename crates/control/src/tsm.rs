@@ -475,6 +475,95 @@ impl Tsm {
             None => s.map(|_| 0.0),
         }
     }
+
+    /// [`Tsm::task_control_rate`] into `out`.
+    pub fn task_control_rate_into<N: Dim>(&self, s: &OVector<f64, N>, out: &mut OVector<f64, N>)
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        match self.denominator(s) {
+            Some(denom) => {
+                let k = -(self.c / self.gains.a) / denom;
+                out.zip_apply(s, |o, s| *o = s * k);
+            }
+            None => out.fill(0.0),
+        }
+    }
+
+    /// [`Tsm::z_rate`] into `out`, with `scratch` (of the same length) for `sig(ė)^α2`.
+    #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
+    pub fn z_rate_into<N: Dim>(
+        &self,
+        e: &OVector<f64, N>,
+        e_dot: &OVector<f64, N>,
+        out: &mut OVector<f64, N>,
+        scratch: &mut OVector<f64, N>,
+    ) where
+        DefaultAllocator: Allocator<N>,
+    {
+        let (w0, w1) = (self.gains.omega0, self.gains.omega1);
+        self.power1.sig_into(e.as_slice(), out.as_mut_slice());
+        self.power2
+            .sig_into(e_dot.as_slice(), scratch.as_mut_slice());
+        out.zip_apply(scratch, |a, b| *a = *a * w0 + b * w1);
+    }
+
+    /// [`Tsm::z_rate_slopes`] into `out_e`, `out_e_dot` (lane by lane: [`Power::sig`] equals
+    /// its vector form bit for bit).
+    pub fn z_rate_slopes_into<N: Dim>(
+        &self,
+        e: &OVector<f64, N>,
+        e_dot: &OVector<f64, N>,
+        floor: f64,
+        out_e: &mut OVector<f64, N>,
+        out_e_dot: &mut OVector<f64, N>,
+    ) where
+        DefaultAllocator: Allocator<N>,
+    {
+        let g = &self.gains;
+        let slope = |x: &OVector<f64, N>, a: f64, w: f64, out: &mut OVector<f64, N>| {
+            let p = Power::of(a);
+            out.zip_apply(x, |o, v| {
+                let m = v.abs().max(floor);
+                *o = (p.sig(m) / m) * (w * a);
+            });
+        };
+        slope(e, g.alpha1, g.omega0, out_e);
+        slope(e_dot, self.alpha2, g.omega1, out_e_dot);
+    }
+
+    /// [`Tsm::sliding`] into `out`.
+    #[inline(always)]
+    pub fn sliding_into<N: Dim>(
+        &self,
+        start: &TsmStart<N>,
+        z: &OVector<f64, N>,
+        e_dot: &OVector<f64, N>,
+        out: &mut OVector<f64, N>,
+    ) where
+        DefaultAllocator: Allocator<N>,
+    {
+        for i in 0..out.len() {
+            out[i] = e_dot[i] - start.e_dot0[i] + z[i];
+        }
+    }
+
+    /// [`Tsm::bound`] with `scratch` (of the same length) for `ż − p̈_d`.
+    #[inline(always)]
+    pub fn bound_into<N: Dim>(
+        &self,
+        v_norm_sq: f64,
+        alpha: f64,
+        z_dot: &OVector<f64, N>,
+        pdd_d: &OVector<f64, N>,
+        scratch: &mut OVector<f64, N>,
+    ) -> f64
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        scratch.zip_zip_apply(z_dot, pdd_d, |r, a, b| *r = a - b);
+        self.gains.w1 * v_norm_sq + self.gains.w2 * alpha + scratch.norm()
+    }
 }
 
 impl<N: Dim> Controller<N> for Tsm
@@ -505,22 +594,35 @@ where
         z: &OVector<f64, N>,
         input: &ControlInput<'_, N>,
     ) -> Result<Command<N>, Error> {
+        let mut out = Command::zeros_generic(z.shape_generic().0);
+        self.control_into(start, z, input, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Controller::control`] in `out`'s buffers: `u` holds `sig(ė)^α2` and `y` holds
+    /// `ż − p̈_d` on the way (the same operations in the same order as the owned form).
+    #[cfg_attr(not(target_feature = "avx512f"), inline(always))]
+    fn control_into(
+        &self,
+        start: &TsmStart<N>,
+        z: &OVector<f64, N>,
+        input: &ControlInput<'_, N>,
+        out: &mut Command<N>,
+    ) -> Result<(), Error> {
         let alpha = input.disturbance_gain * self.gains.f_bound;
         if let Some(z_dot_fixed) = input.bound_rate {
             // (12), (14), (20) with the ż inside W held (finite differences of the smooth
             // part of the loop): u allocated as it is, not by the scaled s.
-            let z_dot = self.z_rate(input.e, input.e_dot);
-            let s = self.sliding(start, z, input.e_dot);
-            let w_bound = self.bound(input.v_norm_sq, alpha, z_dot_fixed, input.pdd_d);
-            let u = self.task_control(&s, w_bound);
-            return Ok(Command {
-                y: input.j_hat.tr_mul(&u),
-                scale: 1.0,
-                u,
-                s,
-                w_bound,
-                z_dot,
-            });
+            self.z_rate_into(input.e, input.e_dot, &mut out.z_dot, &mut out.u);
+            self.sliding_into(start, z, input.e_dot, &mut out.s);
+            let w_bound =
+                self.bound_into(input.v_norm_sq, alpha, z_dot_fixed, input.pdd_d, &mut out.y);
+            let gain = self.task_gain(&out.s, w_bound);
+            out.u.zip_apply(&out.s, |u, s| *u = s * gain);
+            input.j_hat.tr_mul_to(&out.u, &mut out.y);
+            out.scale = 1.0;
+            out.w_bound = w_bound;
+            return Ok(());
         }
         // `&`, not `&&`: no early exit, so the test is a branch-free reduction.
         let finite = input
@@ -535,18 +637,19 @@ where
                 what: "task error, its rate or the bound's ingredients",
             });
         }
-        let z_dot = self.z_rate(input.e, input.e_dot);
-        let s = self.sliding(start, z, input.e_dot);
-        let w_bound = self.bound(input.v_norm_sq, alpha, &z_dot, input.pdd_d);
-        let gain = self.task_gain(&s, w_bound);
-        Ok(Command {
-            y: input.j_hat.tr_mul(&s),
-            scale: gain,
-            u: &s * gain,
-            s,
-            w_bound,
-            z_dot,
-        })
+        self.z_rate_into(input.e, input.e_dot, &mut out.z_dot, &mut out.u);
+        self.sliding_into(start, z, input.e_dot, &mut out.s);
+        let w_bound = self.bound_into(input.v_norm_sq, alpha, &out.z_dot, input.pdd_d, &mut out.y);
+        let gain = self.task_gain(&out.s, w_bound);
+        input.j_hat.tr_mul_to(&out.s, &mut out.y);
+        out.scale = gain;
+        out.u.zip_apply(&out.s, |u, s| *u = s * gain);
+        out.w_bound = w_bound;
+        Ok(())
+    }
+
+    fn reads_model(&self) -> bool {
+        false
     }
 
     /// The cusps of `sig(·)^α` in `ż` ([`Tsm::z_rate_slopes`], floored at `1e-15`) and the
@@ -558,16 +661,30 @@ where
         s: &OVector<f64, N>,
         z_dot: &OVector<f64, N>,
     ) -> Option<Cusp<N>> {
-        let (z_e, z_e_dot) = self.z_rate_slopes(input.e, input.e_dot, 1e-15);
-        let r = z_dot - input.pdd_d;
-        let r_norm = r.norm();
-        let through_rate =
-            (r_norm != 0.0).then(|| (input.j_hat.tr_mul(&self.task_control_rate(s)), r / r_norm));
-        Some(Cusp {
-            z_e,
-            z_e_dot,
-            through_rate,
-        })
+        let mut out = Cusp::zeros_generic(s.shape_generic().0);
+        self.cusp_into(input, s, z_dot, &mut out);
+        Some(out)
+    }
+
+    /// [`Controller::cusp`] in `out`'s buffers (`z_e` holds `∂u/∂W` on the way).
+    fn cusp_into(
+        &self,
+        input: &ControlInput<'_, N>,
+        s: &OVector<f64, N>,
+        z_dot: &OVector<f64, N>,
+        out: &mut Cusp<N>,
+    ) -> bool {
+        out.dphi_dz
+            .zip_zip_apply(z_dot, input.pdd_d, |r, a, b| *r = a - b);
+        let r_norm = out.dphi_dz.norm();
+        out.through_rate = r_norm != 0.0;
+        if out.through_rate {
+            self.task_control_rate_into(s, &mut out.z_e);
+            input.j_hat.tr_mul_to(&out.z_e, &mut out.dy_dphi);
+            out.dphi_dz.apply(|r| *r /= r_norm);
+        }
+        self.z_rate_slopes_into(input.e, input.e_dot, 1e-15, &mut out.z_e, &mut out.z_e_dot);
+        true
     }
 
     fn boundary_layer(&self) -> Option<f64> {
@@ -910,7 +1027,8 @@ mod tests {
             let at = input((&e, &ed, &pdd), &j, (0.5, 2.0), Some(&held));
             let cmd = tsm.control(&start, &z, &at).unwrap();
             let cusp = Controller::<nalgebra::U3>::cusp(&tsm, &at, &cmd.s, &held).unwrap();
-            let (dy_dw, dw_dz) = cusp.through_rate.expect("ż ≠ p̈_d");
+            assert!(cusp.through_rate, "ż ≠ p̈_d");
+            let (dy_dw, dw_dz) = (cusp.dy_dphi, cusp.dphi_dz);
             let h = 1e-6;
             for k in 0..3 {
                 let y_at = |d: f64| {
@@ -925,7 +1043,7 @@ mod tests {
             // At ż = p̈_d the norm has no derivative: no through-rate.
             let at = input((&e, &ed, &pdd), &j, (0.5, 2.0), None);
             let none = Controller::<nalgebra::U3>::cusp(&tsm, &at, &cmd.s, &pdd).unwrap();
-            assert_eq!(none.through_rate, None);
+            assert!(!none.through_rate);
         }
     }
 

@@ -68,6 +68,11 @@ where
         j + &self.dj
     }
 
+    /// [`Uncertainty::jacobian_estimate`] into `out` (N × N).
+    pub fn jacobian_estimate_into(&self, j: &OMatrix<f64, N, N>, out: &mut OMatrix<f64, N, N>) {
+        out.zip_zip_apply(j, &self.dj, |o, a, d| *o = a + d);
+    }
+
     /// `B̂ = B + ΔB`.
     pub fn control_matrix_estimate(&self, b: &OMatrix<f64, N, M>) -> OMatrix<f64, N, M> {
         b + &self.db

@@ -317,4 +317,103 @@ where
 
     /// The robot at configuration `q`, for drawing.
     fn drawing(&self, q: &OVector<f64, Self::Nq>) -> Drawing;
+
+    // The forms below write into caller-owned buffers of the right size, so that a loop
+    // over a plant sized at run time allocates nothing per evaluation. Each defaults to the
+    // owned form moved in: allocation-free for fixed sizes, the same numbers for any.
+
+    /// A workspace for [`Plant::evaluate`] that computes the controller's model
+    /// ([`Plant::model_mass_matrix`], [`Plant::model_nle`]) only if `controller_model`
+    /// (a law that never reads them need not pay for them). By default
+    /// [`Plant::workspace`].
+    fn workspace_for(&self, controller_model: bool) -> Self::Workspace {
+        let _ = controller_model;
+        self.workspace()
+    }
+
+    /// [`Plant::retract`] into `out` (nq).
+    fn retract_into(
+        &self,
+        base: &OVector<f64, Self::Nq>,
+        delta: &OVector<f64, Self::Nv>,
+        out: &mut OVector<f64, Self::Nq>,
+    ) {
+        *out = self.retract(base, delta);
+    }
+
+    /// [`Plant::chart_rate`] into `out` (nv).
+    fn chart_rate_into(
+        &self,
+        delta: &OVector<f64, Self::Nv>,
+        v: &OVector<f64, Self::Nv>,
+        out: &mut OVector<f64, Self::Nv>,
+    ) {
+        *out = self.chart_rate(delta, v);
+    }
+
+    /// [`Plant::solve_mass`] into `out` (nv); `false` if `M` is not positive definite.
+    fn solve_mass_into(
+        &self,
+        ws: &Self::Workspace,
+        rhs: &OVector<f64, Self::Nv>,
+        out: &mut OVector<f64, Self::Nv>,
+    ) -> bool {
+        match self.solve_mass(ws, rhs) {
+            Some(x) => {
+                *out = x;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// [`Plant::actuate`] into `out` (nv).
+    fn actuate_into(
+        &self,
+        ws: &Self::Workspace,
+        u: &OVector<f64, Self::Nu>,
+        out: &mut OVector<f64, Self::Nv>,
+    ) {
+        *out = self.actuate(ws, u);
+    }
+
+    /// [`Plant::disturbance`] into `out` (nv).
+    fn disturbance_into(
+        &self,
+        ws: &Self::Workspace,
+        force: &Force,
+        out: &mut OVector<f64, Self::Nv>,
+    ) {
+        *out = self.disturbance(ws, force);
+    }
+
+    /// [`Plant::allocate`] into `out` (nu).
+    ///
+    /// # Errors
+    /// As [`Plant::allocate`].
+    fn allocate_into(
+        &self,
+        allocator: &Self::Allocator,
+        ws: &Self::Workspace,
+        y: &OVector<f64, Self::Nv>,
+        out: &mut OVector<f64, Self::Nu>,
+    ) -> Result<(), RankDeficient> {
+        *out = self.allocate(allocator, ws, y)?;
+        Ok(())
+    }
+
+    /// [`Plant::apply_actuators`] into `out` (nu).
+    fn apply_actuators_into(&self, u: &OVector<f64, Self::Nu>, out: &mut OVector<f64, Self::Nu>) {
+        *out = self.apply_actuators(u);
+    }
+
+    /// [`Plant::actuator_slope`] into `out` (nu).
+    fn actuator_slope_into(
+        &self,
+        u: &OVector<f64, Self::Nu>,
+        du: &OVector<f64, Self::Nu>,
+        out: &mut OVector<f64, Self::Nu>,
+    ) {
+        *out = self.actuator_slope(u, du);
+    }
 }

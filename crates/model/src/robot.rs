@@ -41,7 +41,9 @@
 
 use nalgebra::{DMatrix, DVector, Dyn, Matrix3, Vector3};
 
-use crate::multibody::spatial::{Force as Wrench, Vec3};
+#[cfg(test)]
+use crate::multibody::spatial::Force as Wrench;
+use crate::multibody::spatial::Vec3;
 use crate::multibody::{self, Data, Model as Multibody, RootJoint};
 use crate::plant::{Drawing, Force, Plant, RankDeficient, TaskKinematics, TaskReference};
 use crate::{ThrusterMode, so3};
@@ -283,8 +285,103 @@ pub struct RobotWorkspace {
     d_gain: f64,
     /// One per [`Robot`]'s `frames_used`.
     frames: Vec<FrameEval>,
-    /// A thruster's generalised force.
-    column: Vec<f64>,
+    /// The buffers of a state-dependent allocation (planar root), [`Plant::allocate_into`].
+    allocation: std::cell::RefCell<AllocationScratch>,
+}
+
+/// The buffers of the allocation `u = B̂⁺ y` at one state: `B̂` (nv × nu), the Gram matrix's
+/// factors (nv × nv) and `(B̂B̂ᵀ)⁻¹ y` (nv).
+#[derive(Debug, Clone)]
+struct AllocationScratch {
+    b_hat: DMatrix<f64>,
+    ldl: DMatrix<f64>,
+    inv_d: DVector<f64>,
+    w: DVector<f64>,
+}
+
+/// The structured allocation (9) `u = B̂⁺ y` of a [`Robot`] for a constant `ΔB`
+/// ([`Plant::structured_allocator`]).
+///
+/// Thrusters fixed on the root body and motors on the joints make `B` constant in the
+/// loop's velocity coordinates for a free-flying root (its velocity is in the root frame:
+/// a thruster's column is its root-frame wrench `(d, r × d)`, a motor's a unit column) and
+/// for a fixed root: `B̂⁺ = B̂ᵀ(B̂B̂ᵀ)⁻¹` is formed once. A planar root's velocity is in world
+/// axes: `B(θ)` rotates the thrusters' force rows, and the Gram matrix is factorised at
+/// each state (nv × nv, no multibody work).
+#[derive(Debug, Clone)]
+pub struct RobotAllocator {
+    db: DMatrix<f64>,
+    rank_tol: f64,
+    /// `B̂⁺` (nu × nv) of a constant `B̂`, or the smallest-to-largest pivot ratio that failed
+    /// the rank test; `None` for a state-dependent `B̂`.
+    constant: Option<Result<DMatrix<f64>, f64>>,
+}
+
+/// The square-root-free Cholesky factorisation `G = L D Lᵀ` of the Gram matrix whose lower
+/// triangle is in `g` (on return: `L` strictly below the diagonal, `L D` above it) and
+/// `1/D_jj` in `inv_d`; `Err(ratio)` if `G` is not positive definite or its smallest to
+/// largest pivot ratio is not above `rank_tol`.
+fn gram_ldl(g: &mut DMatrix<f64>, inv_d: &mut DVector<f64>, rank_tol: f64) -> Result<(), f64> {
+    let n = g.nrows();
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for j in 0..n {
+        let mut d = g[(j, j)];
+        for k in 0..j {
+            d -= g[(j, k)] * g[(k, j)];
+        }
+        if !(d > 0.0) {
+            return Err(0.0);
+        }
+        lo = lo.min(d);
+        hi = hi.max(d);
+        inv_d[j] = 1.0 / d;
+        for i in j + 1..n {
+            let mut acc = g[(i, j)];
+            for k in 0..j {
+                acc -= g[(i, k)] * g[(k, j)];
+            }
+            g[(j, i)] = acc;
+            g[(i, j)] = acc * inv_d[j];
+        }
+    }
+    let ratio = lo / hi;
+    if !(ratio > rank_tol) {
+        return Err(ratio);
+    }
+    Ok(())
+}
+
+/// `x ← G⁻¹ x` with the factors of [`gram_ldl`].
+fn gram_ldl_solve(ldl: &DMatrix<f64>, inv_d: &DVector<f64>, x: &mut DVector<f64>) {
+    let n = x.len();
+    for i in 0..n {
+        let mut acc = x[i];
+        for k in 0..i {
+            acc -= ldl[(i, k)] * x[k];
+        }
+        x[i] = acc;
+    }
+    for i in (0..n).rev() {
+        let mut acc = x[i] * inv_d[i];
+        for k in i + 1..n {
+            acc -= ldl[(k, i)] * x[k];
+        }
+        x[i] = acc;
+    }
+}
+
+/// The lower triangle of `B̂B̂ᵀ` into `g`.
+fn gram_lower(b_hat: &DMatrix<f64>, g: &mut DMatrix<f64>) {
+    let (n, m) = b_hat.shape();
+    for i in 0..n {
+        for j in 0..=i {
+            let mut acc = 0.0;
+            for k in 0..m {
+                acc += b_hat[(i, k)] * b_hat[(j, k)];
+            }
+            g[(i, j)] = acc;
+        }
+    }
 }
 
 /// A frame at one evaluation: its world placement, Jacobian (6 × nv, linear rows first,
@@ -792,11 +889,61 @@ impl Robot {
             .expect("every frame a block reads is cached")
     }
 
-    /// `B(q)` into `ws.b` after the kinematics.
-    fn actuation(&self, ws: &mut RobotWorkspace) {
+    /// `B` in the loop's velocity coordinates where it is constant (free-flying and fixed
+    /// roots; for a planar root the thrusters' columns at `θ = 0`): a thruster at `r`
+    /// pushing along `d` (root frame) has the root-frame wrench `(d, r × d)`, the free-flyer's
+    /// generalised force (its velocity is in the root frame); a planar root takes its
+    /// `(d_x, d_y, (r × d)_z)`; a motor is a unit column.
+    fn constant_actuation(&self) -> DMatrix<f64> {
+        let (nv, n_thr) = (self.model.nv(), self.thrusters.len());
+        let mut b = DMatrix::zeros(nv, n_thr + self.motors.len());
+        for (k, t) in self.thrusters.iter().enumerate() {
+            let (r, d) = (v3(t.position), v3(t.direction));
+            let n = r.cross(&d);
+            match self.model.root() {
+                RootJoint::FreeFlyer => {
+                    for i in 0..3 {
+                        b[(i, k)] = d[i];
+                        b[(3 + i, k)] = n[i];
+                    }
+                }
+                RootJoint::Planar => {
+                    b[(0, k)] = d.x;
+                    b[(1, k)] = d.y;
+                    b[(2, k)] = n.z;
+                }
+                RootJoint::Fixed => {}
+            }
+        }
+        for (m, &dof) in self.motor_dofs.iter().enumerate() {
+            b[(dof, n_thr + m)] = 1.0;
+        }
+        b
+    }
+
+    /// A planar root's thruster columns of `B(θ)` into `ws.b` after the kinematics: the
+    /// force rows rotate with the root, `(R d)_{x,y}`; the moment about the root's origin,
+    /// `(R r × R d)_z = (r × d)_z`, does not.
+    fn planar_actuation(&self, ws: &mut RobotWorkspace) {
+        let rot = ws.frames[self.slot(self.model.root_frame())]
+            .placement
+            .rotation;
+        for (k, t) in self.thrusters.iter().enumerate() {
+            let f = rot * v3(t.direction);
+            ws.b[(0, k)] = f.x;
+            ws.b[(1, k)] = f.y;
+        }
+    }
+
+    /// `B(q)` by the generalised force of each thruster's world wrench (the definition the
+    /// structured forms are checked against).
+    #[cfg(test)]
+    fn actuation_reference(&self, ws: &RobotWorkspace) -> DMatrix<f64> {
         let model = &self.model;
         let nv = model.nv();
         let root = ws.frames[self.slot(model.root_frame())].placement;
+        let mut b = self.constant_actuation();
+        let mut column = vec![0.0; nv];
         for (k, t) in self.thrusters.iter().enumerate() {
             let f = root.rotation * v3(t.direction);
             let at = root.act_point(&v3(t.position));
@@ -805,30 +952,34 @@ impl Robot {
                 &ws.data,
                 0,
                 &Wrench::new(f, at.cross(&f)),
-                &mut ws.column,
+                &mut column,
             );
             for r in 0..nv {
-                ws.b[(r, k)] = ws.column[r];
+                b[(r, k)] = column[r];
             }
         }
-        let n_thr = self.thrusters.len();
-        for (m, &dof) in self.motor_dofs.iter().enumerate() {
-            for r in 0..nv {
-                ws.b[(r, n_thr + m)] = 0.0;
-            }
-            ws.b[(dof, n_thr + m)] = 1.0;
-        }
+        b
     }
 
     /// `‖J_dᵀ‖₂` after the disturbance rows are in `ws.jd`.
     fn disturbance_gain_of(jd: &DMatrix<f64>) -> f64 {
-        let g = jd * jd.transpose();
-        let lmax = if g.nrows() == 2 {
+        let (fd, nv) = jd.shape();
+        let mut g = Matrix3::zeros();
+        for r in 0..fd {
+            for c in 0..=r {
+                let mut acc = 0.0;
+                for k in 0..nv {
+                    acc += jd[(r, k)] * jd[(c, k)];
+                }
+                g[(r, c)] = acc;
+                g[(c, r)] = acc;
+            }
+        }
+        let lmax = if fd == 2 {
             let (a, b, c) = (g[(0, 0)], g[(0, 1)], g[(1, 1)]);
             0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt()
         } else {
-            let m = Matrix3::from_fn(|r, c| g[(r, c)]);
-            multibody::spatial::symmetric_eigenvalues3(&m)
+            multibody::spatial::symmetric_eigenvalues3(&g)
                 .into_iter()
                 .fold(0.0, f64::max)
         };
@@ -882,7 +1033,7 @@ impl Plant for Robot {
     type Nv = Dyn;
     type Nu = Dyn;
     type Workspace = RobotWorkspace;
-    type Allocator = ();
+    type Allocator = RobotAllocator;
 
     fn nq(&self) -> Dyn {
         Dyn(self.model.nq())
@@ -896,6 +1047,7 @@ impl Plant for Robot {
         Dyn(self.thrusters.len() + self.motors.len())
     }
 
+    /// A workspace computing the controller's model too (if the robot has one).
     fn workspace(&self) -> RobotWorkspace {
         let (nv, nu) = (self.model.nv(), self.thrusters.len() + self.motors.len());
         let fd = self.force_dim();
@@ -916,7 +1068,7 @@ impl Plant for Robot {
             jacobian: DMatrix::zeros(nv, nv),
             bias: DVector::zeros(nv),
             pdd: DVector::zeros(nv),
-            b: DMatrix::zeros(nv, nu),
+            b: self.constant_actuation(),
             jd: DMatrix::zeros(fd, nv),
             d_gain: 0.0,
             frames: self
@@ -928,8 +1080,21 @@ impl Plant for Robot {
                     jdot_v: crate::multibody::spatial::Motion::ZERO,
                 })
                 .collect(),
-            column: vec![0.0; nv],
+            allocation: std::cell::RefCell::new(AllocationScratch {
+                b_hat: DMatrix::zeros(nv, nu),
+                ldl: DMatrix::zeros(nv, nv),
+                inv_d: DVector::zeros(nv),
+                w: DVector::zeros(nv),
+            }),
         }
+    }
+
+    fn workspace_for(&self, controller_model: bool) -> RobotWorkspace {
+        let mut ws = self.workspace();
+        if !controller_model {
+            ws.controller_data = None;
+        }
+        ws
     }
 
     fn force_dim(&self) -> usize {
@@ -946,21 +1111,13 @@ impl Plant for Robot {
 
     fn retract(&self, base: &DVector<f64>, delta: &DVector<f64>) -> DVector<f64> {
         let mut out = DVector::zeros(self.model.nq());
-        multibody::integrate(
-            &self.model,
-            base.as_slice(),
-            delta.as_slice(),
-            1.0,
-            out.as_mut_slice(),
-        );
+        self.retract_into(base, delta, &mut out);
         out
     }
 
     fn chart_rate(&self, delta: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
         let mut out = v.clone();
-        if self.model.root() == RootJoint::FreeFlyer {
-            multibody::dexp_inv_left(&delta.as_slice()[..6], &mut out.as_mut_slice()[..6]);
-        }
+        self.chart_rate_into(delta, v, &mut out);
         out
     }
 
@@ -994,7 +1151,9 @@ impl Plant for Robot {
             fe.jacobian.copy_from(jacobian);
         }
         self.evaluate_task(ws, qs, v, reference);
-        self.actuation(ws);
+        if model.root() == RootJoint::Planar {
+            self.planar_actuation(ws);
+        }
         let fd = self.force_dim();
         let jf = &ws.frames[self.slot(self.disturbance_frame)].jacobian;
         for k in 0..fd {
@@ -1014,7 +1173,7 @@ impl Plant for Robot {
     }
 
     fn model_mass_matrix<'w>(&self, ws: &'w RobotWorkspace) -> &'w DMatrix<f64> {
-        if self.controller_model.is_some() {
+        if ws.controller_data.is_some() {
             &ws.model_m
         } else {
             &ws.m
@@ -1022,7 +1181,7 @@ impl Plant for Robot {
     }
 
     fn model_nle<'w>(&self, ws: &'w RobotWorkspace) -> &'w DVector<f64> {
-        if self.controller_model.is_some() {
+        if ws.controller_data.is_some() {
             &ws.model_nle
         } else {
             &ws.nle
@@ -1042,26 +1201,8 @@ impl Plant for Robot {
     }
 
     fn solve_mass(&self, ws: &RobotWorkspace, rhs: &DVector<f64>) -> Option<DVector<f64>> {
-        if !ws.chol_ok {
-            return None;
-        }
-        let (l, n) = (&ws.chol, rhs.len());
         let mut x = rhs.clone();
-        for i in 0..n {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= l[(i, k)] * x[k];
-            }
-            x[i] = s / l[(i, i)];
-        }
-        for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..n {
-                s -= l[(k, i)] * x[k];
-            }
-            x[i] = s / l[(i, i)];
-        }
-        Some(x)
+        self.solve_mass_into(ws, rhs, &mut x).then_some(x)
     }
 
     fn actuate(&self, ws: &RobotWorkspace, u: &DVector<f64>) -> DVector<f64> {
@@ -1085,17 +1226,152 @@ impl Plant for Robot {
         ws.d_gain
     }
 
+    fn structured_allocator(&self, db: &DMatrix<f64>, rank_tol: f64) -> Option<RobotAllocator> {
+        let constant = (self.model.root() != RootJoint::Planar).then(|| {
+            let (nv, nu) = db.shape();
+            let b_hat = self.constant_actuation() + db;
+            let (mut g, mut inv_d) = (DMatrix::zeros(nv, nv), DVector::zeros(nv));
+            gram_lower(&b_hat, &mut g);
+            gram_ldl(&mut g, &mut inv_d, rank_tol)?;
+            // B̂⁺ = B̂ᵀ G⁻¹, column by column of G⁻¹.
+            let mut pinv = DMatrix::zeros(nu, nv);
+            let mut e = DVector::zeros(nv);
+            for c in 0..nv {
+                e.fill(0.0);
+                e[c] = 1.0;
+                gram_ldl_solve(&g, &inv_d, &mut e);
+                pinv.set_column(c, &b_hat.tr_mul(&e));
+            }
+            Ok(pinv)
+        });
+        Some(RobotAllocator {
+            db: db.clone(),
+            rank_tol,
+            constant,
+        })
+    }
+
     fn allocate(
         &self,
-        _allocator: &(),
-        _ws: &RobotWorkspace,
-        _y: &DVector<f64>,
+        allocator: &RobotAllocator,
+        ws: &RobotWorkspace,
+        y: &DVector<f64>,
     ) -> Result<DVector<f64>, RankDeficient> {
-        unreachable!("a robot has no structured allocator")
+        let mut out = DVector::zeros(self.thrusters.len() + self.motors.len());
+        self.allocate_into(allocator, ws, y, &mut out)?;
+        Ok(out)
     }
 
     fn apply_actuators(&self, u: &DVector<f64>) -> DVector<f64> {
         let mut out = u.clone();
+        self.apply_actuators_into(u, &mut out);
+        out
+    }
+
+    fn actuator_slope(&self, u: &DVector<f64>, du: &DVector<f64>) -> DVector<f64> {
+        let mut d = du.clone();
+        self.actuator_slope_into(u, du, &mut d);
+        d
+    }
+
+    fn retract_into(&self, base: &DVector<f64>, delta: &DVector<f64>, out: &mut DVector<f64>) {
+        multibody::integrate(
+            &self.model,
+            base.as_slice(),
+            delta.as_slice(),
+            1.0,
+            out.as_mut_slice(),
+        );
+    }
+
+    fn chart_rate_into(&self, delta: &DVector<f64>, v: &DVector<f64>, out: &mut DVector<f64>) {
+        out.copy_from(v);
+        if self.model.root() == RootJoint::FreeFlyer {
+            multibody::dexp_inv_left(&delta.as_slice()[..6], &mut out.as_mut_slice()[..6]);
+        }
+    }
+
+    /// `M⁻¹ rhs` by the Cholesky factor of [`Plant::evaluate`]: two triangular solves.
+    fn solve_mass_into(
+        &self,
+        ws: &RobotWorkspace,
+        rhs: &DVector<f64>,
+        x: &mut DVector<f64>,
+    ) -> bool {
+        if !ws.chol_ok {
+            return false;
+        }
+        let (l, n) = (&ws.chol, rhs.len());
+        x.copy_from(rhs);
+        for i in 0..n {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= l[(i, k)] * x[k];
+            }
+            x[i] = s / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut s = x[i];
+            for k in i + 1..n {
+                s -= l[(k, i)] * x[k];
+            }
+            x[i] = s / l[(i, i)];
+        }
+        true
+    }
+
+    fn actuate_into(&self, ws: &RobotWorkspace, u: &DVector<f64>, out: &mut DVector<f64>) {
+        ws.b.mul_to(u, out);
+    }
+
+    fn disturbance_into(&self, ws: &RobotWorkspace, force: &Force, out: &mut DVector<f64>) {
+        let fd = self.force_dim();
+        for c in 0..out.len() {
+            let mut acc = 0.0;
+            for k in 0..fd {
+                acc += ws.jd[(k, c)] * force[k];
+            }
+            out[c] = acc;
+        }
+    }
+
+    /// `B̂⁺ y`: one product with the `B̂⁺` formed once for a constant `B̂`; for a planar root
+    /// `B̂ = B(θ) + ΔB` and its Gram matrix factorised at this state.
+    fn allocate_into(
+        &self,
+        allocator: &RobotAllocator,
+        ws: &RobotWorkspace,
+        y: &DVector<f64>,
+        out: &mut DVector<f64>,
+    ) -> Result<(), RankDeficient> {
+        match &allocator.constant {
+            Some(Ok(pinv)) => {
+                pinv.mul_to(y, out);
+                Ok(())
+            }
+            Some(Err(ratio)) => Err(RankDeficient { ratio: *ratio }),
+            None => {
+                let mut scratch = ws.allocation.borrow_mut();
+                let AllocationScratch {
+                    b_hat,
+                    ldl,
+                    inv_d,
+                    w,
+                } = &mut *scratch;
+                b_hat.zip_zip_apply(&ws.b, &allocator.db, |o, b, d| *o = b + d);
+                gram_lower(b_hat, ldl);
+                gram_ldl(ldl, inv_d, allocator.rank_tol)
+                    .map_err(|ratio| RankDeficient { ratio })?;
+                w.copy_from(y);
+                gram_ldl_solve(ldl, inv_d, w);
+                b_hat.tr_mul_to(w, out);
+                Ok(())
+            }
+        }
+    }
+
+    fn apply_actuators_into(&self, u: &DVector<f64>, out: &mut DVector<f64>) {
+        out.copy_from(u);
         let n_thr = self.thrusters.len();
         for k in 0..n_thr {
             out[k] = self.apply_thruster(k, u[k]);
@@ -1105,11 +1381,10 @@ impl Plant for Robot {
                 out[n_thr + m] = u[n_thr + m].clamp(-lim, lim);
             }
         }
-        out
     }
 
-    fn actuator_slope(&self, u: &DVector<f64>, du: &DVector<f64>) -> DVector<f64> {
-        let mut d = du.clone();
+    fn actuator_slope_into(&self, u: &DVector<f64>, du: &DVector<f64>, d: &mut DVector<f64>) {
+        d.copy_from(du);
         let n_thr = self.thrusters.len();
         for k in 0..n_thr {
             let mut s = self.thruster_mode.slope(u[k]);
@@ -1127,7 +1402,6 @@ impl Plant for Robot {
                 d[n_thr + m] = 0.0;
             }
         }
-        d
     }
 
     fn drawing(&self, q: &DVector<f64>) -> Drawing {
@@ -1307,5 +1581,110 @@ impl RobotConfig {
             .keys()
             .find(|k| !motors.contains(&k.as_str()))
             .map(String::as_str)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn urdf(name: &str) -> std::path::PathBuf {
+        format!("{}/tests/data/robots/{name}", env!("CARGO_MANIFEST_DIR")).into()
+    }
+
+    /// Pairs of opposite thrusters at a few body points (z = 0 for the planar root).
+    fn robot(name: &str, root: RootJoint) -> Robot {
+        let model = Multibody::from_urdf_file(&urdf(name), root).unwrap();
+        let planar = root == RootJoint::Planar;
+        let mut thrusters = Vec::new();
+        for (pos, dir) in [
+            ([0.3, 0.2, 0.0], [1.0, 0.0, 0.0]),
+            ([-0.2, -0.3, 0.0], [0.0, 1.0, 0.0]),
+            ([0.1, -0.4, 0.0], [0.6, 0.8, 0.0]),
+            ([0.3, 0.0, 0.3], [0.0, 0.0, 1.0]),
+            ([0.0, 0.3, -0.2], [0.0, 0.6, -0.8]),
+        ] {
+            if planar && dir[2] != 0.0 {
+                continue;
+            }
+            for sign in [1.0, -1.0] {
+                thrusters.push(Thruster {
+                    name: format!("t{}", thrusters.len()),
+                    position: pos,
+                    direction: dir.map(|d| sign * d),
+                    max_force: None,
+                });
+            }
+        }
+        let task = if planar {
+            vec![
+                TaskCoordinate::Position { frame: "ee".into() },
+                TaskCoordinate::Orientation { frame: "ee".into() },
+                TaskCoordinate::BasePose,
+            ]
+        } else {
+            vec![
+                TaskCoordinate::BasePose,
+                TaskCoordinate::Position { frame: "ee".into() },
+            ]
+        };
+        Robot::new(RobotSpec {
+            model,
+            thrusters,
+            thruster_mode: ThrusterMode::ClipAndDouble,
+            motors: None,
+            task,
+            disturbance_frame: "ee".into(),
+            controller_model: None,
+        })
+        .unwrap()
+    }
+
+    /// The structured `B` (constant for a free-flyer, rotated rows for a planar root) equals
+    /// the generalised force of each thruster's world wrench at arbitrary states, and the
+    /// structured allocation equals `B̂ᵀ(B̂B̂ᵀ)⁻¹ y` formed densely.
+    #[test]
+    fn structured_actuation_and_allocation_match_their_definitions() {
+        for (name, root) in [
+            ("freeflyer_arm3.urdf", RootJoint::FreeFlyer),
+            ("paper_planar.urdf", RootJoint::Planar),
+        ] {
+            let robot = robot(name, root);
+            let (nq, nv) = (robot.model().nq(), robot.model().nv());
+            let nu = nalgebra::Dim::value(&robot.nu());
+            let db = DMatrix::from_fn(nv, nu, |r, c| 0.1 * ((3 * r + 7 * c) as f64).sin());
+            let alloc = robot.structured_allocator(&db, 1e-12).unwrap();
+            assert_eq!(alloc.constant.is_some(), root == RootJoint::FreeFlyer);
+            let mut ws = robot.workspace();
+            for k in 0..5 {
+                let delta = DVector::from_fn(nv, |i, _| 0.7 * ((k * nv + i) as f64).cos());
+                let q = robot.retract(&robot.model().neutral(), &delta);
+                assert_eq!(q.len(), nq);
+                let v = DVector::from_fn(nv, |i, _| 0.1 * (i as f64 - 2.0));
+                let zero = DVector::zeros(nv);
+                let reference = TaskReference {
+                    p: zero.clone(),
+                    p_dot: zero.clone(),
+                    p_ddot: zero,
+                };
+                robot.evaluate(&q, &v, &reference, &mut ws);
+                let want = robot.actuation_reference(&ws);
+                assert!(
+                    (&ws.b - &want).amax() < 1e-12,
+                    "{name}: B\n{}\n{want}",
+                    ws.b
+                );
+                let b_hat = &want + &db;
+                let y = DVector::from_fn(nv, |i, _| (i as f64 * 1.3 + k as f64).sin());
+                let dense =
+                    b_hat.transpose() * (&b_hat * b_hat.transpose()).cholesky().unwrap().solve(&y);
+                let mut got = DVector::zeros(nu);
+                robot.allocate_into(&alloc, &ws, &y, &mut got).unwrap();
+                assert!(
+                    (&got - &dense).amax() < 1e-10 * dense.amax(),
+                    "{name}: {got} vs {dense}"
+                );
+            }
+        }
     }
 }

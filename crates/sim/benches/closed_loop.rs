@@ -55,6 +55,7 @@ fn rhs(c: &mut Criterion) {
     let force = [0.31, 0.52, 0.0];
     // The trajectory's sample is taken inside each call, as a stage does.
     let mut ws = cl.workspace();
+    let mut x_dot = x;
     c.bench_function("closed loop: rhs (stage evaluation)", |b| {
         b.iter(|| {
             let t = black_box(0.5);
@@ -65,7 +66,9 @@ fn rhs(c: &mut Criterion) {
                 black_box(&x),
                 black_box(&force),
                 None,
+                &mut x_dot,
             )
+            .map(|()| black_box(&x_dot)[0])
         })
     });
     let mut obs = cl.observation();

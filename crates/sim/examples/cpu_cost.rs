@@ -59,18 +59,19 @@ fn main() {
     let mut ws = cl.workspace();
     let reference = cl.reference(0.5);
     let mut obs = cl.observation();
+    let mut x_dot = x;
     let rhs = per_call(2.0, || {
-        black_box(
-            cl.rhs(
-                &mut ws,
-                black_box(0.5),
-                &reference,
-                black_box(&x),
-                &[0.31, 0.52, 0.0],
-                None,
-            )
-            .unwrap(),
-        );
+        cl.rhs(
+            &mut ws,
+            black_box(0.5),
+            &reference,
+            black_box(&x),
+            &[0.31, 0.52, 0.0],
+            None,
+            &mut x_dot,
+        )
+        .unwrap();
+        black_box(&x_dot);
     });
     println!("closed-loop rhs: {rhs:.3} µs CPU");
     let full = per_call(2.0, || {

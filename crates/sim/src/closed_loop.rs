@@ -7,7 +7,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimMul, DimProd, OMatrix, OVector, U1, U3};
 use spacemanip_control::{
-    ControlInput, Controller, Cusp, Error as ControlError, RANK_TOL, Uncertainty, allocate,
+    Command, ControlInput, Controller, Cusp, Error as ControlError, RANK_TOL, Uncertainty, allocate,
 };
 use spacemanip_disturbance::{Force, ForceSignal};
 use spacemanip_model::{Plant, PlantStorage, TaskReference};
@@ -25,9 +25,6 @@ pub type LoopState<Nv> = OVector<f64, StateDim<Nv>>;
 /// An observation with the analytic non-smooth Jacobian at the same state
 /// ([`ClosedLoop::evaluate_with_cusp`]).
 pub type EvalWithCusp<P> = (Eval<P>, Option<CuspJacobian<<P as Plant>::Nv>>);
-
-/// The three blocks `(ξ, v, z)` of a [`LoopState`], each of length `nv`.
-type StateParts<Nv> = (OVector<f64, Nv>, OVector<f64, Nv>, OVector<f64, Nv>);
 
 /// nalgebra's storage for a closed loop over a plant of dimensions `(Nq, Nv, Nu)`: the
 /// plant's and the state's (`3 nv`, and its Jacobian).
@@ -76,6 +73,9 @@ where
     pub force: Force,
     /// Wrench mismatch `‖B (v_applied − v_cmd)‖` of the post-processing.
     pub wrench_mismatch: f64,
+    /// The law's state rate `ż` (the last block of `x_dot`), for a pass with the law's
+    /// non-smooth dependence on it frozen ([`System::rhs_smooth`]).
+    pub z_rate: OVector<f64, P::Nv>,
 }
 
 // Written out: a derive would ask `P: Clone` (and `Debug`, `PartialEq`) of the plant,
@@ -100,6 +100,7 @@ where
             v_applied: self.v_applied.clone(),
             force: self.force,
             wrench_mismatch: self.wrench_mismatch,
+            z_rate: self.z_rate.clone(),
         }
     }
 
@@ -118,6 +119,7 @@ where
         self.v_applied.clone_from(&source.v_applied);
         self.force.clone_from(&source.force);
         self.wrench_mismatch.clone_from(&source.wrench_mismatch);
+        self.z_rate.clone_from(&source.z_rate);
     }
 }
 
@@ -140,6 +142,7 @@ where
             && self.v_applied == other.v_applied
             && self.force == other.force
             && self.wrench_mismatch == other.wrench_mismatch
+            && self.z_rate == other.z_rate
     }
 }
 
@@ -163,6 +166,7 @@ where
             .field("v_applied", &self.v_applied)
             .field("force", &self.force)
             .field("wrench_mismatch", &self.wrench_mismatch)
+            .field("z_rate", &self.z_rate)
             .finish()
     }
 }
@@ -260,8 +264,87 @@ where
     pub w_t: f64,
 }
 
-/// The closed loop's per-run buffers: the plant's workspace and the base point of the
-/// configuration chart (the configuration itself on a Euclidean plant, never read there).
+impl<N: Dim> CuspJacobian<N>
+where
+    DefaultAllocator: Allocator<N> + Allocator<N, N>,
+{
+    /// Zeros of dimension `n`.
+    pub fn zeros_generic(n: N) -> Self {
+        let zero = OVector::<f64, N>::zeros_generic(n, U1);
+        Self {
+            z_q: OMatrix::<f64, N, N>::zeros_generic(n, n),
+            z_qd: OMatrix::<f64, N, N>::zeros_generic(n, n),
+            z_t: zero.clone(),
+            qdd_w: zero.clone(),
+            w_q: zero.clone(),
+            w_qd: zero,
+            w_t: 0.0,
+        }
+    }
+}
+
+/// The intermediate values of one pass of the loop, allocated once per run: the state's
+/// blocks, the configuration, `Ĵ`, the law's command and slopes, the inputs and the
+/// generalised forces.
+struct LoopBuffers<P: Plant>
+where
+    DefaultAllocator: PlantStorage<P::Nq, P::Nv, P::Nu>,
+{
+    xi: OVector<f64, P::Nv>,
+    v: OVector<f64, P::Nv>,
+    z: OVector<f64, P::Nv>,
+    q: OVector<f64, P::Nq>,
+    j_hat: OMatrix<f64, P::Nv, P::Nv>,
+    /// The elimination of `Ĵ`'s determinant.
+    lu_work: OMatrix<f64, P::Nv, P::Nv>,
+    command: Command<P::Nv>,
+    law_cusp: Cusp<P::Nv>,
+    /// `B̂⁺ y` before the law's scale.
+    v_y: OVector<f64, P::Nu>,
+    v_cmd: OVector<f64, P::Nu>,
+    v_applied: OVector<f64, P::Nu>,
+    /// Two input-sized temporaries.
+    du: OVector<f64, P::Nu>,
+    du_slope: OVector<f64, P::Nu>,
+    /// `J_dᵀ F`.
+    disturbance: OVector<f64, P::Nv>,
+    /// A generalised force: `B v + J_dᵀ F − C v`, `B Δv`.
+    force: OVector<f64, P::Nv>,
+    v_dot: OVector<f64, P::Nv>,
+    chart_rate: OVector<f64, P::Nv>,
+}
+
+impl<P: Plant> Clone for LoopBuffers<P>
+where
+    DefaultAllocator: PlantStorage<P::Nq, P::Nv, P::Nu>,
+{
+    fn clone(&self) -> Self {
+        Self {
+            xi: self.xi.clone(),
+            v: self.v.clone(),
+            z: self.z.clone(),
+            q: self.q.clone(),
+            j_hat: self.j_hat.clone(),
+            lu_work: self.lu_work.clone(),
+            command: self.command.clone(),
+            law_cusp: self.law_cusp.clone(),
+            v_y: self.v_y.clone(),
+            v_cmd: self.v_cmd.clone(),
+            v_applied: self.v_applied.clone(),
+            du: self.du.clone(),
+            du_slope: self.du_slope.clone(),
+            disturbance: self.disturbance.clone(),
+            force: self.force.clone(),
+            v_dot: self.v_dot.clone(),
+            chart_rate: self.chart_rate.clone(),
+        }
+    }
+}
+
+/// The closed loop's per-run buffers: the plant's workspace, the base point of the
+/// configuration chart (the configuration itself on a Euclidean plant, never read there),
+/// the last cusp Jacobian and every intermediate of a pass (allocated once: a pass
+/// allocates nothing when the plant and the law write into buffers).
 pub struct LoopWorkspace<P: Plant>
 where
     DefaultAllocator: PlantStorage<P::Nq, P::Nv, P::Nu>,
@@ -271,8 +354,21 @@ where
     /// `q_b` of `q = q_b ⊕ δ`.
     pub base: OVector<f64, P::Nq>,
     /// The analytic non-smooth Jacobian of the last observation made with it (for the TSM
-    /// law), for [`System::analytic_jacobian`].
-    pub cusp: Option<CuspJacobian<P::Nv>>,
+    /// law), for [`System::analytic_jacobian`]; read only if `has_cusp`.
+    pub cusp: CuspJacobian<P::Nv>,
+    /// Whether `cusp` holds the last observation's cusp Jacobian.
+    pub has_cusp: bool,
+    buf: LoopBuffers<P>,
+}
+
+impl<P: Plant> LoopWorkspace<P>
+where
+    DefaultAllocator: PlantStorage<P::Nq, P::Nv, P::Nu>,
+{
+    /// The cusp Jacobian of the last observation made with it, if it has one.
+    pub fn cusp(&self) -> Option<&CuspJacobian<P::Nv>> {
+        self.has_cusp.then_some(&self.cusp)
+    }
 }
 
 impl<P: Plant> Clone for LoopWorkspace<P>
@@ -284,6 +380,8 @@ where
             plant: self.plant.clone(),
             base: self.base.clone(),
             cusp: self.cusp.clone(),
+            has_cusp: self.has_cusp,
+            buf: self.buf.clone(),
         }
     }
 }
@@ -361,7 +459,7 @@ where
 
 /// `|det A|` and Hadamard's bound `Π_i ‖row_i‖` of a square matrix: the 6 × 6 case by the
 /// straight-line kernel of the hot path, any other by LU.
-fn determinant_and_bound<N: Dim>(a: &OMatrix<f64, N, N>) -> (f64, f64)
+fn determinant_and_bound<N: Dim>(a: &OMatrix<f64, N, N>, m: &mut OMatrix<f64, N, N>) -> (f64, f64)
 where
     DefaultAllocator: Allocator<N, N> + Allocator<N>,
 {
@@ -384,7 +482,7 @@ where
         .map(|r| (0..n).map(|c| a[(r, c)] * a[(r, c)]).sum::<f64>())
         .product::<f64>()
         .sqrt();
-    let mut m = nalgebra::DMatrix::from_fn(n, n, |r, c| a[(r, c)]);
+    m.copy_from(a);
     let mut det = 1.0;
     for k in 0..n {
         let p = (k..n)
@@ -514,7 +612,7 @@ where
     where
         P: Clone,
     {
-        let v0 = self.split(x0).1;
+        let v0 = self.velocity(x0);
         let q0 = self.q0.clone();
         ClosedLoop::new(
             self.plant,
@@ -529,23 +627,40 @@ where
 
     /// A workspace at the start of a run (the chart's base point at `q(0)`).
     pub fn new_workspace(&self) -> LoopWorkspace<P> {
+        let (nq, nv, nu) = (self.plant.nq(), self.plant.nv(), self.plant.nu());
+        let zero_v = || OVector::<f64, P::Nv>::zeros_generic(nv, U1);
+        let zero_u = || OVector::<f64, P::Nu>::zeros_generic(nu, U1);
         LoopWorkspace {
-            plant: self.plant.workspace(),
+            plant: self.plant.workspace_for(self.controller.reads_model()),
             base: self.q0.clone(),
-            cusp: None,
+            cusp: CuspJacobian::zeros_generic(nv),
+            has_cusp: false,
+            buf: LoopBuffers {
+                xi: zero_v(),
+                v: zero_v(),
+                z: zero_v(),
+                q: OVector::zeros_generic(nq, U1),
+                j_hat: OMatrix::zeros_generic(nv, nv),
+                lu_work: OMatrix::zeros_generic(nv, nv),
+                command: Command::zeros_generic(nv),
+                law_cusp: Cusp::zeros_generic(nv),
+                v_y: zero_u(),
+                v_cmd: zero_u(),
+                v_applied: zero_u(),
+                du: zero_u(),
+                du_slope: zero_u(),
+                disturbance: zero_v(),
+                force: zero_v(),
+                v_dot: zero_v(),
+                chart_rate: zero_v(),
+            },
         }
     }
 
-    /// `(ξ, v, z)` of a state.
-    #[inline]
-    fn split(&self, x: &LoopState<P::Nv>) -> StateParts<P::Nv> {
+    /// The velocity block `v` of a state.
+    fn velocity(&self, x: &LoopState<P::Nv>) -> OVector<f64, P::Nv> {
         let nv = self.plant.nv();
-        let n = nv.value();
-        (
-            x.generic_view((0, 0), (nv, U1)).into_owned(),
-            x.generic_view((n, 0), (nv, U1)).into_owned(),
-            x.generic_view((2 * n, 0), (nv, U1)).into_owned(),
-        )
+        x.generic_view((nv.value(), 0), (nv, U1)).into_owned()
     }
 
     /// The configuration of a state: `ξ` itself on a Euclidean plant, else `q_b ⊕ δ`.
@@ -569,36 +684,66 @@ where
         x.iter().copied().collect()
     }
 
-    /// `v = B̂⁺ y` (9): the plant's structured allocation, or the general one of `B̂ = B + ΔB`.
+    /// `v = B̂⁺ y` (9) into `out`: the plant's structured allocation, or the general one of
+    /// `B̂ = B + ΔB` (which forms and factorises `B̂B̂ᵀ` in temporaries).
     #[inline(always)]
-    fn allocate(
+    fn allocate_into(
         &self,
         ws: &P::Workspace,
         y: &OVector<f64, P::Nv>,
-    ) -> Result<OVector<f64, P::Nu>, ControlError> {
+        out: &mut OVector<f64, P::Nu>,
+    ) -> Result<(), ControlError> {
         match &self.allocator {
-            Some(a) => self
-                .plant
-                .allocate(a, ws, y)
-                .map_err(|d| ControlError::RankDeficient {
-                    ratio: d.ratio,
-                    tol: RANK_TOL,
-                }),
-            None => allocate(
-                &self
-                    .uncertainty
-                    .control_matrix_estimate(&self.plant.actuation_matrix(ws)),
-                y,
-            ),
+            Some(a) => {
+                self.plant
+                    .allocate_into(a, ws, y, out)
+                    .map_err(|d| ControlError::RankDeficient {
+                        ratio: d.ratio,
+                        tol: RANK_TOL,
+                    })
+            }
+            None => {
+                *out = allocate(
+                    &self
+                        .uncertainty
+                        .control_matrix_estimate(&self.plant.actuation_matrix(ws)),
+                    y,
+                )?;
+                Ok(())
+            }
         }
     }
 
-    /// The shared part of every evaluation: plant, law, allocation, actuators and `ẋ`; an
-    /// observing `pass` adds the health check, fills `obs` with the diagnostics only an
-    /// observer needs (written in place: an observation is large) and, on request, the cusp
-    /// Jacobian into the workspace.
+    /// The law's input at the plant's last evaluation (in `pw`) with `Ĵ` in `j_hat`.
     #[inline(always)]
-    #[allow(clippy::too_many_lines)]
+    fn control_input<'a>(
+        &self,
+        pw: &'a P::Workspace,
+        j_hat: &'a OMatrix<f64, P::Nv, P::Nv>,
+        v: &OVector<f64, P::Nv>,
+        reference: &'a TaskReference<P::Nv>,
+        bound_rate: Option<&'a OVector<f64, P::Nv>>,
+    ) -> ControlInput<'a, P::Nv> {
+        let plant = &self.plant;
+        let task = plant.task(pw);
+        ControlInput {
+            e: task.e,
+            e_dot: task.e_dot,
+            pdd_d: task.reference_acceleration.unwrap_or(&reference.p_ddot),
+            bias: task.bias,
+            v_norm_sq: v.norm_squared(),
+            disturbance_gain: plant.disturbance_gain(pw),
+            j_hat,
+            mass: plant.model_mass_matrix(pw),
+            nle: plant.model_nle(pw),
+            bound_rate,
+        }
+    }
+
+    /// The shared part of every evaluation: plant, law, allocation, actuators and `ẋ` into
+    /// `x_dot`, the intermediates left in the workspace's buffers for an observation; an
+    /// observing `pass` adds the health checks.
+    #[inline(always)]
     fn core(
         &self,
         ws: &mut LoopWorkspace<P>,
@@ -608,8 +753,8 @@ where
         force: &Force,
         held: Option<&Held<P::Nv, P::Nu>>,
         pass: Pass<'_, P::Nv>,
-        obs: Option<&mut Eval<P>>,
-    ) -> Result<LoopState<P::Nv>, Error> {
+        x_dot: &mut LoopState<P::Nv>,
+    ) -> Result<(), Error> {
         let diagnostics = pass.observes();
         if diagnostics && !all_finite(x) {
             return Err(Error::NonFinite {
@@ -618,39 +763,42 @@ where
                 state: Self::state_vec(x),
             });
         }
-        let (xi, v, z) = self.split(x);
-        let q = self.configuration(ws, x);
         let plant = &self.plant;
-        plant.evaluate(&q, &v, reference, &mut ws.plant);
-        let pw = &ws.plant;
-        let task = plant.task(pw);
-        let j_hat = self.uncertainty.jacobian_estimate(task.jacobian);
+        let (nq, nv) = (plant.nq(), plant.nv());
+        let n = nv.value();
+        let LoopWorkspace {
+            plant: pw,
+            base,
+            buf,
+            ..
+        } = ws;
+        buf.xi.copy_from(&x.generic_view((0, 0), (nv, U1)));
+        buf.v.copy_from(&x.generic_view((n, 0), (nv, U1)));
+        buf.z.copy_from(&x.generic_view((2 * n, 0), (nv, U1)));
+        if plant.is_euclidean() {
+            buf.q.copy_from(&x.generic_view((0, 0), (nq, U1)));
+        } else {
+            plant.retract_into(base, &buf.xi, &mut buf.q);
+        }
+        plant.evaluate(&buf.q, &buf.v, reference, pw);
+        let pw = &*pw;
+        self.uncertainty
+            .jacobian_estimate_into(plant.task(pw).jacobian, &mut buf.j_hat);
         if diagnostics {
-            Self::check_jacobian(t, x, &j_hat)?;
+            Self::check_jacobian(t, x, &buf.j_hat, &mut buf.lu_work)?;
         }
         let fail = |source| Error::Control {
             t,
             source,
             state: Self::state_vec(x),
         };
-        let input = ControlInput {
-            e: task.e,
-            e_dot: task.e_dot,
-            pdd_d: task.reference_acceleration.unwrap_or(&reference.p_ddot),
-            bias: task.bias,
-            v_norm_sq: v.norm_squared(),
-            disturbance_gain: plant.disturbance_gain(pw),
-            j_hat: &j_hat,
-            mass: plant.model_mass_matrix(pw),
-            nle: plant.model_nle(pw),
-            bound_rate: match pass {
-                Pass::FixedBoundRate(z_dot) => Some(z_dot),
-                _ => None,
-            },
+        let bound_rate = match pass {
+            Pass::FixedBoundRate(z_dot) => Some(z_dot),
+            _ => None,
         };
-        let command = self
-            .controller
-            .control(&self.start, &z, &input)
+        let input = self.control_input(pw, &buf.j_hat, &buf.v, reference, bound_rate);
+        self.controller
+            .control_into(&self.start, &buf.z, &input, &mut buf.command)
             .map_err(|e| match e {
                 ControlError::SingularJacobian { det } => Error::JacobianSingular {
                     t,
@@ -661,65 +809,117 @@ where
             })?;
         // (9): v = B̂⁺ y, linear: the TSM law's y = Ĵᵀ s is allocated while its gain κ is
         // still being computed, and scaled after.
-        let v_y = self.allocate(pw, &command.y).map_err(fail)?;
-        let (u, v_cmd) = match held {
-            Some(h) => (h.u.clone(), h.v_cmd.clone()),
-            None => (command.u.clone(), v_y * command.scale),
-        };
-        let v_applied = plant.apply_actuators(&v_cmd);
-        let d = plant.disturbance(pw, force);
-        let v_dot = plant
-            .solve_mass(pw, &(plant.actuate(pw, &v_applied) + d - plant.nle(pw)))
-            .ok_or_else(|| Error::MassMatrixNotPositiveDefinite {
+        self.allocate_into(pw, &buf.command.y, &mut buf.v_y)
+            .map_err(fail)?;
+        match held {
+            Some(h) => buf.v_cmd.copy_from(&h.v_cmd),
+            None => {
+                let scale = buf.command.scale;
+                buf.v_cmd.zip_apply(&buf.v_y, |c, y| *c = y * scale);
+            }
+        }
+        plant.apply_actuators_into(&buf.v_cmd, &mut buf.v_applied);
+        plant.disturbance_into(pw, force, &mut buf.disturbance);
+        plant.actuate_into(pw, &buf.v_applied, &mut buf.force);
+        buf.force
+            .zip_zip_apply(&buf.disturbance, plant.nle(pw), |f, d, c| *f = *f + d - c);
+        if !plant.solve_mass_into(pw, &buf.force, &mut buf.v_dot) {
+            return Err(Error::MassMatrixNotPositiveDefinite {
                 t,
                 state: Self::state_vec(x),
-            })?;
-        let nv = plant.nv();
-        let n = nv.value();
-        let mut x_dot = LoopState::<P::Nv>::zeros_generic(nv.mul(U3), U1);
+            });
+        }
         if plant.is_euclidean() {
-            x_dot.generic_view_mut((0, 0), (nv, U1)).copy_from(&v);
+            x_dot.generic_view_mut((0, 0), (nv, U1)).copy_from(&buf.v);
         } else {
+            plant.chart_rate_into(&buf.xi, &buf.v, &mut buf.chart_rate);
             x_dot
                 .generic_view_mut((0, 0), (nv, U1))
-                .copy_from(&plant.chart_rate(&xi, &v));
+                .copy_from(&buf.chart_rate);
         }
-        x_dot.generic_view_mut((n, 0), (nv, U1)).copy_from(&v_dot);
+        x_dot
+            .generic_view_mut((n, 0), (nv, U1))
+            .copy_from(&buf.v_dot);
         x_dot
             .generic_view_mut((2 * n, 0), (nv, U1))
-            .copy_from(&command.z_dot);
-        if !all_finite(&x_dot) {
+            .copy_from(&buf.command.z_dot);
+        if !all_finite(x_dot) {
             return Err(Error::NonFinite {
                 what: "state derivative",
                 t,
                 state: Self::state_vec(x),
             });
         }
-        let Some(obs) = obs else {
-            return Ok(x_dot);
+        Ok(())
+    }
+
+    /// An observation at `(t, x)`: [`ClosedLoop::core`] with the health checks, then the
+    /// diagnostics only an observer needs written into `obs` (in place: an observation is
+    /// large) and, on request, the cusp Jacobian into the workspace.
+    fn observe_into(
+        &self,
+        ws: &mut LoopWorkspace<P>,
+        t: f64,
+        reference: &TaskReference<P::Nv>,
+        x: &LoopState<P::Nv>,
+        force: &Force,
+        held: Option<&Held<P::Nv, P::Nu>>,
+        with_cusp: bool,
+        obs: &mut Eval<P>,
+    ) -> Result<(), Error> {
+        let pass = if with_cusp {
+            Pass::ObserveWithCusp
+        } else {
+            Pass::Observe
         };
-        let cusp = match pass {
-            Pass::ObserveWithCusp => self
-                .controller
-                .cusp(&input, &command.s, &command.z_dot)
-                .and_then(|c| self.cusp(pw, reference, task.jacobian, &c, &v_cmd, held.is_some())),
-            _ => None,
-        };
-        obs.wrench_mismatch = plant.actuate(pw, &(&v_applied - &v_cmd)).norm();
+        self.core(ws, t, reference, x, force, held, pass, &mut obs.x_dot)?;
+        let plant = &self.plant;
+        let LoopWorkspace {
+            plant: pw,
+            cusp,
+            has_cusp,
+            buf,
+            ..
+        } = ws;
+        let task = plant.task(pw);
+        *has_cusp = false;
+        if with_cusp {
+            let input = self.control_input(pw, &buf.j_hat, &buf.v, reference, None);
+            if self.controller.cusp_into(
+                &input,
+                &buf.command.s,
+                &buf.command.z_dot,
+                &mut buf.law_cusp,
+            ) {
+                *has_cusp = self.cusp_into(
+                    pw,
+                    reference,
+                    task.jacobian,
+                    &buf.law_cusp,
+                    &buf.v_cmd,
+                    held.is_some(),
+                    cusp,
+                    (&mut buf.du, &mut buf.du_slope, &mut buf.force),
+                );
+            }
+        }
+        buf.du
+            .zip_zip_apply(&buf.v_applied, &buf.v_cmd, |d, a, c| *d = a - c);
+        plant.actuate_into(pw, &buf.du, &mut buf.force);
+        obs.wrench_mismatch = buf.force.norm();
         obs.t = t;
         obs.x.copy_from(x);
         obs.e.copy_from(task.e);
         obs.e_dot.copy_from(task.e_dot);
-        obs.s = command.s;
-        obs.w_bound = command.w_bound;
-        obs.u = u;
-        obs.v_cmd = v_cmd;
-        obs.v_applied = v_applied;
+        obs.s.copy_from(&buf.command.s);
+        obs.w_bound = buf.command.w_bound;
+        obs.u.copy_from(held.map_or(&buf.command.u, |h| &h.u));
+        obs.v_cmd.copy_from(&buf.v_cmd);
+        obs.v_applied.copy_from(&buf.v_applied);
         obs.force = *force;
-        obs.q = q;
-        obs.x_dot.copy_from(&x_dot);
-        ws.cusp = cusp;
-        Ok(x_dot)
+        obs.q.copy_from(&buf.q);
+        obs.z_rate.copy_from(&buf.command.z_dot);
+        Ok(())
     }
 
     /// The analytic non-smooth Jacobian from the law's cusps at one pass:
@@ -734,8 +934,12 @@ where
     ///
     /// The rest of the Jacobian is smooth: a finite difference of the pass with `φ`'s `ż`
     /// frozen plus the second term is the whole.
+    ///
+    /// Written into `out`, with the input- and velocity-sized temporaries of `scratch`;
+    /// `false` where the bound term cannot be formed (`B̂` rank deficient or `M` not
+    /// positive definite).
     #[allow(clippy::too_many_arguments)]
-    fn cusp(
+    fn cusp_into(
         &self,
         ws: &P::Workspace,
         reference: &TaskReference<P::Nv>,
@@ -743,46 +947,57 @@ where
         c: &Cusp<P::Nv>,
         v_cmd: &OVector<f64, P::Nu>,
         held: bool,
-    ) -> Option<CuspJacobian<P::Nv>> {
-        let (nv, _) = jacobian.shape_generic();
+        out: &mut CuspJacobian<P::Nv>,
+        scratch: (
+            &mut OVector<f64, P::Nu>,
+            &mut OVector<f64, P::Nu>,
+            &mut OVector<f64, P::Nv>,
+        ),
+    ) -> bool {
+        let n = jacobian.nrows();
         // diag(d) J: scale the rows.
-        let z_q = OMatrix::<f64, P::Nv, P::Nv>::from_fn_generic(nv, nv, |r, k| {
-            c.z_e[r] * jacobian[(r, k)]
-        });
-        let z_qd = OMatrix::<f64, P::Nv, P::Nv>::from_fn_generic(nv, nv, |r, k| {
-            c.z_e_dot[r] * jacobian[(r, k)]
-        });
+        for k in 0..n {
+            for r in 0..n {
+                out.z_q[(r, k)] = c.z_e[r] * jacobian[(r, k)];
+                out.z_qd[(r, k)] = c.z_e_dot[r] * jacobian[(r, k)];
+            }
+        }
         // ∂ż/∂t = D1 ∂e/∂t + D2 ∂ė/∂t at fixed (q, v): −D1 ṗ_d − D2 p̈_d for position-like
         // coordinates.
-        let z_t = match self.plant.task(ws).time_rates {
+        match self.plant.task(ws).time_rates {
             None => {
-                -c.z_e.component_mul(&reference.p_dot) - c.z_e_dot.component_mul(&reference.p_ddot)
+                for i in 0..n {
+                    out.z_t[i] =
+                        -(c.z_e[i] * reference.p_dot[i]) - c.z_e_dot[i] * reference.p_ddot[i];
+                }
             }
-            Some((e_t, e_dot_t)) => c.z_e.component_mul(e_t) + c.z_e_dot.component_mul(e_dot_t),
-        };
-        let zero = OVector::<f64, P::Nv>::zeros_generic(nv, U1);
-        let mut jac = CuspJacobian {
-            z_q,
-            z_qd,
-            z_t,
-            qdd_w: zero.clone(),
-            w_q: zero.clone(),
-            w_qd: zero,
-            w_t: 0.0,
-        };
-        let Some((dy_dphi, n)) = &c.through_rate else {
-            return Some(jac);
-        };
-        if held {
-            return Some(jac);
+            Some((e_t, e_dot_t)) => {
+                for i in 0..n {
+                    out.z_t[i] = c.z_e[i] * e_t[i] + c.z_e_dot[i] * e_dot_t[i];
+                }
+            }
         }
-        let dv = self.allocate(ws, dy_dphi).ok()?;
-        let dv = self.plant.actuator_slope(v_cmd, &dv);
-        jac.qdd_w = self.plant.solve_mass(ws, &self.plant.actuate(ws, &dv))?;
-        jac.w_q = jac.z_q.tr_mul(n);
-        jac.w_qd = jac.z_qd.tr_mul(n);
-        jac.w_t = n.dot(&jac.z_t);
-        Some(jac)
+        out.qdd_w.fill(0.0);
+        out.w_q.fill(0.0);
+        out.w_qd.fill(0.0);
+        out.w_t = 0.0;
+        if !c.through_rate || held {
+            return true;
+        }
+        let (dv, dv_slope, force) = scratch;
+        if self.allocate_into(ws, &c.dy_dphi, dv).is_err() {
+            return false;
+        }
+        self.plant.actuator_slope_into(v_cmd, dv, dv_slope);
+        self.plant.actuate_into(ws, dv_slope, force);
+        if !self.plant.solve_mass_into(ws, force, &mut out.qdd_w) {
+            return false;
+        }
+        let n_vec = &c.dphi_dz;
+        out.z_q.tr_mul_to(n_vec, &mut out.w_q);
+        out.z_qd.tr_mul_to(n_vec, &mut out.w_qd);
+        out.w_t = n_vec.dot(&out.z_t);
+        true
     }
 
     /// [`Error::JacobianSingular`] unless `|det Ĵ|` exceeds `1e-12` times the product of
@@ -791,8 +1006,9 @@ where
         t: f64,
         x: &LoopState<P::Nv>,
         j_hat: &OMatrix<f64, P::Nv, P::Nv>,
+        work: &mut OMatrix<f64, P::Nv, P::Nv>,
     ) -> Result<(), Error> {
-        let (det, hadamard) = determinant_and_bound(j_hat);
+        let (det, hadamard) = determinant_and_bound(j_hat, work);
         if !(det.abs() > 1e-12 * hadamard) {
             return Err(Error::JacobianSingular {
                 t,
@@ -849,7 +1065,8 @@ where
         let mut obs = self.observation();
         let reference = self.reference(t);
         self.observe(&mut ws, t, &reference, x, force, held, with_cusp, &mut obs)?;
-        Ok((obs, ws.cusp))
+        let cusp = ws.has_cusp.then_some(ws.cusp);
+        Ok((obs, cusp))
     }
 
     /// `ẋ = f(t, x)` as [`ClosedLoop::evaluate`] computes it, without the diagnostics.
@@ -864,7 +1081,9 @@ where
         held: Option<&Held<P::Nv, P::Nu>>,
     ) -> Result<LoopState<P::Nv>, Error> {
         let mut ws = self.new_workspace();
-        self.rhs(&mut ws, t, &self.reference(t), x, force, held)
+        let mut out = x.clone();
+        self.rhs(&mut ws, t, &self.reference(t), x, force, held, &mut out)?;
+        Ok(out)
     }
 
     /// [`ClosedLoop::rhs_at`] with the law's non-smooth dependence on `ż` frozen at `z_dot`
@@ -881,6 +1100,7 @@ where
         z_dot: &OVector<f64, P::Nv>,
     ) -> Result<LoopState<P::Nv>, Error> {
         let mut ws = self.new_workspace();
+        let mut out = x.clone();
         self.core(
             &mut ws,
             t,
@@ -889,8 +1109,9 @@ where
             force,
             held,
             Pass::FixedBoundRate(z_dot),
-            None,
-        )
+            &mut out,
+        )?;
+        Ok(out)
     }
 }
 
@@ -985,17 +1206,23 @@ where
             e_dot: zero_v.clone(),
             s: zero_v.clone(),
             w_bound: 0.0,
-            u: zero_v,
+            u: zero_v.clone(),
             v_cmd: zero_u.clone(),
             v_applied: zero_u,
             force: [0.0; 3],
             wrench_mismatch: 0.0,
+            z_rate: OVector::zeros_generic(nv, U1),
         }
     }
 
     #[inline]
     fn reference(&self, t: f64) -> TaskReference<P::Nv> {
         self.trajectory.sample(t)
+    }
+
+    #[inline]
+    fn reference_into(&self, t: f64, out: &mut TaskReference<P::Nv>) {
+        self.trajectory.sample_into(t, out);
     }
 
     #[inline]
@@ -1022,8 +1249,9 @@ where
         x: &LoopState<P::Nv>,
         input: &Force,
         held: Option<&Held<P::Nv, P::Nu>>,
-    ) -> Result<LoopState<P::Nv>, Error> {
-        self.core(ws, t, reference, x, input, held, Pass::Rhs, None)
+        out: &mut LoopState<P::Nv>,
+    ) -> Result<(), Error> {
+        self.core(ws, t, reference, x, input, held, Pass::Rhs, out)
     }
 
     fn rhs_smooth(
@@ -1035,8 +1263,8 @@ where
         input: &Force,
         held: Option<&Held<P::Nv, P::Nu>>,
         at: &Eval<P>,
-    ) -> Result<LoopState<P::Nv>, Error> {
-        let z_dot = at.z_dot();
+        out: &mut LoopState<P::Nv>,
+    ) -> Result<(), Error> {
         self.core(
             ws,
             t,
@@ -1044,8 +1272,8 @@ where
             x,
             input,
             held,
-            Pass::FixedBoundRate(&z_dot),
-            None,
+            Pass::FixedBoundRate(&at.z_rate),
+            out,
         )
     }
 
@@ -1060,13 +1288,7 @@ where
         with_jacobian: bool,
         obs: &mut Eval<P>,
     ) -> Result<(), Error> {
-        let pass = if with_jacobian {
-            Pass::ObserveWithCusp
-        } else {
-            Pass::Observe
-        };
-        self.core(ws, t, reference, x, input, held, pass, Some(obs))?;
-        Ok(())
+        self.observe_into(ws, t, reference, x, input, held, with_jacobian, obs)
     }
 
     fn hold(&self, obs: &Eval<P>) -> Held<P::Nv, P::Nu> {
@@ -1076,8 +1298,13 @@ where
         }
     }
 
-    /// Installs the cusps ([`ClosedLoop::cusp`]): the rows of `ż` replaced, the rank-one
-    /// bound term added to the rows of `v̇`.
+    fn hold_into(&self, obs: &Eval<P>, out: &mut Held<P::Nv, P::Nu>) {
+        out.u.copy_from(&obs.u);
+        out.v_cmd.copy_from(&obs.v_cmd);
+    }
+
+    /// Installs the cusps ([`ClosedLoop::cusp_into`]): the rows of `ż` replaced, the
+    /// rank-one bound term added to the rows of `v̇`.
     fn analytic_jacobian(
         &self,
         ws: &LoopWorkspace<P>,
@@ -1085,7 +1312,7 @@ where
         jac: &mut OMatrix<f64, StateDim<P::Nv>, StateDim<P::Nv>>,
         f_t: &mut LoopState<P::Nv>,
     ) {
-        let Some(c) = &ws.cusp else {
+        let Some(c) = ws.cusp() else {
             return;
         };
         let nv = self.plant.nv();
@@ -1109,8 +1336,11 @@ where
             return;
         }
         let nv = self.plant.nv();
-        let delta = x.generic_view((0, 0), (nv, U1)).into_owned();
-        ws.base = self.plant.retract(&ws.base, &delta);
+        let buf = &mut ws.buf;
+        buf.xi.copy_from(&x.generic_view((0, 0), (nv, U1)));
+        // The new base point into the configuration buffer, then swapped in.
+        self.plant.retract_into(&ws.base, &buf.xi, &mut buf.q);
+        std::mem::swap(&mut ws.base, &mut buf.q);
         x.generic_view_mut((0, 0), (nv, U1)).fill(0.0);
     }
 }
@@ -1275,12 +1505,16 @@ mod tests {
             };
             let mut scratch = cl.workspace();
             let full = differences(&mut |y| {
-                cl.rhs(&mut scratch, t, &reference, y, &input, None)
-                    .unwrap()
+                let mut out = *y;
+                cl.rhs(&mut scratch, t, &reference, y, &input, None, &mut out)
+                    .unwrap();
+                out
             });
             let mut jac = differences(&mut |y| {
-                cl.rhs_smooth(&mut scratch, t, &reference, y, &input, None, &obs)
-                    .unwrap()
+                let mut out = *y;
+                cl.rhs_smooth(&mut scratch, t, &reference, y, &input, None, &obs, &mut out)
+                    .unwrap();
+                out
             });
             let smooth = jac;
             let mut f_t = State::zeros();
@@ -1317,9 +1551,9 @@ mod tests {
         let a = spacemanip_model::Mat6::from_fn(|r, c| {
             (((r * 6 + c) * (r + 2 * c + 1)) as f64 * 0.37).sin()
         });
-        let (det, bound) = determinant_and_bound(&a);
+        let (det, bound) = determinant_and_bound(&a, &mut a.clone());
         let d = nalgebra::DMatrix::from_fn(6, 6, |r, c| a[(r, c)]);
-        let (det_d, bound_d) = determinant_and_bound(&d);
+        let (det_d, bound_d) = determinant_and_bound(&d, &mut d.clone());
         assert!((det - a.determinant()).abs() < 1e-13 * det.abs());
         assert!((det_d - det).abs() < 1e-13 * det.abs() && bound_d == bound);
         let rows: f64 = (0..6).map(|r| a.row(r).norm()).product();
@@ -1327,6 +1561,6 @@ mod tests {
         assert!(det.abs() <= bound);
         let mut s = d.clone();
         s.set_row(2, &(d.row(4) * 3.0));
-        assert!(determinant_and_bound(&s).0.abs() < 1e-14 * bound);
+        assert!(determinant_and_bound(&s, &mut s.clone()).0.abs() < 1e-14 * bound);
     }
 }

@@ -278,7 +278,7 @@ where
         Method::Rk4 { dt, control_dt } => drive(
             sys,
             x0,
-            FixedRk4::new(dt, options.t_end, options.guard),
+            FixedRk4::new(sys, dt, options.t_end, options.guard),
             control_dt,
             options,
             observer,
@@ -367,7 +367,10 @@ where
             if t >= next_hold - 1e-9 * c {
                 sys.observe(&mut ws, t, &reference, &x, &input, None, false, &mut obs)?;
                 stats.rhs_evaluations += 1;
-                held = Some(sys.hold(&obs));
+                match held.as_mut() {
+                    Some(h) => sys.hold_into(&obs, h),
+                    None => held = Some(sys.hold(&obs)),
+                }
                 next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
             }
             bound = bound.min(next_hold);
@@ -389,10 +392,11 @@ where
         if t >= t_end * (1.0 - 1e-12) {
             return Ok(());
         }
-        let step = stepper.step(sys, &mut ws, &obs, hd, bound, stats)?;
+        let step = stepper.step(sys, &mut ws, &obs, hd, bound, &mut reference, &mut x, stats)?;
         t = step.t;
-        x = step.x;
-        reference = step.reference.unwrap_or_else(|| sys.reference(t));
+        if !step.reference_ready {
+            sys.reference_into(t, &mut reference);
+        }
         sys.recenter(&mut ws, &mut x);
     }
 }

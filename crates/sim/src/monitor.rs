@@ -144,6 +144,12 @@ impl Monitor {
         }
     }
 
+    /// Room for `observations` more accepted observations in the per-step log (the
+    /// chattering median's samples), which otherwise grows geometrically during a run.
+    pub fn reserve(&mut self, observations: usize) {
+        self.s_over_eps.reserve(observations);
+    }
+
     /// The configuration.
     pub fn config(&self) -> &MonitorConfig {
         &self.config
@@ -385,6 +391,7 @@ mod tests {
             v_applied: v,
             force: [0.0; 3],
             wrench_mismatch: t,
+            z_rate: Vec6::zeros(),
         }
     }
 

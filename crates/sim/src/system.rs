@@ -69,7 +69,13 @@ where
     /// The first time `> t` at which the input may jump.
     fn next_breakpoint(&self, t: f64) -> Option<f64>;
 
-    /// `ẋ = f(t, x)` with the input `input` and the held control `held`.
+    /// The sample of the time dependence at `t` into `out` (a sample of this system, e.g.
+    /// from [`System::reference`]). By default the owned sample moved in.
+    fn reference_into(&self, t: f64, out: &mut Self::Reference) {
+        *out = self.reference(t);
+    }
+
+    /// `ẋ = f(t, x)` with the input `input` and the held control `held`, into `out` (nx).
     ///
     /// # Errors
     /// A numerical fault, with the time and the state.
@@ -81,11 +87,12 @@ where
         x: &OVector<f64, Self::Nx>,
         input: &Force,
         held: Option<&Self::Held>,
-    ) -> Result<OVector<f64, Self::Nx>, Error>;
+        out: &mut OVector<f64, Self::Nx>,
+    ) -> Result<(), Error>;
 
     /// The smooth part of `f` for finite differences: [`System::rhs`] with whatever is not
     /// smooth in `x` frozen at its value in the observation `at` (the analytic rest comes
-    /// from [`System::analytic_jacobian`]). By default [`System::rhs`] itself.
+    /// from [`System::analytic_jacobian`]), into `out`. By default [`System::rhs`] itself.
     ///
     /// # Errors
     /// As [`System::rhs`].
@@ -98,9 +105,10 @@ where
         input: &Force,
         held: Option<&Self::Held>,
         at: &Self::Observation,
-    ) -> Result<OVector<f64, Self::Nx>, Error> {
+        out: &mut OVector<f64, Self::Nx>,
+    ) -> Result<(), Error> {
         let _ = at;
-        self.rhs(ws, t, reference, x, input, held)
+        self.rhs(ws, t, reference, x, input, held, out)
     }
 
     /// Evaluates an accepted state into `obs`, checking its health (a fast [`System::rhs`]
@@ -122,6 +130,12 @@ where
 
     /// The control to hold from an observation made without a held control.
     fn hold(&self, obs: &Self::Observation) -> Self::Held;
+
+    /// [`System::hold`] into `out` (a held control of this system). By default the owned
+    /// value moved in.
+    fn hold_into(&self, obs: &Self::Observation, out: &mut Self::Held) {
+        *out = self.hold(obs);
+    }
 
     /// Completes a finite-difference Jacobian `jac` of [`System::rhs_smooth`] and its time
     /// derivative `f_t` with the analytic pieces of the observation `obs` (observed

@@ -209,9 +209,20 @@ fn rotation_sample(
 
 impl Trajectory<Dyn> for TaskTrajectory {
     fn sample(&self, t: f64) -> TaskReference<Dyn> {
-        let mut p = DVector::zeros(self.n);
-        let mut p_dot = DVector::zeros(self.n);
-        let mut p_ddot = DVector::zeros(self.n);
+        let mut out = TaskReference {
+            p: DVector::zeros(self.n),
+            p_dot: DVector::zeros(self.n),
+            p_ddot: DVector::zeros(self.n),
+        };
+        self.sample_into(t, &mut out);
+        out
+    }
+
+    fn sample_into(&self, t: f64, out: &mut TaskReference<Dyn>) {
+        let TaskReference { p, p_dot, p_ddot } = out;
+        p.fill(0.0);
+        p_dot.fill(0.0);
+        p_ddot.fill(0.0);
         for (o, b) in &self.blocks {
             let o = *o;
             match b {
@@ -257,7 +268,6 @@ impl Trajectory<Dyn> for TaskTrajectory {
                 }
             }
         }
-        TaskReference { p, p_dot, p_ddot }
     }
 }
 

@@ -13,6 +13,12 @@ where
 {
     /// `(p_d(t), ṗ_d(t), p̈_d(t))` at time `t` `[s]`.
     fn sample(&self, t: f64) -> TaskReference<N>;
+
+    /// [`Trajectory::sample`] into `out` (a sample of this trajectory's size). By default
+    /// the owned sample moved in (allocation-free for fixed sizes).
+    fn sample_into(&self, t: f64, out: &mut TaskReference<N>) {
+        *out = self.sample(t);
+    }
 }
 
 /// The paper's trajectory (26), parametrised:

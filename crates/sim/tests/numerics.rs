@@ -59,7 +59,16 @@ fn global_error(problem: &Linear, n: usize, w_scale: f64) -> f64 {
         stepper.set_jacobian(problem.a() * w_scale, problem.f_t(t) * w_scale.min(1.0));
         let f0 = problem.f(t, &y);
         let step = stepper
-            .step(|tc, yc: &V2| Ok::<_, ()>(problem.f(tc, yc)), t, &y, &f0, h)
+            .step(
+                |tc, yc: &V2, out: &mut V2| {
+                    *out = problem.f(tc, yc);
+                    Ok::<_, ()>(())
+                },
+                t,
+                &y,
+                &f0,
+                h,
+            )
             .unwrap()
             .expect("non-singular iteration matrix");
         y = step.x;
@@ -81,7 +90,16 @@ fn ros34pw2_factorises_once_per_step_size() {
     let mut step = |stepper: &mut Ros34pw2<nalgebra::U2>, t: f64, h: f64| {
         let f0 = problem.f(t, &y);
         y = stepper
-            .step(|tc, yc: &V2| Ok::<_, ()>(problem.f(tc, yc)), t, &y, &f0, h)
+            .step(
+                |tc, yc: &V2, out: &mut V2| {
+                    *out = problem.f(tc, yc);
+                    Ok::<_, ()>(())
+                },
+                t,
+                &y,
+                &f0,
+                h,
+            )
             .unwrap()
             .expect("non-singular iteration matrix")
             .x;
@@ -167,7 +185,16 @@ fn ros34pw2_error_estimate_is_third_order_locally() {
         let mut s = Ros34pw2::new(p.a(), p.f_t(0.0));
         let f0 = p.f(0.0, &y0);
         let step = s
-            .step(|tc, yc: &V2| Ok::<_, ()>(p.f(tc, yc)), 0.0, &y0, &f0, h)
+            .step(
+                |tc, yc: &V2, out: &mut V2| {
+                    *out = p.f(tc, yc);
+                    Ok::<_, ()>(())
+                },
+                0.0,
+                &y0,
+                &f0,
+                h,
+            )
             .unwrap()
             .unwrap();
         step.error.amax()

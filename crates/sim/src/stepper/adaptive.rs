@@ -5,7 +5,7 @@ use nalgebra::{DefaultAllocator, OMatrix, OVector};
 
 use super::linear::IterationMatrix;
 use super::ros34pw2::Ros34pw2;
-use super::{Step, Stepper, fd_jacobian};
+use super::{FdBuffers, Step, Stepper, fd_jacobian};
 use crate::system::{Observed, System};
 use crate::{Error, Stats};
 
@@ -36,6 +36,10 @@ where
     /// The finite-difference part `(∂f/∂x, ∂f/∂t)`.
     fd: TimeJacobian<S::Nx>,
     stepper: Ros34pw2<S::Nx, L>,
+    /// The buffers of the finite differences.
+    fd_buffers: FdBuffers<S>,
+    /// The time sample of a stage.
+    stage_reference: S::Reference,
 }
 
 impl<S: System, L: IterationMatrix<S::Nx>> Adaptive<S, L>
@@ -60,33 +64,40 @@ where
             since_jac: u32::MAX,
             fd: (jac.clone(), f_t.clone()),
             stepper: Ros34pw2::with_solver(jac, f_t),
+            fd_buffers: FdBuffers::new(sys),
+            stage_reference: sys.reference(0.0),
         }
     }
 
     /// The smooth part of the Jacobian `∂f/∂x` and of the time derivative `∂f/∂t` (input
     /// held) by forward differences of [`System::rhs_smooth`] at `obs`.
     fn fd_jacobian_t(
+        &mut self,
         sys: &S,
         ws: &mut S::Workspace,
         obs: &S::Observation,
         held: Option<&S::Held>,
         stats: &mut Stats,
-    ) -> Result<TimeJacobian<S::Nx>, Error> {
-        let jac = fd_jacobian(sys, ws, obs, held, true, stats)?;
+    ) -> Result<(), Error> {
+        let (jac, f_t) = &mut self.fd;
+        let buf = &mut self.fd_buffers;
+        fd_jacobian(sys, ws, obs, held, true, stats, buf, jac)?;
         let (t, x, f0) = (obs.time(), obs.state(), obs.rate());
         let dt = 1e-7 * t.abs().max(1.0);
-        let f_t = (sys.rhs_smooth(
+        sys.reference_into(t + dt, &mut buf.reference);
+        sys.rhs_smooth(
             ws,
             t + dt,
-            &sys.reference(t + dt),
+            &buf.reference,
             x,
             &obs.input(),
             held,
             obs,
-        )? - f0)
-            / dt;
+            &mut buf.fp,
+        )?;
+        f_t.zip_zip_apply(&buf.fp, f0, |d, fp, f0| *d = (fp - f0) / dt);
         stats.rhs_evaluations += 1;
-        Ok((jac, f_t))
+        Ok(())
     }
 
     /// Hands the stepper `W = W_fd + W_analytic`.
@@ -113,11 +124,13 @@ where
         obs: &S::Observation,
         held: Option<&S::Held>,
         bound: f64,
+        _reference: &mut S::Reference,
+        x_out: &mut OVector<f64, S::Nx>,
         stats: &mut Stats,
-    ) -> Result<Step<S>, Error> {
+    ) -> Result<Step, Error> {
         let (t, x, f0, force) = (obs.time(), obs.state(), obs.rate(), obs.input());
         if self.since_jac >= self.jacobian_reuse {
-            self.fd = Self::fd_jacobian_t(sys, ws, obs, held, stats)?;
+            self.fd_jacobian_t(sys, ws, obs, held, stats)?;
             self.since_jac = 0;
         }
         self.install(sys, ws, obs);
@@ -140,19 +153,31 @@ where
                 });
             }
             let before = self.stepper.factorisations();
+            let stage_reference = &mut self.stage_reference;
             let outcome = self.stepper.step(
-                |tc, xc: &OVector<f64, S::Nx>| {
+                |tc, xc: &OVector<f64, S::Nx>, out: &mut OVector<f64, S::Nx>| {
                     stats.rhs_evaluations += 1;
-                    sys.rhs(ws, tc, &sys.reference(tc), xc, &force, held)
+                    sys.reference_into(tc, stage_reference);
+                    sys.rhs(ws, tc, stage_reference, xc, &force, held, out)
                 },
                 t,
                 x,
                 f0,
                 h_step,
             );
-            stats.factorisations += self.stepper.factorisations() - before;
-            let outcome = match outcome {
-                Ok(Some(step)) => Ok((step.x, step.error)),
+            let (atol, rtol) = (self.atol, self.rtol);
+            let err = match outcome {
+                Ok(Some(step)) => {
+                    x_out.copy_from(&step.x);
+                    let (x_new, est) = (&step.x, &step.error);
+                    let sum: f64 = (0..x.len())
+                        .map(|i| {
+                            let sc = atol + rtol * x[i].abs().max(x_new[i].abs());
+                            (est[i] / sc).powi(2)
+                        })
+                        .sum();
+                    (sum / x.len() as f64).sqrt()
+                }
                 Ok(None) => {
                     return Err(Error::NonFinite {
                         what: "Rosenbrock iteration matrix (singular)",
@@ -160,21 +185,10 @@ where
                         state: x.iter().copied().collect(),
                     });
                 }
-                Err(e) => Err(e),
-            };
-            let err = match &outcome {
-                Ok((x_new, est)) => {
-                    let sum: f64 = (0..x.len())
-                        .map(|i| {
-                            let sc = self.atol + self.rtol * x[i].abs().max(x_new[i].abs());
-                            (est[i] / sc).powi(2)
-                        })
-                        .sum();
-                    (sum / x.len() as f64).sqrt()
-                }
                 // A trial point outside the model's domain counts as a failed step.
                 Err(_) => f64::INFINITY,
             };
+            stats.factorisations += self.stepper.factorisations() - before;
             // PI step-size control (Gustafsson), exponents for an order-2 error estimate.
             let fac = if err == 0.0 {
                 4.0
@@ -184,7 +198,6 @@ where
                 0.25
             };
             if err <= 1.0 {
-                let (x_new, _) = outcome.expect("finite error implies a step");
                 let truncated = h_step < h;
                 stats.steps += 1;
                 self.since_jac = self.since_jac.saturating_add(1);
@@ -196,15 +209,14 @@ where
                 };
                 return Ok(Step {
                     t: if t1 == bound { bound } else { t1 },
-                    x: x_new,
-                    reference: None,
+                    reference_ready: false,
                 });
             }
             stats.rejected += 1;
             self.h = h_step * fac.min(0.5);
             if self.since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
-                self.fd = Self::fd_jacobian_t(sys, ws, obs, held, stats)?;
+                self.fd_jacobian_t(sys, ws, obs, held, stats)?;
                 self.since_jac = 0;
                 self.install(sys, ws, obs);
             }

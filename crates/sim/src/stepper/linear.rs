@@ -4,15 +4,18 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimMul, DimProd, OMatrix, OVector, U1, U3};
 
-/// A factorised iteration matrix `σI − W` (`σ = 1/(γh)`) of a Rosenbrock–W step.
+/// A factorised iteration matrix `σI − W` (`σ = 1/(γh)`) of a Rosenbrock–W step, with every
+/// buffer allocated once ([`IterationMatrix::new`]): factorising and solving allocate nothing.
 pub trait IterationMatrix<D: Dim>: Sized
 where
     DefaultAllocator: Allocator<D> + Allocator<D, D>,
 {
+    /// The buffers for a system of dimension `n` (not yet factorised: singular).
+    fn new(n: D) -> Self;
     /// Factorises `σI − jac`.
-    fn factor(jac: &OMatrix<f64, D, D>, sigma: f64) -> Self;
-    /// `(σI − W)⁻¹ b`, or `None` if the matrix is singular.
-    fn solve(&self, b: &OVector<f64, D>) -> Option<OVector<f64, D>>;
+    fn factor(&mut self, jac: &OMatrix<f64, D, D>, sigma: f64);
+    /// `b ← (σI − W)⁻¹ b`; `false` if the matrix is singular.
+    fn solve(&mut self, b: &mut OVector<f64, D>) -> bool;
 }
 
 /// LU factorisation with partial pivoting `P A = L U` of a small dense matrix (`L` unit lower
@@ -30,6 +33,8 @@ where
     inv_pivot: OVector<f64, D>,
     perm: OVector<usize, D>,
     singular: bool,
+    /// The permuted right-hand side of an in-place solve.
+    work: OVector<f64, D>,
 }
 
 impl<D: Dim> DenseLu<D>
@@ -39,10 +44,36 @@ where
     /// Factorises `a`.
     pub fn new(a: &OMatrix<f64, D, D>) -> Self {
         let (d, _) = a.shape_generic();
-        let n = d.value();
-        let mut lu = a.clone();
-        let mut perm = OVector::<usize, D>::from_fn_generic(d, U1, |i, _| i);
-        let mut singular = false;
+        let mut lu = Self::buffers(d);
+        lu.factor_matrix(a);
+        lu
+    }
+
+    /// The buffers of dimension `d`, not factorised.
+    fn buffers(d: D) -> Self {
+        Self {
+            lu: OMatrix::<f64, D, D>::zeros_generic(d, d),
+            inv_pivot: OVector::<f64, D>::zeros_generic(d, U1),
+            perm: OVector::<usize, D>::from_fn_generic(d, U1, |i, _| i),
+            singular: true,
+            work: OVector::<f64, D>::zeros_generic(d, U1),
+        }
+    }
+
+    /// Factorises `a` into the buffers.
+    fn factor_matrix(&mut self, a: &OMatrix<f64, D, D>) {
+        self.lu.copy_from(a);
+        self.factor_in_place();
+    }
+
+    /// Factorises the matrix in `self.lu`.
+    fn factor_in_place(&mut self) {
+        let lu = &mut self.lu;
+        let n = lu.nrows();
+        for (i, p) in self.perm.iter_mut().enumerate() {
+            *p = i;
+        }
+        self.singular = false;
         for k in 0..n {
             let mut p = k;
             for r in k + 1..n {
@@ -51,11 +82,11 @@ where
                 }
             }
             if !(lu[(p, k)] != 0.0 && lu[(p, k)].is_finite()) {
-                singular = true;
+                self.singular = true;
                 break;
             }
             lu.swap_rows(k, p);
-            perm.swap_rows(k, p);
+            self.perm.swap_rows(k, p);
             let inv = 1.0 / lu[(k, k)];
             for r in k + 1..n {
                 let m = lu[(r, k)] * inv;
@@ -67,57 +98,111 @@ where
                 }
             }
         }
-        let inv_pivot = OVector::<f64, D>::from_fn_generic(d, U1, |k, _| 1.0 / lu[(k, k)]);
-        Self {
-            lu,
-            inv_pivot,
-            perm,
-            singular,
+        for k in 0..n {
+            self.inv_pivot[k] = 1.0 / lu[(k, k)];
         }
     }
 
     /// `A⁻¹ b`, or `None` if `A` is singular.
     pub fn solve(&self, b: &OVector<f64, D>) -> Option<OVector<f64, D>> {
-        if self.singular {
-            return None;
-        }
-        let n = b.len();
         let mut x = b.clone();
-        for (i, &p) in self.perm.iter().enumerate() {
-            x[i] = b[p];
-        }
-        // L y = P b, column by column.
-        for k in 0..n {
-            let xk = x[k];
-            let col = self.lu.column(k);
-            for i in k + 1..n {
-                x[i] -= col[i] * xk;
-            }
-        }
-        // U x = y, column by column from the last.
-        for k in (0..n).rev() {
-            let col = self.lu.column(k);
-            x[k] *= self.inv_pivot[k];
-            let xk = x[k];
-            for i in 0..k {
-                x[i] -= col[i] * xk;
-            }
-        }
-        Some(x)
+        let mut work = b.clone();
+        substitute(
+            &self.lu,
+            &self.inv_pivot,
+            &self.perm,
+            self.singular,
+            &mut x,
+            &mut work,
+        )
+        .then_some(x)
     }
+
+    /// `x ← A⁻¹ x`; `false` if `A` is singular.
+    pub fn solve_in_place(&mut self, x: &mut OVector<f64, D>) -> bool {
+        let Self {
+            lu,
+            inv_pivot,
+            perm,
+            singular,
+            work,
+        } = self;
+        substitute(lu, inv_pivot, perm, *singular, x, work)
+    }
+}
+
+/// The two substitutions of [`DenseLu`] on `x`, with `work` for the permuted copy.
+fn substitute<D: Dim>(
+    lu: &OMatrix<f64, D, D>,
+    inv_pivot: &OVector<f64, D>,
+    perm: &OVector<usize, D>,
+    singular: bool,
+    x: &mut OVector<f64, D>,
+    work: &mut OVector<f64, D>,
+) -> bool
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D>,
+{
+    if singular {
+        return false;
+    }
+    let n = x.len();
+    work.copy_from(x);
+    for (i, &p) in perm.iter().enumerate() {
+        x[i] = work[p];
+    }
+    // L y = P b, column by column.
+    for k in 0..n {
+        let xk = x[k];
+        let col = lu.column(k);
+        for i in k + 1..n {
+            x[i] -= col[i] * xk;
+        }
+    }
+    // U x = y, column by column from the last.
+    for k in (0..n).rev() {
+        let col = lu.column(k);
+        x[k] *= inv_pivot[k];
+        let xk = x[k];
+        for i in 0..k {
+            x[i] -= col[i] * xk;
+        }
+    }
+    true
+}
+
+/// Row `i` of the product `m v`, summed as nalgebra's `gemv` does (the first column's term,
+/// then each next one added), so that the result equals `(m * v)[i]` bit for bit.
+#[inline(always)]
+fn row_times<Nv: Dim>(m: &OMatrix<f64, Nv, Nv>, i: usize, v: impl Fn(usize) -> f64) -> f64
+where
+    DefaultAllocator: Allocator<Nv, Nv>,
+{
+    let mut acc = m[(i, 0)] * v(0);
+    for k in 1..m.ncols() {
+        acc += m[(i, k)] * v(k);
+    }
+    acc
 }
 
 impl<D: Dim> IterationMatrix<D> for DenseLu<D>
 where
     DefaultAllocator: Allocator<D> + Allocator<D, D>,
 {
-    fn factor(jac: &OMatrix<f64, D, D>, sigma: f64) -> Self {
-        let (d, _) = jac.shape_generic();
-        Self::new(&(OMatrix::<f64, D, D>::identity_generic(d, d) * sigma - jac))
+    fn new(n: D) -> Self {
+        Self::buffers(n)
     }
 
-    fn solve(&self, b: &OVector<f64, D>) -> Option<OVector<f64, D>> {
-        DenseLu::solve(self, b)
+    fn factor(&mut self, jac: &OMatrix<f64, D, D>, sigma: f64) {
+        self.lu.zip_apply(jac, |a, j| *a = 0.0 - j);
+        for k in 0..self.lu.nrows() {
+            self.lu[(k, k)] += sigma;
+        }
+        self.factor_in_place();
+    }
+
+    fn solve(&mut self, b: &mut OVector<f64, D>) -> bool {
+        self.solve_in_place(b)
     }
 }
 
@@ -129,7 +214,7 @@ where
 /// `S b = r_b + σ⁻¹ (A_ξ r_a + A_z (r_c + σ⁻¹ Z_ξ r_a))`,
 /// `S = σI − A_v − σ⁻¹ A_ξ − σ⁻¹ A_z (σ⁻¹ Z_ξ + Z_v)`,
 /// then `a = (r_a + b)/σ`, `c = (r_c + Z_ξ a + Z_v b)/σ`. The first `n` rows and the block
-/// `∂ż/∂z` of the given Jacobian are not read.
+/// `∂ż/∂z` of the given Jacobian are not read. Every buffer is allocated once.
 #[derive(Debug, Clone)]
 pub struct KinematicLu<Nv: Dim>
 where
@@ -140,6 +225,12 @@ where
     a_z: OMatrix<f64, Nv, Nv>,
     z_q: OMatrix<f64, Nv, Nv>,
     z_qd: OMatrix<f64, Nv, Nv>,
+    /// `G = σ⁻¹ Z_ξ + Z_v` while factorising.
+    g: OMatrix<f64, Nv, Nv>,
+    /// Blocks `(r_a, b, r_c)` of a solve, then `(a, b, c)`.
+    parts: [OVector<f64, Nv>; 3],
+    /// A product of a solve.
+    tmp: OVector<f64, Nv>,
     inv_sigma: f64,
 }
 
@@ -150,60 +241,97 @@ where
         + Allocator<DimProd<Nv, U3>>
         + Allocator<DimProd<Nv, U3>, DimProd<Nv, U3>>,
 {
-    fn factor(jac: &OMatrix<f64, DimProd<Nv, U3>, DimProd<Nv, U3>>, sigma: f64) -> Self {
-        let nv = Nv::from_usize(jac.nrows() / 3);
-        let n = nv.value();
+    fn new(n: DimProd<Nv, U3>) -> Self {
+        let nv = Nv::from_usize(n.value() / 3);
+        let zeros = || OMatrix::<f64, Nv, Nv>::zeros_generic(nv, nv);
+        let zero = || OVector::<f64, Nv>::zeros_generic(nv, U1);
+        Self {
+            lu: DenseLu::buffers(nv),
+            a_q: zeros(),
+            a_z: zeros(),
+            z_q: zeros(),
+            z_qd: zeros(),
+            g: zeros(),
+            parts: [zero(), zero(), zero()],
+            tmp: zero(),
+            inv_sigma: 0.0,
+        }
+    }
+
+    fn factor(&mut self, jac: &OMatrix<f64, DimProd<Nv, U3>, DimProd<Nv, U3>>, sigma: f64) {
+        let n = self.a_q.nrows();
         let inv_sigma = 1.0 / sigma;
-        let block = |r: usize, c: usize| {
-            OMatrix::<f64, Nv, Nv>::from_fn_generic(nv, nv, |i, j| jac[(r + i, c + j)])
+        let block = |m: &mut OMatrix<f64, Nv, Nv>, r: usize, c: usize| {
+            for j in 0..n {
+                for i in 0..n {
+                    m[(i, j)] = jac[(r + i, c + j)];
+                }
+            }
         };
-        let (a_q, a_z) = (block(n, 0), block(n, 2 * n));
-        let (z_q, z_qd) = (block(2 * n, 0), block(2 * n, n));
+        block(&mut self.a_q, n, 0);
+        block(&mut self.a_z, n, 2 * n);
+        block(&mut self.z_q, 2 * n, 0);
+        block(&mut self.z_qd, 2 * n, n);
         // S = σI − A_v − σ⁻¹ (A_ξ + A_z G), G = σ⁻¹ Z_ξ + Z_v, written out.
-        let g = OMatrix::<f64, Nv, Nv>::from_fn_generic(nv, nv, |k, j| {
-            z_q[(k, j)] * inv_sigma + z_qd[(k, j)]
-        });
-        let mut s = OMatrix::<f64, Nv, Nv>::zeros_generic(nv, nv);
-        let mut acc = OVector::<f64, Nv>::zeros_generic(nv, U1);
+        let g = &mut self.g;
+        g.zip_zip_apply(&self.z_q, &self.z_qd, |g, q, qd| *g = q * inv_sigma + qd);
+        let s = &mut self.lu.lu;
+        let acc = &mut self.tmp;
         for i in 0..n {
             acc.fill(0.0);
             for k in 0..n {
-                let a = a_z[(i, k)];
+                let a = self.a_z[(i, k)];
                 for j in 0..n {
                     acc[j] += a * g[(k, j)];
                 }
             }
             for j in 0..n {
-                s[(i, j)] = -jac[(n + i, n + j)] - (a_q[(i, j)] + acc[j]) * inv_sigma;
+                s[(i, j)] = -jac[(n + i, n + j)] - (self.a_q[(i, j)] + acc[j]) * inv_sigma;
             }
             s[(i, i)] += sigma;
         }
-        Self {
-            lu: DenseLu::new(&s),
-            a_q,
-            a_z,
-            z_q,
-            z_qd,
-            inv_sigma,
-        }
+        self.lu.factor_in_place();
+        self.inv_sigma = inv_sigma;
     }
 
-    fn solve(&self, r: &OVector<f64, DimProd<Nv, U3>>) -> Option<OVector<f64, DimProd<Nv, U3>>> {
-        let (nv, _) = self.a_q.shape_generic();
-        let n = nv.value();
-        let part = |k: usize| r.generic_view((k * n, 0), (nv, U1)).into_owned();
-        let (r_a, r_b, r_c) = (part(0), part(1), part(2));
-        let w = &r_c + &self.z_q * (&r_a * self.inv_sigma);
-        let b = self
-            .lu
-            .solve(&(r_b + (&self.a_q * &r_a + &self.a_z * w) * self.inv_sigma))?;
-        let a = (r_a + &b) * self.inv_sigma;
-        let c = (r_c + &self.z_q * &a + &self.z_qd * &b) * self.inv_sigma;
-        let mut u = OVector::<f64, DimProd<Nv, U3>>::zeros_generic(nv.mul(U3), U1);
-        u.generic_view_mut((0, 0), (nv, U1)).copy_from(&a);
-        u.generic_view_mut((n, 0), (nv, U1)).copy_from(&b);
-        u.generic_view_mut((2 * n, 0), (nv, U1)).copy_from(&c);
-        Some(u)
+    fn solve(&mut self, r: &mut OVector<f64, DimProd<Nv, U3>>) -> bool {
+        let n = self.a_q.nrows();
+        let inv_sigma = self.inv_sigma;
+        let [r_a, b, r_c] = &mut self.parts;
+        for i in 0..n {
+            r_a[i] = r[i];
+            b[i] = r[n + i];
+            r_c[i] = r[2 * n + i];
+        }
+        let tmp = &mut self.tmp;
+        // w = r_c + Z_ξ (r_a σ⁻¹); b ← r_b + (A_ξ r_a + A_z w) σ⁻¹.
+        for i in 0..n {
+            tmp[i] = r_c[i] + row_times(&self.z_q, i, |k| r_a[k] * inv_sigma);
+        }
+        for i in 0..n {
+            let aq = row_times(&self.a_q, i, |k| r_a[k]);
+            let az = row_times(&self.a_z, i, |k| tmp[k]);
+            b[i] += (aq + az) * inv_sigma;
+        }
+        if !self.lu.solve_in_place(b) {
+            return false;
+        }
+        // a = (r_a + b) σ⁻¹; c = (r_c + Z_ξ a + Z_v b) σ⁻¹.
+        for i in 0..n {
+            r_a[i] = (r_a[i] + b[i]) * inv_sigma;
+        }
+        for i in 0..n {
+            let zq = row_times(&self.z_q, i, |k| r_a[k]);
+            let zqd = row_times(&self.z_qd, i, |k| b[k]);
+            r_c[i] = (r_c[i] + zq) + zqd;
+            r_c[i] *= inv_sigma;
+        }
+        for i in 0..n {
+            r[i] = r_a[i];
+            r[n + i] = b[i];
+            r[2 * n + i] = r_c[i];
+        }
+        true
     }
 }
 
@@ -250,12 +378,14 @@ mod tests {
         w.fixed_view_mut::<6, 6>(12, 12).fill(0.0);
         let b = State::from_fn(|i, _| i as f64 - 7.0);
         for sigma in [0.5, 3.0, 1e4] {
-            let want = <DenseLu<_> as IterationMatrix<_>>::factor(&w, sigma)
-                .solve(&b)
-                .unwrap();
-            let got = <KinematicLu<U6> as IterationMatrix<_>>::factor(&w, sigma)
-                .solve(&b)
-                .unwrap();
+            let mut dense = <DenseLu<_> as IterationMatrix<_>>::new(nalgebra::U18);
+            dense.factor(&w, sigma);
+            let mut want = b;
+            assert!(IterationMatrix::solve(&mut dense, &mut want));
+            let mut kin = <KinematicLu<U6> as IterationMatrix<_>>::new(nalgebra::U18);
+            kin.factor(&w, sigma);
+            let mut got = b;
+            assert!(kin.solve(&mut got));
             assert!(
                 (got - want).amax() < 1e-11 * want.amax(),
                 "σ = {sigma}: {}",

@@ -18,18 +18,14 @@ use nalgebra::{DefaultAllocator, OMatrix, OVector};
 use crate::system::{Observed, System};
 use crate::{Error, Stats};
 
-/// Where a step ended.
-pub struct Step<S: System>
-where
-    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
-{
+/// Where a step ended (the new state is in the buffer the driver passed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
     /// The new time `[s]`.
     pub t: f64,
-    /// The new state.
-    pub x: OVector<f64, S::Nx>,
-    /// The system's time sample at `t`, if the stepper has it (the driver's next
-    /// observation needs it).
-    pub reference: Option<S::Reference>,
+    /// Whether the stepper left the system's time sample at `t` in the driver's reference
+    /// buffer (the driver's next observation needs it).
+    pub reference_ready: bool,
 }
 
 /// One stepper of the driver.
@@ -67,7 +63,9 @@ where
 
     /// One accepted step from the observed state `obs` (whose rate is the step's first
     /// stage), with the held control `held`, ending at or before `bound` (the next stop
-    /// time, input breakpoint or control tick) if the stepper adapts its steps.
+    /// time, input breakpoint or control tick) if the stepper adapts its steps. The new
+    /// state goes into `x`; `reference` (the sample at the step's start on entry) may
+    /// receive the sample at its end ([`Step::reference_ready`]).
     ///
     /// # Errors
     /// A numerical fault, with the time and the state.
@@ -78,12 +76,42 @@ where
         obs: &S::Observation,
         held: Option<&S::Held>,
         bound: f64,
+        reference: &mut S::Reference,
+        x: &mut OVector<f64, S::Nx>,
         stats: &mut Stats,
-    ) -> Result<Step<S>, Error>;
+    ) -> Result<Step, Error>;
 }
 
-/// Forward-difference Jacobian `∂f/∂x` at the observed state, of [`System::rhs`], or with
-/// `smooth` of [`System::rhs_smooth`] (what is not smooth frozen at `obs`).
+/// The buffers of a forward-difference Jacobian ([`fd_jacobian`]).
+pub(crate) struct FdBuffers<S: System>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    /// The perturbed state.
+    pub xp: OVector<f64, S::Nx>,
+    /// Its rate.
+    pub fp: OVector<f64, S::Nx>,
+    /// The time sample of the differenced state.
+    pub reference: S::Reference,
+}
+
+impl<S: System> FdBuffers<S>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    pub fn new(sys: &S) -> Self {
+        let n = sys.nx();
+        Self {
+            xp: OVector::<f64, S::Nx>::zeros_generic(n, nalgebra::U1),
+            fp: OVector::<f64, S::Nx>::zeros_generic(n, nalgebra::U1),
+            reference: sys.reference(0.0),
+        }
+    }
+}
+
+/// Forward-difference Jacobian `∂f/∂x` at the observed state into `jac`, of
+/// [`System::rhs`], or with `smooth` of [`System::rhs_smooth`] (what is not smooth frozen at
+/// `obs`).
 pub(crate) fn fd_jacobian<S: System>(
     sys: &S,
     ws: &mut S::Workspace,
@@ -91,26 +119,29 @@ pub(crate) fn fd_jacobian<S: System>(
     held: Option<&S::Held>,
     smooth: bool,
     stats: &mut Stats,
-) -> Result<OMatrix<f64, S::Nx, S::Nx>, Error>
+    buf: &mut FdBuffers<S>,
+    jac: &mut OMatrix<f64, S::Nx, S::Nx>,
+) -> Result<(), Error>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
     let (t, x, f0, input) = (obs.time(), obs.state(), obs.rate(), obs.input());
-    let reference = sys.reference(t);
-    let n = sys.nx();
-    let mut jac = OMatrix::<f64, S::Nx, S::Nx>::zeros_generic(n, n);
+    sys.reference_into(t, &mut buf.reference);
+    let FdBuffers { xp, fp, reference } = buf;
     for j in 0..x.len() {
         let delta = 1e-8 * x[j].abs().max(1e-3);
-        let mut xp = x.clone();
+        xp.copy_from(x);
         xp[j] += delta;
-        let fp = if smooth {
-            sys.rhs_smooth(ws, t, &reference, &xp, &input, held, obs)?
+        if smooth {
+            sys.rhs_smooth(ws, t, reference, xp, &input, held, obs, fp)?;
         } else {
-            sys.rhs(ws, t, &reference, &xp, &input, held)?
-        };
+            sys.rhs(ws, t, reference, xp, &input, held, fp)?;
+        }
         stats.rhs_evaluations += 1;
-        jac.set_column(j, &((fp - f0) / delta));
+        for i in 0..x.len() {
+            jac[(i, j)] = (fp[i] - f0[i]) / delta;
+        }
     }
     stats.jacobians += 1;
-    Ok(jac)
+    Ok(())
 }

@@ -1,9 +1,9 @@
 //! Classic fixed-step RK4 with its stability guard.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, OMatrix};
+use nalgebra::{DefaultAllocator, OMatrix, OVector};
 
-use super::{Step, Stepper, fd_jacobian};
+use super::{FdBuffers, Step, Stepper, fd_jacobian};
 use crate::system::{Observed, System};
 use crate::{Error, OnUnstable, StabilityGuard, Stats, Warning};
 
@@ -14,26 +14,44 @@ pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
 /// shorter), every stage evaluated with the input at its own time (the step does not stop at
 /// the input's breakpoints). Its [`StabilityGuard`] estimates the fastest mode from a
 /// finite-difference Jacobian every `interval` seconds and refuses or flags a step outside
-/// RK4's stability region.
-#[derive(Debug, Clone)]
-pub struct FixedRk4 {
+/// RK4's stability region. Its stage buffers are allocated once, at construction.
+pub struct FixedRk4<S: System>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
     dt: f64,
     t_end: f64,
     /// Steps taken.
     k: u64,
     guard: StabilityGuard,
     next_guard: f64,
+    /// The stages `k2`, `k3`, `k4` and a stage's argument.
+    stages: [OVector<f64, S::Nx>; 4],
+    /// The time sample at the step's midpoint.
+    mid: S::Reference,
+    /// The guard's Jacobian and its buffers.
+    jac: OMatrix<f64, S::Nx, S::Nx>,
+    fd_buffers: FdBuffers<S>,
 }
 
-impl FixedRk4 {
-    /// Steps of `dt` `[s]` to `t_end` `[s]` under the guard `guard`.
-    pub fn new(dt: f64, t_end: f64, guard: StabilityGuard) -> Self {
+impl<S: System> FixedRk4<S>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    /// Steps of `dt` `[s]` to `t_end` `[s]` for `sys` under the guard `guard`.
+    pub fn new(sys: &S, dt: f64, t_end: f64, guard: StabilityGuard) -> Self {
+        let n = sys.nx();
+        let zero = || OVector::<f64, S::Nx>::zeros_generic(n, nalgebra::U1);
         Self {
             dt,
             t_end,
             k: 0,
             guard,
             next_guard: 0.0,
+            stages: [zero(), zero(), zero(), zero()],
+            mid: sys.reference(0.0),
+            jac: OMatrix::<f64, S::Nx, S::Nx>::zeros_generic(n, n),
+            fd_buffers: FdBuffers::new(sys),
         }
     }
 }
@@ -70,7 +88,8 @@ fn rk4_stable_step(jac: &nalgebra::DMatrix<f64>) -> (f64, f64) {
     (rho, h_max)
 }
 
-/// The stability guard at an observed state; an error if the policy says so.
+/// The stability guard at an observed state; an error if the policy says so. (Its
+/// eigenvalues are computed at run-time size, every `guard.interval` seconds.)
 fn guard_check<S: System>(
     sys: &S,
     ws: &mut S::Workspace,
@@ -79,6 +98,8 @@ fn guard_check<S: System>(
     held: Option<&S::Held>,
     guard: &StabilityGuard,
     stats: &mut Stats,
+    buf: &mut FdBuffers<S>,
+    jac: &mut OMatrix<f64, S::Nx, S::Nx>,
 ) -> Result<(), Error>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
@@ -86,7 +107,7 @@ where
     if guard.on_unstable == OnUnstable::Ignore {
         return Ok(());
     }
-    let jac: OMatrix<f64, _, _> = fd_jacobian(sys, ws, obs, held, false, stats)?;
+    fd_jacobian(sys, ws, obs, held, false, stats, buf, jac)?;
     let n = jac.nrows();
     let (rho, h_max) = rk4_stable_step(&nalgebra::DMatrix::from_fn(n, n, |r, c| jac[(r, c)]));
     stats.guard_checks += 1;
@@ -120,7 +141,7 @@ where
     Ok(())
 }
 
-impl<S: System> Stepper<S> for FixedRk4
+impl<S: System> Stepper<S> for FixedRk4<S>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
@@ -143,7 +164,17 @@ where
         let t = obs.time();
         // Before each step (not at the final state, after which none follows).
         if t < self.t_end * (1.0 - 1e-12) && t >= self.next_guard {
-            guard_check(sys, ws, obs, self.dt, held, &self.guard, stats)?;
+            guard_check(
+                sys,
+                ws,
+                obs,
+                self.dt,
+                held,
+                &self.guard,
+                stats,
+                &mut self.fd_buffers,
+                &mut self.jac,
+            )?;
             self.next_guard += self.guard.interval;
         }
         Ok(())
@@ -157,8 +188,10 @@ where
         obs: &S::Observation,
         held: Option<&S::Held>,
         _bound: f64,
+        reference: &mut S::Reference,
+        x_new: &mut OVector<f64, S::Nx>,
         stats: &mut Stats,
-    ) -> Result<Step<S>, Error> {
+    ) -> Result<Step, Error> {
         let (k, dt) = (self.k, self.dt);
         let t = k as f64 * dt;
         let t1 = ((k + 1) as f64 * dt).min(self.t_end);
@@ -169,28 +202,36 @@ where
         let f_at = |s: f64| steady.unwrap_or_else(|| sys.input_at(s));
         let k1 = obs.rate();
         let (t_mid, f_mid) = (t + 0.5 * h, f_at(t + 0.5 * h));
-        let mid = sys.reference(t_mid);
-        let k2 = sys.rhs(ws, t_mid, &mid, &(x + k1 * (0.5 * h)), &f_mid, held)?;
-        let k3 = sys.rhs(ws, t_mid, &mid, &(x + &k2 * (0.5 * h)), &f_mid, held)?;
+        sys.reference_into(t_mid, &mut self.mid);
+        let [k2, k3, k4, xs] = &mut self.stages;
+        let half = 0.5 * h;
+        xs.zip_zip_apply(x, k1, |s, x, k| *s = x + k * half);
+        sys.rhs(ws, t_mid, &self.mid, xs, &f_mid, held, k2)?;
+        xs.zip_zip_apply(x, k2, |s, x, k| *s = x + k * half);
+        sys.rhs(ws, t_mid, &self.mid, xs, &f_mid, held, k3)?;
         // The trajectory at a step's end is the next step's start: sampled once.
-        let reference = sys.reference(t1);
+        sys.reference_into(t1, reference);
         // The last stage sits on t1: with a steady input it uses the step's value.
-        let k4 = sys.rhs(
+        xs.zip_zip_apply(x, k3, |s, x, k| *s = x + k * h);
+        sys.rhs(
             ws,
             t1,
-            &reference,
-            &(x + &k3 * h),
+            reference,
+            xs,
             &steady.unwrap_or_else(|| sys.input_at(t1)),
             held,
+            k4,
         )?;
-        let x_new = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        let sixth = h / 6.0;
+        for i in 0..x.len() {
+            x_new[i] = x[i] + (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * sixth;
+        }
         stats.rhs_evaluations += 3;
         stats.steps += 1;
         self.k += 1;
         Ok(Step {
             t: t1,
-            x: x_new,
-            reference: Some(reference),
+            reference_ready: true,
         })
     }
 }

@@ -149,7 +149,8 @@ const LU_CACHE: usize = 4;
 
 /// The ROS34PW2 Rosenbrock–W stepper for `ẋ = f(t, x)`, `x ∈ R^D`, with its Jacobian
 /// approximation `W ≈ ∂f/∂x`, `f_t ≈ ∂f/∂t`, and a small cache of factorised iteration
-/// matrices (of type `S`: dense by default, [`KinematicLu`] for the closed loop).
+/// matrices (of type `S`: dense by default, [`KinematicLu`] for the closed loop). Its stage
+/// buffers and factorisations are allocated once, at construction.
 ///
 /// The cache is keyed by the step: a step `h` within a relative `1e-9` of a cached `h_c`
 /// reuses `(I − γ h_c W)`, i.e. takes the W-method step with the matrix `(h_c/h) W` —
@@ -162,8 +163,19 @@ where
 {
     jac: OMatrix<f64, D, D>,
     f_t: OVector<f64, D>,
-    lus: Vec<(f64, S)>,
+    /// `(h_c, slot)` of the cached factorisations, oldest first.
+    keys: Vec<(f64, usize)>,
+    /// [`LU_CACHE`] factorisations, in use as `keys` says.
+    slots: Vec<S>,
     factorisations: u64,
+    /// The stages `u_i`.
+    u: [OVector<f64, D>; 4],
+    /// A stage's argument `x + Σ α̃_ij u_j`.
+    xi: OVector<f64, D>,
+    /// A stage's value `f(t + c_i h, x_i)`.
+    fi: OVector<f64, D>,
+    /// The last step's result.
+    out: RosStep<D>,
 }
 
 impl<D: Dim> Ros34pw2<D>
@@ -184,11 +196,21 @@ where
     /// A stepper with Jacobian approximation `jac`, time derivative `f_t` and the
     /// iteration-matrix type `S`.
     pub fn with_solver(jac: OMatrix<f64, D, D>, f_t: OVector<f64, D>) -> Self {
+        let (d, _) = f_t.shape_generic();
+        let zero = || OVector::<f64, D>::zeros_generic(d, nalgebra::U1);
         Self {
             jac,
             f_t,
-            lus: Vec::with_capacity(LU_CACHE),
+            keys: Vec::with_capacity(LU_CACHE),
+            slots: (0..LU_CACHE).map(|_| S::new(d)).collect(),
             factorisations: 0,
+            u: [zero(), zero(), zero(), zero()],
+            xi: zero(),
+            fi: zero(),
+            out: RosStep {
+                x: zero(),
+                error: zero(),
+            },
         }
     }
 
@@ -196,12 +218,12 @@ where
     pub fn set_jacobian(&mut self, jac: OMatrix<f64, D, D>, f_t: OVector<f64, D>) {
         self.jac = jac;
         self.f_t = f_t;
-        self.lus.clear();
+        self.keys.clear();
     }
 
     /// The Jacobian approximation and `∂f/∂t`, to edit in place (drops the factorisations).
     pub fn jacobian_mut(&mut self) -> (&mut OMatrix<f64, D, D>, &mut OVector<f64, D>) {
-        self.lus.clear();
+        self.keys.clear();
         (&mut self.jac, &mut self.f_t)
     }
 
@@ -210,83 +232,95 @@ where
         self.factorisations
     }
 
-    /// The index of a factorisation usable for step `h`, factorising if needed.
-    fn factorised(&mut self, h: f64) -> usize {
-        if let Some(i) = self
-            .lus
-            .iter()
-            .position(|(hc, _)| (hc - h).abs() <= 1e-9 * h)
-        {
-            return i;
+    /// The slot and step of a factorisation usable for step `h`, factorising if needed.
+    fn factorised(&mut self, h: f64) -> (usize, f64) {
+        if let Some(&(hc, slot)) = self.keys.iter().find(|(hc, _)| (hc - h).abs() <= 1e-9 * h) {
+            return (slot, hc);
         }
-        if self.lus.len() == LU_CACHE {
-            self.lus.remove(0);
-        }
-        self.lus
-            .push((h, S::factor(&self.jac, 1.0 / (W_GAMMA * h))));
+        let slot = if self.keys.len() == LU_CACHE {
+            self.keys.remove(0).1
+        } else {
+            self.keys.len()
+        };
+        self.slots[slot].factor(&self.jac, 1.0 / (W_GAMMA * h));
+        self.keys.push((h, slot));
         self.factorisations += 1;
-        self.lus.len() - 1
+        (slot, h)
     }
 
     /// One step of size `h` `[s]` from `(t, x)` given `f0 = f(t, x)`:
     /// `(I − γ h W) k_i = h f(t + c_i h, x + Σ a_ij k_j) + h W Σ g_ij k_j + γ_i h² f_t`,
     /// computed in the equivalent matrix-vector-free form of Hairer & Wanner (`u_i = Σ_j Γ_ij
-    /// k_j`), without products by `W`.
+    /// k_j`), without products by `W`. `f(t, x, out)` writes `f(t, x)` into `out`.
     ///
-    /// Returns `Ok(None)` if the iteration matrix is singular.
+    /// Returns `Ok(None)` if the iteration matrix is singular, else the step (in the
+    /// stepper's buffer, valid until the next step).
     ///
     /// # Errors
     /// Whatever `f` returns at a stage.
     pub fn step<E>(
         &mut self,
-        mut f: impl FnMut(f64, &OVector<f64, D>) -> Result<OVector<f64, D>, E>,
+        mut f: impl FnMut(f64, &OVector<f64, D>, &mut OVector<f64, D>) -> Result<(), E>,
         t: f64,
         x: &OVector<f64, D>,
         f0: &OVector<f64, D>,
         h: f64,
-    ) -> Result<Option<RosStep<D>>, E> {
-        let idx = self.factorised(h);
+    ) -> Result<Option<&RosStep<D>>, E> {
+        let (slot, hc) = self.factorised(h);
         // The cached matrix belongs to h_c ≈ h: with W' = (h_c/h) W, σ'I − W' = (h_c/h)(σ_c I
         // − W), so the stages of the W-method with W' are the cached solves scaled by h/h_c.
-        let (hc, lu) = &self.lus[idx];
-        let (hc, ratio, inv_h) = (*hc, h / *hc, 1.0 / h);
-        let zero = x.map(|_| 0.0);
-        let mut u = [zero.clone(), zero.clone(), zero.clone(), zero.clone()];
+        let (ratio, inv_h) = (h / hc, 1.0 / h);
+        let Self {
+            f_t,
+            slots,
+            u,
+            xi,
+            fi,
+            out,
+            ..
+        } = self;
+        let lu = &mut slots[slot];
         for i in 0..4 {
-            let mut xi = x.clone();
-            let mut rhs = &self.f_t * (ROS.gamma[i] * h);
+            xi.copy_from(x);
+            // The stage's right-hand side, built in `u[i]`.
+            let (done, rest) = u.split_at_mut(i);
+            let rhs = &mut rest[0];
+            let g = ROS.gamma[i] * h;
+            rhs.zip_apply(f_t, |r, ft| *r = ft * g);
             for j in 0..i {
                 if ROS.alpha[i][j] != 0.0 {
-                    xi += &u[j] * ROS.alpha[i][j];
+                    let a = ROS.alpha[i][j];
+                    xi.zip_apply(&done[j], |x, uj| *x += uj * a);
                 }
-                rhs += &u[j] * (ROS.mu[i][j] * inv_h);
+                let m = ROS.mu[i][j] * inv_h;
+                rhs.zip_apply(&done[j], |r, uj| *r += uj * m);
             }
             if i == 0 {
-                rhs += f0;
+                *rhs += f0;
             } else {
-                rhs += f(t + ROS.c[i] * h, &xi)?;
+                f(t + ROS.c[i] * h, xi, fi)?;
+                *rhs += &*fi;
             }
-            match lu.solve(&rhs) {
-                Some(ui) => u[i] = ui * ratio,
-                None => return Ok(None),
+            if !lu.solve(rhs) {
+                return Ok(None);
             }
+            *rhs *= ratio;
         }
-        let mut x_new = x.clone();
-        let mut error = zero;
+        out.x.copy_from(x);
+        out.error.fill(0.0);
         for i in 0..4 {
-            x_new += &u[i] * ROS.m[i];
-            error += &u[i] * ROS.e[i];
+            let (m, e) = (ROS.m[i], ROS.e[i]);
+            out.x.zip_apply(&u[i], |x, ui| *x += ui * m);
+            out.error.zip_apply(&u[i], |x, ui| *x += ui * e);
         }
         // Filter the estimate through (I − γhW)⁻¹ = σ(σI − W)⁻¹ (Shampine's device, as in
         // RADAU5): the embedded solution is not L-stable, and its raw difference would chase
         // the fast transient (τ ≈ 4 µs) that every force jump excites and the L-stable x₁
         // damps. Non-stiff components (|hλ| ≪ 1) keep their estimate.
-        let Some(error) = lu.solve(&error) else {
+        if !lu.solve(&mut out.error) {
             return Ok(None);
-        };
-        Ok(Some(RosStep {
-            x: x_new,
-            error: error / (W_GAMMA * hc),
-        }))
+        }
+        out.error /= W_GAMMA * hc;
+        Ok(Some(&*out))
     }
 }

@@ -1,0 +1,129 @@
+//! The closed loop allocates nothing per right-hand side and per accepted step after
+//! set-up: a counting global allocator ([`stats_alloc`]) watches a few hundred accepted
+//! steps of each example robot (the paper's closed form, the same robot through its URDF, a
+//! free-flying arm, a two-arm hub) under the adaptive Rosenbrock–W method, fixed-step RK4
+//! and a zero-order-held control, with the summary monitor observing every step. A binary
+//! of its own without the test harness, so that nothing else allocates beside it.
+
+use std::alloc::System;
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
+use spacemanip::commands::run::monitor_for;
+use spacemanip::config::scenario::{AnyLoop, Scenario, base_dir};
+use spacemanip_control::AnyController;
+use spacemanip_model::Plant;
+use spacemanip_sim::{
+    ClosedLoop, Error, Eval, LoopState, LoopStorage, Observer, Stats, Trajectory, simulate_counting,
+};
+use stats_alloc::{INSTRUMENTED_SYSTEM, StatsAlloc};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+/// Accepted observations before the counted window (set-up: workspaces, the first
+/// Jacobian, the factorisation cache filling) and in it.
+const WARM_UP: u64 = 50;
+const WINDOW: u64 = 300;
+
+/// Heap allocations and reallocations over the window of one run, and the steps it took.
+fn window<P, T>(
+    scenario: &Scenario,
+    cl: &ClosedLoop<P, AnyController, T>,
+    x0: &LoopState<P::Nv>,
+    built: &spacemanip::config::scenario::Built,
+) -> (usize, u64)
+where
+    P: Plant,
+    P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let mut monitor = monitor_for(scenario);
+    // The monitor keeps one chattering sample per step: room for the run's steps.
+    monitor.reserve((WARM_UP + WINDOW + 1) as usize);
+    let (mut seen, mut at_start, mut at_end) = (0u64, None, None);
+    let mut observer = |ev: &Eval<P>| -> ControlFlow<()> {
+        monitor.observe(ev)?;
+        seen += 1;
+        if seen == WARM_UP {
+            at_start = Some(GLOBAL.stats());
+        }
+        if seen == WARM_UP + WINDOW {
+            at_end = Some(GLOBAL.stats());
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    };
+    let mut stats = Stats::default();
+    let result = simulate_counting(
+        cl,
+        x0,
+        &built.method,
+        &built.options,
+        &mut observer,
+        &mut stats,
+    );
+    assert!(
+        matches!(result, Err(Error::Interrupted { .. })),
+        "{}: the run ended before the window closed: {result:?}",
+        scenario.name
+    );
+    let (a, b) = (at_start.unwrap(), at_end.unwrap());
+    let allocations = (b.allocations - a.allocations) + (b.reallocations - a.reallocations);
+    (allocations, stats.steps)
+}
+
+fn main() {
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let integrators: [(&str, &[&str]); 4] = [
+        ("rosenbrock", &[]),
+        ("rosenbrock, control_dt", &["integrator.control_dt=1e-4"]),
+        (
+            "rk4",
+            &[
+                "integrator.method=\"rk4\"",
+                "integrator.dt=2e-6",
+                "integrator.on_unstable=\"warn\"",
+            ],
+        ),
+        (
+            "rk4, control_dt",
+            &[
+                "integrator.method=\"rk4\"",
+                "integrator.dt=2e-6",
+                "integrator.control_dt=1e-5",
+                "integrator.on_unstable=\"warn\"",
+            ],
+        ),
+    ];
+    let (mut passed, mut failed) = (0, 0);
+    for name in ["paper", "paper-urdf", "freeflyer-arm3", "two-arm-hub"] {
+        let path = configs.join(format!("{name}.toml"));
+        for (label, overrides) in integrators {
+            let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+            let scenario = Scenario::load(&path, &overrides).expect("the example loads");
+            let built = scenario
+                .build(&base_dir(&path), 0)
+                .expect("the example builds");
+            let (allocations, steps) = match &built.closed_loop {
+                AnyLoop::Paper(cl, x0) => window(&scenario, cl, x0, &built),
+                AnyLoop::Robot(cl, x0) => window(&scenario, cl, x0, &built),
+            };
+            if allocations == 0 {
+                passed += 1;
+            } else {
+                failed += 1;
+                eprintln!(
+                    "{name} ({label}): {allocations} allocations over {WINDOW} accepted steps \
+                     ({steps} steps in all)"
+                );
+            }
+        }
+    }
+    println!("no_alloc: {passed} passed, {failed} failed");
+    if failed > 0 {
+        std::process::exit(1);
+    }
+}
