@@ -84,7 +84,7 @@ fn main() {
             "rk4",
             &[
                 "integrator.method=\"rk4\"",
-                "integrator.dt=2e-6",
+                "integrator.dt=2e-7",
                 "integrator.on_unstable=\"warn\"",
             ],
         ),
@@ -92,8 +92,8 @@ fn main() {
             "rk4, control_dt",
             &[
                 "integrator.method=\"rk4\"",
-                "integrator.dt=2e-6",
-                "integrator.control_dt=1e-5",
+                "integrator.dt=2e-7",
+                "integrator.control_dt=1e-6",
                 "integrator.on_unstable=\"warn\"",
             ],
         ),

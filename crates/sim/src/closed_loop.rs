@@ -341,6 +341,13 @@ where
     }
 }
 
+/// Two input-sized and one velocity-sized temporaries of [`ClosedLoop::cusp_into`].
+type CuspScratch<'a, P> = (
+    &'a mut OVector<f64, <P as Plant>::Nu>,
+    &'a mut OVector<f64, <P as Plant>::Nu>,
+    &'a mut OVector<f64, <P as Plant>::Nv>,
+);
+
 /// The closed loop's per-run buffers: the plant's workspace, the base point of the
 /// configuration chart (the configuration itself on a Euclidean plant, never read there),
 /// the last cusp Jacobian and every intermediate of a pass (allocated once: a pass
@@ -948,11 +955,7 @@ where
         v_cmd: &OVector<f64, P::Nu>,
         held: bool,
         out: &mut CuspJacobian<P::Nv>,
-        scratch: (
-            &mut OVector<f64, P::Nu>,
-            &mut OVector<f64, P::Nu>,
-            &mut OVector<f64, P::Nv>,
-        ),
+        scratch: CuspScratch<'_, P>,
     ) -> bool {
         let n = jacobian.nrows();
         // diag(d) J: scale the rows.

@@ -120,6 +120,9 @@ pub struct Monitor {
     s_over_eps: Vec<(f64, f64)>,
     /// The previous observation's time and applied thrusts.
     last_thrust: Option<(f64, Vec<f64>)>,
+    /// The index in `config.joint_limits` of the joint furthest outside its limits (its
+    /// name is copied into the summary on request, not at every step).
+    worst_joint: Option<usize>,
 }
 
 impl Monitor {
@@ -141,6 +144,7 @@ impl Monitor {
             flip_samples: 0,
             s_over_eps: Vec::new(),
             last_thrust: None,
+            worst_joint: None,
         }
     }
 
@@ -158,6 +162,9 @@ impl Monitor {
     /// The summary so far (complete once the run has ended).
     pub fn summary(&self) -> Summary {
         let mut s = self.summary.clone();
+        if let Some(k) = self.worst_joint {
+            s.joint_limits.worst_joint = Some(self.config.joint_limits[k].0.clone());
+        }
         s.chatter.sign_flip_fraction = if self.flip_samples == 0 {
             0.0
         } else {
@@ -235,14 +242,14 @@ where
         if !c.joint_limits.is_empty() {
             let q = ev.q.as_slice();
             let mut outside = false;
-            for (name, k, lo, hi) in &c.joint_limits {
+            for (index, (_, k, lo, hi)) in c.joint_limits.iter().enumerate() {
                 let excess = (lo - q[*k]).max(q[*k] - hi);
                 if excess > 0.0 {
                     outside = true;
                     let jl = &mut sm.joint_limits;
                     if excess > jl.worst_excess {
                         jl.worst_excess = excess;
-                        jl.worst_joint = Some(name.clone());
+                        self.worst_joint = Some(index);
                     }
                 }
             }
