@@ -32,6 +32,8 @@ CALLS = [
     ("aba_ns", "aba_ns", "ABA"),
     ("crba_nle_solve_ns", "crba_nle_llt_ns", "CRBA+nle+solve"),
     ("frame_jacobian_ns", "frame_jacobian_ns", "FK+frame J"),
+    ("aba_derivatives_ns", "aba_derivatives_ns", "ABA derivatives"),
+    ("rnea_derivatives_ns", "rnea_derivatives_ns", "RNEA derivatives"),
 ]
 REPEAT = 5
 

@@ -3,6 +3,7 @@
 //! conservation laws of free flight.
 
 mod conservation;
+mod multibody_derivatives;
 mod multibody_fuzz;
 mod multibody_paper;
 mod multibody_physics;

@@ -62,6 +62,9 @@ fn main() {
                 multibody::ltdl_solve(&model, &data, &mut buf);
                 multibody::rnea(&model, &mut data, &q, &v, &tau);
                 multibody::aba(&model, &mut data, &q, &v, &tau);
+                multibody::rnea_derivatives(&model, &mut data, &q, &v, &tau);
+                multibody::aba_derivatives(&model, &mut data, &q, &v, &tau);
+                multibody::frame_acceleration_derivatives(&model, &mut data, frame);
                 let _ = multibody::momentum_rate(&model, &mut data, &q, &v, &tau);
                 multibody::integrate(&model, &q, &v, 0.01, &mut qb);
                 multibody::difference(&model, &q, &qb, &mut buf);

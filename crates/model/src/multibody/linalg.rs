@@ -65,10 +65,15 @@ pub fn ltdl_factor(model: &Model, data: &mut Data) -> Result<(), (usize, f64)> {
 /// If `b.len() != model.nv()`.
 pub fn ltdl_solve(model: &Model, data: &Data, b: &mut [f64]) {
     assert_eq!(b.len(), model.nv, "b has {} entries, expected nv", b.len());
+    solve_factored(model, data.ltdl.as_slice(), b);
+}
+
+/// [`ltdl_solve`] with the factors `l` (column-major nv × nv, as [`ltdl_factor`] leaves
+/// them) given apart from their [`Data`].
+pub(crate) fn solve_factored(model: &Model, l: &[f64], b: &mut [f64]) {
     let (lambda, run) = (&model.dof_parent, &model.run_start);
     let n = model.nv;
     // L_ij (i > j) is kept at (j, i) of the column-major array: column i, row j.
-    let l = data.ltdl.as_slice();
     // Lᵀ y = b, from the leaves: b_j −= L_ij b_i for the ancestors j of i.
     for i in (0..n).rev() {
         let bi = b[i];

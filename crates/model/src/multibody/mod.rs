@@ -34,6 +34,7 @@
 
 mod algorithms;
 mod configuration;
+mod derivatives;
 mod linalg;
 mod model;
 mod rkmk;
@@ -48,6 +49,7 @@ pub use algorithms::{
 };
 pub(crate) use configuration::dexp_inv_left;
 pub use configuration::{difference, integrate, normalize};
+pub use derivatives::{aba_derivatives, frame_acceleration_derivatives, rnea_derivatives};
 pub use linalg::{ltdl_factor, ltdl_solve};
 pub use model::{Data, Frame, FrameKind, JointAxis, JointInfo, LinkInfo, MAX_NV, Model, RootJoint};
 pub use rkmk::integrate_rkmk4;

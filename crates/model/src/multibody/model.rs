@@ -969,6 +969,9 @@ pub struct Data {
     pub(crate) rk_q: DVector<f64>,
     pub(crate) rk_v: DVector<f64>,
     pub(crate) rk_theta: DVector<f64>,
+    /// The buffers and results of [`super::rnea_derivatives`] and
+    /// [`super::aba_derivatives`].
+    pub(crate) derivatives: super::derivatives::Workspace,
 }
 
 impl Data {
@@ -1001,6 +1004,7 @@ impl Data {
             rk_q: DVector::zeros(model.nq),
             rk_v: DVector::zeros(nv),
             rk_theta: DVector::zeros(2 * nv),
+            derivatives: super::derivatives::Workspace::new(model),
         }
     }
 
