@@ -1,7 +1,8 @@
 //! The multibody algorithms on the reference robots: CRBA, nle, ABA, CRBA + nle + sparse
-//! solve, forward kinematics + one frame Jacobian (the calls `spacemanip bench-dynamics`
-//! and Pinocchio's `bench_urdf` time; `just bench-pinocchio` compares them). Targets
-//! (issue 17): at most Pinocchio 4.1's time on every call, aiming at half of it.
+//! solve, forward kinematics + one frame Jacobian, the ABA and RNEA derivatives (the calls
+//! `spacemanip bench-dynamics` and Pinocchio's `bench_urdf` time; `just bench-pinocchio`
+//! compares them). Targets (issues 17 and 26): at most Pinocchio 4.1's time on every call,
+//! aiming at half of it.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -55,6 +56,22 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 multibody::forward_kinematics(&model, &mut data, black_box(&q));
                 black_box(multibody::frame_jacobian(&model, &mut data, f)[(0, 0)])
+            })
+        });
+        g.bench_function("aba_derivatives", |b| {
+            b.iter(|| {
+                black_box(
+                    multibody::aba_derivatives(&model, &mut data, black_box(&q), &v, &tau).0
+                        [(0, 0)],
+                )
+            })
+        });
+        g.bench_function("rnea_derivatives", |b| {
+            b.iter(|| {
+                black_box(
+                    multibody::rnea_derivatives(&model, &mut data, black_box(&q), &v, &tau).0
+                        [(0, 0)],
+                )
             })
         });
         g.finish();

@@ -12,14 +12,17 @@
 //! How it works. Moving coordinate `k` by `δ` moves every body of its subtree rigidly by
 //! the world twist `J_k δ` (the joint's world motion subspace, Featherstone §4.4), so the
 //! derivative of any world-frame quantity of those bodies is a spatial cross product with
-//! `J_k`: `∂J_l/∂q_k = J_k × J_l` for a joint `l` beyond `k`, `∂v_i/∂q_k = v_λ(k) × J_k`,
-//! and so on (Carpentier & Mansard §IV). One forward sweep of the kinematics (the one of
-//! RNEA or ABA) and one backward sweep that accumulates the composite inertias `Ycrb`, their
-//! "variations" `dYcrb = v ×* Y − Y v× + (Y v)×*` and the subtree forces give every column
-//! of `∂τ/∂q`, `∂τ/∂v` and `∂τ/∂a = M` (Pinocchio's `ComputeRNEADerivativesBackwardStep`).
+//! `J_k` (Featherstone §2.9): `∂J_l/∂q_k = J_k × J_l` for a joint `l` beyond `k`,
+//! `∂v_i/∂q_k = J_k × (v_i − v_λ(k))` for a body `i` beyond it (`λ(k)` the body before
+//! joint `k`), and so on (Carpentier & Mansard 2018). One forward sweep of the kinematics
+//! (the one of RNEA or ABA) and one backward sweep that accumulates the composite inertias
+//! `Ycrb` (Featherstone §6.2), their "variations" `dYcrb = v ×* Y − Y v× + (Y v)×*` and the
+//! subtree forces give every column of `∂τ/∂q`, `∂τ/∂v` and `∂τ/∂a = M` (the structure of
+//! Pinocchio's `ComputeRNEADerivativesBackwardStep`).
 //! Forward dynamics follow from `RNEA(q, v, ABA(q, v, τ)) = τ`:
 //! `∂q̈/∂q = −M⁻¹ ∂τ/∂q|_{a = q̈}`, `∂q̈/∂v = −M⁻¹ ∂τ/∂v|_{a = q̈}`, `∂q̈/∂τ = M⁻¹`, with `M`
-//! factorised by the sparse `LᵀDL` of Featherstone §6.5.
+//! factorised by the sparse `LᵀDL` of Featherstone §6.5 and its sweeps run once over the
+//! rows of `[1 | −∂τ/∂q | −∂τ/∂v]`.
 //!
 //! The root joint: a free-flyer is one six-dof joint whose parent is the world, as in
 //! Pinocchio. A planar base is treated as the chain `PX → PY → RZ` of three one-dof joints
@@ -68,6 +71,8 @@ pub(crate) struct Workspace {
     pub(crate) ddq_dv: DMatrix<f64>,
     /// `M⁻¹ = ∂q̈/∂τ` (nv × nv).
     pub(crate) minv: DMatrix<f64>,
+    /// The right-hand sides `[1 | −∂τ/∂q | −∂τ/∂v]`, row-major nv × 3 nv, solved in place.
+    rhs: Vec<f64>,
     /// A frame's `∂v_f/∂q`, `∂a_f/∂q`, `∂a_f/∂v`, `∂a_f/∂a = J` (6 × nv each).
     frame_v_dq: DMatrix<f64>,
     frame_a_dq: DMatrix<f64>,
@@ -104,6 +109,7 @@ impl Workspace {
             ddq_dq: DMatrix::zeros(nv, nv),
             ddq_dv: DMatrix::zeros(nv, nv),
             minv: DMatrix::zeros(nv, nv),
+            rhs: vec![0.0; 3 * nv * nv],
             frame_v_dq: DMatrix::zeros(6, nv),
             frame_a_dq: DMatrix::zeros(6, nv),
             frame_a_dv: DMatrix::zeros(6, nv),
@@ -113,7 +119,7 @@ impl Workspace {
 }
 
 /// The partial derivatives of inverse dynamics `τ = RNEA(q, v, a)` (Carpentier & Mansard
-/// 2018, Algorithm 1 in Pinocchio's world-frame form): `∂τ/∂q` (in the tangent space at
+/// 2018, in Pinocchio's world-frame form): `∂τ/∂q` (in the tangent space at
 /// `q`, for `q ⊕ δq`), `∂τ/∂v` and `∂τ/∂a = M(q)`, each nv × nv, kept in [`Data`]
 /// (`M` in [`Data::M`], `τ` itself in [`Data::tau`]). Pairs of dofs of which neither
 /// supports the other are zero.
@@ -141,7 +147,7 @@ pub fn rnea_derivatives<'d>(
 }
 
 /// The partial derivatives of forward dynamics `q̈ = ABA(q, v, τ)` (Carpentier & Mansard
-/// 2018, §V): `∂q̈/∂q` (tangent space at `q`, for `q ⊕ δq`), `∂q̈/∂v` and `∂q̈/∂τ = M⁻¹`,
+/// 2018): `∂q̈/∂q` (tangent space at `q`, for `q ⊕ δq`), `∂q̈/∂v` and `∂q̈/∂τ = M⁻¹`,
 /// each nv × nv, from `∂q̈/∂x = −M⁻¹ ∂τ/∂x` at `a = q̈`. Kept in [`Data`], with `q̈` in
 /// [`Data::ddq`], `M` in [`Data::M`], and `∂τ/∂q`, `∂τ/∂v` at `a = q̈` (what
 /// [`rnea_derivatives`] returns for that `a`).
@@ -171,19 +177,23 @@ pub fn aba_derivatives<'d>(
         ..
     } = &mut *data;
     if factored {
-        ws.minv.fill(0.0);
-        for k in 0..nv {
-            ws.minv[(k, k)] = 1.0;
-        }
-        for (out, rhs) in [(&mut ws.ddq_dq, &ws.dtau_dq), (&mut ws.ddq_dv, &ws.dtau_dv)] {
-            for (o, r) in out.iter_mut().zip(rhs.iter()) {
-                *o = -r;
+        // [1 | −∂τ/∂q | −∂τ/∂v] row by row, solved at once: [M⁻¹ | ∂q̈/∂q | ∂q̈/∂v].
+        let w = 3 * nv;
+        for r in 0..nv {
+            let row = &mut ws.rhs[r * w..(r + 1) * w];
+            for c in 0..nv {
+                row[c] = if r == c { 1.0 } else { 0.0 };
+                row[nv + c] = -ws.dtau_dq[(r, c)];
+                row[2 * nv + c] = -ws.dtau_dv[(r, c)];
             }
         }
-        // Column-major: each column is a contiguous right-hand side.
-        for m in [&mut ws.minv, &mut ws.ddq_dq, &mut ws.ddq_dv] {
-            for col in m.as_mut_slice().chunks_exact_mut(nv.max(1)) {
-                super::linalg::solve_factored(model, ltdl.as_slice(), col);
+        super::linalg::solve_factored_rows(model, ltdl.as_slice(), &mut ws.rhs, w);
+        for r in 0..nv {
+            let row = &ws.rhs[r * w..(r + 1) * w];
+            for c in 0..nv {
+                ws.minv[(r, c)] = row[c];
+                ws.ddq_dq[(r, c)] = row[nv + c];
+                ws.ddq_dv[(r, c)] = row[2 * nv + c];
             }
         }
     } else {
@@ -214,7 +224,7 @@ pub fn aba_derivatives<'d>(
 /// `v_λ`, `a_λ` the velocity and acceleration of the body before joint `k` (for the
 /// free-flyer's columns, which have no velocity product among themselves, `∂a_b/∂v_k = J_k
 /// × (v_b − v_0)` with the base's `v_0`), and the origin
-/// moves by `∂p/∂q_k = J_k` at `p` (Carpentier & Mansard 2018, §IV-B).
+/// moves by `∂p/∂q_k = J_k` at `p` (Carpentier & Mansard's recursions for the kinematics).
 ///
 /// # Panics
 /// If `frame` is not a frame of `model`.
@@ -435,11 +445,18 @@ fn passes(model: &Model, data: &mut Data, v: &[f64], a_root: [f64; 3]) {
 /// `A = −[u]×[c]× − [c]×[u]× + [ω]× I − I [ω]× − [h_ang]×`.
 #[inline]
 fn inertia_variation_angular(y: &WorldInertia, vel: &Motion, h: &Force) -> Matrix3<f64> {
-    let su = skew(&vel.linear);
-    let sc = skew(&y.first_moment);
-    let sw = skew(&vel.angular);
+    // [u]×[c]× + [c]×[u]× = c uᵀ + u cᵀ − 2 (u·c) 1, and with B = [ω]× I (I symmetric)
+    // [ω]× I − I [ω]× = B + Bᵀ.
+    let (u, c, w) = (&vel.linear, &y.first_moment, &vel.angular);
     let i = &y.rotational;
-    -(su * sc) - sc * su + sw * i - i * sw - skew(&h.angular)
+    let col = |k: usize| -> Vec3 { i.column(k).into() };
+    let b = Matrix3::from_columns(&[w.cross(&col(0)), w.cross(&col(1)), w.cross(&col(2))]);
+    let mut a = b + b.transpose() - c * u.transpose() - u * c.transpose() - skew(&h.angular);
+    let d = 2.0 * u.dot(c);
+    a[(0, 0)] += d;
+    a[(1, 1)] += d;
+    a[(2, 2)] += d;
+    a
 }
 
 /// The outputs of the backward sweep.
@@ -459,7 +476,6 @@ impl Out<'_> {
     /// `k..end`: `j` its world subspace, `ov` the velocity of the body it moves, `ov_par`
     /// and `oa_par` the velocity and acceleration (gravity included) of its parent body,
     /// `node` the subtree totals.
-    #[allow(clippy::too_many_arguments)]
     #[inline]
     fn column(
         &mut self,

@@ -65,15 +65,10 @@ pub fn ltdl_factor(model: &Model, data: &mut Data) -> Result<(), (usize, f64)> {
 /// If `b.len() != model.nv()`.
 pub fn ltdl_solve(model: &Model, data: &Data, b: &mut [f64]) {
     assert_eq!(b.len(), model.nv, "b has {} entries, expected nv", b.len());
-    solve_factored(model, data.ltdl.as_slice(), b);
-}
-
-/// [`ltdl_solve`] with the factors `l` (column-major nv × nv, as [`ltdl_factor`] leaves
-/// them) given apart from their [`Data`].
-pub(crate) fn solve_factored(model: &Model, l: &[f64], b: &mut [f64]) {
     let (lambda, run) = (&model.dof_parent, &model.run_start);
     let n = model.nv;
     // L_ij (i > j) is kept at (j, i) of the column-major array: column i, row j.
+    let l = data.ltdl.as_slice();
     // Lᵀ y = b, from the leaves: b_j −= L_ij b_i for the ancestors j of i.
     for i in (0..n).rev() {
         let bi = b[i];
@@ -103,5 +98,47 @@ pub(crate) fn solve_factored(model: &Model, l: &[f64], b: &mut [f64]) {
             hi = lambda[lo];
         }
         b[i] = s;
+    }
+}
+
+/// Solves `M X = B` for `width` right-hand sides at once with the factors `l` of
+/// [`ltdl_factor`] (column-major nv × nv): `rows` holds `B` row by row (nv rows of `width`
+/// contiguous entries) and is overwritten by `X`. The same sweeps as [`ltdl_solve`], each
+/// step an axpy over a whole row.
+pub(crate) fn solve_factored_rows(model: &Model, l: &[f64], rows: &mut [f64], width: usize) {
+    let lambda = &model.dof_parent;
+    let n = model.nv;
+    debug_assert_eq!(rows.len(), n * width);
+    // Lᵀ Y = B, from the leaves: row j −= L_ij row i for the ancestors j < i of i.
+    for i in (0..n).rev() {
+        let (head, tail) = rows.split_at_mut(i * width);
+        let row_i = &tail[..width];
+        let mut j = lambda[i];
+        while j != NONE {
+            let a = l[i * n + j];
+            for (x, y) in head[j * width..(j + 1) * width].iter_mut().zip(row_i) {
+                *x -= a * y;
+            }
+            j = lambda[j];
+        }
+    }
+    for i in 0..n {
+        let d = 1.0 / l[i * n + i];
+        for x in &mut rows[i * width..(i + 1) * width] {
+            *x *= d;
+        }
+    }
+    // L X = Y, from the root: row i −= L_ij row j over the ancestors j.
+    for i in 0..n {
+        let (head, tail) = rows.split_at_mut(i * width);
+        let row_i = &mut tail[..width];
+        let mut j = lambda[i];
+        while j != NONE {
+            let a = l[i * n + j];
+            for (x, y) in row_i.iter_mut().zip(&head[j * width..(j + 1) * width]) {
+                *x -= a * y;
+            }
+            j = lambda[j];
+        }
     }
 }
