@@ -211,6 +211,51 @@ impl Robot {
         Ok(PyArray1::from_slice(py, out.as_slice()))
     }
 
+    /// The analytic derivatives of forward dynamics at `(q, v, tau)` (Carpentier & Mansard
+    /// 2018; Pinocchio's `computeABADerivatives`): `(ddq_dq, ddq_dv, Minv)`, each nv × nv,
+    /// `∂/∂q` in the tangent space at `q` (for `q ⊕ δq`, a free-flyer's base twist in the
+    /// base frame) and `Minv = ∂q̈/∂τ`.
+    #[allow(clippy::type_complexity)]
+    fn aba_derivatives<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: ArrayIn<'_>,
+        v: ArrayIn<'_>,
+        tau: ArrayIn<'_>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+    )> {
+        let q = self.check(&q)?;
+        let v = self.vel(&v, "v")?;
+        let t = self.vel(&tau, "tau")?;
+        let (dq, dv, minv) = multibody::aba_derivatives(&self.model, &mut self.data, &q, &v, &t);
+        Ok((c_matrix(py, dq), c_matrix(py, dv), c_matrix(py, minv)))
+    }
+
+    /// The analytic derivatives of inverse dynamics at `(q, v, a)` (Pinocchio's
+    /// `computeRNEADerivatives`): `(dtau_dq, dtau_dv, M)`, each nv × nv, `∂/∂q` in the
+    /// tangent space at `q`, `M = ∂τ/∂a`.
+    #[allow(clippy::type_complexity)]
+    fn rnea_derivatives<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: ArrayIn<'_>,
+        v: ArrayIn<'_>,
+        a: ArrayIn<'_>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+    )> {
+        let q = self.check(&q)?;
+        let v = self.vel(&v, "v")?;
+        let a = self.vel(&a, "a")?;
+        let (dq, dv, m) = multibody::rnea_derivatives(&self.model, &mut self.data, &q, &v, &a);
+        Ok((c_matrix(py, dq), c_matrix(py, dv), c_matrix(py, m)))
+    }
+
     /// Position of frame `frame`'s origin in the world `[m]` (3).
     fn frame_position<'py>(
         &mut self,

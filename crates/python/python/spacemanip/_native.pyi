@@ -73,6 +73,15 @@ class Robot:
         """τ = M a + C v + g (nv)."""
     def aba(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
         """v̇ = M⁻¹(τ − C v − g) (nv) by ABA (free-flyer: base-frame rates)."""
+    def aba_derivatives(
+        self, q: FloatArray, v: FloatArray, tau: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(∂v̇/∂q, ∂v̇/∂v, M⁻¹) (each nv × nv), ∂/∂q in the tangent space at q (q ⊕ δq),
+        as Pinocchio's computeABADerivatives."""
+    def rnea_derivatives(
+        self, q: FloatArray, v: FloatArray, a: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(∂τ/∂q, ∂τ/∂v, M) (each nv × nv), as Pinocchio's computeRNEADerivatives."""
     def frame_position(self, q: FloatArray, frame: str) -> FloatArray:
         """World position of a frame (link or joint name) [m] (3)."""
     def frame_rotation(self, q: FloatArray, frame: str) -> FloatArray:
