@@ -195,7 +195,8 @@ enum Command {
         view: Option<View>,
     },
     /// Print the model (M, C q̇, p, J, J̇q̇, B, momentum, kinetic energy) at one state, as JSON;
-    /// with `--urdf`, any robot's (nq, nv, M, nle, ddq, com, h; frame_position, frame_J).
+    /// with `--urdf`, any robot's (nq, nv, M, nle, ddq, com, h; frame_position, frame_J;
+    /// the derivatives of ABA and RNEA).
     #[command(after_help = EXIT_CODES)]
     Model {
         /// Generalised coordinates: `q1,…,q6` [m, m, rad, rad, rad, rad] for the paper's
@@ -223,9 +224,15 @@ enum Command {
         /// With `--urdf`: list the joints with their q and v indices, and the frames.
         #[arg(long)]
         list: bool,
+        /// With `--urdf`: also print the analytic derivatives (nv × nv, lists of rows):
+        /// `ddq_dq`, `ddq_dv`, `Minv` of ABA at `--tau`, and `dtau_dq`, `dtau_dv` of RNEA
+        /// at `a = ddq` (Pinocchio's conventions: ∂/∂q in the tangent space at q).
+        #[arg(long)]
+        derivatives: bool,
     },
-    /// Time CRBA, nle, ABA, CRBA + nle + solve and a frame Jacobian on a URDF robot (ns per
-    /// call, best of 7 × CALLS calls over 64 random states, as Pinocchio's bench_urdf).
+    /// Time CRBA, nle, ABA, CRBA + nle + solve, a frame Jacobian and the ABA and RNEA
+    /// derivatives on a URDF robot (ns per call, best of 7 × CALLS calls over 64 random
+    /// states, as Pinocchio's bench_urdf).
     #[command(after_help = EXIT_CODES)]
     BenchDynamics {
         /// The robot's URDF file.
@@ -361,7 +368,8 @@ fn main() -> ExitCode {
             tau,
             frame,
             list,
-        } => cmd_model(q, v, scenario, urdf, root, tau, frame, list),
+            derivatives,
+        } => cmd_model(q, v, scenario, urdf, root, tau, frame, list, derivatives),
         Command::BenchDynamics {
             urdf,
             root,
@@ -395,12 +403,14 @@ fn cmd_model(
     tau: Option<String>,
     frame: Option<String>,
     list: bool,
+    derivatives: bool,
 ) -> Result<(), Failure> {
     let Some(urdf) = urdf else {
         let only_urdf = [
             ("--tau", tau.is_some()),
             ("--frame", frame.is_some()),
             ("--list", list),
+            ("--derivatives", derivatives),
         ];
         if let Some((name, _)) = only_urdf.iter().find(|(_, given)| *given) {
             return Err(InputError::Argument {
@@ -436,6 +446,7 @@ fn cmd_model(
         tau,
         frame,
         list,
+        derivatives,
     };
     urdf_cmd::model(&args).map_err(urdf_failure)
 }

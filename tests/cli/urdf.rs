@@ -93,6 +93,71 @@ fn model_json_matches_pinocchio_for_every_root() {
     }
 }
 
+/// `--derivatives`: `ddq_dq` and `ddq_dv` are central differences of the command's own
+/// `ddq` (fixed root: `q ⊕ δq` is `q + δq`), `Minv` inverts `M`, `dtau_dq` and `dtau_dv` are
+/// `−M ∂q̈/∂q` and `−M ∂q̈/∂v`, all nv × nv as rows.
+#[test]
+fn model_derivatives_are_differences_of_its_ddq() {
+    let urdf = robots().join("freeflyer_arm3.urdf");
+    let run = |q: &[f64], v: &[f64]| {
+        let list = |x: &[f64]| {
+            x.iter()
+                .map(|y| format!("{y:?}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let o = bin()
+            .arg("model")
+            .arg("--urdf")
+            .arg(&urdf)
+            .args(["--root", "fixed", "--q", &list(q), "--v", &list(v)])
+            .args(["--tau", "0.3,-0.2,0.1", "--derivatives"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let (q, v) = ([0.4, -0.7, 1.1], [0.5, -0.3, 0.8]);
+    let doc = run(&q, &v);
+    let n = 3;
+    let at = |key: &str, r: usize, c: usize| doc[key][r][c].as_f64().unwrap();
+    for key in ["ddq_dq", "ddq_dv", "Minv", "dtau_dq", "dtau_dv"] {
+        let rows = doc[key].as_array().unwrap();
+        assert_eq!(rows.len(), n, "{key}");
+        assert!(
+            rows.iter().all(|r| r.as_array().unwrap().len() == n),
+            "{key}"
+        );
+    }
+    let h = 1e-5;
+    for k in 0..n {
+        let step = |x: &[f64; 3], s: f64| {
+            let mut y = *x;
+            y[k] += s;
+            y
+        };
+        let ddq = |d: &serde_json::Value| flat(&d["ddq"]);
+        let (qp, qm) = (run(&step(&q, h), &v), run(&step(&q, -h), &v));
+        let (vp, vm) = (run(&q, &step(&v, h)), run(&q, &step(&v, -h)));
+        for r in 0..n {
+            let fd_q = (ddq(&qp)[r] - ddq(&qm)[r]) / (2.0 * h);
+            let fd_v = (ddq(&vp)[r] - ddq(&vm)[r]) / (2.0 * h);
+            assert!((at("ddq_dq", r, k) - fd_q).abs() < 1e-6, "ddq_dq[{r}][{k}]");
+            assert!((at("ddq_dv", r, k) - fd_v).abs() < 1e-6, "ddq_dv[{r}][{k}]");
+        }
+    }
+    for r in 0..n {
+        for c in 0..n {
+            let eye: f64 = (0..n).map(|k| at("Minv", r, k) * at("M", k, c)).sum();
+            assert!((eye - f64::from(u8::from(r == c))).abs() < 1e-12, "Minv M");
+            for (d, t) in [("ddq_dq", "dtau_dq"), ("ddq_dv", "dtau_dv")] {
+                let back: f64 = -(0..n).map(|k| at("M", r, k) * at(d, k, c)).sum::<f64>();
+                assert!((back - at(t, r, c)).abs() < 1e-10, "{t}[{r}][{c}]");
+            }
+        }
+    }
+}
+
 #[test]
 fn qd_is_an_alias_of_v_and_tau_defaults_to_zero() {
     let urdf = robots().join("freeflyer_arm3.urdf");
@@ -169,6 +234,8 @@ fn bench_dynamics_prints_one_json_line() {
         "aba_ns",
         "crba_nle_solve_ns",
         "frame_jacobian_ns",
+        "aba_derivatives_ns",
+        "rnea_derivatives_ns",
     ] {
         assert!(doc[key].as_f64().unwrap() > 0.0, "{key}: {text}");
     }
@@ -549,6 +616,17 @@ fn missing_file_huge_file_unknown_frame_and_bad_states_are_exit_2() {
                 root().join("configs/paper.toml").display().to_string(),
             ],
             expects: vec![s("no scenario with --urdf")],
+        },
+        Case {
+            name: "derivatives of the paper's robot",
+            args: vec![
+                s("--q"),
+                s("0,0,0,0,0,0"),
+                s("--qd"),
+                s("0,0,0,0,0,0"),
+                s("--derivatives"),
+            ],
+            expects: vec![s("--derivatives"), s("--urdf FILE with it")],
         },
     ];
     for case in &cases {

@@ -54,6 +54,8 @@ pub struct ModelArgs {
     pub frame: Option<String>,
     /// Print the joints (with their q and v indices) and the frames instead.
     pub list: bool,
+    /// Also print the analytic derivatives of ABA (at `tau`) and RNEA (at `a = ddq`).
+    pub derivatives: bool,
 }
 
 fn load(path: &Path, root: &str) -> Result<Model, UrdfCmdError> {
@@ -111,8 +113,10 @@ fn frame_id(model: &Model, path: &Path, name: &str) -> Result<usize, UrdfCmdErro
 }
 
 /// `spacemanip model --urdf FILE …`: prints the model at one state as JSON (`nq`, `nv`,
-/// `M` rows, `nle`, `ddq`, `com`, `h`, and with a frame `frame_position`, `frame_J` rows),
-/// or with `--list` the joints and frames. Nothing is printed on error.
+/// `M` rows, `nle`, `ddq`, `com`, `h`, with a frame `frame_position`, `frame_J` rows, and
+/// with `derivatives` `ddq_dq`, `ddq_dv`, `Minv` (ABA at `tau`) and `dtau_dq`, `dtau_dv`
+/// (RNEA at `a = ddq`), each nv × nv as rows), or with `--list` the joints and frames.
+/// Nothing is printed on error.
 ///
 /// # Errors
 /// A bad URDF, root, frame, or state (wrong length, non-finite, quaternion not unit).
@@ -191,6 +195,15 @@ pub fn model(args: &ModelArgs) -> Result<(), UrdfCmdError> {
         doc["frame"] = json!(model.frames()[f].name);
         doc["frame_position"] = json!(pos.as_slice());
         doc["frame_J"] = json!(jac);
+    }
+    if args.derivatives {
+        let (dq, dv, minv) = multibody::aba_derivatives(&model, &mut data, &q, &v, &tau);
+        doc["ddq_dq"] = json!(rows(dq));
+        doc["ddq_dv"] = json!(rows(dv));
+        doc["Minv"] = json!(rows(minv));
+        let (dq, dv, _) = multibody::rnea_derivatives(&model, &mut data, &q, &v, &ddq);
+        doc["dtau_dq"] = json!(rows(dq));
+        doc["dtau_dv"] = json!(rows(dv));
     }
     println!("{}", serde_json::to_string_pretty(&doc).expect("JSON"));
     Ok(())
@@ -317,7 +330,9 @@ fn ns_per_call(calls: usize, mut f: impl FnMut(usize) -> f64) -> (f64, f64) {
 }
 
 /// `spacemanip bench-dynamics`: one JSON line with the nanoseconds per call of CRBA, nle,
-/// ABA, CRBA + nle + the sparse `LᵀDL` solve, and forward kinematics + one frame Jacobian:
+/// ABA, CRBA + nle + the sparse `LᵀDL` solve, forward kinematics + one frame Jacobian, and
+/// the analytic derivatives of ABA (at the state's `τ`) and RNEA (at `a = τ`'s draw, as
+/// `bench_urdf` calls `computeRNEADerivatives`):
 /// best of 7 repetitions of `calls` calls cycling over 64 random states, as Pinocchio's
 /// `bench_urdf.cpp` times them.
 ///
@@ -379,6 +394,16 @@ pub fn bench_dynamics(
         multibody::frame_jacobian(&model, &mut data, fid)[(0, 0)]
     });
     sink += s;
+    let (aba_d_ns, s) = ns_per_call(calls, |i| {
+        let (q, v, t) = &states[i % K];
+        multibody::aba_derivatives(&model, &mut data, q, v, t).0[(0, 0)]
+    });
+    sink += s;
+    let (rnea_d_ns, s) = ns_per_call(calls, |i| {
+        let (q, v, t) = &states[i % K];
+        multibody::rnea_derivatives(&model, &mut data, q, v, t).0[(0, 0)]
+    });
+    sink += s;
     let round = |x: f64| (x * 10.0).round() / 10.0;
     let doc = json!({
         "urdf": urdf.display().to_string(),
@@ -390,6 +415,8 @@ pub fn bench_dynamics(
         "aba_ns": round(aba_ns),
         "crba_nle_solve_ns": round(solve_ns),
         "frame_jacobian_ns": round(jac_ns),
+        "aba_derivatives_ns": round(aba_d_ns),
+        "rnea_derivatives_ns": round(rnea_d_ns),
         "sink": if sink.is_finite() { 1 } else { 0 },
     });
     println!("{doc}");
