@@ -6,8 +6,8 @@ Robot class has none; the Rust tests check gravity against finite differences).
 
 The planar root is built in Pinocchio as three joints PX → PY → RZ appended before the
 URDF tree (`appendModel`), the same mechanism as the composite joint the other tests use:
-Pinocchio 4.1's derivatives of a composite joint leave out the composite's own
-configuration dependence and differ from finite differences of its own `rnea` by O(1)
+Pinocchio 4.1's derivatives of that composite joint differ from finite differences of its
+own `rnea` by O(1)
 (docs/model.md), the three-joint chain's equal them. Continuous joints are an angle here
 and (cos, sin) in Pinocchio; the velocities are the same."""
 

@@ -27,10 +27,9 @@
 //! The root joint: a free-flyer is one six-dof joint whose parent is the world, as in
 //! Pinocchio. A planar base is treated as the chain `PX → PY → RZ` of three one-dof joints
 //! with massless intermediate bodies — the same mechanism as Pinocchio's composite joint,
-//! whose *derivatives* in Pinocchio 4.1 do not take the composite's own configuration
-//! dependence into account (they differ from finite differences of Pinocchio's own `rnea`
-//! by O(1); see `docs/model.md`); the chain of three joints gives the true derivative, equal
-//! to Pinocchio's on a model built with three separate joints.
+//! whose *derivatives* in Pinocchio 4.1 are wrong (they differ from finite differences of
+//! Pinocchio's own `rnea` by O(1); see `docs/model.md`); the chain of three joints gives
+//! the true derivative, equal to Pinocchio's on a model built with three separate joints.
 
 use nalgebra::{DMatrix, Matrix3};
 
