@@ -4,6 +4,7 @@
 
 mod bus;
 mod conservation;
+mod multibody_derivatives;
 mod multibody_fuzz;
 mod multibody_paper;
 mod multibody_physics;
