@@ -303,13 +303,26 @@ fn monte_carlo(
     scenario: &str,
     is_text: bool,
     set: Vec<String>,
-    runs: u64,
-    threads: Option<usize>,
+    runs: i64,
+    threads: Option<i64>,
     shard: &str,
     redraw: &str,
     out: PathBuf,
     force: bool,
 ) -> PyResult<()> {
+    // Signed here, so that a negative count is the CLI's bad input, not an OverflowError.
+    let runs = u64::try_from(runs).map_err(|_| {
+        ScenarioError::new_err(format!(
+            "`runs` = {runs} is invalid: expected a number of runs >= 1"
+        ))
+    })?;
+    let threads = threads
+        .map(|t| {
+            usize::try_from(t).map_err(|_| {
+                ScenarioError::new_err(format!("`threads` = {t} is invalid: expected at least 1"))
+            })
+        })
+        .transpose()?;
     let (sc, base) = load_scenario(scenario, is_text, &set)?;
     let shard = mc::Shard::parse(shard).map_err(|e| input_err(&e))?;
     let redraw = mc::Redraw::parse(redraw).map_err(|e| input_err(&e))?;

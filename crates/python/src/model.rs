@@ -31,6 +31,17 @@ fn entries(a: &PyReadonlyArray1<'_, f64>, what: &str, n: usize) -> PyResult<Vec<
     })
 }
 
+/// `Err` naming `what` and the first non-finite entry.
+fn finite(x: &[f64], what: &str) -> PyResult<()> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(k) => Err(PyValueError::new_err(format!(
+            "`{what}`[{k}] = {} is invalid: expected finite numbers",
+            x[k]
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// A C-contiguous (rows × cols) array of a column-major nalgebra matrix.
 fn c_matrix<'py, R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<f64, R, C>>(
     py: Python<'py>,
@@ -58,12 +69,20 @@ pub struct Robot {
 }
 
 impl Robot {
+    /// `q` (nq), checked as the CLI checks it: finite, a unit quaternion for a free-flyer.
     fn check(&self, q: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-        entries(q, "q", self.model.nq())
+        let q = entries(q, "q", self.model.nq())?;
+        self.model
+            .check_configuration(&q)
+            .map_err(|e| PyValueError::new_err(format!("`q`: {e}")))?;
+        Ok(q)
     }
 
+    /// A velocity-sized argument `what` (nv), finite.
     fn vel(&self, v: &PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<Vec<f64>> {
-        entries(v, what, self.model.nv())
+        let v = entries(v, what, self.model.nv())?;
+        finite(&v, what)?;
+        Ok(v)
     }
 
     fn frame(&self, name: &str) -> PyResult<usize> {
@@ -198,7 +217,15 @@ impl Robot {
         let (nq, nv) = (self.model.nq(), self.model.nv());
         let (qa, va, ta) = (q.as_array(), v.as_array(), tau.as_array());
         let out = match (qa.as_slice(), va.as_slice(), ta.as_slice()) {
-            (Some(q), Some(v), Some(t)) if q.len() == nq && v.len() == nv && t.len() == nv => {
+            // Contiguous and of the right sizes: checked in place, no copy.
+            (Some(q), Some(v), Some(t))
+                if q.len() == nq
+                    && v.len() == nv
+                    && t.len() == nv
+                    && self.model.check_configuration(q).is_ok()
+                    && finite(v, "v").is_ok()
+                    && finite(t, "tau").is_ok() =>
+            {
                 multibody::aba(&self.model, &mut self.data, q, v, t)
             }
             _ => {

@@ -61,6 +61,17 @@ def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
                    '<parent link="a"/><child link="nope"/></joint>\n</robot>\n')
     with pytest.raises(spacemanip.ScenarioError, match="bad.urdf"):
         spacemanip.Robot.from_urdf(bad)
+    # Issue 25: the CLI's rules — a negative count, NaN, a quaternion that is not a unit one.
+    with pytest.raises(spacemanip.ScenarioError, match="`runs` = -1"):
+        spacemanip.monte_carlo(repo / "configs/paper.toml", runs=-1, out=tmp_path / "mc1")
+    strict = spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf")
+    q, v = strict.neutral(), np.zeros(strict.nv)
+    with pytest.raises(ValueError, match=r"`v`\[2\] = nan"):
+        strict.aba(q, np.array([0, 0, np.nan, 0, 0, 0, 0, 0, 0.0]), v)
+    with pytest.raises(ValueError, match="`q`.*quaternion"):
+        strict.mass_matrix(np.concatenate([[0, 0, 0, 0, 0, 0, 2.0], np.zeros(3)]))
+    with pytest.raises(ValueError, match="`tau`"):
+        strict.aba(q, v, np.full(strict.nv, np.inf))
     robot = spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf")
     with pytest.raises(ValueError, match="`q` has 3 entries, expected"):
         robot.mass_matrix(np.zeros(3))
