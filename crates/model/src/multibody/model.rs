@@ -265,6 +265,12 @@ pub struct Model {
     /// For each body, the velocity indices of all joints from the root to it (its support),
     /// root dofs excluded: `support[i]` is the bodies `j ≥ 1` on the path, root side first.
     pub(crate) support: Vec<Vec<usize>>,
+    /// The end of each body's subtree: body `i`'s descendants are `i + 1 .. subtree_end[i]`
+    /// (the numbering is depth-first, so a subtree is a contiguous range).
+    pub(crate) subtree_end: Vec<usize>,
+    /// Each body's inertia about its frame's origin, in its axes (`inertias` in the ten
+    /// numbers of [`WorldInertia`]; the start of CRBA's composite inertias).
+    pub(crate) origin_inertias: Vec<WorldInertia>,
     /// The expanded parent array of the velocity indices (Featherstone §6.5): the dof
     /// before each in the path to the root (`usize::MAX` for none).
     pub(crate) dof_parent: Vec<usize>,
@@ -422,6 +428,8 @@ impl Model {
             axes: vec![JointAxis::RevoluteZ],
             inertias: vec![Inertia::ZERO],
             support: vec![Vec::new()],
+            subtree_end: Vec::new(),
+            origin_inertias: Vec::new(),
             dof_parent: Vec::new(),
             run_start: Vec::new(),
             gravity: Vec3::zeros(),
@@ -606,6 +614,12 @@ impl Model {
                 pivot: 0.0,
             });
         }
+        self.subtree_end = (1..=n).collect();
+        for i in (1..n).rev() {
+            let p = self.parent[i];
+            self.subtree_end[p] = self.subtree_end[p].max(self.subtree_end[i]);
+        }
+        self.origin_inertias = self.inertias.iter().map(Inertia::about_origin).collect();
         let nvr = self.root.nv();
         self.dof_parent = (0..self.nv)
             .map(|k| {
@@ -942,8 +956,11 @@ pub struct Data {
     pub(crate) o_f: Vec<Force>,
     /// Body inertias, world frame.
     pub(crate) o_i: Vec<WorldInertia>,
-    /// Composite inertias (CRBA), world frame.
+    /// Composite inertias (CRBA), each about its body's origin in its body's axes.
     pub(crate) ycrb: Vec<WorldInertia>,
+    /// CRBA's force set: `Ic_i S_i` of each body's joint, in the frame of the body the
+    /// backward pass has carried it to (index 0 unused).
+    pub(crate) crba_f: Vec<Force>,
     /// Articulated inertias (ABA), world frame.
     pub(crate) ia: Vec<ArticulatedInertia>,
     /// Articulated bias forces (ABA).
@@ -987,6 +1004,7 @@ impl Data {
             o_f: vec![Force::ZERO; n],
             o_i: vec![WorldInertia::ZERO; n],
             ycrb: vec![WorldInertia::ZERO; n],
+            crba_f: vec![Force::ZERO; n],
             ia: vec![ArticulatedInertia::zeros(); n],
             pa: vec![Force::ZERO; n],
             u: vec![Force::ZERO; n],

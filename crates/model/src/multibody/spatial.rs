@@ -167,6 +167,36 @@ impl Force {
     }
 }
 
+impl Force {
+    /// The force moved to a parent frame by a rotation of `(sin, cos)` about coordinate axis
+    /// `A` (0, 1, 2) and a translation `t` ([`Placement::act_force`] for that placement):
+    /// the two components across the axis turn, then `n ← n + t × f`.
+    #[inline(always)]
+    pub fn act_axis<const A: usize>(&self, sin: f64, cos: f64, t: &Vec3) -> Force {
+        let (u, w) = ((A + 1) % 3, (A + 2) % 3);
+        let (mut f, mut n) = (self.linear, self.angular);
+        let (fu, fw) = (f[u], f[w]);
+        f[u] = cos * fu - sin * fw;
+        f[w] = sin * fu + cos * fw;
+        let (nu, nw) = (n[u], n[w]);
+        n[u] = cos * nu - sin * nw;
+        n[w] = sin * nu + cos * nw;
+        Force {
+            linear: f,
+            angular: n + t.cross(&f),
+        }
+    }
+
+    /// The force moved by a pure translation `t`: `(f, n + t × f)`.
+    #[inline(always)]
+    pub fn translated(&self, t: &Vec3) -> Force {
+        Force {
+            linear: self.linear,
+            angular: self.angular + t.cross(&self.linear),
+        }
+    }
+}
+
 impl std::ops::Add for Force {
     type Output = Force;
     #[inline]
@@ -451,6 +481,31 @@ impl Inertia {
         }
     }
 
+    /// The inertia about the body frame's origin, in its axes, in ten numbers: `(m, m c,
+    /// I_c + m (|c|² 1 − c cᵀ))` (Featherstone §2.13, eq. 2.63).
+    #[inline(always)]
+    pub fn about_origin(&self) -> WorldInertia {
+        let m = self.mass;
+        let c = self.com;
+        let h = c * m;
+        let i = &self.rotational;
+        WorldInertia {
+            mass: m,
+            first_moment: h,
+            rotational: Matrix3::new(
+                i[(0, 0)] + h.y * c.y + h.z * c.z,
+                i[(0, 1)] - h.x * c.y,
+                i[(0, 2)] - h.x * c.z,
+                i[(1, 0)] - h.y * c.x,
+                i[(1, 1)] + h.x * c.x + h.z * c.z,
+                i[(1, 2)] - h.y * c.z,
+                i[(2, 0)] - h.z * c.x,
+                i[(2, 1)] - h.z * c.y,
+                i[(2, 2)] + h.x * c.x + h.y * c.y,
+            ),
+        }
+    }
+
     /// The momentum `I m` of the body moving with `m` (both in the body frame).
     #[inline]
     pub fn mul(&self, m: &Motion) -> Force {
@@ -492,6 +547,89 @@ impl WorldInertia {
         Force {
             linear: m.linear * self.mass - self.first_moment.cross(&m.angular),
             angular: self.first_moment.cross(&m.linear) + self.rotational * m.angular,
+        }
+    }
+
+    /// The same inertia expressed in a parent frame, with `placement` the frame it is
+    /// expressed in (the child) as seen from the parent (Featherstone's `X*ᵀ I X` of eq.
+    /// 2.66 on the ten numbers; Pinocchio's `SE3::act(Inertia)`): rotated by `R`, then
+    /// [`WorldInertia::translated`] by `t`.
+    #[inline(always)]
+    pub fn act(&self, placement: &Placement) -> WorldInertia {
+        let r = &placement.rotation;
+        // R I Rᵀ from its six distinct entries.
+        let a = r * self.rotational;
+        let dot = |i: usize, j: usize| {
+            a[(i, 0)] * r[(j, 0)] + a[(i, 1)] * r[(j, 1)] + a[(i, 2)] * r[(j, 2)]
+        };
+        let (xx, yy, zz) = (dot(0, 0), dot(1, 1), dot(2, 2));
+        let (xy, xz, yz) = (dot(0, 1), dot(0, 2), dot(1, 2));
+        WorldInertia {
+            mass: self.mass,
+            first_moment: r * self.first_moment,
+            rotational: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
+        }
+        .translated(&placement.translation)
+    }
+
+    /// [`WorldInertia::act`] for a pure rotation by `(sin, cos)` about coordinate axis `A`
+    /// (0, 1, 2): with `(u, w)` the axes after `A` cyclically, `I'_uu = c² I_uu − 2cs I_uw
+    /// + s² I_ww`, `I'_uw = cs (I_uu − I_ww) + (c² − s²) I_uw`, `I'_uA = c I_uA − s I_wA`, …
+    #[inline(always)]
+    pub fn rotated_about<const A: usize>(&self, sin: f64, cos: f64) -> WorldInertia {
+        let (u, w) = ((A + 1) % 3, (A + 2) % 3);
+        let i = &self.rotational;
+        let (s, c) = (sin, cos);
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        let (iuu, iww, iuw) = (i[(u, u)], i[(w, w)], i[(u, w)]);
+        let (iua, iwa) = (i[(u, A)], i[(w, A)]);
+        let mut out = Matrix3::zeros();
+        let cross = 2.0 * cs * iuw;
+        out[(u, u)] = cc * iuu - cross + ss * iww;
+        out[(w, w)] = ss * iuu + cross + cc * iww;
+        let uw = cs * (iuu - iww) + (cc - ss) * iuw;
+        out[(u, w)] = uw;
+        out[(w, u)] = uw;
+        let ua = c * iua - s * iwa;
+        let wa = s * iua + c * iwa;
+        out[(u, A)] = ua;
+        out[(A, u)] = ua;
+        out[(w, A)] = wa;
+        out[(A, w)] = wa;
+        out[(A, A)] = i[(A, A)];
+        let h = self.first_moment;
+        let mut hr = h;
+        hr[u] = c * h[u] - s * h[w];
+        hr[w] = s * h[u] + c * h[w];
+        WorldInertia {
+            mass: self.mass,
+            first_moment: hr,
+            rotational: out,
+        }
+    }
+
+    /// The same inertia about the origin of a frame translated by `−t` (the frame it is
+    /// expressed in sits at `t`, same axes): `h_P = h + m t`, `I_P = I + 2 (t·h) 1 − (t hᵀ +
+    /// h tᵀ) + m (|t|² 1 − t tᵀ)` (the parallel-axis theorem, Featherstone eq. 2.63).
+    #[inline(always)]
+    pub fn translated(&self, t: &Vec3) -> WorldInertia {
+        let m = self.mass;
+        let h = self.first_moment;
+        let hp = h + t * m;
+        // Diagonal: t_y (2 h_y + m t_y) + t_z (2 h_z + m t_z) for xx, and so on; off the
+        // diagonal: −t_x (h_y + m t_y) − t_y h_x for xy, and so on.
+        let g = h + hp;
+        let i = &self.rotational;
+        let xx = i[(0, 0)] + t.y * g.y + t.z * g.z;
+        let yy = i[(1, 1)] + t.x * g.x + t.z * g.z;
+        let zz = i[(2, 2)] + t.x * g.x + t.y * g.y;
+        let xy = i[(0, 1)] - t.x * hp.y - t.y * h.x;
+        let xz = i[(0, 2)] - t.x * hp.z - t.z * h.x;
+        let yz = i[(1, 2)] - t.y * hp.z - t.z * h.y;
+        WorldInertia {
+            mass: m,
+            first_moment: hp,
+            rotational: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
     }
 
