@@ -1,7 +1,9 @@
-//! The multibody algorithms on the reference robots: CRBA, nle, ABA, CRBA + nle + sparse
-//! solve, forward kinematics + one frame Jacobian (the calls `spacemanip bench-dynamics`
-//! and Pinocchio's `bench_urdf` time; `just bench-pinocchio` compares them). Targets
-//! (issue 17): at most Pinocchio 4.1's time on every call, aiming at half of it.
+//! The multibody algorithms on the reference robots of `compare_pinocchio.py` (chains and
+//! trees, free-flying, planar and fixed bases, prismatic and fixed joints): CRBA, nle, ABA,
+//! CRBA + nle + sparse solve, forward kinematics + one frame Jacobian (the calls `spacemanip
+//! bench-dynamics` and Pinocchio's `bench_urdf` time; `just bench-pinocchio` compares them),
+//! and `crba_nle` (M and C v from one kinematics pass, the closed loop's call). Targets
+//! (issues 17, 29): at most Pinocchio 4.1's time on every call, half of it for CRBA.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -14,9 +16,11 @@ fn bench(c: &mut Criterion) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/robots");
     for (file, root, frame) in [
         ("freeflyer_arm3.urdf", RootJoint::FreeFlyer, "ee"),
+        ("freeflyer_arm3.urdf", RootJoint::Fixed, "ee"),
         ("paper_planar.urdf", RootJoint::Planar, "ee"),
         ("arm7_spacecraft.urdf", RootJoint::FreeFlyer, "tool0"),
         ("two_arm_hub.urdf", RootJoint::FreeFlyer, "left_ee"),
+        ("tree_mixed.urdf", RootJoint::FreeFlyer, "left_ee"),
     ] {
         let model = Model::from_urdf_file(&dir.join(file), root).unwrap();
         let f = model.frame_id(frame).unwrap();
@@ -29,9 +33,15 @@ fn bench(c: &mut Criterion) {
         let tau: Vec<f64> = (0..model.nv()).map(|k| 0.1 * k as f64).collect();
         let mut x = vec![0.0; model.nv()];
         let name = file.trim_end_matches(".urdf");
-        let mut g = c.benchmark_group(format!("multibody/{name}"));
+        let mut g = c.benchmark_group(format!("multibody/{name}/{}", root.name()));
         g.bench_function("crba", |b| {
             b.iter(|| black_box(multibody::crba(&model, &mut data, black_box(&q))[(0, 0)]))
+        });
+        g.bench_function("crba_nle", |b| {
+            b.iter(|| {
+                multibody::crba_nle(&model, &mut data, black_box(&q), &v);
+                black_box(data.M()[(0, 0)] + data.tau()[0])
+            })
         });
         g.bench_function("nle", |b| {
             b.iter(|| black_box(multibody::nle(&model, &mut data, black_box(&q), &v)[0]))

@@ -1,12 +1,13 @@
 //! The algorithms, over a [`Model`] and its [`Data`]: forward kinematics, frames and their
 //! Jacobians, CRBA, RNEA, ABA, centre of mass, momentum, kinetic energy.
 //!
-//! All of them work in the **world frame** (spatial vectors about the world origin, world
-//! axes), as Pinocchio 3's `WORLD` convention does: a joint's motion subspace is formed
-//! once in world coordinates, body quantities are summed without transforms, and the
-//! articulated inertias of ABA are added to their parents' as they are. Each joint of the
-//! tree has one degree of freedom; the root joint (free-flyer, planar) is treated on its
-//! own.
+//! All of them but CRBA work in the **world frame** (spatial vectors about the world
+//! origin, world axes), as Pinocchio 3's `WORLD` convention does: a joint's motion subspace
+//! is formed once in world coordinates, body quantities are summed without transforms, and
+//! the articulated inertias of ABA are added to their parents' as they are. CRBA works in
+//! the bodies' own frames (Pinocchio's `LOCAL` convention), where a joint's subspace is a
+//! coordinate axis and crossing a joint is a turn about one. Each joint of the tree has one
+//! degree of freedom; the root joint (free-flyer, planar) is treated on its own.
 
 use nalgebra::{Matrix3, Vector6};
 
