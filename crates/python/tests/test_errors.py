@@ -66,7 +66,7 @@ def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
         spacemanip.monte_carlo(repo / "configs/paper.toml", runs=-1, out=tmp_path / "mc1")
     strict = spacemanip.Robot.from_urdf(repo / "configs/robots/freeflyer_arm3.urdf")
     q, v = strict.neutral(), np.zeros(strict.nv)
-    with pytest.raises(ValueError, match=r"`v`\[2\] = nan"):
+    with pytest.raises(ValueError, match=r"`v`\[2\] = NaN"):
         strict.aba(q, np.array([0, 0, np.nan, 0, 0, 0, 0, 0, 0.0]), v)
     with pytest.raises(ValueError, match="`q`.*quaternion"):
         strict.mass_matrix(np.concatenate([[0, 0, 0, 0, 0, 0, 2.0], np.zeros(3)]))
