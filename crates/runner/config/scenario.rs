@@ -553,11 +553,10 @@ impl Scenario {
         }
         let model = Model::new(self.plant).expect("validated");
         let controller = self.controller.build().expect("validated");
-        let (j0, b0) = self.model_at_start();
         let uncertainty = self.uncertainty.uncertainty(
             U6::name(),
             U11::name(),
-            self.uncertainty.factors(&j0, &b0),
+            self.uncertainty_factors(),
             &mut rng_for(self.seed, draws.uncertainty, Stream::Uncertainty),
         );
         let t_end = self.integrator.t_end;
@@ -625,8 +624,7 @@ impl Scenario {
         let mut robot = r.robot.clone();
         let (nv, nu) = (robot.model().nv(), robot.nu().value());
         let mut rng = rng_for(self.seed, draws.uncertainty, Stream::Uncertainty);
-        let (j0, b0) = self.model_at_start();
-        let factors = self.uncertainty.factors(&j0, &b0);
+        let factors = self.uncertainty_factors();
         let uncertainty = self
             .uncertainty
             .uncertainty(Dyn(nv), Dyn(nu), factors, &mut rng);
@@ -704,6 +702,16 @@ impl Scenario {
                 )
             }
         }
+    }
+
+    /// The factors of `ΔJ`, `ΔB` ([`UncertaintyConfig::factors`]); the plant is evaluated at
+    /// `q(0)` only for a relative `sigma`, not on every build of an absolute one.
+    fn uncertainty_factors(&self) -> (f64, f64) {
+        if self.uncertainty.scale.is_absolute() {
+            return (1.0, 1.0);
+        }
+        let (j0, b0) = self.model_at_start();
+        self.uncertainty.factors(&j0, &b0)
     }
 
     /// What the scenario's settings imply that a user should hear before the run: an
