@@ -578,7 +578,8 @@ fn cmd_sim(
         Some(e) => Err(Failure {
             code: EXIT_NUMERICAL,
             message: format!(
-                "error: numerical failure: {e}; outputs up to the fault in {}",
+                "error: {}\n  outputs up to the fault in {}",
+                outcome.failure_message(e),
                 dir.display()
             ),
         }),

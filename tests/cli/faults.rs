@@ -213,3 +213,104 @@ fn mass_matrix_not_positive_definite_is_a_named_fault() {
     assert_eq!(s["error_kind"], "mass_matrix_not_positive_definite");
     assert_eq!(rows, 0, "no state was accepted");
 }
+
+/// Runs `config` for 1 s with `sets`, expecting a numerical failure; returns stderr and
+/// summary.json.
+fn failing_robot_run(out: &Path, config_name: &str, sets: &[&str]) -> (String, Value) {
+    let mut args = vec![
+        "--set",
+        "integrator.t_end=1",
+        "--set",
+        "output.figures=false",
+    ];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let o = sim(&config(config_name), out, &args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (err, summary)
+}
+
+#[test]
+fn a_path_through_a_singularity_names_the_task_jacobian_and_the_joint() {
+    // The end-effector asked to reach 6 m out: the arm stretches, its elbow straightens
+    // (joint2 → 0) and the step size underflows there.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s) = failing_robot_run(
+        &out,
+        "paper-urdf.toml",
+        &[r#"task[0].trajectory={kind="constant", value=[6.0, 0.0]}"#],
+    );
+    assert!(
+        err.contains("error: numerical failure: step size underflow"),
+        "{err}"
+    );
+    assert!(
+        err.contains("\n  likely cause: the task Jacobian became singular near t = 0.85"),
+        "{err}"
+    );
+    assert!(err.contains("mostly `joint(joint2)`"), "{err}");
+    let d = &s["diagnosis"];
+    assert_eq!(d["cause"], "task_jacobian_singular", "{d}");
+    assert_eq!(d["velocity_weakest"], "joint(joint2)", "{d}");
+    let ratio = d["task_sigma_min"].as_f64().unwrap() / d["task_sigma_max"].as_f64().unwrap();
+    assert!(ratio <= spacemanip_sim::SINGULAR_RATIO, "{d}");
+    // The elbow is straight at the fault.
+    let q = d["q"].as_array().unwrap();
+    assert_eq!(q.len(), 6);
+    assert!(q[4].as_f64().unwrap().abs() < 0.05, "{d}");
+    assert_eq!(d["t"], s["error_time"]);
+}
+
+#[test]
+fn a_free_flyer_fault_reports_the_configuration_not_the_chart() {
+    // The end-effector driven 5 m up in 1 s: the thrusters saturate at 10 N and the loop
+    // fails. Its state is (q, v, z) with q = (base position, unit quaternion, joints): 10 +
+    // 9 + 9 numbers, not the 9 chart coordinates δ (zero at every step's start).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (err, s) = failing_robot_run(
+        &out,
+        "freeflyer-arm3.toml",
+        &[r#"task[1].trajectory={kind="quintic", by=[0.0, 0.0, 5.0], duration=1.0}"#],
+    );
+    assert!(err.contains("\n  likely cause: "), "{err}");
+    let message = s["error"].as_str().unwrap();
+    let state: Vec<f64> = message
+        .split("state (q, q̇, z) = [")
+        .nth(1)
+        .and_then(|r| r.split(']').next())
+        .unwrap_or_else(|| panic!("{message}"))
+        .split(", ")
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(state.len(), 28, "{message}");
+    let quaternion_norm = state[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!((quaternion_norm - 1.0).abs() < 1e-9, "{quaternion_norm}");
+    let d = &s["diagnosis"];
+    let q: Vec<f64> = d["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(q.len(), 10, "{d}");
+    assert!(
+        (q[3..7].iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9,
+        "{d}"
+    );
+    assert_eq!(d["cause"], "actuators_saturated", "{d}");
+    let saturated = d["saturated"].as_array().unwrap();
+    assert!(!saturated.is_empty(), "{d}");
+    assert!(
+        saturated
+            .iter()
+            .all(|n| n.as_str().unwrap().starts_with("thruster ")),
+        "{d}"
+    );
+    assert!(err.contains(d["message"].as_str().unwrap()), "{err}");
+}

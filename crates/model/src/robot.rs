@@ -133,6 +133,24 @@ impl TaskCoordinate {
         }
     }
 
+    /// One label per task entry on a robot whose root is `root`: [`TaskCoordinate::label`]
+    /// and the entry's axis, `position(ee).x`, `orientation(ee).rz` (a 3-D orientation's
+    /// rotation-vector components), `base-pose.θ` (planar), `joint(j4)`.
+    pub fn entry_labels(&self, root: RootJoint) -> Vec<String> {
+        let planar = root == RootJoint::Planar;
+        let axes: &[&str] = match (self, planar) {
+            (Self::Position { .. }, true) => &["x", "y"],
+            (Self::Position { .. }, false) => &["x", "y", "z"],
+            (Self::Orientation { .. }, true) => &["θ"],
+            (Self::Orientation { .. }, false) => &["rx", "ry", "rz"],
+            (Self::BasePose, true) => &["x", "y", "θ"],
+            (Self::BasePose, false) => &["x", "y", "z", "rx", "ry", "rz"],
+            (Self::Joint { .. }, _) => return vec![self.label()],
+        };
+        let label = self.label();
+        axes.iter().map(|a| format!("{label}.{a}")).collect()
+    }
+
     /// Whether its entries (all or some) are a 3-D orientation error (for trajectories:
     /// those move about a fixed axis).
     pub fn rotation_block(&self, root: RootJoint) -> Option<usize> {
@@ -685,6 +703,26 @@ impl Robot {
     /// The frame the end-effector disturbance acts at (an index into the model's frames).
     pub fn disturbance_frame(&self) -> usize {
         self.disturbance_frame
+    }
+
+    /// One label per velocity coordinate: the root's (`base vx`, `base wz`: a free-flyer's
+    /// in the base frame, a planar root's `base vx`, `base vy`, `base ω`), then each moving
+    /// joint's `joint(name)`.
+    pub fn velocity_labels(&self) -> Vec<String> {
+        let model = &self.model;
+        let root: &[&str] = match model.root() {
+            RootJoint::FreeFlyer => &["vx", "vy", "vz", "wx", "wy", "wz"],
+            RootJoint::Planar => &["vx", "vy", "ω"],
+            RootJoint::Fixed => &[],
+        };
+        let mut labels: Vec<String> = root.iter().map(|c| format!("base {c}")).collect();
+        labels.resize(model.nv(), String::new());
+        for j in model.joints() {
+            if let Some(l) = labels.get_mut(j.idx_v) {
+                *l = format!("joint({})", j.name);
+            }
+        }
+        labels
     }
 
     /// The task coordinates.

@@ -2,17 +2,18 @@
 //! coordinates, with its state explicit, so that it can drive a plant written in Python.
 
 use nalgebra::{DMatrix, DVector};
-use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, ToPyArray};
+use numpy::{PyArray1, ToPyArray};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spacemanip_control::{ControlInput, Controller, Gains, Law, Tsm as RsTsm, TsmStart};
 
 use crate::NumericalError;
+use crate::args::{MatrixArg, VectorArg};
 
-/// A 1-D float64 array as a vector, checked to have `n` entries (any `n` if `None`).
-fn vector(a: &PyReadonlyArray1<'_, f64>, what: &str, n: Option<usize>) -> PyResult<DVector<f64>> {
-    let view = a.as_array();
+/// A 1-D array argument as a vector, checked to have `n` entries (any `n` if `None`).
+fn vector(a: &VectorArg<'_>, what: &str, n: Option<usize>) -> PyResult<DVector<f64>> {
+    let view = a.get(what)?.as_array();
     if let Some(n) = n
         && view.len() != n
     {
@@ -24,14 +25,14 @@ fn vector(a: &PyReadonlyArray1<'_, f64>, what: &str, n: Option<usize>) -> PyResu
     Ok(DVector::from_iterator(view.len(), view.iter().copied()))
 }
 
-/// A 2-D float64 array as a matrix, checked to be `rows × cols` (`cols` free if `None`).
+/// A 2-D array argument as a matrix, checked to be `rows × cols` (`cols` free if `None`).
 fn matrix(
-    a: &PyReadonlyArray2<'_, f64>,
+    a: &MatrixArg<'_>,
     what: &str,
     rows: usize,
     cols: Option<usize>,
 ) -> PyResult<DMatrix<f64>> {
-    let view = a.as_array();
+    let view = a.get(what)?.as_array();
     let (r, c) = view.dim();
     if r != rows || cols.is_some_and(|n| n != c) {
         return Err(PyValueError::new_err(format!(
@@ -137,13 +138,13 @@ impl Tsm {
     fn evaluate<'py>(
         &self,
         py: Python<'py>,
-        z: PyReadonlyArray1<'_, f64>,
-        e: PyReadonlyArray1<'_, f64>,
-        e_dot: PyReadonlyArray1<'_, f64>,
-        e_dot0: PyReadonlyArray1<'_, f64>,
-        pdd_d: PyReadonlyArray1<'_, f64>,
-        j_hat: PyReadonlyArray2<'_, f64>,
-        b_hat: Option<PyReadonlyArray2<'_, f64>>,
+        z: VectorArg<'_>,
+        e: VectorArg<'_>,
+        e_dot: VectorArg<'_>,
+        e_dot0: VectorArg<'_>,
+        pdd_d: VectorArg<'_>,
+        j_hat: MatrixArg<'_>,
+        b_hat: Option<MatrixArg<'_>>,
         v_norm_sq: f64,
         disturbance_gain: f64,
     ) -> PyResult<Bound<'py, PyDict>> {

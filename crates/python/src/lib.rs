@@ -8,6 +8,7 @@
 //! [`SIGNAL_POLL`] to run Python's signal handlers, and a `KeyboardInterrupt` (or any error
 //! they raise) sets the run's [`Cancel`] flag, so Ctrl-C stops the run at its next step.
 
+mod args;
 mod control;
 mod model;
 
@@ -288,7 +289,8 @@ fn simulate(
             "run interrupted",
         )),
         Some(e) => {
-            let err = numerical_err(py, &e, last.as_ref(), format!("numerical failure: {e}"))?;
+            let message = data.borrow(py).outcome.failure_message(&e);
+            let err = numerical_err(py, &e, last.as_ref(), message)?;
             err.value(py).setattr("run", data)?;
             Err(err)
         }

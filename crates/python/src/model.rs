@@ -4,21 +4,18 @@
 use std::path::PathBuf;
 
 use nalgebra::Matrix;
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyReadonlyArray1, ToPyArray};
+use numpy::{PyArray1, PyArray2, ToPyArray};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use spacemanip_model::multibody::{self, Data, Model, RootJoint};
 use spacemanip_model::{Mat6, Params, Vec6};
 
 use crate::ScenarioError;
+use crate::args::VectorArg as ArrayIn;
 
-/// A 1-D array argument: a float64 array as it is, anything array-like (a list, an int
-/// array) converted.
-type ArrayIn<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
-
-/// The entries of a 1-D float64 array (contiguous or not), checked to have `n` of them.
-fn entries(a: &PyReadonlyArray1<'_, f64>, what: &str, n: usize) -> PyResult<Vec<f64>> {
-    let view = a.as_array();
+/// The entries of a 1-D array argument (contiguous or not), checked to have `n` of them.
+fn entries(a: &ArrayIn<'_>, what: &str, n: usize) -> PyResult<Vec<f64>> {
+    let view = a.get(what)?.as_array();
     if view.len() != n {
         return Err(PyValueError::new_err(format!(
             "`{what}` has {} entries, expected {n}",
@@ -70,7 +67,7 @@ pub struct Robot {
 
 impl Robot {
     /// `q` (nq), checked as the CLI checks it: finite, a unit quaternion for a free-flyer.
-    fn check(&self, q: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
+    fn check(&self, q: &ArrayIn<'_>) -> PyResult<Vec<f64>> {
         let q = entries(q, "q", self.model.nq())?;
         self.model
             .check_configuration(&q)
@@ -79,7 +76,7 @@ impl Robot {
     }
 
     /// A velocity-sized argument `what` (nv), finite.
-    fn vel(&self, v: &PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<Vec<f64>> {
+    fn vel(&self, v: &ArrayIn<'_>, what: &str) -> PyResult<Vec<f64>> {
         let v = entries(v, what, self.model.nv())?;
         finite(&v, what)?;
         Ok(v)
@@ -215,7 +212,11 @@ impl Robot {
         tau: ArrayIn<'_>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let (nq, nv) = (self.model.nq(), self.model.nv());
-        let (qa, va, ta) = (q.as_array(), v.as_array(), tau.as_array());
+        let (qa, va, ta) = (
+            q.get("q")?.as_array(),
+            v.get("v")?.as_array(),
+            tau.get("tau")?.as_array(),
+        );
         let out = match (qa.as_slice(), va.as_slice(), ta.as_slice()) {
             // Contiguous and of the right sizes: checked in place, no copy.
             (Some(q), Some(v), Some(t))
@@ -398,7 +399,7 @@ impl Robot {
 }
 
 /// A 6-vector from a float64 array.
-fn vec6(a: &PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<Vec6> {
+fn vec6(a: &ArrayIn<'_>, what: &str) -> PyResult<Vec6> {
     Ok(Vec6::from_column_slice(&entries(a, what, 6)?))
 }
 

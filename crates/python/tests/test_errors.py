@@ -77,6 +77,24 @@ def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
         robot.mass_matrix(np.zeros(3))
     with pytest.raises(ValueError, match="no_such_frame"):
         robot.frame_position(robot.neutral(), "no_such_frame")
+    # A 2-D array where a vector is expected, and a vector where a matrix is: a ValueError
+    # naming the argument and its shape, not numpy's TypeError.
+    with pytest.raises(ValueError, match=r"`q` has shape \(1, 10\): expected a 1-D array"):
+        robot.mass_matrix(robot.neutral().reshape(1, -1))
+    with pytest.raises(ValueError, match=r"`tau` has shape \(9, 1\): expected a 1-D array"):
+        robot.aba(robot.neutral(), np.zeros(robot.nv), np.zeros((robot.nv, 1)))
+    with pytest.raises(ValueError, match=r"`qd` has shape \(2, 3\)"):
+        spacemanip.PaperRobot().c_qd(np.zeros(6), [[0, 0, 0], [0, 0, 0]])
+    tsm, n = spacemanip.control.Tsm(), 2
+    vec, mat = np.zeros(n), np.eye(n)
+    with pytest.raises(ValueError, match=r"`j_hat` has shape \(2\): expected a 2-D array"):
+        tsm.evaluate(vec, vec + 0.1, vec, vec, vec, vec)
+    with pytest.raises(ValueError, match=r"`e` has shape \(2, 2\)"):
+        tsm.evaluate(vec, mat, vec, vec, vec, mat)
+    # A list is still an array-like argument; a scalar (a string too) is refused by name.
+    assert robot.mass_matrix(list(robot.neutral())).shape == (robot.nv, robot.nv)
+    with pytest.raises(ValueError, match=r"`q` has shape \(\): expected a 1-D array"):
+        robot.mass_matrix("q")
 
 
 def test_numerical_failure_carries_time_state_and_run(repo):
@@ -91,6 +109,9 @@ def test_numerical_failure_carries_time_state_and_run(repo):
     assert isinstance(e.state, np.ndarray) and e.state.size == 18  # (q, q̇, z)
     assert e.kind in ("non_finite", "control_non_finite")
     assert f"at t = {e.time} s" in str(e)
+    # Issue 25: the likely cause, read from the guard's own estimate, not from the state.
+    assert "likely cause: the step dt = 1e-3 s lies outside the stability region" in str(e)
+    assert e.run.summary["diagnosis"]["cause"] == "step_outside_stability_region"
     # A state that stops being finite is a divergence; a law that fails on it, a failure.
     assert e.run.status == ("diverged" if e.kind == "non_finite" else "failed")
     assert e.run.t[-1] <= e.time

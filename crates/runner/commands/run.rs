@@ -290,6 +290,53 @@ impl Outcome {
         Claims::evaluate(&self.summary, self.end())
     }
 
+    /// The loop at its numerical fault, if it had one ([`spacemanip_sim::Diagnosis`]).
+    pub fn diagnosis(&self) -> Option<&spacemanip_sim::Diagnosis> {
+        self.stats.as_ref()?.diagnosis.as_ref()
+    }
+
+    /// The fault's likely cause in one sentence, naming the run's task entries and inputs.
+    pub fn cause(&self) -> Option<String> {
+        self.diagnosis().map(|d| {
+            d.describe(&spacemanip_sim::DiagnosisNames {
+                task: &self.names.task,
+                velocity: &self.names.velocity,
+                inputs: &self.names.inputs,
+            })
+        })
+    }
+
+    /// The message of a numerical failure: the error and its likely cause.
+    pub fn failure_message(&self, e: &SimError) -> String {
+        match self.cause() {
+            Some(cause) => format!("numerical failure: {e}\n  likely cause: {cause}"),
+            None => format!("numerical failure: {e}"),
+        }
+    }
+
+    /// `summary.json`'s `diagnosis`: the figures behind [`Outcome::cause`].
+    fn diagnosis_json(&self) -> Option<Value> {
+        let d = self.diagnosis()?;
+        let name = |names: &[String], k: usize| names.get(k).cloned();
+        Some(json!({
+            "cause": d.cause.name(),
+            "message": self.cause(),
+            "t": d.t,
+            "q": d.q,
+            "e_norm": num(d.e_norm),
+            "task_sigma_min": num(d.task_sigma_min),
+            "task_sigma_max": num(d.task_sigma_max),
+            "task_weakest": name(&self.names.task, d.task_weakest),
+            "velocity_weakest": name(&self.names.velocity, d.velocity_weakest),
+            "estimate_sigma_min": num(d.estimate_sigma_min),
+            "estimate_sigma_max": num(d.estimate_sigma_max),
+            "mass_condition": num(d.mass_condition),
+            "law_evaluated": d.law_evaluated,
+            "unstable_step": d.unstable_step.map(|(dt, stable)| json!({"dt": dt, "dt_stable": num(stable)})),
+            "saturated": d.saturated.iter().map(|&k| name(&self.names.inputs, k)).collect::<Vec<_>>(),
+        }))
+    }
+
     /// The `summary.json` document.
     pub fn summary_json(&self, scenario: &Scenario, method_name: &str) -> Value {
         let s = &self.summary;
@@ -299,7 +346,7 @@ impl Outcome {
             .map(|(t, e)| (format!("{t}"), num(*e)))
             .collect();
         let stats = self.stats.clone().unwrap_or_default();
-        json!({
+        let mut doc = json!({
             "status": self.status(),
             "error": self.error.as_ref().map(|e| e.to_string()),
             "error_kind": self.error.as_ref().map(error_kind),
@@ -354,6 +401,10 @@ impl Outcome {
             "wall_s": self.wall_s,
             "seed": scenario.seed,
             "scenario": serde_json::to_value(scenario).expect("scenario serialises"),
-        })
+        });
+        if let Some(d) = self.diagnosis_json() {
+            doc["diagnosis"] = d;
+        }
+        doc
     }
 }

@@ -66,6 +66,10 @@ pub struct Names {
     pub qd: Vec<String>,
     /// `e` columns.
     pub e: Vec<String>,
+    /// What each task entry is (`x_e`, `position(tool0).z`), for messages.
+    pub task: Vec<String>,
+    /// What each velocity coordinate is (`base vx`, `joint(elbow)`), for messages.
+    pub velocity: Vec<String>,
     /// Applied input columns.
     pub v: Vec<String>,
     /// Commanded input columns.
@@ -89,6 +93,12 @@ impl Names {
             q: numbered("q", 6),
             qd: numbered("qd", 6),
             e: numbered("e", 6),
+            task: ["x_e", "y_e", "φ_3", "x_c", "y_c", "θ"]
+                .map(String::from)
+                .to_vec(),
+            velocity: ["x_c", "y_c", "θ", "joint 1", "joint 2", "joint 3"]
+                .map(String::from)
+                .to_vec(),
             v: numbered("v", 11),
             v_cmd: numbered("vcmd", 11),
             force: numbered("F", 2),
@@ -110,6 +120,12 @@ impl Names {
             q: numbered("q", m.nq()),
             qd: numbered("qd", m.nv()),
             e: numbered("e", m.nv()),
+            task: robot
+                .task_coordinates()
+                .iter()
+                .flat_map(|c| c.entry_labels(m.root()))
+                .collect(),
+            velocity: robot.velocity_labels(),
             v: inputs.iter().map(|n| format!("v_{n}")).collect(),
             v_cmd: inputs.iter().map(|n| format!("vcmd_{n}")).collect(),
             force: numbered("F", robot.force_dim()),
@@ -206,6 +222,8 @@ pub fn read_csv(path: &Path) -> Result<(Names, Vec<Sample>), String> {
             q: names_of(&q),
             qd: names_of(&qd),
             e: names_of(&e),
+            task: names_of(&e),
+            velocity: names_of(&qd),
             inputs: v_names
                 .iter()
                 .map(|n| n.trim_start_matches("v_").to_string())

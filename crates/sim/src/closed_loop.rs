@@ -15,6 +15,9 @@ use spacemanip_model::{Plant, PlantStorage, TaskReference};
 use crate::system::{Observed, System};
 use crate::{Error, Trajectory};
 
+mod diagnosis;
+pub use diagnosis::{Cause, Diagnosis, DiagnosisNames, ILL_CONDITIONED_MASS, SINGULAR_RATIO};
+
 /// The dimension of the closed loop's state: three blocks of `nv` (configuration or chart
 /// coordinates, velocity, controller state).
 pub type StateDim<Nv> = DimProd<Nv, U3>;
@@ -1332,6 +1335,19 @@ where
             }
             f_t[n + r] += c.qdd_w[r] * c.w_t;
         }
+    }
+
+    fn reported_state(&self, ws: &LoopWorkspace<P>, x: &[f64]) -> Vec<f64> {
+        self.reported_state_of(ws, x)
+    }
+
+    fn diagnose(
+        &self,
+        ws: &mut LoopWorkspace<P>,
+        t: f64,
+        x: &LoopState<P::Nv>,
+    ) -> Option<Diagnosis> {
+        self.diagnosis_at(ws, t, x)
     }
 
     fn recenter(&self, ws: &mut LoopWorkspace<P>, x: &mut LoopState<P::Nv>) {

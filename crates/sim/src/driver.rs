@@ -17,6 +17,8 @@
 //! Every accepted state is handed to an [`Observer`] with its full observation, which the
 //! stepper uses as its first stage (no extra right-hand-side evaluation).
 
+use std::ops::ControlFlow;
+
 use nalgebra::DefaultAllocator;
 use nalgebra::allocator::Allocator;
 
@@ -231,6 +233,9 @@ pub struct Stats {
     pub guard_checks: u64,
     /// Non-fatal findings.
     pub warnings: Vec<Warning>,
+    /// What the loop looked like at a numerical fault and its likely cause
+    /// ([`System::diagnose`]); `None` for a run without one.
+    pub diagnosis: Option<crate::Diagnosis>,
 }
 
 /// Simulates `sys` from `x0` at `t = 0` to `options.t_end`.
@@ -274,7 +279,7 @@ where
         dt_stable: f64::INFINITY,
         ..Stats::default()
     };
-    match *method {
+    let result = match *method {
         Method::Rk4 { dt, control_dt } => drive(
             sys,
             x0,
@@ -299,6 +304,50 @@ where
             observer,
             stats,
         ),
+    };
+    // A fixed step the guard found unstable (and was told to let run) explains the fault;
+    // a guard told not to check is asked once, at t = 0.
+    if let (Err(_), Method::Rk4 { dt, .. }) = (&result, method)
+        && stats.diagnosis.is_some()
+    {
+        let dt_stable = if stats.guard_checks > 0 {
+            stats.dt_stable
+        } else {
+            stable_step_at_start(sys, x0)
+        };
+        if *dt > dt_stable
+            && let Some(d) = stats.diagnosis.as_mut()
+        {
+            d.unstable_step = Some((*dt, dt_stable));
+            d.classify();
+        }
+    }
+    result
+}
+
+/// The stability guard's largest stable RK4 step at `(0, x0)` `[s]` (∞ if it cannot tell):
+/// one guard check, by a run of one tiny step under [`OnUnstable::Warn`].
+fn stable_step_at_start<S: System>(sys: &S, x0: &nalgebra::OVector<f64, S::Nx>) -> f64
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    let probe = Method::Rk4 {
+        dt: 1e-9,
+        control_dt: None,
+    };
+    let options = Options {
+        t_end: 1e-9,
+        guard: StabilityGuard {
+            on_unstable: OnUnstable::Warn,
+            ..StabilityGuard::default()
+        },
+        ..Options::default()
+    };
+    let mut stats = Stats::default();
+    let mut ignore = |_: &S::Observation| ControlFlow::Continue(());
+    match simulate_counting(sys, x0, &probe, &options, &mut ignore, &mut stats) {
+        Ok(()) => stats.dt_stable,
+        Err(_) => f64::INFINITY,
     }
 }
 
@@ -325,11 +374,51 @@ where
 fn drive<S: System, St: Stepper<S>>(
     sys: &S,
     x0: &nalgebra::OVector<f64, S::Nx>,
+    stepper: St,
+    control_dt: Option<f64>,
+    options: &Options,
+    observer: &mut dyn Observer<S::Observation>,
+    stats: &mut Stats,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    let mut ws = sys.workspace();
+    let mut obs = sys.observation();
+    let result = drive_from(
+        sys, x0, stepper, control_dt, options, observer, stats, &mut ws, &mut obs,
+    );
+    // A numerical fault: its state reported as (q, v, z), and the loop read there (or, if
+    // it cannot be evaluated, at the last accepted state) for the likely cause.
+    result.map_err(|mut e| {
+        let t = e.time().unwrap_or(0.0);
+        if let Some(state) = e.state_mut() {
+            let x = nalgebra::OVector::<f64, S::Nx>::from_iterator_generic(
+                sys.nx(),
+                nalgebra::U1,
+                state.iter().copied(),
+            );
+            stats.diagnosis = sys
+                .diagnose(&mut ws, t, &x)
+                .or_else(|| sys.diagnose(&mut ws, obs.time(), obs.state()));
+            *state = sys.reported_state(&ws, state);
+        }
+        e
+    })
+}
+
+/// [`drive`]'s loop, in the workspace and observation buffers `ws` and `obs`.
+#[allow(clippy::too_many_arguments)]
+fn drive_from<S: System, St: Stepper<S>>(
+    sys: &S,
+    x0: &nalgebra::OVector<f64, S::Nx>,
     mut stepper: St,
     control_dt: Option<f64>,
     options: &Options,
     observer: &mut dyn Observer<S::Observation>,
     stats: &mut Stats,
+    ws: &mut S::Workspace,
+    obs: &mut S::Observation,
 ) -> Result<(), Error>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
@@ -344,9 +433,6 @@ where
     stops.push(t_end);
     stops.sort_by(f64::total_cmp);
     let mut next_stop = 0usize;
-
-    let mut ws = sys.workspace();
-    let mut obs = sys.observation();
     let mut t = 0.0;
     let mut x = x0.clone();
     let mut reference = sys.reference(0.0);
@@ -365,11 +451,11 @@ where
         let input = sys.input_at(t);
         if let Some(c) = control_dt {
             if t >= next_hold - 1e-9 * c {
-                sys.observe(&mut ws, t, &reference, &x, &input, None, false, &mut obs)?;
+                sys.observe(ws, t, &reference, &x, &input, None, false, obs)?;
                 stats.rhs_evaluations += 1;
                 match held.as_mut() {
-                    Some(h) => sys.hold_into(&obs, h),
-                    None => held = Some(sys.hold(&obs)),
+                    Some(h) => sys.hold_into(obs, h),
+                    None => held = Some(sys.hold(obs)),
                 }
                 next_hold = ((t / c + 1e-9).floor() + 1.0) * c;
             }
@@ -377,27 +463,27 @@ where
         }
         let hd = held.as_ref();
         sys.observe(
-            &mut ws,
+            ws,
             t,
             &reference,
             &x,
             &input,
             hd,
             stepper.wants_analytic_jacobian(),
-            &mut obs,
+            obs,
         )?;
         stats.rhs_evaluations += 1;
-        stepper.check(sys, &mut ws, &obs, hd, stats)?;
-        observe(observer, &obs, options.cancel.as_ref())?;
+        stepper.check(sys, ws, obs, hd, stats)?;
+        observe(observer, obs, options.cancel.as_ref())?;
         if t >= t_end * (1.0 - 1e-12) {
             return Ok(());
         }
-        let step = stepper.step(sys, &mut ws, &obs, hd, bound, &mut reference, &mut x, stats)?;
+        let step = stepper.step(sys, ws, obs, hd, bound, &mut reference, &mut x, stats)?;
         t = step.t;
         if !step.reference_ready {
             sys.reference_into(t, &mut reference);
         }
-        sys.recenter(&mut ws, &mut x);
+        sys.recenter(ws, &mut x);
     }
 }
 

@@ -111,6 +111,18 @@ pub enum Error {
 }
 
 impl Error {
+    /// The state a numerical fault carries, for the driver to report it as `(q, v, z)`.
+    pub(crate) fn state_mut(&mut self) -> Option<&mut Vec<f64>> {
+        match self {
+            Self::NonFinite { state, .. }
+            | Self::MassMatrixNotPositiveDefinite { state, .. }
+            | Self::Control { state, .. }
+            | Self::JacobianSingular { state, .. }
+            | Self::StepSizeUnderflow { state, .. } => Some(state),
+            _ => None,
+        }
+    }
+
     /// The simulated time at which a numerical fault happened, if this is one.
     pub fn time(&self) -> Option<f64> {
         match self {

@@ -45,7 +45,8 @@ mod task_trajectory;
 mod trajectory;
 
 pub use closed_loop::{
-    ClosedLoop, CuspJacobian, Eval, Held, LoopState, LoopStorage, LoopWorkspace, StateDim,
+    Cause, ClosedLoop, CuspJacobian, Diagnosis, DiagnosisNames, Eval, Held, ILL_CONDITIONED_MASS,
+    LoopState, LoopStorage, LoopWorkspace, SINGULAR_RATIO, StateDim,
 };
 pub use config::{
     InitialConfig, IntegratorConfig, InvalidConfig, MethodKind, UncertaintyConfig,

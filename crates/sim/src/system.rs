@@ -58,6 +58,26 @@ where
     fn nx(&self) -> Self::Nx;
     /// A workspace at the start of a run.
     fn workspace(&self) -> Self::Workspace;
+
+    /// The state a numerical fault reports for the state `x` (in the chart around the
+    /// workspace's base point): `(q, v, z)` with the configuration `q` in place of chart
+    /// coordinates; `x` itself on a Euclidean state.
+    fn reported_state(&self, ws: &Self::Workspace, x: &[f64]) -> Vec<f64> {
+        let _ = ws;
+        x.to_vec()
+    }
+
+    /// Why a run failed at `(t, x)`: read once, after the fault (it may allocate); `None`
+    /// where the system has nothing to say or `x` cannot be evaluated.
+    fn diagnose(
+        &self,
+        ws: &mut Self::Workspace,
+        t: f64,
+        x: &OVector<f64, Self::Nx>,
+    ) -> Option<crate::Diagnosis> {
+        let _ = (ws, t, x);
+        None
+    }
     /// An observation buffer.
     fn observation(&self) -> Self::Observation;
     /// The sample of the time dependence at `t`.

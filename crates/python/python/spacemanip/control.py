@@ -17,11 +17,12 @@ __all__ = ["Tsm"]
 
 
 def _vec(x: Any) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+    # Not reshaped: an array of another dimension is refused by name, not flattened.
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _mat(x: Any) -> np.ndarray:
-    return np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 class Tsm:
