@@ -61,6 +61,13 @@ fn converge_reports_every_setting_against_the_reference() {
     for inside in &rk4[1..] {
         assert_ne!(inside["status"], "unstable", "{inside}");
     }
+    // The scenario's own warning (its absolute σ against J(q0)) is said once, not per run.
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        stderr.matches("uncertainty.sigma = 0.1 is 18 %").count(),
+        1,
+        "{stderr}"
+    );
     assert!(
         std::fs::read_to_string(out.join("converge.csv"))
             .unwrap()

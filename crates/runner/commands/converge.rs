@@ -412,6 +412,11 @@ pub fn run(
             expected: "at least one step".into(),
         }));
     }
+    // What the scenario's settings imply holds for every run: said once, not per setting.
+    let scenario_warnings = scenario.warnings();
+    for message in &scenario_warnings {
+        eprintln!("converge: warning: {message}");
+    }
     let write_json = |doc: &Value| -> Result<(), ConvergeError> {
         let text = serde_json::to_string_pretty(doc).expect("JSON") + "\n";
         write_atomic(&out.join("converge.json"), text.as_bytes()).map_err(ConvergeError::Other)
@@ -514,9 +519,11 @@ pub fn run(
             }
         );
         if let Some(e) = &o.error {
-            eprintln!("converge: {label}: {e}");
+            eprintln!("converge: {label}: {}", o.failure_message(e));
         }
-        for warning in &st.warnings {
+        let own =
+            |w: &&spacemanip_sim::Warning| !(w.t == 0.0 && scenario_warnings.contains(&w.message));
+        for warning in st.warnings.iter().filter(own) {
             eprintln!(
                 "converge: {label}: warning at t = {} s: {}",
                 warning.t, warning.message
