@@ -66,3 +66,18 @@ test-python *args:
     cargo test --workspace --no-run
     PIP_BREAK_SYSTEM_PACKAGES=1 MATURIN_PEP517_ARGS="--profile dev" python3 -m pip install --no-build-isolation --no-deps ./crates/python
     cd crates/python && SPACEMANIP_BIN="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/debug/spacemanip" python3 -m pytest {{ if args == "" { "tests" } else { args } }}
+
+
+# The wheel as a user gets it (issue 23): built by maturin (users: `maturin build --release`;
+# here the dev profile, reusing the suite's build), installed with pip into a fresh virtual
+# environment (NumPy from PyPI), imported and run there with no Rust toolchain on PATH and
+# nothing of the environment but HOME and PATH. CI runs it after `test-python`.
+test-wheel:
+    #!/usr/bin/env bash
+    set -euo pipefail
+    target="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}"
+    rm -rf "$target/wheels" "$target/wheel-venv"
+    MATURIN_PEP517_ARGS="--profile dev" python3 -m pip wheel --quiet --no-build-isolation --no-deps ./crates/python -w "$target/wheels"
+    python3 -m venv "$target/wheel-venv"
+    "$target/wheel-venv/bin/python" -m pip install --quiet "$target"/wheels/spacemanip-*.whl
+    env -i HOME="$target/wheel-venv" PATH="$target/wheel-venv/bin:/usr/bin:/bin" "$target/wheel-venv/bin/python" crates/python/scripts/check_wheel.py configs/paper.toml
