@@ -233,6 +233,7 @@ impl BusConfig {
                 line: robot.line,
                 inertia: self.body_inertia(),
                 inertial_line: robot.line,
+                visuals: Vec::new(),
             },
         );
         robot.joints.insert(

@@ -10,8 +10,12 @@
 //! Read: `<robot>`, `<link name>` with `<inertial>` (`<origin xyz rpy>`, `<mass value>`,
 //! `<inertia ixx ixy ixz iyy iyz izz>`), `<joint name type>` with `<parent link>`,
 //! `<child link>`, `<origin>`, `<axis xyz>` (default `1 0 0`), `<limit lower upper effort
-//! velocity>` and `<mimic>` (refused). Everything else — visuals, collisions, meshes
-//! (`package://…`, never opened), materials, transmissions, gazebo tags, comments — is
+//! velocity>` and `<mimic>` (refused), and for drawing only, each link's `<visual>`
+//! elements ([`Visual`]: `<origin>`, `<geometry>` with one `<box size>`, `<cylinder radius
+//! length>`, `<sphere radius>` or `<mesh filename scale>`, and `<material>` with its `<color
+//! rgba>` or the name of a material defined elsewhere in the file). A mesh's file name is
+//! kept as written and never opened here: the runner resolves and reads it for the report.
+//! Everything else — collisions, textures, transmissions, gazebo tags, comments — is
 //! ignored.
 
 use std::path::Path;
@@ -73,6 +77,51 @@ pub struct UrdfLink {
     pub inertia: Inertia,
     /// 1-based line of `<inertial>` (that of `<link>` without one).
     pub inertial_line: u32,
+    /// Its `<visual>` elements, in file order (drawing only; no effect on the dynamics).
+    pub visuals: Vec<Visual>,
+}
+
+/// The shape of a `<visual>`, in the visual's frame `[m]`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    /// `<box size>`: edge lengths, centred on the origin.
+    Box {
+        /// Edge lengths along x, y, z `[m]`.
+        size: [f64; 3],
+    },
+    /// `<cylinder radius length>`: its axis along z, centred on the origin.
+    Cylinder {
+        /// Radius `[m]`.
+        radius: f64,
+        /// Length along z `[m]`.
+        length: f64,
+    },
+    /// `<sphere radius>`, centred on the origin.
+    Sphere {
+        /// Radius `[m]`.
+        radius: f64,
+    },
+    /// `<mesh filename scale>`: a mesh file, its coordinates scaled per axis.
+    Mesh {
+        /// The file name as written (`package://…`, `file://…` or a path).
+        filename: String,
+        /// Scale along x, y, z (default `1 1 1`).
+        scale: [f64; 3],
+    },
+}
+
+/// A link's `<visual>`: what it looks like (drawing only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Visual {
+    /// The visual's frame in the link frame (`<origin>`).
+    pub origin: Placement,
+    /// Its shape.
+    pub geometry: Geometry,
+    /// Its colour, red, green, blue, alpha in `[0, 1]` (`<material>`'s `<color rgba>`, or
+    /// that of the material it names); `None` without one.
+    pub color: Option<[f64; 4]>,
+    /// 1-based line of `<visual>`.
+    pub line: u32,
 }
 
 /// A `<joint>`.
@@ -227,10 +276,21 @@ pub fn parse(text: &str) -> Result<UrdfRobot, Error> {
         joints: Vec::new(),
         warnings: Vec::new(),
     };
+    // Named colours: `<material name>` with a `<color>` at the top level or inside any
+    // visual (urdfdom registers both for the whole file).
+    let mut colors: Vec<(String, [f64; 4])> = Vec::new();
+    for m in root
+        .descendants()
+        .filter(|n| n.is_element() && n.tag_name().name() == "material")
+    {
+        if let (Some(name), Some(c)) = (m.attribute("name"), child(m, "color")) {
+            colors.push((name.to_string(), rgba(&doc, c)?));
+        }
+    }
     for node in root.children().filter(|n| n.is_element()) {
         match node.tag_name().name() {
             "link" => {
-                let link = parse_link(&doc, node, &mut robot.warnings)?;
+                let link = parse_link(&doc, node, &colors, &mut robot.warnings)?;
                 robot.links.push(link);
             }
             "joint" => robot.joints.push(parse_joint(&doc, node)?),
@@ -238,6 +298,126 @@ pub fn parse(text: &str) -> Result<UrdfRobot, Error> {
         }
     }
     Ok(robot)
+}
+
+/// `<color rgba>`: four numbers in `[0, 1]`.
+fn rgba(doc: &roxmltree::Document, c: roxmltree::Node) -> Result<[f64; 4], Error> {
+    let text = required(doc, c, "rgba", "<material> ")?;
+    let v = numbers::<4>(doc, c, "rgba", text, "<material> ")?;
+    if v.iter().any(|x| !(0.0..=1.0).contains(x)) {
+        return Err(Error::InvalidValue {
+            element: "<material> <color>".into(),
+            attribute: "rgba",
+            line: line(doc, c),
+            value: text.chars().take(80).collect(),
+            expected: "four numbers in [0, 1]",
+        });
+    }
+    Ok(v)
+}
+
+/// A length attribute: a finite number ≥ 0 `[m]`.
+fn length(
+    doc: &roxmltree::Document,
+    node: roxmltree::Node,
+    attr: &'static str,
+    ctx: &str,
+) -> Result<f64, Error> {
+    let t = required(doc, node, attr, ctx)?;
+    let v = numbers::<1>(doc, node, attr, t, ctx)?[0];
+    if v < 0.0 {
+        return Err(Error::InvalidValue {
+            element: format!("{ctx}{}", describe(node)),
+            attribute: attr,
+            line: line(doc, node),
+            value: t.chars().take(80).collect(),
+            expected: "a length >= 0",
+        });
+    }
+    Ok(v)
+}
+
+/// A `<visual>`; `None` (with a warning) for a geometry this reader does not know.
+fn parse_visual(
+    doc: &roxmltree::Document,
+    node: roxmltree::Node,
+    ctx: &str,
+    colors: &[(String, [f64; 4])],
+    warnings: &mut Vec<String>,
+) -> Result<Option<Visual>, Error> {
+    let visual_line = line(doc, node);
+    let ctx = format!("{ctx}<visual> ");
+    let g = child(node, "geometry").ok_or_else(|| Error::MissingElement {
+        element: ctx.trim_end().to_string(),
+        child: "geometry",
+        line: visual_line,
+    })?;
+    let Some(shape) = g.children().find(|n| n.is_element()) else {
+        return Err(Error::MissingElement {
+            element: format!("{ctx}<geometry>"),
+            child: "box, cylinder, sphere or mesh",
+            line: line(doc, g),
+        });
+    };
+    let geometry = match shape.tag_name().name() {
+        "box" => {
+            let t = required(doc, shape, "size", &ctx)?;
+            let size = numbers::<3>(doc, shape, "size", t, &ctx)?;
+            if size.iter().any(|&x| x < 0.0) {
+                return Err(Error::InvalidValue {
+                    element: format!("{ctx}<box>"),
+                    attribute: "size",
+                    line: line(doc, shape),
+                    value: t.chars().take(80).collect(),
+                    expected: "three lengths >= 0",
+                });
+            }
+            Geometry::Box { size }
+        }
+        "cylinder" => Geometry::Cylinder {
+            radius: length(doc, shape, "radius", &ctx)?,
+            length: length(doc, shape, "length", &ctx)?,
+        },
+        "sphere" => Geometry::Sphere {
+            radius: length(doc, shape, "radius", &ctx)?,
+        },
+        "mesh" => {
+            let filename = required(doc, shape, "filename", &ctx)?.to_string();
+            let scale = optional_numbers::<3>(doc, shape, "scale", [1.0; 3], &ctx)?;
+            Geometry::Mesh { filename, scale }
+        }
+        other => {
+            warnings.push(format!(
+                "line {}: {ctx}<{other}>: not a URDF geometry (box, cylinder, sphere, mesh);                  this visual is not drawn",
+                line(doc, shape)
+            ));
+            return Ok(None);
+        }
+    };
+    let color = match child(node, "material") {
+        None => None,
+        Some(m) => match child(m, "color") {
+            Some(c) => Some(rgba(doc, c)?),
+            None => {
+                let name = m.attribute("name").unwrap_or("");
+                let found = colors.iter().find(|(n, _)| n == name).map(|(_, c)| *c);
+                if found.is_none() && child(m, "texture").is_none() {
+                    warnings.push(format!(
+                        "line {}: {ctx}<material name=\"{name}\">: no colour of that name in \
+                         the file; drawn in the default colour",
+                        line(doc, m)
+                    ));
+                }
+                found
+            }
+        },
+    };
+    Ok(Some(Visual {
+        origin: origin(doc, node, &ctx)?,
+        geometry,
+        color,
+        line: visual_line,
+    }))
 }
 
 fn line(doc: &roxmltree::Document, node: roxmltree::Node) -> u32 {
@@ -277,10 +457,10 @@ fn numbers<const K: usize>(
         attribute: attr,
         line: line(doc, node),
         value: text.chars().take(80).collect(),
-        expected: if K == 1 {
-            "a finite number"
-        } else {
-            "three finite numbers separated by spaces"
+        expected: match K {
+            1 => "a finite number",
+            4 => "four finite numbers separated by spaces",
+            _ => "three finite numbers separated by spaces",
         },
     };
     let mut out = [0.0; K];
@@ -338,17 +518,26 @@ fn origin(
 fn parse_link(
     doc: &roxmltree::Document,
     node: roxmltree::Node,
+    colors: &[(String, [f64; 4])],
     warnings: &mut Vec<String>,
 ) -> Result<UrdfLink, Error> {
     let name = required(doc, node, "name", "")?.to_string();
     let link_line = line(doc, node);
     let ctx = format!("{} ", describe(node));
+    let mut visuals = Vec::new();
+    for v in node
+        .children()
+        .filter(|n| n.is_element() && n.tag_name().name() == "visual")
+    {
+        visuals.extend(parse_visual(doc, v, &ctx, colors, warnings)?);
+    }
     let Some(inertial) = child(node, "inertial") else {
         return Ok(UrdfLink {
             name,
             line: link_line,
             inertia: Inertia::ZERO,
             inertial_line: link_line,
+            visuals,
         });
     };
     let inertial_line = line(doc, inertial);
@@ -414,6 +603,7 @@ fn parse_link(
         line: link_line,
         inertia: body.transformed(&frame),
         inertial_line,
+        visuals,
     })
 }
 
@@ -562,6 +752,100 @@ mod tests {
         std::fs::remove_file(&path).unwrap();
         match result {
             Err(Error::Xml { line, .. }) => assert_eq!(line, 4),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Each `<visual>` shape with its origin and colour; named materials resolved; an
+    /// unknown shape a warning; bad values refused at their line.
+    #[test]
+    fn visuals_are_read_with_their_origins_and_colours() {
+        let text = r#"<robot name="r">
+  <material name="blue"><color rgba="0 0 0.8 1"/></material>
+  <link name="a">
+    <visual><origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/>
+      <geometry><box size="0.2 0.3 0.4"/></geometry><material name="blue"/></visual>
+    <visual><geometry><cylinder radius="0.05" length="0.5"/></geometry>
+      <material name="red"><color rgba="1 0 0 0.5"/></material></visual>
+    <visual><geometry><sphere radius="0.07"/></geometry></visual>
+    <visual><geometry><mesh filename="package://p/m.stl" scale="0.001 0.001 0.001"/></geometry></visual>
+    <visual><geometry><capsule radius="1" length="2"/></geometry></visual>
+  </link>
+</robot>"#;
+        let r = parse(text).unwrap();
+        let v = &r.links[0].visuals;
+        assert_eq!(v.len(), 4);
+        assert_eq!(
+            v[0].geometry,
+            Geometry::Box {
+                size: [0.2, 0.3, 0.4]
+            }
+        );
+        assert_eq!(v[0].color, Some([0.0, 0.0, 0.8, 1.0]));
+        assert_eq!(v[0].line, 4);
+        assert_eq!(v[0].origin.translation, Vec3::new(0.1, 0.0, 0.0));
+        // A quarter turn about z: the visual's x axis is the link's y.
+        assert!((v[0].origin.rotation * Vec3::x() - Vec3::y()).norm() < 1e-15);
+        assert_eq!(
+            v[1].geometry,
+            Geometry::Cylinder {
+                radius: 0.05,
+                length: 0.5
+            }
+        );
+        assert_eq!(v[1].color, Some([1.0, 0.0, 0.0, 0.5]));
+        assert_eq!(v[2].geometry, Geometry::Sphere { radius: 0.07 });
+        assert_eq!(v[2].color, None);
+        assert_eq!(
+            v[3].geometry,
+            Geometry::Mesh {
+                filename: "package://p/m.stl".into(),
+                scale: [0.001; 3]
+            }
+        );
+        assert!(
+            r.warnings
+                .iter()
+                .any(|w| w.contains("line 10") && w.contains("capsule")),
+            "{:?}",
+            r.warnings
+        );
+        // Refused, at their line.
+        let bad = |visual: &str| {
+            parse(&format!(
+                "<robot name=\"r\">\n<link name=\"a\">\n{visual}\n</link>\n</robot>"
+            ))
+        };
+        match bad("<visual><geometry><sphere radius=\"-1\"/></geometry></visual>") {
+            Err(Error::InvalidValue {
+                attribute, line, ..
+            }) => {
+                assert_eq!((attribute, line), ("radius", 3));
+            }
+            other => panic!("{other:?}"),
+        }
+        match bad("<visual><geometry><box size=\"1 1\"/></geometry></visual>") {
+            Err(Error::InvalidValue { attribute, .. }) => assert_eq!(attribute, "size"),
+            other => panic!("{other:?}"),
+        }
+        match bad("<visual><geometry><mesh/></geometry></visual>") {
+            Err(Error::MissingAttribute { attribute, .. }) => assert_eq!(attribute, "filename"),
+            other => panic!("{other:?}"),
+        }
+        match bad("<visual><origin xyz=\"0 0 0\"/></visual>") {
+            Err(Error::MissingElement { child, line, .. }) => {
+                assert_eq!((child, line), ("geometry", 3));
+            }
+            other => panic!("{other:?}"),
+        }
+        match bad(
+            "<visual><geometry><sphere radius=\"1\"/></geometry>\n<material name=\"m\"><color rgba=\"2 0 0 1\"/></material></visual>",
+        ) {
+            Err(Error::InvalidValue {
+                attribute, line, ..
+            }) => {
+                assert_eq!((attribute, line), ("rgba", 4));
+            }
             other => panic!("{other:?}"),
         }
     }
