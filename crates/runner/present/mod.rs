@@ -4,6 +4,7 @@
 
 pub mod animate;
 pub mod figures;
+pub mod mesh;
 pub mod output;
 pub mod report;
 pub mod robot;
