@@ -7,6 +7,7 @@ use spacemanip::commands::{
     check, compare, converge, journal, mc, model as model_cmd, run, tune, urdf as urdf_cmd,
 };
 use spacemanip::config::{self as error, scenario};
+use spacemanip::present::mesh::PackagePaths;
 use spacemanip::present::scene::View;
 use spacemanip::present::{animate, output, report};
 
@@ -68,6 +69,10 @@ enum Command {
         /// self-contained page.
         #[arg(long)]
         report: bool,
+        /// Where the report looks for `package://` meshes, before `ROS_PACKAGE_PATH` and the
+        /// URDF's folder and its parents (repeatable).
+        #[arg(long = "package-path", value_name = "DIR")]
+        package_path: Vec<PathBuf>,
     },
     /// Monte Carlo: N seeded realisations in parallel; runs.csv, enorm_grid.csv, summary.json, figures.
     #[command(after_help = EXIT_CODES)]
@@ -177,6 +182,10 @@ enum Command {
     Report {
         /// A directory written by `spacemanip sim`.
         run_dir: PathBuf,
+        /// Where `package://` meshes are looked for, before `ROS_PACKAGE_PATH` and the
+        /// URDF's folder and its parents (repeatable).
+        #[arg(long = "package-path", value_name = "DIR")]
+        package_path: Vec<PathBuf>,
     },
     /// Animate a finished run as a GIF (for slides).
     #[command(after_help = EXIT_CODES)]
@@ -296,7 +305,15 @@ fn main() -> ExitCode {
             quiet,
             run,
             report,
-        } => cmd_sim(&scenario, &io, quiet, run, report),
+            package_path,
+        } => cmd_sim(
+            &scenario,
+            &io,
+            quiet,
+            run,
+            report,
+            &PackagePaths::with_environment(&package_path),
+        ),
         Command::Mc {
             scenario,
             runs,
@@ -354,7 +371,11 @@ fn main() -> ExitCode {
             run,
             io,
         } => cmd_check(&scenario, estimate_a, run, &io),
-        Command::Report { run_dir } => report::from_run_dir(&run_dir).map_err(run_dir_failure),
+        Command::Report {
+            run_dir,
+            package_path,
+        } => report::from_run_dir(&run_dir, &PackagePaths::with_environment(&package_path))
+            .map_err(run_dir_failure),
         Command::Animate {
             run_dir,
             gif,
@@ -488,6 +509,7 @@ fn cmd_sim(
     quiet: bool,
     run_index: u64,
     report: bool,
+    packages: &PackagePaths,
 ) -> Result<(), Failure> {
     let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     // First: a Ctrl-C during loading then stops the run at its start, with outputs.
@@ -511,13 +533,14 @@ fn cmd_sim(
         cancel(),
     );
     // The time series up to a fault is kept: write everything that was recorded.
-    run::write_sim_outputs(
+    run::write_sim_outputs_with(
         &dir,
         sc,
         &base_dir(path),
         built.method.name(),
         &outcome,
         report,
+        packages,
     )
     .map_err(|message| Failure {
         code: EXIT_OTHER,

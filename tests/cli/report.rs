@@ -166,6 +166,97 @@ fn animate_writes_one_gif_frame_per_tenth_of_a_second() {
 fn short_robot_run() -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let urdf = crate::common::root().join("configs/robots/freeflyer_arm3.urdf");
+    let out = robot_run_of(dir.path(), &urdf, &[]);
+    (dir, out)
+}
+
+/// `configs/robots/freeflyer_arm3.urdf` with visuals: the hand-made boxes of `tests/meshes`
+/// (`package://meshes/…`, found with `--package-path tests`) on its links — a green OBJ box
+/// on link `fore_mid` (fixed to `fore` half way along it), the red COLLADA box on
+/// `upper`, the binary STL on `upper0`, a box primitive on `base` — and on `fore` every mesh
+/// of the bad corpus and a missing one.
+const MESH_VISUALS: &[(&str, &str)] = &[
+    (
+        "fore_mid",
+        r#"<visual><geometry><mesh filename="package://meshes/good/box.obj" scale="1 1.5 1.5"/></geometry><material name="green"><color rgba="0.1 0.8 0.1 1"/></material></visual>"#,
+    ),
+    (
+        "upper",
+        r#"<visual><origin xyz="0.15 0 0"/><geometry><mesh filename="package://meshes/good/box.dae"/></geometry></visual>"#,
+    ),
+    (
+        "upper0",
+        r#"<visual><geometry><mesh filename="package://meshes/good/box_binary.stl" scale="0.4 1 1"/></geometry></visual>"#,
+    ),
+    (
+        "base",
+        r#"<visual><geometry><box size="0.9 0.9 0.9"/></geometry><material name="grey"><color rgba="0.6 0.6 0.65 0.5"/></material></visual>"#,
+    ),
+    (
+        "fore",
+        r#"<visual><geometry><mesh filename="package://meshes/bad/truncated.stl"/></geometry></visual>
+    <visual><geometry><mesh filename="package://meshes/bad/count_too_large.stl"/></geometry></visual>
+    <visual><geometry><mesh filename="package://meshes/bad/latin1.obj"/></geometry></visual>
+    <visual><geometry><mesh filename="package://meshes/bad/external.dae"/></geometry></visual>
+    <visual><geometry><mesh filename="package://meshes/bad/dtd.dae"/></geometry></visual>
+    <visual><geometry><mesh filename="package://meshes/missing.stl"/></geometry></visual>"#,
+    ),
+];
+
+/// The bad meshes of [`MESH_VISUALS`], each with a word its warning must carry.
+const BAD_MESHES: &[(&str, &str)] = &[
+    ("bad/truncated.stl", "truncated"),
+    ("bad/count_too_large.stl", "counts 1000 triangles"),
+    ("bad/latin1.obj", "not UTF-8"),
+    ("bad/external.dae", "other.dae#box"),
+    ("bad/dtd.dae", "document type"),
+    ("missing.stl", "not found"),
+];
+
+/// The URDF of [`MESH_VISUALS`], written into `dir`.
+fn mesh_urdf(dir: &Path) -> PathBuf {
+    let mut text =
+        std::fs::read_to_string(crate::common::root().join("configs/robots/freeflyer_arm3.urdf"))
+            .unwrap();
+    for (link, visual) in MESH_VISUALS {
+        let (open, close) = (format!("<link name=\"{link}\">"), "</link>");
+        if text.contains(&open) {
+            let i = text.find(&open).unwrap() + open.len();
+            let j = i + text[i..].find(close).unwrap();
+            text.insert_str(j, &format!("  {visual}\n  "));
+        } else {
+            let i = text.rfind("</robot>").unwrap();
+            text.insert_str(
+                i,
+                &format!(
+                    "  <joint name=\"{link}_joint\" type=\"fixed\"><parent link=\"fore\"/><child link=\"{link}\"/><origin xyz=\"0.25 0 0\"/></joint>\n  <link name=\"{link}\">\n    {visual}\n  </link>\n"
+                ),
+            );
+        }
+    }
+    let path = dir.join("arm_with_meshes.urdf");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A short run of the free-flyer with [`MESH_VISUALS`] and its report (`--package-path
+/// tests`); its standard error.
+fn mesh_robot_run() -> (tempfile::TempDir, PathBuf, PathBuf, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = mesh_urdf(dir.path());
+    let tests = crate::common::root().join("tests");
+    let out = robot_run_of(
+        dir.path(),
+        &urdf,
+        &["--package-path", tests.to_str().unwrap()],
+    );
+    let err = std::fs::read_to_string(dir.path().join("stderr.txt")).unwrap();
+    (dir, out, urdf, err)
+}
+
+/// A short run of the free-flyer of `urdf` with its report into `dir/run`; `sim`'s standard
+/// error in `dir/stderr.txt`.
+fn robot_run_of(dir: &Path, urdf: &Path, args: &[&str]) -> PathBuf {
     let mut toml = format!(
         "name = \"ff-report\"\nseed = 2\n[robot]\nurdf = {:?}\nroot = \"free-flyer\"\n\
          thrusters = \"bidirectional\"\n",
@@ -200,17 +291,31 @@ fn short_robot_run() -> (tempfile::TempDir, PathBuf) {
              [disturbance]\nmean = [0.3, 0.5, 0.1]\n\
              [initial]\njoints = { shoulder_pitch = 0.5, elbow = 1.0 }\n\
              [integrator]\nt_end = 0.6\n";
-    let scenario = dir.path().join("ff.toml");
+    let scenario = dir.join("ff.toml");
     std::fs::write(&scenario, toml).unwrap();
-    let out = dir.path().join("run");
-    let o = sim(&scenario, &out, &["--report"]);
+    let out = dir.join("run");
+    let mut all = vec!["--report"];
+    all.extend(args);
+    let o = sim(&scenario, &out, &all);
     assert!(o.status.success(), "{}", stderr(&o));
-    (dir, out)
+    std::fs::write(dir.join("stderr.txt"), stderr(&o)).unwrap();
+    out
 }
 
 /// The end-effector's world position at the recorded `t`, from `spacemanip model --urdf`
 /// (the model, not the report's drawing code).
 fn robot_ee_at(run: &Path, t: &str) -> [f64; 3] {
+    frame_at(
+        run,
+        &crate::common::root().join("configs/robots/freeflyer_arm3.urdf"),
+        "ee",
+        t,
+    )
+}
+
+/// Frame `frame`'s world position at the recorded `t` of a run of `urdf`, from `spacemanip
+/// model --urdf`.
+fn frame_at(run: &Path, urdf: &Path, frame: &str, t: &str) -> [f64; 3] {
     let t: f64 = t.parse().unwrap();
     let csv = std::fs::read_to_string(run.join("timeseries.csv")).unwrap();
     let row: Vec<String> = csv
@@ -223,7 +328,7 @@ fn robot_ee_at(run: &Path, t: &str) -> [f64; 3] {
     let o = bin()
         .arg("model")
         .arg("--urdf")
-        .arg(crate::common::root().join("configs/robots/freeflyer_arm3.urdf"))
+        .arg(urdf)
         .args([
             "--root",
             "free-flyer",
@@ -232,7 +337,7 @@ fn robot_ee_at(run: &Path, t: &str) -> [f64; 3] {
             "--v",
             "0,0,0,0,0,0,0,0,0",
         ])
-        .args(["--frame", "ee"])
+        .args(["--frame", frame])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
@@ -541,4 +646,270 @@ fn browser_draws_a_3d_robot_where_the_model_puts_it_in_every_view() {
             assert!(o.status.success(), "{}", stderr(&o));
         }
     }
+}
+
+#[test]
+fn a_robot_with_meshes_embeds_them_and_names_each_bad_one() {
+    let (tmp, run, urdf, err) = mesh_robot_run();
+    let page = std::fs::read_to_string(run.join("report.html")).unwrap();
+    // Each bad or missing mesh: a warning naming it and what is wrong; the page written.
+    for (file, why) in BAD_MESHES {
+        let line = err
+            .lines()
+            .find(|l| l.starts_with("warning: report:") && l.contains(file))
+            .unwrap_or_else(|| panic!("no warning about {file}: {err}"));
+        assert!(line.contains(why), "{line}");
+        assert!(page.contains(file), "the page lists {file}");
+    }
+    assert!(page.contains("<ul id=\"not-drawn\">"));
+    let data = page_data(&page);
+    let v = &data["visuals"];
+    let links: Vec<&str> = v["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    let items = v["items"].as_array().unwrap();
+    // The primitive, then the three good meshes of 12 triangles each, undecimated (links in
+    // file order).
+    let kinds: Vec<(&str, &str, u64)> = items
+        .iter()
+        .map(|i| {
+            (
+                links[i["link"].as_u64().unwrap() as usize],
+                i["kind"].as_str().unwrap(),
+                i["triangles"].as_u64().unwrap_or(0),
+            )
+        })
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            ("base", "box", 0),
+            ("upper0", "mesh", 12),
+            ("upper", "mesh", 12),
+            ("fore_mid", "mesh", 12)
+        ]
+    );
+    assert!(page.contains("36 of 36 triangles drawn"));
+    // Each row carries each visual link's placement: `fore_mid`'s position is the model's.
+    let fore_mid = links.iter().position(|l| *l == "fore_mid").unwrap();
+    let col = data["layout"]["links"].as_u64().unwrap() as usize + 12 * fore_mid + 9;
+    let rows = data["rows"].as_array().unwrap();
+    let at = frame_at(&run, &urdf, "fore_mid", "0.3");
+    for k in 0..3 {
+        let drawn = rows[30][col + k].as_f64().unwrap();
+        assert!((drawn - at[k]).abs() < 2e-6, "{drawn} vs {at:?}");
+    }
+    // The mesh data decodes to the file's corners, scaled by the URDF's `scale`.
+    let obj = &items[3];
+    let pos = base64_decode(obj["pos"].as_str().unwrap());
+    let ys: Vec<f32> = pos
+        .chunks(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .skip(1)
+        .step_by(3)
+        .collect();
+    let ymax = ys.iter().fold(f32::MIN, |m, &y| m.max(y));
+    assert!((ymax - 0.075).abs() < 1e-6, "0.05 m × 1.5: {ymax}");
+    // `report` with the same package path writes the same page; without it, the package
+    // meshes are not found (the URDF's folder and its parents hold no `meshes` package) and
+    // the page is still written.
+    std::fs::remove_file(run.join("report.html")).unwrap();
+    let tests = crate::common::root().join("tests");
+    let o = bin()
+        .arg("report")
+        .arg(&run)
+        .arg("--package-path")
+        .arg(&tests)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(run.join("report.html")).unwrap(),
+        page
+    );
+    let o = bin()
+        .arg("report")
+        .arg(&run)
+        .env_remove("ROS_PACKAGE_PATH")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("good/box.obj` : not found")
+            || stderr(&o).contains("good/box.obj`: not found"),
+        "{}",
+        stderr(&o)
+    );
+    // ROS_PACKAGE_PATH finds them too.
+    let o = bin()
+        .arg("report")
+        .arg(&run)
+        .env("ROS_PACKAGE_PATH", &tests)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(run.join("report.html")).unwrap(),
+        page
+    );
+    drop(tmp);
+}
+
+/// RFC 4648 base64 with padding, for the page's mesh data.
+fn base64_decode(s: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("not base64: {c}"),
+    };
+    let mut out = Vec::new();
+    for chunk in s.as_bytes().chunks(4) {
+        let pad = chunk.iter().filter(|&&c| c == b'=').count();
+        let n = chunk
+            .iter()
+            .map(|&c| if c == b'=' { 0 } else { u32::from(value(c)) })
+            .fold(0u32, |n, v| n << 6 | v);
+        out.extend(&n.to_be_bytes()[1..4 - pad]);
+    }
+    out
+}
+
+/// The RGB of pixel `(x, y)` of a PNG screenshot.
+fn pixel(png: &Path, x: u32, y: u32) -> [u8; 3] {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(png).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let i = (y as usize * info.line_size) + x as usize * channels;
+    [buf[i], buf[i + 1], buf[i + 2]]
+}
+
+#[test]
+fn browser_draws_the_meshes_in_webgl_where_the_model_puts_them() {
+    let Some(chromium) =
+        chromium_or_skip("browser_draws_the_meshes_in_webgl_where_the_model_puts_them")
+    else {
+        return;
+    };
+    let (_tmp, run, urdf, _) = mesh_robot_run();
+    let page = run.join("report.html");
+    let data = page_data(&std::fs::read_to_string(&page).unwrap());
+    let (r2, r6) = (2f64.sqrt(), 6f64.sqrt());
+    // Where an orthographic fixed view draws world point p on the 640 × 480 canvas: the
+    // view box (from the page's data) centred and widened to the canvas's aspect.
+    let pixel_of = |view: &str, p: [f64; 3]| {
+        let [x, y, z] = p;
+        let (u, v) = match view {
+            "xy" => (x, y),
+            "xz" => (x, z),
+            "yz" => (y, z),
+            _ => ((-x + y) / r2, (-x - y + 2.0 * z) / r6),
+        };
+        let b: Vec<f64> = data["views"][view]["box"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let (cx, cy) = (b[0] + b[2] / 2.0, b[1] + b[3] / 2.0);
+        let (mut hw, mut hh) = (b[2] / 2.0, b[3] / 2.0);
+        if hw / hh > 640.0 / 480.0 {
+            hh = hw * 480.0 / 640.0;
+        } else {
+            hw = hh * 640.0 / 480.0;
+        }
+        (
+            ((u - cx) / (2.0 * hw) + 0.5) * 640.0,
+            (0.5 - (v - cy) / (2.0 * hh)) * 480.0,
+        )
+    };
+    for (t, view) in [("0.3", "xz"), ("0.45", "yz"), ("0.2", "iso"), ("0.5", "xy")] {
+        let url = format!("file://{}#t={t}&view={view}", page.display());
+        let o = run_limited(headless(&chromium).arg("--dump-dom").arg(&url));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let dom = String::from_utf8(o.stdout).unwrap();
+        let drawn = between(&dom, "<output id=\"ee-drawn\"", ">");
+        assert_eq!(between(drawn, "data-camera=\"", "\""), view);
+        assert_eq!(
+            between(drawn, "data-resources=\"", "\""),
+            "0",
+            "no resource loaded"
+        );
+        // The WebGL canvas is shown, the SVG hidden, no "no WebGL" note.
+        assert!(dom.contains("<canvas"), "no canvas");
+        assert!(dom.contains("<p id=\"webgl-note\" hidden"));
+        let ee = frame_at(&run, &urdf, "ee", t);
+        let (px, py) = pixel_of(view, ee);
+        let (dx, dy) = (attr(drawn, "data-px") - px, attr(drawn, "data-py") - py);
+        assert!(
+            dx.abs() < 2e-3 && dy.abs() < 2e-3,
+            "{view}: the camera projects the end-effector {dx}, {dy} px off"
+        );
+    }
+    // In a screenshot (iso view, t = 0.6 s): the end-effector's marker is red where the
+    // model puts it, and the green OBJ box is green where the model puts `fore_mid`.
+    let shot = run.join("mesh-iso.png");
+    let o = run_limited(
+        headless(&chromium)
+            .arg("--window-size=1280,1400")
+            .arg(format!("--screenshot={}", shot.display()))
+            .arg(format!("file://{}#t=0.6&view=iso", page.display())),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_limited(
+        headless(&chromium)
+            .arg("--window-size=1280,1400")
+            .arg("--dump-dom")
+            .arg(format!("file://{}#t=0.6&view=iso", page.display())),
+    );
+    let dom = String::from_utf8(o.stdout).unwrap();
+    let drawn = between(&dom, "<output id=\"ee-drawn\"", ">");
+    let canvas: Vec<f64> = between(drawn, "data-canvas=\"", "\"")
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let at = |p: [f64; 3]| {
+        let (x, y) = pixel_of("iso", p);
+        (
+            (canvas[0] + x).round() as u32,
+            (canvas[1] + y).round() as u32,
+        )
+    };
+    let (x, y) = at(frame_at(&run, &urdf, "ee", "0.6"));
+    let [r, g, b] = pixel(&shot, x, y);
+    assert!(
+        r > 150 && g < 80 && b < 80,
+        "end-effector pixel ({x}, {y}) is {r}, {g}, {b}"
+    );
+    let (x, y) = at(frame_at(&run, &urdf, "fore_mid", "0.6"));
+    // Off the link's centre line by 3 px (the stick figure is drawn there).
+    let [r, g, b] = pixel(&shot, x + 3, y + 3);
+    assert!(
+        g > r + 40 && g > b + 40,
+        "the green box at ({x}, {y}) is {r}, {g}, {b}"
+    );
+    if let Some(dir) = std::env::var_os("SPACEMANIP_SCREENSHOT_DIR") {
+        std::fs::copy(&shot, Path::new(&dir).join("report-meshes-iso.png")).unwrap();
+    }
+    // Without WebGL the page says so and keeps the SVG drawing.
+    let o = run_limited(
+        headless(&chromium)
+            .arg("--disable-webgl")
+            .arg("--disable-3d-apis")
+            .arg("--dump-dom")
+            .arg(format!("file://{}#t=0.6&view=iso", page.display())),
+    );
+    let dom = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        dom.contains("<p id=\"webgl-note\">"),
+        "no note without WebGL"
+    );
+    assert!(!dom.contains("<canvas"));
 }

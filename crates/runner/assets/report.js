@@ -132,11 +132,191 @@
       $("desired" + (k + 1)).setAttribute("points", rows.map((q) => fmt(proj(v3(q, L.desired + 3 * k)))).join(" "));
     }
     document.querySelectorAll("#views button").forEach((b) => b.classList.toggle("on", b.dataset.view === name));
+    if (gl) { gl.place(name); $("ee-drawn").dataset.camera = name; }
+  }
+
+  // The same scene in WebGL (three.js, inlined): the URDF's visuals on their links, lit and
+  // depth-tested, with an orthographic camera that the fixed views place exactly where the
+  // SVG projection puts them (screen axes `right`, `up`; view box centred) and that the
+  // mouse orbits, pans and zooms (OrbitControls). Without WebGL the SVG stays.
+  const gl = data.kind === "scene" ? makeGL() : null;
+  function webglWorks() {
+    try {
+      const c = document.createElement("canvas");
+      return !!(window.WebGLRenderingContext && (c.getContext("webgl2") || c.getContext("webgl")));
+    } catch (e) { return false; }
+  }
+  function makeGL() {
+    if (typeof THREE === "undefined" || !webglWorks()) {
+      $("webgl-note").hidden = false;
+      return null;
+    }
+    const W = 640, H = 480;
+    const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    renderer.setPixelRatio(1);
+    renderer.setSize(W, H);
+    renderer.setClearColor(0xfcfcff, 1);
+    const host = $("view3d");
+    host.appendChild(renderer.domElement);
+    host.hidden = false;
+    $("robot").style.display = "none";
+    const scene = new THREE.Scene();
+    const camera = new THREE.OrthographicCamera(-1, 1, 1, -1, 0.001, 1000);
+    const headlight = new THREE.DirectionalLight(0xffffff, 0.75);
+    headlight.position.set(0.3, 0.5, 1);
+    camera.add(headlight);
+    scene.add(camera);
+    scene.add(new THREE.AmbientLight(0xffffff, 0.45));
+    const m4 = (R, t) => new THREE.Matrix4().set(R[0], R[1], R[2], t[0], R[3], R[4], R[5], t[1], R[6], R[7], R[8], t[2], 0, 0, 0, 1);
+    const material = (c, extra) => new THREE.MeshPhongMaterial(Object.assign({
+      color: new THREE.Color(c[0], c[1], c[2]), opacity: c[3], transparent: c[3] < 1,
+      flatShading: true, side: THREE.DoubleSide, shininess: 20 }, extra || {}));
+    const b64 = (s) => Uint8Array.from(atob(s), (ch) => ch.charCodeAt(0)).buffer;
+    // The links with visuals: one group each, its matrix the link's world placement.
+    const V = data.visuals || { links: [], items: [] };
+    const links = V.links.map(() => {
+      const g = new THREE.Group();
+      g.matrixAutoUpdate = false;
+      scene.add(g);
+      return g;
+    });
+    for (const it of V.items) {
+      let geo;
+      if (it.kind === "box") geo = new THREE.BoxGeometry(it.size[0], it.size[1], it.size[2]);
+      else if (it.kind === "sphere") geo = new THREE.SphereGeometry(it.radius, 24, 16);
+      else if (it.kind === "cylinder") geo = new THREE.CylinderGeometry(it.radius, it.radius, it.length, 32).rotateX(Math.PI / 2);
+      else {
+        geo = new THREE.BufferGeometry();
+        geo.setAttribute("position", new THREE.BufferAttribute(new Float32Array(b64(it.pos)), 3));
+        geo.setIndex(new THREE.BufferAttribute(it.wide ? new Uint32Array(b64(it.idx)) : new Uint16Array(b64(it.idx)), 1));
+      }
+      const mesh = new THREE.Mesh(geo, material(it.color));
+      mesh.matrixAutoUpdate = false;
+      mesh.matrix.copy(m4(it.R, it.t));
+      links[it.link].add(mesh);
+    }
+    // The root body's box, translucent, as in the SVG.
+    const h = data.half_extents;
+    const body = new THREE.Group();
+    body.matrixAutoUpdate = false;
+    const boxGeo = new THREE.BoxGeometry(2 * h[0], 2 * h[1], 2 * h[2]);
+    body.add(new THREE.Mesh(boxGeo, material([0.79, 0.83, 0.88, 0.35], { depthWrite: false })));
+    body.add(new THREE.LineSegments(new THREE.EdgesGeometry(boxGeo), new THREE.LineBasicMaterial({ color: 0x334455 })));
+    scene.add(body);
+    // The stick figure: links between joint origins, joints, end-effector frames.
+    const lineGeo = (n) => { const g = new THREE.BufferGeometry(); g.setAttribute("position", new THREE.BufferAttribute(new Float32Array(3 * n), 3)); return g; };
+    const sticks = new THREE.LineSegments(lineGeo(2 * C.segments), new THREE.LineBasicMaterial({ color: 0x333333 }));
+    scene.add(sticks);
+    const marker = (r, color, onTop) => {
+      const m = new THREE.Mesh(new THREE.SphereGeometry(r, 16, 12), new THREE.MeshBasicMaterial({ color, depthTest: !onTop }));
+      if (onTop) m.renderOrder = 10;
+      scene.add(m);
+      return m;
+    };
+    const joints = Array.from({ length: C.joints }, () => marker(0.6 * data.r_joint, 0x555555, false));
+    const frames = Array.from({ length: C.frames }, () => marker(data.r_frame, 0xdd0000, true));
+    const path = (color, opacity) => {
+      const l = new THREE.Line(lineGeo(rows.length), new THREE.LineBasicMaterial({ color, transparent: opacity < 1, opacity }));
+      scene.add(l);
+      return l;
+    };
+    const desired = Array.from({ length: C.tracked }, () => path(0x00aa00, 0.6));
+    const actual = Array.from({ length: C.tracked }, () => path(0xdd0000, 1));
+    for (let k = 0; k < C.tracked; k++) {
+      const a = desired[k].geometry.attributes.position, b = actual[k].geometry.attributes.position;
+      rows.forEach((q, i) => { a.setXYZ(i, ...v3(q, L.desired + 3 * k)); b.setXYZ(i, ...v3(q, L.tracked + 3 * k)); });
+      a.needsUpdate = b.needsUpdate = true;
+    }
+    const flames = Array.from({ length: C.thrusters }, () => {
+      const m = new THREE.Mesh(new THREE.ConeGeometry(1, 1, 16).translate(0, -0.5, 0).rotateX(Math.PI),
+        new THREE.MeshBasicMaterial({ color: 0xff8800, transparent: true, opacity: 0.85 }));
+      scene.add(m);
+      return m;
+    });
+    const arrow = new THREE.ArrowHelper(new THREE.Vector3(1, 0, 0), new THREE.Vector3(), 1, 0x8800ff);
+    scene.add(arrow);
+    const controls = new THREE.OrbitControls(camera, renderer.domElement);
+    controls.enableDamping = false;
+    const Y = new THREE.Vector3(0, 1, 0);
+
+    // A fixed view: the camera on the view's axis, its frustum the view box (its aspect
+    // widened to the canvas's), so that world point p is drawn at pixel
+    // ((right·p − cx) / 2hw + 1/2) W, (1/2 − (up·p − cy) / 2hh) H.
+    let extent = 1;
+    function place(name) {
+      const v = data.views[name], b = v.box;
+      const r = new THREE.Vector3(...v.right), u = new THREE.Vector3(...v.up), n = new THREE.Vector3().crossVectors(r, u);
+      const cx = b[0] + b[2] / 2, cy = b[1] + b[3] / 2;
+      let hw = b[2] / 2, hh = b[3] / 2;
+      if (hw / hh > W / H) hh = hw * H / W; else hw = hh * W / H;
+      extent = Math.max(hw, hh) * 20;
+      const c0 = v3(rows[0], L.center), depth = n.dot(new THREE.Vector3(...c0));
+      const target = r.clone().multiplyScalar(cx).add(u.clone().multiplyScalar(cy)).add(n.clone().multiplyScalar(depth));
+      camera.left = -hw; camera.right = hw; camera.top = hh; camera.bottom = -hh;
+      camera.near = 0.001; camera.far = 2 * extent; camera.zoom = 1;
+      camera.up.copy(u);
+      camera.position.copy(target).add(n.multiplyScalar(extent));
+      camera.lookAt(target);
+      camera.updateProjectionMatrix();
+      controls.target.copy(target);
+      controls.update();
+    }
+    function draw(i) {
+      const r = rows[i];
+      links.forEach((g, k) => { const o = L.links + 12 * k; g.matrix.copy(m4(r.slice(o, o + 9), r.slice(o + 9, o + 12))); g.matrixWorldNeedsUpdate = true; });
+      const R = r.slice(L.rotation, L.rotation + 9);
+      body.matrix.copy(m4(R, v3(r, L.center)));
+      body.matrixWorldNeedsUpdate = true;
+      const sp = sticks.geometry.attributes.position;
+      for (let k = 0; k < 2 * C.segments; k++) sp.setXYZ(k, ...v3(r, L.segments + 3 * k));
+      sp.needsUpdate = true;
+      sticks.geometry.computeBoundingSphere();
+      joints.forEach((m, k) => m.position.set(...v3(r, L.joints + 3 * k)));
+      frames.forEach((m, k) => m.position.set(...v3(r, L.frames + 3 * k)));
+      actual.forEach((l) => l.geometry.setDrawRange(0, i + 1));
+      flames.forEach((m, k) => {
+        const at = v3(r, L.thrusters + 6 * k), dir = new THREE.Vector3(...v3(r, L.thrusters + 6 * k + 3));
+        const len = -r[L.thrust + k] * data.flame_m_per_n;
+        m.visible = Math.abs(len) > 1e-9 && isFinite(len);
+        if (!m.visible) return;
+        m.position.set(...at);
+        m.quaternion.setFromUnitVectors(Y, dir.multiplyScalar(Math.sign(len)).normalize());
+        m.scale.set(data.flame_width, Math.abs(len), data.flame_width);
+      });
+      const at = new THREE.Vector3(...v3(r, L.force_at)), F = new THREE.Vector3(...v3(r, L.force)).multiplyScalar(data.arrow_m_per_n);
+      const len = F.length();
+      arrow.visible = len > 1e-9;
+      if (arrow.visible) {
+        arrow.position.copy(at);
+        arrow.setDirection(F.clone().normalize());
+        arrow.setLength(len, Math.min(0.3 * len, 0.05 * extent), Math.min(0.15 * len, 0.025 * extent));
+      }
+      renderer.render(scene, camera);
+      // What was drawn, for tests: the first position task's frame as the camera projects
+      // it, in canvas pixels, and where the canvas is on the page.
+      const out = $("ee-drawn");
+      if (data.tracked_frame !== null) {
+        const p = frames[data.tracked_frame].position.clone().project(camera);
+        out.dataset.px = ((p.x + 1) / 2 * W).toFixed(4);
+        out.dataset.py = ((1 - p.y) / 2 * H).toFixed(4);
+      }
+      const box = renderer.domElement.getBoundingClientRect();
+      out.dataset.canvas = [box.left + window.scrollX, box.top + window.scrollY, W, H].join(",");
+    }
+    let current = 0;
+    controls.addEventListener("change", () => { out3d(); renderer.render(scene, camera); });
+    function out3d() { $("ee-drawn").dataset.camera = "free"; }
+    return {
+      place,
+      draw: (i) => { current = i; draw(i); },
+      redraw: () => draw(current),
+    };
   }
 
   const draw = data.kind === "scene" ? drawScene : drawPaper;
   function render(i) {
     draw(i);
+    if (gl) gl.draw(i);
     const t = rows[i][L.t];
     for (const p of plots) {
       const x = p.px0 + (t - p.x0) / (p.x1 - p.x0) * (p.px1 - p.px0);
@@ -195,5 +375,7 @@
   window.addEventListener("hashchange", fromHash);
   $("controls").hidden = false;
   $("ee-drawn").hidden = false;
+  // Resources the page fetched (none: everything is inline), for tests.
+  $("ee-drawn").dataset.resources = performance.getEntriesByType("resource").length;
   fromHash();
 })();

@@ -236,6 +236,30 @@ pub fn write_sim_outputs(
     outcome: &Outcome,
     report: bool,
 ) -> Result<Value, String> {
+    write_sim_outputs_with(
+        dir,
+        scenario,
+        scenario_dir,
+        method_name,
+        outcome,
+        report,
+        &crate::present::mesh::PackagePaths::with_environment(&[]),
+    )
+}
+
+/// As [`write_sim_outputs`], the report's meshes found through `packages`.
+///
+/// # Errors
+/// As [`write_sim_outputs`].
+pub fn write_sim_outputs_with(
+    dir: &Path,
+    scenario: &Scenario,
+    scenario_dir: &Path,
+    method_name: &str,
+    outcome: &Outcome,
+    report: bool,
+    packages: &crate::present::mesh::PackagePaths,
+) -> Result<Value, String> {
     use crate::present::{figures, output, report as report_page};
     output::write_atomic(
         &dir.join("timeseries.csv"),
@@ -255,7 +279,7 @@ pub fn write_sim_outputs(
         }
         // As `spacemanip report` sees it: numbers as read back from summary.json.
         let summary: Value = serde_json::from_str(&text).expect("JSON just written");
-        report_page::write(dir, scenario, &summary, samples, &plots)?;
+        report_page::write(dir, scenario, &summary, samples, &plots, packages)?;
     }
     Ok(summary)
 }

@@ -6,10 +6,11 @@
 // The errors of loading, once per scenario: their size does not matter.
 #![allow(clippy::result_large_err)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector, Dyn};
+use spacemanip_model::multibody::urdf::Visual;
 use spacemanip_model::multibody::{Model as Multibody, RootJoint};
 use spacemanip_model::robot::{Robot, RobotError, RobotSpec, TaskCoordinate};
 use spacemanip_model::{Plant, TaskReference, so3};
@@ -36,6 +37,10 @@ pub struct ResolvedRobot {
     pub q0: DVector<f64>,
     /// `v(0)` (nv).
     pub v0: DVector<f64>,
+    /// The URDF file (mesh file names are relative to its folder).
+    pub urdf: PathBuf,
+    /// Each link with `<visual>` elements, by name, and its visuals (drawing only).
+    pub visuals: Vec<(String, Vec<Visual>)>,
 }
 
 /// An error located at `key`: (key, message) for the caller to place in the file.
@@ -106,6 +111,12 @@ pub fn resolve(
         )
     };
     let mut parsed = spacemanip_model::multibody::urdf::read(&urdf).map_err(urdf_error)?;
+    let visuals = parsed
+        .links
+        .iter()
+        .filter(|l| !l.visuals.is_empty())
+        .map(|l| (l.name.clone(), l.visuals.clone()))
+        .collect();
     if let Some(bus) = &rc.bus {
         bus.mount(&mut parsed).map_err(|e| {
             let key = match e.key.as_str() {
@@ -277,6 +288,8 @@ pub fn resolve(
         tables,
         q0,
         v0,
+        urdf,
+        visuals,
     })
 }
 

@@ -1,7 +1,10 @@
 //! `report.html`: one self-contained page per run (no network, scripts, fonts or images from
 //! elsewhere) with the scenario, the summary, the paper's figures as inline SVG and an
 //! animation of the robot. The page is complete without JavaScript; the script
-//! (`assets/report.js`) animates the robot and moves a time cursor over every figure.
+//! (`assets/report.js`) animates the robot and moves a time cursor over every figure. A
+//! URDF robot's page also inlines three.js (`assets/three/`, r147, MIT) and draws the robot
+//! in WebGL with the URDF's visuals ([`mesh`] reads and decimates the meshes to
+//! [`mesh::BUDGET_BYTES`]); the SVG drawing stays for browsers without WebGL.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -12,6 +15,7 @@ use spacemanip_model::{Model, Vec2};
 use crate::config::error::RunDirError;
 use crate::config::scenario::Scenario;
 use crate::present::figures::{self, Plot};
+use crate::present::mesh::{self, PackagePaths, RobotVisuals, Shape};
 use crate::present::output::write_atomic;
 use crate::present::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
 use crate::present::scene::{P2, Scene, SceneRow, View};
@@ -19,6 +23,12 @@ use crate::present::track::{self, Sample};
 
 static TEMPLATE: &str = include_str!("../assets/report.html");
 static SCRIPT: &str = include_str!("../assets/report.js");
+/// three.js r147 and its orbit controls (`assets/three/README.md`), inlined in 3-D pages.
+static THREE: &str = concat!(
+    include_str!("../assets/three/three.min.js"),
+    "\n",
+    include_str!("../assets/three/OrbitControls.js")
+);
 
 /// The legend of the paper's robot.
 fn paper_legend() -> String {
@@ -315,24 +325,53 @@ fn summary_table(summary: &Value) -> String {
     s + "</table>"
 }
 
-/// The page: the paper's robot in its plane, a URDF robot as a 3-D scene.
+/// The page: the paper's robot in its plane, a URDF robot as a 3-D scene (its meshes found
+/// through `ROS_PACKAGE_PATH` and the URDF's folder only).
 ///
 /// # Panics
 /// If `rows` is empty, or the scenario is a robot's that was not resolved.
 pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot]) -> String {
+    page(
+        scenario,
+        summary,
+        rows,
+        plots,
+        &PackagePaths::with_environment(&[]),
+    )
+    .0
+}
+
+/// The page and the warnings about what it does not draw (meshes not found or refused).
+///
+/// # Panics
+/// As [`html`].
+pub fn page(
+    scenario: &Scenario,
+    summary: &Value,
+    rows: &[Sample],
+    plots: &[Plot],
+    packages: &PackagePaths,
+) -> (String, Vec<String>) {
     let last = rows.last().expect("at least one row");
+    let mut warnings = Vec::new();
+    let mut three = String::new();
     let (robot, legend, views, data) = if scenario.robot.is_some() {
-        let robot = &scenario
+        let resolved = scenario
             .resolved_robot()
-            .expect("a resolved robot scenario")
-            .robot;
+            .expect("a resolved robot scenario");
+        let robot = &resolved.robot;
         let scene = Scene::new(robot, rows);
         let frame = Framing::of(&scene);
+        let urdf_dir = resolved.urdf.parent().unwrap_or(Path::new("."));
+        let visuals = mesh::robot_visuals(&resolved.visuals, urdf_dir, packages);
+        warnings.clone_from(&visuals.warnings);
+        let poses = link_poses(robot, rows, &visuals.links);
+        three = THREE.to_string();
         (
             scene_svg(&scene, &frame),
-            scene_legend(&scene),
+            scene_legend(&scene, &visuals),
             views_html(scene.default_view),
-            scene_data_json(&scene, &frame),
+            scene_data_json(&scene, &frame, &visuals, &poses),
         )
     } else {
         let model = Model::new(scenario.plant).expect("a validated scenario");
@@ -362,6 +401,7 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
         ("{{SUMMARY}}", summary_table(summary)),
         ("{{SCENARIO}}", escape(&scenario_toml)),
         ("{{DATA}}", data),
+        ("{{THREE}}", three),
         ("{{SCRIPT}}", SCRIPT.into()),
     ];
     // One pass over the template, so that text filled in is never scanned for placeholders.
@@ -376,7 +416,118 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
         out += value;
         rest = &rest[i + key.len()..];
     }
-    out + rest
+    (out + rest, warnings)
+}
+
+/// Each link of `links` in the world frame at each row: rotation rows (9), then position
+/// `[m]` (3).
+fn link_poses(
+    robot: &spacemanip_model::robot::Robot,
+    rows: &[Sample],
+    links: &[String],
+) -> Vec<Vec<f64>> {
+    use spacemanip_model::multibody::{self, Data};
+    let model = robot.model();
+    let infos: Vec<_> = links
+        .iter()
+        .map(|n| {
+            model
+                .links()
+                .iter()
+                .find(|l| &l.name == n)
+                .expect("a link of the URDF")
+        })
+        .collect();
+    let mut data = Data::new(model);
+    rows.iter()
+        .map(|r| {
+            multibody::forward_kinematics(model, &mut data, &r.q);
+            let mut out = Vec::with_capacity(12 * infos.len());
+            for l in &infos {
+                let x = data.body_placement(l.body).compose(&l.placement);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        out.push(x.rotation[(i, j)]);
+                    }
+                }
+                out.extend([x.translation.x, x.translation.y, x.translation.z]);
+            }
+            out
+        })
+        .collect()
+}
+
+/// The embedded visuals: the links' names and each shape (a mesh as base64 of little-endian
+/// f32 positions and u16 or u32 triangle indices).
+fn visuals_json(v: &RobotVisuals) -> String {
+    let f = |x: &[f64]| x.iter().map(|&x| num(x)).collect::<Vec<_>>().join(",");
+    let names: Vec<String> = v
+        .links
+        .iter()
+        .map(|n| serde_json::to_string(n).expect("JSON"))
+        .collect();
+    let mut s = format!("{{\"links\":[{}],\"items\":[", names.join(","));
+    for (k, it) in v.items.iter().enumerate() {
+        if k > 0 {
+            s.push(',');
+        }
+        let (r, t) = &it.origin;
+        let color: Vec<f64> = it.color.iter().map(|&c| f64::from(c)).collect();
+        let _ = write!(
+            s,
+            "{{\"link\":{},\"R\":[{}],\"t\":[{}],\"color\":[{}],",
+            it.link,
+            f(&r.concat()),
+            f(t),
+            f(&color)
+        );
+        match &it.shape {
+            Shape::Box(size) => {
+                let _ = write!(s, "\"kind\":\"box\",\"size\":[{}]}}", f(size));
+            }
+            Shape::Cylinder(radius, length) => {
+                let _ = write!(
+                    s,
+                    "\"kind\":\"cylinder\",\"radius\":{},\"length\":{}}}",
+                    num(*radius),
+                    num(*length)
+                );
+            }
+            Shape::Sphere(radius) => {
+                let _ = write!(s, "\"kind\":\"sphere\",\"radius\":{}}}", num(*radius));
+            }
+            Shape::Mesh(part) => {
+                let pos: Vec<u8> = part
+                    .positions
+                    .iter()
+                    .flatten()
+                    .flat_map(|x| x.to_le_bytes())
+                    .collect();
+                let wide = part.positions.len() > 1 << 16;
+                let idx: Vec<u8> = if wide {
+                    part.triangles
+                        .iter()
+                        .flatten()
+                        .flat_map(|i| i.to_le_bytes())
+                        .collect()
+                } else {
+                    part.triangles
+                        .iter()
+                        .flatten()
+                        .flat_map(|&i| (i as u16).to_le_bytes())
+                        .collect()
+                };
+                let _ = write!(
+                    s,
+                    "\"kind\":\"mesh\",\"wide\":{wide},\"triangles\":{},\"pos\":\"{}\",\"idx\":\"{}\"}}",
+                    part.triangles.len(),
+                    mesh::base64(&pos),
+                    mesh::base64(&idx)
+                );
+            }
+        }
+    }
+    s + "]}"
 }
 
 /// The view buttons of a 3-D page (shown by the script).
@@ -393,11 +544,30 @@ fn views_html(default: View) -> String {
     s + "</span>\n"
 }
 
-/// The legend of a URDF robot's scene.
-fn scene_legend(scene: &Scene) -> String {
+/// The legend of a URDF robot's scene, with the meshes not drawn.
+fn scene_legend(scene: &Scene, visuals: &RobotVisuals) -> String {
     let list = |names: &[String]| escape(&names.join(", "));
-    format!(
-        "<ul id=\"legend\">\n\
+    let mut notes = String::new();
+    if visuals.triangles.1 > 0 {
+        let _ = writeln!(
+            notes,
+            "<p id=\"mesh-budget\">Meshes: {} of {} triangles drawn (decimated to the page's \
+             {} MB budget).</p>",
+            visuals.triangles.0,
+            visuals.triangles.1,
+            mesh::BUDGET_BYTES / 1_000_000
+        );
+    }
+    if !visuals.warnings.is_empty() {
+        notes += "<ul id=\"not-drawn\">\n";
+        for w in &visuals.warnings {
+            let _ = writeln!(notes, "<li>{}</li>", escape(w));
+        }
+        notes += "</ul>\n";
+    }
+    notes
+        + &format!(
+            "<ul id=\"legend\">\n\
          <li><span class=\"swatch\" style=\"background:#c9d3e0;border:1px solid #345\"></span>root body (its box); thrusters {}</li>\n\
          <li><span class=\"swatch\" style=\"background:#f80\"></span>thruster flame, opposite to the force it pushes with, {} m per N of applied thrust</li>\n\
          <li><span class=\"swatch\" style=\"background:#333\"></span>links, between joint origins</li>\n\
@@ -407,16 +577,16 @@ fn scene_legend(scene: &Scene) -> String {
          <li><span class=\"swatch\" style=\"background:#d00;opacity:0.6\"></span>actual path (so far)</li>\n\
          <li>orthographic views: xy from +z, xz from −y, yz from +x, iso from (1, 1, 1); z up</li>\n\
          </ul>",
-        list(&scene.thrusters),
-        num(scene.flame_m_per_n),
-        list(&scene.frame_names),
-        num(scene.arrow_m_per_n),
-        if scene.tracked.is_empty() {
-            "no position task".to_string()
-        } else {
-            list(&scene.tracked)
-        },
-    )
+            list(&scene.thrusters),
+            num(scene.flame_m_per_n),
+            list(&scene.frame_names),
+            num(scene.arrow_m_per_n),
+            if scene.tracked.is_empty() {
+                "no position task".to_string()
+            } else {
+                list(&scene.tracked)
+            },
+        )
 }
 
 /// Each view's box (a 5 % margin) and the dot radii `[m]` (joints, frames: from the default
@@ -450,7 +620,7 @@ impl Framing {
 /// position tasks' frames and their desired positions (3 each), the thrusters' world
 /// position and direction (6 each), the applied thrusts, where the force acts (3) and the
 /// force (3).
-fn scene_layout(scene: &Scene) -> Vec<(&'static str, usize)> {
+fn scene_layout(scene: &Scene, n_links: usize) -> Vec<(&'static str, usize)> {
     let r = &scene.rows[0];
     let d = &r.drawing;
     let sizes = [
@@ -466,6 +636,7 @@ fn scene_layout(scene: &Scene) -> Vec<(&'static str, usize)> {
         ("thrust", r.thrust.len()),
         ("force_at", 3),
         ("force", 3),
+        ("links", 12 * n_links),
         ("end", 0),
     ];
     let mut offset = 0;
@@ -480,8 +651,13 @@ fn scene_layout(scene: &Scene) -> Vec<(&'static str, usize)> {
 
 /// The embedded data of a 3-D page: layout, counts, views (axes and view boxes), scales and
 /// one row per recorded instant.
-fn scene_data_json(scene: &Scene, frame: &Framing) -> String {
-    let layout = scene_layout(scene);
+fn scene_data_json(
+    scene: &Scene,
+    frame: &Framing,
+    visuals: &RobotVisuals,
+    poses: &[Vec<f64>],
+) -> String {
+    let layout = scene_layout(scene, visuals.links.len());
     let width = layout.last().expect("the end").1;
     let r0 = &scene.rows[0];
     let v3 = |p: &[f64; 3]| format!("[{},{},{}]", num(p[0]), num(p[1]), num(p[2]));
@@ -535,7 +711,9 @@ fn scene_data_json(scene: &Scene, frame: &Framing) -> String {
         })
         .collect();
     s += &views.join(",");
-    s += "},\"rows\":[";
+    s += "},\"visuals\":";
+    s += &visuals_json(visuals);
+    s += ",\"rows\":[";
     let mut row = Vec::with_capacity(width);
     for (i, r) in scene.rows.iter().enumerate() {
         let d = &r.drawing;
@@ -556,6 +734,7 @@ fn scene_data_json(scene: &Scene, frame: &Framing) -> String {
         row.extend(&r.thrust);
         row.extend(r.force_at);
         row.extend(r.force);
+        row.extend(&poses[i]);
         debug_assert_eq!(row.len(), width);
         push_row(&mut s, i, &row);
     }
@@ -675,7 +854,8 @@ fn scene_svg(scene: &Scene, frame: &Framing) -> String {
     s
 }
 
-/// Writes `dir/report.html`.
+/// Writes `dir/report.html`, meshes found through `packages`; prints a warning on standard
+/// error for each mesh not drawn (the page lists them too).
 ///
 /// # Errors
 /// I/O errors, with the path.
@@ -685,14 +865,16 @@ pub fn write(
     summary: &Value,
     rows: &[Sample],
     plots: &[Plot],
+    packages: &PackagePaths,
 ) -> Result<(), String> {
     if rows.is_empty() {
         return Err(format!("{}: no recorded rows to report", dir.display()));
     }
-    write_atomic(
-        &dir.join("report.html"),
-        html(scenario, summary, rows, plots).as_bytes(),
-    )
+    let (text, warnings) = page(scenario, summary, rows, plots, packages);
+    for w in &warnings {
+        eprintln!("warning: report: {w}");
+    }
+    write_atomic(&dir.join("report.html"), text.as_bytes())
 }
 
 /// The scenario and summary of a finished run directory.
@@ -746,11 +928,11 @@ pub fn read_run_names(dir: &Path) -> Result<(Scenario, Value, track::Names, Vec<
 }
 
 /// `spacemanip report RUN_DIR`: re-renders the figures from `timeseries.csv` and writes
-/// `RUN_DIR/report.html`.
+/// `RUN_DIR/report.html`, meshes found through `packages`.
 ///
 /// # Errors
 /// [`RunDirError::Read`] as [`read_run`], [`RunDirError::Write`] as [`write()`].
-pub fn from_run_dir(dir: &Path) -> Result<(), RunDirError> {
+pub fn from_run_dir(dir: &Path, packages: &PackagePaths) -> Result<(), RunDirError> {
     let (scenario, summary, names, rows) = read_run_names(dir).map_err(RunDirError::Read)?;
     if rows.is_empty() {
         return Err(RunDirError::Read(format!(
@@ -759,7 +941,7 @@ pub fn from_run_dir(dir: &Path) -> Result<(), RunDirError> {
         )));
     }
     let plots = figures::run_svgs(&rows, &names).map_err(RunDirError::Write)?;
-    write(dir, &scenario, &summary, &rows, &plots).map_err(RunDirError::Write)
+    write(dir, &scenario, &summary, &rows, &plots, packages).map_err(RunDirError::Write)
 }
 
 #[cfg(test)]
