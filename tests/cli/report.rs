@@ -692,7 +692,7 @@ fn a_robot_with_meshes_embeds_them_and_names_each_bad_one() {
             ("fore_mid", "mesh", 12)
         ]
     );
-    assert!(page.contains("36 of 36 triangles drawn"));
+    assert!(page.contains("Meshes: 36 of 36 triangles drawn"));
     // Each row carries each visual link's placement: `fore_mid`'s position is the model's.
     let fore_mid = links.iter().position(|l| *l == "fore_mid").unwrap();
     let col = data["layout"]["links"].as_u64().unwrap() as usize + 12 * fore_mid + 9;

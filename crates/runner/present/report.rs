@@ -551,8 +551,8 @@ fn scene_legend(scene: &Scene, visuals: &RobotVisuals) -> String {
     if visuals.triangles.1 > 0 {
         let _ = writeln!(
             notes,
-            "<p id=\"mesh-budget\">Meshes: {} of {} triangles drawn (decimated to the page's \
-             {} MB budget).</p>",
+            "<p id=\"mesh-budget\">Meshes: {} of {} triangles drawn (the page's budget for \
+             meshes is {} MB; beyond it they are decimated).</p>",
             visuals.triangles.0,
             visuals.triangles.1,
             mesh::BUDGET_BYTES / 1_000_000
