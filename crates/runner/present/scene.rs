@@ -4,8 +4,9 @@
 //! and the end-effector force — all in the world frame `[m]` — and the orthographic
 //! projection of the scene onto one of four views (`xy`, `xz`, `yz`, `iso`).
 //!
-//! `assets/report_scene.js` projects the same rows in the browser; [`View::axes`] is the
-//! one definition of the views both use (the page carries them in its data).
+//! `assets/report.js` projects the same rows in the browser (its SVG drawing and its WebGL
+//! camera); [`View::axes`] is the one definition of the views all use (the page carries them
+//! in its data).
 
 use nalgebra::DVector;
 use spacemanip_model::multibody::{self, Data, RootJoint};
