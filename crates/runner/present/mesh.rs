@@ -361,7 +361,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Vec<Part>, MeshError> {
             // `mesh_loader` scales the vertices by `<unit meter>` but not the nodes'
             // translations; the document is parsed in its own units (`meter="1"`) and
             // everything scaled to metres here.
-            match check_collada(path, text)? {
+            let (unit, up) = check_collada(path, text)?;
+            let mut scene = match unit {
                 Some((range, meter)) => {
                     let mut own = String::with_capacity(text.len());
                     own += &text[..range.start];
@@ -376,7 +377,14 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Vec<Part>, MeshError> {
                     scene
                 }
                 None => mesh_loader::collada::from_str(text).map_err(failed)?,
+            };
+            // `<up_axis>`: the document's up turned to the URDF's z (rviz's reading).
+            for m in &mut scene.meshes {
+                for v in &mut m.vertices {
+                    *v = up.to_z_up(*v);
+                }
             }
+            scene
         }
         _ => {
             return Err(MeshError::Extension {
@@ -468,12 +476,34 @@ fn check_stl(path: &Path, bytes: &[u8]) -> Result<(), MeshError> {
     })
 }
 
+/// A COLLADA document's `<asset><up_axis>`: which of its axes points up (`Y_UP` by the
+/// specification's default, `Z_UP` in every URDF package we have seen).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum UpAxis {
+    X,
+    Y,
+    Z,
+}
+
+impl UpAxis {
+    /// A point of the document in the URDF's frame, whose up is `z`: a quarter turn about
+    /// `y` for `X_UP` (`x → z`), about `x` for `Y_UP` (`y → z`).
+    fn to_z_up(self, [x, y, z]: [f32; 3]) -> [f32; 3] {
+        match self {
+            Self::X => [-z, y, x],
+            Self::Y => [x, -z, y],
+            Self::Z => [x, y, z],
+        }
+    }
+}
+
+/// The `<asset>` of a COLLADA document: where the value of its `<unit meter>` is and the
+/// value, if it has one, and its up axis.
+type ColladaAsset = (Option<(std::ops::Range<usize>, f32)>, UpAxis);
+
 /// A COLLADA document: no DTD, within the node limit, no reference outside the file.
-/// Returns where the value of its `<asset><unit meter>` is and the value, if it has one.
-fn check_collada(
-    path: &Path,
-    text: &str,
-) -> Result<Option<(std::ops::Range<usize>, f32)>, MeshError> {
+/// Returns its [`ColladaAsset`].
+fn check_collada(path: &Path, text: &str) -> Result<ColladaAsset, MeshError> {
     for marker in ["<!DOCTYPE", "<!ENTITY"] {
         if let Some(pos) = text.find(marker) {
             return Err(MeshError::DtdRefused {
@@ -503,22 +533,43 @@ fn check_collada(
             }
         }
     }
-    let unit = doc
+    let asset = doc
         .root_element()
         .children()
-        .find(|n| n.has_tag_name("asset"))
+        .find(|n| n.has_tag_name("asset"));
+    let up = match asset
+        .and_then(|a| a.children().find(|n| n.has_tag_name("up_axis")))
+        .map(|u| u.text().unwrap_or("").trim())
+    {
+        None | Some("Y_UP") => UpAxis::Y,
+        Some("Z_UP") => UpAxis::Z,
+        Some("X_UP") => UpAxis::X,
+        Some(other) => {
+            return Err(MeshError::Parse {
+                path: path.into(),
+                message: format!(
+                    "<up_axis>{}</up_axis>: expected X_UP, Y_UP or Z_UP",
+                    other.chars().take(40).collect::<String>()
+                ),
+            });
+        }
+    };
+    let unit = asset
         .and_then(|a| a.children().find(|n| n.has_tag_name("unit")))
         .and_then(|u| u.attribute_node("meter"));
-    match unit {
-        None => Ok(None),
+    let unit = match unit {
+        None => None,
         Some(a) => match a.value().trim().parse::<f32>() {
-            Ok(m) if m.is_finite() && m > 0.0 => Ok(Some((a.range_value(), m))),
-            _ => Err(MeshError::Parse {
-                path: path.into(),
-                message: format!("<unit meter=\"{}\">: not a length > 0", a.value()),
-            }),
+            Ok(m) if m.is_finite() && m > 0.0 => Some((a.range_value(), m)),
+            _ => {
+                return Err(MeshError::Parse {
+                    path: path.into(),
+                    message: format!("<unit meter=\"{}\">: not a length > 0", a.value()),
+                });
+            }
         },
-    }
+    };
+    Ok((unit, up))
 }
 
 /// `part` with its vertices snapped to a grid of `cell` `[m]` and merged per cell (at their
@@ -1099,6 +1150,41 @@ mod tests {
                 assert!((0..4).all(|k| (got[k] - c[k]).abs() < 1e-6), "{got:?}");
             }
         }
+    }
+
+    /// `<up_axis>`: the box of `good/box.dae` written Y-up and moved 10 cm along its y
+    /// (the document's up) stands 10 cm up the URDF's z; X-up, along its x.
+    #[test]
+    fn collada_up_axis_turns_to_z_up() {
+        let text = std::fs::read_to_string(corpus("good/box.dae")).unwrap();
+        for (up, translate, centre) in [
+            ("Y_UP", "0 10 0", [0.0, 0.0, 0.1]),
+            ("X_UP", "10 0 0", [0.0, 0.0, 0.1]),
+            ("Z_UP", "0 10 0", [0.0, 0.1, 0.0]),
+        ] {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("box.dae");
+            let doc = text
+                .replace(
+                    "<up_axis>Z_UP</up_axis>",
+                    &format!("<up_axis>{up}</up_axis>"),
+                )
+                .replace(
+                    "<translate>10 0 0</translate>",
+                    &format!("<translate>{translate}</translate>"),
+                );
+            std::fs::write(&path, doc).unwrap();
+            let parts = load(&path).unwrap_or_else(|e| panic!("{up}: {e}"));
+            let (lo, hi) = parts[0].bounds();
+            for k in 0..3 {
+                let mid = 0.5 * f64::from(lo[k] + hi[k]);
+                assert!((mid - centre[k]).abs() < 1e-6, "{up}: {lo:?} {hi:?}");
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("box.dae");
+        std::fs::write(&path, text.replace("Z_UP</up_axis>", "W_UP</up_axis>")).unwrap();
+        assert!(load(&path).unwrap_err().to_string().contains("W_UP"));
     }
 
     /// The bad corpus: each file refused by what is wrong with it.
