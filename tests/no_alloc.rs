@@ -15,7 +15,7 @@ use spacemanip::config::scenario::{AnyLoop, Scenario, base_dir};
 use spacemanip_control::AnyController;
 use spacemanip_model::Plant;
 use spacemanip_sim::{
-    ClosedLoop, Error, Eval, LoopState, LoopStorage, Observer, Stats, Trajectory, simulate_counting,
+    ClosedLoop, Error, Eval, LoopState, LoopStorage, Observer, Stats, Trajectory,
 };
 use stats_alloc::{INSTRUMENTED_SYSTEM, StatsAlloc};
 
@@ -57,13 +57,15 @@ where
         ControlFlow::Continue(())
     };
     let mut stats = Stats::default();
-    let result = simulate_counting(
+    // Through the runner's run function: a flight computer's scenario runs scheduled.
+    let (result, _) = spacemanip::commands::flight::run_loop(
+        built,
         cl,
         x0,
-        &built.method,
         &built.options,
         &mut observer,
         &mut stats,
+        false,
     );
     assert!(
         matches!(result, Err(Error::Interrupted { .. })),
@@ -77,7 +79,15 @@ where
 
 fn main() {
     let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
-    let integrators: [(&str, &[&str]); 4] = [
+    // A flight computer at 200 kHz (5 µs, which the paper's stiff loop survives over the
+    // window) with noisy sensors and PWM valves with a rise time: samples, applications and
+    // valve edges inside the window.
+    const FLIGHT: &str = "flight={rate=2e5, delay=2e-6, \
+        sensors={base_position_sigma=1e-6, base_rate_sigma=[1e-6, 1e-6], gyro_bias_walk=1e-6, \
+        joint_angle_quantum=1e-7, joint_rate_sigma=1e-6}, \
+        thrusters={mode=\"on-off\", max_force=5.0, min_on_time=4e-7, carry_remainder=true, \
+        rise_time=1e-6}}";
+    let integrators: [(&str, &[&str]); 6] = [
         ("rosenbrock", &[]),
         ("rosenbrock, control_dt", &["integrator.control_dt=1e-4"]),
         (
@@ -95,6 +105,16 @@ fn main() {
                 "integrator.dt=2e-7",
                 "integrator.control_dt=1e-6",
                 "integrator.on_unstable=\"warn\"",
+            ],
+        ),
+        ("rosenbrock, flight", &[FLIGHT]),
+        (
+            "rk4, flight",
+            &[
+                "integrator.method=\"rk4\"",
+                "integrator.dt=2e-7",
+                "integrator.on_unstable=\"warn\"",
+                FLIGHT,
             ],
         ),
     ];

@@ -14,7 +14,7 @@ use spacemanip_sim::hypotheses::{
     AEstimate, HypothesisChecker, HypothesisReport, HypothesisSample, estimate_a,
 };
 use spacemanip_sim::{
-    Cancel, ClosedLoop, Eval, LoopState, LoopStorage, Observer, Summary, Trajectory, simulate,
+    Cancel, ClosedLoop, Eval, LoopState, LoopStorage, Observer, Summary, Trajectory,
 };
 
 use crate::commands::run::num;
@@ -178,7 +178,18 @@ where
             cancel: Some(cancel.clone()),
             ..built.options.clone()
         };
-        simulate(cl, x0, &built.method, &options, &mut observers)
+        let mut stats = spacemanip_sim::Stats::default();
+        crate::commands::flight::run_loop(
+            built,
+            cl,
+            x0,
+            &options,
+            &mut observers,
+            &mut stats,
+            false,
+        )
+        .0
+        .map(|()| stats)
     };
     let wall_s = start.elapsed().as_secs_f64();
     let report = checker.report();

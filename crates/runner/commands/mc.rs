@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
-use spacemanip_sim::{Cancel, Observer, Options, simulate};
+use spacemanip_sim::{Cancel, Observer, Options};
+
+use crate::commands::flight::run_loop;
 
 use crate::commands::claims::{Claims, RunEnd, Verdict};
 use crate::commands::journal::{self, Identity, Journal};
@@ -100,6 +102,8 @@ impl Redraw {
             force: pick(self.force),
             uncertainty: pick(self.uncertainty),
             initial: pick(self.initial),
+            // A flight computer's sensor noise is redrawn by every run.
+            sensors: run,
         }
     }
 }
@@ -222,20 +226,21 @@ fn one_run(
             cancel: Some(cancel.clone()),
             ..built.options.clone()
         };
+        let mut stats = spacemanip_sim::Stats::default();
         match &built.closed_loop {
             AnyLoop::Paper(cl, x0) => {
                 let mut both = |ev: &PaperEval| -> ControlFlow<()> {
                     monitor.observe(ev)?;
                     grid.observe(ev.t, ev.e_norm())
                 };
-                simulate(&**cl, x0, &built.method, &options, &mut both)
+                run_loop(&built, cl, x0, &options, &mut both, &mut stats, false).0
             }
             AnyLoop::Robot(cl, x0) => {
                 let mut both = |ev: &RobotEval| -> ControlFlow<()> {
                     monitor.observe(ev)?;
                     grid.observe(ev.t, ev.e_norm())
                 };
-                simulate(&**cl, x0, &built.method, &options, &mut both)
+                run_loop(&built, cl, x0, &options, &mut both, &mut stats, false).0
             }
         }
     };
@@ -1096,7 +1101,8 @@ mod tests {
             Draws {
                 force: 7,
                 uncertainty: 0,
-                initial: 7
+                initial: 7,
+                sensors: 7,
             }
         );
         assert!(Redraw::parse("forces").is_err());

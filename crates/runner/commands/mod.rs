@@ -2,13 +2,14 @@
 //! its observers ([`run`]), the paper's claims on a run ([`claims`]), Monte Carlo and shard
 //! merging ([`mc`]) with its crash-safe [`journal`], side-by-side comparison
 //! ([`compare`]), integrator accuracy ([`converge`]), the gain search ([`tune`]), Theorem 1's
-//! hypotheses ([`check`]), the model at one state ([`model`]) and any URDF robot's dynamics
+//! hypotheses ([`check`]), the flight computer ([`flight`]), the model at one state ([`model`]) and any URDF robot's dynamics
 //! ([`urdf`]).
 
 pub mod check;
 pub mod claims;
 pub mod compare;
 pub mod converge;
+pub mod flight;
 pub mod journal;
 pub mod mc;
 pub mod model;

@@ -6,13 +6,13 @@ use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 
-use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
+use nalgebra::{DefaultAllocator, Dim, DimMin, DimMul, U3};
 use serde_json::{Value, json};
 use spacemanip_control::AnyController;
 use spacemanip_model::Plant;
 use spacemanip_sim::{
     Cancel, ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, Monitor, MonitorConfig,
-    Observer, Recorder, Stats, Summary, Trajectory, Warning, simulate_counting,
+    Observer, Recorder, Stats, Summary, Trajectory, Warning,
 };
 
 use crate::commands::claims::{Claims, RunEnd};
@@ -57,6 +57,8 @@ pub struct Outcome {
     pub names: Names,
     /// Wall-clock time `[s]`.
     pub wall_s: f64,
+    /// What the flight computer adds, if the scenario has one.
+    pub flight: Option<crate::commands::flight::FlightOutcome>,
 }
 
 /// A progress bar that appears only after one second, on a terminal, unless quiet.
@@ -152,7 +154,15 @@ where
         cancel: Some(cancel.clone()),
         ..built.options.clone()
     };
-    let result = simulate_counting(cl, x0, &built.method, &options, &mut observers, &mut stats);
+    let (result, computer) = crate::commands::flight::run_loop(
+        built,
+        cl,
+        x0,
+        &options,
+        &mut observers,
+        &mut stats,
+        record_interval.is_some(),
+    );
     // What the settings imply, first: at t = 0, before anything the run found.
     for (k, message) in scenario.warnings().into_iter().enumerate() {
         stats.warnings.insert(k, Warning { t: 0.0, message });
@@ -162,11 +172,21 @@ where
     }
     let wall_s = start.elapsed().as_secs_f64();
     let force_dim = cl.plant().force_dim();
+    let summary = monitor.summary();
+    let flight = built.flight.as_ref().zip(computer).map(|(f, c)| {
+        crate::commands::flight::finish(
+            f,
+            c,
+            summary.t_final,
+            cl.plant().nu().value(),
+            cl.plant().nv().value(),
+        )
+    });
     Outcome {
         // The counters are kept on failure too: steps and evaluations up to the fault.
         stats: Some(stats),
         error: result.err(),
-        summary: monitor.summary(),
+        summary,
         rows: recorder
             .map(|r| {
                 r.rows()
@@ -177,6 +197,7 @@ where
             .unwrap_or_default(),
         names: names_for(scenario),
         wall_s,
+        flight,
     }
 }
 
@@ -237,10 +258,25 @@ pub fn write_sim_outputs(
     report: bool,
 ) -> Result<Value, String> {
     use crate::present::{figures, output, report as report_page};
-    output::write_atomic(
-        &dir.join("timeseries.csv"),
-        &output::timeseries_csv(&outcome.rows, &outcome.names),
-    )?;
+    let csv = match &outcome.flight {
+        Some(f) => {
+            let times: Vec<f64> = outcome.rows.iter().map(|r| r.t).collect();
+            let inputs: Vec<String> = outcome
+                .names
+                .v
+                .iter()
+                .map(|n| {
+                    n.trim_start_matches('v')
+                        .trim_start_matches('_')
+                        .to_string()
+                })
+                .collect();
+            let (header, extra) = f.columns(&inputs, &times);
+            output::timeseries_csv_with(&outcome.rows, &outcome.names, &header, &extra)
+        }
+        None => output::timeseries_csv(&outcome.rows, &outcome.names),
+    };
+    output::write_atomic(&dir.join("timeseries.csv"), &csv)?;
     let samples = &outcome.rows;
     let mut plots = Vec::new();
     if scenario.output.figures && !samples.is_empty() {
@@ -299,7 +335,7 @@ impl Outcome {
             .map(|(t, e)| (format!("{t}"), num(*e)))
             .collect();
         let stats = self.stats.clone().unwrap_or_default();
-        json!({
+        let mut doc = json!({
             "status": self.status(),
             "error": self.error.as_ref().map(|e| e.to_string()),
             "error_kind": self.error.as_ref().map(error_kind),
@@ -354,6 +390,10 @@ impl Outcome {
             "wall_s": self.wall_s,
             "seed": scenario.seed,
             "scenario": serde_json::to_value(scenario).expect("scenario serialises"),
-        })
+        });
+        if let (Some(f), Some(config)) = (&self.flight, &scenario.flight) {
+            doc["flight"] = f.json(&self.names.inputs, config);
+        }
+        doc
     }
 }

@@ -72,6 +72,9 @@ pub struct Scenario {
     /// A URDF robot's extended task: its coordinates with their trajectories.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub task: Vec<TaskConfig>,
+    /// A sampled flight computer (absent: the law in continuous time on the true state).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight: Option<spacemanip_sim::flight::FlightConfig>,
     /// The robot resolved against its URDF when the scenario loaded.
     #[serde(skip)]
     pub resolved: Cache,
@@ -92,6 +95,7 @@ impl Default for Scenario {
             output: OutputCfg::default(),
             robot: None,
             task: Vec::new(),
+            flight: None,
             resolved: Cache::default(),
         }
     }
@@ -128,6 +132,8 @@ pub struct Built {
     pub method: Method,
     /// Run-time options.
     pub options: Options,
+    /// The flight computer of this run, if the scenario has one.
+    pub flight: Option<crate::commands::flight::FlightRun>,
 }
 
 /// The run index used for each random stream of a build.
@@ -139,6 +145,8 @@ pub struct Draws {
     pub uncertainty: u64,
     /// Index of the initial-perturbation stream.
     pub initial: u64,
+    /// Index of the flight computer's sensor stream.
+    pub sensors: u64,
 }
 
 impl Draws {
@@ -148,6 +156,7 @@ impl Draws {
             force: run,
             uncertainty: run,
             initial: run,
+            sensors: run,
         }
     }
 }
@@ -503,6 +512,9 @@ impl Scenario {
         {
             return fail("output.dir", "\"\"", "a directory path");
         }
+        if let Some(f) = &self.flight {
+            crate::commands::flight::validate(self, f)?;
+        }
         Ok(())
     }
 
@@ -592,6 +604,7 @@ impl Scenario {
             closed_loop: AnyLoop::Paper(Box::new(closed_loop), x0),
             method: self.integrator.method(),
             options: self.integrator.options(self.checkpoints()),
+            flight: crate::commands::flight::FlightRun::of(self, draws.sensors),
         })
     }
 
@@ -669,6 +682,7 @@ impl Scenario {
             closed_loop: AnyLoop::Robot(Box::new(closed_loop), x0),
             method: self.integrator.method(),
             options: self.integrator.options(self.checkpoints()),
+            flight: crate::commands::flight::FlightRun::of(self, draws.sensors),
         })
     }
 
@@ -829,7 +843,8 @@ fn section(name: &str, r: Result<(), InvalidConfig>) -> Invalid {
 }
 
 /// The tables of a scenario.
-const SECTIONS: [&str; 9] = [
+const SECTIONS: [&str; 10] = [
+    "flight",
     "robot",
     "plant",
     "controller",

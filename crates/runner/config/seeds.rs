@@ -17,6 +17,8 @@ pub enum Stream {
     Initial = 3,
     /// The random gain search of `tune`.
     Tune = 4,
+    /// The flight computer's sensor noise.
+    Sensors = 5,
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014).

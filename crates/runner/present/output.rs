@@ -124,6 +124,40 @@ pub fn timeseries_csv(rows: &[Sample], names: &Names) -> Vec<u8> {
     w.into_inner().expect("in-memory CSV")
 }
 
+/// [`timeseries_csv`] with extra columns: `header` appended to the header, `extra[k]` to
+/// row `k` (a flight computer's measured state, demand and modulated thrust).
+pub fn timeseries_csv_with(
+    rows: &[Sample],
+    names: &Names,
+    header: &[String],
+    extra: &[Vec<f64>],
+) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut h = names.header();
+    h.extend(header.iter().cloned());
+    w.write_record(h).expect("in-memory CSV");
+    let mut rec: Vec<String> = Vec::with_capacity(100);
+    let sci = |x: &f64| format!("{x:e}");
+    for (k, r) in rows.iter().enumerate() {
+        rec.clear();
+        rec.push(r.t.to_string());
+        rec.extend(r.q.iter().map(sci));
+        rec.extend(r.qd.iter().map(sci));
+        rec.extend(r.e.iter().map(sci));
+        rec.push(sci(&r.e_norm));
+        rec.push(sci(&r.s_norm));
+        rec.push(sci(&r.w));
+        rec.extend(r.v.iter().map(sci));
+        rec.extend(r.v_cmd.iter().map(sci));
+        rec.extend(r.force.iter().map(sci));
+        if let Some(x) = extra.get(k) {
+            rec.extend(x.iter().map(sci));
+        }
+        w.write_record(&rec).expect("in-memory CSV");
+    }
+    w.into_inner().expect("in-memory CSV")
+}
+
 /// The default output directory of a scenario.
 pub fn default_dir(name: &str) -> PathBuf {
     PathBuf::from("runs").join(name)

@@ -238,6 +238,9 @@ where
     pub u: OVector<f64, Nv>,
     /// Commanded inputs.
     pub v_cmd: OVector<f64, Nu>,
+    /// The applied inputs over the interval, if a flight computer's thrusters set them
+    /// ([`crate::flight`]); else the plant's post-processing of `v_cmd`.
+    pub valves: Option<crate::flight::Valves<Nu>>,
 }
 
 /// The analytic part of the closed loop's Jacobian at one state, from the law's cusps
@@ -825,7 +828,10 @@ where
                 buf.v_cmd.zip_apply(&buf.v_y, |c, y| *c = y * scale);
             }
         }
-        plant.apply_actuators_into(&buf.v_cmd, &mut buf.v_applied);
+        match held.and_then(|h| h.valves.as_ref()) {
+            Some(valves) => valves.applied_into(t, &mut buf.v_applied),
+            None => plant.apply_actuators_into(&buf.v_cmd, &mut buf.v_applied),
+        }
         plant.disturbance_into(pw, force, &mut buf.disturbance);
         plant.actuate_into(pw, &buf.v_applied, &mut buf.force);
         buf.force
@@ -1298,6 +1304,7 @@ where
         Held {
             u: obs.u.clone(),
             v_cmd: obs.v_cmd.clone(),
+            valves: None,
         }
     }
 

@@ -279,7 +279,7 @@ where
             sys,
             x0,
             FixedRk4::new(sys, dt, options.t_end, options.guard),
-            control_dt,
+            Hold::Period(control_dt),
             options,
             observer,
             stats,
@@ -294,12 +294,110 @@ where
             sys,
             x0,
             Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end),
-            control_dt,
+            Hold::Period(control_dt),
             options,
             observer,
             stats,
         ),
     }
+}
+
+/// A sampled controller whose held control changes at instants of its own (the flight
+/// computer of [`crate::flight`]): its samples, the application of each command, valve
+/// edges. The driver lands every step on them (an adaptive stepper exactly; a fixed step
+/// must put them on its grid) and lets the schedule update the held control there, before
+/// the observation of that instant.
+pub trait Schedule<S: System>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    /// The first instant after `t` `[s]` at which the held control changes, if any.
+    fn next_event(&self, t: f64) -> Option<f64>;
+
+    /// At `t = 0` and at each instant [`Schedule::next_event`] gave: updates `held` (created
+    /// the first time) from the true state `x` at `t`.
+    ///
+    /// # Errors
+    /// A numerical fault of the system's evaluation.
+    #[allow(clippy::too_many_arguments)]
+    fn update(
+        &mut self,
+        sys: &S,
+        ws: &mut S::Workspace,
+        t: f64,
+        reference: &S::Reference,
+        x: &nalgebra::OVector<f64, S::Nx>,
+        input: &spacemanip_disturbance::Force,
+        held: &mut Option<S::Held>,
+        stats: &mut Stats,
+    ) -> Result<(), Error>;
+}
+
+/// As [`simulate_counting`], with the held control set by `schedule` at its own instants
+/// instead of a control period (`method`'s `control_dt` must be absent).
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_scheduled<S: System>(
+    sys: &S,
+    x0: &nalgebra::OVector<f64, S::Nx>,
+    method: &Method,
+    options: &Options,
+    schedule: &mut dyn Schedule<S>,
+    observer: &mut dyn Observer<S::Observation>,
+    stats: &mut Stats,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    method.validate(options.t_end)?;
+    *stats = Stats {
+        dt_stable: f64::INFINITY,
+        ..Stats::default()
+    };
+    match *method {
+        Method::Rk4 {
+            dt,
+            control_dt: None,
+        } => drive(
+            sys,
+            x0,
+            FixedRk4::new(sys, dt, options.t_end, options.guard),
+            Hold::Scheduled(schedule),
+            options,
+            observer,
+            stats,
+        ),
+        Method::Rosenbrock {
+            rtol,
+            atol,
+            h_max,
+            control_dt: None,
+            jacobian_reuse,
+        } => drive(
+            sys,
+            x0,
+            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end),
+            Hold::Scheduled(schedule),
+            options,
+            observer,
+            stats,
+        ),
+        _ => Err(Error::InvalidSetting {
+            name: "control_dt",
+            value: f64::NAN,
+            expected: "absent with a scheduled controller (the schedule holds the control)".into(),
+        }),
+    }
+}
+
+/// Who holds the control: nobody (the law at every stage), a control period, a schedule.
+enum Hold<'a, S: System>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    Period(Option<f64>),
+    Scheduled(&'a mut dyn Schedule<S>),
 }
 
 /// Hands an observation to the observer; then the cancel flag stops the run as a `Break`
@@ -326,7 +424,7 @@ fn drive<S: System, St: Stepper<S>>(
     sys: &S,
     x0: &nalgebra::OVector<f64, S::Nx>,
     mut stepper: St,
-    control_dt: Option<f64>,
+    mut hold: Hold<'_, S>,
     options: &Options,
     observer: &mut dyn Observer<S::Observation>,
     stats: &mut Stats,
@@ -352,6 +450,7 @@ where
     let mut reference = sys.reference(0.0);
     let mut held: Option<S::Held> = None;
     let mut next_hold = 0.0;
+    let mut t_prev_event = 0.0;
     let heeds_bound = stepper.heeds_bound();
     loop {
         // Where this step must end: the next stop time, input breakpoint or control tick.
@@ -363,7 +462,17 @@ where
             bound = bound.min(b);
         }
         let input = sys.input_at(t);
-        if let Some(c) = control_dt {
+        if let Hold::Scheduled(schedule) = &mut hold {
+            // An event within 1e-9 of the gap since the last one (and the rounding of `t`)
+            // is this instant: a fixed step's grid `k dt` and the schedule's own `k T + d`
+            // round differently.
+            if t >= next_hold - (1e-9 * (next_hold - t_prev_event) + 1e-13 * next_hold) {
+                schedule.update(sys, &mut ws, t, &reference, &x, &input, &mut held, stats)?;
+                t_prev_event = t;
+                next_hold = schedule.next_event(t).unwrap_or(f64::INFINITY);
+            }
+            bound = bound.min(next_hold);
+        } else if let Hold::Period(Some(c)) = hold {
             if t >= next_hold - 1e-9 * c {
                 sys.observe(&mut ws, t, &reference, &x, &input, None, false, &mut obs)?;
                 stats.rhs_evaluations += 1;

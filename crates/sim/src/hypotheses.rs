@@ -813,6 +813,7 @@ mod tests {
         let zero = Held {
             u: Vec6::zeros(),
             v_cmd: spacemanip_model::Vec11::zeros(),
+            valves: None,
         };
         let s_at = |t: f64, x: &State| {
             let ev = cl.evaluate(t, x, &f, Some(&zero)).unwrap();

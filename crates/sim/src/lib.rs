@@ -36,6 +36,7 @@ mod closed_loop;
 mod config;
 mod driver;
 mod error;
+pub mod flight;
 pub mod hypotheses;
 mod monitor;
 pub mod stepper;
@@ -52,7 +53,8 @@ pub use config::{
     UncertaintyScale, rms,
 };
 pub use driver::{
-    Method, OnUnstable, Options, StabilityGuard, Stats, Warning, simulate, simulate_counting,
+    Method, OnUnstable, Options, Schedule, StabilityGuard, Stats, Warning, simulate,
+    simulate_counting, simulate_scheduled,
 };
 pub use error::Error;
 pub use hypotheses::{

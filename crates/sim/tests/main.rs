@@ -2,6 +2,7 @@
 
 mod along_run;
 mod closed_loop_tests;
+mod flight;
 mod numerics;
 mod theorem;
 

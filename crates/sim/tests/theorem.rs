@@ -376,6 +376,7 @@ fn check(case: &Case, variant: Variant) -> Result<(), TestCaseError> {
         let held = Held {
             u: ev.u * k,
             v_cmd: ev.v_cmd * k,
+            valves: None,
         };
         ev = cl.evaluate(case.t, &x, &force, Some(&held)).unwrap();
     }

@@ -1,0 +1,274 @@
+//! A scenario's `[flight]` for every command: the checks that span sections (the plant's
+//! thrusters, the integrator's grid), the flight computer of one run seeded on its own
+//! stream, the one run function every command calls ([`run_loop`]), and what a run adds to
+//! `summary.json` and `timeseries.csv`.
+
+use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
+use serde_json::{Value, json};
+use spacemanip_control::AnyController;
+use spacemanip_model::{Plant, ThrusterMode as PlantThrusters};
+use spacemanip_sim::flight::{FlightComputer, FlightConfig, FlightLog, Layout, ThrusterMode};
+use spacemanip_sim::{
+    ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, MethodKind, Observer, Options,
+    Stats, Trajectory, simulate_counting, simulate_scheduled,
+};
+
+use crate::config::error::fmt_num;
+use crate::config::scenario::{Built, Scenario};
+use crate::config::seeds::{Stream, rng_for};
+
+/// The flight computer of one run: its settings, how many inputs are thrusters, where the
+/// base sits in the tangent coordinates, and the seed of its sensor stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlightRun {
+    /// `[flight]`.
+    pub config: FlightConfig,
+    /// The leading inputs that are thrusters.
+    pub thrusters: usize,
+    /// The tangent coordinates' layout.
+    pub layout: Layout,
+    /// The run's scenario seed and sensor-stream index.
+    pub seed: (u64, u64),
+}
+
+/// How many thrusters a scenario's robot has (the paper's: 8).
+fn thruster_count(scenario: &Scenario) -> usize {
+    match &scenario.robot {
+        Some(r) => r.thruster.len(),
+        None => 8,
+    }
+}
+
+impl FlightRun {
+    /// The flight computer of a scenario's run whose sensor stream has index `index`.
+    pub fn of(scenario: &Scenario, index: u64) -> Option<Self> {
+        let config = scenario.flight.clone()?;
+        let layout = match scenario.robot.as_ref().map(|r| r.root) {
+            None => Layout::PLANAR,
+            Some(spacemanip_model::multibody::RootJoint::FreeFlyer) => Layout {
+                base_position: 3,
+                base_attitude: 3,
+                joints_in_q: 7,
+            },
+            Some(spacemanip_model::multibody::RootJoint::Planar) => Layout::PLANAR,
+            Some(_) => Layout {
+                base_position: 0,
+                base_attitude: 0,
+                joints_in_q: 0,
+            },
+        };
+        Some(Self {
+            config,
+            thrusters: thruster_count(scenario),
+            layout,
+            seed: (scenario.seed, index),
+        })
+    }
+}
+
+/// The checks of `[flight]` with the rest of the scenario: its own ranges, on-off thrusters
+/// only with one-sided (clip-and-double) thrusters, no `integrator.control_dt` beside it,
+/// and an RK4 step that lands on every instant of the computer. `(key, value, expected)`.
+pub fn validate(scenario: &Scenario, f: &FlightConfig) -> Result<(), (String, String, String)> {
+    let thrusters = thruster_count(scenario);
+    f.validate(thrusters)
+        .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
+    if f.thrusters.mode == ThrusterMode::OnOff {
+        let bidirectional = match &scenario.robot {
+            Some(r) => r.thrusters == PlantThrusters::Bidirectional,
+            None => scenario.plant.thrusters == PlantThrusters::Bidirectional,
+        };
+        if bidirectional {
+            return Err((
+                "flight.thrusters.mode".into(),
+                "\"on-off\"".into(),
+                "\"continuous\" with bidirectional thrusters: an on/off valve pushes one way \
+                 (use thrusters = \"clip-and-double\")"
+                    .into(),
+            ));
+        }
+    }
+    if let Some(c) = scenario.integrator.control_dt {
+        return Err((
+            "integrator.control_dt".into(),
+            fmt_num(c),
+            "absent with [flight]: the flight computer holds the command at its rate".into(),
+        ));
+    }
+    if scenario.integrator.method == MethodKind::Rk4 {
+        f.check_grid(scenario.integrator.dt)
+            .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
+    }
+    Ok(())
+}
+
+/// What a flight computer's run adds to its outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlightOutcome {
+    /// Each thruster's impulse `∫ F dt` over the valves' exact profile `[N·s]`.
+    pub impulse: Vec<f64>,
+    /// Each thruster's propellant `∫ F / (Isp g0) dt` `[kg]`.
+    pub propellant: Vec<f64>,
+    /// The log (samples and applications), if the run was recorded.
+    pub log: Option<FlightLog>,
+    /// Inputs, thrusters, tangent dimension: to read the log.
+    pub dims: (usize, usize, usize),
+    /// Each thruster's full thrust `[N]` (∞ for continuous thrusters without one).
+    pub max_force: Vec<f64>,
+    /// Whether the thrusters are on/off.
+    pub on_off: bool,
+}
+
+/// Runs a built scenario's loop: [`simulate_counting`] without a flight computer, else
+/// [`simulate_scheduled`] with the run's computer (its log kept if `log`). Returns the run's
+/// result and, with a computer, what it adds (impulse and propellant to the last observed
+/// time `t_final`, which the caller's monitor knows: use [`finish`]).
+pub fn run_loop<P, T>(
+    built: &Built,
+    cl: &ClosedLoop<P, AnyController, T>,
+    x0: &LoopState<P::Nv>,
+    options: &Options,
+    observer: &mut dyn Observer<Eval<P>>,
+    stats: &mut Stats,
+    log: bool,
+) -> (Result<(), SimError>, Option<FlightComputer<P>>)
+where
+    P: Plant,
+    P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+    T: Trajectory<P::Nv>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let Some(f) = &built.flight else {
+        return (
+            simulate_counting(cl, x0, &built.method, options, observer, stats),
+            None,
+        );
+    };
+    let mut computer = FlightComputer::new(
+        cl,
+        &f.config,
+        f.thrusters,
+        f.layout,
+        rng_for(f.seed.0, f.seed.1, Stream::Sensors),
+        options.t_end,
+        log,
+    );
+    let result = simulate_scheduled(
+        cl,
+        x0,
+        &built.method,
+        options,
+        &mut computer,
+        observer,
+        stats,
+    );
+    (result, Some(computer))
+}
+
+/// The flight outcome of a computer whose run ended at `t_final` `[s]`.
+pub fn finish<P: Plant>(
+    f: &FlightRun,
+    computer: FlightComputer<P>,
+    t_final: f64,
+    nu: usize,
+    nv: usize,
+) -> FlightOutcome
+where
+    P::Nv: DimMul<U3>,
+    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+{
+    let t = if t_final.is_finite() { t_final } else { 0.0 };
+    let max_force = (0..f.thrusters)
+        .map(|i| {
+            f.config
+                .thrusters
+                .max_force
+                .as_ref()
+                .map_or(f64::INFINITY, |m| m.of(i))
+        })
+        .collect();
+    FlightOutcome {
+        impulse: computer.impulse_until(t),
+        propellant: computer.propellant_until(t),
+        log: computer.log().cloned(),
+        dims: (nu, f.thrusters, nv),
+        max_force,
+        on_off: f.config.thrusters.mode == ThrusterMode::OnOff,
+    }
+}
+
+impl FlightOutcome {
+    /// `summary.json`'s `flight` section: the propellant and impulse per thruster (by
+    /// input name) and in total.
+    pub fn json(&self, names: &[String], config: &FlightConfig) -> Value {
+        let per = |v: &[f64]| {
+            names
+                .iter()
+                .zip(v)
+                .map(|(n, x)| (n.clone(), crate::commands::run::num(*x)))
+                .collect::<serde_json::Map<_, _>>()
+        };
+        json!({
+            "rate": config.rate,
+            "delay": config.delay,
+            "thrusters": if self.on_off { "on-off" } else { "continuous" },
+            "propellant_kg": {
+                "per_thruster": per(&self.propellant),
+                "total": crate::commands::run::num(self.propellant.iter().sum()),
+            },
+            "impulse": {
+                "per_thruster": per(&self.impulse),
+                "total": crate::commands::run::num(self.impulse.iter().sum()),
+            },
+        })
+    }
+
+    /// The extra columns of `timeseries.csv`: the measured tangent coordinates and velocity
+    /// (`xim1…`, `vm1…`, the last sample at or before the row), the demand (`dem_<input>`:
+    /// the held command after the actuators' post-processing) and each thruster's modulated
+    /// force (`mod_<input>`: full thrust while its valve is commanded open, else 0), at the
+    /// last application at or before the row. Empty without a log.
+    pub fn columns(&self, inputs: &[String], times: &[f64]) -> (Vec<String>, Vec<Vec<f64>>) {
+        let Some(log) = &self.log else {
+            return (Vec::new(), Vec::new());
+        };
+        let (nu, nt, nv) = self.dims;
+        let mut header: Vec<String> = (1..=nv).map(|k| format!("xim{k}")).collect();
+        header.extend((1..=nv).map(|k| format!("vm{k}")));
+        header.extend(inputs.iter().take(nu).map(|n| format!("dem_{n}")));
+        header.extend(inputs.iter().take(nt).map(|n| format!("mod_{n}")));
+        let last_at = |ts: &[f64], t: f64| ts.partition_point(|&s| s <= t * (1.0 + 1e-12) + 1e-15);
+        let rows = times
+            .iter()
+            .map(|&t| {
+                let mut row = Vec::with_capacity(header.len());
+                match last_at(&log.sample_t, t) {
+                    0 => row.extend(std::iter::repeat_n(f64::NAN, 2 * nv)),
+                    k => row.extend_from_slice(&log.measured[(k - 1) * 2 * nv..k * 2 * nv]),
+                }
+                match last_at(&log.apply_t, t) {
+                    0 => row.extend(std::iter::repeat_n(0.0, nu + nt)),
+                    k => {
+                        let ta = log.apply_t[k - 1];
+                        row.extend_from_slice(&log.demand[(k - 1) * nu..k * nu]);
+                        for i in 0..nt {
+                            let on = log.on_time[(k - 1) * nt + i];
+                            let open = if self.on_off {
+                                on > 0.0 && t < ta + on
+                            } else {
+                                true
+                            };
+                            row.push(match (self.on_off, open) {
+                                (true, true) => self.max_force[i],
+                                (true, false) => 0.0,
+                                (false, _) => log.demand[(k - 1) * nu + i],
+                            });
+                        }
+                    }
+                }
+                row
+            })
+            .collect();
+        (header, rows)
+    }
+}
