@@ -471,3 +471,95 @@ fn a_replayed_force_reaches_the_plant_as_recorded() {
     let last = rows.len() - 1;
     assert!((rows[last][e] - held[last][e]).abs() > 1e-3 * held[last][e]);
 }
+
+/// `[flight]` with on/off PWM thrusters (issue 27): `timeseries.csv` holds the true and the
+/// measured state, the held command, the demand and the modulated and applied thrust; every
+/// applied thrust is 0 or `max_force`; the held command is constant between application
+/// instants; `summary.json` has the propellant; and the same seed gives the same bytes.
+#[test]
+fn flight_computer_outputs_measured_state_modulated_thrust_and_propellant() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--set",
+        "controller={kind=\"transpose-pd\", kp=25, kd=10}",
+        "--set",
+        "integrator.t_end=0.3",
+        "--set",
+        "output.record_interval=0.001",
+        "--set",
+        "output.figures=false",
+        "--set",
+        "flight={rate=50, delay=0.004, isp=65, sensors={base_position_sigma=1e-4, \
+         joint_rate_sigma=1e-3}, thrusters={mode=\"on-off\", max_force=0.5, \
+         min_on_time=0.002, carry_remainder=true}}",
+    ];
+    let out = dir.path().join("run");
+    let o = sim(&config("paper.toml"), &out, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let (v1, vcmd1, xim1, dem1, mod1) = (
+        col("v1"),
+        col("vcmd1"),
+        col("xim1"),
+        col("dem_1"),
+        col("mod_1"),
+    );
+    let period = 0.02;
+    let mut fired = 0;
+    for (k, r) in rows.iter().enumerate() {
+        for i in 0..8 {
+            assert!(
+                r[v1 + i] == 0.0 || r[v1 + i] == 0.5,
+                "row {k}: v{} = {}",
+                i + 1,
+                r[v1 + i]
+            );
+            // No rise time: the applied thrust is the modulated one.
+            assert_eq!(r[v1 + i], r[mod1 + i]);
+            fired += usize::from(r[v1 + i] > 0.0);
+        }
+        // The demand is the held command after clip-and-double.
+        assert_eq!(r[dem1], 2.0 * r[vcmd1].max(0.0));
+    }
+    assert!(fired > 10, "{fired}");
+    // Constant between applications (k T + 0.004 s), changing across them.
+    let window = |t: f64| ((t - 0.004) / period + 1e-9).floor() as i64;
+    let mut changes = 0;
+    for w in rows.windows(2) {
+        let same = window(w[0][0]) == window(w[1][0]);
+        let cmd = |r: &Vec<f64>| r[vcmd1..vcmd1 + 11].to_vec();
+        if same {
+            assert_eq!(
+                cmd(&w[0]),
+                cmd(&w[1]),
+                "held command moved at t = {}",
+                w[1][0]
+            );
+        } else if cmd(&w[0]) != cmd(&w[1]) {
+            changes += 1;
+        }
+    }
+    assert!(changes >= 10, "{changes}");
+    // The measured base position differs from the true one by the noise, held per sample.
+    let q1 = col("q1");
+    assert!(rows.iter().skip(1).any(|r| r[xim1] != r[q1]));
+    let s = read_json(&out.join("summary.json"));
+    let f = &s["flight"];
+    let total = f["propellant_kg"]["total"].as_f64().unwrap();
+    let impulse = f["impulse"]["total"].as_f64().unwrap();
+    assert!(total > 0.0);
+    assert!((total - impulse / (65.0 * 9.80665)).abs() < 1e-15 * impulse.max(1.0) + 1e-18);
+    // Determinism: the same scenario and seed, the same bytes.
+    let again = dir.path().join("again");
+    assert!(sim(&config("paper.toml"), &again, &args).status.success());
+    assert_eq!(
+        csv,
+        std::fs::read_to_string(again.join("timeseries.csv")).unwrap()
+    );
+}

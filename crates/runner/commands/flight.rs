@@ -117,6 +117,9 @@ pub struct FlightOutcome {
     pub max_force: Vec<f64>,
     /// Whether the thrusters are on/off.
     pub on_off: bool,
+    /// The computer's period `[s]`: instants within 1e-9 of it are one, as the computer
+    /// takes them (a valve edge one rounding after a force-grid breakpoint closes there).
+    pub period: f64,
 }
 
 /// Runs a built scenario's loop: [`simulate_counting`] without a flight computer, else
@@ -194,6 +197,7 @@ where
         dims: (nu, f.thrusters, nv),
         max_force,
         on_off: f.config.thrusters.mode == ThrusterMode::OnOff,
+        period: f.config.period(),
     }
 }
 
@@ -254,7 +258,7 @@ impl FlightOutcome {
                         for i in 0..nt {
                             let on = log.on_time[(k - 1) * nt + i];
                             let open = if self.on_off {
-                                on > 0.0 && t < ta + on
+                                on > 0.0 && t < ta + on - 1e-9 * self.period
                             } else {
                                 true
                             };
