@@ -205,6 +205,10 @@ fn one_run(
 ) -> Result<RunRow, InputError> {
     let draws = redraw.draws(run);
     let mut monitor = crate::commands::run::monitor_for(scenario);
+    monitor.reserve(crate::commands::run::steps_at_least(
+        &scenario.integrator.method(),
+        scenario.integrator.t_end,
+    ));
     let times = grid_times(scenario.integrator.t_end);
     let mut grid = GridObserver {
         values: Vec::with_capacity(times.len()),

@@ -19,6 +19,22 @@ use crate::commands::claims::{Claims, RunEnd};
 use crate::config::scenario::{AnyLoop, Built, Scenario};
 use crate::present::track::{Names, Sample};
 
+/// A lower bound on the accepted steps of a run to `t_end` `[s]` (RK4's own count; the
+/// adaptive method's steps are at most `h_max`), at most 2²⁰: what the monitor's per-step
+/// log reserves.
+pub fn steps_at_least(method: &spacemanip_sim::Method, t_end: f64) -> usize {
+    let h = match *method {
+        spacemanip_sim::Method::Rk4 { dt, .. } => dt,
+        spacemanip_sim::Method::Rosenbrock { h_max, .. } => h_max,
+    };
+    let steps = (t_end / h).ceil() + 1.0;
+    if steps.is_finite() && steps >= 0.0 {
+        (steps as usize).min(1 << 20)
+    } else {
+        0
+    }
+}
+
 /// The summary monitor of a scenario's runs: its checkpoints, the law's boundary layer, the
 /// robot's thrusters and joint limits.
 pub fn monitor_for(scenario: &Scenario) -> Monitor {
@@ -128,7 +144,9 @@ where
 {
     use std::io::IsTerminal;
     let mut monitor = monitor_for(scenario);
-    let mut recorder = record_interval.map(Recorder::<P>::new);
+    monitor.reserve(steps_at_least(&built.method, built.options.t_end));
+    let t_end = built.options.t_end;
+    let mut recorder = record_interval.map(|i| Recorder::<P>::with_capacity(i, t_end));
     let mut bar = Progress {
         start: Instant::now(),
         t_end: built.options.t_end,

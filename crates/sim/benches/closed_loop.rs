@@ -39,6 +39,7 @@ fn run(cl: &PaperLoop, x0: &LoopState<U6>, method: &Method, t_end: f64) -> Summa
             ..StabilityGuard::default()
         },
         cancel: None,
+        jacobian: JacobianPolicy::default(),
     };
     let mut monitor = Monitor::new(MonitorConfig::default());
     simulate(cl, x0, method, &options, &mut monitor).expect("paper scenario runs");

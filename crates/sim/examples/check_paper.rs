@@ -130,6 +130,7 @@ fn main() {
             ..StabilityGuard::default()
         },
         cancel: None,
+        jacobian: JacobianPolicy::EVERY_STEP,
     };
     let mut observers = (
         Monitor::new(MonitorConfig::default()),

@@ -37,6 +37,8 @@ fn main() {
             ..StabilityGuard::default()
         },
         cancel: None,
+        // The policy the paper's published figures were computed with.
+        jacobian: JacobianPolicy::EVERY_STEP,
     };
     let mut monitor = Monitor::new(MonitorConfig::default());
     let start = std::time::Instant::now();

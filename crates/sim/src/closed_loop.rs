@@ -929,6 +929,24 @@ where
         Ok(())
     }
 
+    /// The rows of `ż` of the cusp Jacobian `c` into `jac` and `f_t` (the block `∂ż/∂z`
+    /// zeroed); returns `nv`.
+    fn cusp_rows(
+        &self,
+        c: &CuspJacobian<P::Nv>,
+        jac: &mut OMatrix<f64, StateDim<P::Nv>, StateDim<P::Nv>>,
+        f_t: &mut LoopState<P::Nv>,
+    ) -> usize {
+        let nv = self.plant.nv();
+        let n = nv.value();
+        jac.generic_view_mut((2 * n, 0), (nv, nv)).copy_from(&c.z_q);
+        jac.generic_view_mut((2 * n, n), (nv, nv))
+            .copy_from(&c.z_qd);
+        jac.generic_view_mut((2 * n, 2 * n), (nv, nv)).fill(0.0);
+        f_t.generic_view_mut((2 * n, 0), (nv, U1)).copy_from(&c.z_t);
+        n
+    }
+
     /// The analytic non-smooth Jacobian from the law's cusps at one pass:
     ///
     /// - the rows of `ż`: `∂ż/∂ξ ≈ D1 J`, `∂ż/∂v = D2 J`, `∂ż/∂t = −D1 ṗ_d − D2 p̈_d`, with
@@ -1318,13 +1336,7 @@ where
         let Some(c) = ws.cusp() else {
             return;
         };
-        let nv = self.plant.nv();
-        let n = nv.value();
-        jac.generic_view_mut((2 * n, 0), (nv, nv)).copy_from(&c.z_q);
-        jac.generic_view_mut((2 * n, n), (nv, nv))
-            .copy_from(&c.z_qd);
-        jac.generic_view_mut((2 * n, 2 * n), (nv, nv)).fill(0.0);
-        f_t.generic_view_mut((2 * n, 0), (nv, U1)).copy_from(&c.z_t);
+        let n = self.cusp_rows(c, jac, f_t);
         for r in 0..n {
             for k in 0..n {
                 jac[(n + r, k)] += c.qdd_w[r] * c.w_q[k];
@@ -1332,6 +1344,43 @@ where
             }
             f_t[n + r] += c.qdd_w[r] * c.w_t;
         }
+    }
+
+    /// The rows of `ż` of the cusps, without the rank-one bound term.
+    fn analytic_jacobian_without_rank_one(
+        &self,
+        ws: &LoopWorkspace<P>,
+        _obs: &Eval<P>,
+        jac: &mut OMatrix<f64, StateDim<P::Nv>, StateDim<P::Nv>>,
+        f_t: &mut LoopState<P::Nv>,
+    ) {
+        if let Some(c) = ws.cusp() {
+            self.cusp_rows(c, jac, f_t);
+        }
+    }
+
+    /// The bound term `v̇_W (w_ξ, w_v, 0)ᵀ`: `u = (0, v̇_W, 0)`, `v = (w_ξ, w_v, 0)`, `v_t = w_t`
+    /// ([`CuspJacobian`]); none where the law's output does not pass through its bound
+    /// (`v̇_W = 0`: held, or a law without one).
+    fn analytic_rank_one(
+        &self,
+        ws: &LoopWorkspace<P>,
+        _obs: &Eval<P>,
+        u: &mut LoopState<P::Nv>,
+        v: &mut LoopState<P::Nv>,
+    ) -> Option<f64> {
+        let c = ws.cusp()?;
+        if c.qdd_w.iter().all(|&a| a == 0.0) {
+            return None;
+        }
+        let nv = self.plant.nv();
+        let n = nv.value();
+        u.fill(0.0);
+        u.generic_view_mut((n, 0), (nv, U1)).copy_from(&c.qdd_w);
+        v.generic_view_mut((0, 0), (nv, U1)).copy_from(&c.w_q);
+        v.generic_view_mut((n, 0), (nv, U1)).copy_from(&c.w_qd);
+        v.generic_view_mut((2 * n, 0), (nv, U1)).fill(0.0);
+        Some(c.w_t)
     }
 
     fn recenter(&self, ws: &mut LoopWorkspace<P>, x: &mut LoopState<P::Nv>) {

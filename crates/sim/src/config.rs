@@ -6,7 +6,9 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix};
 use rand::Rng;
 use spacemanip_control::Uncertainty;
 
-use crate::{Method, OnUnstable, Options, StabilityGuard};
+use crate::{
+    CuspUpdate, JacobianPolicy, Method, OnUnstable, Options, RefreshOnReject, StabilityGuard,
+};
 
 /// Integrator names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -62,6 +64,12 @@ pub struct IntegratorConfig {
     pub on_unstable: OnUnstable,
     /// Period of the RK4 stability checks `[s]`. By default 0.25.
     pub guard_interval: f64,
+    /// Rosenbrock: `"every"`, `"repeated"` or `"never"`: when a rejected step refreshes the
+    /// Jacobian ([`RefreshOnReject`]). By default `"repeated"`.
+    pub refresh_on_reject: RefreshOnReject,
+    /// Rosenbrock: `"every-step"`, `"held"` or `"rank-one"`: how the law's analytic Jacobian
+    /// pieces enter the iteration matrix ([`CuspUpdate`]). By default `"rank-one"`.
+    pub cusp_update: CuspUpdate,
 }
 
 impl Default for IntegratorConfig {
@@ -77,6 +85,8 @@ impl Default for IntegratorConfig {
             jacobian_reuse: Method::ROSENBROCK_JACOBIAN_REUSE,
             on_unstable: OnUnstable::Error,
             guard_interval: 0.25,
+            refresh_on_reject: RefreshOnReject::default(),
+            cusp_update: CuspUpdate::default(),
         }
     }
 }
@@ -153,6 +163,10 @@ impl IntegratorConfig {
                 interval: self.guard_interval,
             },
             cancel: None,
+            jacobian: JacobianPolicy {
+                refresh_on_reject: self.refresh_on_reject,
+                cusp_update: self.cusp_update,
+            },
         }
     }
 }

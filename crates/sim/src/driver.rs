@@ -21,7 +21,7 @@ use nalgebra::DefaultAllocator;
 use nalgebra::allocator::Allocator;
 
 use crate::Error;
-use crate::stepper::{Adaptive, FixedRk4, Stepper};
+use crate::stepper::{Adaptive, FixedRk4, JacobianPolicy, Stepper};
 use crate::system::{Cancel, Observed, Observer, System};
 
 /// Which integrator.
@@ -208,6 +208,8 @@ pub struct Options {
     pub guard: StabilityGuard,
     /// A flag that stops the run at its next accepted step ([`Error::Interrupted`]).
     pub cancel: Option<Cancel>,
+    /// The adaptive method's Jacobian policy. By default [`JacobianPolicy::default`].
+    pub jacobian: JacobianPolicy,
 }
 
 /// Counters and findings of one run.
@@ -293,7 +295,8 @@ where
         } => drive(
             sys,
             x0,
-            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end),
+            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
+                .with_policy(options.jacobian),
             control_dt,
             options,
             observer,

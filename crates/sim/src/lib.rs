@@ -61,7 +61,8 @@ pub use hypotheses::{
 };
 pub use monitor::{Chatter, LimitViolations, Monitor, MonitorConfig, Recorder, Summary};
 pub use stepper::{
-    DenseLu, IterationMatrix, KinematicLu, RK4_REAL_STABILITY_LIMIT, Ros34pw2, RosStep,
+    CuspUpdate, DenseLu, IterationMatrix, JacobianPolicy, KinematicLu, RK4_REAL_STABILITY_LIMIT,
+    RefreshOnReject, Ros34pw2, RosStep,
 };
 pub use system::{Cancel, Observed, Observer, System};
 pub use task_config::{BlockShape, TaskConfig, TaskKind, TrajectoryConfig, TrajectoryKind};

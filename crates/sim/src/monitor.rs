@@ -330,6 +330,26 @@ where
         }
     }
 
+    /// [`Recorder::new`] with room for the rows of a run to `t_end` `[s]`
+    /// (`⌈t_end / interval⌉ + 1`, at most [`Recorder::MAX_RESERVED`]), so that the row buffer
+    /// does not grow during the run.
+    pub fn with_capacity(interval: f64, t_end: f64) -> Self {
+        let mut r = Self::new(interval);
+        let rows = (t_end / interval).ceil() + 1.0;
+        if rows.is_finite() && rows >= 0.0 {
+            r.rows.reserve((rows as usize).min(Self::MAX_RESERVED));
+        }
+        r
+    }
+
+    /// The most rows [`Recorder::with_capacity`] reserves (beyond, the buffer grows).
+    pub const MAX_RESERVED: usize = 1 << 20;
+
+    /// Rows the buffer holds without growing.
+    pub fn capacity(&self) -> usize {
+        self.rows.capacity()
+    }
+
     /// The recorded rows, including the last observed state.
     pub fn rows(&self) -> Vec<Eval<P>> {
         let mut rows = self.rows.clone();

@@ -150,6 +150,33 @@ where
         let _ = (ws, obs, jac, f_t);
     }
 
+    /// [`System::analytic_jacobian`] without the rank-one term of
+    /// [`System::analytic_rank_one`]: the whole equals this plus `u vᵀ` (and `u v_t` in
+    /// `f_t`). By default [`System::analytic_jacobian`] (no rank-one term).
+    fn analytic_jacobian_without_rank_one(
+        &self,
+        ws: &Self::Workspace,
+        obs: &Self::Observation,
+        jac: &mut OMatrix<f64, Self::Nx, Self::Nx>,
+        f_t: &mut OVector<f64, Self::Nx>,
+    ) {
+        self.analytic_jacobian(ws, obs, jac, f_t);
+    }
+
+    /// The rank-one term `u vᵀ` of the analytic pieces of the observation `obs` (as
+    /// [`System::analytic_jacobian`]) into `u`, `v` (nx), returning its share `v_t` of `∂f/∂t`
+    /// (`u v_t`), or `None` if they have none (`u`, `v` then unspecified). By default `None`.
+    fn analytic_rank_one(
+        &self,
+        ws: &Self::Workspace,
+        obs: &Self::Observation,
+        u: &mut OVector<f64, Self::Nx>,
+        v: &mut OVector<f64, Self::Nx>,
+    ) -> Option<f64> {
+        let _ = (ws, obs, u, v);
+        None
+    }
+
     /// After an accepted step: moves what must move between steps (the base point of a
     /// chart) and re-expresses `x` there. By default nothing.
     fn recenter(&self, ws: &mut Self::Workspace, x: &mut OVector<f64, Self::Nx>) {

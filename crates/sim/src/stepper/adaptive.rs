@@ -12,14 +12,79 @@ use crate::{Error, Stats};
 /// A finite-difference linearisation `(∂f/∂x, ∂f/∂t)` of the right-hand side.
 type TimeJacobian<Nx> = (OMatrix<f64, Nx, Nx>, OVector<f64, Nx>);
 
+/// When the adaptive method refreshes its finite-difference Jacobian after a rejected step,
+/// besides every `jacobian_reuse` accepted steps. A W-method keeps its order with any `W`, so
+/// a rejection says the step was too long, not that `W` is stale: most follow a jump of the
+/// piecewise-constant force, which excites the fast closed-loop modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum RefreshOnReject {
+    /// After every rejection (unless the Jacobian is already the step's own).
+    Every,
+    /// After the second rejection in a row of the same step (unless the Jacobian is
+    /// already the step's own). The default.
+    #[default]
+    Repeated,
+    /// Never: only every `jacobian_reuse` accepted steps.
+    Never,
+}
+
+/// How the analytic, non-smooth Jacobian pieces of the law ([`System::analytic_jacobian`]:
+/// for the TSM law the rows of `ż` and the rank-one bound term of the rows of `v̇`) enter
+/// the iteration matrix `σI − W`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "kebab-case")
+)]
+pub enum CuspUpdate {
+    /// All pieces of every step's own state installed at that step: a factorisation per
+    /// attempt.
+    EveryStep,
+    /// All pieces installed with each finite-difference Jacobian and held with it, as the
+    /// W-method allows: factorisations are reused across steps of the same size.
+    Held,
+    /// The rows installed with each finite-difference Jacobian and held; the rank-one term
+    /// ([`System::analytic_rank_one`]) of every step's own state, applied by
+    /// Sherman–Morrison–Woodbury on the held factorisations ([`Ros34pw2::set_rank_one`]).
+    /// The default.
+    #[default]
+    RankOne,
+}
+
+/// The Jacobian policy of the adaptive method. By default [`RefreshOnReject::Repeated`] and
+/// [`CuspUpdate::RankOne`]; `configs/paper.toml` keeps [`JacobianPolicy::EVERY_STEP`], with
+/// which its results were first published here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct JacobianPolicy {
+    /// Refreshes after rejections.
+    pub refresh_on_reject: RefreshOnReject,
+    /// The analytic pieces.
+    pub cusp_update: CuspUpdate,
+}
+
+impl JacobianPolicy {
+    /// The policy before issue 24's integrator work: a refresh after every rejection, the
+    /// analytic pieces installed at every step.
+    pub const EVERY_STEP: Self = Self {
+        refresh_on_reject: RefreshOnReject::Every,
+        cusp_update: CuspUpdate::EveryStep,
+    };
+}
+
 /// ROS34PW2 with a PI step-size control (Gustafsson) on its filtered embedded error
 /// estimate. Each step ends exactly on the driver's bound (the next stop time, input
 /// breakpoint or control tick) if it reaches it, splitting the way there into `n` equal
 /// steps rather than steps and a sliver, so that the piecewise-constant inputs never jump
 /// inside a step. Its `W` is the smooth part of the Jacobian by finite differences
 /// ([`System::rhs_smooth`]), reused for `jacobian_reuse` accepted steps (and refreshed after
-/// a rejection), plus the analytic non-smooth part at every step
-/// ([`System::analytic_jacobian`]); `L` solves the iteration matrix.
+/// rejections as [`RefreshOnReject`] says), plus the analytic non-smooth part
+/// ([`System::analytic_jacobian`]) as [`CuspUpdate`] says; `L` solves the iteration matrix.
 pub struct Adaptive<S: System, L>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
@@ -40,6 +105,7 @@ where
     fd_buffers: FdBuffers<S>,
     /// The time sample of a stage.
     stage_reference: S::Reference,
+    policy: JacobianPolicy,
 }
 
 impl<S: System, L: IterationMatrix<S::Nx>> Adaptive<S, L>
@@ -66,7 +132,15 @@ where
             stepper: Ros34pw2::with_solver(jac, f_t),
             fd_buffers: FdBuffers::new(sys),
             stage_reference: sys.reference(0.0),
+            policy: JacobianPolicy::default(),
         }
+    }
+
+    /// The same stepper with the Jacobian policy `policy` (by default
+    /// [`JacobianPolicy::default`]).
+    pub fn with_policy(mut self, policy: JacobianPolicy) -> Self {
+        self.policy = policy;
+        self
     }
 
     /// The smooth part of the Jacobian `∂f/∂x` and of the time derivative `∂f/∂t` (input
@@ -100,12 +174,35 @@ where
         Ok(())
     }
 
-    /// Hands the stepper `W = W_fd + W_analytic`.
+    /// Hands the stepper `W = W_fd + W_analytic` (dropping its factorisations): every
+    /// analytic piece, or under [`CuspUpdate::RankOne`] all but the rank-one term, which
+    /// [`Adaptive::update`] adds.
     fn install(&mut self, sys: &S, ws: &S::Workspace, obs: &S::Observation) {
         let (jac, f_t) = self.stepper.jacobian_mut();
         jac.copy_from(&self.fd.0);
         f_t.copy_from(&self.fd.1);
-        sys.analytic_jacobian(ws, obs, jac, f_t);
+        if self.policy.cusp_update == CuspUpdate::RankOne {
+            sys.analytic_jacobian_without_rank_one(ws, obs, jac, f_t);
+            self.update(sys, ws, obs);
+        } else {
+            sys.analytic_jacobian(ws, obs, jac, f_t);
+        }
+    }
+
+    /// At a step that keeps the finite-difference part: the analytic pieces of this step's
+    /// state as [`CuspUpdate`] says.
+    fn update(&mut self, sys: &S, ws: &S::Workspace, obs: &S::Observation) {
+        match self.policy.cusp_update {
+            CuspUpdate::EveryStep => self.install(sys, ws, obs),
+            CuspUpdate::Held => {}
+            CuspUpdate::RankOne => {
+                let (u, v, v_t) = self.stepper.set_rank_one();
+                match sys.analytic_rank_one(ws, obs, u, v) {
+                    Some(share) => *v_t = share,
+                    None => self.stepper.clear_rank_one(),
+                }
+            }
+        }
     }
 }
 
@@ -132,8 +229,11 @@ where
         if self.since_jac >= self.jacobian_reuse {
             self.fd_jacobian_t(sys, ws, obs, held, stats)?;
             self.since_jac = 0;
+            self.install(sys, ws, obs);
+        } else {
+            self.update(sys, ws, obs);
         }
-        self.install(sys, ws, obs);
+        let mut rejections = 0u32;
         loop {
             self.h = self.h.min(self.h_max);
             let h = self.h;
@@ -213,8 +313,14 @@ where
                 });
             }
             stats.rejected += 1;
+            rejections += 1;
             self.h = h_step * fac.min(0.5);
-            if self.since_jac > 0 {
+            let refresh = match self.policy.refresh_on_reject {
+                RefreshOnReject::Every => true,
+                RefreshOnReject::Repeated => rejections >= 2,
+                RefreshOnReject::Never => false,
+            };
+            if refresh && self.since_jac > 0 {
                 // A stale Jacobian may be the cause: refresh it before shrinking further.
                 self.fd_jacobian_t(sys, ws, obs, held, stats)?;
                 self.since_jac = 0;

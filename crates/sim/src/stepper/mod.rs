@@ -7,7 +7,7 @@ mod linear;
 mod rk4;
 mod ros34pw2;
 
-pub use adaptive::Adaptive;
+pub use adaptive::{Adaptive, CuspUpdate, JacobianPolicy, RefreshOnReject};
 pub use linear::{DenseLu, IterationMatrix, KinematicLu};
 pub use rk4::{FixedRk4, RK4_REAL_STABILITY_LIMIT};
 pub use ros34pw2::{Ros34pw2, RosStep};

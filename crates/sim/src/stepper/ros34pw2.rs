@@ -176,6 +176,25 @@ where
     fi: OVector<f64, D>,
     /// The last step's result.
     out: RosStep<D>,
+    /// A rank-one term `W = W₀ + u vᵀ` applied by Sherman–Morrison–Woodbury at each solve,
+    /// the cached factorisations being of `σI − W₀`: `(u, v)`, if any.
+    rank_one: Option<RankOne<D>>,
+}
+
+/// The rank-one term of [`Ros34pw2::set_rank_one`] and its solve `(σ_c I − W₀)⁻¹ u`.
+#[derive(Debug, Clone)]
+struct RankOne<D: Dim>
+where
+    DefaultAllocator: Allocator<D>,
+{
+    u: OVector<f64, D>,
+    v: OVector<f64, D>,
+    /// Its share `u v_t` of `∂f/∂t`.
+    v_t: f64,
+    /// `(σ_c I − W₀)⁻¹ u` for the factorisation of the current attempt.
+    z: OVector<f64, D>,
+    /// Whether `(u, v)` is in force.
+    active: bool,
 }
 
 impl<D: Dim> Ros34pw2<D>
@@ -211,6 +230,7 @@ where
                 x: zero(),
                 error: zero(),
             },
+            rank_one: None,
         }
     }
 
@@ -225,6 +245,32 @@ where
     pub fn jacobian_mut(&mut self) -> (&mut OMatrix<f64, D, D>, &mut OVector<f64, D>) {
         self.keys.clear();
         (&mut self.jac, &mut self.f_t)
+    }
+
+    /// The rank-one term `(u, v, v_t)` of `W = W₀ + u vᵀ`, `f_t = f_t₀ + u v_t`, to edit in
+    /// place, where `W₀`, `f_t₀` are those of [`Ros34pw2::jacobian_mut`]: solves with `σI − W` apply it by
+    /// Sherman–Morrison–Woodbury, `(A − u vᵀ)⁻¹ b = A⁻¹b + A⁻¹u (vᵀA⁻¹b) / (1 − vᵀA⁻¹u)`,
+    /// `A = σI − W₀`, so that a new term keeps the factorisations of `A` (one extra solve per
+    /// attempt, a dot product and an update per solve). In force until
+    /// [`Ros34pw2::clear_rank_one`].
+    pub fn set_rank_one(&mut self) -> (&mut OVector<f64, D>, &mut OVector<f64, D>, &mut f64) {
+        let (d, _) = self.f_t.shape_generic();
+        let r = self.rank_one.get_or_insert_with(|| RankOne {
+            u: OVector::<f64, D>::zeros_generic(d, nalgebra::U1),
+            v: OVector::<f64, D>::zeros_generic(d, nalgebra::U1),
+            v_t: 0.0,
+            z: OVector::<f64, D>::zeros_generic(d, nalgebra::U1),
+            active: false,
+        });
+        r.active = true;
+        (&mut r.u, &mut r.v, &mut r.v_t)
+    }
+
+    /// Drops the rank-one term (`W = W₀`; the factorisations stay).
+    pub fn clear_rank_one(&mut self) {
+        if let Some(r) = self.rank_one.as_mut() {
+            r.active = false;
+        }
     }
 
     /// LU factorisations of `I − γhW` so far.
@@ -277,9 +323,36 @@ where
             xi,
             fi,
             out,
+            rank_one,
             ..
         } = self;
         let lu = &mut slots[slot];
+        // Sherman–Morrison–Woodbury: z = A⁻¹u once, then each solve b ← A⁻¹b + z (vᵀA⁻¹b)/δ,
+        // δ = 1 − vᵀz (zero: σI − W singular).
+        let rank_one = match rank_one {
+            Some(r) if r.active => {
+                r.z.copy_from(&r.u);
+                if !lu.solve(&mut r.z) {
+                    return Ok(None);
+                }
+                let delta = 1.0 - r.v.dot(&r.z);
+                if !(delta != 0.0 && delta.is_finite()) {
+                    return Ok(None);
+                }
+                Some((&*r, 1.0 / delta))
+            }
+            _ => None,
+        };
+        let mut solve = |b: &mut OVector<f64, D>| -> bool {
+            if !lu.solve(b) {
+                return false;
+            }
+            if let Some((r, inv_delta)) = rank_one {
+                let s = r.v.dot(b) * inv_delta;
+                b.axpy(s, &r.z, 1.0);
+            }
+            true
+        };
         for i in 0..4 {
             xi.copy_from(x);
             // The stage's right-hand side, built in `u[i]`.
@@ -287,6 +360,9 @@ where
             let rhs = &mut rest[0];
             let g = ROS.gamma[i] * h;
             rhs.zip_apply(f_t, |r, ft| *r = ft * g);
+            if let Some((r, _)) = rank_one {
+                rhs.axpy(g * r.v_t, &r.u, 1.0);
+            }
             for j in 0..i {
                 if ROS.alpha[i][j] != 0.0 {
                     let a = ROS.alpha[i][j];
@@ -301,7 +377,7 @@ where
                 f(t + ROS.c[i] * h, xi, fi)?;
                 *rhs += &*fi;
             }
-            if !lu.solve(rhs) {
+            if !solve(rhs) {
                 return Ok(None);
             }
             *rhs *= ratio;
@@ -317,7 +393,7 @@ where
         // RADAU5): the embedded solution is not L-stable, and its raw difference would chase
         // the fast transient (τ ≈ 4 µs) that every force jump excites and the L-stable x₁
         // damps. Non-stiff components (|hλ| ≪ 1) keep their estimate.
-        if !lu.solve(&mut out.error) {
+        if !solve(&mut out.error) {
             return Ok(None);
         }
         out.error /= W_GAMMA * hc;
