@@ -2,20 +2,23 @@
 //! set-up: a counting global allocator ([`stats_alloc`]) watches a few hundred accepted
 //! steps of each example robot (the paper's closed form, the same robot through its URDF, a
 //! free-flying arm, a two-arm hub) under the adaptive Rosenbrock–W method, fixed-step RK4
-//! and a zero-order-held control, with the summary monitor observing every step. A binary
-//! of its own without the test harness, so that nothing else allocates beside it.
+//! and a zero-order-held control, with the summary monitor observing every step (its log
+//! reserved as the runner reserves it); computed torque on the run-time sized robots; and a
+//! recorder reserved from `t_end / interval`, whose buffer must not grow. A binary of its own
+//! without the test harness, so that nothing else allocates beside it.
 
 use std::alloc::System;
 use std::ops::ControlFlow;
 use std::path::Path;
 
 use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
-use spacemanip::commands::run::monitor_for;
+use spacemanip::commands::run::{monitor_for, steps_at_least};
 use spacemanip::config::scenario::{AnyLoop, Scenario, base_dir};
 use spacemanip_control::AnyController;
 use spacemanip_model::Plant;
 use spacemanip_sim::{
-    ClosedLoop, Error, Eval, LoopState, LoopStorage, Observer, Stats, Trajectory, simulate_counting,
+    ClosedLoop, Error, Eval, LoopState, LoopStorage, Observer, Recorder, Stats, Trajectory,
+    simulate_counting,
 };
 use stats_alloc::{INSTRUMENTED_SYSTEM, StatsAlloc};
 
@@ -27,12 +30,16 @@ static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 const WARM_UP: u64 = 50;
 const WINDOW: u64 = 300;
 
-/// Heap allocations and reallocations over the window of one run, and the steps it took.
+/// Heap allocations and reallocations over the window of one run, and the steps it took;
+/// with `record`, a recorder reserved as the runner reserves it also observes, every `record`
+/// seconds, and only the reallocations count (each recorded row is a fresh allocation, its
+/// buffer must not grow).
 fn window<P, T>(
     scenario: &Scenario,
     cl: &ClosedLoop<P, AnyController, T>,
     x0: &LoopState<P::Nv>,
     built: &spacemanip::config::scenario::Built,
+    record: Option<f64>,
 ) -> (usize, u64)
 where
     P: Plant,
@@ -41,11 +48,16 @@ where
     DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
 {
     let mut monitor = monitor_for(scenario);
-    // The monitor keeps one chattering sample per step: room for the run's steps.
-    monitor.reserve((WARM_UP + WINDOW + 1) as usize);
+    // The monitor keeps one chattering sample per step: the room the runner reserves.
+    let t_end = built.options.t_end;
+    monitor.reserve(steps_at_least(&built.method, t_end));
+    let mut recorder = record.map(|i| Recorder::<P>::with_capacity(i, t_end));
     let (mut seen, mut at_start, mut at_end) = (0u64, None, None);
     let mut observer = |ev: &Eval<P>| -> ControlFlow<()> {
         monitor.observe(ev)?;
+        if let Some(r) = recorder.as_mut() {
+            r.observe(ev)?;
+        }
         seen += 1;
         if seen == WARM_UP {
             at_start = Some(GLOBAL.stats());
@@ -71,7 +83,19 @@ where
         scenario.name
     );
     let (a, b) = (at_start.unwrap(), at_end.unwrap());
-    let allocations = (b.allocations - a.allocations) + (b.reallocations - a.reallocations);
+    let allocations = match (record, &recorder) {
+        (None, _) => (b.allocations - a.allocations) + (b.reallocations - a.reallocations),
+        (Some(_), Some(r)) => {
+            assert!(
+                r.decimated().len() > 16,
+                "{}: too few recorded rows ({}) for the buffer to have grown",
+                scenario.name,
+                r.decimated().len()
+            );
+            b.reallocations - a.reallocations
+        }
+        (Some(_), None) => unreachable!(),
+    };
     (allocations, stats.steps)
 }
 
@@ -98,18 +122,30 @@ fn main() {
             ],
         ),
     ];
+    // Computed torque (its LU of Ĵ) on the run-time sized robots, and the recorder.
+    let computed_torque: &[&str] =
+        &["controller={ kind = \"computed-torque\", kp = 100.0, kd = 20.0 }"];
+    let extra: [(&str, &str, &[&str], Option<f64>); 3] = [
+        ("paper-urdf", "computed torque", computed_torque, None),
+        ("freeflyer-arm3", "computed torque", computed_torque, None),
+        ("paper-urdf", "recorder", &[], Some(2e-6)),
+    ];
+    let cases = ["paper", "paper-urdf", "freeflyer-arm3", "two-arm-hub"]
+        .into_iter()
+        .flat_map(|name| integrators.map(|(label, o)| (name, label, o, None)))
+        .chain(extra);
     let (mut passed, mut failed) = (0, 0);
-    for name in ["paper", "paper-urdf", "freeflyer-arm3", "two-arm-hub"] {
+    for (name, label, overrides, record) in cases {
         let path = configs.join(format!("{name}.toml"));
-        for (label, overrides) in integrators {
+        {
             let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
             let scenario = Scenario::load(&path, &overrides).expect("the example loads");
             let built = scenario
                 .build(&base_dir(&path), 0)
                 .expect("the example builds");
             let (allocations, steps) = match &built.closed_loop {
-                AnyLoop::Paper(cl, x0) => window(&scenario, cl, x0, &built),
-                AnyLoop::Robot(cl, x0) => window(&scenario, cl, x0, &built),
+                AnyLoop::Paper(cl, x0) => window(&scenario, cl, x0, &built, record),
+                AnyLoop::Robot(cl, x0) => window(&scenario, cl, x0, &built, record),
             };
             if allocations == 0 {
                 passed += 1;

@@ -45,7 +45,8 @@ pub enum Method {
         h_max: f64,
         /// Zero-order-hold period of the controller `[s]`, if any.
         control_dt: Option<f64>,
-        /// Recompute the Jacobian after this many accepted steps (and after a rejection).
+        /// Recompute the Jacobian after this many accepted steps (and after rejections as
+        /// [`Options::jacobian`] says).
         jacobian_reuse: u32,
     },
 }
@@ -72,7 +73,8 @@ impl Method {
     /// The adaptive method with the given tolerances and the defaults for the rest:
     /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
     /// anyway), no zero-order hold, and a Jacobian refreshed every 100 accepted steps (and
-    /// after a rejection; the W-method keeps its order with a stale Jacobian).
+    /// after rejections as [`Options::jacobian`] says; the W-method keeps its order with a
+    /// stale Jacobian).
     pub const fn rosenbrock(rtol: f64, atol: f64) -> Self {
         Self::Rosenbrock {
             rtol,

@@ -400,3 +400,59 @@ where
         Ok(Some(&*out))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{SMatrix, SVector};
+
+    type M = SMatrix<f64, 5, 5>;
+    type V = SVector<f64, 5>;
+
+    /// A stiff linear test problem `ẋ = A x + g(t)` and one step with `W₀ + u vᵀ`: the
+    /// rank-one term by Sherman–Morrison–Woodbury on the factorisation of `σI − W₀` gives the
+    /// step of the stepper that factorises `σI − (W₀ + u vᵀ)` itself, at two step sizes (a
+    /// cached factorisation reused), and differs from the step without the term.
+    #[test]
+    fn rank_one_term_by_smw_equals_the_refactorised_step() {
+        let a = M::from_fn(|r, c| {
+            let off = ((r * 5 + c) as f64 * 0.71).sin();
+            if r == c { -50.0 * (r + 1) as f64 } else { off }
+        });
+        let (u, v) = (
+            V::from_fn(|i, _| (i as f64 * 1.3).cos()),
+            V::from_fn(|i, _| 20.0 * (i as f64 * 0.9 + 0.2).sin()),
+        );
+        let w0 = a - u * v.transpose() * 0.5;
+        let f_t = V::from_fn(|i, _| 0.1 * i as f64);
+        let v_t = 0.3;
+        let f = |t: f64, x: &V, out: &mut V| -> Result<(), ()> {
+            *out = a * x + f_t * t;
+            Ok(())
+        };
+        let x = V::from_fn(|i, _| 1.0 - 0.2 * i as f64);
+        let (t, mut f0) = (0.2, V::zeros());
+        f(t, &x, &mut f0).unwrap();
+        let mut full = Ros34pw2::new(w0 + u * v.transpose(), f_t + u * v_t);
+        let mut smw = Ros34pw2::new(w0, f_t);
+        {
+            let (uu, vv, vt) = smw.set_rank_one();
+            uu.copy_from(&u);
+            vv.copy_from(&v);
+            *vt = v_t;
+        }
+        for h in [1e-2, 4e-3, 1e-2] {
+            let want = full.step(f, t, &x, &f0, h).unwrap().unwrap().clone();
+            let got = smw.step(f, t, &x, &f0, h).unwrap().unwrap().clone();
+            let scale = want.x.amax();
+            assert!((got.x - want.x).amax() < 1e-12 * scale, "h = {h}");
+            assert!((got.error - want.error).amax() < 1e-12 * want.error.amax().max(1e-300));
+        }
+        // Two step sizes factorised, the third step reused the first.
+        assert_eq!(smw.factorisations(), 2);
+        smw.clear_rank_one();
+        let without = smw.step(f, t, &x, &f0, 1e-2).unwrap().unwrap().clone();
+        let with = full.step(f, t, &x, &f0, 1e-2).unwrap().unwrap().clone();
+        assert!((without.error - with.error).amax() > 1e-6 * with.error.amax());
+    }
+}
