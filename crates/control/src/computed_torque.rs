@@ -72,7 +72,7 @@ where
 
     /// [`Controller::control`] into `out`, bit for bit: the same partial-pivoting LU of
     /// `Ĵ` as nalgebra's (the same pivots and operations), on the stack for `nv ≤`
-    /// [`STACK_NV`] (on the heap beyond), with `v̇*` in `out.s` until `τ` is formed.
+    /// `STACK_NV` = 32 (on the heap beyond), with `v̇*` in `out.s` until `τ` is formed.
     ///
     /// # Errors
     /// As [`Controller::control`].
@@ -116,7 +116,7 @@ where
 }
 
 /// The largest `nv` whose LU [`ComputedTorque`]'s `control_into` keeps on the stack.
-pub const STACK_NV: usize = 32;
+const STACK_NV: usize = 32;
 
 /// `b ← A⁻¹ b` by the LU with partial pivoting of nalgebra's `Matrix::lu` and `LU::solve`,
 /// operation for operation (first largest pivot of each column, elimination by the
@@ -227,7 +227,7 @@ mod tests {
     }
 
     /// `control_into` writes the owned `control`'s command to the bit, at a static and a
-    /// run-time size, on the stack and past [`STACK_NV`], and refuses a singular `Ĵ` with
+    /// run-time size, on the stack and past `STACK_NV`, and refuses a singular `Ĵ` with
     /// the same determinant.
     #[test]
     fn control_into_is_control_bit_for_bit() {
