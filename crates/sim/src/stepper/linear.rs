@@ -147,46 +147,42 @@ where
         return false;
     }
     let n = x.len();
-    let (lu, x, work) = (lu.as_slice(), x.as_mut_slice(), work.as_mut_slice());
-    work.copy_from_slice(x);
-    for (xi, &p) in x.iter_mut().zip(perm.iter()) {
-        *xi = work[p];
+    work.copy_from(x);
+    for (i, &p) in perm.iter().enumerate() {
+        x[i] = work[p];
     }
     // L y = P b, column by column.
     for k in 0..n {
-        let (head, tail) = x.split_at_mut(k + 1);
-        let xk = head[k];
-        for (xi, l) in tail.iter_mut().zip(&lu[k * n + k + 1..(k + 1) * n]) {
-            *xi -= l * xk;
+        let xk = x[k];
+        let col = lu.column(k);
+        for i in k + 1..n {
+            x[i] -= col[i] * xk;
         }
     }
     // U x = y, column by column from the last.
     for k in (0..n).rev() {
-        let (head, tail) = x.split_at_mut(k);
-        tail[0] *= inv_pivot[k];
-        let xk = tail[0];
-        for (xi, u) in head.iter_mut().zip(&lu[k * n..k * n + k]) {
-            *xi -= u * xk;
+        let col = lu.column(k);
+        x[k] *= inv_pivot[k];
+        let xk = x[k];
+        for i in 0..k {
+            x[i] -= col[i] * xk;
         }
     }
     true
 }
 
-/// `out = m v` (`m` n × n column-major, `v`, `out` n), each row summed as nalgebra's `gemv`
-/// does (the first column's term, then each next one added in order), so that `out[i]`
-/// equals `(m * v)[i]` bit for bit; column by column, over contiguous memory.
+/// Row `i` of the product `m v`, summed as nalgebra's `gemv` does (the first column's term,
+/// then each next one added), so that the result equals `(m * v)[i]` bit for bit.
 #[inline(always)]
-fn mat_vec(m: &[f64], v: &[f64], out: &mut [f64]) {
-    let n = out.len();
-    let v0 = v[0];
-    for (o, a) in out.iter_mut().zip(&m[..n]) {
-        *o = a * v0;
+fn row_times<Nv: Dim>(m: &OMatrix<f64, Nv, Nv>, i: usize, v: impl Fn(usize) -> f64) -> f64
+where
+    DefaultAllocator: Allocator<Nv, Nv>,
+{
+    let mut acc = m[(i, 0)] * v(0);
+    for k in 1..m.ncols() {
+        acc += m[(i, k)] * v(k);
     }
-    for (k, &vk) in v.iter().enumerate().skip(1) {
-        for (o, a) in out.iter_mut().zip(&m[k * n..(k + 1) * n]) {
-            *o += a * vk;
-        }
-    }
+    acc
 }
 
 impl<D: Dim> IterationMatrix<D> for DenseLu<D>
@@ -235,8 +231,6 @@ where
     parts: [OVector<f64, Nv>; 3],
     /// A product of a solve.
     tmp: OVector<f64, Nv>,
-    /// Two more products of a solve.
-    products: [OVector<f64, Nv>; 2],
     inv_sigma: f64,
 }
 
@@ -260,7 +254,6 @@ where
             g: zeros(),
             parts: [zero(), zero(), zero()],
             tmp: zero(),
-            products: [zero(), zero()],
             inv_sigma: 0.0,
         }
     }
@@ -305,48 +298,39 @@ where
         let n = self.a_q.nrows();
         let inv_sigma = self.inv_sigma;
         let [r_a, b, r_c] = &mut self.parts;
-        let [p, q] = &mut self.products;
-        let (r_a, b, r_c) = (r_a.as_mut_slice(), b.as_mut_slice(), r_c.as_mut_slice());
-        let (p, q, tmp) = (p.as_mut_slice(), q.as_mut_slice(), self.tmp.as_mut_slice());
-        let (a_q, a_z) = (self.a_q.as_slice(), self.a_z.as_slice());
-        let (z_q, z_qd) = (self.z_q.as_slice(), self.z_qd.as_slice());
-        let r = r.as_mut_slice();
-        r_a.copy_from_slice(&r[..n]);
-        b.copy_from_slice(&r[n..2 * n]);
-        r_c.copy_from_slice(&r[2 * n..]);
+        for i in 0..n {
+            r_a[i] = r[i];
+            b[i] = r[n + i];
+            r_c[i] = r[2 * n + i];
+        }
+        let tmp = &mut self.tmp;
         // w = r_c + Z_ξ (r_a σ⁻¹); b ← r_b + (A_ξ r_a + A_z w) σ⁻¹.
-        for (t, a) in tmp.iter_mut().zip(r_a.iter()) {
-            *t = a * inv_sigma;
+        for i in 0..n {
+            tmp[i] = r_c[i] + row_times(&self.z_q, i, |k| r_a[k] * inv_sigma);
         }
-        mat_vec(z_q, tmp, p);
-        for ((t, c), zp) in tmp.iter_mut().zip(r_c.iter()).zip(p.iter()) {
-            *t = c + zp;
+        for i in 0..n {
+            let aq = row_times(&self.a_q, i, |k| r_a[k]);
+            let az = row_times(&self.a_z, i, |k| tmp[k]);
+            b[i] += (aq + az) * inv_sigma;
         }
-        mat_vec(a_q, r_a, p);
-        mat_vec(a_z, tmp, q);
-        for ((bi, aq), az) in b.iter_mut().zip(p.iter()).zip(q.iter()) {
-            *bi += (aq + az) * inv_sigma;
-        }
-        if !self.lu.solve_in_place(&mut self.parts[1]) {
+        if !self.lu.solve_in_place(b) {
             return false;
         }
-        let [r_a, b, r_c] = &mut self.parts;
-        let [p, q] = &mut self.products;
-        let (r_a, b, r_c) = (r_a.as_mut_slice(), b.as_slice(), r_c.as_mut_slice());
-        let (p, q) = (p.as_mut_slice(), q.as_mut_slice());
         // a = (r_a + b) σ⁻¹; c = (r_c + Z_ξ a + Z_v b) σ⁻¹.
-        for (a, bi) in r_a.iter_mut().zip(b.iter()) {
-            *a = (*a + bi) * inv_sigma;
+        for i in 0..n {
+            r_a[i] = (r_a[i] + b[i]) * inv_sigma;
         }
-        mat_vec(z_q, r_a, p);
-        mat_vec(z_qd, b, q);
-        for ((c, zq), zqd) in r_c.iter_mut().zip(p.iter()).zip(q.iter()) {
-            *c = (*c + zq) + zqd;
-            *c *= inv_sigma;
+        for i in 0..n {
+            let zq = row_times(&self.z_q, i, |k| r_a[k]);
+            let zqd = row_times(&self.z_qd, i, |k| b[k]);
+            r_c[i] = (r_c[i] + zq) + zqd;
+            r_c[i] *= inv_sigma;
         }
-        r[..n].copy_from_slice(r_a);
-        r[n..2 * n].copy_from_slice(b);
-        r[2 * n..].copy_from_slice(r_c);
+        for i in 0..n {
+            r[i] = r_a[i];
+            r[n + i] = b[i];
+            r[2 * n + i] = r_c[i];
+        }
         true
     }
 }
