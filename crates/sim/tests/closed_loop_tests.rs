@@ -383,3 +383,44 @@ fn adaptive_runs_step_onto_their_stop_times() {
     .unwrap_err();
     assert_eq!(err.time(), None);
 }
+
+/// The Jacobian policies (issue 24): the former one factorises at every attempt and
+/// refreshes after every rejection; the default holds the cusp rows with the
+/// finite-difference Jacobian (rank-one term by Sherman–Morrison–Woodbury), refactorising
+/// only for a new step size or Jacobian, and ends within 1e-3 of it over a paper run with
+/// its force jumps.
+#[test]
+fn issue_24_jacobian_policies_factorise_as_documented() {
+    let (cl, x0) = ClosedLoop::paper_seeded(1, 2, 0.3);
+    let run = |jacobian: JacobianPolicy| {
+        let options = Options {
+            t_end: 0.3,
+            jacobian,
+            ..Options::default()
+        };
+        let mut m = Monitor::new(MonitorConfig::default());
+        let stats = simulate(&cl, &x0, &Method::rosenbrock(1e-5, 1e-9), &options, &mut m)
+            .expect("the run completes");
+        (stats, m.summary().e_norm_final)
+    };
+    let (former, e_former) = run(JacobianPolicy::EVERY_STEP);
+    let (default, e_default) = run(JacobianPolicy::default());
+    assert!(former.rejected > 0, "{former:?}");
+    assert_eq!(former.factorisations, former.steps + former.rejected);
+    assert!(
+        10 * default.factorisations < default.steps,
+        "{} factorisations in {} steps",
+        default.factorisations,
+        default.steps
+    );
+    assert!(
+        default.jacobians < former.jacobians,
+        "{} Jacobians against {}",
+        default.jacobians,
+        former.jacobians
+    );
+    assert!(
+        (e_default - e_former).abs() <= 1e-3 * e_former,
+        "{e_default:e} vs {e_former:e}"
+    );
+}
