@@ -23,7 +23,7 @@ use nalgebra::DefaultAllocator;
 use nalgebra::allocator::Allocator;
 
 use crate::Error;
-use crate::stepper::{Adaptive, FixedRk4, Stepper};
+use crate::stepper::{Adaptive, FixedRk4, JacobianPolicy, Stepper};
 use crate::system::{Cancel, Observed, Observer, System};
 
 /// Which integrator.
@@ -47,7 +47,8 @@ pub enum Method {
         h_max: f64,
         /// Zero-order-hold period of the controller `[s]`, if any.
         control_dt: Option<f64>,
-        /// Recompute the Jacobian after this many accepted steps (and after a rejection).
+        /// Recompute the Jacobian after this many accepted steps (and after rejections as
+        /// [`Options::jacobian`] says).
         jacobian_reuse: u32,
     },
 }
@@ -74,7 +75,8 @@ impl Method {
     /// The adaptive method with the given tolerances and the defaults for the rest:
     /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
     /// anyway), no zero-order hold, and a Jacobian refreshed every 100 accepted steps (and
-    /// after a rejection; the W-method keeps its order with a stale Jacobian).
+    /// after rejections as [`Options::jacobian`] says; the W-method keeps its order with a
+    /// stale Jacobian).
     pub const fn rosenbrock(rtol: f64, atol: f64) -> Self {
         Self::Rosenbrock {
             rtol,
@@ -210,6 +212,8 @@ pub struct Options {
     pub guard: StabilityGuard,
     /// A flag that stops the run at its next accepted step ([`Error::Interrupted`]).
     pub cancel: Option<Cancel>,
+    /// The adaptive method's Jacobian policy. By default [`JacobianPolicy::default`].
+    pub jacobian: JacobianPolicy,
 }
 
 /// Counters and findings of one run.
@@ -298,7 +302,8 @@ where
         } => drive(
             sys,
             x0,
-            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end),
+            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
+                .with_policy(options.jacobian),
             Hold::Period(control_dt),
             options,
             observer,
@@ -426,7 +431,8 @@ where
         } => drive(
             sys,
             x0,
-            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end),
+            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
+                .with_policy(options.jacobian),
             Hold::Scheduled(schedule),
             options,
             observer,
