@@ -4,6 +4,7 @@
 
 mod bus;
 mod conservation;
+mod multibody_checks;
 mod multibody_derivatives;
 mod multibody_fuzz;
 mod multibody_paper;
@@ -13,3 +14,5 @@ mod pinocchio;
 mod planar_parts;
 mod properties;
 mod robot;
+mod robot_drawing;
+mod urdf_messages;
