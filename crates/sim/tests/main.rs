@@ -3,6 +3,7 @@
 mod along_run;
 mod closed_loop_tests;
 mod numerics;
+mod stepper_cache;
 mod theorem;
 
 use nalgebra::U6;
