@@ -7,6 +7,7 @@ mod conservation;
 mod multibody_checks;
 mod multibody_derivatives;
 mod multibody_fuzz;
+mod multibody_limits;
 mod multibody_paper;
 mod multibody_physics;
 mod multibody_reference;
