@@ -4,8 +4,10 @@
 
 mod bus;
 mod conservation;
+mod multibody_checks;
 mod multibody_derivatives;
 mod multibody_fuzz;
+mod multibody_limits;
 mod multibody_paper;
 mod multibody_physics;
 mod multibody_reference;
@@ -13,3 +15,5 @@ mod pinocchio;
 mod planar_parts;
 mod properties;
 mod robot;
+mod robot_drawing;
+mod urdf_messages;

@@ -4,6 +4,7 @@ mod along_run;
 mod closed_loop_tests;
 mod flight;
 mod numerics;
+mod stepper_cache;
 mod theorem;
 
 use nalgebra::U6;
