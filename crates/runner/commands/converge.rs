@@ -6,13 +6,16 @@
 //! A reference is only as good as its own accuracy, so it is **checked before it is used**:
 //!
 //! 1. Its step is stable by the stability guard's own estimate. Unless `--reference-dt` is
-//!    given, the RK4 step is chosen as half the guard's stable step at `t = 0`
-//!    ([`stable_step_at_start`]); if the guard finds a faster mode later in the run, the
-//!    reference is run again at half that step (at most [`MAX_ATTEMPTS`] runs). A given step
-//!    outside the stability region is refused with the stable step.
+//!    given, the RK4 step is chosen as [`AUTO_FRACTION`] of the guard's stable step at
+//!    `t = 0` ([`stable_step_at_start`]); if the guard finds a faster mode later in the run,
+//!    the reference is run again at that fraction of the new step (at most [`MAX_ATTEMPTS`]
+//!    runs in all). A given step outside the stability region is refused with the stable
+//!    step.
 //! 2. It is cross-checked: a second run at twice the step (RK4's error is then 16 times the
-//!    reference's) must agree with it to [`AGREEMENT`] at every checkpoint.
-//! 3. When RK4 at half the stable step would take more than `--reference-max-steps` steps,
+//!    reference's) must agree with it to [`AGREEMENT`] at every checkpoint. A chosen step
+//!    that does not is halved and run again (the same budget of runs and steps): the
+//!    cross-check's error then falls 16-fold where RK4 is in its asymptotic range.
+//! 3. When RK4 at the chosen step would take more than `--reference-max-steps` steps,
 //!    the reference is the Rosenbrock method at `rtol = 1e-10`, `atol = 1e-14` instead
 //!    (L-stable: no step limit), cross-checked against `rtol = 1e-9`, `atol = 1e-13`.
 //!
@@ -37,9 +40,13 @@ pub const AGREEMENT: f64 = 1e-4;
 /// `AGREEMENT × ABSOLUTE_FLOOR`): the tracking claim's bound `1e-6` is a million times
 /// larger, and round-off of a 25 s run is of this order.
 pub const ABSOLUTE_FLOOR: f64 = 1e-12;
-/// Runs of the RK4 reference at most: the first at half the stable step at `t = 0`, then at
-/// half of each faster mode the guard finds.
-pub const MAX_ATTEMPTS: usize = 3;
+/// Runs of the RK4 reference at most: the first at [`AUTO_FRACTION`] of the stable step at
+/// `t = 0`, then one for each faster mode the guard finds or each cross-check it fails.
+pub const MAX_ATTEMPTS: usize = 4;
+/// The chosen reference step as a fraction of the guard's stable step: at most half, so that
+/// the cross-check at twice the step is stable too, with a margin for a stable step that
+/// shrinks a little along the run (each shrink below twice the step costs a rerun).
+pub const AUTO_FRACTION: f64 = 0.4;
 /// The default budget of the RK4 reference `[steps]`.
 pub const DEFAULT_MAX_STEPS: u64 = 50_000_000;
 /// The Rosenbrock reference's tolerances `(rtol, atol)`, and its cross-check's.
@@ -247,13 +254,13 @@ fn find_reference(
                     "the stability guard found no stable RK4 step at t = 0 (estimate {stable:e} s)"
                 )));
             }
-            two_digits(0.5 * stable)
+            two_digits(AUTO_FRACTION * stable)
         }
     };
     let mut rk4 = request.dt.is_some() || t_end / dt <= request.max_steps as f64;
     if !rk4 {
         eprintln!(
-            "converge: RK4 at half the stable step ({dt:e} s) would take {:.3e} steps, more \
+            "converge: RK4 at {AUTO_FRACTION} of the stable step ({dt:e} s) would take {:.3e} steps, more \
              than --reference-max-steps {}; the reference is the Rosenbrock method at rtol = \
              {:e}, atol = {:e}",
             t_end / dt,
@@ -328,7 +335,7 @@ fn find_reference(
                     ),
                     &mut attempts,
                 );
-                dt = two_digits(0.5 * dt_max);
+                dt = two_digits(AUTO_FRACTION * dt_max);
                 if runs >= MAX_ATTEMPTS {
                     return Err(ConvergeError::NoReference(format!(
                         "no stable RK4 reference in {MAX_ATTEMPTS} runs: {why}"
@@ -348,6 +355,21 @@ fn find_reference(
             return Err(ConvergeError::NoReference(why));
         }
         let disagreement = disagreement(&check_outcome, &outcome, &times);
+        if !(disagreement <= AGREEMENT) && rk4 && request.dt.is_none() && runs < MAX_ATTEMPTS {
+            retry(
+                format!(
+                    "it disagrees with its cross-check ({}) by {disagreement:.3e} (relative) \
+                     at a checkpoint, more than {AGREEMENT:e}: run again at half the step",
+                    check.label
+                ),
+                &mut attempts,
+            );
+            dt = two_digits(0.5 * dt);
+            if t_end / dt > request.max_steps as f64 {
+                rk4 = false;
+            }
+            continue;
+        }
         if !(disagreement <= AGREEMENT) {
             let why = retry(
                 format!(
