@@ -278,17 +278,46 @@ pub fn simulate_counting<S: System>(
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
+    let control_dt = match *method {
+        Method::Rk4 { control_dt, .. } | Method::Rosenbrock { control_dt, .. } => control_dt,
+    };
+    simulate_with(
+        sys,
+        x0,
+        method,
+        options,
+        Hold::Period(control_dt),
+        observer,
+        stats,
+    )
+}
+
+/// [`simulate_counting`] and [`simulate_scheduled`]: `method` validated, `stats` reset, its
+/// stepper driven with the control held by `hold`; a fault's diagnosis completed with the
+/// guard's verdict on a fixed step.
+fn simulate_with<S: System>(
+    sys: &S,
+    x0: &nalgebra::OVector<f64, S::Nx>,
+    method: &Method,
+    options: &Options,
+    hold: Hold<'_, S>,
+    observer: &mut dyn Observer<S::Observation>,
+    stats: &mut Stats,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
     method.validate(options.t_end)?;
     *stats = Stats {
         dt_stable: f64::INFINITY,
         ..Stats::default()
     };
     let result = match *method {
-        Method::Rk4 { dt, control_dt } => drive(
+        Method::Rk4 { dt, .. } => drive(
             sys,
             x0,
             FixedRk4::new(sys, dt, options.t_end, options.guard),
-            Hold::Period(control_dt),
+            hold,
             options,
             observer,
             stats,
@@ -297,14 +326,14 @@ where
             rtol,
             atol,
             h_max,
-            control_dt,
             jacobian_reuse,
+            ..
         } => drive(
             sys,
             x0,
             Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
                 .with_policy(options.jacobian),
-            Hold::Period(control_dt),
+            hold,
             options,
             observer,
             stats,
@@ -404,37 +433,18 @@ pub fn simulate_scheduled<S: System>(
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
-    method.validate(options.t_end)?;
-    *stats = Stats {
-        dt_stable: f64::INFINITY,
-        ..Stats::default()
-    };
     match *method {
         Method::Rk4 {
-            dt,
-            control_dt: None,
-        } => drive(
+            control_dt: None, ..
+        }
+        | Method::Rosenbrock {
+            control_dt: None, ..
+        } => simulate_with(
             sys,
             x0,
-            FixedRk4::new(sys, dt, options.t_end, options.guard),
-            Hold::Scheduled(schedule),
+            method,
             options,
-            observer,
-            stats,
-        ),
-        Method::Rosenbrock {
-            rtol,
-            atol,
-            h_max,
-            control_dt: None,
-            jacobian_reuse,
-        } => drive(
-            sys,
-            x0,
-            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
-                .with_policy(options.jacobian),
             Hold::Scheduled(schedule),
-            options,
             observer,
             stats,
         ),
