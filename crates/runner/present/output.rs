@@ -103,25 +103,7 @@ fn remove_previous_outputs(dir: &Path) -> std::io::Result<()> {
 /// `timeseries.csv` of the recorded rows, columns [`Names::header`]: `t` in plain decimal,
 /// the rest in the shortest round-trip scientific notation (`6.407012969818572e-7`).
 pub fn timeseries_csv(rows: &[Sample], names: &Names) -> Vec<u8> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(names.header()).expect("in-memory CSV");
-    let mut rec: Vec<String> = Vec::with_capacity(60);
-    let sci = |x: &f64| format!("{x:e}");
-    for r in rows {
-        rec.clear();
-        rec.push(r.t.to_string());
-        rec.extend(r.q.iter().map(sci));
-        rec.extend(r.qd.iter().map(sci));
-        rec.extend(r.e.iter().map(sci));
-        rec.push(sci(&r.e_norm));
-        rec.push(sci(&r.s_norm));
-        rec.push(sci(&r.w));
-        rec.extend(r.v.iter().map(sci));
-        rec.extend(r.v_cmd.iter().map(sci));
-        rec.extend(r.force.iter().map(sci));
-        w.write_record(&rec).expect("in-memory CSV");
-    }
-    w.into_inner().expect("in-memory CSV")
+    timeseries_csv_with(rows, names, &[], &[])
 }
 
 /// [`timeseries_csv`] with extra columns: `header` appended to the header, `extra[k]` to
