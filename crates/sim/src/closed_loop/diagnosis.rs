@@ -168,14 +168,15 @@ impl Diagnosis {
 
     /// The figures and their cause read in [`Cause`]'s order.
     pub(crate) fn classify(&mut self) {
-        let singular = |min: f64, max: f64| !(min > SINGULAR_RATIO * max);
+        // A figure that could not be computed (NaN) names no cause.
+        let singular = |min: f64, max: f64| min <= SINGULAR_RATIO * max;
         self.cause = if self.unstable_step.is_some() {
             Cause::StepUnstable
         } else if singular(self.task_sigma_min, self.task_sigma_max) {
             Cause::TaskSingular
         } else if singular(self.estimate_sigma_min, self.estimate_sigma_max) {
             Cause::EstimateSingular
-        } else if !(self.mass_condition <= ILL_CONDITIONED_MASS) {
+        } else if self.mass_condition > ILL_CONDITIONED_MASS {
             Cause::MassIllConditioned
         } else if !self.saturated.is_empty() {
             Cause::ActuatorsSaturated
@@ -196,10 +197,21 @@ pub struct DiagnosisNames<'a> {
     pub inputs: &'a [String],
 }
 
+/// Iterations the decompositions of a diagnosis may take (nalgebra's default is unbounded:
+/// a matrix the iteration cannot reduce would hang the report of a fault).
+const MAX_ITERATIONS: usize = 10_000;
+
 /// The smallest and largest singular values of a square matrix, and the row and the column
-/// with the largest components in the left and right singular vectors of the smallest.
+/// with the largest components in the left and right singular vectors of the smallest; NaN
+/// (and 0, 0) when the matrix is not finite or the iteration does not converge.
 fn singular_extremes(a: DMatrix<f64>) -> (f64, f64, usize, usize) {
-    let svd = a.svd(true, true);
+    let unknown = (f64::NAN, f64::NAN, 0, 0);
+    if !a.iter().all(|x| x.is_finite()) {
+        return unknown;
+    }
+    let Some(svd) = a.try_svd(true, true, f64::EPSILON, MAX_ITERATIONS) else {
+        return unknown;
+    };
     let sv = &svd.singular_values;
     let (k_min, &s_min) = sv
         .iter()
@@ -220,9 +232,16 @@ fn singular_extremes(a: DMatrix<f64>) -> (f64, f64, usize, usize) {
     (s_min, s_max, row, column)
 }
 
-/// `λ_max / λ_min` of a symmetric matrix; ∞ when it is not positive definite.
+/// `λ_max / λ_min` of a symmetric matrix; ∞ when it is not positive definite, NaN when it is
+/// not finite or the iteration does not converge.
 fn symmetric_condition(m: DMatrix<f64>) -> f64 {
-    let ev = m.symmetric_eigenvalues();
+    if !m.iter().all(|x| x.is_finite()) {
+        return f64::NAN;
+    }
+    let Some(eigen) = m.try_symmetric_eigen(f64::EPSILON, MAX_ITERATIONS) else {
+        return f64::NAN;
+    };
+    let ev = eigen.eigenvalues;
     let (min, max) = (ev.min(), ev.max());
     if min > 0.0 { max / min } else { f64::INFINITY }
 }
@@ -350,9 +369,10 @@ mod tests {
             diagnosis((2.1e-2, 2.0), ok, 1.0, &[]).cause,
             Cause::NotIdentified
         );
+        // What could not be computed names no cause.
         assert_eq!(
-            diagnosis((f64::NAN, 2.0), ok, 1.0, &[]).cause,
-            Cause::TaskSingular
+            diagnosis((f64::NAN, f64::NAN), ok, f64::NAN, &[]).cause,
+            Cause::NotIdentified
         );
         assert_eq!(
             diagnosis(ok, (1e-2, 1.0), 1e12, &[0]).cause,
@@ -435,5 +455,9 @@ mod tests {
         assert!((symmetric_condition(m) - 8.0).abs() < 1e-14);
         let m = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, -0.5]));
         assert_eq!(symmetric_condition(m), f64::INFINITY);
+        let m = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, f64::INFINITY]));
+        assert!(symmetric_condition(m).is_nan());
+        let a = DMatrix::from_row_slice(2, 2, &[1.0, f64::NAN, 0.0, 1.0]);
+        assert!(singular_extremes(a).0.is_nan());
     }
 }
