@@ -70,6 +70,7 @@
 mod allocation;
 pub mod bus;
 mod error;
+pub mod files;
 pub mod math;
 pub mod multibody;
 pub mod names;

@@ -285,36 +285,22 @@ fn utf8<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str, MeshError> {
 
 /// Reads at most [`MAX_FILE_BYTES`] of a regular file.
 fn read_bounded(path: &Path) -> Result<Vec<u8>, MeshError> {
-    use std::io::Read;
-    let io = |e: std::io::Error| MeshError::Io {
-        path: path.into(),
-        message: e.to_string(),
-    };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() {
-        return Err(MeshError::Io {
+    use spacemanip_model::files::BoundedReadError;
+    spacemanip_model::files::read_bounded(path, MAX_FILE_BYTES).map_err(|e| match e {
+        BoundedReadError::Io(e) => MeshError::Io {
+            path: path.into(),
+            message: e.to_string(),
+        },
+        BoundedReadError::NotAFile => MeshError::Io {
             path: path.into(),
             message: "not a regular file".into(),
-        });
-    }
-    let too_large = |size| MeshError::TooLarge {
-        path: path.into(),
-        size,
-        limit: MAX_FILE_BYTES,
-    };
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(too_large(meta.len()));
-    }
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .map_err(io)?
-        .take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(too_large(bytes.len() as u64));
-    }
-    Ok(bytes)
+        },
+        BoundedReadError::TooLarge(size) => MeshError::TooLarge {
+            path: path.into(),
+            size,
+            limit: MAX_FILE_BYTES,
+        },
+    })
 }
 
 /// Reads and parses the mesh file at `path` (its format from its extension).

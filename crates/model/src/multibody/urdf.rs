@@ -170,35 +170,20 @@ pub fn read(path: &Path) -> Result<UrdfRobot, Error> {
         path: path.display().to_string(),
         message: e.to_string(),
     };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() {
-        return Err(Error::Io {
+    use crate::files::{BoundedReadError, read_bounded};
+    let too_large = |size| Error::FileTooLarge {
+        path: path.display().to_string(),
+        size,
+        limit: MAX_FILE_BYTES,
+    };
+    let bytes = read_bounded(path, MAX_FILE_BYTES).map_err(|e| match e {
+        BoundedReadError::Io(e) => io(e),
+        BoundedReadError::NotAFile => Error::Io {
             path: path.display().to_string(),
             message: "not a regular file".to_string(),
-        });
-    }
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(Error::FileTooLarge {
-            path: path.display().to_string(),
-            size: meta.len(),
-            limit: MAX_FILE_BYTES,
-        });
-    }
-    use std::io::Read;
-    let mut bytes = Vec::new();
-    // Read at most one byte past the limit (the file may grow after the metadata call).
-    std::fs::File::open(path)
-        .map_err(io)?
-        .take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(Error::FileTooLarge {
-            path: path.display().to_string(),
-            size: bytes.len() as u64,
-            limit: MAX_FILE_BYTES,
-        });
-    }
+        },
+        BoundedReadError::TooLarge(size) => too_large(size),
+    })?;
     let text = String::from_utf8(bytes).map_err(|e| Error::Xml {
         line: line_of_offset_bytes(e.as_bytes(), e.utf8_error().valid_up_to()),
         column: 0,
