@@ -16,9 +16,8 @@ use crate::system::System;
 
 /// `σ_min / σ_max` at or below which a Jacobian counts as singular (`cond₂ J ≥ 100`): a task
 /// rate in the lost direction then asks joint rates 100 times those of another, and
-/// the law's rates grow past what a step can follow. Along the paper's path the ratio stays
-/// near 0.07 (at `q(0)`: 0.075); a planar arm reaching for an unreachable target fails at
-/// about 0.001.
+/// the law's rates grow past what a step can follow (docs/numerics.md has the ratios
+/// measured on the paper's path and at a fault).
 pub const SINGULAR_RATIO: f64 = 1e-2;
 
 /// `cond₂ M(q)` above which the mass matrix counts as ill-conditioned: its solve loses 10
