@@ -806,23 +806,29 @@ impl Robot {
         v: &DVector<f64>,
         r: &TaskReference<Dyn>,
     ) {
-        let model = &self.model;
-        let nv = model.nv();
+        // Columns of the frames' Jacobians (6 rows) and of the task's (`rows` rows), with
+        // the velocity's entries: the matrices are column-major.
+        let rows = ws.jacobian.nrows();
+        let v = v.as_slice();
         for b in &self.blocks {
             let o = b.offset;
             match b.kind {
                 BlockKind::Position { frame, dim } => {
                     let fe = &ws.frames[self.slot(frame)];
-                    let (pl, jf, jdv) = (fe.placement, &fe.jacobian, fe.jdot_v);
+                    let (pl, jdv) = (fe.placement, fe.jdot_v);
+                    let mut jv = [0.0; 3];
+                    let columns = (fe.jacobian.as_slice().chunks_exact(6))
+                        .zip(ws.jacobian.as_mut_slice().chunks_exact_mut(rows));
+                    for ((src, dst), &vc) in columns.zip(v) {
+                        dst[o..o + dim].copy_from_slice(&src[..dim]);
+                        for (j, &s) in jv.iter_mut().zip(&src[..dim]) {
+                            *j += s * vc;
+                        }
+                    }
                     for k in 0..dim {
                         ws.p[o + k] = pl.translation[k];
                         ws.e[o + k] = pl.translation[k] - r.p[o + k];
-                        let mut jv = 0.0;
-                        for c in 0..nv {
-                            ws.jacobian[(o + k, c)] = jf[(k, c)];
-                            jv += jf[(k, c)] * v[c];
-                        }
-                        ws.e_dot[o + k] = jv - r.p_dot[o + k];
+                        ws.e_dot[o + k] = jv[k] - r.p_dot[o + k];
                         ws.bias[o + k] = jdv.linear[k];
                         ws.pdd[o + k] = r.p_ddot[o + k];
                         ws.e_t[o + k] = -r.p_dot[o + k];
@@ -831,15 +837,17 @@ impl Robot {
                 }
                 BlockKind::Angle { frame } => {
                     let fe = &ws.frames[self.slot(frame)];
-                    let (pl, jf, jdv) = (fe.placement, &fe.jacobian, fe.jdot_v);
+                    let (pl, jdv) = (fe.placement, fe.jdot_v);
                     let phi = pl.rotation[(1, 0)].atan2(pl.rotation[(0, 0)]);
                     let e = wrap_angle(phi - r.p[o]);
                     ws.p[o] = phi;
                     ws.e[o] = e;
                     let mut w = 0.0;
-                    for c in 0..nv {
-                        ws.jacobian[(o, c)] = jf[(5, c)];
-                        w += jf[(5, c)] * v[c];
+                    let columns = (fe.jacobian.as_slice().chunks_exact(6))
+                        .zip(ws.jacobian.as_mut_slice().chunks_exact_mut(rows));
+                    for ((src, dst), &vc) in columns.zip(v) {
+                        dst[o] = src[5];
+                        w += src[5] * vc;
                     }
                     ws.e_dot[o] = w - r.p_dot[o];
                     ws.bias[o] = jdv.angular[2];
@@ -849,7 +857,7 @@ impl Robot {
                 }
                 BlockKind::Orientation { frame } => {
                     let fe = &ws.frames[self.slot(frame)];
-                    let (pl, jf, jdv) = (fe.placement, &fe.jacobian, fe.jdot_v);
+                    let (pl, jdv) = (fe.placement, fe.jdot_v);
                     let rot = pl.rotation;
                     let phi_d = Vector3::new(r.p[o], r.p[o + 1], r.p[o + 2]);
                     let w_d = Vector3::new(r.p_dot[o], r.p_dot[o + 1], r.p_dot[o + 2]);
@@ -860,11 +868,13 @@ impl Robot {
                     let rt = rot.transpose();
                     let art = a * rt;
                     let mut w = Vector3::zeros();
-                    for c in 0..nv {
-                        let col = art * Vector3::new(jf[(3, c)], jf[(4, c)], jf[(5, c)]);
+                    let columns = (fe.jacobian.as_slice().chunks_exact(6))
+                        .zip(ws.jacobian.as_mut_slice().chunks_exact_mut(rows));
+                    for ((src, dst), &vc) in columns.zip(v) {
+                        let col = art * Vector3::new(src[3], src[4], src[5]);
                         for k in 0..3 {
-                            ws.jacobian[(o + k, c)] = col[k];
-                            w[k] += jf[(3 + k, c)] * v[c];
+                            dst[o + k] = col[k];
+                            w[k] += src[3 + k] * vc;
                         }
                     }
                     let rel = w - w_d;
@@ -890,10 +900,14 @@ impl Robot {
                 BlockKind::Joint { idx_q, idx_v } => {
                     ws.p[o] = q[idx_q];
                     ws.e[o] = q[idx_q] - r.p[o];
-                    for c in 0..nv {
-                        ws.jacobian[(o, c)] = 0.0;
+                    for (c, dst) in ws
+                        .jacobian
+                        .as_mut_slice()
+                        .chunks_exact_mut(rows)
+                        .enumerate()
+                    {
+                        dst[o] = if c == idx_v { 1.0 } else { 0.0 };
                     }
-                    ws.jacobian[(o, idx_v)] = 1.0;
                     ws.e_dot[o] = v[idx_v] - r.p_dot[o];
                     ws.bias[o] = 0.0;
                     ws.pdd[o] = r.p_ddot[o];
@@ -987,16 +1001,20 @@ impl Robot {
 
     /// `‖J_dᵀ‖₂` after the disturbance rows are in `ws.jd`.
     fn disturbance_gain_of(jd: &DMatrix<f64>) -> f64 {
-        let (fd, nv) = jd.shape();
+        let fd = jd.nrows();
+        let mut acc = [[0.0; 3]; 3];
+        for col in jd.as_slice().chunks_exact(fd) {
+            for r in 0..fd {
+                for c in 0..=r {
+                    acc[r][c] += col[r] * col[c];
+                }
+            }
+        }
         let mut g = Matrix3::zeros();
         for r in 0..fd {
             for c in 0..=r {
-                let mut acc = 0.0;
-                for k in 0..nv {
-                    acc += jd[(r, k)] * jd[(c, k)];
-                }
-                g[(r, c)] = acc;
-                g[(c, r)] = acc;
+                g[(r, c)] = acc[r][c];
+                g[(c, r)] = acc[r][c];
             }
         }
         let lmax = if fd == 2 {
@@ -1027,26 +1045,32 @@ fn wrap_angle(x: f64) -> f64 {
     }
 }
 
-/// In-place Cholesky `M = L Lᵀ` (lower triangle of `out`); false if not positive definite.
+/// Cholesky `M = L Lᵀ` of the lower triangle of `m`, stored as `U = Lᵀ` in the upper
+/// triangle of `out` (column `i` of `U` is row `i` of `L`, so that every product of the
+/// factorisation and of the forward substitution runs down contiguous columns); false if
+/// `M` is not positive definite. The operations and their order are Cholesky–Banachiewicz's.
 fn cholesky_into(m: &DMatrix<f64>, out: &mut DMatrix<f64>) -> bool {
     let n = m.nrows();
-    out.copy_from(m);
+    let (m, u) = (m.as_slice(), out.as_mut_slice());
     for j in 0..n {
-        let mut d = out[(j, j)];
-        for k in 0..j {
-            d -= out[(j, k)] * out[(j, k)];
+        let (done, rest) = u.split_at_mut((j + 1) * n);
+        let l_j = &mut done[j * n..];
+        let mut d = m[j * n + j];
+        for &l in &l_j[..j] {
+            d -= l * l;
         }
         if !(d > 0.0) {
             return false;
         }
         let d = d.sqrt();
-        out[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = out[(i, j)];
-            for k in 0..j {
-                s -= out[(i, k)] * out[(j, k)];
+        l_j[j] = d;
+        let l_j = &l_j[..j];
+        for (i, l_i) in (j + 1..n).zip(rest.chunks_exact_mut(n)) {
+            let mut s = m[j * n + i];
+            for (&a, &b) in l_i[..j].iter().zip(l_j) {
+                s -= a * b;
             }
-            out[(i, j)] = s / d;
+            l_i[j] = s / d;
         }
     }
     true
@@ -1180,10 +1204,10 @@ impl Plant for Robot {
         }
         let fd = self.force_dim();
         let jf = &ws.frames[self.slot(self.disturbance_frame)].jacobian;
-        for k in 0..fd {
-            for c in 0..model.nv() {
-                ws.jd[(k, c)] = jf[(k, c)];
-            }
+        for (dst, src) in
+            (ws.jd.as_mut_slice().chunks_exact_mut(fd)).zip(jf.as_slice().chunks_exact(6))
+        {
+            dst.copy_from_slice(&src[..fd]);
         }
         ws.d_gain = Self::disturbance_gain_of(&ws.jd);
     }
@@ -1325,21 +1349,28 @@ impl Plant for Robot {
         if !ws.chol_ok {
             return false;
         }
-        let (l, n) = (&ws.chol, rhs.len());
+        let n = rhs.len();
+        let u = ws.chol.as_slice();
         x.copy_from(rhs);
-        for i in 0..n {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= l[(i, k)] * x[k];
+        let x = x.as_mut_slice();
+        // L y = b: row i of L is column i of U.
+        for (i, l_i) in u.chunks_exact(n).enumerate() {
+            let (done, rest) = x.split_at_mut(i);
+            let mut s = rest[0];
+            for (&l, &xk) in l_i[..i].iter().zip(done.iter()) {
+                s -= l * xk;
             }
-            x[i] = s / l[(i, i)];
+            rest[0] = s / l_i[i];
         }
+        // Lᵀ x = y: column i of L is row i of U.
         for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..n {
-                s -= l[(k, i)] * x[k];
+            let (head, tail) = x.split_at_mut(i + 1);
+            let mut s = head[i];
+            let column = u.get((i + 1) * n + i..).unwrap_or_default();
+            for (&l, &xk) in column.iter().step_by(n).zip(tail.iter()) {
+                s -= l * xk;
             }
-            x[i] = s / l[(i, i)];
+            head[i] = s / u[i * n + i];
         }
         true
     }
@@ -1350,12 +1381,12 @@ impl Plant for Robot {
 
     fn disturbance_into(&self, ws: &RobotWorkspace, force: &Force, out: &mut DVector<f64>) {
         let fd = self.force_dim();
-        for c in 0..out.len() {
+        for (o, col) in out.iter_mut().zip(ws.jd.as_slice().chunks_exact(fd)) {
             let mut acc = 0.0;
-            for k in 0..fd {
-                acc += ws.jd[(k, c)] * force[k];
+            for (&j, &f) in col.iter().zip(force) {
+                acc += j * f;
             }
-            out[c] = acc;
+            *o = acc;
         }
     }
 

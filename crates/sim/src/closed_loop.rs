@@ -491,29 +491,37 @@ where
         return (spacemanip_model::math::determinant(a6), hadamard);
     }
     let n = a.nrows();
+    let a = a.as_slice();
     let hadamard = (0..n)
-        .map(|r| (0..n).map(|c| a[(r, c)] * a[(r, c)]).sum::<f64>())
+        .map(|r| a[r..].iter().step_by(n).map(|x| x * x).sum::<f64>())
         .product::<f64>()
         .sqrt();
-    m.copy_from(a);
+    let m = m.as_mut_slice();
+    m.copy_from_slice(a);
     let mut det = 1.0;
+    // Gaussian elimination with partial pivoting on the column-major storage.
     for k in 0..n {
+        let column = &m[k * n..(k + 1) * n];
         let p = (k..n)
-            .max_by(|&i, &j| m[(i, k)].abs().total_cmp(&m[(j, k)].abs()))
+            .max_by(|&i, &j| column[i].abs().total_cmp(&column[j].abs()))
             .unwrap_or(k);
-        if m[(p, k)] == 0.0 {
+        if column[p] == 0.0 {
             return (0.0, hadamard);
         }
         if p != k {
-            m.swap_rows(p, k);
+            for col in m.chunks_exact_mut(n) {
+                col.swap(p, k);
+            }
             det = -det;
         }
-        let pivot = m[(k, k)];
+        let (done, rest) = m.split_at_mut((k + 1) * n);
+        let column = &done[k * n..];
+        let pivot = column[k];
         det *= pivot;
-        for r in k + 1..n {
-            let f = m[(r, k)] / pivot;
-            for c in k + 1..n {
-                m[(r, c)] -= f * m[(k, c)];
+        for col in rest.chunks_exact_mut(n) {
+            let mkc = col[k];
+            for (x, &mrk) in col[k + 1..].iter_mut().zip(&column[k + 1..]) {
+                *x -= (mrk / pivot) * mkc;
             }
         }
     }
