@@ -36,10 +36,8 @@ pub struct PlanarAllocator {
     /// `P`, `F`, by columns.
     p: [[f64; 2]; 4],
     f: [[f64; 2]; 4],
-    /// `S_a`, `S_c` (symmetric: `(0,0), (1,0), (1,1)`) and `S_b`.
-    s_a: [f64; 3],
-    s_b: [[f64; 2]; 2],
-    s_c: [f64; 3],
+    /// The Schur complement's constant blocks.
+    schur: RotatedSchur,
     /// Smallest and largest pivot of `R = L D Lᵀ`; `None` if `R` is not positive definite
     /// (then `B̂` is rank deficient at every attitude).
     r_pivots: Option<(f64, f64)>,
@@ -59,6 +57,67 @@ fn mat_vec<const R: usize, const C: usize>(columns: &[[f64; R]; C], x: &[f64; C]
         }
     }
     y
+}
+
+/// The Schur complement `S = Rot S_a Rotᵀ + Rot S_b + (Rot S_b)ᵀ + S_c` of a planar root's
+/// Gram matrix (see [`PlanarAllocator`]), from its constant 2 × 2 blocks; shared with the
+/// URDF robot's planar root ([`crate::Robot`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct RotatedSchur {
+    /// `S_a`, `S_c` (symmetric: `(0,0), (1,0), (1,1)`) and `S_b` (by rows).
+    s_a: [f64; 3],
+    s_b: [[f64; 2]; 2],
+    s_c: [f64; 3],
+}
+
+impl RotatedSchur {
+    /// The blocks `S_a`, `S_b`, `S_c` (`S_a`, `S_c` symmetrised).
+    pub(crate) fn new(s_a: &Matrix2<f64>, s_b: &Matrix2<f64>, s_c: &Matrix2<f64>) -> Self {
+        let sym = |m: &Matrix2<f64>| [m[(0, 0)], 0.5 * (m[(1, 0)] + m[(0, 1)]), m[(1, 1)]];
+        Self {
+            s_a: sym(s_a),
+            s_b: rows(s_b),
+            s_c: sym(s_c),
+        }
+    }
+
+    /// `x₁ = S⁻¹ r₁` at the attitude `(sin θ, cos θ)`, by `S = L D Lᵀ`; the rank test on the
+    /// pivots of the whole elimination, those of `R` (`r_pivots`: smallest, largest) and of
+    /// `S`.
+    ///
+    /// # Errors
+    /// [`RankDeficient`] if a pivot of `S` is not positive or the smallest to largest pivot
+    /// ratio is not above `rank_tol`.
+    #[inline]
+    pub(crate) fn solve(
+        &self,
+        (sn, cs): (f64, f64),
+        r1: [f64; 2],
+        (r_lo, r_hi): (f64, f64),
+        rank_tol: f64,
+    ) -> Result<[f64; 2], RankDeficient> {
+        let deficient = |ratio| RankDeficient { ratio };
+        // S written out (S_a, S_c symmetric).
+        let [a, ab, ad] = self.s_a;
+        let [[p, q], [r, t]] = self.s_b;
+        let (cc, ss, cs2) = (cs * cs, sn * sn, cs * sn);
+        let s00 = cc * a - 2.0 * cs2 * ab + ss * ad + 2.0 * (cs * p - sn * r) + self.s_c[0];
+        let s10 =
+            cs2 * (a - ad) + (cc - ss) * ab + (sn * p + cs * r) + (cs * q - sn * t) + self.s_c[1];
+        let s11 = ss * a + 2.0 * cs2 * ab + cc * ad + 2.0 * (sn * q + cs * t) + self.s_c[2];
+        // S = L D Lᵀ, 2×2.
+        let (d0, l) = (s00, s10 / s00);
+        let d1 = s11 - l * s10;
+        if !(d0 > 0.0 && d1 > 0.0) {
+            return Err(deficient(0.0));
+        }
+        let ratio = r_lo.min(d0).min(d1) / r_hi.max(d0).max(d1);
+        if !(ratio > rank_tol) {
+            return Err(deficient(ratio));
+        }
+        let x1_1 = (r1[1] - l * r1[0]) / d1;
+        Ok([r1[0] / d0 - l * x1_1, x1_1])
+    }
 }
 
 /// A matrix as arrays of its columns.
@@ -95,11 +154,12 @@ impl PlanarAllocator {
             None => (Matrix4::zeros(), None),
         };
         let (r_inv_pt, r_inv_ft) = (r_inv * p.transpose(), r_inv * f.transpose());
-        let sym = |m: Matrix2<f64>| [m[(0, 0)], 0.5 * (m[(1, 0)] + m[(0, 1)]), m[(1, 1)]];
         Self {
-            s_a: sym(tl(&s0) - p * r_inv_pt),
-            s_b: rows(&(tl(&k) - p * r_inv_ft)),
-            s_c: sym(tl(&s1) - f * r_inv_ft),
+            schur: RotatedSchur::new(
+                &(tl(&s0) - p * r_inv_pt),
+                &(tl(&k) - p * r_inv_ft),
+                &(tl(&s1) - f * r_inv_ft),
+            ),
             r_inv: columns(&r_inv),
             r_inv_pt: columns(&r_inv_pt),
             r_inv_ft: columns(&r_inv_ft),
@@ -118,9 +178,8 @@ impl PlanarAllocator {
     /// the rank tolerance.
     #[inline]
     pub fn allocate(&self, b: &ControlMatrix, y: &Vec6) -> Result<Vec11, RankDeficient> {
-        let deficient = |ratio| RankDeficient { ratio };
-        let Some((r_lo, r_hi)) = self.r_pivots else {
-            return Err(deficient(0.0));
+        let Some(r_pivots) = self.r_pivots else {
+            return Err(RankDeficient { ratio: 0.0 });
         };
         let (sn, cs) = b.sin_cos;
         // w = R⁻¹ y₂; r₁ = y₁ − G₁₂ w, G₁₂ w = Rot (P w) + F w.
@@ -130,26 +189,8 @@ impl PlanarAllocator {
             y[0] - (cs * pw[0] - sn * pw[1] + fw[0]),
             y[1] - (sn * pw[0] + cs * pw[1] + fw[1]),
         ];
-        // S = Rot S_a Rotᵀ + Rot S_b + (Rot S_b)ᵀ + S_c, written out (S_a, S_c symmetric).
-        let [a, ab, ad] = self.s_a;
-        let [[p, q], [r, t]] = self.s_b;
-        let (cc, ss, cs2) = (cs * cs, sn * sn, cs * sn);
-        let s00 = cc * a - 2.0 * cs2 * ab + ss * ad + 2.0 * (cs * p - sn * r) + self.s_c[0];
-        let s10 =
-            cs2 * (a - ad) + (cc - ss) * ab + (sn * p + cs * r) + (cs * q - sn * t) + self.s_c[1];
-        let s11 = ss * a + 2.0 * cs2 * ab + cc * ad + 2.0 * (sn * q + cs * t) + self.s_c[2];
-        // S = L D Lᵀ, 2×2.
-        let (d0, l) = (s00, s10 / s00);
-        let d1 = s11 - l * s10;
-        if !(d0 > 0.0 && d1 > 0.0) {
-            return Err(deficient(0.0));
-        }
-        let ratio = r_lo.min(d0).min(d1) / r_hi.max(d0).max(d1);
-        if !(ratio > self.rank_tol) {
-            return Err(deficient(ratio));
-        }
-        let x1_1 = (r1[1] - l * r1[0]) / d1;
-        let x1 = [r1[0] / d0 - l * x1_1, x1_1];
+        // x₁ = S⁻¹ r₁.
+        let x1 = self.schur.solve((sn, cs), r1, r_pivots, self.rank_tol)?;
         // x₂ = w − R⁻¹ G₁₂ᵀ x₁ = w − (R⁻¹Pᵀ)(Rotᵀ x₁) − (R⁻¹Fᵀ) x₁.
         let rx1 = [cs * x1[0] + sn * x1[1], cs * x1[1] - sn * x1[0]];
         let (a2, b2) = (mat_vec(&self.r_inv_pt, &rx1), mat_vec(&self.r_inv_ft, &x1));

@@ -306,16 +306,16 @@ pub struct RobotWorkspace {
     frames: Vec<FrameEval>,
     /// The buffers of a state-dependent allocation (planar root), [`Plant::allocate_into`].
     allocation: std::cell::RefCell<AllocationScratch>,
+    /// A planar root's attitude `(sin θ, cos θ)` at the evaluated state.
+    root_sin_cos: (f64, f64),
 }
 
-/// The buffers of the allocation `u = B̂⁺ y` at one state: `B̂` (nv × nu), the Gram matrix's
-/// factors (nv × nv) and `(B̂B̂ᵀ)⁻¹ y` (nv).
+/// The buffers of a planar root's allocation at one state: `R⁻¹ y₂` (nv − 2) and
+/// `x = (B̂B̂ᵀ)⁻¹ y` (nv).
 #[derive(Debug, Clone)]
 struct AllocationScratch {
-    b_hat: DMatrix<f64>,
-    ldl: DMatrix<f64>,
-    inv_d: DVector<f64>,
-    w: DVector<f64>,
+    w: Vec<f64>,
+    x: Vec<f64>,
 }
 
 /// The structured allocation (9) `u = B̂⁺ y` of a [`Robot`] for a constant `ΔB`
@@ -325,15 +325,124 @@ struct AllocationScratch {
 /// loop's velocity coordinates for a free-flying root (its velocity is in the root frame:
 /// a thruster's column is its root-frame wrench `(d, r × d)`, a motor's a unit column) and
 /// for a fixed root: `B̂⁺ = B̂ᵀ(B̂B̂ᵀ)⁻¹` is formed once. A planar root's velocity is in world
-/// axes: `B(θ)` rotates the thrusters' force rows, and the Gram matrix is factorised at
-/// each state (nv × nv, no multibody work).
+/// axes: `B(θ) = T(θ) B₀` rotates the thrusters' force rows 0, 1, and the Gram matrix is
+/// solved by the block elimination of the paper's robot ([`crate::PlanarAllocator`]): its
+/// lower-right block `R` (rows 2 … nv − 1) is constant, and what depends on `θ` is a 2 × 2
+/// Schur complement of rotated constant blocks.
 #[derive(Debug, Clone)]
 pub struct RobotAllocator {
     db: DMatrix<f64>,
     rank_tol: f64,
-    /// `B̂⁺` (nu × nv) of a constant `B̂`, or the smallest-to-largest pivot ratio that failed
-    /// the rank test; `None` for a state-dependent `B̂`.
-    constant: Option<Result<DMatrix<f64>, f64>>,
+    /// What is formed once; `Err` holds the smallest-to-largest pivot ratio that failed the
+    /// rank test at every state.
+    structure: Result<AllocationStructure, f64>,
+}
+
+/// The parts of [`RobotAllocator`] formed once.
+#[derive(Debug, Clone)]
+enum AllocationStructure {
+    /// `B̂⁺` (nu × nv) of a constant `B̂`.
+    Constant(DMatrix<f64>),
+    /// A planar root's block elimination.
+    Planar(PlanarGram),
+}
+
+/// The constant blocks of a planar root's Gram matrix `G(θ) = B̂B̂ᵀ`, `B̂ = T(θ) B₀ + ΔB`,
+/// split after its two force rows (`k = nv − 2`; the derivation is
+/// [`crate::PlanarAllocator`]'s, at run-time size). Matrices by columns.
+#[derive(Debug, Clone)]
+struct PlanarGram {
+    /// `R⁻¹` (k × k).
+    r_inv: Vec<f64>,
+    /// `Pᵀ`, `Fᵀ` (k × 2): `G₁₂(θ) = Rot P + F`.
+    p_t: Vec<f64>,
+    f_t: Vec<f64>,
+    /// `R⁻¹ Pᵀ`, `R⁻¹ Fᵀ` (k × 2).
+    r_inv_p_t: Vec<f64>,
+    r_inv_f_t: Vec<f64>,
+    schur: crate::allocation::RotatedSchur,
+    /// The smallest and largest pivot of `R = L D Lᵀ`.
+    r_pivots: (f64, f64),
+}
+
+impl PlanarGram {
+    /// The blocks of `B₀ = B(θ = 0)` (nv × nu) and `ΔB`; `Err(0)` if `R` is not positive
+    /// definite (then `B̂` is rank deficient at every attitude; the rank test on `R`'s pivots
+    /// is made with `S`'s, at each state).
+    fn new(b0: &DMatrix<f64>, db: &DMatrix<f64>) -> Result<Self, f64> {
+        let nv = b0.nrows();
+        let k = nv - 2;
+        let s0 = b0 * b0.transpose();
+        let kk = b0 * db.transpose();
+        let s1 = db * db.transpose();
+        let g0 = &s0 + &kk + kk.transpose() + &s1;
+        let r = g0.view((2, 2), (k, k)).clone_owned();
+        let Some(ch) = r.clone().cholesky() else {
+            return Err(0.0);
+        };
+        let d = ch.l().diagonal().map(|l| l * l);
+        let r_inv = ch.inverse();
+        let p = (&s0 + &kk).view((0, 2), (2, k)).clone_owned();
+        let f = (kk.transpose() + &s1).view((0, 2), (2, k)).clone_owned();
+        let (r_inv_p_t, r_inv_f_t) = (&r_inv * p.transpose(), &r_inv * f.transpose());
+        let top_left = |m: &DMatrix<f64>| nalgebra::Matrix2::from_fn(|i, j| m[(i, j)]);
+        let schur = crate::allocation::RotatedSchur::new(
+            &(top_left(&s0) - top_left(&(&p * &r_inv_p_t))),
+            &(top_left(&kk) - top_left(&(&p * &r_inv_f_t))),
+            &(top_left(&s1) - top_left(&(&f * &r_inv_f_t))),
+        );
+        Ok(Self {
+            r_inv: r_inv.as_slice().to_vec(),
+            p_t: p.transpose().as_slice().to_vec(),
+            f_t: f.transpose().as_slice().to_vec(),
+            r_inv_p_t: r_inv_p_t.as_slice().to_vec(),
+            r_inv_f_t: r_inv_f_t.as_slice().to_vec(),
+            schur,
+            r_pivots: (d.min(), d.max()),
+        })
+    }
+
+    /// `x = G(θ)⁻¹ y` at `(sin θ, cos θ)` by block elimination, `w` (≥ k) a buffer.
+    fn solve(
+        &self,
+        sin_cos: (f64, f64),
+        y: &[f64],
+        rank_tol: f64,
+        w: &mut [f64],
+        x: &mut [f64],
+    ) -> Result<(), RankDeficient> {
+        let (sn, cs) = sin_cos;
+        let k = y.len() - 2;
+        let (y1, y2) = y.split_at(2);
+        let w = &mut w[..k];
+        // w = R⁻¹ y₂, a sum of scaled columns.
+        w.fill(0.0);
+        for (column, &yj) in self.r_inv.chunks_exact(k).zip(y2) {
+            for (wi, &r) in w.iter_mut().zip(column) {
+                *wi += r * yj;
+            }
+        }
+        // r₁ = y₁ − G₁₂ w, G₁₂ w = Rot (P w) + F w.
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+        let (p_t0, p_t1) = self.p_t.split_at(k);
+        let (f_t0, f_t1) = self.f_t.split_at(k);
+        let pw = [dot(p_t0, w), dot(p_t1, w)];
+        let fw = [dot(f_t0, w), dot(f_t1, w)];
+        let r1 = [
+            y1[0] - (cs * pw[0] - sn * pw[1] + fw[0]),
+            y1[1] - (sn * pw[0] + cs * pw[1] + fw[1]),
+        ];
+        let x1 = self.schur.solve(sin_cos, r1, self.r_pivots, rank_tol)?;
+        // x₂ = w − (R⁻¹Pᵀ)(Rotᵀ x₁) − (R⁻¹Fᵀ) x₁.
+        let rx1 = [cs * x1[0] + sn * x1[1], cs * x1[1] - sn * x1[0]];
+        let (a0, a1) = self.r_inv_p_t.split_at(k);
+        let (b0, b1) = self.r_inv_f_t.split_at(k);
+        x[..2].copy_from_slice(&x1);
+        for (i, xi) in x[2..].iter_mut().enumerate() {
+            *xi = w[i] - (a0[i] * rx1[0] + a1[i] * rx1[1]) - (b0[i] * x1[0] + b1[i] * x1[1]);
+        }
+        Ok(())
+    }
 }
 
 /// The square-root-free Cholesky factorisation `G = L D Lᵀ` of the Gram matrix whose lower
@@ -971,6 +1080,7 @@ impl Robot {
             ws.b[(0, k)] = f.x;
             ws.b[(1, k)] = f.y;
         }
+        ws.root_sin_cos = (rot[(1, 0)], rot[(0, 0)]);
     }
 
     /// `B(q)` by the generalised force of each thruster's world wrench (the definition the
@@ -1097,7 +1207,7 @@ impl Plant for Robot {
 
     /// A workspace computing the controller's model too (if the robot has one).
     fn workspace(&self) -> RobotWorkspace {
-        let (nv, nu) = (self.model.nv(), self.thrusters.len() + self.motors.len());
+        let nv = self.model.nv();
         let fd = self.force_dim();
         RobotWorkspace {
             data: Data::new(&self.model),
@@ -1129,11 +1239,10 @@ impl Plant for Robot {
                 })
                 .collect(),
             allocation: std::cell::RefCell::new(AllocationScratch {
-                b_hat: DMatrix::zeros(nv, nu),
-                ldl: DMatrix::zeros(nv, nv),
-                inv_d: DVector::zeros(nv),
-                w: DVector::zeros(nv),
+                w: vec![0.0; nv],
+                x: vec![0.0; nv],
             }),
+            root_sin_cos: (0.0, 1.0),
         }
     }
 
@@ -1275,27 +1384,30 @@ impl Plant for Robot {
     }
 
     fn structured_allocator(&self, db: &DMatrix<f64>, rank_tol: f64) -> Option<RobotAllocator> {
-        let constant = (self.model.root() != RootJoint::Planar).then(|| {
+        let structure = if self.model.root() == RootJoint::Planar {
+            PlanarGram::new(&self.constant_actuation(), db).map(AllocationStructure::Planar)
+        } else {
             let (nv, nu) = db.shape();
             let b_hat = self.constant_actuation() + db;
             let (mut g, mut inv_d) = (DMatrix::zeros(nv, nv), DVector::zeros(nv));
             gram_lower(&b_hat, &mut g);
-            gram_ldl(&mut g, &mut inv_d, rank_tol)?;
-            // B̂⁺ = B̂ᵀ G⁻¹, column by column of G⁻¹.
-            let mut pinv = DMatrix::zeros(nu, nv);
-            let mut e = DVector::zeros(nv);
-            for c in 0..nv {
-                e.fill(0.0);
-                e[c] = 1.0;
-                gram_ldl_solve(&g, &inv_d, &mut e);
-                pinv.set_column(c, &b_hat.tr_mul(&e));
-            }
-            Ok(pinv)
-        });
+            gram_ldl(&mut g, &mut inv_d, rank_tol).map(|()| {
+                // B̂⁺ = B̂ᵀ G⁻¹, column by column of G⁻¹.
+                let mut pinv = DMatrix::zeros(nu, nv);
+                let mut e = DVector::zeros(nv);
+                for c in 0..nv {
+                    e.fill(0.0);
+                    e[c] = 1.0;
+                    gram_ldl_solve(&g, &inv_d, &mut e);
+                    pinv.set_column(c, &b_hat.tr_mul(&e));
+                }
+                AllocationStructure::Constant(pinv)
+            })
+        };
         Some(RobotAllocator {
             db: db.clone(),
             rank_tol,
-            constant,
+            structure,
         })
     }
 
@@ -1391,7 +1503,7 @@ impl Plant for Robot {
     }
 
     /// `B̂⁺ y`: one product with the `B̂⁺` formed once for a constant `B̂`; for a planar root
-    /// `B̂ = B(θ) + ΔB` and its Gram matrix factorised at this state.
+    /// `x = G(θ)⁻¹ y` by block elimination, then `B̂ᵀ x = B(θ)ᵀ x + ΔBᵀ x`.
     fn allocate_into(
         &self,
         allocator: &RobotAllocator,
@@ -1399,27 +1511,28 @@ impl Plant for Robot {
         y: &DVector<f64>,
         out: &mut DVector<f64>,
     ) -> Result<(), RankDeficient> {
-        match &allocator.constant {
-            Some(Ok(pinv)) => {
+        match &allocator.structure {
+            Ok(AllocationStructure::Constant(pinv)) => {
                 pinv.mul_to(y, out);
                 Ok(())
             }
-            Some(Err(ratio)) => Err(RankDeficient { ratio: *ratio }),
-            None => {
+            Err(ratio) => Err(RankDeficient { ratio: *ratio }),
+            Ok(AllocationStructure::Planar(gram)) => {
                 let mut scratch = ws.allocation.borrow_mut();
-                let AllocationScratch {
-                    b_hat,
-                    ldl,
-                    inv_d,
-                    w,
-                } = &mut *scratch;
-                b_hat.zip_zip_apply(&ws.b, &allocator.db, |o, b, d| *o = b + d);
-                gram_lower(b_hat, ldl);
-                gram_ldl(ldl, inv_d, allocator.rank_tol)
-                    .map_err(|ratio| RankDeficient { ratio })?;
-                w.copy_from(y);
-                gram_ldl_solve(ldl, inv_d, w);
-                b_hat.tr_mul_to(w, out);
+                let AllocationScratch { w, x } = &mut *scratch;
+                gram.solve(ws.root_sin_cos, y.as_slice(), allocator.rank_tol, w, x)?;
+                let nv = x.len();
+                let columns =
+                    ws.b.as_slice()
+                        .chunks_exact(nv)
+                        .zip(allocator.db.as_slice().chunks_exact(nv));
+                for (o, (b, d)) in out.iter_mut().zip(columns) {
+                    let mut acc = 0.0;
+                    for ((&b, &d), &xi) in b.iter().zip(d).zip(x.iter()) {
+                        acc += (b + d) * xi;
+                    }
+                    *o = acc;
+                }
                 Ok(())
             }
         }
@@ -1702,6 +1815,48 @@ mod tests {
         .unwrap()
     }
 
+    /// A planar root's block elimination refuses a `B̂` rank deficient at every attitude (a
+    /// joint's row cancelled, so the constant block `R` is singular) and one deficient only
+    /// where its force rows coincide (`θ = 0`: the Schur complement's pivot), and accepts it
+    /// elsewhere; the tolerance is the caller's.
+    #[test]
+    fn planar_allocation_refuses_a_rank_deficient_estimate() {
+        let robot = robot("paper_planar.urdf", RootJoint::Planar);
+        let nv = robot.model().nv();
+        let nu = nalgebra::Dim::value(&robot.nu());
+        let b0 = robot.constant_actuation();
+        let y = DVector::from_fn(nv, |i, _| (i as f64 * 0.9).sin() + 0.3);
+        let zero = DVector::zeros(nv);
+        let reference = TaskReference {
+            p: zero.clone(),
+            p_dot: zero.clone(),
+            p_ddot: zero.clone(),
+        };
+        let mut ws = robot.workspace();
+        let mut at = |theta: f64, alloc: &RobotAllocator| {
+            let mut delta = DVector::zeros(nv);
+            delta[2] = theta;
+            let q = robot.retract(&robot.model().neutral(), &delta);
+            robot.evaluate(&q, &zero, &reference, &mut ws);
+            let mut out = DVector::zeros(nu);
+            robot.allocate_into(alloc, &ws, &y, &mut out)
+        };
+        let mut db = DMatrix::zeros(nv, nu);
+        db.set_row(4, &(-b0.row(4)));
+        let alloc = robot.structured_allocator(&db, 1e-12).unwrap();
+        assert!(alloc.structure.is_err());
+        assert!(at(0.3, &alloc).is_err());
+        let mut db = DMatrix::zeros(nv, nu);
+        db.set_row(1, &(b0.row(0) - b0.row(1)));
+        let alloc = robot.structured_allocator(&db, 1e-12).unwrap();
+        assert!(at(0.0, &alloc).is_err());
+        assert!(at(0.5, &alloc).is_ok());
+        let mut db = DMatrix::zeros(nv, nu);
+        db.set_row(5, &(b0.row(5) * (-1.0 + 1e-7)));
+        assert!(at(0.2, &robot.structured_allocator(&db, 1e-12).unwrap()).is_err());
+        assert!(at(0.2, &robot.structured_allocator(&db, 1e-15).unwrap()).is_ok());
+    }
+
     /// The structured `B` (constant for a free-flyer, rotated rows for a planar root) equals
     /// the generalised force of each thruster's world wrench at arbitrary states, and the
     /// structured allocation equals `B̂ᵀ(B̂B̂ᵀ)⁻¹ y` formed densely.
@@ -1716,7 +1871,10 @@ mod tests {
             let nu = nalgebra::Dim::value(&robot.nu());
             let db = DMatrix::from_fn(nv, nu, |r, c| 0.1 * ((3 * r + 7 * c) as f64).sin());
             let alloc = robot.structured_allocator(&db, 1e-12).unwrap();
-            assert_eq!(alloc.constant.is_some(), root == RootJoint::FreeFlyer);
+            assert_eq!(
+                matches!(alloc.structure, Ok(AllocationStructure::Constant(_))),
+                root == RootJoint::FreeFlyer
+            );
             let mut ws = robot.workspace();
             for k in 0..5 {
                 let delta = DVector::from_fn(nv, |i, _| 0.7 * ((k * nv + i) as f64).cos());
