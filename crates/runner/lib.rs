@@ -22,5 +22,7 @@
 //! ```
 
 pub mod commands;
-pub mod config;
 pub mod present;
+
+/// The scenario layer, [`spacemanip_scenario`], under the runner's old path.
+pub use spacemanip_scenario as config;

@@ -1,106 +1,22 @@
-//! A scenario's `[flight]` for every command: the checks that span sections (the plant's
-//! thrusters, the integrator's grid), the flight computer of one run seeded on its own
-//! stream, the one run function every command calls ([`run_loop`]), and what a run adds to
-//! `summary.json` and `timeseries.csv`.
+//! A scenario's `[flight]` for every command: the flight computer of one run seeded on its
+//! own stream, the one run function every command calls ([`run_loop`]), and what a run adds
+//! to `summary.json` and `timeseries.csv`. The checks that span sections and the run's
+//! settings ([`FlightRun`]) are the scenario crate's.
 
 use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
 use serde_json::{Value, json};
 use spacemanip_control::AnyController;
-use spacemanip_model::{Plant, ThrusterMode as PlantThrusters};
-use spacemanip_sim::flight::{FlightComputer, FlightConfig, FlightLog, Layout, ThrusterMode};
+use spacemanip_model::Plant;
+use spacemanip_sim::flight::{FlightComputer, FlightConfig, FlightLog, ThrusterMode};
 use spacemanip_sim::{
-    ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, MethodKind, Observer, Options,
-    Stats, Trajectory, simulate_counting, simulate_scheduled,
+    ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, Observer, Options, Stats,
+    Trajectory, simulate_counting, simulate_scheduled,
 };
 
-use crate::config::error::fmt_num;
-use crate::config::scenario::{Built, Scenario};
+use crate::config::scenario::Built;
 use crate::config::seeds::{Stream, rng_for};
 
-/// The flight computer of one run: its settings, how many inputs are thrusters, where the
-/// base sits in the tangent coordinates, and the seed of its sensor stream.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FlightRun {
-    /// `[flight]`.
-    pub config: FlightConfig,
-    /// The leading inputs that are thrusters.
-    pub thrusters: usize,
-    /// The tangent coordinates' layout.
-    pub layout: Layout,
-    /// The run's scenario seed and sensor-stream index.
-    pub seed: (u64, u64),
-}
-
-/// How many thrusters a scenario's robot has (the paper's: 8).
-fn thruster_count(scenario: &Scenario) -> usize {
-    match &scenario.robot {
-        Some(r) => r.thruster.len(),
-        None => 8,
-    }
-}
-
-impl FlightRun {
-    /// The flight computer of a scenario's run whose sensor stream has index `index`.
-    pub fn of(scenario: &Scenario, index: u64) -> Option<Self> {
-        let config = scenario.flight.clone()?;
-        let layout = match scenario.robot.as_ref().map(|r| r.root) {
-            None => Layout::PLANAR,
-            Some(spacemanip_model::multibody::RootJoint::FreeFlyer) => Layout {
-                base_position: 3,
-                base_attitude: 3,
-                joints_in_q: 7,
-            },
-            Some(spacemanip_model::multibody::RootJoint::Planar) => Layout::PLANAR,
-            Some(_) => Layout {
-                base_position: 0,
-                base_attitude: 0,
-                joints_in_q: 0,
-            },
-        };
-        Some(Self {
-            config,
-            thrusters: thruster_count(scenario),
-            layout,
-            seed: (scenario.seed, index),
-        })
-    }
-}
-
-/// The checks of `[flight]` with the rest of the scenario: its own ranges, on-off thrusters
-/// only with one-sided (clip-and-double) thrusters, no `integrator.control_dt` beside it,
-/// and an RK4 step that lands on every instant of the computer. `(key, value, expected)`.
-pub fn validate(scenario: &Scenario, f: &FlightConfig) -> Result<(), (String, String, String)> {
-    let thrusters = thruster_count(scenario);
-    f.validate(thrusters)
-        .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
-    if f.thrusters.mode == ThrusterMode::OnOff {
-        let bidirectional = match &scenario.robot {
-            Some(r) => r.thrusters == PlantThrusters::Bidirectional,
-            None => scenario.plant.thrusters == PlantThrusters::Bidirectional,
-        };
-        if bidirectional {
-            return Err((
-                "flight.thrusters.mode".into(),
-                "\"on-off\"".into(),
-                "\"continuous\" with bidirectional thrusters: an on/off valve pushes one way \
-                 (use thrusters = \"clip-and-double\")"
-                    .into(),
-            ));
-        }
-    }
-    if let Some(c) = scenario.integrator.control_dt {
-        return Err((
-            "integrator.control_dt".into(),
-            fmt_num(c),
-            "absent with [flight]: the flight computer holds the command at its rate".into(),
-        ));
-    }
-    if scenario.integrator.method == MethodKind::Rk4 {
-        f.check_grid(scenario.integrator.dt)
-            .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
-    }
-    Ok(())
-}
+pub use crate::config::flight::{FlightRun, validate};
 
 /// What a flight computer's run adds to its outcome.
 #[derive(Debug, Clone, PartialEq)]
