@@ -1,12 +1,14 @@
 //! The library behind the `spacemanip` command-line runner, in three layers:
 //!
-//! - [`config`]: TOML scenarios — loading, `--set` overrides, validation with located
-//!   errors (file, key, line) — and building a run from a scenario and a run index (seeded
-//!   draws of the model error, the force and the initial perturbation);
+//! - [`config`] (the crate `spacemanip-scenario`): TOML scenarios — loading, `--set`
+//!   overrides, validation with located errors (file, key, line) — and building a run from
+//!   a scenario and a run index (seeded draws of the model error, the force and the
+//!   initial perturbation);
 //! - [`commands`]: what each command computes — a run with its observers, Monte Carlo,
 //!   comparison, convergence, gain search, Theorem 1's hypotheses, the model at one state —
 //!   and the paper's claims on a run;
-//! - [`present`]: what is written — CSV, JSON, figures, the HTML report, the animation.
+//! - [`present`] (the crate `spacemanip-report`): what is written — CSV, JSON, figures,
+//!   the HTML report, the animation.
 //!
 //! `crates/runner/main.rs` is the clap front end over these modules and the only place
 //! that installs signal handlers; they are a library so that the loader can be tested (and
@@ -22,7 +24,8 @@
 //! ```
 
 pub mod commands;
-pub mod present;
 
+/// The output layer, [`spacemanip_report`], under the runner's old path.
+pub use spacemanip_report as present;
 /// The scenario layer, [`spacemanip_scenario`], under the runner's old path.
 pub use spacemanip_scenario as config;

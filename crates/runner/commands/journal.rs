@@ -25,8 +25,9 @@ use serde_json::{Map, Value, json};
 
 use crate::config::error::InputError;
 
-/// The journal's file name in the output directory.
-pub const FILE_NAME: &str = "journal.jsonl";
+/// The journal's file name in the output directory (the output policy's, which clears it
+/// under `--force`).
+pub const FILE_NAME: &str = spacemanip_report::output::JOURNAL_FILE;
 
 /// The journal format this program writes and reads.
 const FORMAT: u64 = 1;

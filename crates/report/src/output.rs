@@ -4,8 +4,8 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::config::error::InputError;
-use crate::present::track::{Names, Sample};
+use crate::track::{Names, Sample};
+use spacemanip_scenario::error::InputError;
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
 ///
@@ -61,6 +61,9 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), InputError> {
     Ok(())
 }
 
+/// A sweep's journal in its output directory (the runner's `commands/journal.rs`).
+pub const JOURNAL_FILE: &str = "journal.jsonl";
+
 /// Whether `name` is a file a run writes (or a temporary file of [`write_atomic`]).
 fn is_run_output(name: &str) -> bool {
     const FILES: [&str; 14] = [
@@ -77,7 +80,7 @@ fn is_run_output(name: &str) -> bool {
         "converge.json",
         "check.csv",
         "check.json",
-        crate::commands::journal::FILE_NAME,
+        JOURNAL_FILE,
     ];
     let figure = ["fig", "mc_", "compare_", "check"]
         .iter()

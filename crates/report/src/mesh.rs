@@ -1080,9 +1080,10 @@ mod tests {
         ));
     }
 
+    /// A file of the workspace's mesh corpus (`tests/meshes`, shared with the CLI tests).
     fn corpus(name: &str) -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("tests/meshes")
+            .join("../../tests/meshes")
             .join(name)
     }
 

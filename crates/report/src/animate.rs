@@ -7,11 +7,11 @@ use std::path::Path;
 use plotters::prelude::*;
 use spacemanip_model::{Model, Vec2};
 
-use crate::config::error::RunDirError;
-use crate::present::figures;
-use crate::present::report;
-use crate::present::robot::{self, Frame};
-use crate::present::scene::{P2, Scene, View};
+use crate::figures;
+use crate::report;
+use crate::robot::{self, Frame};
+use crate::scene::{P2, Scene, View};
+use spacemanip_scenario::error::RunDirError;
 
 /// How to animate.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -12,14 +12,14 @@ use std::path::Path;
 use serde_json::Value;
 use spacemanip_model::{Model, Vec2};
 
-use crate::config::error::RunDirError;
-use crate::config::scenario::Scenario;
-use crate::present::figures::{self, Plot};
-use crate::present::mesh::{self, PackagePaths, RobotVisuals, Shape};
-use crate::present::output::write_atomic;
-use crate::present::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
-use crate::present::scene::{P2, Scene, SceneRow, View};
-use crate::present::track::{self, Sample};
+use crate::figures::{self, Plot};
+use crate::mesh::{self, PackagePaths, RobotVisuals, Shape};
+use crate::output::write_atomic;
+use crate::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
+use crate::scene::{P2, Scene, SceneRow, View};
+use crate::track::{self, Sample};
+use spacemanip_scenario::Scenario;
+use spacemanip_scenario::error::RunDirError;
 
 static TEMPLATE: &str = include_str!("../assets/report.html");
 static SCRIPT: &str = include_str!("../assets/report.js");

@@ -4,7 +4,7 @@
 
 use spacemanip_model::{Model, Vec2};
 
-use crate::present::track::Sample;
+use crate::track::Sample;
 
 /// Flame length per unit thrust `[m/N]`.
 pub const FLAME_M_PER_N: f64 = 0.25;

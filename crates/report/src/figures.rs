@@ -7,8 +7,8 @@ use std::sync::Once;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::present::output::write_atomic;
-use crate::present::track::{Names, Sample};
+use crate::output::write_atomic;
+use crate::track::{Names, Sample};
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();

@@ -13,7 +13,7 @@ use spacemanip_model::multibody::{self, Data, RootJoint};
 use spacemanip_model::robot::{Robot, TaskCoordinate};
 use spacemanip_model::{Drawing, Plant};
 
-use crate::present::track::Sample;
+use crate::track::Sample;
 
 /// A world-frame point or direction `[m]`.
 pub type P3 = [f64; 3];
