@@ -4,7 +4,7 @@
 //!   overrides, validation with located errors (file, key, line) — and building a run from
 //!   a scenario and a run index (seeded draws of the model error, the force and the
 //!   initial perturbation);
-//! - [`commands`]: what each command computes — a run with its observers, Monte Carlo,
+//! - [`commands`] (the crate `spacemanip-study`): what each command computes — a run with its observers, Monte Carlo,
 //!   comparison, convergence, gain search, Theorem 1's hypotheses, the model at one state —
 //!   and the paper's claims on a run;
 //! - [`present`] (the crate `spacemanip-report`): what is written — CSV, JSON, figures,
@@ -23,9 +23,9 @@
 //! assert!(err.to_string().contains("s.toml:2: `controller.eps` = NaN"), "{err}");
 //! ```
 
-pub mod commands;
-
 /// The output layer, [`spacemanip_report`], under the runner's old path.
 pub use spacemanip_report as present;
 /// The scenario layer, [`spacemanip_scenario`], under the runner's old path.
 pub use spacemanip_scenario as config;
+/// The studies, [`spacemanip_study`], under the runner's old path.
+pub use spacemanip_study as commands;

@@ -21,12 +21,12 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use spacemanip::commands::{check, compare, mc, run};
-use spacemanip::config::error::InputError;
-use spacemanip::config::scenario::Scenario;
-use spacemanip::present::output;
-use spacemanip::present::track::Sample;
+use spacemanip_report::output;
+use spacemanip_report::track::Sample;
+use spacemanip_scenario::Scenario;
+use spacemanip_scenario::error::InputError;
 use spacemanip_sim::{Cancel, Error as SimError};
+use spacemanip_study::{check, compare, mc, run};
 
 create_exception!(
     spacemanip,
@@ -111,7 +111,7 @@ fn load_scenario(scenario: &str, is_text: bool, set: &[String]) -> PyResult<(Sce
     } else {
         let path = Path::new(scenario);
         let sc = Scenario::load(path, set).map_err(|e| input_err(&e))?;
-        Ok((sc, spacemanip::config::scenario::base_dir(path)))
+        Ok((sc, spacemanip_scenario::scenario::base_dir(path)))
     }
 }
 

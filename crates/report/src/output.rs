@@ -61,7 +61,7 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), InputError> {
     Ok(())
 }
 
-/// A sweep's journal in its output directory (the runner's `commands/journal.rs`).
+/// A sweep's journal in its output directory (the study crate's `journal.rs`).
 pub const JOURNAL_FILE: &str = "journal.jsonl";
 
 /// Whether `name` is a file a run writes (or a temporary file of [`write_atomic`]).

@@ -6,8 +6,8 @@ use std::path::Path;
 use serde_json::json;
 use spacemanip_model::{Model, Params, Vec6};
 
-use crate::config::error::InputError;
-use crate::config::scenario::Scenario;
+use spacemanip_scenario::error::InputError;
+use spacemanip_scenario::scenario::Scenario;
 
 fn parse6(name: &str, text: &str) -> Result<Vec6, InputError> {
     let bad = || InputError::Argument {

@@ -9,11 +9,11 @@ use serde_json::json;
 
 use spacemanip_sim::Cancel;
 
-use crate::commands::run::{Outcome, e_norm_at, execute};
-use crate::config::error::InputError;
-use crate::config::scenario::Scenario;
-use crate::present::figures::{Figure, Series, render};
-use crate::present::output::write_atomic;
+use crate::run::{Outcome, e_norm_at, execute};
+use spacemanip_report::figures::{Figure, Series, render};
+use spacemanip_report::output::write_atomic;
+use spacemanip_scenario::error::InputError;
+use spacemanip_scenario::scenario::Scenario;
 
 /// One compared scenario.
 struct Entry {
@@ -226,7 +226,7 @@ fn write(out: &Path, entries: &[Entry]) -> Result<(), String> {
 /// One series per compared scenario: `(t, f(row))` over its recorded rows.
 fn overlay<'a>(
     entries: &'a [Entry],
-    f: impl Fn(&Entry, &crate::present::track::Sample) -> f64,
+    f: impl Fn(&Entry, &spacemanip_report::track::Sample) -> f64,
 ) -> Vec<Series<'a>> {
     entries
         .iter()

@@ -17,11 +17,11 @@ use spacemanip_sim::{
     Cancel, ClosedLoop, Eval, LoopState, LoopStorage, Observer, Summary, Trajectory,
 };
 
-use crate::commands::run::num;
-use crate::config::error::InputError;
-use crate::config::scenario::{AnyLoop, Built, Scenario};
-use crate::present::figures::{Figure, Series, render};
-use crate::present::output::write_atomic;
+use crate::run::num;
+use spacemanip_report::figures::{Figure, Series, render};
+use spacemanip_report::output::write_atomic;
+use spacemanip_scenario::error::InputError;
+use spacemanip_scenario::scenario::{AnyLoop, Built, Scenario};
 
 /// Errors of `check`.
 pub enum CheckError {
@@ -152,7 +152,7 @@ where
             expected: format!("the TSM law ({e})"),
         })
     })?;
-    let mut monitor = crate::commands::run::monitor_for(scenario);
+    let mut monitor = crate::run::monitor_for(scenario);
     let interval = scenario.output.record_interval;
     let mut next = 0.0;
     let mut samples: Vec<HypothesisSample> = Vec::new();
@@ -179,17 +179,9 @@ where
             ..built.options.clone()
         };
         let mut stats = spacemanip_sim::Stats::default();
-        crate::commands::flight::run_loop(
-            built,
-            cl,
-            x0,
-            &options,
-            &mut observers,
-            &mut stats,
-            false,
-        )
-        .0
-        .map(|()| stats)
+        crate::flight::run_loop(built, cl, x0, &options, &mut observers, &mut stats, false)
+            .0
+            .map(|()| stats)
     };
     let wall_s = start.elapsed().as_secs_f64();
     let report = checker.report();

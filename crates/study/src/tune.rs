@@ -18,14 +18,14 @@ use std::collections::BTreeMap;
 
 use serde_json::{Value, json};
 
-use crate::commands::claims::{Claims, RunEnd, SETTLE_TIME};
-use crate::commands::journal::{self, Identity, Journal};
-use crate::commands::mc::Redraw;
-use crate::commands::run::execute;
-use crate::config::error::InputError;
-use crate::config::scenario::Scenario;
-use crate::present::output::write_atomic;
+use crate::claims::{Claims, RunEnd, SETTLE_TIME};
+use crate::journal::{self, Identity, Journal};
+use crate::mc::Redraw;
+use crate::run::execute;
 use spacemanip_control::ControllerConfig;
+use spacemanip_report::output::write_atomic;
+use spacemanip_scenario::error::InputError;
+use spacemanip_scenario::scenario::Scenario;
 use spacemanip_sim::Cancel;
 
 /// One candidate gain set.
@@ -93,10 +93,10 @@ pub fn candidates(scenario: &Scenario, samples: usize, grid: bool) -> Vec<Candid
             out.push(from_values(v));
         }
     } else {
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(crate::config::seeds::stream_seed(
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(spacemanip_scenario::seeds::stream_seed(
             scenario.seed,
             0,
-            crate::config::seeds::Stream::Tune,
+            spacemanip_scenario::seeds::Stream::Tune,
         ));
         for _ in 0..samples {
             let mut v = [0.0; 5];
@@ -251,7 +251,7 @@ pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
     if t_end < SETTLE_TIME {
         return Err(InputError::Argument {
             name: "integrator.t_end".into(),
-            value: crate::config::error::fmt_num(t_end),
+            value: spacemanip_scenario::error::fmt_num(t_end),
             expected: format!(
                 "at least {SETTLE_TIME} s: tune's margin measures ||e|| after {SETTLE_TIME} s"
             ),
@@ -291,7 +291,7 @@ fn identity(scenario: &Scenario, samples: usize, seeds: u64, grid: bool) -> Iden
 }
 
 /// Runs the search and writes `tune.csv` (ranked) and `tune.json` to `out`; prints the top
-/// ten. Each finished (candidate, run) pair is journaled ([`crate::commands::journal`]);
+/// ten. Each finished (candidate, run) pair is journaled ([`crate::journal`]);
 /// with `resume` the journal in `out` is continued and only the missing pairs run. An
 /// interrupted search ranks the candidates whose runs all finished and says so
 /// (`"status": "interrupted"` in tune.json).

@@ -12,18 +12,18 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use spacemanip_sim::{Cancel, Observer, Options};
 
-use crate::commands::flight::run_loop;
+use crate::flight::run_loop;
 
-use crate::commands::claims::{Claims, RunEnd, Verdict};
-use crate::commands::journal::{self, Identity, Journal};
-use crate::commands::run::{e_norm_at, num};
-use crate::config::error::InputError;
-use crate::config::scenario::AnyLoop;
-use crate::config::scenario::{Draws, Scenario};
-use crate::config::seeds::{Stream, stream_seed};
-use crate::config::{PaperEval, RobotEval};
-use crate::present::figures::{Figure, Series, render};
-use crate::present::output::write_atomic;
+use crate::claims::{Claims, RunEnd, Verdict};
+use crate::journal::{self, Identity, Journal};
+use crate::run::{e_norm_at, num};
+use spacemanip_report::figures::{Figure, Series, render};
+use spacemanip_report::output::write_atomic;
+use spacemanip_scenario::error::InputError;
+use spacemanip_scenario::scenario::AnyLoop;
+use spacemanip_scenario::scenario::{Draws, Scenario};
+use spacemanip_scenario::seeds::{Stream, stream_seed};
+use spacemanip_scenario::{PaperEval, RobotEval};
 
 /// Number of intervals of the common time grid on which ‖e‖ is kept per run.
 const GRID_INTERVALS: usize = 500;
@@ -208,8 +208,8 @@ fn one_run(
     cancel: &Cancel,
 ) -> Result<RunRow, InputError> {
     let draws = redraw.draws(run);
-    let mut monitor = crate::commands::run::monitor_for(scenario);
-    monitor.reserve(crate::commands::run::steps_at_least(
+    let mut monitor = crate::run::monitor_for(scenario);
+    monitor.reserve(crate::run::steps_at_least(
         &scenario.integrator.method(),
         scenario.integrator.t_end,
     ));

@@ -1,5 +1,5 @@
 //! Stamps the program with its source revision (`SPACEMANIP_SOURCE_REVISION`): a sweep's
-//! journal (`commands/journal.rs`) is only continued by the program that started it, since
+//! journal (`journal.rs`) is only continued by the program that started it, since
 //! another program may compute other numbers.
 
 use std::path::Path;
@@ -19,11 +19,12 @@ fn text(bytes: Vec<u8>) -> String {
 }
 
 fn main() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // The workspace's root, two levels above this crate.
+    let root = &Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     // The sources that make up the program.
     let sources = ["crates", "Cargo.toml", "Cargo.lock"];
     for s in sources {
-        println!("cargo:rerun-if-changed={s}");
+        println!("cargo:rerun-if-changed={}", root.join(s).display());
     }
     let revision = match git(root, &["rev-parse", "--short=12", "HEAD"]).map(text) {
         Some(rev) => {

@@ -15,9 +15,9 @@ use spacemanip_sim::{
     Observer, Recorder, Stats, Summary, Trajectory, Warning,
 };
 
-use crate::commands::claims::{Claims, RunEnd};
-use crate::config::scenario::{AnyLoop, Built, Scenario};
-use crate::present::track::{Names, Sample};
+use crate::claims::{Claims, RunEnd};
+use spacemanip_report::track::{Names, Sample};
+use spacemanip_scenario::scenario::{AnyLoop, Built, Scenario};
 
 /// A lower bound on the accepted steps of a run to `t_end` `[s]` (RK4's own count; the
 /// adaptive method's steps are at most `h_max`), at most 2²⁰: what the monitor's per-step
@@ -74,7 +74,7 @@ pub struct Outcome {
     /// Wall-clock time `[s]`.
     pub wall_s: f64,
     /// What the flight computer adds, if the scenario has one.
-    pub flight: Option<crate::commands::flight::FlightOutcome>,
+    pub flight: Option<crate::flight::FlightOutcome>,
 }
 
 /// A progress bar that appears only after one second, on a terminal, unless quiet.
@@ -172,7 +172,7 @@ where
         cancel: Some(cancel.clone()),
         ..built.options.clone()
     };
-    let (result, computer) = crate::commands::flight::run_loop(
+    let (result, computer) = crate::flight::run_loop(
         built,
         cl,
         x0,
@@ -192,7 +192,7 @@ where
     let force_dim = cl.plant().force_dim();
     let summary = monitor.summary();
     let flight = built.flight.as_ref().zip(computer).map(|(f, c)| {
-        crate::commands::flight::finish(
+        crate::flight::finish(
             f,
             c,
             summary.t_final,
@@ -282,7 +282,7 @@ pub fn write_sim_outputs(
         method_name,
         outcome,
         report,
-        &crate::present::mesh::PackagePaths::with_environment(&[]),
+        &spacemanip_report::mesh::PackagePaths::with_environment(&[]),
     )
 }
 
@@ -297,9 +297,9 @@ pub fn write_sim_outputs_with(
     method_name: &str,
     outcome: &Outcome,
     report: bool,
-    packages: &crate::present::mesh::PackagePaths,
+    packages: &spacemanip_report::mesh::PackagePaths,
 ) -> Result<Value, String> {
-    use crate::present::{figures, output, report as report_page};
+    use spacemanip_report::{figures, output, report as report_page};
     let csv = match &outcome.flight {
         Some(f) => {
             let times: Vec<f64> = outcome.rows.iter().map(|r| r.t).collect();
@@ -475,7 +475,7 @@ impl Outcome {
             } else {
                 Value::Null
             },
-            "program": crate::commands::journal::program(),
+            "program": crate::journal::program(),
             "wall_s": self.wall_s,
             "seed": scenario.seed,
             "scenario": serde_json::to_value(scenario).expect("scenario serialises"),

@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use serde_json::json;
 use spacemanip_model::multibody::{self, Data, FrameKind, Model, RootJoint};
 
-use crate::config::error::InputError;
+use spacemanip_scenario::error::InputError;
 
 /// A failed URDF command: the model's own error (with the file) or a bad argument.
 #[derive(Debug, thiserror::Error)]

@@ -23,7 +23,7 @@ use std::time::Duration;
 
 use serde_json::{Map, Value, json};
 
-use crate::config::error::InputError;
+use spacemanip_scenario::error::InputError;
 
 /// The journal's file name in the output directory (the output policy's, which clears it
 /// under `--force`).

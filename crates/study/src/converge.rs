@@ -27,10 +27,10 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use crate::commands::run::{Outcome, e_norm_at, execute, num};
-use crate::config::error::InputError;
-use crate::config::scenario::Scenario;
-use crate::present::output::write_atomic;
+use crate::run::{Outcome, e_norm_at, execute, num};
+use spacemanip_report::output::write_atomic;
+use spacemanip_scenario::error::InputError;
+use spacemanip_scenario::scenario::Scenario;
 use spacemanip_sim::{Cancel, Error as SimError, MethodKind, OnUnstable};
 
 /// Relative agreement of the reference with its cross-check at every checkpoint: ten times

@@ -13,10 +13,10 @@ use spacemanip_sim::{
     Trajectory, simulate_counting, simulate_scheduled,
 };
 
-use crate::config::scenario::Built;
-use crate::config::seeds::{Stream, rng_for};
+use spacemanip_scenario::scenario::Built;
+use spacemanip_scenario::seeds::{Stream, rng_for};
 
-pub use crate::config::flight::{FlightRun, validate};
+pub use spacemanip_scenario::flight::{FlightRun, validate};
 
 /// What a flight computer's run adds to its outcome.
 #[derive(Debug, Clone, PartialEq)]
@@ -125,7 +125,7 @@ impl FlightOutcome {
             names
                 .iter()
                 .zip(v)
-                .map(|(n, x)| (n.clone(), crate::commands::run::num(*x)))
+                .map(|(n, x)| (n.clone(), crate::run::num(*x)))
                 .collect::<serde_json::Map<_, _>>()
         };
         json!({
@@ -134,11 +134,11 @@ impl FlightOutcome {
             "thrusters": if self.on_off { "on-off" } else { "continuous" },
             "propellant_kg": {
                 "per_thruster": per(&self.propellant),
-                "total": crate::commands::run::num(self.propellant.iter().sum()),
+                "total": crate::run::num(self.propellant.iter().sum()),
             },
             "impulse": {
                 "per_thruster": per(&self.impulse),
-                "total": crate::commands::run::num(self.impulse.iter().sum()),
+                "total": crate::run::num(self.impulse.iter().sum()),
             },
         })
     }
