@@ -12,7 +12,7 @@
 use nalgebra::{Matrix3, Vector6};
 
 use super::model::{Data, JointAxis, Model, RootJoint};
-use super::spatial::{Force, Motion, Placement, Vec3, WorldInertia, spatial_mul};
+use super::spatial::{Force, Motion, Placement, Vec3, spatial_mul};
 
 /// The world acceleration that gravity is equivalent to, `(−g, 0)` (Featherstone §5.3).
 #[inline]
@@ -288,7 +288,7 @@ fn moves(model: &Model, i: usize) -> bool {
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::DMatrix<f64> {
     assert_eq!(q.len(), model.nq, "q has {} entries, expected nq", q.len());
     joint_sin_cos(model, data, &q[model.root.nq()..]);
-    crba_local(model, data, q);
+    super::crba::crba_local(model, data, q);
     &data.M
 }
 
@@ -302,210 +302,7 @@ pub fn crba_nle(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
     forward_kinematics_velocity(model, data, q, v);
     world_inertias(model, data);
     rnea_passes(model, data, None);
-    crba_local(model, data, q);
-}
-
-/// The joint transform `λMi(q) = X_tree · X_J(q)` of body `i` (body `i`'s frame in its
-/// parent's), from the joint's `(sin, cos)` in [`Data::sin_cos`] or its displacement `q_i`.
-#[inline(always)]
-fn joint_transform(model: &Model, i: usize, (sn, cs): (f64, f64), qi: f64) -> Placement {
-    let tree = &model.tree_placement[i];
-    let joint = match model.axes[i] {
-        JointAxis::RevoluteX => Matrix3::new(1.0, 0.0, 0.0, 0.0, cs, -sn, 0.0, sn, cs),
-        JointAxis::RevoluteY => Matrix3::new(cs, 0.0, sn, 0.0, 1.0, 0.0, -sn, 0.0, cs),
-        JointAxis::RevoluteZ => Matrix3::new(cs, -sn, 0.0, sn, cs, 0.0, 0.0, 0.0, 1.0),
-        JointAxis::Revolute(a) => super::spatial::rotation_about(&a, sn, cs),
-        JointAxis::PrismaticX | JointAxis::PrismaticY | JointAxis::PrismaticZ => {
-            let a = model.axes[i].axis();
-            return Placement::new(tree.rotation, tree.translation + tree.rotation * (a * qi));
-        }
-        JointAxis::Prismatic(a) => {
-            return Placement::new(tree.rotation, tree.translation + tree.rotation * (a * qi));
-        }
-    };
-    if model.tree_rotation_identity[i] {
-        Placement::new(joint, tree.translation)
-    } else {
-        Placement::new(tree.rotation * joint, tree.translation)
-    }
-}
-
-/// `F = I S` for a joint's subspace in its own frame: `(a × h, I a)` for a hinge about `a`
-/// (through the frame's origin), `(m a, h × a)` for a slider along `a`.
-#[inline(always)]
-fn subspace_force(axis: JointAxis, y: &WorldInertia) -> Force {
-    let h = &y.first_moment;
-    let i = &y.rotational;
-    match axis {
-        JointAxis::RevoluteX => Force::new(Vec3::new(0.0, -h.z, h.y), i.column(0).into()),
-        JointAxis::RevoluteY => Force::new(Vec3::new(h.z, 0.0, -h.x), i.column(1).into()),
-        JointAxis::RevoluteZ => Force::new(Vec3::new(-h.y, h.x, 0.0), i.column(2).into()),
-        JointAxis::Revolute(a) => Force::new(a.cross(h), i * a),
-        JointAxis::PrismaticX => Force::new(Vec3::new(y.mass, 0.0, 0.0), Vec3::new(0.0, h.z, -h.y)),
-        JointAxis::PrismaticY => Force::new(Vec3::new(0.0, y.mass, 0.0), Vec3::new(-h.z, 0.0, h.x)),
-        JointAxis::PrismaticZ => Force::new(Vec3::new(0.0, 0.0, y.mass), Vec3::new(h.y, -h.x, 0.0)),
-        JointAxis::Prismatic(a) => Force::new(a * y.mass, h.cross(&a)),
-    }
-}
-
-/// How a joint moves forces and inertias from its body's frame to its parent's, from the
-/// cheapest: a turn about a coordinate axis and a translation (`X_tree` without rotation,
-/// axis-aligned hinge), a pure translation (`X_tree` without rotation, slider), any
-/// placement.
-#[derive(Clone, Copy)]
-enum JointCrossing {
-    Axis(usize),
-    Translation,
-    General,
-}
-
-#[inline(always)]
-fn joint_crossing(model: &Model, i: usize) -> JointCrossing {
-    if !model.tree_rotation_identity[i] {
-        return JointCrossing::General;
-    }
-    match model.axes[i] {
-        JointAxis::RevoluteX => JointCrossing::Axis(0),
-        JointAxis::RevoluteY => JointCrossing::Axis(1),
-        JointAxis::RevoluteZ => JointCrossing::Axis(2),
-        JointAxis::Revolute(_) => JointCrossing::General,
-        _ => JointCrossing::Translation,
-    }
-}
-
-/// Writes `x(f)` for the forces `forces` of the columns `col..` into column `col` of `M`
-/// (rows `col..`, the lower triangle) and into row `col` (the upper), `m` column-major.
-#[inline(always)]
-fn put_row(m: &mut [f64], nv: usize, col: usize, forces: &[Force], x: impl Fn(&Force) -> f64) {
-    let len = forces.len();
-    let (head, tail) = m.split_at_mut((col + 1) * nv);
-    let column = &mut head[col * nv + col..col * nv + col + len];
-    for k in 0..len {
-        column[k] = x(&forces[k]);
-    }
-    for k in 1..len {
-        tail[(k - 1) * nv + col] = column[k];
-    }
-}
-
-/// CRBA in local coordinates after [`joint_sin_cos`] (see [`crba`]). The bodies are
-/// numbered depth-first, so body `i`'s subtree is the contiguous range `i..subtree_end[i]`;
-/// going from the leaves, the forces `Ic_j S_j` of the whole subtree are in body `i`'s
-/// frame when body `i` is reached: they give row `i` of `M` at once (`Sᵢᵀ F`: one
-/// component of `F` for an axis-aligned joint), then cross `i`'s joint together
-/// (Pinocchio's force set `Fcrb`). A joint frame without rotation (`X_tree` a translation)
-/// makes the crossing of an axis-aligned hinge a turn of two components and a translation,
-/// that of a slider a translation.
-#[allow(non_snake_case)] // M is the standard name.
-fn crba_local(model: &Model, data: &mut Data, q: &[f64]) {
-    let n = model.parent.len();
-    let nv = model.nv;
-    let nvr = model.root.nv();
-    let fixed = model.root == RootJoint::Fixed;
-    let angles = &q[model.root.nq()..];
-    data.ycrb.copy_from_slice(&model.origin_inertias);
-    let m = data.M.as_mut_slice();
-    let forces = &mut data.crba_f[..n];
-    for i in (1..n).rev() {
-        let yi = data.ycrb[i];
-        let axis = model.axes[i];
-        let col = nvr + i - 1;
-        forces[i] = subspace_force(axis, &yi);
-        let sub = &mut forces[i..model.subtree_end[i]];
-        // Row i of M over the subtree: Sᵢᵀ F in body i's frame.
-        match axis {
-            JointAxis::RevoluteX => put_row(m, nv, col, sub, |f| f.angular.x),
-            JointAxis::RevoluteY => put_row(m, nv, col, sub, |f| f.angular.y),
-            JointAxis::RevoluteZ => put_row(m, nv, col, sub, |f| f.angular.z),
-            JointAxis::Revolute(a) => put_row(m, nv, col, sub, |f| a.dot(&f.angular)),
-            JointAxis::PrismaticX => put_row(m, nv, col, sub, |f| f.linear.x),
-            JointAxis::PrismaticY => put_row(m, nv, col, sub, |f| f.linear.y),
-            JointAxis::PrismaticZ => put_row(m, nv, col, sub, |f| f.linear.z),
-            JointAxis::Prismatic(a) => put_row(m, nv, col, sub, |f| a.dot(&f.linear)),
-        }
-        let p = model.parent[i];
-        if fixed && p == 0 {
-            continue;
-        }
-        // Across joint i: the subtree's forces and its composite inertia into the parent.
-        let (sn, cs) = data.sin_cos[i - 1];
-        let t = &model.tree_placement[i].translation;
-        let y = match joint_crossing(model, i) {
-            JointCrossing::Axis(0) => {
-                sub.iter_mut().for_each(|f| *f = f.act_axis::<0>(sn, cs, t));
-                yi.rotated_about::<0>(sn, cs).translated(t)
-            }
-            JointCrossing::Axis(1) => {
-                sub.iter_mut().for_each(|f| *f = f.act_axis::<1>(sn, cs, t));
-                yi.rotated_about::<1>(sn, cs).translated(t)
-            }
-            JointCrossing::Axis(_) => {
-                sub.iter_mut().for_each(|f| *f = f.act_axis::<2>(sn, cs, t));
-                yi.rotated_about::<2>(sn, cs).translated(t)
-            }
-            JointCrossing::Translation => {
-                let t = t + axis.axis() * angles[i - 1];
-                sub.iter_mut().for_each(|f| *f = f.translated(&t));
-                yi.translated(&t)
-            }
-            JointCrossing::General => {
-                let x = joint_transform(model, i, (sn, cs), angles[i - 1]);
-                sub.iter_mut().for_each(|f| *f = x.act_force(f));
-                yi.act(&x)
-            }
-        };
-        data.ycrb[p] += y;
-    }
-    if fixed {
-        return;
-    }
-    // The root's rows: the forces are in the base frame now.
-    let M = &mut data.M;
-    match model.root {
-        RootJoint::FreeFlyer => {
-            let m = M.as_mut_slice();
-            for (c, f) in (nvr..nv).zip(&forces[1..]) {
-                let column = &mut m[c * nv..c * nv + 6];
-                column[..3].copy_from_slice(f.linear.as_slice());
-                column[3..].copy_from_slice(f.angular.as_slice());
-                for k in 0..3 {
-                    m[k * nv + c] = f.linear[k];
-                    m[(3 + k) * nv + c] = f.angular[k];
-                }
-            }
-            // The whole robot's inertia in the base frame: [[m 1, −[h]×], [[h]×, I]].
-            M.view_mut((0, 0), (6, 6)).copy_from(&data.ycrb[0].matrix());
-        }
-        RootJoint::Planar => {
-            let s = planar_subspace(q);
-            for (c, f) in (nvr..nv).zip(&forces[1..]) {
-                for k in 0..3 {
-                    let x = s[k].dot(f);
-                    M[(k, c)] = x;
-                    M[(c, k)] = x;
-                }
-            }
-            for l in 0..3 {
-                let f = data.ycrb[0].mul(&s[l]);
-                for k in 0..3 {
-                    M[(k, l)] = s[k].dot(&f);
-                }
-            }
-        }
-        RootJoint::Fixed => {}
-    }
-}
-
-/// The planar root's motion subspace in the base frame: the world's x and y translations
-/// seen from the base axes, and the rotation about the base's z axis.
-#[inline]
-fn planar_subspace(q: &[f64]) -> [Motion; 3] {
-    let (s, c) = q[2].sin_cos();
-    [
-        Motion::new(Vec3::new(c, -s, 0.0), Vec3::zeros()),
-        Motion::new(Vec3::new(s, c, 0.0), Vec3::zeros()),
-        Motion::new(Vec3::zeros(), Vec3::z()),
-    ]
+    super::crba::crba_local(model, data, q);
 }
 
 /// Inverse dynamics `τ = M(q) a + C(q, v) v + g(q)` by the recursive Newton–Euler

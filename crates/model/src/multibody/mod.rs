@@ -34,6 +34,7 @@
 
 mod algorithms;
 mod configuration;
+mod crba;
 mod derivatives;
 mod linalg;
 mod model;

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Matrix3};
 
+use super::crba::{Composite, ForcePair, LocalJoint};
 use super::spatial::{ArticulatedInertia, Force, Inertia, Motion, Placement, Vec3, WorldInertia};
 use super::urdf::{self, Limits, UrdfJointType, UrdfRobot};
 use crate::Error;
@@ -270,7 +271,10 @@ pub struct Model {
     pub(crate) subtree_end: Vec<usize>,
     /// Each body's inertia about its frame's origin, in its axes (`inertias` in the ten
     /// numbers of [`WorldInertia`]; the start of CRBA's composite inertias).
-    pub(crate) origin_inertias: Vec<WorldInertia>,
+    pub(crate) origin_inertias: Vec<Composite>,
+    /// How CRBA crosses each body's joint and reads `Sᵀ F` off a force: body `i` at
+    /// `i − 1`.
+    pub(crate) local_joints: Vec<LocalJoint>,
     /// The expanded parent array of the velocity indices (Featherstone §6.5): the dof
     /// before each in the path to the root (`usize::MAX` for none).
     pub(crate) dof_parent: Vec<usize>,
@@ -430,6 +434,7 @@ impl Model {
             support: vec![Vec::new()],
             subtree_end: Vec::new(),
             origin_inertias: Vec::new(),
+            local_joints: Vec::new(),
             dof_parent: Vec::new(),
             run_start: Vec::new(),
             gravity: Vec3::zeros(),
@@ -619,7 +624,8 @@ impl Model {
             let p = self.parent[i];
             self.subtree_end[p] = self.subtree_end[p].max(self.subtree_end[i]);
         }
-        self.origin_inertias = self.inertias.iter().map(Inertia::about_origin).collect();
+        self.origin_inertias = self.inertias.iter().map(Composite::about_origin).collect();
+        self.local_joints = (1..n).map(|i| LocalJoint::new(self, i)).collect();
         let nvr = self.root.nv();
         self.dof_parent = (0..self.nv)
             .map(|k| {
@@ -946,10 +952,11 @@ pub struct Data {
     /// Body inertias, world frame.
     pub(crate) o_i: Vec<WorldInertia>,
     /// Composite inertias (CRBA), each about its body's origin in its body's axes.
-    pub(crate) ycrb: Vec<WorldInertia>,
+    pub(crate) ycrb: Vec<Composite>,
     /// CRBA's force set: `Ic_i S_i` of each body's joint, in the frame of the body the
-    /// backward pass has carried it to (index 0 unused).
-    pub(crate) crba_f: Vec<Force>,
+    /// backward pass has carried it to, bodies `2b` and `2b + 1` in pair `b` (body 0's
+    /// lane unused).
+    pub(crate) crba_f: Vec<ForcePair>,
     /// Articulated inertias (ABA), world frame.
     pub(crate) ia: Vec<ArticulatedInertia>,
     /// Articulated bias forces (ABA).
@@ -995,8 +1002,8 @@ impl Data {
             o_c: vec![Motion::ZERO; n],
             o_f: vec![Force::ZERO; n],
             o_i: vec![WorldInertia::ZERO; n],
-            ycrb: vec![WorldInertia::ZERO; n],
-            crba_f: vec![Force::ZERO; n],
+            ycrb: vec![Composite::default(); n],
+            crba_f: vec![ForcePair::default(); n.div_ceil(2)],
             ia: vec![ArticulatedInertia::zeros(); n],
             pa: vec![Force::ZERO; n],
             u: vec![Force::ZERO; n],
