@@ -22,6 +22,8 @@ fn bench(c: &mut Criterion) {
         ("arm7_spacecraft.urdf", RootJoint::FreeFlyer, "tool0"),
         ("two_arm_hub.urdf", RootJoint::FreeFlyer, "left_ee"),
         ("tree_mixed.urdf", RootJoint::FreeFlyer, "left_ee"),
+        ("tree_mixed.urdf", RootJoint::Fixed, "left_ee"),
+        ("two_arm_hub.urdf", RootJoint::Planar, "left_ee"),
     ] {
         let model = Model::from_urdf_file(&dir.join(file), root).unwrap();
         let f = model.frame_id(frame).unwrap();
