@@ -167,36 +167,6 @@ impl Force {
     }
 }
 
-impl Force {
-    /// The force moved to a parent frame by a rotation of `(sin, cos)` about coordinate axis
-    /// `A` (0, 1, 2) and a translation `t` ([`Placement::act_force`] for that placement):
-    /// the two components across the axis turn, then `n ← n + t × f`.
-    #[inline(always)]
-    pub fn act_axis<const A: usize>(&self, sin: f64, cos: f64, t: &Vec3) -> Force {
-        let (u, w) = ((A + 1) % 3, (A + 2) % 3);
-        let (mut f, mut n) = (self.linear, self.angular);
-        let (fu, fw) = (f[u], f[w]);
-        f[u] = cos * fu - sin * fw;
-        f[w] = sin * fu + cos * fw;
-        let (nu, nw) = (n[u], n[w]);
-        n[u] = cos * nu - sin * nw;
-        n[w] = sin * nu + cos * nw;
-        Force {
-            linear: f,
-            angular: n + t.cross(&f),
-        }
-    }
-
-    /// The force moved by a pure translation `t`: `(f, n + t × f)`.
-    #[inline(always)]
-    pub fn translated(&self, t: &Vec3) -> Force {
-        Force {
-            linear: self.linear,
-            angular: self.angular + t.cross(&self.linear),
-        }
-    }
-}
-
 impl std::ops::Add for Force {
     type Output = Force;
     #[inline]
@@ -570,42 +540,6 @@ impl WorldInertia {
             rotational: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
         .translated(&placement.translation)
-    }
-
-    /// [`WorldInertia::act`] for a pure rotation by `(sin, cos)` about coordinate axis `A`
-    /// (0, 1, 2): with `(u, w)` the axes after `A` cyclically, `I'_uu = c² I_uu − 2cs I_uw
-    /// + s² I_ww`, `I'_uw = cs (I_uu − I_ww) + (c² − s²) I_uw`, `I'_uA = c I_uA − s I_wA`, …
-    #[inline(always)]
-    pub fn rotated_about<const A: usize>(&self, sin: f64, cos: f64) -> WorldInertia {
-        let (u, w) = ((A + 1) % 3, (A + 2) % 3);
-        let i = &self.rotational;
-        let (s, c) = (sin, cos);
-        let (cc, ss, cs) = (c * c, s * s, c * s);
-        let (iuu, iww, iuw) = (i[(u, u)], i[(w, w)], i[(u, w)]);
-        let (iua, iwa) = (i[(u, A)], i[(w, A)]);
-        let mut out = Matrix3::zeros();
-        let cross = 2.0 * cs * iuw;
-        out[(u, u)] = cc * iuu - cross + ss * iww;
-        out[(w, w)] = ss * iuu + cross + cc * iww;
-        let uw = cs * (iuu - iww) + (cc - ss) * iuw;
-        out[(u, w)] = uw;
-        out[(w, u)] = uw;
-        let ua = c * iua - s * iwa;
-        let wa = s * iua + c * iwa;
-        out[(u, A)] = ua;
-        out[(A, u)] = ua;
-        out[(w, A)] = wa;
-        out[(A, w)] = wa;
-        out[(A, A)] = i[(A, A)];
-        let h = self.first_moment;
-        let mut hr = h;
-        hr[u] = c * h[u] - s * h[w];
-        hr[w] = s * h[u] + c * h[w];
-        WorldInertia {
-            mass: self.mass,
-            first_moment: hr,
-            rotational: out,
-        }
     }
 
     /// The same inertia about the origin of a frame translated by `−t` (the frame it is
