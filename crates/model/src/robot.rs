@@ -306,8 +306,6 @@ pub struct RobotWorkspace {
     frames: Vec<FrameEval>,
     /// The buffers of a state-dependent allocation (planar root), [`Plant::allocate_into`].
     allocation: std::cell::RefCell<AllocationScratch>,
-    /// A planar root's attitude `(sin θ, cos θ)` at the evaluated state.
-    root_sin_cos: (f64, f64),
 }
 
 /// The buffers of a planar root's allocation at one state: `R⁻¹ y₂` (nv − 2) and
@@ -377,7 +375,7 @@ impl PlanarGram {
         let s1 = db * db.transpose();
         let g0 = &s0 + &kk + kk.transpose() + &s1;
         let r = g0.view((2, 2), (k, k)).clone_owned();
-        let Some(ch) = r.clone().cholesky() else {
+        let Some(ch) = r.cholesky() else {
             return Err(0.0);
         };
         let d = ch.l().diagonal().map(|l| l * l);
@@ -1080,7 +1078,6 @@ impl Robot {
             ws.b[(0, k)] = f.x;
             ws.b[(1, k)] = f.y;
         }
-        ws.root_sin_cos = (rot[(1, 0)], rot[(0, 0)]);
     }
 
     /// `B(q)` by the generalised force of each thruster's world wrench (the definition the
@@ -1242,7 +1239,6 @@ impl Plant for Robot {
                 w: vec![0.0; nv],
                 x: vec![0.0; nv],
             }),
-            root_sin_cos: (0.0, 1.0),
         }
     }
 
@@ -1518,9 +1514,19 @@ impl Plant for Robot {
             }
             Err(ratio) => Err(RankDeficient { ratio: *ratio }),
             Ok(AllocationStructure::Planar(gram)) => {
+                // The root's attitude, (sin θ, cos θ), from its rotation about z.
+                let rot = &ws.frames[self.slot(self.model.root_frame())]
+                    .placement
+                    .rotation;
                 let mut scratch = ws.allocation.borrow_mut();
                 let AllocationScratch { w, x } = &mut *scratch;
-                gram.solve(ws.root_sin_cos, y.as_slice(), allocator.rank_tol, w, x)?;
+                gram.solve(
+                    (rot[(1, 0)], rot[(0, 0)]),
+                    y.as_slice(),
+                    allocator.rank_tol,
+                    w,
+                    x,
+                )?;
                 let nv = x.len();
                 let columns =
                     ws.b.as_slice()

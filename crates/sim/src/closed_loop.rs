@@ -509,19 +509,24 @@ where
             return (0.0, hadamard);
         }
         if p != k {
-            for col in m.chunks_exact_mut(n) {
+            // The columns before k are not read again.
+            for col in m[k * n..].chunks_exact_mut(n) {
                 col.swap(p, k);
             }
             det = -det;
         }
         let (done, rest) = m.split_at_mut((k + 1) * n);
-        let column = &done[k * n..];
+        let column = &mut done[k * n..];
         let pivot = column[k];
         det *= pivot;
+        // The multipliers m_rk / pivot, once each, in place of column k's lower part.
+        for f in &mut column[k + 1..] {
+            *f /= pivot;
+        }
         for col in rest.chunks_exact_mut(n) {
             let mkc = col[k];
-            for (x, &mrk) in col[k + 1..].iter_mut().zip(&column[k + 1..]) {
-                *x -= (mrk / pivot) * mkc;
+            for (x, &f) in col[k + 1..].iter_mut().zip(&column[k + 1..]) {
+                *x -= f * mkc;
             }
         }
     }
