@@ -83,7 +83,15 @@ where
         "{}: the run ended before the window closed: {result:?}",
         scenario.name
     );
-    let (a, b) = (at_start.unwrap(), at_end.unwrap());
+    let (a, b) = match (at_start, at_end) {
+        (Some(a), Some(b)) => (a, b),
+        _ => panic!(
+            "{}: the run stopped after {seen} accepted steps, before the window closed: \
+             {result:?} (runaway: {:?})",
+            scenario.name,
+            monitor.summary().runaway
+        ),
+    };
     let allocations = match (record, &recorder) {
         (None, _) => (b.allocations - a.allocations) + (b.reallocations - a.reallocations),
         (Some(_), Some(r)) => {
@@ -157,7 +165,14 @@ fn main() {
     for (name, label, overrides, record) in cases {
         let path = configs.join(format!("{name}.toml"));
         {
-            let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+            // Without the runaway cut-off: the paper's law under a 10 kHz hold, or on
+            // two-arm-hub's on/off valves, runs away within the window (its ‖ė‖ passes the
+            // cut-off's rate bound), and the window needs the loop to go on.
+            let overrides: Vec<String> = overrides
+                .iter()
+                .map(|s| s.to_string())
+                .chain(["integrator.runaway=inf".to_string()])
+                .collect();
             let scenario = Scenario::load(&path, &overrides).expect("the example loads");
             let built = scenario
                 .build(&base_dir(&path), 0)

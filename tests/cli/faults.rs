@@ -237,7 +237,9 @@ fn failing_robot_run(out: &Path, config_name: &str, sets: &[&str]) -> (String, V
 #[test]
 fn a_path_through_a_singularity_names_the_task_jacobian_and_the_joint() {
     // The end-effector asked to reach 6 m out: the arm stretches, its elbow straightens
-    // (joint2 → 0) and the step size underflows there.
+    // (joint2 → 0) and the loop runs away there (the error's rate passes the cut-off's;
+    // without it the step size underflows at the same instant). The cause is read where it
+    // stopped.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let (err, s) = failing_robot_run(
@@ -246,9 +248,10 @@ fn a_path_through_a_singularity_names_the_task_jacobian_and_the_joint() {
         &[r#"task[0].trajectory={kind="constant", value=[6.0, 0.0]}"#],
     );
     assert!(
-        err.contains("error: numerical failure: step size underflow"),
+        err.contains("error: diverged: the loop ran away at t = 0.85"),
         "{err}"
     );
+    assert_eq!(s["error_kind"], "runaway");
     assert!(
         err.contains("\n  likely cause: the task Jacobian became singular near t = 0.85"),
         "{err}"
@@ -270,13 +273,18 @@ fn a_path_through_a_singularity_names_the_task_jacobian_and_the_joint() {
 fn a_free_flyer_fault_reports_the_configuration_not_the_chart() {
     // The end-effector driven 5 m up in 1 s: the thrusters saturate at 10 N and the loop
     // fails. Its state is (q, v, z) with q = (base position, unit quaternion, joints): 10 +
-    // 9 + 9 numbers, not the 9 chart coordinates δ (zero at every step's start).
+    // 9 + 9 numbers, not the 9 chart coordinates δ (zero at every step's start). (Without
+    // the runaway cut-off, which stops the diverging loop a step before the integrator's
+    // fault and reports no state.)
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let (err, s) = failing_robot_run(
         &out,
         "freeflyer-arm3.toml",
-        &[r#"task[1].trajectory={kind="quintic", by=[0.0, 0.0, 5.0], duration=1.0}"#],
+        &[
+            r#"task[1].trajectory={kind="quintic", by=[0.0, 0.0, 5.0], duration=1.0}"#,
+            "integrator.runaway=inf",
+        ],
     );
     assert!(err.contains("\n  likely cause: "), "{err}");
     let message = s["error"].as_str().unwrap();

@@ -67,6 +67,21 @@ fn same_outputs_for_any_threads_and_sharding() {
         serde_json::from_str(&std::fs::read_to_string(one.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["runs"], 5);
     assert!(summary["success"]["thrust_in_0_1_N"]["wilson95"].is_array());
+    // The divergence rate counts runs.csv's `diverged` statuses.
+    let status = runs
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "status")
+        .unwrap();
+    let diverged = runs
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(status) == Some("diverged"))
+        .count();
+    assert_eq!(summary["divergence"]["diverged"], diverged);
+    assert_eq!(summary["divergence"]["n"], 5);
 }
 
 #[test]

@@ -563,3 +563,63 @@ fn flight_computer_outputs_measured_state_modulated_thrust_and_propellant() {
         std::fs::read_to_string(again.join("timeseries.csv")).unwrap()
     );
 }
+
+/// The runaway cut-off (issue 27): the paper's gains on a 1 kHz flight computer run away
+/// within milliseconds; the run stops as `diverged` (kind `runaway`, exit 3) at the first
+/// step whose `‖e‖` passes `1000 × max(‖e(0)‖, 1e-3)`, instead of following the state with
+/// millions of ever smaller steps; `integrator.runaway = inf` turns it off.
+#[test]
+fn a_run_that_runs_away_stops_there_as_diverged() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let args = [
+        "--set",
+        "integrator.t_end=0.1",
+        "--set",
+        "output.figures=false",
+        "--set",
+        "flight={rate=1000}",
+    ];
+    let o = sim(&config("paper.toml"), &out, &args);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("diverged: the loop ran away at t = "),
+        "{}",
+        stderr(&o)
+    );
+    let s = read_json(&out.join("summary.json"));
+    assert_eq!(s["status"], "diverged");
+    assert_eq!(s["error_kind"], "runaway");
+    let e0 = s["e_norm_initial"].as_f64().unwrap();
+    let bound = 1e3 * e0.max(1e-3);
+    let t_final = s["t_final"].as_f64().unwrap();
+    let e_final = s["e_norm_final"].as_f64().unwrap();
+    assert!(t_final < 0.01, "{t_final}");
+    // The stop passed the error's bound or its rate's (bound / 1 ms), as the message says.
+    let message = s["error"].as_str().unwrap();
+    let number_after = |key: &str| -> f64 {
+        let rest = &message[message.find(key).unwrap_or_else(|| panic!("{message}")) + key.len()..];
+        rest.split([' ', ')']).next().unwrap().parse().unwrap()
+    };
+    let e_dot = number_after("‖ė‖ = ");
+    let rate_bound = bound / 1e-3;
+    assert!(
+        e_final > bound || e_dot > rate_bound,
+        "{e_final} <= {bound} and {e_dot} <= {rate_bound}"
+    );
+    // The step before passed nothing: at most one step past a bound, within a factor the
+    // step's growth allows.
+    assert!(
+        e_final < 10.0 * bound && e_dot < 10.0 * rate_bound,
+        "{message}"
+    );
+    // A larger factor follows the same run further (`inf`: to the end, never stopped).
+    let later = dir.path().join("later");
+    let mut args_later = args.to_vec();
+    args_later.extend(["--set", "integrator.runaway=1e4"]);
+    let o = sim(&config("paper.toml"), &later, &args_later);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let s = read_json(&later.join("summary.json"));
+    assert_eq!(s["error_kind"], "runaway");
+    assert!(s["t_final"].as_f64().unwrap() > t_final);
+}

@@ -70,6 +70,16 @@ pub struct IntegratorConfig {
     /// Rosenbrock: `"every-step"`, `"held"` or `"rank-one"`: how the law's analytic Jacobian
     /// pieces enter the iteration matrix ([`CuspUpdate`]). By default `"rank-one"`.
     pub cusp_update: CuspUpdate,
+    /// The runaway cut-off's factor ([`crate::MonitorConfig::runaway`]): a run stops as
+    /// diverged once `‖e‖ > runaway × max(‖e(0)‖, 1e-3)`; `inf`: never. By default
+    /// [`crate::RUNAWAY_FACTOR`] (not written out then: scenarios echo as before).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "is_default_runaway"))]
+    pub runaway: f64,
+}
+
+#[cfg(feature = "serde")]
+fn is_default_runaway(x: &f64) -> bool {
+    *x == crate::RUNAWAY_FACTOR
 }
 
 impl Default for IntegratorConfig {
@@ -87,6 +97,7 @@ impl Default for IntegratorConfig {
             guard_interval: 0.25,
             refresh_on_reject: RefreshOnReject::default(),
             cusp_update: CuspUpdate::default(),
+            runaway: crate::RUNAWAY_FACTOR,
         }
     }
 }
@@ -131,6 +142,13 @@ impl IntegratorConfig {
                 "guard_interval",
                 num(self.guard_interval),
                 "a finite period > 0 [s]",
+            ));
+        }
+        if !(self.runaway > 1.0) {
+            return Err(invalid(
+                "runaway",
+                num(self.runaway),
+                "a factor > 1 on max(||e(0)||, 1e-3), or inf for no cut-off",
             ));
         }
         Ok(())

@@ -502,6 +502,14 @@ where
     let result = drive_from(
         sys, x0, stepper, hold, options, observer, stats, &mut ws, &mut obs,
     );
+    // An observer's stop (not the cancel flag): the observer judged the run (e.g. the
+    // monitor's runaway cut-off), and the loop is read at the state it stopped at for the
+    // likely cause, as at a numerical fault.
+    if matches!(result, Err(Error::Interrupted { .. }))
+        && !options.cancel.as_ref().is_some_and(Cancel::is_cancelled)
+    {
+        stats.diagnosis = sys.diagnose(&mut ws, obs.time(), obs.state());
+    }
     // A numerical fault: its state reported as (q, v, z), and the loop read there (or, if
     // it cannot be evaluated, at the last accepted state) for the likely cause.
     result.map_err(|mut e| {

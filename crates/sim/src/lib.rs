@@ -62,7 +62,10 @@ pub use hypotheses::{
     AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, TsmLaw,
     estimate_a,
 };
-pub use monitor::{Chatter, LimitViolations, Monitor, MonitorConfig, Recorder, Summary};
+pub use monitor::{
+    Chatter, LimitViolations, Monitor, MonitorConfig, RUNAWAY_CROSSING_TIME, RUNAWAY_FACTOR,
+    RUNAWAY_FLOOR, Recorder, Runaway, Summary,
+};
 pub use stepper::{
     CuspUpdate, DenseLu, IterationMatrix, JacobianPolicy, KinematicLu, RK4_REAL_STABILITY_LIMIT,
     RefreshOnReject, Ros34pw2, RosStep,

@@ -6,6 +6,7 @@ use std::ops::ControlFlow;
 use nalgebra::{DefaultAllocator, DimMul, U3};
 use spacemanip_model::Plant;
 
+use crate::Error;
 use crate::closed_loop::{Eval, LoopStorage};
 use crate::system::Observer;
 
@@ -25,6 +26,40 @@ pub struct MonitorConfig {
     pub thrusters: usize,
     /// Joint position limits to watch: `(name, index in q, lower, upper)`. By default none.
     pub joint_limits: Vec<(String, usize, f64, f64)>,
+    /// The runaway cut-off: the monitor stops the run ([`Summary::runaway`]) at the first
+    /// accepted step with `‖e‖ > B = runaway × max(‖e(0)‖, RUNAWAY_FLOOR)` or
+    /// `‖ė‖ > B / RUNAWAY_CROSSING_TIME` — a loop whose error grew a thousandfold, or changes
+    /// fast enough to cross that bound in a millisecond, is not coming back, and following
+    /// it costs millions of ever smaller steps as the state runs off. (The rate catches a
+    /// loop whose velocities run off while its error stays bounded by the arm's reach.)
+    /// `∞`: never. By default [`RUNAWAY_FACTOR`].
+    pub runaway: f64,
+}
+
+/// The default runaway factor ([`MonitorConfig::runaway`]).
+pub const RUNAWAY_FACTOR: f64 = 1e3;
+
+/// The floor of the error the runaway bound is relative to `[m, rad]`: a run that starts on
+/// its trajectory (`‖e(0)‖ ≈ 0`) is stopped at `factor × 1e-3`, 1 m or rad by default.
+pub const RUNAWAY_FLOOR: f64 = 1e-3;
+
+/// The time in which an error changing at the runaway cut-off's rate bound would cross its
+/// error bound ([`MonitorConfig::runaway`]) `[s]`.
+pub const RUNAWAY_CROSSING_TIME: f64 = 1e-3;
+
+/// Where the runaway cut-off stopped a run ([`MonitorConfig::runaway`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Runaway {
+    /// Time of the step that passed the bound `[s]`.
+    pub t: f64,
+    /// `‖e‖` there `[m, rad]`.
+    pub e_norm: f64,
+    /// `‖ė‖` there `[m/s, rad/s]`.
+    pub e_dot_norm: f64,
+    /// The error's bound `[m, rad]` (the rate's is `bound / RUNAWAY_CROSSING_TIME`).
+    pub bound: f64,
+    /// The factor it was formed with.
+    pub factor: f64,
 }
 
 /// Joint-limit violations over a run ([`MonitorConfig::joint_limits`]).
@@ -49,6 +84,7 @@ impl Default for MonitorConfig {
             eps: 0.01,
             thrusters: 8,
             joint_limits: Vec::new(),
+            runaway: RUNAWAY_FACTOR,
         }
     }
 }
@@ -106,6 +142,26 @@ pub struct Summary {
     pub impulse: Vec<f64>,
     /// Joint-limit violations (all zero without limits).
     pub joint_limits: LimitViolations,
+    /// Where the runaway cut-off stopped the run, if it did ([`MonitorConfig::runaway`]).
+    pub runaway: Option<Runaway>,
+}
+
+impl Summary {
+    /// The run's error for a run the runaway cut-off stopped ([`Error::Runaway`]), `None`
+    /// otherwise.
+    pub fn runaway_error(&self) -> Option<Error> {
+        self.runaway.map(|r| Error::Runaway {
+            t: r.t,
+            e_norm: r.e_norm,
+            e_dot_norm: r.e_dot_norm,
+            e_initial: self.e_norm_initial,
+            factor: r.factor,
+            floor: RUNAWAY_FLOOR,
+            bound: r.bound,
+            rate_bound: r.bound / RUNAWAY_CROSSING_TIME,
+            crossing: RUNAWAY_CROSSING_TIME,
+        })
+    }
 }
 
 /// Observer computing a [`Summary`].
@@ -154,6 +210,20 @@ impl Monitor {
     /// chattering median's samples), which otherwise grows geometrically during a run.
     pub fn reserve(&mut self, observations: usize) {
         self.s_over_eps.reserve(observations);
+    }
+
+    /// A run's result as this monitor saw it: a run that its runaway cut-off stopped (the
+    /// driver reports [`Error::Interrupted`] for any observer's stop) is [`Error::Runaway`].
+    pub fn result<T>(&self, result: Result<T, Error>) -> Result<T, Error> {
+        match self.summary.runaway_error() {
+            Some(e) => Err(e),
+            None => result,
+        }
+    }
+
+    /// The last observed time `[s]` (0 before the first observation).
+    pub fn t_final(&self) -> f64 {
+        self.summary.t_final
     }
 
     /// The configuration.
@@ -298,6 +368,19 @@ where
         sm.t_final = t;
         sm.e_norm_final = e_norm;
         sm.observations += 1;
+        let bound = c.runaway * sm.e_norm_initial.max(RUNAWAY_FLOOR);
+        let e_dot_norm = ev.e_dot.norm();
+        // Not `<=`: a NaN error is the integrator's to report (its state check names it).
+        if e_norm > bound || e_dot_norm > bound / RUNAWAY_CROSSING_TIME {
+            sm.runaway = Some(Runaway {
+                t,
+                e_norm,
+                e_dot_norm,
+                bound,
+                factor: c.runaway,
+            });
+            return ControlFlow::Break(());
+        }
         ControlFlow::Continue(())
     }
 }
@@ -437,6 +520,85 @@ mod tests {
             assert!(m.observe(e).is_continue());
         }
         m.summary()
+    }
+
+    #[test]
+    fn the_runaway_cut_off_stops_at_the_first_error_past_its_bound() {
+        // ‖e(0)‖ = 2e-3 > the floor: the bound is 10 × 2e-3 = 2e-2.
+        let config = MonitorConfig {
+            runaway: 10.0,
+            ..MonitorConfig::default()
+        };
+        let mut m = Monitor::new(config.clone());
+        for (t, e) in [(0.0, 2e-3), (0.1, 1.9e-2), (0.2, 2e-2)] {
+            assert!(
+                m.observe(&ev(t, e, s(0.0), 0.5, 0.0)).is_continue(),
+                "t = {t}"
+            );
+        }
+        assert!(m.result(Ok(())).is_ok());
+        assert!(m.observe(&ev(0.3, 2.1e-2, s(0.0), 0.5, 0.0)).is_break());
+        let r = m.summary().runaway.expect("stopped");
+        assert_eq!(
+            (r.t, r.e_norm, r.bound, r.factor),
+            (0.3, 2.1e-2, 2e-2, 10.0)
+        );
+        // The driver reports an observer's stop as `Interrupted`; the monitor says why.
+        let stopped: Result<(), _> = Err(Error::Interrupted { t: 0.3 });
+        match m.result(stopped) {
+            Err(Error::Runaway {
+                t,
+                e_initial,
+                bound,
+                ..
+            }) => assert_eq!((t, e_initial, bound), (0.3, 2e-3, 2e-2)),
+            other => panic!("{other:?}"),
+        }
+        // Starting on the trajectory, the floor 1e-3 sets the bound; NaN is not a runaway
+        // (the integrator's state check reports it), and `∞` never stops.
+        let mut m = Monitor::new(config);
+        assert!(m.observe(&ev(0.0, 0.0, s(0.0), 0.5, 0.0)).is_continue());
+        assert!(
+            m.observe(&ev(0.1, f64::NAN, s(0.0), 0.5, 0.0))
+                .is_continue()
+        );
+        assert!(m.observe(&ev(0.2, 1e-2, s(0.0), 0.5, 0.0)).is_continue());
+        assert!(m.observe(&ev(0.3, 1.01e-2, s(0.0), 0.5, 0.0)).is_break());
+        let never = MonitorConfig {
+            runaway: f64::INFINITY,
+            ..MonitorConfig::default()
+        };
+        let huge = [
+            ev(0.0, 1e-3, s(0.0), 0.5, 0.0),
+            ev(0.1, 1e300, s(0.0), 0.5, 0.0),
+        ];
+        assert_eq!(run(never, &huge).runaway, None);
+    }
+
+    #[test]
+    fn the_runaway_cut_off_stops_an_error_rate_that_would_cross_the_bound_in_a_millisecond() {
+        // ‖e‖ stays below its bound 10 × 2e-3 = 2e-2 (an arm's reach bounds it while its
+        // velocities run off); the rate bound is 2e-2 / 1e-3 s = 20 /s.
+        let config = MonitorConfig {
+            runaway: 10.0,
+            ..MonitorConfig::default()
+        };
+        let moving = |t: f64, rate: f64| {
+            let mut e = ev(t, 2e-3, s(0.0), 0.5, 0.0);
+            e.e_dot = Vec6::new(0.0, 0.0, 0.0, 0.0, 0.6 * rate, 0.8 * rate);
+            e
+        };
+        let mut m = Monitor::new(config);
+        assert!(m.observe(&moving(0.0, 0.0)).is_continue());
+        assert!(m.observe(&moving(0.1, 20.0)).is_continue());
+        assert!(m.observe(&moving(0.2, 20.5)).is_break());
+        let r = m.summary().runaway.expect("stopped");
+        assert_eq!((r.t, r.e_norm, r.bound), (0.2, 2e-3, 2e-2));
+        assert!((r.e_dot_norm - 20.5).abs() < 1e-12);
+        match m.result(Err::<(), _>(Error::Interrupted { t: 0.2 })) {
+            Err(Error::Runaway { rate_bound, .. }) => assert!((rate_bound - 20.0).abs() < 1e-12),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

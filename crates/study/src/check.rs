@@ -179,9 +179,9 @@ where
             ..built.options.clone()
         };
         let mut stats = spacemanip_sim::Stats::default();
-        crate::flight::run_loop(built, cl, x0, &options, &mut observers, &mut stats, false)
-            .0
-            .map(|()| stats)
+        let (result, _) =
+            crate::flight::run_loop(built, cl, x0, &options, &mut observers, &mut stats, false);
+        monitor.result(result).map(|()| stats)
     };
     let wall_s = start.elapsed().as_secs_f64();
     let report = checker.report();

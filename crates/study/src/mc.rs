@@ -170,8 +170,32 @@ pub struct RunRow {
     pub thrust: Verdict,
     /// Wall time `[s]` (the one non-deterministic column).
     pub wall_s: f64,
+    /// With a flight computer (`[flight]`): the propellant of all thrusters `∫ F / (Isp g0)
+    /// dt` `[kg]` to the run's last time, the last column (`propellant_kg`).
+    pub propellant_kg: Option<f64>,
     /// `log10 ‖e‖` at the grid times.
     pub grid: Vec<f64>,
+}
+
+/// The shape of a sweep's `runs.csv`: one `e_norm_at_<t>` column per checkpoint, and
+/// `propellant_kg` last for a scenario with a flight computer.
+#[derive(Debug, Clone, PartialEq)]
+struct RunsLayout {
+    checkpoints: Vec<f64>,
+    propellant: bool,
+}
+
+impl RunsLayout {
+    fn of(scenario: &Scenario) -> Self {
+        Self {
+            checkpoints: scenario.checkpoints(),
+            propellant: scenario.flight.is_some(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        RUNS_HEAD.len() + self.checkpoints.len() + RUNS_TAIL.len() + usize::from(self.propellant)
+    }
 }
 
 /// Observer keeping `log10 ‖e‖` at the first accepted time at or after each grid time.
@@ -222,8 +246,8 @@ fn one_run(
     let start = std::time::Instant::now();
     // A run not started when the sweep is interrupted is not built either: its draws (a
     // long force grid) would delay the stop by their cost, once per remaining run.
-    let result = if cancel.is_cancelled() {
-        Err(spacemanip_sim::Error::Interrupted { t: 0.0 })
+    let (result, propellant_kg) = if cancel.is_cancelled() {
+        (Err(spacemanip_sim::Error::Interrupted { t: 0.0 }), None)
     } else {
         let built = scenario.build_draws(base, draws)?;
         let options = Options {
@@ -237,18 +261,25 @@ fn one_run(
                     monitor.observe(ev)?;
                     grid.observe(ev.t, ev.e_norm())
                 };
-                run_loop(&built, cl, x0, &options, &mut both, &mut stats, false).0
+                let (result, computer) =
+                    run_loop(&built, cl, x0, &options, &mut both, &mut stats, false);
+                let t = monitor.t_final();
+                (result, computer.map(|c| c.propellant_until(t).iter().sum()))
             }
             AnyLoop::Robot(cl, x0) => {
                 let mut both = |ev: &RobotEval| -> ControlFlow<()> {
                     monitor.observe(ev)?;
                     grid.observe(ev.t, ev.e_norm())
                 };
-                run_loop(&built, cl, x0, &options, &mut both, &mut stats, false).0
+                let (result, computer) =
+                    run_loop(&built, cl, x0, &options, &mut both, &mut stats, false);
+                let t = monitor.t_final();
+                (result, computer.map(|c| c.propellant_until(t).iter().sum()))
             }
         }
     };
     let wall_s = start.elapsed().as_secs_f64();
+    let result = monitor.result(result);
     let s = monitor.summary();
     let end = RunEnd::of(result.as_ref().err(), &s);
     let mut values = grid.values;
@@ -285,6 +316,7 @@ fn one_run(
         tracking: claims.tracking,
         thrust: claims.thrust,
         wall_s,
+        propellant_kg,
         grid: values,
     })
 }
@@ -380,7 +412,7 @@ pub fn run_mc(
     }
     let (journal, records) = open_journal(out, &meta.identity(), resume)?;
     let grid_len = grid_times(scenario.integrator.t_end).len();
-    let checkpoints = scenario.checkpoints().len();
+    let layout = RunsLayout::of(scenario);
     let journal_path = out.join(journal::FILE_NAME);
     let mut done: BTreeMap<u64, RunRow> = BTreeMap::new();
     for (k, record) in records.iter().enumerate() {
@@ -390,7 +422,7 @@ pub fn run_mc(
                 message: format!("record {} (line {}): {message}", k + 1, k + 2),
             })
         };
-        let row = RunRow::from_journal(record, checkpoints, grid_len).map_err(bad)?;
+        let row = RunRow::from_journal(record, &layout, grid_len).map_err(bad)?;
         if row.run >= runs || row.run % shard.count != shard.index {
             return Err(bad(format!("run {} is not a run of this shard", row.run)));
         }
@@ -507,21 +539,21 @@ const RUNS_TAIL: &[&str] = &[
     "error",
 ];
 
-/// The header of `runs.csv` for runs with these checkpoints: one `e_norm_at_<t>` column per
-/// checkpoint, named by its time in seconds.
-fn runs_header(checkpoints: &[f64]) -> Vec<String> {
+/// The header of `runs.csv` of this layout: one `e_norm_at_<t>` column per checkpoint,
+/// named by its time in seconds, and `propellant_kg` last with a flight computer.
+fn runs_header(layout: &RunsLayout) -> Vec<String> {
     RUNS_HEAD
         .iter()
         .map(|c| c.to_string())
-        .chain(checkpoints.iter().map(|t| format!("e_norm_at_{t}")))
+        .chain(layout.checkpoints.iter().map(|t| format!("e_norm_at_{t}")))
         .chain(RUNS_TAIL.iter().map(|c| c.to_string()))
+        .chain(layout.propellant.then(|| "propellant_kg".to_string()))
         .collect()
 }
 
-fn runs_csv(checkpoints: &[f64], rows: &[RunRow]) -> Vec<u8> {
+fn runs_csv(layout: &RunsLayout, rows: &[RunRow]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(runs_header(checkpoints))
-        .expect("in-memory CSV");
+    w.write_record(runs_header(layout)).expect("in-memory CSV");
     for r in rows {
         w.write_record(r.record()).expect("in-memory CSV");
     }
@@ -564,6 +596,7 @@ impl RunRow {
             format!("{:.6}", self.wall_s),
             self.error.clone(),
         ])
+        .chain(self.propellant_kg.map(sci))
         .collect()
     }
 
@@ -572,10 +605,11 @@ impl RunRow {
         self.grid.iter().map(|&x| sci(x))
     }
 
-    /// The row of a `runs.csv` record ([`RunRow::record`]) of runs with `checkpoints`
-    /// checkpoints, without its grid; `Err` says what is wrong.
-    fn from_record<S: AsRef<str>>(rec: &[S], checkpoints: usize) -> Result<Self, String> {
-        let len = RUNS_HEAD.len() + checkpoints + RUNS_TAIL.len();
+    /// The row of a `runs.csv` record ([`RunRow::record`]) of this layout, without its
+    /// grid; `Err` says what is wrong.
+    fn from_record<S: AsRef<str>>(rec: &[S], layout: &RunsLayout) -> Result<Self, String> {
+        let checkpoints = layout.checkpoints.len();
+        let len = layout.len();
         if rec.len() != len {
             return Err(format!("{} fields; expected {len}", rec.len()));
         }
@@ -610,6 +644,11 @@ impl RunRow {
             thrust: verdict(tail + 4)?,
             wall_s: f(tail + 5)?,
             error: field(tail + 6).to_string(),
+            propellant_kg: if layout.propellant {
+                Some(f(tail + 7)?)
+            } else {
+                None
+            },
             grid: Vec::new(),
         })
     }
@@ -631,9 +670,9 @@ impl RunRow {
         json!({"row": self.record(), "grid": self.grid_record().collect::<Vec<_>>()})
     }
 
-    /// The row of a journal record, checked to be a finished run of this sweep with
-    /// `checkpoints` checkpoints and `grid_len` grid values.
-    fn from_journal(record: &Value, checkpoints: usize, grid_len: usize) -> Result<Self, String> {
+    /// The row of a journal record, checked to be a finished run of this sweep (its
+    /// layout, `grid_len` grid values).
+    fn from_journal(record: &Value, layout: &RunsLayout, grid_len: usize) -> Result<Self, String> {
         let strings = |key: &str| -> Result<Vec<&str>, String> {
             record[key]
                 .as_array()
@@ -645,7 +684,7 @@ impl RunRow {
                 })
                 .collect()
         };
-        let mut row = Self::from_record(&strings("row")?, checkpoints)?;
+        let mut row = Self::from_record(&strings("row")?, layout)?;
         if !["ok", "diverged", "failed"].contains(&row.status.as_str()) {
             return Err(format!("run {} has status {:?}", row.run, row.status));
         }
@@ -702,6 +741,16 @@ fn claim_rate(verdicts: impl Iterator<Item = Option<bool>>) -> Value {
     r
 }
 
+/// The fraction of the `n` finished runs that diverged (status `diverged`: the error grew
+/// past its start, or the run blew up or ran away), with its 95 % Wilson interval.
+fn divergence_rate(diverged: usize, n: usize) -> Value {
+    let mut r = rate(diverged, n);
+    let map = r.as_object_mut().expect("an object");
+    map.remove("successes");
+    map.insert("diverged".into(), json!(diverged));
+    r
+}
+
 /// A success rate `successes / n` with its 95 % Wilson score interval
 /// `(p + z²/2n ± z √(p(1−p)/n + z²/4n²)) / (1 + z²/n)`, `z = Φ⁻¹(0.975)`.
 fn rate(successes: usize, n: usize) -> Value {
@@ -735,7 +784,7 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
             percentiles(rows.iter().map(|r| r.e_norm_at[k])),
         );
     }
-    json!({
+    let mut summary = json!({
         "status": if interrupted { "interrupted" } else { "ok" },
         "runs": n,
         "runs_requested": meta.runs,
@@ -745,6 +794,7 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
             "failed": count("failed"),
             "interrupted": count("interrupted"),
         },
+        "divergence": divergence_rate(count("diverged"), n - count("interrupted")),
         "redraw": meta.redraw,
         "seed": meta.scenario.seed,
         "success": {
@@ -759,7 +809,12 @@ fn aggregate(meta: &McMeta, rows: &[RunRow]) -> Value {
         "thrust_max": percentiles(rows.iter().map(|r| r.thrust_max)),
         "joint_torque_absmax": percentiles(rows.iter().map(|r| r.joint_torque_absmax)),
         "scenario": serde_json::to_value(&meta.scenario).expect("scenario serialises"),
-    })
+    });
+    if meta.scenario.flight.is_some() {
+        summary["propellant_kg"] =
+            percentiles(rows.iter().map(|r| r.propellant_kg.unwrap_or(f64::NAN)));
+    }
+    summary
 }
 
 fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Result<(), String> {
@@ -767,7 +822,7 @@ fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Res
     let times = grid_times(meta.scenario.integrator.t_end);
     write_atomic(
         &out.join("runs.csv"),
-        &runs_csv(&meta.scenario.checkpoints(), rows),
+        &runs_csv(&RunsLayout::of(&meta.scenario), rows),
     )?;
     write_atomic(&out.join("enorm_grid.csv"), &grid_csv(&times, rows))?;
     let meta_text = serde_json::to_string_pretty(meta).expect("JSON") + "\n";
@@ -901,8 +956,8 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     let mut rows: Vec<RunRow> = Vec::new();
     let mut r = csv::Reader::from_path(&runs_path).map_err(|e| bad(&runs_path, e.to_string()))?;
     let header = r.headers().map_err(|e| bad(&runs_path, e.to_string()))?;
-    let checkpoints = meta.scenario.checkpoints();
-    let expected = runs_header(&checkpoints);
+    let layout = RunsLayout::of(&meta.scenario);
+    let expected = runs_header(&layout);
     if !header.iter().eq(expected.iter().map(String::as_str)) {
         return Err(bad(
             &runs_path,
@@ -914,7 +969,7 @@ fn read_shard(dir: &Path) -> Result<(McMeta, Vec<RunRow>), InputError> {
     for rec in r.records() {
         let rec = rec.map_err(|e| bad(&runs_path, e.to_string()))?;
         let fields: Vec<&str> = rec.iter().collect();
-        rows.push(RunRow::from_record(&fields, checkpoints.len()).map_err(|m| bad(&runs_path, m))?);
+        rows.push(RunRow::from_record(&fields, &layout).map_err(|m| bad(&runs_path, m))?);
     }
     let grid_path = dir.join("enorm_grid.csv");
     let mut g = csv::Reader::from_path(&grid_path).map_err(|e| bad(&grid_path, e.to_string()))?;
@@ -1091,6 +1146,16 @@ mod tests {
         assert_eq!(r["not_evaluated"].as_u64(), Some(2));
         let r = claim_rate([None, None].into_iter());
         assert!(r["rate"].is_null() && r["wilson95"].is_null());
+        // The divergence rate counts diverged runs with the same interval.
+        let r = divergence_rate(9, 10);
+        assert_eq!(
+            (r["diverged"].as_u64(), r["n"].as_u64()),
+            (Some(9), Some(10))
+        );
+        assert!(r.get("successes").is_none());
+        let ci = r["wilson95"].as_array().unwrap();
+        assert!((ci[0].as_f64().unwrap() - 0.5958).abs() < 1e-4);
+        assert!((ci[1].as_f64().unwrap() - 0.9821).abs() < 1e-4);
     }
 
     #[test]

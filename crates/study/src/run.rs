@@ -47,6 +47,7 @@ pub fn monitor_for(scenario: &Scenario) -> Monitor {
         eps: scenario.boundary_layer(),
         thrusters,
         joint_limits,
+        runaway: scenario.integrator.runaway,
         ..MonitorConfig::default()
     })
 }
@@ -75,6 +76,27 @@ pub struct Outcome {
     pub wall_s: f64,
     /// What the flight computer adds, if the scenario has one.
     pub flight: Option<crate::flight::FlightOutcome>,
+}
+
+impl Outcome {
+    /// The flight computer's columns of `timeseries.csv` at the recorded rows
+    /// ([`crate::flight::FlightOutcome::columns`]: header, one row per recorded row), if the
+    /// run had one.
+    pub fn flight_columns(&self) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
+        let f = self.flight.as_ref()?;
+        let times: Vec<f64> = self.rows.iter().map(|r| r.t).collect();
+        let inputs: Vec<String> = self
+            .names
+            .v
+            .iter()
+            .map(|n| {
+                n.trim_start_matches('v')
+                    .trim_start_matches('_')
+                    .to_string()
+            })
+            .collect();
+        Some(f.columns(&inputs, &times))
+    }
 }
 
 /// A progress bar that appears only after one second, on a terminal, unless quiet.
@@ -203,7 +225,7 @@ where
     Outcome {
         // The counters are kept on failure too: steps and evaluations up to the fault.
         stats: Some(stats),
-        error: result.err(),
+        error: monitor.result(result).err(),
         summary,
         rows: recorder
             .map(|r| {
@@ -222,7 +244,7 @@ where
 /// A stable, machine-readable name of a run's failure, for sweeps that tabulate reasons:
 /// `"non_finite"`, `"mass_matrix_not_positive_definite"`, `"b_hat_rank_deficient"`,
 /// `"control_non_finite"`, `"j_hat_singular"`, `"unstable_step"`, `"step_size_underflow"`,
-/// `"interrupted"`, `"invalid_setting"` (or `"other"`).
+/// `"interrupted"`, `"runaway"`, `"invalid_setting"` (or `"other"`).
 pub fn error_kind(e: &SimError) -> &'static str {
     use spacemanip_control::Error as LawError;
     match e {
@@ -241,6 +263,7 @@ pub fn error_kind(e: &SimError) -> &'static str {
         SimError::Unstable { .. } => "unstable_step",
         SimError::StepSizeUnderflow { .. } => "step_size_underflow",
         SimError::Interrupted { .. } => "interrupted",
+        SimError::Runaway { .. } => "runaway",
         _ => "other",
     }
 }
@@ -300,20 +323,8 @@ pub fn write_sim_outputs_with(
     packages: &spacemanip_report::mesh::PackagePaths,
 ) -> Result<Value, String> {
     use spacemanip_report::{figures, output, report as report_page};
-    let csv = match &outcome.flight {
-        Some(f) => {
-            let times: Vec<f64> = outcome.rows.iter().map(|r| r.t).collect();
-            let inputs: Vec<String> = outcome
-                .names
-                .v
-                .iter()
-                .map(|n| {
-                    n.trim_start_matches('v')
-                        .trim_start_matches('_')
-                        .to_string()
-                })
-                .collect();
-            let (header, extra) = f.columns(&inputs, &times);
+    let csv = match outcome.flight_columns() {
+        Some((header, extra)) => {
             output::timeseries_csv_with(&outcome.rows, &outcome.names, &header, &extra)
         }
         None => output::timeseries_csv(&outcome.rows, &outcome.names),
@@ -384,11 +395,17 @@ impl Outcome {
         })
     }
 
-    /// The message of a numerical failure: the error and its likely cause.
+    /// The message of a numerical failure: the error and its likely cause. A runaway is
+    /// the loop's divergence, not a failure of the numerics, and says so.
     pub fn failure_message(&self, e: &SimError) -> String {
+        let head = if matches!(e, SimError::Runaway { .. }) {
+            format!("diverged: {e}")
+        } else {
+            format!("numerical failure: {e}")
+        };
         match self.cause() {
-            Some(cause) => format!("numerical failure: {e}\n  likely cause: {cause}"),
-            None => format!("numerical failure: {e}"),
+            Some(cause) => format!("{head}\n  likely cause: {cause}"),
+            None => head,
         }
     }
 
