@@ -749,3 +749,93 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod joint_frame_tests {
+    use super::super::{RootJoint, crba, rnea};
+    use super::*;
+
+    /// A robot with every kind of joint frame `LocalJoint` treats: quarter turns of the
+    /// joint frame (an `rpy` of `±π/2`, which leaves `6e-17` where `0` is meant), hinges
+    /// about a negative axis in a plain and in a turned joint frame, an oblique slider and an oblique hinge
+    /// in rotated joint frames, a quarter-turn hinge under the oblique one, and a second
+    /// branch from the base.
+    const URDF: &str = r#"<robot name="crba_frames">
+      <link name="base"><inertial><origin xyz="0.02 -0.01 0.03" rpy="0.1 -0.2 0.3"/>
+        <mass value="20"/>
+        <inertia ixx="2.1" ixy="0.1" ixz="-0.05" iyy="1.9" iyz="0.07" izz="2.4"/></inertial></link>
+      <joint name="quarter_y" type="revolute"><parent link="base"/><child link="l1"/>
+        <origin xyz="0.4 0.1 0.2" rpy="0 1.5707963267948966 0"/><axis xyz="0 0 1"/></joint>
+      <link name="l1"><inertial><origin xyz="0.01 0.03 0.1" rpy="0.2 0 0.1"/><mass value="2"/>
+        <inertia ixx="0.03" ixy="0.002" ixz="0.001" iyy="0.025" iyz="-0.003" izz="0.02"/></inertial></link>
+      <joint name="plain_negative" type="revolute"><parent link="l1"/><child link="l2"/>
+        <origin xyz="0 0 0.15"/><axis xyz="0 -1 0"/></joint>
+      <link name="l2"><inertial><origin xyz="0.02 -0.01 0.12"/><mass value="1.5"/>
+        <inertia ixx="0.02" ixy="-0.001" ixz="0.002" iyy="0.018" iyz="0.001" izz="0.01"/></inertial></link>
+      <joint name="quarter_x_negative" type="revolute"><parent link="l2"/><child link="l3"/>
+        <origin xyz="0 0.02 0.2" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 -1"/></joint>
+      <link name="l3"><inertial><origin xyz="0.03 0.05 0.01"/><mass value="1.2"/>
+        <inertia ixx="0.012" ixy="0.001" ixz="0" iyy="0.01" iyz="0.002" izz="0.008"/></inertial></link>
+      <joint name="oblique_slide" type="prismatic"><parent link="l3"/><child link="l4"/>
+        <origin xyz="0.1 0 0.05" rpy="0.3 -0.4 0.5"/><axis xyz="0.6 0.8 0"/>
+        <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+      <link name="l4"><inertial><origin xyz="0.04 0 -0.02" rpy="0 0.3 0"/><mass value="0.8"/>
+        <inertia ixx="0.006" ixy="0.0005" ixz="-0.0004" iyy="0.005" iyz="0.0003" izz="0.004"/></inertial></link>
+      <joint name="oblique_hinge" type="revolute"><parent link="l4"/><child link="l5"/>
+        <origin xyz="0.08 0.01 0" rpy="0.2 0.1 0"/><axis xyz="1 1 0"/></joint>
+      <link name="l5"><inertial><origin xyz="0.05 0.01 0.02"/><mass value="0.6"/>
+        <inertia ixx="0.004" ixy="0.0002" ixz="0.0001" iyy="0.003" iyz="-0.0002" izz="0.002"/></inertial></link>
+      <joint name="quarter_z" type="revolute"><parent link="l5"/><child link="l6"/>
+        <origin xyz="0.06 0 0" rpy="0 0 1.5707963267948966"/><axis xyz="0 0 1"/></joint>
+      <link name="l6"><inertial><origin xyz="0.02 0.02 0.01"/><mass value="0.4"/>
+        <inertia ixx="0.002" ixy="0.0001" ixz="0" iyy="0.002" iyz="0.0001" izz="0.001"/></inertial></link>
+      <joint name="branch_quarter" type="revolute"><parent link="base"/><child link="r1"/>
+        <origin xyz="-0.3 -0.4 0.1" rpy="0 0 -1.5707963267948966"/><axis xyz="1 0 0"/></joint>
+      <link name="r1"><inertial><origin xyz="0.1 0.01 0"/><mass value="1.8"/>
+        <inertia ixx="0.01" ixy="0.001" ixz="0.002" iyy="0.03" iyz="0" izz="0.03"/></inertial></link>
+      <joint name="branch_slide" type="prismatic"><parent link="r1"/><child link="r2"/>
+        <origin xyz="0.3 0 0" rpy="0 -1.5707963267948966 0"/><axis xyz="0 -1 0"/>
+        <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+      <link name="r2"><inertial><origin xyz="0.05 0 0.01"/><mass value="0.7"/>
+        <inertia ixx="0.003" ixy="0" ixz="0.0002" iyy="0.004" iyz="0" izz="0.004"/></inertial></link>
+    </robot>"#;
+
+    /// `M` from the local CRBA equals `M` column by column from the world-frame RNEA
+    /// (`M e_k = τ(q, 0, e_k)` with zero gravity, Featherstone §5.3), for every root.
+    #[test]
+    fn local_crba_gives_the_mass_matrix_of_rnea_on_every_joint_frame() {
+        for root in [RootJoint::FreeFlyer, RootJoint::Planar, RootJoint::Fixed] {
+            let model = Model::from_urdf_str(URDF, root).unwrap();
+            let mut data = Data::new(&model);
+            let nv = model.nv();
+            for state in 0..5 {
+                let mut q = model.neutral();
+                let nqr = model.root.nq();
+                for (k, x) in q.iter_mut().enumerate().skip(nqr) {
+                    *x = 0.3 + 0.7 * ((state * 7 + k * 3) as f64).sin();
+                }
+                if root == RootJoint::FreeFlyer {
+                    let rot = [0.3, -0.2, 0.5 + 0.1 * state as f64, 0.8];
+                    let norm = rot.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    for (x, r) in q.as_mut_slice()[3..7].iter_mut().zip(rot) {
+                        *x = r / norm;
+                    }
+                } else if root == RootJoint::Planar {
+                    q[2] = 0.7 + state as f64;
+                }
+                let m = crba(&model, &mut data, q.as_slice()).clone();
+                let zero = vec![0.0; nv];
+                let mut worst = 0.0f64;
+                for k in 0..nv {
+                    let mut a = zero.clone();
+                    a[k] = 1.0;
+                    let tau = rnea(&model, &mut data, q.as_slice(), &zero, &a);
+                    for r in 0..nv {
+                        worst = worst.max((m[(r, k)] - tau[r]).abs());
+                    }
+                }
+                assert!(worst < 1e-12, "{root:?} state {state}: {worst:e}");
+            }
+        }
+    }
+}
