@@ -4,7 +4,9 @@
 //! free-flying arm, a two-arm hub) under the adaptive Rosenbrock–W method, fixed-step RK4
 //! and a zero-order-held control, with the summary monitor observing every step (its log
 //! reserved as the runner reserves it); computed torque on the run-time sized robots; and a
-//! recorder reserved from `t_end / interval`, whose buffer must not grow. A binary of its own
+//! recorder reserved from `t_end / interval`, whose buffer must not grow. Under RK4 the
+//! stability guard (a finite-difference Jacobian and its eigenvalues) runs inside the window:
+//! its period is shortened from the runner's 0.25 s to [`GUARD_INTERVAL`]. A binary of its own
 //! without the test harness, so that nothing else allocates beside it.
 
 use std::alloc::System;
@@ -29,7 +31,16 @@ static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 const WARM_UP: u64 = 50;
 const WINDOW: u64 = 300;
 
-/// Heap allocations and reallocations over the window of one run, and the steps it took;
+/// The stability guard's period under RK4 `[s]`: with `dt = 2e-7 s` the window spans
+/// `t ∈ [1e-5, 7e-5] s`, so the checks at 2e-5, 4e-5 and 6e-5 s fall in it.
+const GUARD_INTERVAL: f64 = 2e-5;
+
+/// Guard checks an RK4 run must have made by the window's end (at t = 0 and the three
+/// in the window).
+const GUARD_CHECKS: u64 = 4;
+
+/// Heap allocations and reallocations over the window of one run, and the steps and guard
+/// checks it took;
 /// with `record`, a recorder reserved as the runner reserves it also observes, every `record`
 /// seconds, and only the reallocations count (each recorded row is a fresh allocation, its
 /// buffer must not grow).
@@ -39,7 +50,7 @@ fn window<P, T>(
     x0: &LoopState<P::Nv>,
     built: &spacemanip::config::scenario::Built,
     record: Option<f64>,
-) -> (usize, u64)
+) -> (usize, u64, u64)
 where
     P: Plant,
     P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
@@ -105,7 +116,7 @@ where
         }
         (Some(_), None) => unreachable!(),
     };
-    (allocations, stats.steps)
+    (allocations, stats.steps, stats.guard_checks)
 }
 
 fn main() {
@@ -174,14 +185,24 @@ fn main() {
                 .chain(["integrator.runaway=inf".to_string()])
                 .collect();
             let scenario = Scenario::load(&path, &overrides).expect("the example loads");
-            let built = scenario
+            let mut built = scenario
                 .build(&base_dir(&path), 0)
                 .expect("the example builds");
-            let (allocations, steps) = match &built.closed_loop {
+            let rk4 = label.starts_with("rk4");
+            if rk4 {
+                built.options.guard.interval = GUARD_INTERVAL;
+            }
+            let (allocations, steps, guard_checks) = match &built.closed_loop {
                 AnyLoop::Paper(cl, x0) => window(&scenario, cl, x0, &built, record),
                 AnyLoop::Robot(cl, x0) => window(&scenario, cl, x0, &built, record),
             };
-            if allocations == 0 {
+            if rk4 && guard_checks < GUARD_CHECKS {
+                failed += 1;
+                eprintln!(
+                    "{name} ({label}): {guard_checks} guard checks, fewer than {GUARD_CHECKS}: \
+                     the window did not cover the guard"
+                );
+            } else if allocations == 0 {
                 passed += 1;
             } else {
                 failed += 1;

@@ -3,6 +3,7 @@
 //! stepper is a type implementing [`Stepper`], and an arm where the driver picks it.
 
 mod adaptive;
+mod eigen;
 mod linear;
 mod rk4;
 mod ros34pw2;

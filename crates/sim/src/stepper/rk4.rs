@@ -1,11 +1,16 @@
 //! Classic fixed-step RK4 with its stability guard.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, OMatrix, OVector};
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
 
+use super::eigen::Eigenvalues;
 use super::{FdBuffers, Step, Stepper, fd_jacobian};
 use crate::system::{Observed, System};
 use crate::{Error, OnUnstable, StabilityGuard, Stats, Warning};
+
+/// QR sweeps the guard's eigenvalues may take (nalgebra's `complex_eigenvalues` is unbounded:
+/// a Jacobian the iteration cannot reduce would hang the run).
+const GUARD_MAX_SWEEPS: usize = 10_000;
 
 /// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
 pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
@@ -14,7 +19,8 @@ pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
 /// shorter), every stage evaluated with the input at its own time (the step does not stop at
 /// the input's breakpoints). Its [`StabilityGuard`] estimates the fastest mode from a
 /// finite-difference Jacobian every `interval` seconds and refuses or flags a step outside
-/// RK4's stability region. Its stage buffers are allocated once, at construction.
+/// RK4's stability region. Its stage buffers and the guard's Jacobian and eigenvalue
+/// workspace are allocated once, at construction.
 pub struct FixedRk4<S: System>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
@@ -32,6 +38,8 @@ where
     /// The guard's Jacobian and its buffers.
     jac: OMatrix<f64, S::Nx, S::Nx>,
     fd_buffers: FdBuffers<S>,
+    /// The workspace of the Jacobian's eigenvalues.
+    eigen: Eigenvalues,
 }
 
 impl<S: System> FixedRk4<S>
@@ -52,6 +60,7 @@ where
             mid: sys.reference(0.0),
             jac: OMatrix::<f64, S::Nx, S::Nx>::zeros_generic(n, n),
             fd_buffers: FdBuffers::new(sys),
+            eigen: Eigenvalues::new(n.value()),
         }
     }
 }
@@ -64,9 +73,8 @@ fn rk4_amplification(z: nalgebra::Complex<f64>) -> f64 {
 
 /// Largest `h` such that `|R(hλ)| ≤ 1` for every eigenvalue `λ` that the integrator must
 /// damp (`Re λ < 0`, `|λ|` above a millionth of the spectral radius). Returns
-/// `(spectral radius, h_max)`.
-fn rk4_stable_step(jac: &nalgebra::DMatrix<f64>) -> (f64, f64) {
-    let eig = jac.complex_eigenvalues();
+/// `(spectral radius, h_max)` of the eigenvalues `eig`.
+fn rk4_stable_step(eig: &[nalgebra::Complex<f64>]) -> (f64, f64) {
     let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
     let mut h_max = f64::INFINITY;
     for l in eig.iter().filter(|l| l.re < 0.0 && l.norm() > 1e-6 * rho) {
@@ -89,7 +97,8 @@ fn rk4_stable_step(jac: &nalgebra::DMatrix<f64>) -> (f64, f64) {
 }
 
 /// The stability guard at an observed state; an error if the policy says so. (Its
-/// eigenvalues are computed at run-time size, every `guard.interval` seconds.)
+/// eigenvalues are computed in `eigen`, every `guard.interval` seconds; if their iteration
+/// does not converge, a warning says the state was not checked.)
 fn guard_check<S: System>(
     sys: &S,
     ws: &mut S::Workspace,
@@ -100,6 +109,7 @@ fn guard_check<S: System>(
     stats: &mut Stats,
     buf: &mut FdBuffers<S>,
     jac: &mut OMatrix<f64, S::Nx, S::Nx>,
+    eigen: &mut Eigenvalues,
 ) -> Result<(), Error>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
@@ -108,8 +118,25 @@ where
         return Ok(());
     }
     fd_jacobian(sys, ws, obs, held, false, stats, buf, jac)?;
-    let n = jac.nrows();
-    let (rho, h_max) = rk4_stable_step(&nalgebra::DMatrix::from_fn(n, n, |r, c| jac[(r, c)]));
+    let Some(eig) = eigen.compute(jac, GUARD_MAX_SWEEPS) else {
+        const UNCHECKED: &str = "stability guard: the Jacobian's eigenvalues";
+        if stats
+            .warnings
+            .iter()
+            .all(|w| !w.message.starts_with(UNCHECKED))
+        {
+            stats.warnings.push(Warning {
+                t: obs.time(),
+                message: format!(
+                    "{UNCHECKED} did not converge in {GUARD_MAX_SWEEPS} QR sweeps at t = {} s: \
+                     the step was not checked",
+                    obs.time()
+                ),
+            });
+        }
+        return Ok(());
+    };
+    let (rho, h_max) = rk4_stable_step(eig);
     stats.guard_checks += 1;
     stats.lambda_max = stats.lambda_max.max(rho);
     stats.dt_stable = stats.dt_stable.min(h_max);
@@ -174,6 +201,7 @@ where
                 stats,
                 &mut self.fd_buffers,
                 &mut self.jac,
+                &mut self.eigen,
             )?;
             self.next_guard += self.guard.interval;
         }
@@ -249,7 +277,8 @@ mod tests {
         let mut jac = nalgebra::DMatrix::zeros(3, 3);
         jac[(0, 0)] = -1e5;
         jac[(1, 1)] = -1.0;
-        let (rho, h) = rk4_stable_step(&jac);
+        let mut eigen = Eigenvalues::new(3);
+        let (rho, h) = rk4_stable_step(eigen.compute(&jac, GUARD_MAX_SWEEPS).unwrap());
         assert_eq!(rho, 1e5);
         assert!((h * 1e5 - RK4_REAL_STABILITY_LIMIT).abs() < 1e-9, "{h}");
     }
