@@ -88,7 +88,7 @@ pub enum Error {
         "the loop ran away at t = {t} s: ‖e‖ = {e_norm:.4e} (bound {bound:.4e} = {factor:e} × \
          max(‖e(0)‖ = {e_initial:.4e}, {floor:e})), ‖ė‖ = {e_dot_norm:.4e} (bound \
          {rate_bound:.4e} /s: the error's bound crossed in {crossing:e} s); the run was \
-         stopped there"
+         stopped there; state (q, q̇, z) = {state:?}"
     )]
     Runaway {
         /// Time `[s]`.
@@ -109,6 +109,8 @@ pub enum Error {
         rate_bound: f64,
         /// The crossing time ([`crate::RUNAWAY_CROSSING_TIME`]) `[s]`.
         crossing: f64,
+        /// The state there: `(q, v, z)`, the configuration in place of chart coordinates.
+        state: Vec<f64>,
     },
     /// The run was stopped by its observer (e.g. Ctrl-C).
     #[error("run interrupted at t = {t} s")]

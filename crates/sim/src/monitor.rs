@@ -48,7 +48,7 @@ pub const RUNAWAY_FLOOR: f64 = 1e-3;
 pub const RUNAWAY_CROSSING_TIME: f64 = 1e-3;
 
 /// Where the runaway cut-off stopped a run ([`MonitorConfig::runaway`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Runaway {
     /// Time of the step that passed the bound `[s]`.
     pub t: f64,
@@ -60,6 +60,8 @@ pub struct Runaway {
     pub bound: f64,
     /// The factor it was formed with.
     pub factor: f64,
+    /// The state there: `(q, v, z)`, the configuration in place of chart coordinates.
+    pub state: Vec<f64>,
 }
 
 /// Joint-limit violations over a run ([`MonitorConfig::joint_limits`]).
@@ -150,7 +152,7 @@ impl Summary {
     /// The run's error for a run the runaway cut-off stopped ([`Error::Runaway`]), `None`
     /// otherwise.
     pub fn runaway_error(&self) -> Option<Error> {
-        self.runaway.map(|r| Error::Runaway {
+        self.runaway.as_ref().map(|r| Error::Runaway {
             t: r.t,
             e_norm: r.e_norm,
             e_dot_norm: r.e_dot_norm,
@@ -160,6 +162,7 @@ impl Summary {
             bound: r.bound,
             rate_bound: r.bound / RUNAWAY_CROSSING_TIME,
             crossing: RUNAWAY_CROSSING_TIME,
+            state: r.state.clone(),
         })
     }
 }
@@ -372,12 +375,17 @@ where
         let e_dot_norm = ev.e_dot.norm();
         // Not `<=`: a NaN error is the integrator's to report (its state check names it).
         if e_norm > bound || e_dot_norm > bound / RUNAWAY_CROSSING_TIME {
+            // The loop state is (ξ, v, z), nv each; ξ (chart coordinates on a free-flyer)
+            // is reported as the configuration q.
+            let x = ev.x.as_slice();
+            let nv = x.len() / 3;
             sm.runaway = Some(Runaway {
                 t,
                 e_norm,
                 e_dot_norm,
                 bound,
                 factor: c.runaway,
+                state: ev.q.iter().chain(&x[nv..]).copied().collect(),
             });
             return ControlFlow::Break(());
         }
