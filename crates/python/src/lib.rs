@@ -122,7 +122,8 @@ fn error_state(e: &SimError) -> Option<Vec<f64>> {
         | SimError::MassMatrixNotPositiveDefinite { state, .. }
         | SimError::Control { state, .. }
         | SimError::JacobianSingular { state, .. }
-        | SimError::StepSizeUnderflow { state, .. } => Some(state.clone()),
+        | SimError::StepSizeUnderflow { state, .. }
+        | SimError::Runaway { state, .. } => Some(state.clone()),
         SimError::NewtonFailed { q, .. } => Some(q.clone()),
         _ => None,
     }
@@ -174,10 +175,41 @@ fn matrix<'py>(
         .expect("rows of equal length")
 }
 
+/// The flight computer's columns of a run (`xim…`, `vm…`, `dem_…`, `mod_…` of
+/// `timeseries.csv`).
+struct Flight {
+    /// `xi_measured`, `qd_measured`, `demand`, `modulated`, each with its columns' range.
+    groups: [(&'static str, std::ops::Range<usize>); 4],
+    header: Vec<String>,
+    /// One per recorded row.
+    rows: Vec<Vec<f64>>,
+}
+
+impl RunData {
+    /// The flight computer's columns, if the run had a computer.
+    fn flight(&self) -> Option<Flight> {
+        let (header, rows) = self.outcome.flight_columns()?;
+        let (nu, nt, nv) = self.outcome.flight.as_ref()?.dims;
+        let groups = [
+            ("xi_measured", 0..nv),
+            ("qd_measured", nv..2 * nv),
+            ("demand", 2 * nv..2 * nv + nu),
+            ("modulated", 2 * nv + nu..2 * nv + nu + nt),
+        ];
+        Some(Flight {
+            groups,
+            header,
+            rows,
+        })
+    }
+}
+
 #[pymethods]
 impl RunData {
     /// The arrays of the recorded rows, as a dict: `t` (n_t,), `q` (n_t, nq), `qd`, `e`
-    /// (n_t, nv), `e_norm`, `s_norm`, `w` (n_t,), `v`, `v_cmd` (n_t, m), `F` (n_t, 2 or 3).
+    /// (n_t, nv), `e_norm`, `s_norm`, `w` (n_t,), `v`, `v_cmd` (n_t, m), `F` (n_t, 2 or 3);
+    /// with a flight computer also `xi_measured`, `qd_measured` (n_t, nv), `demand` (n_t, m)
+    /// and `modulated` (n_t, thrusters).
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let rows = &self.outcome.rows;
         let n = &self.outcome.names;
@@ -193,6 +225,18 @@ impl RunData {
         d.set_item("v", matrix(py, rows, n.v.len(), |r| &r.v))?;
         d.set_item("v_cmd", matrix(py, rows, n.v_cmd.len(), |r| &r.v_cmd))?;
         d.set_item("F", matrix(py, rows, n.force.len(), |r| &r.force))?;
+        if let Some(Flight { groups, rows, .. }) = self.flight() {
+            for (key, range) in groups {
+                let k = range.len();
+                let mut flat = Vec::with_capacity(rows.len() * k);
+                for r in &rows {
+                    flat.extend_from_slice(&r[range.clone()]);
+                }
+                let a = numpy::ndarray::Array2::from_shape_vec((rows.len(), k), flat)
+                    .expect("rows of equal length");
+                d.set_item(key, numpy::PyArray2::from_owned_array(py, a))?;
+            }
+        }
         Ok(d)
     }
 
@@ -207,7 +251,14 @@ impl RunData {
         d.set_item("v_cmd", n.v_cmd.clone())?;
         d.set_item("F", n.force.clone())?;
         d.set_item("inputs", n.inputs.clone())?;
-        d.set_item("header", n.header())?;
+        let mut header = n.header();
+        if let Some(f) = self.flight() {
+            for (key, range) in f.groups {
+                d.set_item(key, f.header[range].to_vec())?;
+            }
+            header.extend(f.header);
+        }
+        d.set_item("header", header)?;
         Ok(d)
     }
 

@@ -99,7 +99,7 @@ def test_monte_carlo_and_robot_bad_input(repo, tmp_path):
 
 def test_numerical_failure_carries_time_state_and_run(repo):
     # An RK4 step far outside the stability region of the stiff closed loop, the guard
-    # off: the state blows up within a few steps.
+    # off: the state blows up within a few steps, and the runaway cut-off stops it.
     sets = {"integrator.t_end": 2, "integrator.method": "rk4", "integrator.dt": 1e-3,
             "integrator.on_unstable": "ignore"}
     with pytest.raises(spacemanip.NumericalError) as info:
@@ -107,13 +107,13 @@ def test_numerical_failure_carries_time_state_and_run(repo):
     e = info.value
     assert e.time is not None and 0 < e.time < 0.1
     assert isinstance(e.state, np.ndarray) and e.state.size == 18  # (q, q̇, z)
-    assert e.kind in ("non_finite", "control_non_finite")
+    assert e.kind == "runaway"
     assert f"at t = {e.time} s" in str(e)
     # Issue 25: the likely cause, read from the guard's own estimate, not from the state.
     assert "likely cause: the step dt = 1e-3 s lies outside the stability region" in str(e)
     assert e.run.summary["diagnosis"]["cause"] == "step_outside_stability_region"
-    # A state that stops being finite is a divergence; a law that fails on it, a failure.
-    assert e.run.status == ("diverged" if e.kind == "non_finite" else "failed")
+    # A loop that runs away diverged.
+    assert e.run.status == "diverged"
     assert e.run.t[-1] <= e.time
     assert e.run.summary["error_kind"] == e.kind
     assert e.run.summary["error_time"] == e.time

@@ -123,6 +123,17 @@ class Run:
       ``v_cmd`` (n_t, m): commanded inputs (9);
     - ``F`` (n_t, 2 or 3): the disturbance force on the end-effector, world frame [N].
 
+    With a ``[flight]`` computer (else ``None``), at each row the last sample or
+    application at or before it (timeseries.csv's ``xim…``, ``vm…``, ``dem_…``, ``mod_…``):
+
+    - ``xi_measured`` (n_t, nv): the measured tangent coordinates ξ (base position and
+      attitude, joint angles as the encoders read them); ``qd_measured`` (n_t, nv): the
+      measured generalised velocity (NaN before the first sample);
+    - ``demand`` (n_t, m): the held command after the actuators' post-processing
+      (thrusters clipped and doubled) [N, N·m];
+    - ``modulated`` (n_t, thrusters): each thruster's modulated force [N] (on/off: full
+      thrust while its valve is commanded open, else 0).
+
     ``summary`` is the dict of the CLI's ``summary.json``; ``names`` the column names of
     ``timeseries.csv``; ``to_pandas()`` the time series as a DataFrame; ``write(dir)``
     writes the CLI's outputs.
@@ -146,6 +157,14 @@ class Run:
     v = property(lambda self: self._arrays["v"], doc="Applied inputs [N, N·m] (n_t, m).")
     v_cmd = property(lambda self: self._arrays["v_cmd"], doc="Commanded inputs (9) (n_t, m).")
     F = property(lambda self: self._arrays["F"], doc="Disturbance force, world [N] (n_t, 2|3).")
+    xi_measured = property(lambda self: self._arrays.get("xi_measured"),
+                           doc="Measured tangent coordinates (n_t, nv), or None.")
+    qd_measured = property(lambda self: self._arrays.get("qd_measured"),
+                           doc="Measured generalised velocity (n_t, nv), or None.")
+    demand = property(lambda self: self._arrays.get("demand"),
+                      doc="Held command after clip-and-double [N, N·m] (n_t, m), or None.")
+    modulated = property(lambda self: self._arrays.get("modulated"),
+                         doc="Modulated thruster force [N] (n_t, thrusters), or None.")
 
     @property
     def summary(self) -> dict:
@@ -154,7 +173,8 @@ class Run:
 
     @property
     def names(self) -> dict:
-        """Column names: keys q, qd, e, v, v_cmd, F, inputs and header (timeseries.csv's)."""
+        """Column names: keys q, qd, e, v, v_cmd, F, inputs and header (timeseries.csv's);
+        with a flight computer also xi_measured, qd_measured, demand and modulated."""
         return self._data.names()
 
     @property
@@ -185,6 +205,11 @@ class Run:
         for key, arr in (("v", self.v), ("v_cmd", self.v_cmd), ("F", self.F)):
             for j, name in enumerate(n[key]):
                 cols[name] = arr[:, j]
+        for key in ("xi_measured", "qd_measured", "demand", "modulated"):
+            arr = self._arrays.get(key)
+            if arr is not None:
+                for j, name in enumerate(n[key]):
+                    cols[name] = arr[:, j]
         frame = pd.DataFrame(cols)
         header = n["header"]
         if len(header) == len(frame.columns):
