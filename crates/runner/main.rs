@@ -155,6 +155,10 @@ enum Command {
         /// Search the 3^5 grid of the ranges instead of random samples.
         #[arg(long)]
         grid: bool,
+        /// Propellant budget [kg]: a run's margin also takes 1 − propellant / budget
+        /// (needs [flight], whose isp counts the propellant).
+        #[arg(long, value_name = "KG")]
+        propellant_budget: Option<f64>,
         /// Continue the search whose journal the output directory holds (the same command
         /// line, `--resume` added); an empty or absent directory starts afresh.
         #[arg(long, conflicts_with = "force")]
@@ -362,9 +366,20 @@ fn main() -> ExitCode {
             samples,
             seeds,
             grid,
+            propellant_budget,
             resume,
             io,
-        } => cmd_tune(&scenario, samples, seeds, grid, resume, &io),
+        } => cmd_tune(
+            &scenario,
+            &tune::Search {
+                samples,
+                seeds,
+                grid,
+                propellant_budget,
+            },
+            resume,
+            &io,
+        ),
         Command::Check {
             scenario,
             estimate_a,
@@ -741,31 +756,15 @@ fn prepare_sweep_dir(dir: &Path, force: bool, resume: bool) -> Result<(), InputE
     })
 }
 
-fn cmd_tune(
-    path: &Path,
-    samples: usize,
-    seeds: u64,
-    grid: bool,
-    resume: bool,
-    io: &RunArgs,
-) -> Result<(), Failure> {
+fn cmd_tune(path: &Path, search: &tune::Search, resume: bool, io: &RunArgs) -> Result<(), Failure> {
     let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
     let scenario = Scenario::load(path, set)?;
     let dir = command_dir(out, &scenario, "tune");
-    tune::check(&scenario, seeds)?;
+    tune::check(&scenario, search)?;
     prepare_sweep_dir(&dir, force, resume)?;
     install_signal_handlers();
-    tune::run(
-        &scenario,
-        &base_dir(path),
-        samples,
-        seeds,
-        grid,
-        resume,
-        &dir,
-        cancel(),
-    )
-    .map_err(input_or_other)?;
+    tune::run(&scenario, &base_dir(path), search, resume, &dir, cancel())
+        .map_err(input_or_other)?;
     interrupted_check(
         &dir,
         "tune.csv ranks the candidates whose runs all finished",

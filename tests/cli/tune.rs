@@ -125,6 +125,51 @@ fn tune_grid_covers_every_combination_of_three_levels() {
     assert!(margins.iter().any(|&m| m >= 0.0) && margins.iter().any(|&m| m < 0.0));
 }
 
+/// `--propellant-budget B` with a flight computer (issue 27): each run's margin also takes
+/// `1 − m / B` of its propellant `m`, which `tune.csv` gives. The scenario's gains with a
+/// wide boundary layer (ε = 10) stay bounded on a 1 kHz computer (the tune ranges' ε run
+/// away); with `B` a tenth of their propellant, the budget is their tightest term.
+#[test]
+fn tune_weighs_propellant_against_its_budget() {
+    const BUDGET: f64 = 2e-3;
+    let dir = tempfile::tempdir().unwrap();
+    let (header, rows) = tune(
+        &dir.path().join("tune"),
+        &[
+            "--samples",
+            "2",
+            "--seeds",
+            "1",
+            "--propellant-budget",
+            "2e-3",
+            "--set",
+            "controller.eps=10",
+            "--set",
+            "flight={rate=1000, isp=65}",
+        ],
+    );
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!(rows.len(), 3);
+    for r in &rows {
+        let m: f64 = r[col("margin")].parse().unwrap();
+        let propellant: f64 = r[col("worst_propellant_kg")].parse().unwrap();
+        assert!(propellant > 0.0, "{r:?}");
+        let want = margin_of(r, col).min(1.0 - propellant / BUDGET);
+        assert!(
+            m == want || (m - want).abs() <= 1e-12 * want.abs(),
+            "margin {m} vs formula {want}: {r:?}"
+        );
+    }
+    let paper = rows
+        .iter()
+        .find(|r| r[col("candidate")] == "scenario")
+        .unwrap();
+    let propellant: f64 = paper[col("worst_propellant_kg")].parse().unwrap();
+    let m: f64 = paper[col("margin")].parse().unwrap();
+    assert!(m.is_finite() && margin_of(paper, col) > m, "{paper:?}");
+    assert!((m - (1.0 - propellant / BUDGET)).abs() <= 1e-12 * m.abs());
+}
+
 #[test]
 fn tune_refuses_what_it_cannot_rank() {
     let dir = tempfile::tempdir().unwrap();
@@ -148,6 +193,24 @@ fn tune_refuses_what_it_cannot_rank() {
                 "0".into(),
             ],
             "--seeds",
+        ),
+        (
+            vec![
+                config("paper.toml").display().to_string(),
+                "--propellant-budget".into(),
+                "1".into(),
+            ],
+            "--propellant-budget = 1",
+        ),
+        (
+            vec![
+                config("paper.toml").display().to_string(),
+                "--set".into(),
+                "flight={rate=1000, isp=65}".into(),
+                "--propellant-budget".into(),
+                "0".into(),
+            ],
+            "--propellant-budget = 0",
         ),
     ] {
         let out = dir.path().join("x");

@@ -7,6 +7,12 @@
 //! tracking margin, or newtons of thrust margin, whichever is tighter, and `min v_i` if it is
 //! negative (a failed run has margin −∞; [`Claims::margin`]). A candidate's margin is the
 //! minimum over its runs; it is feasible when the margin is ≥ 0.
+//!
+//! With a flight computer (`[flight]` with `isp`) and a propellant budget `B` [kg]
+//! (`--propellant-budget`), a run's margin also takes `1 − m / B`, the fraction of the
+//! budget its propellant `m` leaves: a candidate that tracks but spends more than the
+//! budget is infeasible, and among feasible ones the thriftier ranks higher once propellant
+//! is the tightest term. `tune.csv` gives every candidate's worst propellant with `[flight]`.
 
 use std::path::Path;
 
@@ -110,6 +116,19 @@ pub fn candidates(scenario: &Scenario, samples: usize, grid: bool) -> Vec<Candid
     out
 }
 
+/// What `tune` searches over and how it scores a candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Search {
+    /// Random candidates besides the scenario's own (without `grid`).
+    pub samples: usize,
+    /// Monte Carlo runs per candidate.
+    pub seeds: u64,
+    /// The 3⁵ grid of the ranges instead of random samples.
+    pub grid: bool,
+    /// The propellant budget `[kg]`, if the margin weighs propellant (needs `[flight]`).
+    pub propellant_budget: Option<f64>,
+}
+
 /// One Monte Carlo run of one candidate: what its score needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct RunScore {
@@ -118,6 +137,8 @@ struct RunScore {
     e_max: f64,
     thrust_max: f64,
     thrust_min: f64,
+    /// Propellant used `[kg]` (NaN without a flight computer).
+    propellant: f64,
     wall_s: f64,
 }
 
@@ -132,6 +153,7 @@ impl RunScore {
             "e_max": f(self.e_max),
             "thrust_max": f(self.thrust_max),
             "thrust_min": f(self.thrust_min),
+            "propellant_kg": f(self.propellant),
             "wall_s": f(self.wall_s),
         })
     }
@@ -156,6 +178,7 @@ impl RunScore {
                 e_max: f("e_max")?,
                 thrust_max: f("thrust_max")?,
                 thrust_min: f("thrust_min")?,
+                propellant: f("propellant_kg")?,
                 wall_s: f("wall_s")?,
             },
         ))
@@ -173,6 +196,8 @@ struct Scored {
     worst_e: f64,
     worst_thrust_max: f64,
     worst_thrust_min: f64,
+    /// The largest propellant of its runs `[kg]` (NaN without a flight computer).
+    worst_propellant: f64,
     wall_s: f64,
 }
 
@@ -186,6 +211,7 @@ impl Scored {
             worst_e: 0.0,
             worst_thrust_max: 0.0,
             worst_thrust_min: f64::INFINITY,
+            worst_propellant: f64::NAN,
             wall_s: 0.0,
         };
         for r in runs {
@@ -194,6 +220,8 @@ impl Scored {
             s.worst_e = s.worst_e.max(r.e_max);
             s.worst_thrust_max = s.worst_thrust_max.max(r.thrust_max);
             s.worst_thrust_min = s.worst_thrust_min.min(r.thrust_min);
+            // `f64::max` skips NaN: NaN only if every run has none.
+            s.worst_propellant = s.worst_propellant.max(r.propellant);
             s.wall_s += r.wall_s;
         }
         s
@@ -210,11 +238,20 @@ fn with_gains(scenario: &Scenario, c: Candidate) -> Scenario {
     sc
 }
 
+/// A run's margin: [`Claims::margin`], and with a propellant budget `B` also `1 − m / B`.
+fn run_margin(claims_margin: f64, propellant: f64, budget: Option<f64>) -> f64 {
+    match budget {
+        Some(b) => claims_margin.min(1.0 - propellant / b),
+        None => claims_margin,
+    }
+}
+
 /// Run `run` of a candidate's scenario `sc`; `None` if it was interrupted (not finished).
 fn score_run(
     sc: &Scenario,
     base: &Path,
     run: u64,
+    budget: Option<f64>,
     cancel: &Cancel,
 ) -> Result<Option<RunScore>, InputError> {
     let built = sc.build_draws(base, Redraw::parse("all")?.draws(run))?;
@@ -223,23 +260,46 @@ fn score_run(
         return Ok(None);
     }
     let s = &o.summary;
+    let propellant = o
+        .flight
+        .as_ref()
+        .map_or(f64::NAN, |f| f.propellant.iter().sum());
     Ok(Some(RunScore {
-        margin: Claims::margin(s, o.end()),
+        margin: run_margin(Claims::margin(s, o.end()), propellant, budget),
         e_max: match (&o.error, s.e_norm_max_after_settle) {
             (None, Some(e)) => e,
             _ => f64::INFINITY,
         },
         thrust_max: s.thrust_max,
         thrust_min: s.thrust_min,
+        propellant,
         wall_s: o.wall_s,
     }))
 }
 
-/// Checks that `tune` applies: a TSM scenario and at least one seed.
+/// Checks that `tune` applies: a TSM scenario, at least one seed, and a propellant budget
+/// only where propellant is counted (`[flight]`), finite and > 0.
 ///
 /// # Errors
 /// [`InputError::Argument`].
-pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
+pub fn check(scenario: &Scenario, search: &Search) -> Result<(), InputError> {
+    if let Some(b) = search.propellant_budget {
+        if !(b.is_finite() && b > 0.0) {
+            return Err(InputError::Argument {
+                name: "--propellant-budget".into(),
+                value: spacemanip_scenario::error::fmt_num(b),
+                expected: "a finite mass > 0 [kg]".into(),
+            });
+        }
+        if scenario.flight.is_none() {
+            return Err(InputError::Argument {
+                name: "--propellant-budget".into(),
+                value: spacemanip_scenario::error::fmt_num(b),
+                expected: "a scenario with [flight] (propellant is counted with its isp)".into(),
+            });
+        }
+    }
+    let seeds = search.seeds;
     if scenario.gains().is_none() {
         return Err(InputError::Argument {
             name: "controller.kind".into(),
@@ -268,7 +328,13 @@ pub fn check(scenario: &Scenario, seeds: u64) -> Result<(), InputError> {
 }
 
 /// The search's identity for its journal.
-fn identity(scenario: &Scenario, samples: usize, seeds: u64, grid: bool) -> Identity {
+fn identity(scenario: &Scenario, search: &Search) -> Identity {
+    let Search {
+        samples,
+        seeds,
+        grid,
+        propellant_budget,
+    } = *search;
     Identity::new(
         "tune",
         vec![
@@ -286,6 +352,7 @@ fn identity(scenario: &Scenario, samples: usize, seeds: u64, grid: bool) -> Iden
             ),
             ("--seeds", json!(seeds)),
             ("--grid", json!(grid)),
+            ("--propellant-budget", json!(propellant_budget)),
         ],
     )
 }
@@ -302,17 +369,16 @@ fn identity(scenario: &Scenario, samples: usize, seeds: u64, grid: bool) -> Iden
 pub fn run(
     scenario: &Scenario,
     base: &Path,
-    samples: usize,
-    seeds: u64,
-    grid: bool,
+    search: &Search,
     resume: bool,
     out: &Path,
     cancel: &Cancel,
 ) -> Result<(), Result<InputError, String>> {
-    check(scenario, seeds).map_err(Ok)?;
+    check(scenario, search).map_err(Ok)?;
     let start = std::time::Instant::now();
-    let list = candidates(scenario, samples, grid);
-    let id = identity(scenario, samples, seeds, grid);
+    let seeds = search.seeds;
+    let list = candidates(scenario, search.samples, search.grid);
+    let id = identity(scenario, search);
     let resumed = if resume {
         Journal::resume(out, &id).map_err(Ok)?
     } else {
@@ -359,7 +425,13 @@ pub fn run(
     let fresh: Result<Vec<Scored1>, InputError> = todo
         .par_iter()
         .map(|&(k, r)| {
-            let score = score_run(&with_gains(scenario, list[k]), base, r, cancel)?;
+            let score = score_run(
+                &with_gains(scenario, list[k]),
+                base,
+                r,
+                search.propellant_budget,
+                cancel,
+            )?;
             if let Some(s) = &score {
                 journal.append(&s.journal_record(k, r));
             }
@@ -391,8 +463,9 @@ pub fn run(
             .total_cmp(&scored[a].margin)
             .then(a.cmp(&b))
     });
+    let flight = scenario.flight.is_some();
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
+    let mut header = vec![
         "rank",
         "candidate",
         "c_prime",
@@ -407,8 +480,11 @@ pub fn run(
         "worst_thrust_max",
         "worst_thrust_min",
         "wall_s",
-    ])
-    .map_err(|e| Err(e.to_string()))?;
+    ];
+    if flight {
+        header.push("worst_propellant_kg");
+    }
+    w.write_record(&header).map_err(|e| Err(e.to_string()))?;
     println!(
         "{:>4} {:>9} {:>7} {:>7} {:>7} {:>7} {:>8} {:>9} {:>9} {:>12} {:>10}",
         "rank",
@@ -430,7 +506,7 @@ pub fn run(
             0 => "scenario".to_string(),
             i => i.to_string(),
         };
-        w.write_record([
+        let mut record = vec![
             (rank + 1).to_string(),
             label.clone(),
             format!("{:e}", c.c_prime),
@@ -445,8 +521,11 @@ pub fn run(
             format!("{:e}", s.worst_thrust_max),
             format!("{:e}", s.worst_thrust_min),
             format!("{:.6}", s.wall_s),
-        ])
-        .map_err(|e| Err(e.to_string()))?;
+        ];
+        if flight {
+            record.push(format!("{:e}", s.worst_propellant));
+        }
+        w.write_record(&record).map_err(|e| Err(e.to_string()))?;
         if rank < 10 || indices[k] == 0 {
             println!(
                 "{:>4} {:>9} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>8.4} {:>9.3} {:>6}/{:<2} {:>12.3e} {:>10.4}",
@@ -475,6 +554,7 @@ pub fn run(
         "candidates": list.len(),
         "candidates_ranked": scored.len(),
         "seeds": seeds,
+        "propellant_budget_kg": search.propellant_budget,
         "feasible": scored.iter().filter(|s| s.margin >= 0.0).count(),
         "wall_s": start.elapsed().as_secs_f64(),
         "scenario": serde_json::to_value(scenario).expect("scenario serialises"),
