@@ -913,3 +913,61 @@ fn browser_draws_the_meshes_in_webgl_where_the_model_puts_them() {
     );
     assert!(!dom.contains("<canvas"));
 }
+
+/// With on/off thrusters (issue 27) the flames go on and off: every thrust the page draws a
+/// flame of is 0 or the valve's full thrust, the applied force of its row in
+/// `timeseries.csv`, and both occur.
+#[test]
+fn on_off_thrusters_flames_are_full_or_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = sim(
+        &config("paper.toml"),
+        &out,
+        &[
+            "--set",
+            "controller={kind=\"transpose-pd\", kp=25, kd=10}",
+            "--set",
+            "integrator.t_end=0.3",
+            "--set",
+            "output.record_interval=0.001",
+            "--set",
+            "flight={rate=50, delay=0.004, thrusters={mode=\"on-off\", max_force=0.5, \
+             min_on_time=0.002, carry_remainder=true}}",
+            "--report",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let data = page_data(&page);
+    let at = data["layout"]["thrust"].as_u64().unwrap() as usize;
+    let rows = data["rows"].as_array().unwrap();
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let v1 = header.iter().position(|h| *h == "v1").unwrap();
+    let applied: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .skip(v1)
+                .take(8)
+                .map(|x| x.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), applied.len());
+    let (mut on, mut off) = (0, 0);
+    for (row, v) in rows.iter().zip(&applied) {
+        for k in 0..8 {
+            let drawn = row[at + k].as_f64().unwrap();
+            assert_eq!(drawn, v[k]);
+            assert!(drawn == 0.0 || drawn == 0.5, "{drawn}");
+            if drawn > 0.0 {
+                on += 1;
+            } else {
+                off += 1;
+            }
+        }
+    }
+    assert!(on > 10 && off > 10, "{on} on, {off} off");
+}
