@@ -1,6 +1,7 @@
 """The examples run (short settings), so they cannot rot; and the TSM law from Python
 equals the one inside the closed loop."""
 
+import csv
 import subprocess
 import sys
 
@@ -63,3 +64,28 @@ def test_tsm_evaluate_is_the_laws_equations():
         Tsm(omega=1.0)
     with pytest.raises(ValueError, match="`e_dot` has 2 entries"):
         law.evaluate(z, e, ed[:2], ed0, pdd, jh)
+
+
+def test_flight_study_runs_every_cell(repo, tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "study"
+    subprocess.run([sys.executable, str(repo / "examples/python/flight_study.py"),
+                    "--runs", "2", "--t-end", "0.2", "--configs", "paper", "--out", str(out)],
+                   capture_output=True, text=True, check=True)
+    with open(out / "flight_study.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    # Continuous, five rates, two delays, two noise levels, on/off thrusters.
+    assert len(rows) == 11
+    assert [r["cell"] for r in rows][:6] == ["continuous", "1000 Hz", "200 Hz", "100 Hz",
+                                             "50 Hz", "10 Hz"]
+    for r in rows:
+        assert r["runs"] == "2"
+        assert 0.0 <= float(r["diverged"]) <= 1.0
+        assert float(r["diverged_lo"]) <= float(r["diverged"]) <= float(r["diverged_hi"])
+    cont = rows[0]
+    # Continuous: the loop holds its 0.3 mm start over 0.2 s; its propellant is its impulse.
+    assert float(cont["diverged"]) == 0.0 and float(cont["propellant_kg_p50"]) > 0.0
+    # The paper's gains run away at 10 Hz (the runaway cut-off stops them early).
+    assert float(rows[5]["diverged"]) == 1.0
+    assert (out / "flight_study.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "| paper | 100 Hz, on/off PWM |" in (out / "flight_study.md").read_text()
