@@ -587,9 +587,17 @@ fn a_run_that_runs_away_stops_there_as_diverged() {
         "{}",
         stderr(&o)
     );
+    // The cause is read where the run stopped: nothing singular or saturated, the sampled
+    // loop's own dynamics.
+    assert!(
+        stderr(&o).contains("likely cause: no singular Jacobian"),
+        "{}",
+        stderr(&o)
+    );
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["status"], "diverged");
     assert_eq!(s["error_kind"], "runaway");
+    assert_eq!(s["diagnosis"]["cause"], "not_identified");
     let e0 = s["e_norm_initial"].as_f64().unwrap();
     let bound = 1e3 * e0.max(1e-3);
     let t_final = s["t_final"].as_f64().unwrap();

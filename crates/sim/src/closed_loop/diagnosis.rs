@@ -157,8 +157,9 @@ impl Diagnosis {
             }
             Cause::NotIdentified => format!(
                 "no singular Jacobian (σ_min/σ_max = {:.1e}), no actuator at its limit and \
-                 cond(M) = {:.1e} near t = {t} s: the loop's dynamics became faster than the \
-                 integrator can follow",
+                 cond(M) = {:.1e} near t = {t} s: the loop's own dynamics diverged, or became \
+                 faster than the integrator can follow (a control sampled or held too slowly \
+                 for the law's gains does both)",
                 self.task_sigma_min / self.task_sigma_max,
                 self.mass_condition
             ),
