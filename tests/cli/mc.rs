@@ -208,3 +208,55 @@ fn merge_refuses_a_shard_whose_files_disagree() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is not that of a runs.csv"));
 }
+
+/// Valve timing (issue 27, `flight.thrusters.on_time_sigma`) is redrawn by every run, as the
+/// sensor noise is: with `--redraw none` and no sensor noise the runs differ by it alone (each
+/// run's propellant its own), they are all one run without it, and the same seed gives the
+/// same bytes.
+#[test]
+fn valve_timing_is_redrawn_by_every_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let flight = |sigma: &str| {
+        format!(
+            "flight={{rate=50, delay=0.004, isp=65, thrusters={{mode=\"on-off\", \
+             max_force=0.5, min_on_time=0.002, carry_remainder=true, on_time_sigma={sigma}}}}}"
+        )
+    };
+    let propellant = |out: &Path| -> Vec<String> {
+        let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+        let mut lines = runs.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let k = header.iter().position(|h| *h == "propellant_kg").unwrap();
+        lines
+            .map(|l| l.split(',').nth(k).unwrap().to_string())
+            .collect()
+    };
+    let run = |name: &str, sigma: &str| {
+        let out = dir.path().join(name);
+        let f = flight(sigma);
+        let args = [
+            "--redraw",
+            "none",
+            "--set",
+            "controller={kind=\"transpose-pd\", kp=25, kd=10}",
+            "--set",
+            f.as_str(),
+        ];
+        mc(&out, &args);
+        out
+    };
+    let jittered = run("jittered", "2e-4");
+    let values = propellant(&jittered);
+    let distinct: std::collections::BTreeSet<&String> = values.iter().collect();
+    assert_eq!((values.len(), distinct.len()), (5, 5), "{values:?}");
+    let exact = propellant(&run("exact", "0"));
+    assert!(exact.iter().all(|p| *p == exact[0]), "{exact:?}");
+    let again = run("again", "2e-4");
+    for file in ["runs.csv", "summary.json"] {
+        assert_eq!(
+            without_wall(&jittered.join(file)),
+            without_wall(&again.join(file)),
+            "{file}"
+        );
+    }
+}

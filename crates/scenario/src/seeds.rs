@@ -19,6 +19,8 @@ pub enum Stream {
     Tune = 4,
     /// The flight computer's sensor noise.
     Sensors = 5,
+    /// The flight computer's valve timing.
+    Valves = 6,
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014).

@@ -9,7 +9,7 @@ use spacemanip_control::{PdGains, TransposePd, Tsm, Uncertainty};
 use spacemanip_disturbance::ForceSignal;
 use spacemanip_model::{Model, ThrusterMode as Thrusters, Vec6, Vec11};
 use spacemanip_sim::flight::{
-    FlightComputer, FlightConfig, G0, Layout, ModulatorKind, PerThruster, ThrusterMode,
+    FlightComputer, FlightConfig, G0, Layout, ModulatorKind, PerThruster, Streams, ThrusterMode,
 };
 use spacemanip_sim::{
     ClosedLoop, Eval, Method, Options, PaperTrajectory, simulate_counting, simulate_scheduled,
@@ -63,7 +63,10 @@ fn flown<C: spacemanip_control::Controller<U6>>(
         config,
         8,
         Layout::PLANAR,
-        rand_pcg::Pcg64Mcg::seed_from_u64(5),
+        Streams {
+            sensors: rand_pcg::Pcg64Mcg::seed_from_u64(5),
+            valves: rand_pcg::Pcg64Mcg::seed_from_u64(6),
+        },
         t_end,
         true,
     );

@@ -7,7 +7,7 @@ use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
 use serde_json::{Value, json};
 use spacemanip_control::AnyController;
 use spacemanip_model::Plant;
-use spacemanip_sim::flight::{FlightComputer, FlightConfig, FlightLog, ThrusterMode};
+use spacemanip_sim::flight::{FlightComputer, FlightConfig, FlightLog, Streams, ThrusterMode};
 use spacemanip_sim::{
     ClosedLoop, Error as SimError, Eval, LoopState, LoopStorage, Observer, Options, Stats,
     Trajectory, simulate_counting, simulate_scheduled,
@@ -68,7 +68,10 @@ where
         &f.config,
         f.thrusters,
         f.layout,
-        rng_for(f.seed.0, f.seed.1, Stream::Sensors),
+        Streams {
+            sensors: rng_for(f.seed.0, f.seed.1, Stream::Sensors),
+            valves: rng_for(f.seed.0, f.seed.1, Stream::Valves),
+        },
         options.t_end,
         log,
     );

@@ -126,6 +126,18 @@ pub struct ThrusterConfig {
     pub off_level: f64,
     /// First-order valve time constant `[s]` (0: instant). By default 0.
     pub rise_time: f64,
+    /// Valve timing: each PWM pulse's on-time is off by `σ N(0, 1)` `[s]` (the closing edge
+    /// early or late, the impulse bit's spread), truncated to `[0, 1/rate]`; drawn from the
+    /// run's valve stream. By default 0 (the valves keep the computer's clock exactly).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "is_zero"))]
+    pub on_time_sigma: f64,
+}
+
+/// Whether `x` is 0 (a default left out of the scenario's echo).
+#[cfg(feature = "serde")]
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for ThrusterConfig {
@@ -139,6 +151,7 @@ impl Default for ThrusterConfig {
             on_level: 0.75,
             off_level: 0.25,
             rise_time: 0.0,
+            on_time_sigma: 0.0,
         }
     }
 }
@@ -235,6 +248,13 @@ impl FlightConfig {
                 "thrusters.rise_time",
                 th.rise_time,
                 "a finite time constant >= 0 [s]",
+            ));
+        }
+        if !(th.on_time_sigma.is_finite() && th.on_time_sigma >= 0.0) {
+            return Err(invalid(
+                "thrusters.on_time_sigma",
+                th.on_time_sigma,
+                "a finite standard deviation >= 0 [s]",
             ));
         }
         for (key, v) in [

@@ -26,6 +26,7 @@ pub use modulators::Valves;
 pub use sensors::{Layout, Sensors};
 
 use nalgebra::{DefaultAllocator, Dim, DimMul, OVector, U1, U3};
+use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use spacemanip_control::Controller;
 use spacemanip_disturbance::Force;
@@ -66,6 +67,14 @@ impl FlightConfig {
             ));
         }
         let th = &self.thrusters;
+        if th.on_time_sigma > 0.0 {
+            return Err(InvalidConfig::new(
+                "thrusters.on_time_sigma",
+                format!("{:?}", th.on_time_sigma),
+                "0 under RK4: a drawn closing edge lies off the step's grid (the adaptive \
+                 integrator lands on it)",
+            ));
+        }
         if th.mode == ThrusterMode::OnOff && th.modulator == ModulatorKind::Pwm {
             let m = th.min_on_time;
             if m == 0.0 || !on_grid(m) {
@@ -78,6 +87,16 @@ impl FlightConfig {
         }
         Ok(())
     }
+}
+
+/// A flight computer's random streams, each seeded on its own (a run's draws of one do not
+/// move when the other is switched on).
+#[derive(Debug, Clone)]
+pub struct Streams {
+    /// Sensor noise ([`SensorConfig`]).
+    pub sensors: Pcg64Mcg,
+    /// Valve timing ([`ThrusterConfig::on_time_sigma`]).
+    pub valves: Pcg64Mcg,
 }
 
 /// What the runner records of a flight computer: at every sample the measured chart
@@ -111,6 +130,8 @@ where
     thrusters: usize,
     layout: Layout,
     rng: Pcg64Mcg,
+    /// The valve timing stream ([`ThrusterConfig::on_time_sigma`]).
+    valve_rng: Pcg64Mcg,
     sensors: Sensors,
     max_force: Vec<f64>,
     isp: Vec<f64>,
@@ -143,14 +164,14 @@ where
     DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
 {
     /// A computer for `sys` with a validated `config`, `thrusters` leading inputs that are
-    /// thrusters, the tangent coordinates' `layout`, the run's sensor stream `rng`, and a
+    /// thrusters, the tangent coordinates' `layout`, the run's sensor and valve streams, and a
     /// log with room for a run to `t_end` `[s]` if `log`.
     pub fn new<C: Controller<P::Nv>, T: Trajectory<P::Nv>>(
         sys: &ClosedLoop<P, C, T>,
         config: &FlightConfig,
         thrusters: usize,
         layout: Layout,
-        rng: Pcg64Mcg,
+        streams: Streams,
         t_end: f64,
         log: bool,
     ) -> Self {
@@ -179,7 +200,8 @@ where
             tol: 1e-9 * period,
             thrusters,
             layout,
-            rng,
+            rng: streams.sensors,
+            valve_rng: streams.valves,
             sensors: Sensors::new(config.sensors.clone(), layout),
             max_force,
             isp: per(&config.isp),
@@ -249,6 +271,7 @@ where
         let (mode, modulator) = (th.mode, th.modulator);
         let (min_on_time, carry) = (th.min_on_time, th.carry_remainder);
         let (on_level, off_level) = (th.on_level, th.off_level);
+        let on_time_sigma = th.on_time_sigma;
         for i in 0..nu {
             let demand = self.pending_demand[i];
             if i >= self.thrusters || mode == ThrusterMode::Continuous {
@@ -269,6 +292,14 @@ where
                         carry,
                         &mut self.remainder[i],
                     );
+                    // The valve's timing error moves the closing edge (not the carried
+                    // remainder: the computer does not know it).
+                    let on = if on > 0.0 && on_time_sigma > 0.0 {
+                        let n: f64 = StandardNormal.sample(&mut self.valve_rng);
+                        modulators::valve_on_time(on, on_time_sigma, self.period, n)
+                    } else {
+                        on
+                    };
                     if on < self.tol {
                         // Too short to be an instant of its own: carried if carrying.
                         if carry {

@@ -156,9 +156,50 @@ pub fn schmitt(
     *on
 }
 
+/// A PWM pulse's on-time `on` `[s]` as the valve delivers it: its closing edge off by
+/// `sigma · n` (`n` a standard normal draw), truncated to `[0, period]`
+/// ([`crate::flight::ThrusterConfig::on_time_sigma`]). A pulse not commanded (`on = 0`)
+/// stays shut.
+pub fn valve_on_time(on: f64, sigma: f64, period: f64, n: f64) -> f64 {
+    if on > 0.0 && sigma > 0.0 {
+        (on + sigma * n).clamp(0.0, period)
+    } else {
+        on
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The valve's on-times spread about the commanded one with the configured deviation
+    /// (sample mean and deviation within their 99.9 % bounds over 20 000 pulses), are
+    /// truncated to the period, and an unopened valve stays shut.
+    #[test]
+    fn valve_timing_spreads_each_pulse_by_its_deviation() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let (on, sigma, period) = (0.004, 2e-4, 0.01);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let n = 20_000;
+        let errors: Vec<f64> = (0..n)
+            .map(|_| valve_on_time(on, sigma, period, StandardNormal.sample(&mut rng)) - on)
+            .collect();
+        let mean = errors.iter().sum::<f64>() / n as f64;
+        let var = errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        // z = 3.29: the mean's standard error σ/√n; the deviation's ≈ σ/√(2n).
+        let z = 3.29;
+        assert!(mean.abs() < z * sigma / (n as f64).sqrt(), "{mean}");
+        assert!(
+            (var.sqrt() - sigma).abs() < z * sigma / (2.0 * n as f64).sqrt(),
+            "{}",
+            var.sqrt()
+        );
+        assert_eq!(valve_on_time(0.0, sigma, period, 5.0), 0.0);
+        assert_eq!(valve_on_time(on, sigma, period, -1e3), 0.0);
+        assert_eq!(valve_on_time(on, sigma, period, 1e3), period);
+        assert_eq!(valve_on_time(on, 0.0, period, 1.0), on);
+    }
 
     /// PWM's impulse per period is the commanded one within one `min_on_time × F_max`, and
     /// with the remainder carried, exactly over many periods up to the last remainder.
