@@ -68,3 +68,20 @@ pub fn without_wall(path: &Path) -> String {
             .join("\n"),
     }
 }
+
+/// The paper's robot under the transposed-Jacobian PD law for 0.3 s, recorded every
+/// millisecond: a loop that 50 Hz on/off valves (`ON_OFF_50_HZ`) keep bounded, where the
+/// TSM law runs away (issue 27's tests).
+pub const PD_SHORT: &[&str] = &[
+    "--set",
+    "controller={kind=\"transpose-pd\", kp=25, kd=10}",
+    "--set",
+    "integrator.t_end=0.3",
+    "--set",
+    "output.record_interval=0.001",
+];
+
+/// `--set` of a 50 Hz flight computer applying 4 ms after each sample to 0.5 N PWM valves
+/// (2 ms minimum on-time, the remainder carried); later `--set flight.KEY=…` add to it.
+pub const ON_OFF_50_HZ: &str = "flight={rate=50, delay=0.004, thrusters={mode=\"on-off\", \
+     max_force=0.5, min_on_time=0.002, carry_remainder=true}}";

@@ -1,6 +1,6 @@
 //! `spacemanip mc` and `merge`: deterministic for any thread count and any sharding.
 
-use crate::common::{bin, config, without_wall};
+use crate::common::{ON_OFF_50_HZ, bin, config, without_wall};
 use std::path::Path;
 
 const ARGS: &[&str] = &[
@@ -216,12 +216,7 @@ fn merge_refuses_a_shard_whose_files_disagree() {
 #[test]
 fn valve_timing_is_redrawn_by_every_run() {
     let dir = tempfile::tempdir().unwrap();
-    let flight = |sigma: &str| {
-        format!(
-            "flight={{rate=50, delay=0.004, isp=65, thrusters={{mode=\"on-off\", \
-             max_force=0.5, min_on_time=0.002, carry_remainder=true, on_time_sigma={sigma}}}}}"
-        )
-    };
+
     let propellant = |out: &Path| -> Vec<String> {
         let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
         let mut lines = runs.lines();
@@ -233,14 +228,18 @@ fn valve_timing_is_redrawn_by_every_run() {
     };
     let run = |name: &str, sigma: &str| {
         let out = dir.path().join(name);
-        let f = flight(sigma);
+        let sigma = format!("flight.thrusters.on_time_sigma={sigma}");
         let args = [
             "--redraw",
             "none",
             "--set",
             "controller={kind=\"transpose-pd\", kp=25, kd=10}",
             "--set",
-            f.as_str(),
+            ON_OFF_50_HZ,
+            "--set",
+            "flight.isp=65",
+            "--set",
+            &sigma,
         ];
         mc(&out, &args);
         out

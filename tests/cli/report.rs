@@ -6,7 +6,7 @@ use std::process::Command;
 
 use spacemanip_model::{Model, Params, Vec6};
 
-use crate::common::{bin, config, sim, stderr};
+use crate::common::{ON_OFF_50_HZ, PD_SHORT, bin, config, sim, stderr};
 
 const SHORT: &[&str] = &["--set", "integrator.t_end=1.5", "--report"];
 
@@ -924,18 +924,7 @@ fn on_off_thrusters_flames_are_full_or_none() {
     let o = sim(
         &config("paper.toml"),
         &out,
-        &[
-            "--set",
-            "controller={kind=\"transpose-pd\", kp=25, kd=10}",
-            "--set",
-            "integrator.t_end=0.3",
-            "--set",
-            "output.record_interval=0.001",
-            "--set",
-            "flight={rate=50, delay=0.004, thrusters={mode=\"on-off\", max_force=0.5, \
-             min_on_time=0.002, carry_remainder=true}}",
-            "--report",
-        ],
+        &[PD_SHORT, &["--set", ON_OFF_50_HZ, "--report"]].concat(),
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let page = std::fs::read_to_string(out.join("report.html")).unwrap();

@@ -1,6 +1,6 @@
 //! `spacemanip sim` on short horizons: outputs, overrides, determinism, failures.
 
-use crate::common::{config, sim, stderr};
+use crate::common::{ON_OFF_50_HZ, PD_SHORT, config, sim, stderr};
 
 const SHORT: &[&str] = &[
     "--set",
@@ -480,19 +480,19 @@ fn a_replayed_force_reaches_the_plant_as_recorded() {
 fn flight_computer_outputs_measured_state_modulated_thrust_and_propellant() {
     let dir = tempfile::tempdir().unwrap();
     let args = [
-        "--set",
-        "controller={kind=\"transpose-pd\", kp=25, kd=10}",
-        "--set",
-        "integrator.t_end=0.3",
-        "--set",
-        "output.record_interval=0.001",
-        "--set",
-        "output.figures=false",
-        "--set",
-        "flight={rate=50, delay=0.004, isp=65, sensors={base_position_sigma=1e-4, \
-         joint_rate_sigma=1e-3}, thrusters={mode=\"on-off\", max_force=0.5, \
-         min_on_time=0.002, carry_remainder=true}}",
-    ];
+        PD_SHORT,
+        &[
+            "--set",
+            "output.figures=false",
+            "--set",
+            ON_OFF_50_HZ,
+            "--set",
+            "flight.isp=65",
+            "--set",
+            "flight.sensors={base_position_sigma=1e-4, joint_rate_sigma=1e-3}",
+        ],
+    ]
+    .concat();
     let out = dir.path().join("run");
     let o = sim(&config("paper.toml"), &out, &args);
     assert!(o.status.success(), "{}", stderr(&o));
