@@ -106,8 +106,7 @@ fn compare_and_check_fly_the_flight_computer() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let doc: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
     let runs = doc["scenarios"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     for s in runs {
@@ -125,7 +124,12 @@ fn compare_and_check_fly_the_flight_computer() {
     let o = bin()
         .arg("check")
         .arg(config("paper.toml"))
-        .args(["--set", "integrator.t_end=0.02", "--set", "flight={rate=200000}"])
+        .args([
+            "--set",
+            "integrator.t_end=0.02",
+            "--set",
+            "flight={rate=200000}",
+        ])
         .arg("--out")
         .arg(&out)
         .output()
