@@ -71,7 +71,8 @@ pub struct IntegratorConfig {
     /// pieces enter the iteration matrix ([`CuspUpdate`]). By default `"rank-one"`.
     pub cusp_update: CuspUpdate,
     /// The runaway cut-off's factor ([`crate::MonitorConfig::runaway`]): a run stops as
-    /// diverged once `‖e‖ > runaway × max(‖e(0)‖, 1e-3)`; `inf`: never. By default
+    /// diverged once `‖e‖ > B = runaway × max(‖e(0)‖, 1e-3)` or `‖ė‖ > B / 1 ms`; `inf`:
+    /// never. By default
     /// [`crate::RUNAWAY_FACTOR`] (not written out then: scenarios echo as before).
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "is_default_runaway"))]
     pub runaway: f64,
