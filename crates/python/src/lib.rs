@@ -122,8 +122,8 @@ fn error_state(e: &SimError) -> Option<Vec<f64>> {
         | SimError::MassMatrixNotPositiveDefinite { state, .. }
         | SimError::Control { state, .. }
         | SimError::JacobianSingular { state, .. }
-        | SimError::StepSizeUnderflow { state, .. }
-        | SimError::Runaway { state, .. } => Some(state.clone()),
+        | SimError::StepSizeUnderflow { state, .. } => Some(state.clone()),
+        SimError::Runaway(r) => Some(r.state.clone()),
         SimError::NewtonFailed { q, .. } => Some(q.clone()),
         _ => None,
     }

@@ -84,34 +84,8 @@ pub enum Error {
     /// The loop ran away: `‖e‖` or `‖ė‖` passed the monitor's bound
     /// ([`crate::MonitorConfig::runaway`]), and the run was stopped there rather than followed
     /// with ever smaller steps.
-    #[error(
-        "the loop ran away at t = {t} s: ‖e‖ = {e_norm:.4e} (bound {bound:.4e} = {factor:e} × \
-         max(‖e(0)‖ = {e_initial:.4e}, {floor:e})), ‖ė‖ = {e_dot_norm:.4e} (bound \
-         {rate_bound:.4e} /s: the error's bound crossed in {crossing:e} s); the run was \
-         stopped there; state (q, q̇, z) = {state:?}"
-    )]
-    Runaway {
-        /// Time `[s]`.
-        t: f64,
-        /// `‖e(t)‖` `[m, rad]`.
-        e_norm: f64,
-        /// `‖ė(t)‖` `[m/s, rad/s]`.
-        e_dot_norm: f64,
-        /// `‖e(0)‖` `[m, rad]`.
-        e_initial: f64,
-        /// The factor ([`crate::MonitorConfig::runaway`]).
-        factor: f64,
-        /// The floor of the reference error ([`crate::RUNAWAY_FLOOR`]) `[m, rad]`.
-        floor: f64,
-        /// The error's bound, `factor × max(e_initial, floor)` `[m, rad]`.
-        bound: f64,
-        /// The rate's bound, `bound / crossing` `[m/s, rad/s]`.
-        rate_bound: f64,
-        /// The crossing time ([`crate::RUNAWAY_CROSSING_TIME`]) `[s]`.
-        crossing: f64,
-        /// The state there: `(q, v, z)`, the configuration in place of chart coordinates.
-        state: Vec<f64>,
-    },
+    #[error("{0}")]
+    Runaway(crate::Runaway),
     /// The run was stopped by its observer (e.g. Ctrl-C).
     #[error("run interrupted at t = {t} s")]
     Interrupted {
@@ -165,8 +139,8 @@ impl Error {
             | Self::Unstable { t, .. }
             | Self::StepSizeUnderflow { t, .. }
             | Self::Interrupted { t }
-            | Self::Runaway { t, .. }
             | Self::NewtonFailed { t, .. } => Some(*t),
+            Self::Runaway(r) => Some(r.t),
         }
     }
 }

@@ -47,7 +47,8 @@ pub const RUNAWAY_FLOOR: f64 = 1e-3;
 /// error bound ([`MonitorConfig::runaway`]) `[s]`.
 pub const RUNAWAY_CROSSING_TIME: f64 = 1e-3;
 
-/// Where the runaway cut-off stopped a run ([`MonitorConfig::runaway`]).
+/// Where the runaway cut-off stopped a run ([`MonitorConfig::runaway`]); the payload of
+/// [`Error::Runaway`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Runaway {
     /// Time of the step that passed the bound `[s]`.
@@ -56,12 +57,49 @@ pub struct Runaway {
     pub e_norm: f64,
     /// `‖ė‖` there `[m/s, rad/s]`.
     pub e_dot_norm: f64,
-    /// The error's bound `[m, rad]` (the rate's is `bound / RUNAWAY_CROSSING_TIME`).
-    pub bound: f64,
-    /// The factor it was formed with.
+    /// `‖e(0)‖` `[m, rad]`.
+    pub e_initial: f64,
+    /// The factor the bound was formed with.
     pub factor: f64,
     /// The state there: `(q, v, z)`, the configuration in place of chart coordinates.
     pub state: Vec<f64>,
+}
+
+impl Runaway {
+    /// The error's bound `factor × max(‖e(0)‖, RUNAWAY_FLOOR)` `[m, rad]`.
+    pub fn bound(&self) -> f64 {
+        runaway_bound(self.factor, self.e_initial)
+    }
+
+    /// The rate's bound, the error's per [`RUNAWAY_CROSSING_TIME`] `[m/s, rad/s]`.
+    pub fn rate_bound(&self) -> f64 {
+        self.bound() / RUNAWAY_CROSSING_TIME
+    }
+}
+
+/// The runaway cut-off's bound on `‖e‖` for `factor` and `‖e(0)‖ = e_initial` `[m, rad]`.
+fn runaway_bound(factor: f64, e_initial: f64) -> f64 {
+    factor * e_initial.max(RUNAWAY_FLOOR)
+}
+
+impl std::fmt::Display for Runaway {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the loop ran away at t = {} s: ‖e‖ = {:.4e} (bound {:.4e} = {:e} × max(‖e(0)‖ = \
+             {:.4e}, {RUNAWAY_FLOOR:e})), ‖ė‖ = {:.4e} (bound {:.4e} /s: the error's bound \
+             crossed in {RUNAWAY_CROSSING_TIME:e} s); the run was stopped there; state (q, q̇, \
+             z) = {:?}",
+            self.t,
+            self.e_norm,
+            self.bound(),
+            self.factor,
+            self.e_initial,
+            self.e_dot_norm,
+            self.rate_bound(),
+            self.state
+        )
+    }
 }
 
 /// Joint-limit violations over a run ([`MonitorConfig::joint_limits`]).
@@ -152,18 +190,7 @@ impl Summary {
     /// The run's error for a run the runaway cut-off stopped ([`Error::Runaway`]), `None`
     /// otherwise.
     pub fn runaway_error(&self) -> Option<Error> {
-        self.runaway.as_ref().map(|r| Error::Runaway {
-            t: r.t,
-            e_norm: r.e_norm,
-            e_dot_norm: r.e_dot_norm,
-            e_initial: self.e_norm_initial,
-            factor: r.factor,
-            floor: RUNAWAY_FLOOR,
-            bound: r.bound,
-            rate_bound: r.bound / RUNAWAY_CROSSING_TIME,
-            crossing: RUNAWAY_CROSSING_TIME,
-            state: r.state.clone(),
-        })
+        self.runaway.clone().map(Error::Runaway)
     }
 }
 
@@ -371,7 +398,7 @@ where
         sm.t_final = t;
         sm.e_norm_final = e_norm;
         sm.observations += 1;
-        let bound = c.runaway * sm.e_norm_initial.max(RUNAWAY_FLOOR);
+        let bound = runaway_bound(c.runaway, sm.e_norm_initial);
         let e_dot_norm = ev.e_dot.norm();
         // Not `<=`: a NaN error is the integrator's to report (its state check names it).
         if e_norm > bound || e_dot_norm > bound / RUNAWAY_CROSSING_TIME {
@@ -383,7 +410,7 @@ where
                 t,
                 e_norm,
                 e_dot_norm,
-                bound,
+                e_initial: sm.e_norm_initial,
                 factor: c.runaway,
                 state: ev.q.iter().chain(&x[nv..]).copied().collect(),
             });
@@ -548,18 +575,13 @@ mod tests {
         assert!(m.observe(&ev(0.3, 2.1e-2, s(0.0), 0.5, 0.0)).is_break());
         let r = m.summary().runaway.expect("stopped");
         assert_eq!(
-            (r.t, r.e_norm, r.bound, r.factor),
+            (r.t, r.e_norm, r.bound(), r.factor),
             (0.3, 2.1e-2, 2e-2, 10.0)
         );
         // The driver reports an observer's stop as `Interrupted`; the monitor says why.
         let stopped: Result<(), _> = Err(Error::Interrupted { t: 0.3 });
         match m.result(stopped) {
-            Err(Error::Runaway {
-                t,
-                e_initial,
-                bound,
-                ..
-            }) => assert_eq!((t, e_initial, bound), (0.3, 2e-3, 2e-2)),
+            Err(Error::Runaway(r)) => assert_eq!((r.t, r.e_initial, r.bound()), (0.3, 2e-3, 2e-2)),
             other => panic!("{other:?}"),
         }
         // Starting on the trajectory, the floor 1e-3 sets the bound; NaN is not a runaway
@@ -601,10 +623,10 @@ mod tests {
         assert!(m.observe(&moving(0.1, 20.0)).is_continue());
         assert!(m.observe(&moving(0.2, 20.5)).is_break());
         let r = m.summary().runaway.expect("stopped");
-        assert_eq!((r.t, r.e_norm, r.bound), (0.2, 2e-3, 2e-2));
+        assert_eq!((r.t, r.e_norm, r.bound()), (0.2, 2e-3, 2e-2));
         assert!((r.e_dot_norm - 20.5).abs() < 1e-12);
         match m.result(Err::<(), _>(Error::Interrupted { t: 0.2 })) {
-            Err(Error::Runaway { rate_bound, .. }) => assert!((rate_bound - 20.0).abs() < 1e-12),
+            Err(Error::Runaway(r)) => assert!((r.rate_bound() - 20.0).abs() < 1e-12),
             other => panic!("{other:?}"),
         }
     }

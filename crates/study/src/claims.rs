@@ -30,10 +30,10 @@ pub const THRUST_RANGE: (f64, f64) = (0.0, 1.0);
 /// `t_end` with `‖e(t_end)‖ > max(‖e(0)‖, 1e-6)` (the tracking claim's bound, so that a run
 /// starting on the trajectory is not called diverged for an error it is allowed), or its
 /// state stopped being finite, or the adaptive step size underflowed (the solution ran away
-/// faster than any step can follow), or its error passed the runaway cut-off
-/// (`integrator.runaway`: `‖e‖ > 1000 max(‖e(0)‖, 1e-3)` by default), where the run stops. Other numerical failures (a singular `Ĵ`, a
-/// rank-deficient `B̂`, `M` not positive definite, a step outside RK4's stability region)
-/// are **failed**: the simulation, not necessarily the law, could not go on.
+/// faster than any step can follow), or it passed the runaway cut-off (`integrator.runaway`:
+/// by default `‖e‖ > B = 1000 max(‖e(0)‖, 1e-3)` or `‖ė‖ > B / 1 ms`), where it stops. Other
+/// numerical failures (a singular `Ĵ`, a rank-deficient `B̂`, `M` not positive definite, a
+/// step outside RK4's stability region) are **failed**: the simulation, not necessarily the law, could not go on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RunEnd {
     /// The run reached `t_end` and kept its error.
@@ -72,7 +72,7 @@ impl RunEnd {
             Some(
                 e @ (SimError::NonFinite { .. }
                 | SimError::StepSizeUnderflow { .. }
-                | SimError::Runaway { .. }),
+                | SimError::Runaway(_)),
             ) => Self::Diverged {
                 t: e.time().unwrap_or(summary.t_final),
                 reached_end: false,

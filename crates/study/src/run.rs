@@ -263,7 +263,7 @@ pub fn error_kind(e: &SimError) -> &'static str {
         SimError::Unstable { .. } => "unstable_step",
         SimError::StepSizeUnderflow { .. } => "step_size_underflow",
         SimError::Interrupted { .. } => "interrupted",
-        SimError::Runaway { .. } => "runaway",
+        SimError::Runaway(_) => "runaway",
         _ => "other",
     }
 }
@@ -398,7 +398,7 @@ impl Outcome {
     /// The message of a numerical failure: the error and its likely cause. A runaway is
     /// the loop's divergence, not a failure of the numerics, and says so.
     pub fn failure_message(&self, e: &SimError) -> String {
-        let head = if matches!(e, SimError::Runaway { .. }) {
+        let head = if matches!(e, SimError::Runaway(_)) {
             format!("diverged: {e}")
         } else {
             format!("numerical failure: {e}")
