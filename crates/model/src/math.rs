@@ -1,6 +1,34 @@
-//! Fixed-size linear-algebra aliases used on the hot path (no allocation).
+//! Fixed-size linear-algebra aliases and kernels of the hot path (no allocation).
 
 use nalgebra::{SMatrix, SVector};
+
+/// Calls `$kernel($n, args…)` with `$n` a literal for `1 ≤ n ≤ 16` (the sizes of the robots
+/// here: each arm is the kernel compiled for its size, its loops' trip counts known), and
+/// with the run-time `n` above.
+macro_rules! at_fixed_size {
+    ($n:expr, $kernel:ident($($arg:expr),*)) => {
+        match $n {
+            1 => $kernel(1, $($arg),*),
+            2 => $kernel(2, $($arg),*),
+            3 => $kernel(3, $($arg),*),
+            4 => $kernel(4, $($arg),*),
+            5 => $kernel(5, $($arg),*),
+            6 => $kernel(6, $($arg),*),
+            7 => $kernel(7, $($arg),*),
+            8 => $kernel(8, $($arg),*),
+            9 => $kernel(9, $($arg),*),
+            10 => $kernel(10, $($arg),*),
+            11 => $kernel(11, $($arg),*),
+            12 => $kernel(12, $($arg),*),
+            13 => $kernel(13, $($arg),*),
+            14 => $kernel(14, $($arg),*),
+            15 => $kernel(15, $($arg),*),
+            16 => $kernel(16, $($arg),*),
+            n => $kernel(n, $($arg),*),
+        }
+    };
+}
+pub(crate) use at_fixed_size;
 
 /// Number of generalised coordinates, `n = 6`: `q = (x_c, y_c, θ, y1, y2, y3)`.
 pub const N: usize = 6;
@@ -265,6 +293,60 @@ fn kernel_cos(x: f64, y: f64) -> f64 {
     one_minus + (((1.0 - one_minus) - hz) + (z * r - x * y))
 }
 
+/// `(|det A|, Π_i ‖row_i‖)` of the `n × n` matrix `a` (column-major): the determinant by
+/// Gaussian elimination with partial pivoting on a copy in `work` (`n²`), and Hadamard's
+/// bound, formed as one square root of the product of the squared row norms (no overflow
+/// or underflow for matrices within 1e±25 of unit scale). Compiled per size for
+/// `n ≤ 16`.
+///
+/// # Panics
+/// If `a` or `work` has fewer than `n²` entries.
+pub fn determinant_and_bound(n: usize, a: &[f64], work: &mut [f64]) -> (f64, f64) {
+    at_fixed_size!(n, determinant_and_bound_kernel(a, work))
+}
+
+#[inline(always)]
+fn determinant_and_bound_kernel(n: usize, a: &[f64], m: &mut [f64]) -> (f64, f64) {
+    let (a, m) = (&a[..n * n], &mut m[..n * n]);
+    let hadamard = (0..n)
+        .map(|r| a[r..].iter().step_by(n).map(|x| x * x).sum::<f64>())
+        .product::<f64>()
+        .sqrt();
+    m.copy_from_slice(a);
+    let mut det = 1.0;
+    for k in 0..n {
+        let column = &m[k * n..(k + 1) * n];
+        let p = (k..n)
+            .max_by(|&i, &j| column[i].abs().total_cmp(&column[j].abs()))
+            .unwrap_or(k);
+        if column[p] == 0.0 {
+            return (0.0, hadamard);
+        }
+        if p != k {
+            // The columns before k are not read again.
+            for col in m[k * n..].chunks_exact_mut(n) {
+                col.swap(p, k);
+            }
+            det = -det;
+        }
+        let (done, rest) = m.split_at_mut((k + 1) * n);
+        let column = &mut done[k * n..];
+        let pivot = column[k];
+        det *= pivot;
+        // The multipliers m_rk / pivot, once each, in place of column k's lower part.
+        for f in &mut column[k + 1..] {
+            *f /= pivot;
+        }
+        for col in rest.chunks_exact_mut(n) {
+            let mkc = col[k];
+            for (x, &f) in col[k + 1..].iter_mut().zip(&column[k + 1..]) {
+                *x -= f * mkc;
+            }
+        }
+    }
+    (det, hadamard)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -303,6 +385,30 @@ mod tests {
         indefinite[(3, 3)] = -1.0;
         assert!(cholesky_solve(&indefinite, &b).is_none());
         assert!(cholesky_solve(&(a * f64::NAN), &b).is_none());
+    }
+
+    #[test]
+    fn determinant_and_bound_match_nalgebra_at_every_size() {
+        for n in [1, 2, 6, 9, 16, 17] {
+            let a = nalgebra::DMatrix::from_fn(n, n, |r, c| {
+                (((r * n + c) * (r + 2 * c + 1)) as f64 * 0.37).sin()
+            });
+            let mut work = vec![0.0; n * n];
+            let (det, bound) = determinant_and_bound(n, a.as_slice(), &mut work);
+            let want = a.determinant();
+            assert!(
+                (det - want).abs() <= 1e-11 * want.abs(),
+                "n = {n}: {det} vs {want}"
+            );
+            let hadamard: f64 = a.row_iter().map(|r| r.norm()).product();
+            assert!((bound - hadamard).abs() <= 1e-12 * hadamard, "n = {n}");
+            let mut singular = a.clone();
+            singular.column_mut(n - 1).fill(0.0);
+            assert_eq!(
+                determinant_and_bound(n, singular.as_slice(), &mut work).0,
+                0.0
+            );
+        }
     }
 
     /// `|a − b|` in units of the last place of `b`.

@@ -275,6 +275,8 @@ pub struct Robot {
     /// The distinct frames an evaluation needs (the task's, the root's, the disturbance's),
     /// each evaluated once into the workspace's [`FrameEval`]s.
     frames_used: Vec<usize>,
+    /// The root frame's slot in `frames_used` (a planar root's attitude is read there).
+    root_slot: usize,
     base_half_extents: [f64; 3],
 }
 
@@ -731,6 +733,10 @@ impl Robot {
                 frames_used.push(f);
             }
         }
+        let root_slot = frames_used
+            .iter()
+            .position(|&f| f == model.root_frame())
+            .expect("the root frame is one of the frames used");
         // The base box: the thrusters' extent, at least 5 cm on each side.
         let mut half = [0.05f64; 3];
         for t in &spec.thrusters {
@@ -753,6 +759,7 @@ impl Robot {
             disturbance_frame,
             task_frames,
             frames_used,
+            root_slot,
             base_half_extents: half,
         })
     }
@@ -1070,9 +1077,7 @@ impl Robot {
     /// force rows rotate with the root, `(R d)_{x,y}`; the moment about the root's origin,
     /// `(R r × R d)_z = (r × d)_z`, does not.
     fn planar_actuation(&self, ws: &mut RobotWorkspace) {
-        let rot = ws.frames[self.slot(self.model.root_frame())]
-            .placement
-            .rotation;
+        let rot = ws.frames[self.root_slot].placement.rotation;
         for (k, t) in self.thrusters.iter().enumerate() {
             let f = rot * v3(t.direction);
             ws.b[(0, k)] = f.x;
@@ -1157,8 +1162,13 @@ fn wrap_angle(x: f64) -> f64 {
 /// factorisation and of the forward substitution runs down contiguous columns); false if
 /// `M` is not positive definite. The operations and their order are Cholesky–Banachiewicz's.
 fn cholesky_into(m: &DMatrix<f64>, out: &mut DMatrix<f64>) -> bool {
-    let n = m.nrows();
-    let (m, u) = (m.as_slice(), out.as_mut_slice());
+    crate::math::at_fixed_size!(m.nrows(), cholesky_kernel(m.as_slice(), out.as_mut_slice()))
+}
+
+/// [`cholesky_into`] on the column-major storage of `n × n` matrices.
+#[inline(always)]
+fn cholesky_kernel(n: usize, m: &[f64], u: &mut [f64]) -> bool {
+    let (m, u) = (&m[..n * n], &mut u[..n * n]);
     for j in 0..n {
         let (done, rest) = u.split_at_mut((j + 1) * n);
         let l_j = &mut done[j * n..];
@@ -1181,6 +1191,32 @@ fn cholesky_into(m: &DMatrix<f64>, out: &mut DMatrix<f64>) -> bool {
         }
     }
     true
+}
+
+/// `x ← M⁻¹ x` by the factor `U = Lᵀ` of [`cholesky_kernel`] (`n × n`, column-major): two
+/// triangular solves.
+#[inline(always)]
+fn cholesky_solve_kernel(n: usize, u: &[f64], x: &mut [f64]) {
+    let (u, x) = (&u[..n * n], &mut x[..n]);
+    // L y = b: row i of L is column i of U.
+    for (i, l_i) in u.chunks_exact(n).enumerate() {
+        let (done, rest) = x.split_at_mut(i);
+        let mut s = rest[0];
+        for (&l, &xk) in l_i[..i].iter().zip(done.iter()) {
+            s -= l * xk;
+        }
+        rest[0] = s / l_i[i];
+    }
+    // Lᵀ x = y: column i of L is row i of U.
+    for i in (0..n).rev() {
+        let (head, tail) = x.split_at_mut(i + 1);
+        let mut s = head[i];
+        let column = u.get((i + 1) * n + i..).unwrap_or_default();
+        for (&l, &xk) in column.iter().step_by(n).zip(tail.iter()) {
+            s -= l * xk;
+        }
+        head[i] = s / u[i * n + i];
+    }
 }
 
 impl Plant for Robot {
@@ -1287,21 +1323,17 @@ impl Plant for Robot {
         // `data` for the frames below).
         multibody::crba_nle(model, &mut ws.data, qs, vs);
         ws.nle.copy_from(ws.data.tau());
-        ws.m.copy_from(ws.data.M());
+        ws.m.as_mut_slice().copy_from_slice(ws.data.M().as_slice());
         ws.chol_ok = cholesky_into(&ws.m, &mut ws.chol);
         if let (Some(cm), Some(cd)) = (&self.controller_model, ws.controller_data.as_mut()) {
             multibody::crba_nle(cm, cd, qs, vs);
             ws.model_nle.copy_from(cd.tau());
-            ws.model_m.copy_from(cd.M());
+            ws.model_m.as_mut_slice().copy_from_slice(cd.M().as_slice());
         }
-        for (slot, &f) in self.frames_used.iter().enumerate() {
-            let placement = multibody::frame_placement(model, &ws.data, f);
-            let jdot_v = multibody::frame_jdot_v(model, &ws.data, f);
-            let jacobian = multibody::frame_jacobian(model, &mut ws.data, f);
-            let fe = &mut ws.frames[slot];
-            fe.placement = placement;
-            fe.jdot_v = jdot_v;
-            fe.jacobian.copy_from(jacobian);
+        for (fe, &f) in ws.frames.iter_mut().zip(&self.frames_used) {
+            fe.placement = multibody::frame_placement(model, &ws.data, f);
+            fe.jdot_v = multibody::frame_jdot_v(model, &ws.data, f);
+            multibody::frame_jacobian_into(model, &ws.data, f, fe.jacobian.as_mut_slice());
         }
         self.evaluate_task(ws, qs, v, reference);
         if model.root() == RootJoint::Planar {
@@ -1457,29 +1489,11 @@ impl Plant for Robot {
         if !ws.chol_ok {
             return false;
         }
-        let n = rhs.len();
-        let u = ws.chol.as_slice();
         x.copy_from(rhs);
-        let x = x.as_mut_slice();
-        // L y = b: row i of L is column i of U.
-        for (i, l_i) in u.chunks_exact(n).enumerate() {
-            let (done, rest) = x.split_at_mut(i);
-            let mut s = rest[0];
-            for (&l, &xk) in l_i[..i].iter().zip(done.iter()) {
-                s -= l * xk;
-            }
-            rest[0] = s / l_i[i];
-        }
-        // Lᵀ x = y: column i of L is row i of U.
-        for i in (0..n).rev() {
-            let (head, tail) = x.split_at_mut(i + 1);
-            let mut s = head[i];
-            let column = u.get((i + 1) * n + i..).unwrap_or_default();
-            for (&l, &xk) in column.iter().step_by(n).zip(tail.iter()) {
-                s -= l * xk;
-            }
-            head[i] = s / u[i * n + i];
-        }
+        crate::math::at_fixed_size!(
+            rhs.len(),
+            cholesky_solve_kernel(ws.chol.as_slice(), x.as_mut_slice())
+        );
         true
     }
 
@@ -1515,9 +1529,7 @@ impl Plant for Robot {
             Err(ratio) => Err(RankDeficient { ratio: *ratio }),
             Ok(AllocationStructure::Planar(gram)) => {
                 // The root's attitude, (sin θ, cos θ), from its rotation about z.
-                let rot = &ws.frames[self.slot(self.model.root_frame())]
-                    .placement
-                    .rotation;
+                let rot = &ws.frames[self.root_slot].placement.rotation;
                 let mut scratch = ws.allocation.borrow_mut();
                 let AllocationScratch { w, x } = &mut *scratch;
                 gram.solve(
@@ -1768,6 +1780,36 @@ impl RobotConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Cholesky kernels at the sizes compiled for (≤ 16) and past them agree with
+    /// nalgebra's factorisation, and refuse a matrix that is not positive definite.
+    #[test]
+    fn cholesky_kernels_solve_at_every_size() {
+        for n in [1, 2, 6, 9, 13, 16, 17, 21] {
+            let r = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3 + n) as f64 * 0.61).sin());
+            let m = &r * r.transpose() + DMatrix::identity(n, n) * 0.1;
+            let b = DVector::from_fn(n, |i, _| i as f64 - 2.5);
+            let mut u = DMatrix::zeros(n, n);
+            assert!(cholesky_into(&m, &mut u), "n = {n}");
+            let mut x = b.clone();
+            at_fixed_size_solve(&u, &mut x);
+            let want = m.clone().cholesky().expect("positive definite").solve(&b);
+            assert!(
+                (&x - &want).amax() < 1e-10 * want.amax(),
+                "n = {n}: {x} vs {want}"
+            );
+            let mut indefinite = m.clone();
+            indefinite[(n - 1, n - 1)] = -1.0;
+            assert!(!cholesky_into(&indefinite, &mut u), "n = {n}");
+        }
+    }
+
+    fn at_fixed_size_solve(u: &DMatrix<f64>, x: &mut DVector<f64>) {
+        crate::math::at_fixed_size!(
+            x.len(),
+            cholesky_solve_kernel(u.as_slice(), x.as_mut_slice())
+        );
+    }
 
     fn urdf(name: &str) -> std::path::PathBuf {
         format!("{}/tests/data/robots/{name}", env!("CARGO_MANIFEST_DIR")).into()

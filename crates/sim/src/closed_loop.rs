@@ -490,47 +490,7 @@ where
         let hadamard = product.sqrt();
         return (spacemanip_model::math::determinant(a6), hadamard);
     }
-    let n = a.nrows();
-    let a = a.as_slice();
-    let hadamard = (0..n)
-        .map(|r| a[r..].iter().step_by(n).map(|x| x * x).sum::<f64>())
-        .product::<f64>()
-        .sqrt();
-    let m = m.as_mut_slice();
-    m.copy_from_slice(a);
-    let mut det = 1.0;
-    // Gaussian elimination with partial pivoting on the column-major storage.
-    for k in 0..n {
-        let column = &m[k * n..(k + 1) * n];
-        let p = (k..n)
-            .max_by(|&i, &j| column[i].abs().total_cmp(&column[j].abs()))
-            .unwrap_or(k);
-        if column[p] == 0.0 {
-            return (0.0, hadamard);
-        }
-        if p != k {
-            // The columns before k are not read again.
-            for col in m[k * n..].chunks_exact_mut(n) {
-                col.swap(p, k);
-            }
-            det = -det;
-        }
-        let (done, rest) = m.split_at_mut((k + 1) * n);
-        let column = &mut done[k * n..];
-        let pivot = column[k];
-        det *= pivot;
-        // The multipliers m_rk / pivot, once each, in place of column k's lower part.
-        for f in &mut column[k + 1..] {
-            *f /= pivot;
-        }
-        for col in rest.chunks_exact_mut(n) {
-            let mkc = col[k];
-            for (x, &f) in col[k + 1..].iter_mut().zip(&column[k + 1..]) {
-                *x -= f * mkc;
-            }
-        }
-    }
-    (det, hadamard)
+    spacemanip_model::math::determinant_and_bound(a.nrows(), a.as_slice(), m.as_mut_slice())
 }
 
 impl<P, C, T> ClosedLoop<P, C, T>

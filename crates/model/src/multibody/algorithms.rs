@@ -542,27 +542,45 @@ pub fn frame_jacobian<'d>(
     data: &'d mut Data,
     frame: usize,
 ) -> &'d nalgebra::DMatrix<f64> {
+    let mut j = std::mem::take(&mut data.frame_jacobian);
+    frame_jacobian_into(model, data, frame, j.as_mut_slice());
+    data.frame_jacobian = j;
+    &data.frame_jacobian
+}
+
+/// [`frame_jacobian`] into `out`: the 6 × nv matrix in column-major order (each column
+/// `(v_f; ω_f)` of one velocity coordinate), the zero columns included.
+///
+/// # Panics
+/// If `out.len() != 6 nv`.
+pub fn frame_jacobian_into(model: &Model, data: &Data, frame: usize, out: &mut [f64]) {
+    assert_eq!(out.len(), 6 * model.nv, "a frame Jacobian has 6 nv entries");
     let body = model.frames[frame].body;
     let p = frame_placement(model, data, frame).translation;
-    let j = &mut data.frame_jacobian;
-    j.fill(0.0);
-    let mut put = |col: usize, s: &Motion| {
+    let put = |col: &mut [f64], s: &Motion| {
         let lin = s.at_point(&p);
-        for k in 0..3 {
-            j[(k, col)] = lin[k];
-            j[(3 + k, col)] = s.angular[k];
-        }
+        col[..3].copy_from_slice(lin.as_slice());
+        col[3..].copy_from_slice(s.angular.as_slice());
     };
     let nvr = model.root.nv();
+    let (root_cols, joint_cols) = out.split_at_mut(6 * nvr);
     if body > 0 || model.root != RootJoint::Fixed {
-        for k in 0..nvr {
-            put(k, &data.root_s[k]);
+        for (col, s) in root_cols.chunks_exact_mut(6).zip(&data.root_s) {
+            put(col, s);
+        }
+    } else {
+        root_cols.fill(0.0);
+    }
+    // Joint columns: those on the frame's support (ascending body order) are written, the
+    // others zeroed, in one sweep.
+    let mut support = model.support[body].iter().copied().peekable();
+    for (b, col) in (1..).zip(joint_cols.chunks_exact_mut(6)) {
+        if support.next_if_eq(&b).is_some() {
+            put(col, &data.o_s[b]);
+        } else {
+            col.fill(0.0);
         }
     }
-    for &b in &model.support[body] {
-        put(nvr + b - 1, &data.o_s[b]);
-    }
-    &data.frame_jacobian
 }
 
 /// `J̇ v` of frame `frame` after [`forward_kinematics_velocity`]: the classical

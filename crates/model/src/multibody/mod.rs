@@ -45,8 +45,8 @@ pub mod urdf;
 pub use algorithms::{
     aba, body_wrench_to_generalized, center_of_mass, centroidal_momentum, crba, crba_nle,
     forward_kinematics, forward_kinematics_velocity, frame_force_to_generalized, frame_jacobian,
-    frame_jdot_v, frame_placement, frame_velocity, kinetic_energy, momentum, momentum_rate, nle,
-    rnea,
+    frame_jacobian_into, frame_jdot_v, frame_placement, frame_velocity, kinetic_energy, momentum,
+    momentum_rate, nle, rnea,
 };
 pub(crate) use configuration::dexp_inv_left;
 pub use configuration::{difference, integrate, normalize};
