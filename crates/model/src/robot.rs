@@ -411,38 +411,55 @@ impl PlanarGram {
         w: &mut [f64],
         x: &mut [f64],
     ) -> Result<(), RankDeficient> {
-        let (sn, cs) = sin_cos;
-        let k = y.len() - 2;
-        let (y1, y2) = y.split_at(2);
-        let w = &mut w[..k];
-        // w = R⁻¹ y₂, a sum of scaled columns.
-        w.fill(0.0);
-        for (column, &yj) in self.r_inv.chunks_exact(k).zip(y2) {
-            for (wi, &r) in w.iter_mut().zip(column) {
-                *wi += r * yj;
-            }
-        }
-        // r₁ = y₁ − G₁₂ w, G₁₂ w = Rot (P w) + F w.
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
-        let (p_t0, p_t1) = self.p_t.split_at(k);
-        let (f_t0, f_t1) = self.f_t.split_at(k);
-        let pw = [dot(p_t0, w), dot(p_t1, w)];
-        let fw = [dot(f_t0, w), dot(f_t1, w)];
-        let r1 = [
-            y1[0] - (cs * pw[0] - sn * pw[1] + fw[0]),
-            y1[1] - (sn * pw[0] + cs * pw[1] + fw[1]),
-        ];
-        let x1 = self.schur.solve(sin_cos, r1, self.r_pivots, rank_tol)?;
-        // x₂ = w − (R⁻¹Pᵀ)(Rotᵀ x₁) − (R⁻¹Fᵀ) x₁.
-        let rx1 = [cs * x1[0] + sn * x1[1], cs * x1[1] - sn * x1[0]];
-        let (a0, a1) = self.r_inv_p_t.split_at(k);
-        let (b0, b1) = self.r_inv_f_t.split_at(k);
-        x[..2].copy_from_slice(&x1);
-        for (i, xi) in x[2..].iter_mut().enumerate() {
-            *xi = w[i] - (a0[i] * rx1[0] + a1[i] * rx1[1]) - (b0[i] * x1[0] + b1[i] * x1[1]);
-        }
-        Ok(())
+        crate::math::at_fixed_size!(
+            y.len() - 2,
+            planar_gram_solve(self, sin_cos, y, rank_tol, w, x)
+        )
     }
+}
+
+/// [`PlanarGram::solve`] with `k = nv − 2` given (a literal for the sizes compiled for).
+#[inline(always)]
+fn planar_gram_solve(
+    k: usize,
+    gram: &PlanarGram,
+    sin_cos: (f64, f64),
+    y: &[f64],
+    rank_tol: f64,
+    w: &mut [f64],
+    x: &mut [f64],
+) -> Result<(), RankDeficient> {
+    let (sn, cs) = sin_cos;
+    let (y, x) = (&y[..k + 2], &mut x[..k + 2]);
+    let (y1, y2) = y.split_at(2);
+    let w = &mut w[..k];
+    // w = R⁻¹ y₂, a sum of scaled columns.
+    w.fill(0.0);
+    for (column, &yj) in gram.r_inv.chunks_exact(k).zip(y2) {
+        for (wi, &r) in w.iter_mut().zip(column) {
+            *wi += r * yj;
+        }
+    }
+    // r₁ = y₁ − G₁₂ w, G₁₂ w = Rot (P w) + F w.
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+    let (p_t0, p_t1) = gram.p_t.split_at(k);
+    let (f_t0, f_t1) = gram.f_t.split_at(k);
+    let pw = [dot(p_t0, w), dot(p_t1, w)];
+    let fw = [dot(f_t0, w), dot(f_t1, w)];
+    let r1 = [
+        y1[0] - (cs * pw[0] - sn * pw[1] + fw[0]),
+        y1[1] - (sn * pw[0] + cs * pw[1] + fw[1]),
+    ];
+    let x1 = gram.schur.solve(sin_cos, r1, gram.r_pivots, rank_tol)?;
+    // x₂ = w − (R⁻¹Pᵀ)(Rotᵀ x₁) − (R⁻¹Fᵀ) x₁.
+    let rx1 = [cs * x1[0] + sn * x1[1], cs * x1[1] - sn * x1[0]];
+    let (a0, a1) = gram.r_inv_p_t.split_at(k);
+    let (b0, b1) = gram.r_inv_f_t.split_at(k);
+    x[..2].copy_from_slice(&x1);
+    for (i, xi) in x[2..].iter_mut().enumerate() {
+        *xi = w[i] - (a0[i] * rx1[0] + a1[i] * rx1[1]) - (b0[i] * x1[0] + b1[i] * x1[1]);
+    }
+    Ok(())
 }
 
 /// The square-root-free Cholesky factorisation `G = L D Lᵀ` of the Gram matrix whose lower
