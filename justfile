@@ -40,7 +40,7 @@ bench-pinocchio *args:
     bash "{{pinocchio_bench}}/build.sh" "{{justfile_directory()}}/target/pinocchio-bench" >&2
     python3 "{{justfile_directory()}}/crates/model/benches/compare_pinocchio.py" "{{justfile_directory()}}/target/pinocchio-bench/bench_urdf" "${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/release/spacemanip" {{args}}
 
-# Mutation testing (cargo-mutants, installed if absent): every mutant of the control, model,
+# Mutation testing (cargo-mutants, installed if absent): every mutant of the linalg, control, model,
 # disturbance and closed-loop (sim) crates against its crate's tests, one job at a time, in
 # its own target directory; results in mutants.out/ (caught.txt, missed.txt, …). Slow (hours
 # on two cores): not run by CI. A part: `just mutants -p spacemanip-control`, or
@@ -48,7 +48,7 @@ bench-pinocchio *args:
 # Survivors and their reasons: docs/testing.md.
 mutants *args:
     command -v cargo-mutants >/dev/null 2>&1 || cargo install cargo-mutants --locked
-    CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/mutants" cargo mutants --jobs 1 {{ if args == "" { "-p spacemanip-control -p spacemanip-model -p spacemanip-disturbance -p spacemanip-sim" } else { args } }}
+    CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-{{justfile_directory()}}/target}/mutants" cargo mutants --jobs 1 {{ if args == "" { "-p spacemanip-linalg -p spacemanip-control -p spacemanip-model -p spacemanip-disturbance -p spacemanip-sim" } else { args } }}
 
 # Formatting and lints, as CI checks them.
 lint:

@@ -33,13 +33,9 @@ fn gram<N: Dim, M: Dim>(b_hat: &OMatrix<f64, N, M>) -> OMatrix<f64, N, N>
 where
     DefaultAllocator: Allocator<N, N> + Allocator<N, M>,
 {
-    let (n, _) = b_hat.shape_generic();
+    let (n, m) = b_hat.shape_generic();
     let mut g = OMatrix::<f64, N, N>::zeros_generic(n, n);
-    for i in 0..n.value() {
-        for j in 0..=i {
-            g[(i, j)] = b_hat.row(i).dot(&b_hat.row(j));
-        }
-    }
+    spacemanip_linalg::gram_lower(n.value(), m.value(), b_hat.as_slice(), g.as_mut_slice());
     g
 }
 
@@ -65,12 +61,14 @@ where
     Ok(b_hat.transpose() * inv)
 }
 
-/// The square-root-free Cholesky factorisation `B̂B̂ᵀ = L D Lᵀ` of a Gram matrix.
+/// The square-root-free Cholesky factorisation `B̂B̂ᵀ = L D Lᵀ` of a Gram matrix
+/// ([`spacemanip_linalg::ldl`]).
 struct GramLdl<N: Dim>
 where
     DefaultAllocator: Allocator<N> + Allocator<N, N>,
 {
-    /// `L` (unit lower, strict part) below the diagonal, `L D` above it.
+    /// `L` (unit lower, strict part) below the diagonal, `L D` above it (the diagonal is
+    /// `G`'s, unread).
     l: OMatrix<f64, N, N>,
     inv_d: OVector<f64, N>,
 }
@@ -84,34 +82,10 @@ where
     /// `D_jj` (the squared pivots of `L Lᵀ`) span more than twelve orders of magnitude.
     fn new(g: &OMatrix<f64, N, N>) -> Result<Self, Error> {
         let (n, _) = g.shape_generic();
-        let mut l = OMatrix::<f64, N, N>::zeros_generic(n, n);
+        let mut l = g.clone();
         let mut inv_d = OVector::<f64, N>::zeros_generic(n, nalgebra::U1);
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        let n = n.value();
-        for j in 0..n {
-            let mut d = g[(j, j)];
-            for k in 0..j {
-                d -= l[(j, k)] * l[(k, j)];
-            }
-            if !(d > 0.0) {
-                return Err(Error::RankDeficient {
-                    ratio: 0.0,
-                    tol: RANK_TOL,
-                });
-            }
-            lo = lo.min(d);
-            hi = hi.max(d);
-            inv_d[j] = 1.0 / d;
-            for i in j + 1..n {
-                let mut acc = g[(i, j)];
-                for k in 0..j {
-                    acc -= l[(i, k)] * l[(k, j)];
-                }
-                l[(j, i)] = acc;
-                l[(i, j)] = acc * inv_d[j];
-            }
-        }
-        let ratio = lo / hi;
+        let ratio = spacemanip_linalg::ldl(n.value(), l.as_mut_slice(), inv_d.as_mut_slice())
+            .unwrap_or(0.0);
         if !(ratio > RANK_TOL) {
             return Err(Error::RankDeficient {
                 ratio,
@@ -123,22 +97,13 @@ where
 
     /// `(B̂B̂ᵀ)⁻¹ y` by forward substitution, scaling and back substitution.
     fn solve(&self, y: &OVector<f64, N>) -> OVector<f64, N> {
-        let n = y.len();
         let mut x = y.clone();
-        for i in 0..n {
-            let mut acc = y[i];
-            for k in 0..i {
-                acc -= self.l[(i, k)] * x[k];
-            }
-            x[i] = acc;
-        }
-        for i in (0..n).rev() {
-            let mut acc = x[i] * self.inv_d[i];
-            for k in i + 1..n {
-                acc -= self.l[(k, i)] * x[k];
-            }
-            x[i] = acc;
-        }
+        spacemanip_linalg::ldl_solve(
+            y.len(),
+            self.l.as_slice(),
+            self.inv_d.as_slice(),
+            x.as_mut_slice(),
+        );
         x
     }
 }

@@ -216,7 +216,7 @@ impl PlanarAllocator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::cholesky_solve;
+    use spacemanip_linalg::solve_spd as cholesky_solve;
 
     /// The general allocation `v = B̂ᵀ (B̂B̂ᵀ)⁻¹ y` by a dense factorisation.
     fn dense(b_hat: &Mat6x11, y: &Vec6) -> Vec11 {

@@ -136,7 +136,7 @@ impl Dynamics {
     #[inline]
     pub fn acceleration(&self, v: &Vec11, d: &Vec6) -> Option<Vec6> {
         let rhs = self.B.mul(v) + d - self.c_qd;
-        math::cholesky_solve(&self.M, &rhs)
+        spacemanip_linalg::solve_spd(&self.M, &rhs)
     }
 }
 
@@ -662,7 +662,7 @@ impl crate::Plant for Model {
 
     #[inline]
     fn solve_mass(&self, ws: &PlanarWorkspace, rhs: &Vec6) -> Option<Vec6> {
-        math::cholesky_solve(&ws.dynamics.M, rhs)
+        spacemanip_linalg::solve_spd(&ws.dynamics.M, rhs)
     }
 
     #[inline]

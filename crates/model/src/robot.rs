@@ -40,6 +40,7 @@
 //! become one push of `f`; a thruster's optional limit saturates its applied force.
 
 use nalgebra::{DMatrix, DVector, Dyn, Matrix3, Vector3};
+use spacemanip_linalg::{cholesky, cholesky_solve, gram_lower, ldl, ldl_solve};
 
 #[cfg(test)]
 use crate::multibody::spatial::Force as Wrench;
@@ -411,7 +412,7 @@ impl PlanarGram {
         w: &mut [f64],
         x: &mut [f64],
     ) -> Result<(), RankDeficient> {
-        crate::math::at_fixed_size!(
+        spacemanip_linalg::at_fixed_size!(
             y.len() - 2,
             planar_gram_solve(self, sin_cos, y, rank_tol, w, x)
         )
@@ -460,73 +461,6 @@ fn planar_gram_solve(
         *xi = w[i] - (a0[i] * rx1[0] + a1[i] * rx1[1]) - (b0[i] * x1[0] + b1[i] * x1[1]);
     }
     Ok(())
-}
-
-/// The square-root-free Cholesky factorisation `G = L D Lᵀ` of the Gram matrix whose lower
-/// triangle is in `g` (on return: `L` strictly below the diagonal, `L D` above it) and
-/// `1/D_jj` in `inv_d`; `Err(ratio)` if `G` is not positive definite or its smallest to
-/// largest pivot ratio is not above `rank_tol`.
-fn gram_ldl(g: &mut DMatrix<f64>, inv_d: &mut DVector<f64>, rank_tol: f64) -> Result<(), f64> {
-    let n = g.nrows();
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for j in 0..n {
-        let mut d = g[(j, j)];
-        for k in 0..j {
-            d -= g[(j, k)] * g[(k, j)];
-        }
-        if !(d > 0.0) {
-            return Err(0.0);
-        }
-        lo = lo.min(d);
-        hi = hi.max(d);
-        inv_d[j] = 1.0 / d;
-        for i in j + 1..n {
-            let mut acc = g[(i, j)];
-            for k in 0..j {
-                acc -= g[(i, k)] * g[(k, j)];
-            }
-            g[(j, i)] = acc;
-            g[(i, j)] = acc * inv_d[j];
-        }
-    }
-    let ratio = lo / hi;
-    if !(ratio > rank_tol) {
-        return Err(ratio);
-    }
-    Ok(())
-}
-
-/// `x ← G⁻¹ x` with the factors of [`gram_ldl`].
-fn gram_ldl_solve(ldl: &DMatrix<f64>, inv_d: &DVector<f64>, x: &mut DVector<f64>) {
-    let n = x.len();
-    for i in 0..n {
-        let mut acc = x[i];
-        for k in 0..i {
-            acc -= ldl[(i, k)] * x[k];
-        }
-        x[i] = acc;
-    }
-    for i in (0..n).rev() {
-        let mut acc = x[i] * inv_d[i];
-        for k in i + 1..n {
-            acc -= ldl[(k, i)] * x[k];
-        }
-        x[i] = acc;
-    }
-}
-
-/// The lower triangle of `B̂B̂ᵀ` into `g`.
-fn gram_lower(b_hat: &DMatrix<f64>, g: &mut DMatrix<f64>) {
-    let (n, m) = b_hat.shape();
-    for i in 0..n {
-        for j in 0..=i {
-            let mut acc = 0.0;
-            for k in 0..m {
-                acc += b_hat[(i, k)] * b_hat[(j, k)];
-            }
-            g[(i, j)] = acc;
-        }
-    }
 }
 
 /// A frame at one evaluation: its world placement, Jacobian (6 × nv, linear rows first,
@@ -1174,68 +1108,6 @@ fn wrap_angle(x: f64) -> f64 {
     }
 }
 
-/// Cholesky `M = L Lᵀ` of the lower triangle of `m`, stored as `U = Lᵀ` in the upper
-/// triangle of `out` (column `i` of `U` is row `i` of `L`, so that every product of the
-/// factorisation and of the forward substitution runs down contiguous columns); false if
-/// `M` is not positive definite. The operations and their order are Cholesky–Banachiewicz's.
-fn cholesky_into(m: &DMatrix<f64>, out: &mut DMatrix<f64>) -> bool {
-    crate::math::at_fixed_size!(m.nrows(), cholesky_kernel(m.as_slice(), out.as_mut_slice()))
-}
-
-/// [`cholesky_into`] on the column-major storage of `n × n` matrices.
-#[inline(always)]
-fn cholesky_kernel(n: usize, m: &[f64], u: &mut [f64]) -> bool {
-    let (m, u) = (&m[..n * n], &mut u[..n * n]);
-    for j in 0..n {
-        let (done, rest) = u.split_at_mut((j + 1) * n);
-        let l_j = &mut done[j * n..];
-        let mut d = m[j * n + j];
-        for &l in &l_j[..j] {
-            d -= l * l;
-        }
-        if !(d > 0.0) {
-            return false;
-        }
-        let d = d.sqrt();
-        l_j[j] = d;
-        let l_j = &l_j[..j];
-        for (i, l_i) in (j + 1..n).zip(rest.chunks_exact_mut(n)) {
-            let mut s = m[j * n + i];
-            for (&a, &b) in l_i[..j].iter().zip(l_j) {
-                s -= a * b;
-            }
-            l_i[j] = s / d;
-        }
-    }
-    true
-}
-
-/// `x ← M⁻¹ x` by the factor `U = Lᵀ` of [`cholesky_kernel`] (`n × n`, column-major): two
-/// triangular solves.
-#[inline(always)]
-fn cholesky_solve_kernel(n: usize, u: &[f64], x: &mut [f64]) {
-    let (u, x) = (&u[..n * n], &mut x[..n]);
-    // L y = b: row i of L is column i of U.
-    for (i, l_i) in u.chunks_exact(n).enumerate() {
-        let (done, rest) = x.split_at_mut(i);
-        let mut s = rest[0];
-        for (&l, &xk) in l_i[..i].iter().zip(done.iter()) {
-            s -= l * xk;
-        }
-        rest[0] = s / l_i[i];
-    }
-    // Lᵀ x = y: column i of L is row i of U.
-    for i in (0..n).rev() {
-        let (head, tail) = x.split_at_mut(i + 1);
-        let mut s = head[i];
-        let column = u.get((i + 1) * n + i..).unwrap_or_default();
-        for (&l, &xk) in column.iter().step_by(n).zip(tail.iter()) {
-            s -= l * xk;
-        }
-        head[i] = s / u[i * n + i];
-    }
-}
-
 impl Plant for Robot {
     type Nq = Dyn;
     type Nv = Dyn;
@@ -1341,7 +1213,7 @@ impl Plant for Robot {
         multibody::crba_nle(model, &mut ws.data, qs, vs);
         ws.nle.copy_from(ws.data.tau());
         ws.m.as_mut_slice().copy_from_slice(ws.data.M().as_slice());
-        ws.chol_ok = cholesky_into(&ws.m, &mut ws.chol);
+        ws.chol_ok = cholesky(ws.m.nrows(), ws.m.as_slice(), ws.chol.as_mut_slice());
         if let (Some(cm), Some(cd)) = (&self.controller_model, ws.controller_data.as_mut()) {
             multibody::crba_nle(cm, cd, qs, vs);
             ws.model_nle.copy_from(cd.tau());
@@ -1435,15 +1307,16 @@ impl Plant for Robot {
             let (nv, nu) = db.shape();
             let b_hat = self.constant_actuation() + db;
             let (mut g, mut inv_d) = (DMatrix::zeros(nv, nv), DVector::zeros(nv));
-            gram_lower(&b_hat, &mut g);
-            gram_ldl(&mut g, &mut inv_d, rank_tol).map(|()| {
+            gram_lower(nv, nu, b_hat.as_slice(), g.as_mut_slice());
+            let ratio = ldl(nv, g.as_mut_slice(), inv_d.as_mut_slice()).unwrap_or(0.0);
+            (ratio > rank_tol).then_some(()).ok_or(ratio).map(|()| {
                 // B̂⁺ = B̂ᵀ G⁻¹, column by column of G⁻¹.
                 let mut pinv = DMatrix::zeros(nu, nv);
                 let mut e = DVector::zeros(nv);
                 for c in 0..nv {
                     e.fill(0.0);
                     e[c] = 1.0;
-                    gram_ldl_solve(&g, &inv_d, &mut e);
+                    ldl_solve(nv, g.as_slice(), inv_d.as_slice(), e.as_mut_slice());
                     pinv.set_column(c, &b_hat.tr_mul(&e));
                 }
                 AllocationStructure::Constant(pinv)
@@ -1507,10 +1380,7 @@ impl Plant for Robot {
             return false;
         }
         x.copy_from(rhs);
-        crate::math::at_fixed_size!(
-            rhs.len(),
-            cholesky_solve_kernel(ws.chol.as_slice(), x.as_mut_slice())
-        );
+        cholesky_solve(rhs.len(), ws.chol.as_slice(), x.as_mut_slice());
         true
     }
 
@@ -1797,36 +1667,6 @@ impl RobotConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The Cholesky kernels at the sizes compiled for (≤ 16) and past them agree with
-    /// nalgebra's factorisation, and refuse a matrix that is not positive definite.
-    #[test]
-    fn cholesky_kernels_solve_at_every_size() {
-        for n in [1, 2, 6, 9, 13, 16, 17, 21] {
-            let r = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3 + n) as f64 * 0.61).sin());
-            let m = &r * r.transpose() + DMatrix::identity(n, n) * 0.1;
-            let b = DVector::from_fn(n, |i, _| i as f64 - 2.5);
-            let mut u = DMatrix::zeros(n, n);
-            assert!(cholesky_into(&m, &mut u), "n = {n}");
-            let mut x = b.clone();
-            at_fixed_size_solve(&u, &mut x);
-            let want = m.clone().cholesky().expect("positive definite").solve(&b);
-            assert!(
-                (&x - &want).amax() < 1e-10 * want.amax(),
-                "n = {n}: {x} vs {want}"
-            );
-            let mut indefinite = m.clone();
-            indefinite[(n - 1, n - 1)] = -1.0;
-            assert!(!cholesky_into(&indefinite, &mut u), "n = {n}");
-        }
-    }
-
-    fn at_fixed_size_solve(u: &DMatrix<f64>, x: &mut DVector<f64>) {
-        crate::math::at_fixed_size!(
-            x.len(),
-            cholesky_solve_kernel(u.as_slice(), x.as_mut_slice())
-        );
-    }
 
     fn urdf(name: &str) -> std::path::PathBuf {
         format!("{}/tests/data/robots/{name}", env!("CARGO_MANIFEST_DIR")).into()

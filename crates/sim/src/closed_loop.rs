@@ -470,27 +470,13 @@ where
     x.iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
-/// `|det A|` and Hadamard's bound `Π_i ‖row_i‖` of a square matrix: the 6 × 6 case by the
-/// straight-line kernel of the hot path, any other by LU.
+/// `|det A|` and Hadamard's bound `Π_i ‖row_i‖` of a square matrix
+/// ([`spacemanip_linalg::determinant_and_bound`]), `m` its scratch.
 fn determinant_and_bound<N: Dim>(a: &OMatrix<f64, N, N>, m: &mut OMatrix<f64, N, N>) -> (f64, f64)
 where
-    DefaultAllocator: Allocator<N, N> + Allocator<N>,
+    DefaultAllocator: Allocator<N, N>,
 {
-    // One square root of the product of the squared row norms (no overflow or underflow
-    // for Jacobians within 1e±25 of unit scale).
-    if let Some(a6) = (a as &dyn std::any::Any).downcast_ref::<spacemanip_model::Mat6>() {
-        let mut product = 1.0;
-        for r in 0..6 {
-            let mut sum = 0.0;
-            for c in 0..6 {
-                sum += a6[(r, c)] * a6[(r, c)];
-            }
-            product *= sum;
-        }
-        let hadamard = product.sqrt();
-        return (spacemanip_model::math::determinant(a6), hadamard);
-    }
-    spacemanip_model::math::determinant_and_bound(a.nrows(), a.as_slice(), m.as_mut_slice())
+    spacemanip_linalg::determinant_and_bound(a.nrows(), a.as_slice(), m.as_mut_slice())
 }
 
 impl<P, C, T> ClosedLoop<P, C, T>

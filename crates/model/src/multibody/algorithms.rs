@@ -484,7 +484,7 @@ pub fn aba<'d>(
                 rhs.angular.z,
             );
             let a0 =
-                crate::math::cholesky_solve(&data.ia[0], &b).unwrap_or(Vector6::repeat(f64::NAN));
+                spacemanip_linalg::solve_spd(&data.ia[0], &b).unwrap_or(Vector6::repeat(f64::NAN));
             let a0 = Motion::from_slice(a0.as_slice());
             data.o_a[0] = a0;
             let local = data.o_m[0].act_inv_motion(&(a0 - ag));
@@ -507,7 +507,7 @@ pub fn aba<'d>(
                 r[l] = tau[l] - data.root_s[l].dot(&bias);
             }
             let x =
-                crate::math::cholesky_solve(&d, &r).unwrap_or(nalgebra::Vector3::repeat(f64::NAN));
+                spacemanip_linalg::solve_spd(&d, &r).unwrap_or(nalgebra::Vector3::repeat(f64::NAN));
             let s = &data.root_s;
             data.o_a[0] = s[0].scale(x[0]) + s[1].scale(x[1]) + s[2].scale(x[2]) + data.o_c[0] + ag;
             for k in 0..3 {
