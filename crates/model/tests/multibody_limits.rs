@@ -95,3 +95,51 @@ fn integrate_renormalises_an_off_unit_quaternion_to_first_order() {
     assert_eq!(&q_out[..3], &q[..3]);
     assert_eq!(&q_out[7..], &q[7..]);
 }
+
+/// A slider moves its child's frame by `q` along its axis, in the parent's axes: along
+/// x, y, z and an oblique axis, under a joint frame without rotation (the coordinate-axis
+/// kernels of `forward_kinematics`) and under a rotated one, at a `q` whose reciprocal is
+/// far from it.
+#[test]
+fn a_slider_moves_its_frame_by_q_along_its_axis() {
+    let axes = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.6, 0.0, 0.8],
+    ];
+    for rpy in ["0 0 0", "0.3 -0.2 0.5"] {
+        for axis in axes {
+            let text = format!(
+                r#"<robot name="slider">
+  <link name="base"><inertial><mass value="10"/>
+    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="carriage"><inertial><mass value="1"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <joint name="slide" type="prismatic"><parent link="base"/><child link="carriage"/>
+    <origin xyz="0.1 0.2 0.3" rpy="{rpy}"/><axis xyz="{} {} {}"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>"#,
+                axis[0], axis[1], axis[2]
+            );
+            let model = Model::from_urdf_str(&text, RootJoint::Fixed).unwrap();
+            let frame = model.frame_id("carriage").unwrap();
+            let mut data = multibody::Data::new(&model);
+            let q = 0.3;
+            multibody::forward_kinematics(&model, &mut data, &[q]);
+            let at_q = multibody::frame_placement(&model, &data, frame);
+            multibody::forward_kinematics(&model, &mut data, &[0.0]);
+            let at_0 = multibody::frame_placement(&model, &data, frame);
+            let moved = at_q.translation - at_0.translation;
+            let want = at_0.rotation * nalgebra::Vector3::from(axis) * q;
+            assert!(
+                (moved - want).norm() < 1e-14,
+                "rpy {rpy}, axis {axis:?}: moved {moved} vs {want}"
+            );
+            assert!(
+                (at_q.rotation - at_0.rotation).norm() < 1e-15,
+                "a slider turns nothing"
+            );
+        }
+    }
+}

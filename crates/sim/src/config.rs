@@ -490,6 +490,22 @@ mod tests {
         assert_eq!(toml::from_str::<UncertaintyConfig>(&text).unwrap(), scaled);
     }
 
+    /// The runaway factor is left out when it is the default and written when it is not, so
+    /// that a scenario's echo keeps a chosen one.
+    #[cfg(feature = "serde")]
+    #[test]
+    fn a_runaway_factor_other_than_the_default_is_written() {
+        let plain = toml::to_string(&IntegratorConfig::default()).unwrap();
+        assert!(!plain.contains("runaway"), "{plain}");
+        let chosen = IntegratorConfig {
+            runaway: 50.0,
+            ..IntegratorConfig::default()
+        };
+        let text = toml::to_string(&chosen).unwrap();
+        assert!(text.contains("runaway = 50.0"), "{text}");
+        assert_eq!(toml::from_str::<IntegratorConfig>(&text).unwrap(), chosen);
+    }
+
     #[test]
     fn every_integrator_field_is_checked_by_name() {
         assert_eq!(IntegratorConfig::default().validate(), Ok(()));
