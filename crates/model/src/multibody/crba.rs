@@ -55,14 +55,6 @@ impl std::ops::Mul for Lanes {
     }
 }
 
-impl std::ops::Neg for Lanes {
-    type Output = Lanes;
-    #[inline(always)]
-    fn neg(self) -> Lanes {
-        Lanes([-self.0[0], -self.0[1]])
-    }
-}
-
 /// The forces of bodies `2b` and `2b + 1` (lanes 0 and 1), component by component:
 /// `(f_x, f_y, f_z, n_x, n_y, n_z)`, in Pinocchio's linear-then-angular order.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

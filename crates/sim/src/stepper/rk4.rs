@@ -282,4 +282,20 @@ mod tests {
         assert_eq!(rho, 1e5);
         assert!((h * 1e5 - RK4_REAL_STABILITY_LIMIT).abs() < 1e-9, "{h}");
     }
+
+    /// The stable step of slow modes too (`|λ| < 3`, where the bisection's bracket `3/|λ|`
+    /// exceeds a second), real and complex: `h* |λ|` is the limit along each ray.
+    #[test]
+    fn rk4_stable_step_of_slow_modes() {
+        let real = nalgebra::Complex::new(-0.5, 0.0);
+        let (rho, h) = rk4_stable_step(&[real]);
+        assert_eq!(rho, 0.5);
+        assert!((h * 0.5 - RK4_REAL_STABILITY_LIMIT).abs() < 1e-9, "{h}");
+        // A damped oscillation of |λ| = 0.8 (the ray at 135°): h* is where |R(hλ)| crosses 1.
+        let ray = nalgebra::Complex::new(-1.0, 1.0) * (0.8 / 2f64.sqrt());
+        let (_, h) = rk4_stable_step(&[ray]);
+        let z = ray * h;
+        assert!((rk4_amplification(z) - 1.0).abs() < 1e-9, "{h}");
+        assert!(rk4_amplification(ray * (h * 1.001)) > 1.0, "{h}");
+    }
 }
