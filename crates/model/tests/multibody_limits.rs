@@ -143,3 +143,25 @@ fn a_slider_moves_its_frame_by_q_along_its_axis() {
         }
     }
 }
+
+/// A floating robot without mass is refused, naming its root joint (by the name the CLI
+/// takes) and its root link.
+#[test]
+fn a_massless_floating_robot_is_refused_naming_its_root() {
+    let text = r#"<robot name="ghost"><link name="hull"/></robot>"#;
+    for (root, name) in [
+        (RootJoint::FreeFlyer, "free-flyer"),
+        (RootJoint::Planar, "planar"),
+    ] {
+        match Model::from_urdf_str(text, root) {
+            Err(e @ Error::SingularMassMatrix { .. }) => {
+                let message = e.to_string();
+                assert!(
+                    message.contains(&format!("the {name} root of link \"hull\"")),
+                    "{message}"
+                );
+            }
+            other => panic!("{:?}", other.map(|m| m.nv())),
+        }
+    }
+}

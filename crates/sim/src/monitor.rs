@@ -645,14 +645,15 @@ mod tests {
             ev(1.0 - 1e-13, 4e-4, s(0.0), 0.4, 0.1),
             ev(1.2, 3e-4, s(0.0), 0.3, 0.1),
             ev(2.9, 9e-2, s(0.0), 0.3, 2.5),
-            ev(3.0 - 1e-13, 2e-6, s(0.0), 0.3, 0.1),
+            ev(3.0 - 1e-13, 8e-6, s(0.0), 0.3, 0.1),
             ev(4.0, 5e-6, s(0.0), 0.9, 0.1),
             ev(5.0, 1e-7, s(0.0), -0.2, 0.1),
         ];
         let sm = run(config, &evals);
-        assert_eq!(sm.e_norm_at, vec![(1.0, 4e-4), (3.0, 2e-6)]);
-        // The max after 3 s ignores t = 2.9 (9e-2) and includes the step at 3 − 1e-13.
-        assert_eq!(sm.e_norm_max_after_settle, Some(5e-6));
+        assert_eq!(sm.e_norm_at, vec![(1.0, 4e-4), (3.0, 8e-6)]);
+        // The max after 3 s ignores t = 2.9 (9e-2) and includes the step at 3 − 1e-13, the
+        // largest after it.
+        assert_eq!(sm.e_norm_max_after_settle, Some(8e-6));
         // Thrust: v1..v8 only (v4 is half the rest), every step; after 0.1 s: not t = 0.05.
         assert_eq!((sm.thrust_min, sm.thrust_max), (-0.2, 7.0));
         assert_eq!(sm.thrust_max_after, 0.9);
