@@ -277,6 +277,13 @@ mod tests {
         let h = 0.02 / n as f64;
         let sum: f64 = (0..n).map(|k| v.applied(0, (k as f64 + 0.5) * h) * h).sum();
         assert!((sum - v.integral(0, 0.0, 0.02)).abs() < 1e-12);
+        // And over an interval that starts after the change of target.
+        let (a, b) = (0.003, 0.02);
+        let h = (b - a) / n as f64;
+        let sum: f64 = (0..n)
+            .map(|k| v.applied(0, a + (k as f64 + 0.5) * h) * h)
+            .sum();
+        assert!((sum - v.integral(0, a, b)).abs() < 1e-12);
         let before = v.applied(0, 0.01);
         v.set(0, 0.01, 0.0);
         assert_eq!(v.applied(0, 0.01), before);
