@@ -205,10 +205,9 @@ fn determinant_pivoted(mut m: [[f64; 6]; 6]) -> f64 {
 
 /// `(det A, Π_i ‖row_i‖)` of the `n × n` matrix `a` (column-major): the determinant by
 /// [`determinant6`] at `n = 6`, otherwise by Gaussian elimination with partial pivoting on a
-/// copy in `work` (`n²`), and Hadamard's
-/// bound, formed as one square root of the product of the squared row norms (no overflow
-/// or underflow for matrices within 1e±25 of unit scale). Compiled per size for
-/// `n ≤ 16`.
+/// copy in `work` (`n²`), compiled per size for `n ≤ 16`; and Hadamard's bound, formed as
+/// one square root of the product of the squared row norms (no overflow or underflow for
+/// matrices within 1e±25 of unit scale).
 ///
 /// # Panics
 /// If `a` or `work` has fewer than `n²` entries.
@@ -217,15 +216,7 @@ pub fn determinant_and_bound(n: usize, a: &[f64], work: &mut [f64]) -> (f64, f64
         // The straight-line kernel of the paper's 6 × 6 Jacobian, on its rows.
         let a = &a[..36];
         let m: [[f64; 6]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| a[c * 6 + r]));
-        let mut product = 1.0;
-        for row in &m {
-            let mut sum = 0.0;
-            for x in row {
-                sum += x * x;
-            }
-            product *= sum;
-        }
-        return (determinant_of_rows(m), product.sqrt());
+        return (determinant_of_rows(m), hadamard_bound(6, a));
     }
     at_fixed_size!(n, determinant_and_bound_kernel(a, work))
 }
@@ -280,9 +271,10 @@ fn determinant_and_bound_kernel(n: usize, a: &[f64], m: &mut [f64]) -> (f64, f64
 }
 
 /// Cholesky `M = L Lᵀ` of the lower triangle of the `n × n` matrix `m` (column-major),
-/// stored as `U = Lᵀ` in the upper triangle of `u` (column `i` of `U` is row `i` of `L`, so that every product of the
-/// factorisation and of the forward substitution runs down contiguous columns); false if
-/// `M` is not positive definite. The operations and their order are Cholesky–Banachiewicz's.
+/// stored as `U = Lᵀ` in the upper triangle of `u` (column `i` of `U` is row `i` of `L`, so
+/// that every product of the factorisation and of the forward substitution runs down
+/// contiguous columns); false if `M` is not positive definite. The operations and their
+/// order are Cholesky–Banachiewicz's.
 pub fn cholesky(n: usize, m: &[f64], u: &mut [f64]) -> bool {
     at_fixed_size!(n, cholesky_kernel(m, u))
 }
