@@ -826,7 +826,7 @@ impl Plant for Robot {
             let (mut g, mut inv_d) = (DMatrix::zeros(nv, nv), DVector::zeros(nv));
             gram_lower(nv, nu, b_hat.as_slice(), g.as_mut_slice());
             let ratio = ldl(nv, g.as_mut_slice(), inv_d.as_mut_slice()).unwrap_or(0.0);
-            (ratio > rank_tol).then_some(()).ok_or(ratio).map(|()| {
+            if ratio > rank_tol {
                 // B̂⁺ = B̂ᵀ G⁻¹, column by column of G⁻¹.
                 let mut pinv = DMatrix::zeros(nu, nv);
                 let mut e = DVector::zeros(nv);
@@ -836,8 +836,10 @@ impl Plant for Robot {
                     ldl_solve(nv, g.as_slice(), inv_d.as_slice(), e.as_mut_slice());
                     pinv.set_column(c, &b_hat.tr_mul(&e));
                 }
-                AllocationStructure::Constant(pinv)
-            })
+                Ok(AllocationStructure::Constant(pinv))
+            } else {
+                Err(ratio)
+            }
         };
         Some(RobotAllocator {
             db: db.clone(),

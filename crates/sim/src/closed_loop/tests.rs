@@ -196,20 +196,27 @@ fn the_analytic_pieces_complete_the_smooth_jacobian() {
     check(&x, 6..18);
 }
 
+/// The loop's determinant check at a static size (the 6 × 6 straight-line kernel) and at a
+/// run-time one (the per-size LU), each against nalgebra's determinant and the row norms.
 #[test]
-fn determinant_and_bound_at_run_time_size_match_the_fixed_size_kernel() {
+fn determinant_and_bound_at_static_and_run_time_sizes_match_nalgebra() {
     let a = spacemanip_model::Mat6::from_fn(|r, c| {
         (((r * 6 + c) * (r + 2 * c + 1)) as f64 * 0.37).sin()
     });
     let (det, bound) = determinant_and_bound(&a, &mut a.clone());
-    let d = nalgebra::DMatrix::from_fn(6, 6, |r, c| a[(r, c)]);
-    let (det_d, bound_d) = determinant_and_bound(&d, &mut d.clone());
     assert!((det - a.determinant()).abs() < 1e-13 * det.abs());
-    assert!((det_d - det).abs() < 1e-13 * det.abs() && bound_d == bound);
     let rows: f64 = (0..6).map(|r| a.row(r).norm()).product();
     assert!((bound - rows).abs() < 1e-13 * rows);
     assert!(det.abs() <= bound);
+    let d = nalgebra::DMatrix::from_fn(9, 9, |r, c| {
+        (((r * 9 + c) * (r + 2 * c + 1)) as f64 * 0.37).sin()
+    });
+    let (det_d, bound_d) = determinant_and_bound(&d, &mut d.clone());
+    assert!((det_d - d.determinant()).abs() < 1e-12 * det_d.abs());
+    let rows_d: f64 = (0..9).map(|r| d.row(r).norm()).product();
+    assert!((bound_d - rows_d).abs() < 1e-13 * rows_d);
+    assert!(det_d.abs() <= bound_d);
     let mut s = d.clone();
     s.set_row(2, &(d.row(4) * 3.0));
-    assert!(determinant_and_bound(&s, &mut s.clone()).0.abs() < 1e-14 * bound);
+    assert!(determinant_and_bound(&s, &mut s.clone()).0.abs() < 1e-14 * bound_d);
 }
