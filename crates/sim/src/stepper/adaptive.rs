@@ -3,6 +3,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, OMatrix, OVector};
 
+use super::control::{StepControl, error_norm};
 use super::linear::IterationMatrix;
 use super::ros34pw2::Ros34pw2;
 use super::{FdBuffers, Step, Stepper, fd_jacobian};
@@ -91,12 +92,9 @@ where
 {
     rtol: f64,
     atol: f64,
-    h_max: f64,
     jacobian_reuse: u32,
-    t_end: f64,
-    /// The next step size to try `[s]`.
-    h: f64,
-    err_prev: f64,
+    /// The step size and its PI control.
+    control: StepControl,
     since_jac: u32,
     /// The finite-difference part `(∂f/∂x, ∂f/∂t)`.
     fd: TimeJacobian<S::Nx>,
@@ -122,11 +120,9 @@ where
         Self {
             rtol,
             atol,
-            h_max,
             jacobian_reuse: jacobian_reuse.max(1),
-            t_end,
-            h: h_max.min(1e-5),
-            err_prev: 1.0,
+            // An order-2 error estimate.
+            control: StepControl::new(h_max, t_end, 3.0),
             since_jac: u32::MAX,
             fd: (jac.clone(), f_t.clone()),
             stepper: Ros34pw2::with_solver(jac, f_t),
@@ -235,23 +231,15 @@ where
         }
         let mut rejections = 0u32;
         loop {
-            self.h = self.h.min(self.h_max);
-            let h = self.h;
-            // Land exactly on the bound in n equal steps rather than steps and a sliver.
-            let to_bound = bound - t;
-            let n = (to_bound / h - 1e-9).ceil().max(1.0);
-            let (h_step, t1) = if n == 1.0 {
-                (to_bound, bound)
-            } else {
-                (to_bound / n, t + to_bound / n)
-            };
-            if h_step < 1e-14 * self.t_end.max(1.0) {
-                return Err(Error::StepSizeUnderflow {
+            let trial = self
+                .control
+                .trial(t, bound)
+                .map_err(|h| Error::StepSizeUnderflow {
                     t,
-                    h: h_step,
+                    h,
                     state: x.iter().copied().collect(),
-                });
-            }
+                })?;
+            let h_step = trial.h_step;
             let before = self.stepper.factorisations();
             let stage_reference = &mut self.stage_reference;
             let outcome = self.stepper.step(
@@ -269,14 +257,9 @@ where
             let err = match outcome {
                 Ok(Some(step)) => {
                     x_out.copy_from(&step.x);
-                    let (x_new, est) = (&step.x, &step.error);
-                    let sum: f64 = (0..x.len())
-                        .map(|i| {
-                            let sc = atol + rtol * x[i].abs().max(x_new[i].abs());
-                            (est[i] / sc).powi(2)
-                        })
-                        .sum();
-                    (sum / x.len() as f64).sqrt()
+                    let terms = (x.iter().zip(step.x.iter()).zip(step.error.iter()))
+                        .map(|((&x, &x_new), &est)| (x, x_new, est));
+                    error_norm(terms, x.len(), atol, rtol)
                 }
                 Ok(None) => {
                     return Err(Error::NonFinite {
@@ -289,32 +272,19 @@ where
                 Err(_) => f64::INFINITY,
             };
             stats.factorisations += self.stepper.factorisations() - before;
-            // PI step-size control (Gustafsson), exponents for an order-2 error estimate.
-            let fac = if err == 0.0 {
-                4.0
-            } else if err.is_finite() {
-                (0.9 * err.powf(-0.7 / 3.0) * self.err_prev.powf(0.4 / 3.0)).clamp(0.2, 4.0)
-            } else {
-                0.25
-            };
+            let fac = self.control.factor(err);
             if err <= 1.0 {
-                let truncated = h_step < h;
                 stats.steps += 1;
                 self.since_jac = self.since_jac.saturating_add(1);
-                self.err_prev = err.max(1e-4);
-                self.h = if truncated {
-                    h.max(h_step * fac)
-                } else {
-                    h_step * fac
-                };
+                self.control.accept(&trial, err, fac);
                 return Ok(Step {
-                    t: if t1 == bound { bound } else { t1 },
+                    t: trial.t1,
                     reference_ready: false,
                 });
             }
             stats.rejected += 1;
             rejections += 1;
-            self.h = h_step * fac.min(0.5);
+            self.control.reject(&trial, fac);
             let refresh = match self.policy.refresh_on_reject {
                 RefreshOnReject::Every => true,
                 RefreshOnReject::Repeated => rejections >= 2,

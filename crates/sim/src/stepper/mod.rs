@@ -3,7 +3,9 @@
 //! stepper is a type implementing [`Stepper`], and an arm where the driver picks it.
 
 mod adaptive;
+mod control;
 mod eigen;
+mod guard;
 mod linear;
 mod rk4;
 mod ros34pw2;

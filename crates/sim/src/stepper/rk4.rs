@@ -1,19 +1,21 @@
 //! Classic fixed-step RK4 with its stability guard.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
+use nalgebra::{DefaultAllocator, OVector};
 
-use super::eigen::Eigenvalues;
-use super::{FdBuffers, Step, Stepper, fd_jacobian};
+use super::guard::{Guard, Region, warn_once};
+use super::{Step, Stepper};
 use crate::system::{Observed, System};
-use crate::{Error, OnUnstable, StabilityGuard, Stats, Warning};
-
-/// QR sweeps the guard's eigenvalues may take (nalgebra's `complex_eigenvalues` is unbounded:
-/// a Jacobian the iteration cannot reduce would hang the run).
-const GUARD_MAX_SWEEPS: usize = 10_000;
+use crate::{Error, OnUnstable, StabilityGuard, Stats};
 
 /// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
 pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
+
+/// RK4's stability region for the guard.
+pub(crate) const RK4_REGION: Region = Region {
+    amplification: rk4_amplification,
+    reach: 3.0,
+};
 
 /// RK4 at the fixed steps `t_k = k dt` (no accumulated rounding; the last step may be
 /// shorter), every stage evaluated with the input at its own time (the step does not stop at
@@ -29,17 +31,11 @@ where
     t_end: f64,
     /// Steps taken.
     k: u64,
-    guard: StabilityGuard,
-    next_guard: f64,
+    guard: Guard<S>,
     /// The stages `k2`, `k3`, `k4` and a stage's argument.
     stages: [OVector<f64, S::Nx>; 4],
     /// The time sample at the step's midpoint.
     mid: S::Reference,
-    /// The guard's Jacobian and its buffers.
-    jac: OMatrix<f64, S::Nx, S::Nx>,
-    fd_buffers: FdBuffers<S>,
-    /// The workspace of the Jacobian's eigenvalues.
-    eigen: Eigenvalues,
 }
 
 impl<S: System> FixedRk4<S>
@@ -54,13 +50,9 @@ where
             dt,
             t_end,
             k: 0,
-            guard,
-            next_guard: 0.0,
+            guard: Guard::new(sys, guard, RK4_REGION),
             stages: [zero(), zero(), zero(), zero()],
             mid: sys.reference(0.0),
-            jac: OMatrix::<f64, S::Nx, S::Nx>::zeros_generic(n, n),
-            fd_buffers: FdBuffers::new(sys),
-            eigen: Eigenvalues::new(n.value()),
         }
     }
 }
@@ -69,103 +61,6 @@ where
 fn rk4_amplification(z: nalgebra::Complex<f64>) -> f64 {
     let one = nalgebra::Complex::new(1.0, 0.0);
     (one + z * (one + z * (one / 2.0 + z * (one / 6.0 + z / 24.0)))).norm()
-}
-
-/// Largest `h` such that `|R(hλ)| ≤ 1` for every eigenvalue `λ` that the integrator must
-/// damp (`Re λ < 0`, `|λ|` above a millionth of the spectral radius). Returns
-/// `(spectral radius, h_max)` of the eigenvalues `eig`.
-fn rk4_stable_step(eig: &[nalgebra::Complex<f64>]) -> (f64, f64) {
-    let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
-    let mut h_max = f64::INFINITY;
-    for l in eig.iter().filter(|l| l.re < 0.0 && l.norm() > 1e-6 * rho) {
-        // |R(hλ)| ≤ 1 holds on [0, h*] and fails just after: bisection for h*.
-        let (mut lo, mut hi) = (0.0, 3.0 / l.norm());
-        if rk4_amplification(l * hi) <= 1.0 {
-            continue;
-        }
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if rk4_amplification(l * mid) <= 1.0 {
-                lo = mid
-            } else {
-                hi = mid
-            }
-        }
-        h_max = h_max.min(lo);
-    }
-    (rho, h_max)
-}
-
-/// The stability guard at an observed state; an error if the policy says so. (Its
-/// eigenvalues are computed in `eigen`, every `guard.interval` seconds; if their iteration
-/// does not converge, a warning says the state was not checked.)
-fn guard_check<S: System>(
-    sys: &S,
-    ws: &mut S::Workspace,
-    obs: &S::Observation,
-    dt: f64,
-    held: Option<&S::Held>,
-    guard: &StabilityGuard,
-    stats: &mut Stats,
-    buf: &mut FdBuffers<S>,
-    jac: &mut OMatrix<f64, S::Nx, S::Nx>,
-    eigen: &mut Eigenvalues,
-) -> Result<(), Error>
-where
-    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
-{
-    if guard.on_unstable == OnUnstable::Ignore {
-        return Ok(());
-    }
-    fd_jacobian(sys, ws, obs, held, false, stats, buf, jac)?;
-    let Some(eig) = eigen.compute(jac, GUARD_MAX_SWEEPS) else {
-        const UNCHECKED: &str = "stability guard: the Jacobian's eigenvalues";
-        if stats
-            .warnings
-            .iter()
-            .all(|w| !w.message.starts_with(UNCHECKED))
-        {
-            stats.warnings.push(Warning {
-                t: obs.time(),
-                message: format!(
-                    "{UNCHECKED} did not converge in {GUARD_MAX_SWEEPS} QR sweeps at t = {} s: \
-                     the step was not checked",
-                    obs.time()
-                ),
-            });
-        }
-        return Ok(());
-    };
-    let (rho, h_max) = rk4_stable_step(eig);
-    stats.guard_checks += 1;
-    stats.lambda_max = stats.lambda_max.max(rho);
-    stats.dt_stable = stats.dt_stable.min(h_max);
-    if dt > h_max {
-        let err = Error::Unstable {
-            method: "rk4",
-            dt,
-            lambda: rho,
-            dt_max: h_max,
-            t: obs.time(),
-        };
-        match guard.on_unstable {
-            OnUnstable::Error => return Err(err),
-            OnUnstable::Warn => {
-                if stats
-                    .warnings
-                    .iter()
-                    .all(|w| !w.message.starts_with("step dt"))
-                {
-                    stats.warnings.push(Warning {
-                        t: obs.time(),
-                        message: err.to_string(),
-                    });
-                }
-            }
-            OnUnstable::Ignore => {}
-        }
-    }
-    Ok(())
 }
 
 impl<S: System> Stepper<S> for FixedRk4<S>
@@ -188,22 +83,23 @@ where
         held: Option<&S::Held>,
         stats: &mut Stats,
     ) -> Result<(), Error> {
-        let t = obs.time();
-        // Before each step (not at the final state, after which none follows).
-        if t < self.t_end * (1.0 - 1e-12) && t >= self.next_guard {
-            guard_check(
-                sys,
-                ws,
-                obs,
-                self.dt,
-                held,
-                &self.guard,
-                stats,
-                &mut self.fd_buffers,
-                &mut self.jac,
-                &mut self.eigen,
-            )?;
-            self.next_guard += self.guard.interval;
+        let Some((rho, h_max)) = self.guard.check(sys, ws, obs, held, self.t_end, stats)? else {
+            return Ok(());
+        };
+        let dt = self.dt;
+        if dt > h_max {
+            let err = Error::Unstable {
+                method: "rk4",
+                dt,
+                lambda: rho,
+                dt_max: h_max,
+                t: obs.time(),
+            };
+            match self.guard.settings.on_unstable {
+                OnUnstable::Error => return Err(err),
+                OnUnstable::Warn => warn_once(stats, "step dt", obs.time(), || err.to_string()),
+                OnUnstable::Ignore => {}
+            }
         }
         Ok(())
     }
@@ -266,7 +162,13 @@ where
 
 #[cfg(test)]
 mod tests {
+    use super::super::eigen::Eigenvalues;
+    use super::super::guard::stable_step;
     use super::*;
+
+    fn rk4_stable_step(eig: &[nalgebra::Complex<f64>]) -> (f64, f64) {
+        stable_step(eig, RK4_REGION)
+    }
 
     #[test]
     fn rk4_real_stability_limit() {
@@ -278,7 +180,7 @@ mod tests {
         jac[(0, 0)] = -1e5;
         jac[(1, 1)] = -1.0;
         let mut eigen = Eigenvalues::new(3);
-        let (rho, h) = rk4_stable_step(eigen.compute(&jac, GUARD_MAX_SWEEPS).unwrap());
+        let (rho, h) = rk4_stable_step(eigen.compute(&jac, 10_000).unwrap());
         assert_eq!(rho, 1e5);
         assert!((h * 1e5 - RK4_REAL_STABILITY_LIMIT).abs() < 1e-9, "{h}");
     }
