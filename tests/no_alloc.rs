@@ -1,11 +1,11 @@
 //! The closed loop allocates nothing per right-hand side and per accepted step after
 //! set-up: a counting global allocator ([`stats_alloc`]) watches a few hundred accepted
 //! steps of each example robot (the paper's closed form, the same robot through its URDF, a
-//! free-flying arm, a two-arm hub) under the adaptive Rosenbrock–W method, fixed-step RK4
-//! and a zero-order-held control, with the summary monitor observing every step (its log
-//! reserved as the runner reserves it); computed torque on the run-time sized robots; and a
-//! recorder reserved from `t_end / interval`, whose buffer must not grow. Under RK4 the
-//! stability guard (a finite-difference Jacobian and its eigenvalues) runs inside the window:
+//! free-flying arm, a two-arm hub) under the adaptive Rosenbrock–W method, the adaptive
+//! explicit DOPRI5, fixed-step RK4 and a zero-order-held control, with the summary monitor
+//! observing every step (its log reserved as the runner reserves it); computed torque on the
+//! run-time sized robots; and a recorder reserved from `t_end / interval`, whose buffer must
+//! not grow. Under RK4 and DOPRI5 the stability guard (a finite-difference Jacobian and its eigenvalues) runs inside the window:
 //! its period is shortened from the runner's 0.25 s to [`GUARD_INTERVAL`]. A binary of its own
 //! without the test harness, so that nothing else allocates beside it.
 
@@ -35,8 +35,8 @@ const WINDOW: u64 = 300;
 /// `t ∈ [1e-5, 7e-5] s`, so the checks at 2e-5, 4e-5 and 6e-5 s fall in it.
 const GUARD_INTERVAL: f64 = 2e-5;
 
-/// Guard checks an RK4 run must have made by the window's end (at t = 0 and the three
-/// in the window).
+/// Guard checks an RK4 or DOPRI5 run must have made by the window's end (RK4: at t = 0
+/// and the three in the window).
 const GUARD_CHECKS: u64 = 4;
 
 /// Heap allocations and reallocations over the window of one run, and the steps and guard
@@ -63,6 +63,7 @@ where
     monitor.reserve(steps_at_least(&built.method, t_end));
     let mut recorder = record.map(|i| Recorder::<P>::with_capacity(i, t_end));
     let (mut seen, mut at_start, mut at_end) = (0u64, None, None);
+    let mut span = (0.0, 0.0);
     let mut observer = |ev: &Eval<P>| -> ControlFlow<()> {
         monitor.observe(ev)?;
         if let Some(r) = recorder.as_mut() {
@@ -71,9 +72,11 @@ where
         seen += 1;
         if seen == WARM_UP {
             at_start = Some(GLOBAL.stats());
+            span.0 = ev.t;
         }
         if seen == WARM_UP + WINDOW {
             at_end = Some(GLOBAL.stats());
+            span.1 = ev.t;
             return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
@@ -103,8 +106,16 @@ where
             monitor.summary().runaway
         ),
     };
+    // A warning is recorded once per run, not per step: its message and the list's growth,
+    // two allocations for each one first recorded inside the window.
+    let warnings = stats
+        .warnings
+        .iter()
+        .filter(|w| w.t >= span.0 && w.t <= span.1)
+        .count();
     let allocations = match (record, &recorder) {
-        (None, _) => (b.allocations - a.allocations) + (b.reallocations - a.reallocations),
+        (None, _) => ((b.allocations - a.allocations) + (b.reallocations - a.reallocations))
+            .saturating_sub(2 * warnings),
         (Some(_), Some(r)) => {
             assert!(
                 r.decimated().len() > 16,
@@ -129,8 +140,9 @@ fn main() {
         joint_angle_quantum=1e-7, joint_rate_sigma=1e-6}, \
         thrusters={mode=\"on-off\", max_force=5.0, min_on_time=4e-7, carry_remainder=true, \
         rise_time=1e-6}}";
-    let integrators: [(&str, &[&str]); 6] = [
+    let integrators: [(&str, &[&str]); 7] = [
         ("rosenbrock", &[]),
+        ("dopri5", &["integrator.method=\"dopri5\""]),
         ("rosenbrock, control_dt", &["integrator.control_dt=1e-4"]),
         (
             "rk4",
@@ -188,15 +200,16 @@ fn main() {
             let mut built = scenario
                 .build(&base_dir(&path), 0)
                 .expect("the example builds");
-            let rk4 = label.starts_with("rk4");
-            if rk4 {
+            // The explicit methods' guards.
+            let explicit = label.starts_with("rk4") || label.starts_with("dopri5");
+            if explicit {
                 built.options.guard.interval = GUARD_INTERVAL;
             }
             let (allocations, steps, guard_checks) = match &built.closed_loop {
                 AnyLoop::Paper(cl, x0) => window(&scenario, cl, x0, &built, record),
                 AnyLoop::Robot(cl, x0) => window(&scenario, cl, x0, &built, record),
             };
-            if rk4 && guard_checks < GUARD_CHECKS {
+            if explicit && guard_checks < GUARD_CHECKS {
                 failed += 1;
                 eprintln!(
                     "{name} ({label}): {guard_checks} guard checks, fewer than {GUARD_CHECKS}: \

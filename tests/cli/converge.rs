@@ -23,8 +23,8 @@ fn converge_reports_every_setting_against_the_reference() {
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
     let settings = doc["settings"].as_array().unwrap();
-    // The reference, its cross-check, six Rosenbrock and three RK4 settings.
-    assert_eq!(settings.len(), 11);
+    // The reference, its cross-check, six Rosenbrock, three RK4 and two DOPRI5 settings.
+    assert_eq!(settings.len(), 13);
     assert_eq!(settings[0]["role"], "reference");
     assert_eq!(settings[0]["setting"], "rk4 dt=4e-6");
     assert_eq!(settings[1]["role"], "cross-check");
@@ -61,6 +61,27 @@ fn converge_reports_every_setting_against_the_reference() {
     for inside in &rk4[1..] {
         assert_ne!(inside["status"], "unstable", "{inside}");
     }
+    // DOPRI5 on this stiff loop: both tolerances run stable, agree with the reference to
+    // 0.1 % at t = 1 s, and say that stability sets their step (its guard's stable step
+    // under its own key).
+    let dopri5: Vec<&serde_json::Value> = settings
+        .iter()
+        .filter(|s| s["setting"].as_str().unwrap().starts_with("dopri5"))
+        .collect();
+    assert_eq!(dopri5.len(), 2);
+    for s in &dopri5 {
+        assert_eq!(s["status"], "ok", "{s}");
+        assert!(s["rel_diff_at"]["1"].as_f64().unwrap() < 1e-3, "{s}");
+        assert!(s["dt_stable_dopri5"].as_f64().unwrap() > 0.0, "{s}");
+        let warnings = s["warnings"].as_array().unwrap();
+        assert!(
+            warnings.iter().any(|w| w["message"]
+                .as_str()
+                .unwrap()
+                .starts_with("dopri5: the step is limited by stability")),
+            "{s}"
+        );
+    }
     // The scenario's own warning (its absolute σ against J(q0)) is said once, not per run.
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
@@ -73,7 +94,7 @@ fn converge_reports_every_setting_against_the_reference() {
             .unwrap()
             .lines()
             .count()
-            == 12
+            == 14
     );
 }
 

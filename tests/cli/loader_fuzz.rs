@@ -26,7 +26,7 @@ const KINDS: &[&str] = &["tsm", "transpose-pd", "computed-torque"];
 const LAWS: &[&str] = &["boundary-layer", "sign"];
 const FORCES: &[&str] = &["brownian", "constant", "replay"];
 const INCREMENTS: &[&str] = &["paper", "wiener", "scaled-wiener"];
-const METHODS: &[&str] = &["rk4", "rosenbrock"];
+const METHODS: &[&str] = &["rk4", "rosenbrock", "dopri5"];
 const POLICIES: &[&str] = &["error", "warn", "ignore"];
 
 /// The known tables, their keys and types (docs/scenario.md).
@@ -143,6 +143,7 @@ const WORDS: &[&str] = &[
     "bidirectional",
     "rk4",
     "rosenbrock",
+    "dopri5",
     "error",
     "warn",
     "ignore",

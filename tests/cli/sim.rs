@@ -631,3 +631,49 @@ fn a_run_that_runs_away_stops_there_as_diverged() {
     assert_eq!(s["error_kind"], "runaway");
     assert!(s["t_final"].as_f64().unwrap() > t_final);
 }
+
+/// `integrator.method = "dopri5"` on the PD baseline: the summary names the method and its
+/// guard's stable step, and the run agrees with the Rosenbrock method's at tight tolerances.
+#[test]
+fn dopri5_runs_the_pd_baseline_and_agrees_with_rosenbrock() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |method: &str| {
+        let out = dir.path().join(method);
+        let o = sim(
+            &config("baseline-transpose-pd.toml"),
+            &out,
+            &[
+                "--set",
+                "integrator.t_end=2",
+                "--set",
+                &format!("integrator.method=\"{method}\""),
+                "--set",
+                "integrator.rtol=1e-8",
+                "--set",
+                "integrator.atol=1e-12",
+                "--set",
+                "output.figures=false",
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        read_json(&out.join("summary.json"))
+    };
+    let (dp, ros) = (run("dopri5"), run("rosenbrock"));
+    assert_eq!(dp["integrator"], "dopri5");
+    assert!(
+        dp["stability"]["guard_checks"].as_u64().unwrap() >= 8,
+        "{dp}"
+    );
+    assert!(
+        dp["stability"]["dt_stable_dopri5"].as_f64().unwrap() > 0.0,
+        "{dp}"
+    );
+    assert!(ros["stability"].get("dt_stable_dopri5").is_none());
+    // Its only Jacobians are the guard's.
+    assert_eq!(dp["jacobians"], dp["stability"]["guard_checks"]);
+    let (a, b) = (
+        dp["e_norm_final"].as_f64().unwrap(),
+        ros["e_norm_final"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() < 1e-6 * b, "dopri5 {a:e} vs rosenbrock {b:e}");
+}

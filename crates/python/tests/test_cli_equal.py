@@ -36,6 +36,7 @@ def without_wall(summary):
     ("configs/paper-urdf.toml", {"integrator.t_end": 0.5}),
     ("configs/robots/../paper.toml", {"integrator.t_end": 0.05, "integrator.method": "rk4",
                                       "integrator.dt": 5e-6, "controller.eps": 0.02}),
+    ("configs/paper.toml", {"integrator.t_end": 0.05, "integrator.method": "dopri5"}),
 ])
 def test_simulate_equals_cli(repo, cli, tmp_path, scenario, sets):
     path = repo / scenario

@@ -23,6 +23,9 @@ pub enum MethodKind {
     /// Adaptive ROS34PW2 ([`Method::Rosenbrock`]). The default.
     #[default]
     Rosenbrock,
+    /// Adaptive explicit Dormand–Prince 5(4) ([`Method::Dopri5`]), for loops that are not
+    /// stiff.
+    Dopri5,
 }
 
 pub use spacemanip_disturbance::InvalidConfig;
@@ -41,7 +44,7 @@ fn invalid(key: &str, value: impl Into<String>, expected: impl Into<String>) -> 
     serde(deny_unknown_fields, default)
 )]
 pub struct IntegratorConfig {
-    /// `"rk4"` or `"rosenbrock"`.
+    /// `"rk4"`, `"rosenbrock"` or `"dopri5"`.
     pub method: MethodKind,
     /// Final time `[s]`. By default 25.
     pub t_end: f64,
@@ -50,19 +53,20 @@ pub struct IntegratorConfig {
     /// Zero-order-hold period of the controller `[s]` (absent: the law at every stage).
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub control_dt: Option<f64>,
-    /// Rosenbrock relative tolerance. By default [`Method::ROSENBROCK_RTOL`].
+    /// Relative tolerance of the adaptive methods (Rosenbrock, DOPRI5). By default
+    /// [`Method::ROSENBROCK_RTOL`].
     pub rtol: f64,
-    /// Rosenbrock absolute tolerance. By default [`Method::ROSENBROCK_ATOL`].
+    /// Absolute tolerance of the adaptive methods. By default [`Method::ROSENBROCK_ATOL`].
     pub atol: f64,
-    /// Rosenbrock largest step `[s]`. By default [`Method::ROSENBROCK_H_MAX`].
+    /// Largest step of the adaptive methods `[s]`. By default [`Method::ROSENBROCK_H_MAX`].
     pub h_max: f64,
     /// Rosenbrock: accepted steps between Jacobian refreshes. By default
     /// [`Method::ROSENBROCK_JACOBIAN_REUSE`].
     pub jacobian_reuse: u32,
-    /// `"error"`, `"warn"` or `"ignore"`: RK4 outside its stability region. By default
-    /// `"error"`.
+    /// `"error"`, `"warn"` or `"ignore"`: RK4 outside its stability region (DOPRI5: a
+    /// warning where stability limits its step, unless `"ignore"`). By default `"error"`.
     pub on_unstable: OnUnstable,
-    /// Period of the RK4 stability checks `[s]`. By default 0.25.
+    /// Period of the stability checks of RK4 and DOPRI5 `[s]`. By default 0.25.
     pub guard_interval: f64,
     /// Rosenbrock: `"every"`, `"repeated"` or `"never"`: when a rejected step refreshes the
     /// Jacobian ([`RefreshOnReject`]). By default `"repeated"`.
@@ -168,6 +172,12 @@ impl IntegratorConfig {
                 h_max: self.h_max,
                 control_dt: self.control_dt,
                 jacobian_reuse: self.jacobian_reuse,
+            },
+            MethodKind::Dopri5 => Method::Dopri5 {
+                rtol: self.rtol,
+                atol: self.atol,
+                h_max: self.h_max,
+                control_dt: self.control_dt,
             },
         }
     }

@@ -13,6 +13,9 @@
 //!   control tick, with a Jacobian whose smooth part is a finite difference reused across
 //!   steps and whose non-smooth part is analytic at every step
 //!   ([`crate::System::analytic_jacobian`]).
+//! - [`Method::Dopri5`]: the adaptive explicit Dormand–Prince 5(4) method ([`crate::Dopri5`])
+//!   for loops that are not stiff (the PD baseline, slow gains), landing on the same bounds;
+//!   the stability guard warns where stability rather than accuracy limits its step.
 //!
 //! Every accepted state is handed to an [`Observer`] with its full observation, which the
 //! stepper uses as its first stage (no extra right-hand-side evaluation).
@@ -23,7 +26,7 @@ use nalgebra::DefaultAllocator;
 use nalgebra::allocator::Allocator;
 
 use crate::Error;
-use crate::stepper::{Adaptive, FixedRk4, JacobianPolicy, Stepper};
+use crate::stepper::{Adaptive, Dopri5, FixedRk4, JacobianPolicy, Stepper};
 use crate::system::{Cancel, Observed, Observer, System};
 
 /// Which integrator.
@@ -50,6 +53,18 @@ pub enum Method {
         /// Recompute the Jacobian after this many accepted steps (and after rejections as
         /// [`Options::jacobian`] says).
         jacobian_reuse: u32,
+    },
+    /// Adaptive explicit Dormand–Prince 5(4) with error control, for loops that are not
+    /// stiff.
+    Dopri5 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance (same units as the state).
+        atol: f64,
+        /// Largest step `[s]`.
+        h_max: f64,
+        /// Zero-order-hold period of the controller `[s]`, if any.
+        control_dt: Option<f64>,
     },
 }
 
@@ -97,6 +112,7 @@ impl Method {
         match self {
             Self::Rk4 { .. } => "rk4",
             Self::Rosenbrock { .. } => "ros34pw2",
+            Self::Dopri5 { .. } => "dopri5",
         }
     }
 
@@ -118,6 +134,18 @@ impl Method {
             return bad("t_end", t_end, "a finite time > 0 [s]".into());
         }
         let within = format!("<= t_end = {t_end:?} [s]");
+        // The settings of an adaptive method's error control.
+        let adaptive = |rtol: f64, atol: f64, h_max: f64| {
+            for (name, v) in [("rtol", rtol), ("atol", atol)] {
+                if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                    return bad(name, v, "a tolerance in (0, 1)".into());
+                }
+            }
+            if !(h_max.is_finite() && h_max > 0.0) {
+                return bad("h_max", h_max, "a finite step > 0 [s]".into());
+            }
+            Ok(())
+        };
         let cdt = match *self {
             Self::Rk4 { dt, control_dt } => {
                 if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
@@ -132,17 +160,19 @@ impl Method {
                 control_dt,
                 jacobian_reuse,
             } => {
-                for (name, v) in [("rtol", rtol), ("atol", atol)] {
-                    if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                        return bad(name, v, "a tolerance in (0, 1)".into());
-                    }
-                }
-                if !(h_max.is_finite() && h_max > 0.0) {
-                    return bad("h_max", h_max, "a finite step > 0 [s]".into());
-                }
+                adaptive(rtol, atol, h_max)?;
                 if jacobian_reuse == 0 {
                     return bad("jacobian_reuse", 0.0, "an integer >= 1".into());
                 }
+                control_dt
+            }
+            Self::Dopri5 {
+                rtol,
+                atol,
+                h_max,
+                control_dt,
+            } => {
+                adaptive(rtol, atol, h_max)?;
                 control_dt
             }
         };
@@ -208,7 +238,7 @@ pub struct Options {
     pub t_end: f64,
     /// Times the adaptive integrator must land on exactly (e.g. the summary's 1, 3, 10 s).
     pub stop_times: Vec<f64>,
-    /// Stability guard of the explicit integrator.
+    /// Stability guard of the explicit integrators (RK4, DOPRI5).
     pub guard: StabilityGuard,
     /// A flag that stops the run at its next accepted step ([`Error::Interrupted`]).
     pub cancel: Option<Cancel>,
@@ -231,7 +261,8 @@ pub struct Stats {
     pub factorisations: u64,
     /// Largest spectral-radius estimate `|λ|` of `∂f/∂x` seen by the guard `[1/s]`.
     pub lambda_max: f64,
-    /// Smallest stable RK4 step implied by the guard's estimates `[s]` (∞ if not checked).
+    /// Smallest stable step of the explicit method (RK4, DOPRI5) implied by the guard's
+    /// estimates `[s]` (∞ if not checked).
     pub dt_stable: f64,
     /// Guard checks performed.
     pub guard_checks: u64,
@@ -279,7 +310,9 @@ where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
     let control_dt = match *method {
-        Method::Rk4 { control_dt, .. } | Method::Rosenbrock { control_dt, .. } => control_dt,
+        Method::Rk4 { control_dt, .. }
+        | Method::Rosenbrock { control_dt, .. }
+        | Method::Dopri5 { control_dt, .. } => control_dt,
     };
     simulate_with(
         sys,
@@ -333,6 +366,17 @@ where
             x0,
             Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
                 .with_policy(options.jacobian),
+            hold,
+            options,
+            observer,
+            stats,
+        ),
+        Method::Dopri5 {
+            rtol, atol, h_max, ..
+        } => drive(
+            sys,
+            x0,
+            Dopri5::new(sys, rtol, atol, h_max, options.t_end, options.guard),
             hold,
             options,
             observer,
@@ -438,6 +482,9 @@ where
             control_dt: None, ..
         }
         | Method::Rosenbrock {
+            control_dt: None, ..
+        }
+        | Method::Dopri5 {
             control_dt: None, ..
         } => simulate_with(
             sys,

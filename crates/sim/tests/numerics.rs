@@ -1,7 +1,7 @@
 //! The adaptive integrator against exact solutions and its stepping contract.
 
 use nalgebra::{DimName, SMatrix, SVector, U6, U11};
-use spacemanip_control::{Gains, Tsm, Uncertainty};
+use spacemanip_control::{Gains, PdGains, TransposePd, Tsm, Uncertainty};
 use spacemanip_disturbance::ForceSignal;
 use spacemanip_model::{Model, ThrusterMode, Vec6};
 use spacemanip_sim::*;
@@ -220,69 +220,183 @@ fn grid_loop(h_f: f64, cells: usize) -> (PaperLoop, State) {
     )
 }
 
-/// The adaptive method lands exactly on every force-grid boundary `k h_F` (no step
-/// straddles a jump of the zero-order-held force), and every force it reports is the value
+/// DOPRI5 at the given tolerances, the other settings the adaptive defaults'.
+fn dopri5(rtol: f64, atol: f64) -> Method {
+    Method::Dopri5 {
+        rtol,
+        atol,
+        h_max: Method::ROSENBROCK_H_MAX,
+        control_dt: None,
+    }
+}
+
+/// Both adaptive methods land exactly on every force-grid boundary `k h_F` (no step
+/// straddles a jump of the zero-order-held force), and every force they report is the value
 /// of the cell its step lies in.
 #[test]
-fn rosenbrock_steps_exactly_onto_the_force_grid() {
+fn adaptive_steps_land_exactly_on_the_force_grid() {
     let (h_f, cells) = (1e-3, 30);
     let (cl, x0) = grid_loop(h_f, cells);
-    let mut times = Vec::new();
-    let mut forces = Vec::new();
-    let mut observer = |ev: &Eval<Model>| {
-        times.push(ev.t);
-        forces.push(ev.force);
-        std::ops::ControlFlow::Continue(())
-    };
-    let options = Options {
-        t_end: 0.025,
-        ..Options::default()
-    };
-    let stats = simulate(
-        &cl,
-        &x0,
-        &Method::rosenbrock_default(),
-        &options,
-        &mut observer,
-    )
-    .unwrap();
-    assert!(stats.steps >= 25, "{stats:?}");
-    for k in 1..=25 {
-        let boundary = cl.force().next_breakpoint((k - 1) as f64 * h_f).unwrap();
-        assert!(
-            times.contains(&boundary),
-            "boundary {k}: {boundary} not an accepted time"
-        );
-    }
-    for w in times.windows(2) {
-        assert!(w[1] > w[0]);
-        assert!(
-            cl.force().on_interval(w[0], w[1]).is_some(),
-            "step [{}, {}] straddles a force jump",
-            w[0],
-            w[1]
-        );
-    }
-    for (t, f) in times.iter().zip(&forces) {
-        assert_eq!(*f, cl.force().at(*t));
+    for method in [Method::rosenbrock_default(), dopri5(1e-4, 1e-8)] {
+        let mut times = Vec::new();
+        let mut forces = Vec::new();
+        let mut observer = |ev: &Eval<Model>| {
+            times.push(ev.t);
+            forces.push(ev.force);
+            std::ops::ControlFlow::Continue(())
+        };
+        let options = Options {
+            t_end: 0.025,
+            ..Options::default()
+        };
+        let stats = simulate(&cl, &x0, &method, &options, &mut observer).unwrap();
+        let name = method.name();
+        assert!(stats.steps >= 25, "{name}: {stats:?}");
+        for k in 1..=25 {
+            let boundary = cl.force().next_breakpoint((k - 1) as f64 * h_f).unwrap();
+            assert!(
+                times.contains(&boundary),
+                "{name}: boundary {k}: {boundary} not an accepted time"
+            );
+        }
+        for w in times.windows(2) {
+            assert!(w[1] > w[0]);
+            assert!(
+                cl.force().on_interval(w[0], w[1]).is_some(),
+                "{name}: step [{}, {}] straddles a force jump",
+                w[0],
+                w[1]
+            );
+        }
+        for (t, f) in times.iter().zip(&forces) {
+            assert_eq!(*f, cl.force().at(*t), "{name}");
+        }
     }
 }
 
 /// The default tolerances stay within 1 % in ‖e‖ of a fine RK4 on a jumping force (short
-/// horizon; the 25 s figures are in `examples/paper.rs` and the benchmarks).
+/// horizon; the 25 s figures are in `examples/paper.rs` and the benchmarks), for both
+/// adaptive methods.
 #[test]
-fn rosenbrock_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
+fn adaptive_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
     let (cl, x0) = grid_loop(1e-3, 80);
     let run = |method: Method| crate::final_e_norm(&cl, &x0, method, 0.06).0;
     let rk4 = run(Method::Rk4 {
         dt: 5e-6,
         control_dt: None,
     });
-    let ros = run(Method::rosenbrock_default());
-    assert!(
-        (rk4 - ros).abs() <= 1e-2 * rk4,
-        "rk4 {rk4:e} vs ros {ros:e}"
+    for method in [Method::rosenbrock_default(), dopri5(1e-4, 1e-8)] {
+        let e = run(method);
+        assert!(
+            (rk4 - e).abs() <= 1e-2 * rk4,
+            "rk4 {rk4:e} vs {} {e:e}",
+            method.name()
+        );
+    }
+}
+
+/// The transposed-Jacobian PD loop of the paper's robot under a constant force.
+fn pd_loop() -> (PaperLoop<TransposePd>, State) {
+    paper_robot_loop(
+        ThrusterMode::ClipAndDouble,
+        TransposePd::new(PdGains { kp: 25.0, kd: 10.0 }).unwrap(),
+        Uncertainty::default(),
+        ForceSignal::constant(&[0.3, 0.5]),
+        &Vec6::from([0.0, 0.0, 0.0, -0.458, 2.19, -0.161]),
+        &Vec6::zeros(),
+    )
+}
+
+/// On a loop that is not stiff (the PD baseline) DOPRI5's steps are set by its tolerance:
+/// its error against a fine RK4's `‖e‖(2 s)` falls as the tolerance does, with a small
+/// fraction of RK4's steps, and its guard warns where stability, not accuracy, sets the step.
+#[test]
+fn dopri5_converges_with_its_tolerance_on_a_loop_that_is_not_stiff() {
+    let (cl, x0) = pd_loop();
+    let t_end = 2.0;
+    let (rk4, rk4_steps) = crate::final_e_norm(
+        &cl,
+        &x0,
+        Method::Rk4 {
+            dt: 1e-5,
+            control_dt: None,
+        },
+        t_end,
     );
+    let mut errors = Vec::new();
+    let mut steps = Vec::new();
+    for (rtol, atol) in [(1e-4, 1e-8), (1e-6, 1e-10), (1e-8, 1e-12)] {
+        let method = Method::Dopri5 {
+            rtol,
+            atol,
+            h_max: 0.1,
+            control_dt: None,
+        };
+        let mut monitor = Monitor::new(MonitorConfig::default());
+        let options = Options {
+            t_end,
+            ..Options::default()
+        };
+        let stats = simulate(&cl, &x0, &method, &options, &mut monitor).unwrap();
+        assert!(stats.guard_checks >= 2, "{stats:?}");
+        // At 1e-4 the steps reach the stable step of the loop's |λ| ≈ 150 1/s (0.98 of its
+        // 23 ms, measured) and the guard says so; the tighter settings stay below it.
+        let warned = stats
+            .warnings
+            .iter()
+            .any(|w| w.message.starts_with("dopri5"));
+        assert_eq!(warned, rtol == 1e-4, "rtol {rtol}: {:?}", stats.warnings);
+        errors.push(((monitor.summary().e_norm_final - rk4) / rk4).abs());
+        steps.push(stats.steps);
+    }
+    assert!(
+        steps[2] * 20 < rk4_steps,
+        "{steps:?} against RK4's {rk4_steps}"
+    );
+    assert!(steps[0] < steps[1] && steps[1] < steps[2], "{steps:?}");
+    assert!(errors[2] < 1e-8, "{errors:?}");
+    assert!(errors[0] > 10.0 * errors[2], "{errors:?} ({steps:?} steps)");
+}
+
+/// On the stiff TSM loop DOPRI5 stays stable — its error control holds the step near the
+/// stable step — and its guard says that stability, not accuracy, sets the step.
+#[test]
+fn dopri5_on_a_stiff_loop_is_stable_and_says_it_is_stiff() {
+    let (cl, x0) = grid_loop(1e-3, 300);
+    let mut monitor = Monitor::new(MonitorConfig::default());
+    let options = Options {
+        t_end: 0.3,
+        ..Options::default()
+    };
+    let stats = simulate(&cl, &x0, &dopri5(1e-4, 1e-8), &options, &mut monitor).unwrap();
+    let stiff: Vec<_> = stats
+        .warnings
+        .iter()
+        .filter(|w| {
+            w.message
+                .starts_with("dopri5: the step is limited by stability")
+        })
+        .collect();
+    assert_eq!(stiff.len(), 1, "{:?}", stats.warnings);
+    assert_eq!(stiff[0].t, 0.25);
+    // The guard's stable step of DOPRI5 bounds the mean step from above.
+    let mean_step = 0.3 / stats.steps as f64;
+    assert!(
+        stats.dt_stable.is_finite() && mean_step < stats.dt_stable,
+        "{mean_step:e} vs {:e}",
+        stats.dt_stable
+    );
+    let (rk4, _) = crate::final_e_norm(
+        &cl,
+        &x0,
+        Method::Rk4 {
+            dt: 2e-6,
+            control_dt: None,
+        },
+        0.3,
+    );
+    let e = monitor.summary().e_norm_final;
+    assert!((e - rk4).abs() < 1e-3 * rk4, "{e:e} vs {rk4:e}");
 }
 
 /// The analytic cusp part of `W` ([`Eval::cusp`]) is what lets 1 ms steps follow

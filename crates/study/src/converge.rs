@@ -27,7 +27,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use crate::run::{Outcome, e_norm_at, execute, num};
+use crate::run::{Outcome, dt_stable_key, e_norm_at, execute, num};
 use spacemanip_report::output::write_atomic;
 use spacemanip_scenario::error::InputError;
 use spacemanip_scenario::scenario::Scenario;
@@ -61,9 +61,9 @@ pub struct Setting {
     pub method: MethodKind,
     /// RK4 step `[s]`.
     pub dt: f64,
-    /// Rosenbrock tolerances.
+    /// Tolerances of the adaptive methods.
     pub rtol: f64,
-    /// Rosenbrock tolerances.
+    /// Tolerances of the adaptive methods.
     pub atol: f64,
 }
 
@@ -73,6 +73,17 @@ impl Setting {
         Self {
             label: format!("rosenbrock rtol={rtol:e} atol={atol:e}"),
             method: MethodKind::Rosenbrock,
+            dt: 0.0,
+            rtol,
+            atol,
+        }
+    }
+
+    /// The DOPRI5 method at `rtol`, `atol`.
+    pub fn dopri5(rtol: f64, atol: f64) -> Self {
+        Self {
+            label: format!("dopri5 rtol={rtol:e} atol={atol:e}"),
+            method: MethodKind::Dopri5,
             dt: 0.0,
             rtol,
             atol,
@@ -101,10 +112,12 @@ pub struct ReferenceRequest {
 }
 
 /// The default sweep: the Rosenbrock method at six tolerance pairs (among them the
-/// library default `1e-4`/`1e-8` and `configs/paper.toml`'s `1e-5`/`1e-9`), and RK4 at
-/// 0.45 and 0.7 of the stable step `dt_stable` `[s]` (inside the stability region) and at 1.1
-/// of it (just outside, run with `on_unstable = warn` to show what a silent wrong answer
-/// looks like).
+/// library default `1e-4`/`1e-8` and `configs/paper.toml`'s `1e-5`/`1e-9`), and, where the
+/// reference is RK4 (its stable step `dt_stable` `[s]` is known and affordable), RK4 at 0.45
+/// and 0.7 of the stable step (inside the stability region) and at 1.1 of it (just outside,
+/// run with `on_unstable = warn` to show what a silent wrong answer looks like), and DOPRI5
+/// at `1e-6`/`1e-10` and `1e-8`/`1e-12` (an explicit method too: on a stiff loop its steps
+/// are of the order of the stable step whatever the tolerance, and its guard says so).
 pub fn default_settings(dt_stable: f64) -> Vec<Setting> {
     let mut settings: Vec<Setting> = [
         (1e-4, 1e-8),
@@ -122,6 +135,11 @@ pub fn default_settings(dt_stable: f64) -> Vec<Setting> {
             [1.1, 0.7, 0.45]
                 .into_iter()
                 .map(|f| Setting::rk4(two_digits(f * dt_stable))),
+        );
+        settings.extend(
+            [(1e-6, 1e-10), (1e-8, 1e-12)]
+                .into_iter()
+                .map(|(rtol, atol)| Setting::dopri5(rtol, atol)),
         );
     }
     settings
@@ -571,7 +589,7 @@ pub fn run(
             "steps": st.steps,
             "rhs_evaluations": st.rhs_evaluations,
             "chattering": o.summary.chatter.flagged,
-            "dt_stable_rk4": num(st.dt_stable),
+            dt_stable_key(s.method): num(st.dt_stable),
             "warnings": st.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
             "wall_s": o.wall_s,
         }));
@@ -618,8 +636,16 @@ mod tests {
             .map(|s| s.dt)
             .collect();
         assert_eq!(rk4, vec![1.2e-5, 7.6e-6, 4.9e-6]);
-        assert_eq!(s.len(), 9);
-        // No stable step known: no RK4 settings.
-        assert_eq!(default_settings(f64::INFINITY).len(), 6);
+        let dopri5: Vec<(f64, f64)> = s
+            .iter()
+            .filter(|s| s.method == MethodKind::Dopri5)
+            .map(|s| (s.rtol, s.atol))
+            .collect();
+        assert_eq!(dopri5, vec![(1e-6, 1e-10), (1e-8, 1e-12)]);
+        assert_eq!(s.len(), 11);
+        // No stable step known (a Rosenbrock reference): no explicit settings.
+        let s = default_settings(f64::INFINITY);
+        assert!(s.iter().all(|s| s.method == MethodKind::Rosenbrock));
+        assert_eq!(s.len(), 6);
     }
 }

@@ -4,6 +4,7 @@
 
 mod adaptive;
 mod control;
+mod dopri5;
 mod eigen;
 mod guard;
 mod linear;
@@ -11,6 +12,7 @@ mod rk4;
 mod ros34pw2;
 
 pub use adaptive::{Adaptive, CuspUpdate, JacobianPolicy, RefreshOnReject};
+pub use dopri5::Dopri5;
 pub use linear::{DenseLu, IterationMatrix, KinematicLu};
 pub use rk4::{FixedRk4, RK4_REAL_STABILITY_LIMIT};
 pub use ros34pw2::{Ros34pw2, RosStep};
