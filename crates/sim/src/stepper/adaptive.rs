@@ -3,7 +3,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, OMatrix, OVector};
 
-use super::control::{StepControl, error_norm};
+use super::control::{StepControl, error_norm, stage_rate};
 use super::linear::IterationMatrix;
 use super::ros34pw2::Ros34pw2;
 use super::{FdBuffers, Step, Stepper, fd_jacobian};
@@ -231,35 +231,17 @@ where
         }
         let mut rejections = 0u32;
         loop {
-            let trial = self
-                .control
-                .trial(t, bound)
-                .map_err(|h| Error::StepSizeUnderflow {
-                    t,
-                    h,
-                    state: x.iter().copied().collect(),
-                })?;
+            let trial = self.control.trial(t, bound, x.as_slice())?;
             let h_step = trial.h_step;
             let before = self.stepper.factorisations();
-            let stage_reference = &mut self.stage_reference;
-            let outcome = self.stepper.step(
-                |tc, xc: &OVector<f64, S::Nx>, out: &mut OVector<f64, S::Nx>| {
-                    stats.rhs_evaluations += 1;
-                    sys.reference_into(tc, stage_reference);
-                    sys.rhs(ws, tc, stage_reference, xc, &force, held, out)
-                },
-                t,
-                x,
-                f0,
-                h_step,
-            );
+            let rate = stage_rate(sys, ws, &mut self.stage_reference, &force, held, stats);
+            let outcome = self.stepper.step(rate, t, x, f0, h_step);
             let (atol, rtol) = (self.atol, self.rtol);
             let err = match outcome {
                 Ok(Some(step)) => {
                     x_out.copy_from(&step.x);
-                    let terms = (x.iter().zip(step.x.iter()).zip(step.error.iter()))
-                        .map(|((&x, &x_new), &est)| (x, x_new, est));
-                    error_norm(terms, x.len(), atol, rtol)
+                    let (x_new, est) = (step.x.as_slice(), step.error.as_slice());
+                    error_norm(x.as_slice(), x_new, est, atol, rtol)
                 }
                 Ok(None) => {
                     return Err(Error::NonFinite {

@@ -1,6 +1,13 @@
 //! Step-size control shared by the adaptive steppers (ROS34PW2 and DOPRI5): the trial step
-//! that lands on the driver's bound, the weighted error norm, and Gustafsson's PI
-//! controller.
+//! that lands on the driver's bound, the weighted error norm, Gustafsson's PI controller,
+//! and the evaluation of a stage.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, OVector};
+use spacemanip_disturbance::Force;
+
+use crate::system::System;
+use crate::{Error, Stats};
 
 /// The step size of an adaptive stepper between attempts, and its PI memory.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,8 +49,12 @@ impl StepControl {
 
     /// The next attempt from `t` toward `bound` `[s]`: the way there is split into `n` equal
     /// steps rather than steps and a sliver, so that piecewise-constant inputs never jump
-    /// inside a step. `Err(h_step)`: the step underflows (below `1e-14 max(t_end, 1)`).
-    pub fn trial(&mut self, t: f64, bound: f64) -> Result<Trial, f64> {
+    /// inside a step.
+    ///
+    /// # Errors
+    /// [`Error::StepSizeUnderflow`] at the state `x` when the step falls below
+    /// `1e-14 max(t_end, 1)`.
+    pub fn trial(&mut self, t: f64, bound: f64, x: &[f64]) -> Result<Trial, Error> {
         self.h = self.h.min(self.h_max);
         let h = self.h;
         let to_bound = bound - t;
@@ -54,7 +65,11 @@ impl StepControl {
             (to_bound / n, t + to_bound / n)
         };
         if h_step < 1e-14 * self.t_end.max(1.0) {
-            return Err(h_step);
+            return Err(Error::StepSizeUnderflow {
+                t,
+                h: h_step,
+                state: x.to_vec(),
+            });
         }
         Ok(Trial { h_step, t1, h })
     }
@@ -90,19 +105,50 @@ impl StepControl {
 
 /// The root mean square of `est_i / (atol + rtol max(|x_i|, |x_new_i|))`: the error norm of
 /// a step from `x` to `x_new` with the local error estimate `est`.
-pub(crate) fn error_norm<I: Iterator<Item = (f64, f64, f64)>>(
-    terms: I,
-    n: usize,
-    atol: f64,
-    rtol: f64,
-) -> f64 {
-    let sum: f64 = terms
-        .map(|(x, x_new, est)| {
-            let sc = atol + rtol * x.abs().max(x_new.abs());
-            (est / sc).powi(2)
+pub(crate) fn error_norm(x: &[f64], x_new: &[f64], est: &[f64], atol: f64, rtol: f64) -> f64 {
+    let sum: f64 = (0..x.len())
+        .map(|i| {
+            let sc = atol + rtol * x[i].abs().max(x_new[i].abs());
+            (est[i] / sc).powi(2)
         })
         .sum();
-    (sum / n as f64).sqrt()
+    (sum / x.len() as f64).sqrt()
+}
+
+/// `f(t_c, x_c, out)`: a stage's rate written into `out`.
+pub(crate) trait StageRate<Nx: nalgebra::Dim>:
+    FnMut(f64, &OVector<f64, Nx>, &mut OVector<f64, Nx>) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<Nx>,
+{
+}
+
+impl<Nx: nalgebra::Dim, F> StageRate<Nx> for F
+where
+    F: FnMut(f64, &OVector<f64, Nx>, &mut OVector<f64, Nx>) -> Result<(), Error>,
+    DefaultAllocator: Allocator<Nx>,
+{
+}
+
+/// A stage's rate `f(t_c, x_c)` for the adaptive steppers: the system's right-hand side at
+/// the stage time, with the time sample taken into `reference`, the step's input `force`
+/// (steady: the steps land on its breakpoints) and the held control, counted in `stats`.
+pub(crate) fn stage_rate<'a, S: System>(
+    sys: &'a S,
+    ws: &'a mut S::Workspace,
+    reference: &'a mut S::Reference,
+    force: &'a Force,
+    held: Option<&'a S::Held>,
+    stats: &'a mut Stats,
+) -> impl StageRate<S::Nx> + 'a
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    move |tc, xc, out| {
+        stats.rhs_evaluations += 1;
+        sys.reference_into(tc, reference);
+        sys.rhs(ws, tc, reference, xc, force, held, out)
+    }
 }
 
 #[cfg(test)]
@@ -117,17 +163,24 @@ mod tests {
         assert_eq!(c.h, 1e-5);
         // The step is capped at h_max = 1e-3: 1000 equal steps to the bound.
         c.h = 0.4;
-        let t = c.trial(0.0, 1.0).unwrap();
+        let t = c.trial(0.0, 1.0, &[]).unwrap();
         assert_eq!((t.h_step, t.t1, t.h), (1e-3, 1e-3, 1e-3));
         // ceil(1 / 0.4) = 3 steps of 1/3.
         c.h_max = 1.0;
         c.h = 0.4;
-        let t = c.trial(0.0, 1.0).unwrap();
+        let t = c.trial(0.0, 1.0, &[]).unwrap();
         assert_eq!((t.h_step, t.t1, t.h), (1.0 / 3.0, 1.0 / 3.0, 0.4));
         c.h = 2.0;
-        let t = c.trial(0.5, 1.0).unwrap();
+        let t = c.trial(0.5, 1.0, &[]).unwrap();
         assert_eq!((t.h_step, t.t1), (0.5, 1.0));
-        assert_eq!(c.trial(1.0, 1.0 + 1e-14), Err(1.0 + 1e-14 - 1.0));
+        assert_eq!(
+            c.trial(1.0, 1.0 + 1e-14, &[2.0]),
+            Err(Error::StepSizeUnderflow {
+                t: 1.0,
+                h: 1.0 + 1e-14 - 1.0,
+                state: vec![2.0],
+            })
+        );
     }
 
     /// Gustafsson's factor: `0.9 err^(−0.7/k) err_prev^(0.4/k)` within `[0.2, 4]`; 4 at
@@ -160,10 +213,9 @@ mod tests {
 
     #[test]
     fn the_error_norm_is_a_weighted_root_mean_square() {
-        let terms = [(1.0, -3.0, 0.5), (0.0, 0.0, 2e-3)];
         let (atol, rtol) = (1e-3, 0.1);
         let want = (((0.5f64 / (1e-3 + 0.1 * 3.0)).powi(2) + 2.0f64.powi(2)) / 2.0).sqrt();
-        let got = error_norm(terms.into_iter(), 2, atol, rtol);
+        let got = error_norm(&[1.0, 0.0], &[-3.0, 0.0], &[0.5, 2e-3], atol, rtol);
         assert!((got - want).abs() < 1e-15 * want, "{got} vs {want}");
     }
 }

@@ -8,7 +8,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DefaultAllocator, Dim, OVector};
 
-use super::control::{StepControl, error_norm};
+use super::control::{StepControl, error_norm, stage_rate};
 use super::guard::{Guard, Region, warn_once};
 use super::{Step, Stepper};
 use crate::system::{Observed, System};
@@ -277,33 +277,14 @@ where
     ) -> Result<Step, Error> {
         let (t, x, k1, force) = (obs.time(), obs.state(), obs.rate(), obs.input());
         loop {
-            let trial = self
-                .control
-                .trial(t, bound)
-                .map_err(|h| Error::StepSizeUnderflow {
-                    t,
-                    h,
-                    state: x.iter().copied().collect(),
-                })?;
-            let stage_reference = &mut self.stage_reference;
-            let outcome = self.tableau.step(
-                |tc, xc: &OVector<f64, S::Nx>, out: &mut OVector<f64, S::Nx>| {
-                    stats.rhs_evaluations += 1;
-                    sys.reference_into(tc, stage_reference);
-                    sys.rhs(ws, tc, stage_reference, xc, &force, held, out)
-                },
-                t,
-                trial.t1,
-                x,
-                k1,
-                trial.h_step,
-            );
+            let trial = self.control.trial(t, bound, x.as_slice())?;
+            let rate = stage_rate(sys, ws, &mut self.stage_reference, &force, held, stats);
+            let outcome = self.tableau.step(rate, t, trial.t1, x, k1, trial.h_step);
             let err = match outcome {
                 Ok(()) => {
                     let Dp54 { x_new, error, .. } = &self.tableau;
-                    let terms = (x.iter().zip(x_new.iter()).zip(error.iter()))
-                        .map(|((&x, &x_new), &est)| (x, x_new, est));
-                    error_norm(terms, x.len(), self.atol, self.rtol)
+                    let (x, x_new, est) = (x.as_slice(), x_new.as_slice(), error.as_slice());
+                    error_norm(x, x_new, est, self.atol, self.rtol)
                 }
                 // A trial point outside the model's domain counts as a failed step.
                 Err(_) => f64::INFINITY,
