@@ -4,7 +4,6 @@
 //! study's (`spacemanip-study`'s `flight`).
 
 use spacemanip_model::ThrusterMode as PlantThrusters;
-use spacemanip_sim::MethodKind;
 use spacemanip_sim::flight::{FlightConfig, Layout, ThrusterMode};
 
 use crate::error::fmt_num;
@@ -88,8 +87,8 @@ pub fn validate(scenario: &Scenario, f: &FlightConfig) -> Result<(), (String, St
             "absent with [flight]: the flight computer holds the command at its rate".into(),
         ));
     }
-    if scenario.integrator.method == MethodKind::Rk4 {
-        f.check_grid(scenario.integrator.dt)
+    if let Some(dt) = scenario.integrator.method().fixed_step() {
+        f.check_grid(dt)
             .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
     }
     Ok(())

@@ -105,10 +105,10 @@ fn paper(c: &mut Criterion) {
     });
     g.measurement_time(Duration::from_secs(60));
     g.bench_function("rk4 dt = 1e-5", |b| {
-        let rk4 = Method::Rk4 {
+        let rk4 = Method::Rk4(Rk4 {
             dt: 1e-5,
             control_dt: None,
-        };
+        });
         b.iter(|| run(&cl, &x0, &rk4, 25.0))
     });
     g.finish();

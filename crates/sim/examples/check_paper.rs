@@ -44,17 +44,17 @@ fn static_report(cl: &PaperLoop, configs: &[(f64, Vec6)]) -> HypothesisReport {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let method = match args.first().map(String::as_str) {
-        Some("rk4") => Method::Rk4 {
+        Some("rk4") => Method::Rk4(Rk4 {
             dt: args.get(1).map_or(5e-6, |s| s.parse().expect("dt")),
             control_dt: None,
-        },
-        _ => Method::Rosenbrock {
+        }),
+        _ => Method::Rosenbrock(Rosenbrock {
             rtol: args.get(1).map_or(1e-6, |s| s.parse().expect("rtol")),
             atol: args.get(2).map_or(1e-10, |s| s.parse().expect("atol")),
             h_max: 1e-3,
             control_dt: None,
             jacobian_reuse: 8,
-        },
+        }),
     };
     let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));
     let draws: usize = std::env::var("DRAWS").map_or(200, |s| s.parse().expect("DRAWS"));

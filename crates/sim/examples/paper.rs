@@ -8,15 +8,15 @@ use spacemanip_sim::*;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let method = match args.first().map(String::as_str) {
-        Some("rk4") => Method::Rk4 {
+        Some("rk4") => Method::Rk4(Rk4 {
             dt: args.get(1).map_or(5e-6, |s| s.parse().expect("dt")),
             control_dt: None,
-        },
+        }),
         _ => {
             let arg = |i: usize, default: f64| {
                 args.get(i).map_or(default, |s| s.parse().expect("number"))
             };
-            Method::Rosenbrock {
+            Method::Rosenbrock(Rosenbrock {
                 rtol: arg(1, Method::ROSENBROCK_RTOL),
                 atol: arg(2, Method::ROSENBROCK_ATOL),
                 h_max: arg(3, Method::ROSENBROCK_H_MAX),
@@ -24,7 +24,7 @@ fn main() {
                 jacobian_reuse: args.get(4).map_or(Method::ROSENBROCK_JACOBIAN_REUSE, |s| {
                     s.parse().expect("jacobian_reuse")
                 }),
-            }
+            })
         }
     };
     let t_end: f64 = std::env::var("T_END").map_or(25.0, |s| s.parse().expect("T_END"));

@@ -7,26 +7,9 @@ use rand::Rng;
 use spacemanip_control::Uncertainty;
 
 use crate::{
-    CuspUpdate, JacobianPolicy, Method, OnUnstable, Options, RefreshOnReject, StabilityGuard,
+    CuspUpdate, JacobianPolicy, Method, MethodKind, OnUnstable, Options, RefreshOnReject,
+    StabilityGuard,
 };
-
-/// Integrator names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(rename_all = "kebab-case")
-)]
-pub enum MethodKind {
-    /// Fixed-step RK4 ([`Method::Rk4`]).
-    Rk4,
-    /// Adaptive ROS34PW2 ([`Method::Rosenbrock`]). The default.
-    #[default]
-    Rosenbrock,
-    /// Adaptive explicit Dormand–Prince 5(4) ([`Method::Dopri5`]), for loops that are not
-    /// stiff.
-    Dopri5,
-}
 
 pub use spacemanip_disturbance::InvalidConfig;
 
@@ -44,7 +27,7 @@ fn invalid(key: &str, value: impl Into<String>, expected: impl Into<String>) -> 
     serde(deny_unknown_fields, default)
 )]
 pub struct IntegratorConfig {
-    /// `"rk4"`, `"rosenbrock"` or `"dopri5"`.
+    /// The integrator's name: `"rosenbrock"`, `"rk4"` or `"dopri5"` ([`MethodKind`]).
     pub method: MethodKind,
     /// Final time `[s]`. By default 25.
     pub t_end: f64,
@@ -159,27 +142,9 @@ impl IntegratorConfig {
         Ok(())
     }
 
-    /// The integrator.
+    /// The integrator `method` names, with its settings from these keys.
     pub fn method(&self) -> Method {
-        match self.method {
-            MethodKind::Rk4 => Method::Rk4 {
-                dt: self.dt,
-                control_dt: self.control_dt,
-            },
-            MethodKind::Rosenbrock => Method::Rosenbrock {
-                rtol: self.rtol,
-                atol: self.atol,
-                h_max: self.h_max,
-                control_dt: self.control_dt,
-                jacobian_reuse: self.jacobian_reuse,
-            },
-            MethodKind::Dopri5 => Method::Dopri5 {
-                rtol: self.rtol,
-                atol: self.atol,
-                h_max: self.h_max,
-                control_dt: self.control_dt,
-            },
-        }
+        self.method.method(self)
     }
 
     /// The run-time options with the adaptive method's stop times `stop_times` `[s]`.

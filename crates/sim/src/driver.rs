@@ -13,7 +13,7 @@
 //!   control tick, with a Jacobian whose smooth part is a finite difference reused across
 //!   steps and whose non-smooth part is analytic at every step
 //!   ([`crate::System::analytic_jacobian`]).
-//! - [`Method::Dopri5`]: the adaptive explicit Dormand–Prince 5(4) method ([`crate::Dopri5`])
+//! - [`Method::Dopri5`]: the adaptive explicit Dormand–Prince 5(4) method ([`crate::AdaptiveDopri5`])
 //!   for loops that are not stiff (the PD baseline, slow gains), landing on the same bounds;
 //!   the stability guard warns where stability rather than accuracy limits its step.
 //!
@@ -26,164 +26,9 @@ use nalgebra::DefaultAllocator;
 use nalgebra::allocator::Allocator;
 
 use crate::Error;
-use crate::stepper::{Adaptive, Dopri5, FixedRk4, JacobianPolicy, Stepper};
+use crate::integrator::{Drive, Method};
+use crate::stepper::{JacobianPolicy, Stepper};
 use crate::system::{Cancel, Observed, Observer, System};
-
-/// Which integrator.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Method {
-    /// Fixed-step RK4 with step `dt` `[s]`; `control_dt` `[s]`, if given, holds the law's
-    /// output over that period (zero-order hold), else the law is evaluated at every stage.
-    Rk4 {
-        /// Step `[s]`.
-        dt: f64,
-        /// Zero-order-hold period of the controller `[s]`.
-        control_dt: Option<f64>,
-    },
-    /// Adaptive ROS34PW2 Rosenbrock–W with error control.
-    Rosenbrock {
-        /// Relative tolerance.
-        rtol: f64,
-        /// Absolute tolerance (same units as the state).
-        atol: f64,
-        /// Largest step `[s]`.
-        h_max: f64,
-        /// Zero-order-hold period of the controller `[s]`, if any.
-        control_dt: Option<f64>,
-        /// Recompute the Jacobian after this many accepted steps (and after rejections as
-        /// [`Options::jacobian`] says).
-        jacobian_reuse: u32,
-    },
-    /// Adaptive explicit Dormand–Prince 5(4) with error control, for loops that are not
-    /// stiff.
-    Dopri5 {
-        /// Relative tolerance.
-        rtol: f64,
-        /// Absolute tolerance (same units as the state).
-        atol: f64,
-        /// Largest step `[s]`.
-        h_max: f64,
-        /// Zero-order-hold period of the controller `[s]`, if any.
-        control_dt: Option<f64>,
-    },
-}
-
-impl Method {
-    /// Default relative tolerance of [`Method::rosenbrock_default`]. With
-    /// [`Method::ROSENBROCK_ATOL`], measured against RK4 at `dt = 2e-6` s on the 25 s paper
-    /// scenario, `‖e‖` at 1, 3, 10, 25 s is within 1 % for both `examples/paper.rs` (model
-    /// error seed 1, force seed 2: within 0.15 %) and `configs/paper.toml` (seed 1: within
-    /// 0.84 %, at `‖e‖(25 s) = 2.9e-9` m); `1e-5`/`1e-9` keeps the latter within 0.2 % (the
-    /// figures of `spacemanip converge`, docs/results.md). Over 200 Monte Carlo realisations,
-    /// against runs at `1e-6`/`1e-10`: the largest `‖e‖` after 3 s within 0.68 %, `‖e‖(25 s)`
-    /// within 2.8 % in 95 % of them (a single instant, often in a dip of `‖e‖(t)`).
-    pub const ROSENBROCK_RTOL: f64 = 1e-4;
-    /// Default absolute tolerance of [`Method::rosenbrock_default`] (same units as the
-    /// state; it governs the small `q̇` and `z`). See [`Method::ROSENBROCK_RTOL`].
-    pub const ROSENBROCK_ATOL: f64 = 1e-8;
-
-    /// Default largest step of [`Method::rosenbrock`] `[s]`: the default force grid `h_F`.
-    pub const ROSENBROCK_H_MAX: f64 = 1e-3;
-    /// Default Jacobian refresh period of [`Method::rosenbrock`] (accepted steps).
-    pub const ROSENBROCK_JACOBIAN_REUSE: u32 = 100;
-
-    /// The adaptive method with the given tolerances and the defaults for the rest:
-    /// `h_max = 1e-3` s (the default force grid `h_F`; steps never cross a cell boundary
-    /// anyway), no zero-order hold, and a Jacobian refreshed every 100 accepted steps (and
-    /// after rejections as [`Options::jacobian`] says; the W-method keeps its order with a
-    /// stale Jacobian).
-    pub const fn rosenbrock(rtol: f64, atol: f64) -> Self {
-        Self::Rosenbrock {
-            rtol,
-            atol,
-            h_max: Self::ROSENBROCK_H_MAX,
-            control_dt: None,
-            jacobian_reuse: Self::ROSENBROCK_JACOBIAN_REUSE,
-        }
-    }
-
-    /// [`Method::rosenbrock`] at [`Method::ROSENBROCK_RTOL`], [`Method::ROSENBROCK_ATOL`].
-    pub const fn rosenbrock_default() -> Self {
-        Self::rosenbrock(Self::ROSENBROCK_RTOL, Self::ROSENBROCK_ATOL)
-    }
-
-    /// Short name for reports.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Rk4 { .. } => "rk4",
-            Self::Rosenbrock { .. } => "ros34pw2",
-            Self::Dopri5 { .. } => "dopri5",
-        }
-    }
-
-    /// Checks the settings for a run to `t_end` (the ranges of
-    /// [`crate::IntegratorConfig::validate`], which checks every field of a configuration
-    /// whatever its method).
-    ///
-    /// # Errors
-    /// [`Error::InvalidSetting`] naming the setting.
-    pub fn validate(&self, t_end: f64) -> Result<(), Error> {
-        let bad = |name, value: f64, expected: String| {
-            Err(Error::InvalidSetting {
-                name,
-                value,
-                expected,
-            })
-        };
-        if !(t_end.is_finite() && t_end > 0.0) {
-            return bad("t_end", t_end, "a finite time > 0 [s]".into());
-        }
-        let within = format!("<= t_end = {t_end:?} [s]");
-        // The settings of an adaptive method's error control.
-        let adaptive = |rtol: f64, atol: f64, h_max: f64| {
-            for (name, v) in [("rtol", rtol), ("atol", atol)] {
-                if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                    return bad(name, v, "a tolerance in (0, 1)".into());
-                }
-            }
-            if !(h_max.is_finite() && h_max > 0.0) {
-                return bad("h_max", h_max, "a finite step > 0 [s]".into());
-            }
-            Ok(())
-        };
-        let cdt = match *self {
-            Self::Rk4 { dt, control_dt } => {
-                if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
-                    return bad("dt", dt, format!("0 < dt {within}"));
-                }
-                control_dt
-            }
-            Self::Rosenbrock {
-                rtol,
-                atol,
-                h_max,
-                control_dt,
-                jacobian_reuse,
-            } => {
-                adaptive(rtol, atol, h_max)?;
-                if jacobian_reuse == 0 {
-                    return bad("jacobian_reuse", 0.0, "an integer >= 1".into());
-                }
-                control_dt
-            }
-            Self::Dopri5 {
-                rtol,
-                atol,
-                h_max,
-                control_dt,
-            } => {
-                adaptive(rtol, atol, h_max)?;
-                control_dt
-            }
-        };
-        if let Some(c) = cdt
-            && !(c.is_finite() && c > 0.0 && c <= t_end)
-        {
-            return bad("control_dt", c, format!("0 < control_dt {within}"));
-        }
-        Ok(())
-    }
-}
 
 /// What to do when a fixed step lies outside the stability region.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -309,17 +154,12 @@ pub fn simulate_counting<S: System>(
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
-    let control_dt = match *method {
-        Method::Rk4 { control_dt, .. }
-        | Method::Rosenbrock { control_dt, .. }
-        | Method::Dopri5 { control_dt, .. } => control_dt,
-    };
     simulate_with(
         sys,
         x0,
         method,
         options,
-        Hold::Period(control_dt),
+        Hold::Period(method.control_dt()),
         observer,
         stats,
     )
@@ -345,47 +185,18 @@ where
         dt_stable: f64::INFINITY,
         ..Stats::default()
     };
-    let result = match *method {
-        Method::Rk4 { dt, .. } => drive(
-            sys,
-            x0,
-            FixedRk4::new(sys, dt, options.t_end, options.guard),
-            hold,
-            options,
-            observer,
-            stats,
-        ),
-        Method::Rosenbrock {
-            rtol,
-            atol,
-            h_max,
-            jacobian_reuse,
-            ..
-        } => drive(
-            sys,
-            x0,
-            Adaptive::<S, S::Solver>::new(sys, rtol, atol, h_max, jacobian_reuse, options.t_end)
-                .with_policy(options.jacobian),
-            hold,
-            options,
-            observer,
-            stats,
-        ),
-        Method::Dopri5 {
-            rtol, atol, h_max, ..
-        } => drive(
-            sys,
-            x0,
-            Dopri5::new(sys, rtol, atol, h_max, options.t_end, options.guard),
-            hold,
-            options,
-            observer,
-            stats,
-        ),
+    let run = Run {
+        sys,
+        x0,
+        hold,
+        options,
+        observer,
+        stats: &mut *stats,
     };
+    let result = method.drive(sys, options, run);
     // A fixed step the guard found unstable (and was told to let run) explains the fault;
     // a guard told not to check is asked once, at t = 0.
-    if let (Err(_), Method::Rk4 { dt, .. }) = (&result, method)
+    if let (Err(_), Some(dt)) = (&result, method.fixed_step())
         && stats.diagnosis.is_some()
     {
         let dt_stable = if stats.guard_checks > 0 {
@@ -393,10 +204,10 @@ where
         } else {
             stable_step_at_start(sys, x0)
         };
-        if *dt > dt_stable
+        if dt > dt_stable
             && let Some(d) = stats.diagnosis.as_mut()
         {
-            d.unstable_step = Some((*dt, dt_stable));
+            d.unstable_step = Some((dt, dt_stable));
             d.classify();
         }
     }
@@ -409,10 +220,7 @@ fn stable_step_at_start<S: System>(sys: &S, x0: &nalgebra::OVector<f64, S::Nx>) 
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
-    let probe = Method::Rk4 {
-        dt: 1e-9,
-        control_dt: None,
-    };
+    let probe = Method::rk4(1e-9);
     let options = Options {
         t_end: 1e-9,
         guard: StabilityGuard {
@@ -477,16 +285,8 @@ pub fn simulate_scheduled<S: System>(
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
-    match *method {
-        Method::Rk4 {
-            control_dt: None, ..
-        }
-        | Method::Rosenbrock {
-            control_dt: None, ..
-        }
-        | Method::Dopri5 {
-            control_dt: None, ..
-        } => simulate_with(
+    match method.control_dt() {
+        None => simulate_with(
             sys,
             x0,
             method,
@@ -495,11 +295,42 @@ where
             observer,
             stats,
         ),
-        _ => Err(Error::InvalidSetting {
+        Some(_) => Err(Error::InvalidSetting {
             name: "control_dt",
             value: f64::NAN,
             expected: "absent with a scheduled controller (the schedule holds the control)".into(),
         }),
+    }
+}
+
+/// A run of [`drive`] waiting for its stepper: the registry ([`Method::drive`]) hands it the
+/// chosen method's.
+struct Run<'a, 'h, S: System>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    sys: &'a S,
+    x0: &'a nalgebra::OVector<f64, S::Nx>,
+    hold: Hold<'h, S>,
+    options: &'a Options,
+    observer: &'a mut dyn Observer<S::Observation>,
+    stats: &'a mut Stats,
+}
+
+impl<S: System> Drive<S> for Run<'_, '_, S>
+where
+    DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+{
+    fn drive<St: Stepper<S>>(self, stepper: St) -> Result<(), Error> {
+        drive(
+            self.sys,
+            self.x0,
+            stepper,
+            self.hold,
+            self.options,
+            self.observer,
+            self.stats,
+        )
     }
 }
 
@@ -664,67 +495,5 @@ where
             sys.reference_into(t, &mut reference);
         }
         sys.recenter(ws, &mut x);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The names reports and `summary.json` use.
-    #[test]
-    fn methods_are_named_for_reports() {
-        let rk4 = Method::Rk4 {
-            dt: 1e-4,
-            control_dt: None,
-        };
-        assert_eq!(rk4.name(), "rk4");
-        assert_eq!(Method::rosenbrock_default().name(), "ros34pw2");
-    }
-
-    /// Each refusal names its setting; the edges of each range are where its doc puts them.
-    #[test]
-    fn settings_are_validated_by_name() {
-        let refused = |m: Method, t_end: f64| match m.validate(t_end) {
-            Err(Error::InvalidSetting { name, .. }) => name,
-            other => panic!("{m:?} at t_end = {t_end}: {other:?}"),
-        };
-        let rk4 = |dt, control_dt| Method::Rk4 { dt, control_dt };
-        assert_eq!(rk4(1e-3, None).validate(1.0), Ok(()));
-        assert_eq!(rk4(1.0, Some(1.0)).validate(1.0), Ok(()));
-        for t_end in [0.0, -1.0, f64::INFINITY, f64::NAN] {
-            assert_eq!(refused(rk4(1e-3, None), t_end), "t_end");
-        }
-        for dt in [0.0, -1e-3, 1.5, f64::NAN] {
-            assert_eq!(refused(rk4(dt, None), 1.0), "dt");
-        }
-        for c in [0.0, 1.5, f64::INFINITY] {
-            assert_eq!(refused(rk4(1e-3, Some(c)), 1.0), "control_dt");
-        }
-        let ros = |rtol, atol, h_max, jacobian_reuse, control_dt| Method::Rosenbrock {
-            rtol,
-            atol,
-            h_max,
-            control_dt,
-            jacobian_reuse,
-        };
-        assert_eq!(ros(1e-4, 1e-8, 1e-3, 1, Some(0.5)).validate(1.0), Ok(()));
-        // h_max may exceed t_end (the last step is cut short).
-        assert_eq!(ros(1e-4, 1e-8, 5.0, 1, None).validate(1.0), Ok(()));
-        for v in [0.0, 1.0, -1e-4, f64::NAN] {
-            assert_eq!(refused(ros(v, 1e-8, 1e-3, 1, None), 1.0), "rtol");
-            assert_eq!(refused(ros(1e-4, v, 1e-3, 1, None), 1.0), "atol");
-        }
-        for h in [0.0, -1.0, f64::INFINITY] {
-            assert_eq!(refused(ros(1e-4, 1e-8, h, 1, None), 1.0), "h_max");
-        }
-        assert_eq!(
-            refused(ros(1e-4, 1e-8, 1e-3, 0, None), 1.0),
-            "jacobian_reuse"
-        );
-        assert_eq!(
-            refused(ros(1e-4, 1e-8, 1e-3, 1, Some(2.0)), 1.0),
-            "control_dt"
-        );
     }
 }

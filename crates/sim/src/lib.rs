@@ -4,7 +4,8 @@
 //! [`Controller`](spacemanip_control::Controller) (the TSM law (9), (12), (20) or a
 //! baseline), a desired [`Trajectory`] and a disturbance force realisation, as one
 //! [`ClosedLoop`] — a [`System`] that the one driver [`simulate`] integrates with a
-//! [`Method`] (fixed-step RK4 with a stability guard, adaptive ROS34PW2), handing each
+//! [`Method`] (fixed-step RK4 with a stability guard, adaptive ROS34PW2, adaptive explicit
+//! DOPRI5: the registry of [`integrator`]), handing each
 //! accepted step to an [`Observer`] — [`Monitor`] for summary statistics, [`Recorder`] for a
 //! decimated time series, or your own closure (Monte Carlo, hypothesis checks, animation).
 //!
@@ -24,7 +25,7 @@
 //!     &q0,
 //!     &Vec6::zeros(),
 //! );
-//! let method = Method::Rosenbrock { rtol: 1e-6, atol: 1e-10, h_max: 1e-3, control_dt: None, jacobian_reuse: 4 };
+//! let method = Method::Rosenbrock(Rosenbrock { rtol: 1e-6, atol: 1e-10, h_max: 1e-3, control_dt: None, jacobian_reuse: 4 });
 //! let options = Options { t_end: 0.05, ..Options::default() };
 //! let mut monitor = Monitor::new(MonitorConfig::default());
 //! let stats = simulate(&cl, &x0, &method, &options, &mut monitor).unwrap();
@@ -38,6 +39,7 @@ mod driver;
 mod error;
 pub mod flight;
 pub mod hypotheses;
+pub mod integrator;
 mod monitor;
 pub mod stepper;
 mod system;
@@ -50,25 +52,25 @@ pub use closed_loop::{
     LoopState, LoopStorage, LoopWorkspace, SINGULAR_RATIO, StateDim,
 };
 pub use config::{
-    InitialConfig, IntegratorConfig, InvalidConfig, MethodKind, UncertaintyConfig,
-    UncertaintyScale, rms,
+    InitialConfig, IntegratorConfig, InvalidConfig, UncertaintyConfig, UncertaintyScale, rms,
 };
 pub use driver::{
-    Method, OnUnstable, Options, Schedule, StabilityGuard, Stats, Warning, simulate,
-    simulate_counting, simulate_scheduled,
+    OnUnstable, Options, Schedule, StabilityGuard, Stats, Warning, simulate, simulate_counting,
+    simulate_scheduled,
 };
 pub use error::Error;
 pub use hypotheses::{
     AEstimate, FirstFailure, HypothesisChecker, HypothesisReport, HypothesisSample, TsmLaw,
     estimate_a,
 };
+pub use integrator::{Integrator, Method, MethodKind, two_digits};
 pub use monitor::{
     Chatter, LimitViolations, Monitor, MonitorConfig, RUNAWAY_CROSSING_TIME, RUNAWAY_FACTOR,
     RUNAWAY_FLOOR, Recorder, Runaway, Summary,
 };
 pub use stepper::{
-    CuspUpdate, DenseLu, IterationMatrix, JacobianPolicy, KinematicLu, RK4_REAL_STABILITY_LIMIT,
-    RefreshOnReject, Ros34pw2, RosStep,
+    AdaptiveDopri5, CuspUpdate, DenseLu, Dopri5, IterationMatrix, JacobianPolicy, KinematicLu,
+    RK4_REAL_STABILITY_LIMIT, RefreshOnReject, Rk4, Ros34pw2, RosStep, Rosenbrock,
 };
 pub use system::{Cancel, Observed, Observer, System};
 pub use task_config::{BlockShape, TaskConfig, TaskKind, TrajectoryConfig, TrajectoryKind};

@@ -46,13 +46,13 @@ fn run(
     x0: &State,
     checker: &mut HypothesisChecker<'_, Model, Tsm, PaperTrajectory>,
 ) -> Vec<(f64, f64)> {
-    let method = Method::Rosenbrock {
+    let method = Method::Rosenbrock(Rosenbrock {
         rtol: 1e-8,
         atol: 1e-12,
         h_max: 1e-3,
         control_dt: None,
         jacobian_reuse: 4,
-    };
+    });
     let options = Options {
         t_end: T_END,
         ..Options::default()

@@ -168,17 +168,17 @@ fn wrench_mismatch_is_measured_with_model_error() {
 fn rosenbrock_agrees_with_fine_rk4() {
     let (cl, x0) = paper_loop(Uncertainty::default());
     let run = |method: Method| crate::final_e_norm(&cl, &x0, method, 0.05).0;
-    let rk4 = run(Method::Rk4 {
+    let rk4 = run(Method::Rk4(Rk4 {
         dt: 2.5e-6,
         control_dt: None,
-    });
-    let ros = run(Method::Rosenbrock {
+    }));
+    let ros = run(Method::Rosenbrock(Rosenbrock {
         rtol: 1e-7,
         atol: 1e-11,
         h_max: 1e-3,
         control_dt: None,
         jacobian_reuse: 4,
-    });
+    }));
     assert!(
         (rk4 - ros).abs() <= 1e-3 * rk4,
         "rk4 {rk4:e} vs ros {ros:e}"
@@ -198,10 +198,10 @@ fn issue_4_rk4_outside_stability_region_is_refused() {
     let err = simulate(
         &cl,
         &x0,
-        &Method::Rk4 {
+        &Method::Rk4(Rk4 {
             dt: 1e-4,
             control_dt: None,
-        },
+        }),
         &options,
         &mut m,
     )
@@ -241,10 +241,10 @@ fn zero_order_hold_holds_the_command_over_each_control_period() {
         seen.push((ev.t, ev.v_cmd));
         std::ops::ControlFlow::Continue(())
     };
-    let method = Method::Rk4 {
+    let method = Method::Rk4(Rk4 {
         dt: 2.5e-6,
         control_dt: Some(control_dt),
-    };
+    });
     simulate(&cl, &x0, &method, &options, &mut observer).unwrap();
     let period = |t: f64| (t / control_dt + 1e-9).floor() as i64;
     let mut changes = 0;
@@ -272,15 +272,15 @@ fn zero_order_hold_holds_the_command_over_each_control_period() {
         simulate(&cl, &x0, &method, &options, &mut keep).unwrap();
         last.unwrap()
     };
-    let continuous = final_qd(Method::Rk4 {
+    let continuous = final_qd(Method::Rk4(Rk4 {
         dt: 2.5e-6,
         control_dt: None,
-    });
+    }));
     let sampled = (final_qd(method) - continuous).norm() / continuous.norm();
-    let frozen = final_qd(Method::Rk4 {
+    let frozen = final_qd(Method::Rk4(Rk4 {
         dt: 2.5e-6,
         control_dt: Some(options.t_end),
-    });
+    }));
     let frozen = (frozen - continuous).norm() / continuous.norm();
     // Measured: 2.8e-4 and 24.
     assert!(
@@ -304,10 +304,10 @@ fn only_explicit_runs_report_a_stable_step() {
         (adaptive.guard_checks, adaptive.dt_stable),
         (0, f64::INFINITY)
     );
-    let rk4 = Method::Rk4 {
+    let rk4 = Method::Rk4(Rk4 {
         dt: 5e-6,
         control_dt: None,
-    };
+    });
     let explicit = simulate(&cl, &x0, &rk4, &options, &mut keep).unwrap();
     assert!(explicit.guard_checks >= 1);
     // The loop's fastest mode at q(0) is real (|λ| ≈ 3e5 /s): the stable step is RK4's
@@ -332,15 +332,15 @@ fn an_unstable_step_is_warned_about_once() {
     let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
     // Just outside the stable step the guard finds here: the run may or may not survive.
     let mut stats = Stats::default();
-    let probe = Method::Rk4 {
+    let probe = Method::Rk4(Rk4 {
         dt: 1e-6,
         control_dt: None,
-    };
+    });
     let _ = simulate_counting(&cl, &x0, &probe, &options, &mut keep, &mut stats);
-    let rk4 = Method::Rk4 {
+    let rk4 = Method::Rk4(Rk4 {
         dt: 1.02 * stats.dt_stable,
         control_dt: None,
-    };
+    });
     let mut stats = Stats::default();
     let _ = simulate_counting(&cl, &x0, &rk4, &options, &mut keep, &mut stats);
     assert!(stats.guard_checks >= 3, "{}", stats.guard_checks);
@@ -373,10 +373,10 @@ fn adaptive_runs_step_onto_their_stop_times() {
     }
     assert!(times.iter().all(|&t| (0.0..=0.01).contains(&t)));
     // A setting error has no time.
-    let bad = Method::Rk4 {
+    let bad = Method::Rk4(Rk4 {
         dt: -1.0,
         control_dt: None,
-    };
+    });
     let err = simulate(&cl, &x0, &bad, &options, &mut |_: &Eval<Model>| {
         std::ops::ControlFlow::Continue(())
     })

@@ -12,7 +12,8 @@ use spacemanip_sim::flight::{
     FlightComputer, FlightConfig, G0, Layout, ModulatorKind, PerThruster, Streams, ThrusterMode,
 };
 use spacemanip_sim::{
-    ClosedLoop, Eval, Method, Options, PaperTrajectory, simulate_counting, simulate_scheduled,
+    ClosedLoop, Eval, Method, Options, PaperTrajectory, Rk4, Rosenbrock, simulate_counting,
+    simulate_scheduled,
 };
 
 use crate::paper_robot_loop;
@@ -41,13 +42,13 @@ fn pd_loop() -> (Loop<TransposePd>, spacemanip_sim::LoopState<U6>) {
 }
 
 fn rosenbrock() -> Method {
-    Method::Rosenbrock {
+    Method::Rosenbrock(Rosenbrock {
         rtol: 1e-6,
         atol: 1e-10,
         h_max: 1e-3,
         control_dt: None,
         jacobian_reuse: 10,
-    }
+    })
 }
 
 /// Every observation of a run with computer `config` (log kept), and the computer.
@@ -330,10 +331,10 @@ fn tsm_law_flies_at_a_fast_rate() {
         rate: 1e6,
         ..FlightConfig::default()
     };
-    let method = Method::Rk4 {
+    let method = Method::Rk4(Rk4 {
         dt: 1e-6,
         control_dt: None,
-    };
+    });
     let (seen, _) = flown(&cl, &x0, &config, &method, 0.01);
     assert!(seen.last().unwrap().e_norm() < 1e-3);
 }

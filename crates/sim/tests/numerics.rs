@@ -222,12 +222,12 @@ fn grid_loop(h_f: f64, cells: usize) -> (PaperLoop, State) {
 
 /// DOPRI5 at the given tolerances, the other settings the adaptive defaults'.
 fn dopri5(rtol: f64, atol: f64) -> Method {
-    Method::Dopri5 {
+    Method::Dopri5(Dopri5 {
         rtol,
         atol,
         h_max: Method::ROSENBROCK_H_MAX,
         control_dt: None,
-    }
+    })
 }
 
 /// Both adaptive methods land exactly on every force-grid boundary `k h_F` (no step
@@ -281,10 +281,10 @@ fn adaptive_steps_land_exactly_on_the_force_grid() {
 fn adaptive_default_tolerances_agree_with_fine_rk4_on_a_force_grid() {
     let (cl, x0) = grid_loop(1e-3, 80);
     let run = |method: Method| crate::final_e_norm(&cl, &x0, method, 0.06).0;
-    let rk4 = run(Method::Rk4 {
+    let rk4 = run(Method::Rk4(Rk4 {
         dt: 5e-6,
         control_dt: None,
-    });
+    }));
     for method in [Method::rosenbrock_default(), dopri5(1e-4, 1e-8)] {
         let e = run(method);
         assert!(
@@ -317,21 +317,21 @@ fn dopri5_converges_with_its_tolerance_on_a_loop_that_is_not_stiff() {
     let (rk4, rk4_steps) = crate::final_e_norm(
         &cl,
         &x0,
-        Method::Rk4 {
+        Method::Rk4(Rk4 {
             dt: 1e-5,
             control_dt: None,
-        },
+        }),
         t_end,
     );
     let mut errors = Vec::new();
     let mut steps = Vec::new();
     for (rtol, atol) in [(1e-4, 1e-8), (1e-6, 1e-10), (1e-8, 1e-12)] {
-        let method = Method::Dopri5 {
+        let method = Method::Dopri5(Dopri5 {
             rtol,
             atol,
             h_max: 0.1,
             control_dt: None,
-        };
+        });
         let mut monitor = Monitor::new(MonitorConfig::default());
         let options = Options {
             t_end,
@@ -389,10 +389,10 @@ fn dopri5_on_a_stiff_loop_is_stable_and_says_it_is_stiff() {
     let (rk4, _) = crate::final_e_norm(
         &cl,
         &x0,
-        Method::Rk4 {
+        Method::Rk4(Rk4 {
             dt: 2e-6,
             control_dt: None,
-        },
+        }),
         0.3,
     );
     let e = monitor.summary().e_norm_final;
@@ -414,13 +414,13 @@ fn one_millisecond_steps_follow_the_finite_time_convergence() {
     );
     let (cl, x0) = ClosedLoop::paper(unc, ForceSignal::constant(&[0.3, 0.5]));
     let run = |method: Method, t_end: f64| crate::final_e_norm(&cl, &x0, method, t_end);
-    let fixed_1ms = Method::Rosenbrock {
+    let fixed_1ms = Method::Rosenbrock(Rosenbrock {
         rtol: 0.9,
         atol: 0.9,
         h_max: 1e-3,
         control_dt: None,
         jacobian_reuse: 100,
-    };
+    });
     let (ros, steps) = run(fixed_1ms, 4.0);
     // One step per 1 ms cell, bar the first cell, where the step grows from 1e-5 s.
     assert!(
@@ -428,13 +428,36 @@ fn one_millisecond_steps_follow_the_finite_time_convergence() {
         "the error control must not have refined: {steps} steps"
     );
     let (rk4, _) = run(
-        Method::Rk4 {
+        Method::Rk4(Rk4 {
             dt: 5e-6,
             control_dt: None,
-        },
+        }),
         4.0,
     );
     assert!(rk4 < 1e-9, "the exact e converges: {rk4:e}");
     // Measured: 7.9e-10 against 8.6e-10; with a finite-difference W alone, 1.8e-8.
     assert!((ros - rk4).abs() < 0.25 * rk4, "ros {ros:e} vs rk4 {rk4:e}");
+}
+
+/// The explicit methods' guard checks at `t = 0` and then every `interval`, before each
+/// step, never at the final state (no step follows it): three checks over three intervals
+/// (binary fractions of a second, so that the final state falls exactly on a check's time).
+#[test]
+fn the_guard_checks_every_interval_but_not_at_the_end() {
+    let (cl, x0) = grid_loop(1e-3, 10);
+    let interval = 2f64.powi(-13);
+    for method in [Method::rk4(2f64.powi(-19)), dopri5(1e-4, 1e-8)] {
+        let options = Options {
+            t_end: 3.0 * interval,
+            guard: StabilityGuard {
+                interval,
+                ..StabilityGuard::default()
+            },
+            ..Options::default()
+        };
+        let mut ignore = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
+        let stats = simulate(&cl, &x0, &method, &options, &mut ignore).unwrap();
+        assert_eq!(stats.guard_checks, 3, "{}: {stats:?}", method.name());
+        assert_eq!(stats.jacobians, 3, "{}", method.name());
+    }
 }

@@ -27,11 +27,14 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use crate::run::{Outcome, dt_stable_key, e_norm_at, execute, num};
+use crate::run::{Outcome, e_norm_at, execute, num};
 use spacemanip_report::output::write_atomic;
 use spacemanip_scenario::error::InputError;
 use spacemanip_scenario::scenario::Scenario;
-use spacemanip_sim::{Cancel, Error as SimError, MethodKind, OnUnstable};
+use spacemanip_sim::{
+    Cancel, Error as SimError, Integrator, Method, MethodKind, OnUnstable, Rk4, Rosenbrock,
+    two_digits,
+};
 
 /// Relative agreement of the reference with its cross-check at every checkpoint: ten times
 /// finer than the 0.1 % by which a setting is judged against the reference.
@@ -52,53 +55,34 @@ pub const DEFAULT_MAX_STEPS: u64 = 50_000_000;
 /// The Rosenbrock reference's tolerances `(rtol, atol)`, and its cross-check's.
 pub const ROSENBROCK_REFERENCE: [(f64, f64); 2] = [(1e-10, 1e-14), (1e-9, 1e-13)];
 
-/// One integrator setting.
+/// One integrator setting: a registered method with its settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setting {
-    /// Label for the table.
+    /// Label for the table ([`spacemanip_sim::Integrator::label`]).
     pub label: String,
     /// The method.
-    pub method: MethodKind,
-    /// RK4 step `[s]`.
-    pub dt: f64,
-    /// Tolerances of the adaptive methods.
-    pub rtol: f64,
-    /// Tolerances of the adaptive methods.
-    pub atol: f64,
+    pub method: Method,
 }
 
 impl Setting {
-    /// The Rosenbrock method at `rtol`, `atol`.
-    pub fn rosenbrock(rtol: f64, atol: f64) -> Self {
+    /// The setting of `method`.
+    pub fn new(method: Method) -> Self {
         Self {
-            label: format!("rosenbrock rtol={rtol:e} atol={atol:e}"),
-            method: MethodKind::Rosenbrock,
-            dt: 0.0,
-            rtol,
-            atol,
+            label: method.label(),
+            method,
         }
     }
 
-    /// The DOPRI5 method at `rtol`, `atol`.
-    pub fn dopri5(rtol: f64, atol: f64) -> Self {
-        Self {
-            label: format!("dopri5 rtol={rtol:e} atol={atol:e}"),
-            method: MethodKind::Dopri5,
-            dt: 0.0,
-            rtol,
-            atol,
-        }
+    /// The Rosenbrock method at `rtol`, `atol`, its other settings the scenario's.
+    pub fn rosenbrock(scenario: &Scenario, rtol: f64, atol: f64) -> Self {
+        let own = Rosenbrock::from_config(&scenario.integrator);
+        Self::new(Method::Rosenbrock(Rosenbrock { rtol, atol, ..own }))
     }
 
-    /// RK4 at the step `dt` `[s]`.
-    pub fn rk4(dt: f64) -> Self {
-        Self {
-            label: format!("rk4 dt={dt:e}"),
-            method: MethodKind::Rk4,
-            dt,
-            rtol: 0.0,
-            atol: 0.0,
-        }
+    /// RK4 at the step `dt` `[s]`, its other settings the scenario's.
+    pub fn rk4(scenario: &Scenario, dt: f64) -> Self {
+        let own = Rk4::from_config(&scenario.integrator);
+        Self::new(Method::Rk4(Rk4 { dt, ..own }))
     }
 }
 
@@ -111,58 +95,24 @@ pub struct ReferenceRequest {
     pub max_steps: u64,
 }
 
-/// The default sweep: the Rosenbrock method at six tolerance pairs (among them the
-/// library default `1e-4`/`1e-8` and `configs/paper.toml`'s `1e-5`/`1e-9`), and, where the
-/// reference is RK4 (its stable step `dt_stable` `[s]` is known and affordable), RK4 at 0.45
-/// and 0.7 of the stable step (inside the stability region) and at 1.1 of it (just outside,
-/// run with `on_unstable = warn` to show what a silent wrong answer looks like), and DOPRI5
-/// at `1e-6`/`1e-10` and `1e-8`/`1e-12` (an explicit method too: on a stiff loop its steps
-/// are of the order of the stable step whatever the tolerance, and its guard says so).
-pub fn default_settings(dt_stable: f64) -> Vec<Setting> {
-    let mut settings: Vec<Setting> = [
-        (1e-4, 1e-8),
-        (3e-5, 3e-9),
-        (1e-5, 1e-9),
-        (3e-6, 3e-10),
-        (1e-6, 1e-10),
-        (1e-7, 1e-11),
-    ]
-    .into_iter()
-    .map(|(rtol, atol)| Setting::rosenbrock(rtol, atol))
-    .collect();
-    if dt_stable.is_finite() && dt_stable > 0.0 {
-        settings.extend(
-            [1.1, 0.7, 0.45]
-                .into_iter()
-                .map(|f| Setting::rk4(two_digits(f * dt_stable))),
-        );
-        settings.extend(
-            [(1e-6, 1e-10), (1e-8, 1e-12)]
-                .into_iter()
-                .map(|(rtol, atol)| Setting::dopri5(rtol, atol)),
-        );
-    }
-    settings
+/// The default sweep: each registered integrator's own ([`spacemanip_sim::Integrator::sweep`]:
+/// the Rosenbrock method at six tolerance pairs; where the reference is RK4 — its stable step
+/// `dt_stable` `[s]` known and affordable — RK4 at 1.1, 0.7 and 0.45 of the stable step and
+/// DOPRI5 at two tolerance pairs), the other settings the scenario's.
+pub fn default_settings(scenario: &Scenario, dt_stable: f64) -> Vec<Setting> {
+    Method::sweep(&scenario.integrator, dt_stable)
+        .into_iter()
+        .map(Setting::new)
+        .collect()
 }
 
-/// `x` rounded down to two significant digits (a step that reads well in a table and is not
-/// larger than asked).
-fn two_digits(x: f64) -> f64 {
-    let scale = 10f64.powi(x.log10().floor() as i32 - 1);
-    let rounded = (x / scale).floor() * scale;
-    // Printed digits, not a binary tail: 2.1e-7, not 2.0999999999999997e-7.
-    format!("{rounded:.1e}").parse().unwrap_or(rounded)
-}
-
+/// The scenario run with the setting `s`; a fixed step under the guard's policy
+/// `on_unstable`.
 fn variant(base: &Scenario, s: &Setting, on_unstable: OnUnstable) -> Scenario {
     let mut sc = base.clone();
-    sc.integrator.method = s.method;
-    if s.method == MethodKind::Rk4 {
-        sc.integrator.dt = s.dt;
+    s.method.write_config(&mut sc.integrator);
+    if s.method.fixed_step().is_some() {
         sc.integrator.on_unstable = on_unstable;
-    } else {
-        sc.integrator.rtol = s.rtol;
-        sc.integrator.atol = s.atol;
     }
     sc
 }
@@ -290,10 +240,13 @@ fn find_reference(
     let mut runs = 0;
     loop {
         let (setting, check) = if rk4 {
-            (Setting::rk4(dt), Setting::rk4(2.0 * dt))
+            (Setting::rk4(scenario, dt), Setting::rk4(scenario, 2.0 * dt))
         } else {
             let [(r0, a0), (r1, a1)] = ROSENBROCK_REFERENCE;
-            (Setting::rosenbrock(r0, a0), Setting::rosenbrock(r1, a1))
+            (
+                Setting::rosenbrock(scenario, r0, a0),
+                Setting::rosenbrock(scenario, r1, a1),
+            )
         };
         let (outcome, mut check_outcome) =
             run_pair(scenario, base, [&setting, &check], cancel).map_err(ConvergeError::Input)?;
@@ -305,7 +258,7 @@ fn find_reference(
             && outcome.error.is_none()
             && matches!(check_outcome.error, Some(SimError::Unstable { .. }))
         {
-            check = Setting::rk4(0.5 * dt);
+            check = Setting::rk4(scenario, 0.5 * dt);
             let sc = variant(scenario, &check, OnUnstable::Error);
             let b = sc.build(base, 0).map_err(ConvergeError::Input)?;
             check_outcome = execute(&sc, &b, None, false, cancel);
@@ -414,8 +367,8 @@ fn find_reference(
 /// A setting's status in the table: the run's ([`Outcome::status`]), or `unstable` for an RK4
 /// run whose step its guard found outside the stability region.
 fn setting_status(s: &Setting, o: &Outcome) -> &'static str {
-    let outside =
-        s.method == MethodKind::Rk4 && o.stats.as_ref().is_some_and(|st| s.dt > st.dt_stable);
+    let outside = (s.method.fixed_step())
+        .is_some_and(|dt| o.stats.as_ref().is_some_and(|st| dt > st.dt_stable));
     match o.status() {
         "ok" | "diverged" if outside => "unstable",
         status => status,
@@ -474,7 +427,7 @@ pub fn run(
     let settings = match settings {
         Some(s) => s,
         None => {
-            defaults = default_settings(reference.dt_stable);
+            defaults = default_settings(scenario, reference.dt_stable);
             &defaults
         }
     };
@@ -589,7 +542,7 @@ pub fn run(
             "steps": st.steps,
             "rhs_evaluations": st.rhs_evaluations,
             "chattering": o.summary.chatter.flagged,
-            dt_stable_key(s.method): num(st.dt_stable),
+            s.method.stable_step_key(): num(st.dt_stable),
             "warnings": st.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
             "wall_s": o.wall_s,
         }));
@@ -619,33 +572,33 @@ pub fn run(
 mod tests {
     use super::*;
 
-    #[test]
-    fn steps_are_rounded_down_to_two_digits() {
-        assert_eq!(two_digits(2.15e-7), 2.1e-7);
-        assert_eq!(two_digits(1.1 * 1.0937e-5), 1.2e-5);
-        assert_eq!(two_digits(9.99e-6), 9.9e-6);
-        assert_eq!(two_digits(4e-6), 4e-6);
-    }
-
+    /// The defaults: six Rosenbrock settings, RK4 around the stable step and two DOPRI5
+    /// ones where it is known, the other settings the scenario's.
     #[test]
     fn the_sweep_brackets_the_stable_step() {
-        let s = default_settings(1.0937e-5);
-        let rk4: Vec<f64> = s
-            .iter()
-            .filter(|s| s.method == MethodKind::Rk4)
-            .map(|s| s.dt)
-            .collect();
+        let mut scenario = Scenario::default();
+        scenario.integrator.h_max = 5e-4;
+        scenario.integrator.control_dt = Some(1e-4);
+        let s = default_settings(&scenario, 1.0937e-5);
+        let rk4: Vec<f64> = s.iter().filter_map(|s| s.method.fixed_step()).collect();
         assert_eq!(rk4, vec![1.2e-5, 7.6e-6, 4.9e-6]);
         let dopri5: Vec<(f64, f64)> = s
             .iter()
-            .filter(|s| s.method == MethodKind::Dopri5)
-            .map(|s| (s.rtol, s.atol))
+            .filter_map(|s| match s.method {
+                Method::Dopri5(d) => Some((d.rtol, d.atol)),
+                _ => None,
+            })
             .collect();
         assert_eq!(dopri5, vec![(1e-6, 1e-10), (1e-8, 1e-12)]);
         assert_eq!(s.len(), 11);
+        assert!(s.iter().all(|s| s.method.control_dt() == Some(1e-4)));
+        assert!(
+            s.iter()
+                .all(|s| s.method.fixed_step().is_some() || s.method.longest_step() == 5e-4)
+        );
         // No stable step known (a Rosenbrock reference): no explicit settings.
-        let s = default_settings(f64::INFINITY);
-        assert!(s.iter().all(|s| s.method == MethodKind::Rosenbrock));
+        let s = default_settings(&scenario, f64::INFINITY);
+        assert!(s.iter().all(|s| s.method.kind() == MethodKind::Rosenbrock));
         assert_eq!(s.len(), 6);
     }
 }

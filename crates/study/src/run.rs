@@ -19,24 +19,11 @@ use crate::claims::{Claims, RunEnd};
 use spacemanip_report::track::{Names, Sample};
 use spacemanip_scenario::scenario::{AnyLoop, Built, Scenario};
 
-/// The key of the guard's stable step in a run's summary: the explicit method's it was
-/// checked for (RK4's for the Rosenbrock method, whose runs report ∞).
-pub fn dt_stable_key(method: spacemanip_sim::MethodKind) -> &'static str {
-    match method {
-        spacemanip_sim::MethodKind::Dopri5 => "dt_stable_dopri5",
-        spacemanip_sim::MethodKind::Rk4 | spacemanip_sim::MethodKind::Rosenbrock => "dt_stable_rk4",
-    }
-}
-
-/// A lower bound on the accepted steps of a run to `t_end` `[s]` (RK4's own count; the
-/// adaptive method's steps are at most `h_max`), at most 2²⁰: what the monitor's per-step
-/// log reserves.
+/// A lower bound on the accepted steps of a run to `t_end` `[s]` (RK4's own count; an
+/// adaptive method's steps are at most `h_max`: [`spacemanip_sim::Integrator::longest_step`]),
+/// at most 2²⁰: what the monitor's per-step log reserves.
 pub fn steps_at_least(method: &spacemanip_sim::Method, t_end: f64) -> usize {
-    let h = match *method {
-        spacemanip_sim::Method::Rk4 { dt, .. } => dt,
-        spacemanip_sim::Method::Rosenbrock { h_max, .. }
-        | spacemanip_sim::Method::Dopri5 { h_max, .. } => h_max,
-    };
+    let h = method.longest_step();
     let steps = (t_end / h).ceil() + 1.0;
     if steps.is_finite() && steps >= 0.0 {
         (steps as usize).min(1 << 20)
@@ -484,7 +471,7 @@ impl Outcome {
             "stability": {
                 "guard_checks": stats.guard_checks,
                 "lambda_max": num(stats.lambda_max),
-                dt_stable_key(scenario.integrator.method): num(stats.dt_stable),
+                scenario.integrator.method().stable_step_key(): num(stats.dt_stable),
             },
             "warnings": stats.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
             "impulse": {

@@ -7,8 +7,9 @@ use super::control::{StepControl, error_norm, stage_rate};
 use super::linear::IterationMatrix;
 use super::ros34pw2::Ros34pw2;
 use super::{FdBuffers, Step, Stepper, fd_jacobian};
+use crate::integrator::{Integrator, check_error_control, invalid};
 use crate::system::{Observed, System};
-use crate::{Error, Stats};
+use crate::{Error, IntegratorConfig, Options, Stats};
 
 /// A finite-difference linearisation `(∂f/∂x, ∂f/∂t)` of the right-hand side.
 type TimeJacobian<Nx> = (OMatrix<f64, Nx, Nx>, OVector<f64, Nx>);
@@ -76,6 +77,100 @@ impl JacobianPolicy {
         refresh_on_reject: RefreshOnReject::Every,
         cusp_update: CuspUpdate::EveryStep,
     };
+}
+
+/// The Rosenbrock method's settings ([`crate::Method::Rosenbrock`], `integrator.method =
+/// "rosenbrock"`), the adaptive ROS34PW2 with error control.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rosenbrock {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance (same units as the state).
+    pub atol: f64,
+    /// Largest step `[s]`.
+    pub h_max: f64,
+    /// Zero-order-hold period of the controller `[s]`, if any.
+    pub control_dt: Option<f64>,
+    /// Recompute the Jacobian after this many accepted steps (and after rejections as
+    /// [`Options::jacobian`] says).
+    pub jacobian_reuse: u32,
+}
+
+impl Integrator for Rosenbrock {
+    const NAME: &'static str = "ros34pw2";
+
+    fn from_config(c: &IntegratorConfig) -> Self {
+        Self {
+            rtol: c.rtol,
+            atol: c.atol,
+            h_max: c.h_max,
+            control_dt: c.control_dt,
+            jacobian_reuse: c.jacobian_reuse,
+        }
+    }
+
+    fn write_config(&self, c: &mut IntegratorConfig) {
+        c.rtol = self.rtol;
+        c.atol = self.atol;
+        c.h_max = self.h_max;
+        c.control_dt = self.control_dt;
+        c.jacobian_reuse = self.jacobian_reuse;
+    }
+
+    fn validate(&self, _t_end: f64) -> Result<(), Error> {
+        check_error_control(self.rtol, self.atol, self.h_max)?;
+        if self.jacobian_reuse == 0 {
+            return Err(invalid("jacobian_reuse", 0.0, "an integer >= 1".into()));
+        }
+        Ok(())
+    }
+
+    fn control_dt(&self) -> Option<f64> {
+        self.control_dt
+    }
+
+    fn longest_step(&self) -> f64 {
+        self.h_max
+    }
+
+    fn label(&self) -> String {
+        format!("rosenbrock rtol={:e} atol={:e}", self.rtol, self.atol)
+    }
+
+    /// Six tolerance pairs, among them the library default `1e-4`/`1e-8` and
+    /// `configs/paper.toml`'s `1e-5`/`1e-9`.
+    fn sweep(base: &IntegratorConfig, _dt_stable: f64) -> Vec<Self> {
+        [
+            (1e-4, 1e-8),
+            (3e-5, 3e-9),
+            (1e-5, 1e-9),
+            (3e-6, 3e-10),
+            (1e-6, 1e-10),
+            (1e-7, 1e-11),
+        ]
+        .into_iter()
+        .map(|(rtol, atol)| Self {
+            rtol,
+            atol,
+            ..Self::from_config(base)
+        })
+        .collect()
+    }
+
+    fn stepper<S: System>(&self, sys: &S, options: &Options) -> impl Stepper<S>
+    where
+        DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+    {
+        Adaptive::<S, S::Solver>::new(
+            sys,
+            self.rtol,
+            self.atol,
+            self.h_max,
+            self.jacobian_reuse,
+            options.t_end,
+        )
+        .with_policy(options.jacobian)
+    }
 }
 
 /// ROS34PW2 with a PI step-size control (Gustafsson) on its filtered embedded error

@@ -205,6 +205,11 @@ mod tests {
         let full = Trial { h: 0.1, ..trial };
         c.accept(&full, 0.25, 2.0);
         assert_eq!((c.h, c.err_prev), (0.2, 0.25));
+        // A full step accepted with a factor below 1 shrinks the next; a truncated one not.
+        c.accept(&full, 0.95, 0.8);
+        assert_eq!(c.h, 0.1 * 0.8);
+        c.accept(&trial, 0.95, 0.8);
+        assert_eq!(c.h, 0.5);
         c.reject(&full, 0.8);
         assert_eq!(c.h, 0.05);
         c.reject(&full, 0.3);

@@ -11,8 +11,9 @@ use nalgebra::{Complex, DefaultAllocator, Dim, OVector};
 use super::control::{StepControl, error_norm, stage_rate};
 use super::guard::{Guard, Region, warn_once};
 use super::{Step, Stepper};
+use crate::integrator::{Integrator, check_error_control};
 use crate::system::{Observed, System};
-use crate::{Error, OnUnstable, StabilityGuard, Stats};
+use crate::{Error, IntegratorConfig, OnUnstable, Options, StabilityGuard, Stats};
 
 /// The nodes `c_2 … c_5` (`c_6 = c_7 = 1`).
 const C: [f64; 4] = [1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0];
@@ -167,6 +168,88 @@ where
     }
 }
 
+/// DOPRI5's settings ([`crate::Method::Dopri5`], `integrator.method = "dopri5"`): those of
+/// its error control, as the Rosenbrock method's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dopri5 {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance (same units as the state).
+    pub atol: f64,
+    /// Largest step `[s]`.
+    pub h_max: f64,
+    /// Zero-order-hold period of the controller `[s]`, if any.
+    pub control_dt: Option<f64>,
+}
+
+impl Integrator for Dopri5 {
+    const NAME: &'static str = "dopri5";
+    const STABLE_STEP_KEY: &'static str = "dt_stable_dopri5";
+
+    fn from_config(c: &IntegratorConfig) -> Self {
+        Self {
+            rtol: c.rtol,
+            atol: c.atol,
+            h_max: c.h_max,
+            control_dt: c.control_dt,
+        }
+    }
+
+    fn write_config(&self, c: &mut IntegratorConfig) {
+        c.rtol = self.rtol;
+        c.atol = self.atol;
+        c.h_max = self.h_max;
+        c.control_dt = self.control_dt;
+    }
+
+    fn validate(&self, _t_end: f64) -> Result<(), Error> {
+        check_error_control(self.rtol, self.atol, self.h_max)
+    }
+
+    fn control_dt(&self) -> Option<f64> {
+        self.control_dt
+    }
+
+    fn longest_step(&self) -> f64 {
+        self.h_max
+    }
+
+    fn label(&self) -> String {
+        format!("dopri5 rtol={:e} atol={:e}", self.rtol, self.atol)
+    }
+
+    /// `1e-6`/`1e-10` and `1e-8`/`1e-12` where the reference is RK4 (an explicit method
+    /// too: on a stiff loop its steps are of the order of the stable step whatever the
+    /// tolerance, and its guard says so); none beside a Rosenbrock reference.
+    fn sweep(base: &IntegratorConfig, dt_stable: f64) -> Vec<Self> {
+        if !(dt_stable.is_finite() && dt_stable > 0.0) {
+            return Vec::new();
+        }
+        [(1e-6, 1e-10), (1e-8, 1e-12)]
+            .into_iter()
+            .map(|(rtol, atol)| Self {
+                rtol,
+                atol,
+                ..Self::from_config(base)
+            })
+            .collect()
+    }
+
+    fn stepper<S: System>(&self, sys: &S, options: &Options) -> impl Stepper<S>
+    where
+        DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+    {
+        AdaptiveDopri5::new(
+            sys,
+            self.rtol,
+            self.atol,
+            self.h_max,
+            options.t_end,
+            options.guard,
+        )
+    }
+}
+
 /// DOPRI5 with the PI step-size control of the adaptive steppers (Gustafsson, exponents of a
 /// fourth-order estimate) on the error of its embedded solution, landing exactly on the
 /// driver's bounds in equal steps. Six evaluations an attempt (the driver's observation at
@@ -180,7 +263,7 @@ where
 /// step since its last check exceeds [`STIFF_FRACTION`] of it: stability, not accuracy, sets the cost there, and the Rosenbrock
 /// method would take longer steps. The verdict is a warning under `on_unstable = "error"`
 /// and `"warn"` alike (the answer is not wrong, only dear); `"ignore"` skips the checks.
-pub struct Dopri5<S: System>
+pub struct AdaptiveDopri5<S: System>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
@@ -196,7 +279,7 @@ where
     guard: Guard<S>,
 }
 
-impl<S: System> Dopri5<S>
+impl<S: System> AdaptiveDopri5<S>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {
@@ -224,7 +307,7 @@ where
     }
 }
 
-impl<S: System> Stepper<S> for Dopri5<S>
+impl<S: System> Stepper<S> for AdaptiveDopri5<S>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
 {

@@ -149,3 +149,39 @@ pub(crate) fn warn_once(stats: &mut Stats, prefix: &str, t: f64, message: impl F
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::dopri5::DOPRI5_REGION;
+    use super::super::rk4::RK4_REGION;
+    use super::*;
+
+    /// Each region's reach lies beyond its boundary on every ray of the left half-plane, so
+    /// the bisection's bracket holds the boundary: `|R| > 1` at the reach, at the angles
+    /// from the imaginary axis to the negative real axis.
+    #[test]
+    fn every_region_ends_within_its_reach() {
+        for region in [RK4_REGION, DOPRI5_REGION] {
+            for k in 0..=180 {
+                let theta = std::f64::consts::FRAC_PI_2 * (1.0 + k as f64 / 180.0);
+                let z = Complex::from_polar(region.reach, theta);
+                assert!((region.amplification)(z) > 1.0, "θ = {theta}");
+            }
+        }
+    }
+
+    /// Undamped and growing modes (`Re λ ≥ 0`: an undamped one faster than the damped mode
+    /// here) do not limit the step: the stable step is the damped fast mode's alone.
+    #[test]
+    fn only_damped_modes_limit_the_step() {
+        let fast = Complex::new(-1e5, 0.0);
+        let (_, alone) = stable_step(&[fast], RK4_REGION);
+        let others = [fast, Complex::new(0.0, 2e5), Complex::new(1e3, 0.0)];
+        let (rho, h) = stable_step(&others, RK4_REGION);
+        assert_eq!((rho, h), (2e5, alone));
+        // Damped a little, the fast oscillation limits it: RK4's region ends near 2.83 on
+        // that ray.
+        let (_, h) = stable_step(&[fast, Complex::new(-1.0, 2e5)], RK4_REGION);
+        assert!((h * 2e5 - 2.828).abs() < 1e-3, "{}", h * 2e5);
+    }
+}

@@ -1,6 +1,8 @@
 //! The steppers under the one driver ([`crate::simulate`]): each advances a [`System`] by one
-//! accepted step from an observed state; the driver owns everything between steps. Adding a
-//! stepper is a type implementing [`Stepper`], and an arm where the driver picks it.
+//! accepted step from an observed state; the driver owns everything between steps. Adding
+//! an integrator is a file here with its stepper (a type implementing [`Stepper`]) and its
+//! settings (a type implementing [`crate::Integrator`]), its `mod` line below, and one line
+//! of the registry ([`crate::integrator`]).
 
 mod adaptive;
 mod control;
@@ -11,10 +13,10 @@ mod linear;
 mod rk4;
 mod ros34pw2;
 
-pub use adaptive::{Adaptive, CuspUpdate, JacobianPolicy, RefreshOnReject};
-pub use dopri5::Dopri5;
+pub use adaptive::{Adaptive, CuspUpdate, JacobianPolicy, RefreshOnReject, Rosenbrock};
+pub use dopri5::{AdaptiveDopri5, Dopri5};
 pub use linear::{DenseLu, IterationMatrix, KinematicLu};
-pub use rk4::{FixedRk4, RK4_REAL_STABILITY_LIMIT};
+pub use rk4::{FixedRk4, RK4_REAL_STABILITY_LIMIT, Rk4};
 pub use ros34pw2::{Ros34pw2, RosStep};
 
 use nalgebra::allocator::Allocator;

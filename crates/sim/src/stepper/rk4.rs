@@ -5,11 +5,90 @@ use nalgebra::{DefaultAllocator, OVector};
 
 use super::guard::{Guard, Region, warn_once};
 use super::{Step, Stepper};
+use crate::integrator::{Integrator, invalid, two_digits};
 use crate::system::{Observed, System};
-use crate::{Error, OnUnstable, StabilityGuard, Stats};
+use crate::{Error, IntegratorConfig, OnUnstable, Options, StabilityGuard, Stats};
 
 /// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
 pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
+
+/// Fixed-step RK4's settings ([`crate::Method::Rk4`], `integrator.method = "rk4"`): the
+/// step, and the zero-order hold of the law's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rk4 {
+    /// Step `[s]`.
+    pub dt: f64,
+    /// Zero-order-hold period of the controller `[s]`, if given; else the law is evaluated
+    /// at every stage.
+    pub control_dt: Option<f64>,
+}
+
+impl Integrator for Rk4 {
+    const NAME: &'static str = "rk4";
+
+    fn from_config(c: &IntegratorConfig) -> Self {
+        Self {
+            dt: c.dt,
+            control_dt: c.control_dt,
+        }
+    }
+
+    fn write_config(&self, c: &mut IntegratorConfig) {
+        c.dt = self.dt;
+        c.control_dt = self.control_dt;
+    }
+
+    fn validate(&self, t_end: f64) -> Result<(), Error> {
+        let dt = self.dt;
+        if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
+            return Err(invalid(
+                "dt",
+                dt,
+                format!("0 < dt <= t_end = {t_end:?} [s]"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn control_dt(&self) -> Option<f64> {
+        self.control_dt
+    }
+
+    fn fixed_step(&self) -> Option<f64> {
+        Some(self.dt)
+    }
+
+    fn longest_step(&self) -> f64 {
+        self.dt
+    }
+
+    fn label(&self) -> String {
+        format!("rk4 dt={:e}", self.dt)
+    }
+
+    /// 0.45 and 0.7 of the stable step (inside the stability region) and 1.1 of it (just
+    /// outside, run with `on_unstable = "warn"` to show what a silent wrong answer looks
+    /// like), each rounded down to two digits; none without a stable step.
+    fn sweep(base: &IntegratorConfig, dt_stable: f64) -> Vec<Self> {
+        if !(dt_stable.is_finite() && dt_stable > 0.0) {
+            return Vec::new();
+        }
+        [1.1, 0.7, 0.45]
+            .into_iter()
+            .map(|f| Self {
+                dt: two_digits(f * dt_stable),
+                ..Self::from_config(base)
+            })
+            .collect()
+    }
+
+    fn stepper<S: System>(&self, sys: &S, options: &Options) -> impl Stepper<S>
+    where
+        DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
+    {
+        FixedRk4::new(sys, self.dt, options.t_end, options.guard)
+    }
+}
 
 /// RK4's stability region for the guard.
 pub(crate) const RK4_REGION: Region = Region {
