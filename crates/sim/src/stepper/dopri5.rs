@@ -329,9 +329,9 @@ where
         // The mean accepted step since the last check against the stable step now.
         let t = obs.time();
         let (t_last, steps_last) = std::mem::replace(&mut self.last_check, (t, stats.steps));
+        // (At the first check, at t = 0, no step has been taken: the mean is 0.)
         let mean_step = (t - t_last) / stats.steps.saturating_sub(steps_last).max(1) as f64;
-        if stats.steps > steps_last
-            && mean_step > STIFF_FRACTION * h_star
+        if mean_step > STIFF_FRACTION * h_star
             && self.guard.settings.on_unstable != OnUnstable::Ignore
         {
             const STIFF: &str = "dopri5: the step is limited by stability";
