@@ -1,5 +1,5 @@
 //! The integrators' registry. An integrator is its settings type, written in its stepper's
-//! file and implementing [`Integrator`], plus one line of [`integrators!`] below: that line
+//! file and implementing [`Integrator`], plus one line of `integrators!` below: that line
 //! makes it a [`Method`] variant and a [`MethodKind`] (its name in a scenario's
 //! `integrator.method`), and the driver ([`crate::simulate`]), the configuration
 //! ([`crate::IntegratorConfig`]), `converge`'s sweep, the summaries and Python pick it up

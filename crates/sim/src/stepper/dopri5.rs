@@ -252,17 +252,19 @@ impl Integrator for Dopri5 {
 
 /// DOPRI5 with the PI step-size control of the adaptive steppers (Gustafsson, exponents of a
 /// fourth-order estimate) on the error of its embedded solution, landing exactly on the
-/// driver's bounds in equal steps. Six evaluations an attempt (the driver's observation at
-/// the new state is the next step's first stage; the seventh stage, at the same point, is
-/// evaluated for the error estimate all the same).
+/// driver's bounds in equal steps. An attempt evaluates stages 2–7 (six right-hand sides); an
+/// accepted step adds the driver's observation at the new state, which is the next step's
+/// first stage. The first-same-as-last saving is not taken: the seventh stage sits at that
+/// state and is evaluated for the error estimate all the same.
 ///
 /// Explicit, so its steps are bounded by stability as well as accuracy: where the loop is
 /// stiff the error control keeps the run stable at steps of about the stable step `h*`, many
 /// of them rejected. Its [`StabilityGuard`] estimates `h*` every `interval` seconds from the
 /// Jacobian's eigenvalues (recorded in [`Stats::dt_stable`]) and warns once when the mean
-/// step since its last check exceeds [`STIFF_FRACTION`] of it: stability, not accuracy, sets the cost there, and the Rosenbrock
-/// method would take longer steps. The verdict is a warning under `on_unstable = "error"`
-/// and `"warn"` alike (the answer is not wrong, only dear); `"ignore"` skips the checks.
+/// step since its last check exceeds 0.85 of it: stability, not accuracy, sets the cost
+/// there, and the Rosenbrock method would take longer steps. The verdict is a warning under
+/// `on_unstable = "error"` and `"warn"` alike (the answer is not wrong, only dear);
+/// `"ignore"` skips the checks.
 pub struct AdaptiveDopri5<S: System>
 where
     DefaultAllocator: Allocator<S::Nx> + Allocator<S::Nx, S::Nx>,
