@@ -15,9 +15,14 @@ use nalgebra::{SMatrix, SVector};
 /// A 6 × 6 matrix (the paper's extended Jacobian).
 type Mat6 = SMatrix<f64, 6, 6>;
 
-/// Calls `$kernel($n, args…)` with `$n` a literal for `1 ≤ n ≤ 16` (the sizes of the robots
-/// here: each arm is the kernel, an `#[inline(always)]` function of the size, compiled for
-/// its size with its loops' trip counts known) and with the run-time `n` above. The
+/// The largest size compiled on its own ([`at_fixed_size!`]; the stepper's fixed-size
+/// kernels of its iteration matrix stop at the same size).
+pub const FIXED_SIZE_MAX: usize = 16;
+
+/// Calls `$kernel($n, args…)` with `$n` a literal for `1 ≤ n ≤` [`FIXED_SIZE_MAX`] (the
+/// sizes of the robots here: each arm is the kernel, an `#[inline(always)]` function of the
+/// size, compiled for its size with its loops' trip counts known) and with the run-time `n`
+/// above. The
 /// operations and their order do not depend on the arm: the results are the same bits.
 #[macro_export]
 macro_rules! at_fixed_size {
@@ -111,8 +116,8 @@ pub fn solve_spd<const K: usize>(
     Some(SVector::from(x))
 }
 
-/// A matrix as row-major arrays.
-fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; C]; R] {
+/// A matrix as row-major arrays (for the kernels on arrays).
+pub fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; C]; R] {
     let mut a = [[0.0; C]; R];
     for i in 0..R {
         for j in 0..C {

@@ -2,9 +2,9 @@
 
 use nalgebra::{Matrix2, Matrix4, SMatrix};
 
-use crate::math::rows;
 use crate::planar::ControlMatrix;
 use crate::{Mat6, Mat6x11, Model, RankDeficient, Vec6, Vec11};
+use spacemanip_linalg::rows;
 
 /// The allocation (9) `v = B̂⁺ y`, `B̂⁺ = B̂ᵀ (B̂B̂ᵀ)⁻¹`, for this plant's estimate
 /// `B̂(θ) = T(θ) B₀ + ΔB` (`y = Ĵᵀ u`).

@@ -20,17 +20,6 @@ pub type Mat6x11 = SMatrix<f64, N, M>;
 /// A `2 × n` point Jacobian.
 pub type Mat2x6 = SMatrix<f64, 2, N>;
 
-/// A matrix as row-major arrays.
-pub(crate) fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; C]; R] {
-    let mut a = [[0.0; C]; R];
-    for i in 0..R {
-        for j in 0..C {
-            a[i][j] = m[(i, j)];
-        }
-    }
-    a
-}
-
 /// `(sin x, cos x)`, within one ulp of the exact values (not always correctly rounded), for
 /// the hot path: about a third of the cost of the C library's `sincos` (one argument
 /// reduction and two short polynomials, no call), and the same bits on every platform.

@@ -16,7 +16,8 @@ use crate::{Error, OnUnstable, StabilityGuard, Stats, Warning};
 const GUARD_MAX_SWEEPS: usize = 10_000;
 
 /// An explicit method's linear stability: `|R(z)|` of its stability function, and a reach
-/// `r` such that the region along every ray ends before `|z| = r` where it ends at all.
+/// `r` beyond the region on every ray of the left half-plane (`|R| > 1` at `|z| = r`:
+/// `every_region_ends_within_its_reach`).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Region {
     /// `|R(z)|`.
@@ -27,18 +28,15 @@ pub(crate) struct Region {
 
 /// Largest `h` such that `|R(hλ)| ≤ 1` for every eigenvalue `λ` that the integrator must
 /// damp (`Re λ < 0`, `|λ|` above a millionth of the spectral radius). Returns
-/// `(spectral radius, h_max)` of the eigenvalues `eig`; a mode whose ray is still inside the
-/// region at `|hλ| = reach` does not limit the step.
+/// `(spectral radius, h_max)` of the eigenvalues `eig`.
 pub(crate) fn stable_step(eig: &[Complex<f64>], region: Region) -> (f64, f64) {
     let amplification = region.amplification;
     let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
     let mut h_max = f64::INFINITY;
     for l in eig.iter().filter(|l| l.re < 0.0 && l.norm() > 1e-6 * rho) {
-        // |R(hλ)| ≤ 1 holds on [0, h*] and fails just after: bisection for h*.
+        // |R(hλ)| ≤ 1 holds on [0, h*] and fails just after, and before the reach: bisection
+        // for h*.
         let (mut lo, mut hi) = (0.0, region.reach / l.norm());
-        if amplification(l * hi) <= 1.0 {
-            continue;
-        }
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
             if amplification(l * mid) <= 1.0 {
@@ -157,7 +155,7 @@ mod tests {
     use super::*;
 
     /// Each region's reach lies beyond its boundary on every ray of the left half-plane, so
-    /// the bisection's bracket holds the boundary: `|R| > 1` at the reach, at the angles
+    /// the bisection's bracket holds the boundary (which `stable_step` takes for granted): `|R| > 1` at the reach, at the angles
     /// from the imaginary axis to the negative real axis.
     #[test]
     fn every_region_ends_within_its_reach() {

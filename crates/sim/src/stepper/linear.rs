@@ -230,8 +230,8 @@ where
 }
 
 /// The largest `nv` with a kernel of its own size (larger run-time sizes take the generic
-/// code).
-const FIXED_NV_MAX: usize = 16;
+/// code): the largest size the factorisation module compiles on its own.
+const FIXED_NV_MAX: usize = spacemanip_linalg::FIXED_SIZE_MAX;
 
 /// The generic storage of a [`KinematicLu`], or a kernel of fixed size.
 #[derive(Debug)]
