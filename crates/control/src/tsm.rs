@@ -508,7 +508,7 @@ impl Tsm {
         out.zip_apply(scratch, |a, b| *a = *a * w0 + b * w1);
     }
 
-    /// [`Tsm::z_rate_slopes`] into `out_e`, `out_e_dot` (lane by lane: [`Power::sig`] equals
+    /// [`Tsm::z_rate_slopes`] into `out_e`, `out_e_dot` (lane by lane: `Power::sig` equals
     /// its vector form bit for bit).
     pub fn z_rate_slopes_into<N: Dim>(
         &self,

@@ -5,7 +5,7 @@
 //! docstrings of the public API are there and in `spacemanip/__init__.pyi`.
 //!
 //! Long work runs on a worker thread with the GIL released; the calling thread wakes every
-//! [`SIGNAL_POLL`] to run Python's signal handlers, and a `KeyboardInterrupt` (or any error
+//! `SIGNAL_POLL` to run Python's signal handlers, and a `KeyboardInterrupt` (or any error
 //! they raise) sets the run's [`Cancel`] flag, so Ctrl-C stops the run at its next step.
 
 mod args;

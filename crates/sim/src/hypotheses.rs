@@ -144,7 +144,7 @@ pub struct HypothesisSample {
     /// `‖J M⁻¹ B v_cmd‖`, the controlled part of `ṡ` in (13) with `v_cmd = B̂⁺ Ĵᵀ u`.
     pub input_norm: f64,
     /// `‖J M⁻¹ B (v_applied − v_cmd)‖`: the drift the thruster post-processing adds to
-    /// (13); zero for [`crate::ThrusterMode::Bidirectional`].
+    /// (13); zero for [`ThrusterMode::Bidirectional`](spacemanip_model::ThrusterMode::Bidirectional).
     pub post_processing_norm: f64,
 }
 

@@ -147,7 +147,7 @@ pub struct RunRow {
     pub force_seed: u64,
     /// Seed of its ΔJ/ΔB stream.
     pub uncertainty_seed: u64,
-    /// `ok`, `diverged`, `failed` or `interrupted` ([`RunEnd`]).
+    /// `ok`, `diverged`, `failed` or `interrupted` ([`crate::claims::RunEnd`]).
     pub status: String,
     /// The failure, if any (empty otherwise).
     pub error: String,

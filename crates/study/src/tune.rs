@@ -8,7 +8,7 @@
 //! negative (a failed run has margin −∞; [`Claims::margin`]). A candidate's margin is the
 //! minimum over its runs; it is feasible when the margin is ≥ 0.
 //!
-//! With a flight computer (`[flight]` with `isp`) and a propellant budget `B` [kg]
+//! With a flight computer (`[flight]` with `isp`) and a propellant budget `B` `[kg]`
 //! (`--propellant-budget`), a run's margin also takes `1 − m / B`, the fraction of the
 //! budget its propellant `m` leaves: a candidate that tracks but spends more than the
 //! budget is infeasible, and among feasible ones the thriftier ranks higher once propellant

@@ -13,8 +13,8 @@ pub(super) struct AllocationScratch {
     pub(super) x: Vec<f64>,
 }
 
-/// The structured allocation (9) `u = B̂⁺ y` of a [`Robot`] for a constant `ΔB`
-/// ([`Plant::structured_allocator`]).
+/// The structured allocation (9) `u = B̂⁺ y` of a [`Robot`](super::Robot) for a constant `ΔB`
+/// ([`Plant::structured_allocator`](crate::Plant::structured_allocator)).
 ///
 /// Thrusters fixed on the root body and motors on the joints make `B` constant in the
 /// loop's velocity coordinates for a free-flying root (its velocity is in the root frame:

@@ -135,7 +135,7 @@ pub struct RobotSpec {
     /// The frame the disturbance force acts on (a link or joint name).
     pub disturbance_frame: String,
     /// The controller's model of the robot, if it differs (e.g. scaled link inertias), for
-    /// model-based laws: [`Robot::model_mass_matrix`].
+    /// model-based laws: [`Plant::model_mass_matrix`](crate::Plant::model_mass_matrix).
     pub controller_model: Option<Multibody>,
 }
 

@@ -884,7 +884,7 @@ where
         out.v_cmd.copy_from(&obs.v_cmd);
     }
 
-    /// Installs the cusps ([`ClosedLoop::cusp_into`]): the rows of `ż` replaced, the
+    /// Installs the cusps (`ClosedLoop::cusp_into`): the rows of `ż` replaced, the
     /// rank-one bound term added to the rows of `v̇`.
     fn analytic_jacobian(
         &self,

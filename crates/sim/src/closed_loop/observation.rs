@@ -47,7 +47,7 @@ where
     /// Wrench mismatch `‖B (v_applied − v_cmd)‖` of the post-processing.
     pub wrench_mismatch: f64,
     /// The law's state rate `ż` (the last block of `x_dot`), for a pass with the law's
-    /// non-smooth dependence on it frozen ([`System::rhs_smooth`]).
+    /// non-smooth dependence on it frozen ([`System::rhs_smooth`](crate::System::rhs_smooth)).
     pub z_rate: OVector<f64, P::Nv>,
 }
 

@@ -23,7 +23,7 @@ where
 }
 
 /// The analytic part of the closed loop's Jacobian at one state, from the law's cusps
-/// ([`Controller::cusp`]): the rows of `ż` and the rank-one term `v̇_W (w_ξ, w_v)ᵀ` of the rows
+/// ([`Controller::cusp`](spacemanip_control::Controller::cusp)): the rows of `ż` and the rank-one term `v̇_W (w_ξ, w_v)ᵀ` of the rows
 /// of `v̇`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CuspJacobian<N: Dim>
@@ -143,7 +143,7 @@ where
     /// `q_b` of `q = q_b ⊕ δ`.
     pub base: OVector<f64, P::Nq>,
     /// The analytic non-smooth Jacobian of the last observation made with it (for the TSM
-    /// law), for [`System::analytic_jacobian`]; read only if `has_cusp`.
+    /// law), for [`System::analytic_jacobian`](crate::System::analytic_jacobian); read only if `has_cusp`.
     pub cusp: CuspJacobian<P::Nv>,
     /// Whether `cusp` holds the last observation's cusp Jacobian.
     pub has_cusp: bool,

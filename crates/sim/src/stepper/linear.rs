@@ -206,7 +206,7 @@ where
     }
 }
 
-/// The iteration matrix of a second-order structure ([`crate::Structure::SecondOrder`]),
+/// The iteration matrix of a closed loop's second-order structure,
 /// reduced to `n × n` (`n = nv`, the state is `3 nv`). With `u = (a, b, c)` and `r` split as
 /// `x = (ξ, v, z)`, the Jacobian is `W = [[0, I, 0], [A_ξ, A_v, A_z], [Z_ξ, Z_v, 0]]`: the first
 /// `n` rows of `f` are `v` itself, and `ż` does not depend on `z`. Eliminating `a` and `c`

@@ -149,7 +149,7 @@ const LU_CACHE: usize = 4;
 
 /// The ROS34PW2 Rosenbrock–W stepper for `ẋ = f(t, x)`, `x ∈ R^D`, with its Jacobian
 /// approximation `W ≈ ∂f/∂x`, `f_t ≈ ∂f/∂t`, and a small cache of factorised iteration
-/// matrices (of type `S`: dense by default, [`KinematicLu`] for the closed loop). Its stage
+/// matrices (of type `S`: dense by default, [`KinematicLu`](super::linear::KinematicLu) for the closed loop). Its stage
 /// buffers and factorisations are allocated once, at construction.
 ///
 /// The cache is keyed by the step: a step `h` within a relative `1e-9` of a cached `h_c`
