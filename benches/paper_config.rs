@@ -11,9 +11,45 @@
 use std::path::Path;
 use std::time::Duration;
 
-use criterion::{Criterion, criterion_group, criterion_main};
-use spacemanip::config::scenario::{AnyLoop, Scenario, base_dir};
-use spacemanip_sim::{Monitor, MonitorConfig, simulate};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
+use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
+use spacemanip::config::scenario::{Built, LoopVisitor, Scenario, base_dir};
+use spacemanip_control::AnyController;
+use spacemanip_model::Plant;
+use spacemanip_sim::{
+    ClosedLoop, LoopState, LoopStorage, Monitor, MonitorConfig, Trajectory, simulate,
+};
+
+/// Times whole runs of the scenario's loop, as `spacemanip sim` integrates them, without
+/// output.
+struct WholeRun<'a, 'g> {
+    group: &'a mut BenchmarkGroup<'g, WallTime>,
+    label: &'a str,
+    built: &'a Built,
+}
+
+impl LoopVisitor for WholeRun<'_, '_> {
+    type Output = ();
+
+    fn visit<P, T>(self, cl: &ClosedLoop<P, AnyController, T>, x0: &LoopState<P::Nv>)
+    where
+        P: Plant,
+        P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
+        let built = self.built;
+        self.group.bench_function(self.label, |b| {
+            b.iter(|| {
+                let mut monitor = Monitor::new(MonitorConfig::default());
+                simulate(cl, x0, &built.method, &built.options, &mut monitor)
+                    .expect("the paper scenario runs");
+                monitor.summary().e_norm_final
+            })
+        });
+    }
+}
 
 fn paper_config(c: &mut Criterion) {
     let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml"));
@@ -31,22 +67,10 @@ fn paper_config(c: &mut Criterion) {
         ];
         let scenario = Scenario::load(path, &overrides).expect("configs/paper.toml loads");
         let built = scenario.build(&base_dir(path), 0).expect("builds");
-        let AnyLoop::Paper(closed_loop, x0) = &built.closed_loop else {
-            unreachable!("configs/paper.toml is the paper's robot")
-        };
-        g.bench_function(label, |b| {
-            b.iter(|| {
-                let mut monitor = Monitor::new(MonitorConfig::default());
-                simulate(
-                    &**closed_loop,
-                    x0,
-                    &built.method,
-                    &built.options,
-                    &mut monitor,
-                )
-                .expect("the paper scenario runs");
-                monitor.summary().e_norm_final
-            })
+        built.closed_loop.visit(WholeRun {
+            group: &mut g,
+            label,
+            built: &built,
         });
     }
     g.finish();

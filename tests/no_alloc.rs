@@ -15,7 +15,7 @@ use std::path::Path;
 
 use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
 use spacemanip::commands::run::{monitor_for, steps_at_least};
-use spacemanip::config::scenario::{AnyLoop, Scenario, base_dir};
+use spacemanip::config::scenario::{LoopVisitor, Scenario, base_dir};
 use spacemanip_control::AnyController;
 use spacemanip_model::Plant;
 use spacemanip_sim::{
@@ -44,6 +44,30 @@ const GUARD_CHECKS: u64 = 4;
 /// with `record`, a recorder reserved as the runner reserves it also observes, every `record`
 /// seconds, and only the reallocations count (each recorded row is a fresh allocation, its
 /// buffer must not grow).
+struct Window<'a> {
+    scenario: &'a Scenario,
+    built: &'a spacemanip::config::scenario::Built,
+    record: Option<f64>,
+}
+
+impl LoopVisitor for Window<'_> {
+    type Output = (usize, u64, u64);
+
+    fn visit<P, T>(
+        self,
+        cl: &ClosedLoop<P, AnyController, T>,
+        x0: &LoopState<P::Nv>,
+    ) -> Self::Output
+    where
+        P: Plant,
+        P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
+        window(self.scenario, cl, x0, self.built, self.record)
+    }
+}
+
 fn window<P, T>(
     scenario: &Scenario,
     cl: &ClosedLoop<P, AnyController, T>,
@@ -205,10 +229,11 @@ fn main() {
             if explicit {
                 built.options.guard.interval = GUARD_INTERVAL;
             }
-            let (allocations, steps, guard_checks) = match &built.closed_loop {
-                AnyLoop::Paper(cl, x0) => window(&scenario, cl, x0, &built, record),
-                AnyLoop::Robot(cl, x0) => window(&scenario, cl, x0, &built, record),
-            };
+            let (allocations, steps, guard_checks) = built.closed_loop.visit(Window {
+                scenario: &scenario,
+                built: &built,
+                record,
+            });
             if explicit && guard_checks < GUARD_CHECKS {
                 failed += 1;
                 eprintln!(

@@ -5,15 +5,15 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{DVector, Dim, DimName, Dyn, U6, U11};
+use nalgebra::{DVector, DefaultAllocator, Dim, DimMin, DimMul, DimName, Dyn, U3, U6, U11};
 use serde::{Deserialize, Serialize};
 use spacemanip_control::{AnyController, ControllerConfig, Gains};
 use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal};
 use spacemanip_model::robot::{Robot, RobotConfig};
 use spacemanip_model::{Model, Params, Plant, Vec6};
 use spacemanip_sim::{
-    ClosedLoop, InitialConfig, IntegratorConfig, InvalidConfig, LoopState, Method, Options,
-    PaperTrajectory, TaskConfig, TaskTrajectory, UncertaintyConfig,
+    ClosedLoop, InitialConfig, IntegratorConfig, InvalidConfig, LoopState, LoopStorage, Method,
+    Options, PaperTrajectory, TaskConfig, TaskTrajectory, Trajectory, UncertaintyConfig,
 };
 
 use crate::error::{InputError, find_key_line, fmt_num};
@@ -33,12 +33,52 @@ pub type RobotLoop = ClosedLoop<Robot, AnyController, TaskTrajectory>;
 /// An accepted instant of a [`RobotLoop`].
 pub type RobotEval = spacemanip_sim::Eval<Robot>;
 
-/// A scenario's closed loop and its initial state: the paper's robot, or a URDF robot.
-pub enum AnyLoop {
-    /// The paper's robot (closed form; loops are boxed, they are large).
+/// A scenario's closed loop and its initial state, whatever its plant: the one handle every
+/// command and the Python extension run. What is done with it is a [`LoopVisitor`], which
+/// [`AnyLoop::visit`] hands the loop as its own type; [`Scenario::build`] is the one place
+/// that knows which plants there are.
+pub struct AnyLoop(Plants);
+
+/// The plants a scenario can choose (`[robot]` absent or present).
+enum Plants {
+    /// The paper's robot (closed form, fixed sizes; loops are boxed, they are large).
     Paper(Box<PaperLoop>, LoopState<U6>),
-    /// A URDF robot.
+    /// A URDF robot (sized at run time).
     Robot(Box<RobotLoop>, DVector<f64>),
+}
+
+/// What a command does with a scenario's closed loop, for any plant: [`AnyLoop::visit`] calls
+/// [`LoopVisitor::visit`] with the loop the scenario built, monomorphised for its plant — the
+/// paper's robot at fixed sizes keeps its stack-allocated path.
+///
+/// A visitor rather than a trait object: the observers a command attaches are generic over
+/// the plant's observation (`Eval<P>`), and erasing it would put a dynamic call and a copy
+/// of each accepted state on the paper's path.
+pub trait LoopVisitor {
+    /// What the visit gives.
+    type Output;
+
+    /// Does the command's work on the loop `cl` from its initial state `x0`.
+    fn visit<P, T>(
+        self,
+        cl: &ClosedLoop<P, AnyController, T>,
+        x0: &LoopState<P::Nv>,
+    ) -> Self::Output
+    where
+        P: Plant,
+        P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>;
+}
+
+impl AnyLoop {
+    /// Hands the loop and its initial state to `visitor`.
+    pub fn visit<V: LoopVisitor>(&self, visitor: V) -> V::Output {
+        match &self.0 {
+            Plants::Paper(cl, x0) => visitor.visit(cl.as_ref(), x0),
+            Plants::Robot(cl, x0) => visitor.visit(cl.as_ref(), x0),
+        }
+    }
 }
 
 /// A whole scenario.
@@ -598,7 +638,7 @@ impl Scenario {
             &qd0,
         );
         Ok(Built {
-            closed_loop: AnyLoop::Paper(Box::new(closed_loop), x0),
+            closed_loop: AnyLoop(Plants::Paper(Box::new(closed_loop), x0)),
             method: self.integrator.method(),
             options: self.integrator.options(self.checkpoints()),
             flight: crate::flight::FlightRun::of(self, draws.sensors),
@@ -675,7 +715,7 @@ impl Scenario {
             &r.v0,
         );
         Ok(Built {
-            closed_loop: AnyLoop::Robot(Box::new(closed_loop), x0),
+            closed_loop: AnyLoop(Plants::Robot(Box::new(closed_loop), x0)),
             method: self.integrator.method(),
             options: self.integrator.options(self.checkpoints()),
             flight: crate::flight::FlightRun::of(self, draws.sensors),

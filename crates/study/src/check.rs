@@ -21,7 +21,7 @@ use crate::run::num;
 use spacemanip_report::figures::{Figure, Series, render};
 use spacemanip_report::output::write_atomic;
 use spacemanip_scenario::error::InputError;
-use spacemanip_scenario::scenario::{AnyLoop, Built, Scenario};
+use spacemanip_scenario::scenario::{Built, LoopVisitor, Scenario};
 
 /// Errors of `check`.
 pub enum CheckError {
@@ -65,10 +65,12 @@ pub fn run(
     cancel: &Cancel,
 ) -> Result<(), CheckError> {
     let built = scenario.build(base, run_index).map_err(CheckError::Input)?;
-    let checked = match &built.closed_loop {
-        AnyLoop::Paper(cl, x0) => check_loop(scenario, &built, cl, x0, estimate, cancel),
-        AnyLoop::Robot(cl, x0) => check_loop(scenario, &built, cl, x0, estimate, cancel),
-    }?;
+    let checked = built.closed_loop.visit(CheckLoop {
+        scenario,
+        built: &built,
+        estimate,
+        cancel,
+    })?;
     let Checked {
         report,
         samples,
@@ -130,86 +132,100 @@ struct Checked {
     wall_s: f64,
 }
 
-/// The check on one plant's loop.
-fn check_loop<P, T>(
-    scenario: &Scenario,
-    built: &Built,
-    cl: &ClosedLoop<P, AnyController, T>,
-    x0: &LoopState<P::Nv>,
+/// The check on the scenario's loop.
+struct CheckLoop<'a> {
+    scenario: &'a Scenario,
+    built: &'a Built,
     estimate: bool,
-    cancel: &Cancel,
-) -> Result<Checked, CheckError>
-where
-    P: Plant,
-    P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
-    T: Trajectory<P::Nv>,
-    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
-{
-    let mut checker = HypothesisChecker::new(cl).map_err(|e| {
-        CheckError::Input(InputError::Argument {
-            name: "controller.kind".into(),
-            value: scenario.controller_name().into(),
-            expected: format!("the TSM law ({e})"),
-        })
-    })?;
-    let mut monitor = crate::run::monitor_for(scenario);
-    let interval = scenario.output.record_interval;
-    let mut next = 0.0;
-    let mut samples: Vec<HypothesisSample> = Vec::new();
-    let mut sample_error = None;
-    let start = std::time::Instant::now();
-    let result = {
-        let mut observers = |ev: &Eval<P>| -> ControlFlow<()> {
-            monitor.observe(ev)?;
-            checker.observe(ev)?;
-            if ev.t >= next - 1e-9 * interval {
-                next = ((ev.t / interval + 1e-9).floor() + 1.0) * interval;
-                match HypothesisSample::from_eval(cl, ev) {
-                    Ok(s) => samples.push(s),
-                    Err(e) => {
-                        sample_error = Some(e.to_string());
-                        return ControlFlow::Break(());
+    cancel: &'a Cancel,
+}
+
+impl LoopVisitor for CheckLoop<'_> {
+    type Output = Result<Checked, CheckError>;
+
+    fn visit<P, T>(
+        self,
+        cl: &ClosedLoop<P, AnyController, T>,
+        x0: &LoopState<P::Nv>,
+    ) -> Result<Checked, CheckError>
+    where
+        P: Plant,
+        P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
+        let Self {
+            scenario,
+            built,
+            estimate,
+            cancel,
+        } = self;
+        let mut checker = HypothesisChecker::new(cl).map_err(|e| {
+            CheckError::Input(InputError::Argument {
+                name: "controller.kind".into(),
+                value: scenario.controller_name().into(),
+                expected: format!("the TSM law ({e})"),
+            })
+        })?;
+        let mut monitor = crate::run::monitor_for(scenario);
+        let interval = scenario.output.record_interval;
+        let mut next = 0.0;
+        let mut samples: Vec<HypothesisSample> = Vec::new();
+        let mut sample_error = None;
+        let start = std::time::Instant::now();
+        let result = {
+            let mut observers = |ev: &Eval<P>| -> ControlFlow<()> {
+                monitor.observe(ev)?;
+                checker.observe(ev)?;
+                if ev.t >= next - 1e-9 * interval {
+                    next = ((ev.t / interval + 1e-9).floor() + 1.0) * interval;
+                    match HypothesisSample::from_eval(cl, ev) {
+                        Ok(s) => samples.push(s),
+                        Err(e) => {
+                            sample_error = Some(e.to_string());
+                            return ControlFlow::Break(());
+                        }
                     }
                 }
-            }
-            ControlFlow::Continue(())
+                ControlFlow::Continue(())
+            };
+            let options = spacemanip_sim::Options {
+                cancel: Some(cancel.clone()),
+                ..built.options.clone()
+            };
+            let mut stats = spacemanip_sim::Stats::default();
+            let (result, _) =
+                crate::flight::run_loop(built, cl, x0, &options, &mut observers, &mut stats, false);
+            monitor.result(result).map(|()| stats)
         };
-        let options = spacemanip_sim::Options {
-            cancel: Some(cancel.clone()),
-            ..built.options.clone()
+        let wall_s = start.elapsed().as_secs_f64();
+        let report = checker.report();
+        let a_est = if estimate {
+            let times: Vec<f64> = (0..=250)
+                .map(|k| scenario.integrator.t_end * k as f64 / 250.0)
+                .collect();
+            let q0 = cl.configuration(&cl.new_workspace(), x0);
+            Some(
+                estimate_a(cl.plant(), cl.trajectory(), &q0, &times)
+                    .map_err(|e| CheckError::Numerical(e.to_string()))?,
+            )
+        } else {
+            None
         };
-        let mut stats = spacemanip_sim::Stats::default();
-        let (result, _) =
-            crate::flight::run_loop(built, cl, x0, &options, &mut observers, &mut stats, false);
-        monitor.result(result).map(|()| stats)
-    };
-    let wall_s = start.elapsed().as_secs_f64();
-    let report = checker.report();
-    let a_est = if estimate {
-        let times: Vec<f64> = (0..=250)
-            .map(|k| scenario.integrator.t_end * k as f64 / 250.0)
-            .collect();
-        let q0 = cl.configuration(&cl.new_workspace(), x0);
-        Some(
-            estimate_a(cl.plant(), cl.trajectory(), &q0, &times)
-                .map_err(|e| CheckError::Numerical(e.to_string()))?,
-        )
-    } else {
-        None
-    };
-    let failure = checker
-        .error()
-        .map(ToString::to_string)
-        .or(sample_error)
-        .or_else(|| result.as_ref().err().map(ToString::to_string));
-    Ok(Checked {
-        report,
-        samples,
-        failure,
-        a_est,
-        summary: monitor.summary(),
-        wall_s,
-    })
+        let failure = checker
+            .error()
+            .map(ToString::to_string)
+            .or(sample_error)
+            .or_else(|| result.as_ref().err().map(ToString::to_string));
+        Ok(Checked {
+            report,
+            samples,
+            failure,
+            a_est,
+            summary: monitor.summary(),
+            wall_s,
+        })
+    }
 }
 
 fn samples_csv(samples: &[HypothesisSample]) -> Vec<u8> {

@@ -17,7 +17,7 @@ use spacemanip_sim::{
 
 use crate::claims::{Claims, RunEnd};
 use spacemanip_report::track::{Names, Sample};
-use spacemanip_scenario::scenario::{AnyLoop, Built, Scenario};
+use spacemanip_scenario::scenario::{Built, LoopVisitor, Scenario};
 
 /// A lower bound on the accepted steps of a run to `t_end` `[s]` (RK4's own count; an
 /// adaptive method's steps are at most `h_max`: [`spacemanip_sim::Integrator::longest_step`]),
@@ -137,104 +137,114 @@ pub fn execute(
     progress: bool,
     cancel: &Cancel,
 ) -> Outcome {
-    match &built.closed_loop {
-        AnyLoop::Paper(cl, x0) => {
-            execute_loop(scenario, built, cl, x0, record_interval, progress, cancel)
-        }
-        AnyLoop::Robot(cl, x0) => {
-            execute_loop(scenario, built, cl, x0, record_interval, progress, cancel)
-        }
-    }
+    built.closed_loop.visit(Execute {
+        scenario,
+        built,
+        record_interval,
+        progress,
+        cancel,
+    })
 }
 
-/// [`execute`] for one plant's loop.
-fn execute_loop<P, T>(
-    scenario: &Scenario,
-    built: &Built,
-    cl: &ClosedLoop<P, AnyController, T>,
-    x0: &LoopState<P::Nv>,
+/// [`execute`]'s work on the loop.
+struct Execute<'a> {
+    scenario: &'a Scenario,
+    built: &'a Built,
     record_interval: Option<f64>,
     progress: bool,
-    cancel: &Cancel,
-) -> Outcome
-where
-    P: Plant,
-    P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
-    T: Trajectory<P::Nv>,
-    DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
-{
-    use std::io::IsTerminal;
-    let mut monitor = monitor_for(scenario);
-    monitor.reserve(steps_at_least(&built.method, built.options.t_end));
-    let t_end = built.options.t_end;
-    let mut recorder = record_interval.map(|i| Recorder::<P>::with_capacity(i, t_end));
-    let mut bar = Progress {
-        start: Instant::now(),
-        t_end: built.options.t_end,
-        bar: None,
-        enabled: progress && std::io::stderr().is_terminal(),
-        tick: 0,
-    };
-    let start = Instant::now();
-    let mut stats = Stats::default();
-    // The integrators check the state's health (finite, Ĵ non-singular) at every accepted
-    // state, t = 0 included: a scenario whose Ĵ(q0) is singular fails at t = 0.
-    let mut observers = |ev: &Eval<P>| -> ControlFlow<()> {
-        monitor.observe(ev)?;
-        if let Some(r) = recorder.as_mut() {
-            r.observe(ev)?;
+    cancel: &'a Cancel,
+}
+
+impl LoopVisitor for Execute<'_> {
+    type Output = Outcome;
+
+    fn visit<P, T>(self, cl: &ClosedLoop<P, AnyController, T>, x0: &LoopState<P::Nv>) -> Outcome
+    where
+        P: Plant,
+        P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
+        let Self {
+            scenario,
+            built,
+            record_interval,
+            progress,
+            cancel,
+        } = self;
+        use std::io::IsTerminal;
+        let mut monitor = monitor_for(scenario);
+        monitor.reserve(steps_at_least(&built.method, built.options.t_end));
+        let t_end = built.options.t_end;
+        let mut recorder = record_interval.map(|i| Recorder::<P>::with_capacity(i, t_end));
+        let mut bar = Progress {
+            start: Instant::now(),
+            t_end: built.options.t_end,
+            bar: None,
+            enabled: progress && std::io::stderr().is_terminal(),
+            tick: 0,
+        };
+        let start = Instant::now();
+        let mut stats = Stats::default();
+        // The integrators check the state's health (finite, Ĵ non-singular) at every accepted
+        // state, t = 0 included: a scenario whose Ĵ(q0) is singular fails at t = 0.
+        let mut observers = |ev: &Eval<P>| -> ControlFlow<()> {
+            monitor.observe(ev)?;
+            if let Some(r) = recorder.as_mut() {
+                r.observe(ev)?;
+            }
+            bar.observe(ev.t);
+            ControlFlow::Continue(())
+        };
+        let options = spacemanip_sim::Options {
+            cancel: Some(cancel.clone()),
+            ..built.options.clone()
+        };
+        let (result, computer) = crate::flight::run_loop(
+            built,
+            cl,
+            x0,
+            &options,
+            &mut observers,
+            &mut stats,
+            record_interval.is_some(),
+        );
+        // What the settings imply, first: at t = 0, before anything the run found.
+        for (k, message) in scenario.warnings().into_iter().enumerate() {
+            stats.warnings.insert(k, Warning { t: 0.0, message });
         }
-        bar.observe(ev.t);
-        ControlFlow::Continue(())
-    };
-    let options = spacemanip_sim::Options {
-        cancel: Some(cancel.clone()),
-        ..built.options.clone()
-    };
-    let (result, computer) = crate::flight::run_loop(
-        built,
-        cl,
-        x0,
-        &options,
-        &mut observers,
-        &mut stats,
-        record_interval.is_some(),
-    );
-    // What the settings imply, first: at t = 0, before anything the run found.
-    for (k, message) in scenario.warnings().into_iter().enumerate() {
-        stats.warnings.insert(k, Warning { t: 0.0, message });
-    }
-    if let Some(b) = bar.bar.take() {
-        b.finish_and_clear();
-    }
-    let wall_s = start.elapsed().as_secs_f64();
-    let force_dim = cl.plant().force_dim();
-    let summary = monitor.summary();
-    let flight = built.flight.as_ref().zip(computer).map(|(f, c)| {
-        crate::flight::finish(
-            f,
-            c,
-            summary.t_final,
-            cl.plant().nu().value(),
-            cl.plant().nv().value(),
-        )
-    });
-    Outcome {
-        // The counters are kept on failure too: steps and evaluations up to the fault.
-        stats: Some(stats),
-        error: monitor.result(result).err(),
-        summary,
-        rows: recorder
-            .map(|r| {
-                r.rows()
-                    .iter()
-                    .map(|ev| Sample::of(ev, force_dim))
-                    .collect()
-            })
-            .unwrap_or_default(),
-        names: names_for(scenario),
-        wall_s,
-        flight,
+        if let Some(b) = bar.bar.take() {
+            b.finish_and_clear();
+        }
+        let wall_s = start.elapsed().as_secs_f64();
+        let force_dim = cl.plant().force_dim();
+        let summary = monitor.summary();
+        let flight = built.flight.as_ref().zip(computer).map(|(f, c)| {
+            crate::flight::finish(
+                f,
+                c,
+                summary.t_final,
+                cl.plant().nu().value(),
+                cl.plant().nv().value(),
+            )
+        });
+        Outcome {
+            // The counters are kept on failure too: steps and evaluations up to the fault.
+            stats: Some(stats),
+            error: monitor.result(result).err(),
+            summary,
+            rows: recorder
+                .map(|r| {
+                    r.rows()
+                        .iter()
+                        .map(|ev| Sample::of(ev, force_dim))
+                        .collect()
+                })
+                .unwrap_or_default(),
+            names: names_for(scenario),
+            wall_s,
+            flight,
+        }
     }
 }
 

@@ -3,11 +3,15 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
+use nalgebra::{DefaultAllocator, DimMin, DimMul, U3};
+use spacemanip_control::AnyController;
+use spacemanip_model::Plant;
 use spacemanip_scenario::error::InputError;
-use spacemanip_scenario::scenario::{AnyLoop, Scenario};
+use spacemanip_scenario::scenario::{Built, LoopVisitor, Scenario};
 use spacemanip_scenario::seeds::{Stream, stream_seed};
-use spacemanip_scenario::{PaperEval, RobotEval};
-use spacemanip_sim::{Cancel, Observer, Options};
+use spacemanip_sim::{
+    Cancel, ClosedLoop, Eval, LoopState, LoopStorage, Monitor, Observer, Options, Trajectory,
+};
 
 use super::plan::{Redraw, grid_times};
 use super::rows::RunRow;
@@ -30,6 +34,46 @@ impl GridObserver {
             self.next += 1;
         }
         ControlFlow::Continue(())
+    }
+}
+
+/// A sweep's run of the loop: the monitor and the grid observe it; gives the run's result
+/// and, with a flight computer, its propellant `[kg]`.
+struct Sweep<'a> {
+    built: &'a Built,
+    options: &'a Options,
+    monitor: &'a mut Monitor,
+    grid: &'a mut GridObserver,
+}
+
+impl LoopVisitor for Sweep<'_> {
+    type Output = (Result<(), spacemanip_sim::Error>, Option<f64>);
+
+    fn visit<P, T>(
+        self,
+        cl: &ClosedLoop<P, AnyController, T>,
+        x0: &LoopState<P::Nv>,
+    ) -> Self::Output
+    where
+        P: Plant,
+        P::Nv: DimMul<U3> + DimMin<P::Nv, Output = P::Nv>,
+        T: Trajectory<P::Nv>,
+        DefaultAllocator: LoopStorage<P::Nq, P::Nv, P::Nu>,
+    {
+        let Self {
+            built,
+            options,
+            monitor,
+            grid,
+        } = self;
+        let mut both = |ev: &Eval<P>| -> ControlFlow<()> {
+            monitor.observe(ev)?;
+            grid.observe(ev.t, ev.e_norm())
+        };
+        let mut stats = spacemanip_sim::Stats::default();
+        let (result, computer) = run_loop(built, cl, x0, options, &mut both, &mut stats, false);
+        let t = monitor.t_final();
+        (result, computer.map(|c| c.propellant_until(t).iter().sum()))
     }
 }
 
@@ -64,29 +108,12 @@ pub(super) fn one_run(
             cancel: Some(cancel.clone()),
             ..built.options.clone()
         };
-        let mut stats = spacemanip_sim::Stats::default();
-        match &built.closed_loop {
-            AnyLoop::Paper(cl, x0) => {
-                let mut both = |ev: &PaperEval| -> ControlFlow<()> {
-                    monitor.observe(ev)?;
-                    grid.observe(ev.t, ev.e_norm())
-                };
-                let (result, computer) =
-                    run_loop(&built, cl, x0, &options, &mut both, &mut stats, false);
-                let t = monitor.t_final();
-                (result, computer.map(|c| c.propellant_until(t).iter().sum()))
-            }
-            AnyLoop::Robot(cl, x0) => {
-                let mut both = |ev: &RobotEval| -> ControlFlow<()> {
-                    monitor.observe(ev)?;
-                    grid.observe(ev.t, ev.e_norm())
-                };
-                let (result, computer) =
-                    run_loop(&built, cl, x0, &options, &mut both, &mut stats, false);
-                let t = monitor.t_final();
-                (result, computer.map(|c| c.propellant_until(t).iter().sum()))
-            }
-        }
+        built.closed_loop.visit(Sweep {
+            built: &built,
+            options: &options,
+            monitor: &mut monitor,
+            grid: &mut grid,
+        })
     };
     let wall_s = start.elapsed().as_secs_f64();
     let result = monitor.result(result);
