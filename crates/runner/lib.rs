@@ -10,9 +10,9 @@
 //! - [`present`] (the crate `spacemanip-report`): what is written — CSV, JSON, figures,
 //!   the HTML report, the animation.
 //!
-//! `crates/runner/main.rs` is the clap front end over these modules and the only place
-//! that installs signal handlers; they are a library so that the loader can be tested (and
-//! fuzzed) directly.
+//! The command line over them is `spacemanip-cli` (`crates/cli`: clap, the signal
+//! handlers, printing), whose `main` the binary runs; they are a library so that the loader
+//! can be tested (and fuzzed) directly.
 //!
 //! ```
 //! use std::path::Path;

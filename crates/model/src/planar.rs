@@ -729,7 +729,7 @@ impl crate::Plant for Model {
         let h = self.params.thruster_arm / std::f64::consts::SQRT_2;
         let b = self.thruster_matrix();
         // Thruster k sits at the corner its column's torque and outward flame imply (two per
-        // corner, counter-clockwise from (+, +): crates/runner/robot.rs), pushing along its
+        // corner, counter-clockwise from (+, +): crates/report/src/robot.rs), pushing along its
         // body-frame direction.
         let thrusters = (0..8)
             .map(|k| {
