@@ -86,8 +86,9 @@ pub use math::{M as NUM_CONTROLS, Mat2x6, Mat6, Mat6x11, N as NUM_COORDS, Vec2, 
 pub use params::Params;
 pub use planar::{
     ControlMatrix, Dynamics, Model, Momentum, PlanarWorkspace, Points, THRUSTER_PAIRS,
-    body_rotation,
+    body_rotation, description as paper_description,
 };
 pub use plant::{
-    Drawing, Force, Plant, PlantStorage, RankDeficient, TaskKinematics, TaskReference, ThrusterMode,
+    Description, Drawing, Force, Input, InputKind, Numbering, Plant, PlantStorage, RankDeficient,
+    TaskKinematics, TaskReference, ThrusterMode,
 };

@@ -580,6 +580,36 @@ type C11 = nalgebra::Const<11>;
 /// The paper's robot as a plant: the extended task (21)–(22) `p = (x_e, y_e, φ_3, x_c, y_c, θ)`,
 /// the thrusters' post-processing of [`Params::thrusters`], the end-effector force (23), and
 /// the structured allocation of [`crate::PlanarAllocator`].
+/// The paper's robot as its runs name it ([`crate::Plant::describe`]): the task `(x_e, y_e,
+/// φ_3, x_c, y_c, θ)` of (3), the velocity `(ẋ_c, ẏ_c, θ̇, q̇_1, q̇_2, q̇_3)`, the thrusters
+/// 1–8 of (25) `[N]` and the joint motors 1–3 `[N m]`, none limited, numbered as the paper
+/// numbers them. It does not depend on the parameters.
+pub fn description() -> crate::Description {
+    use crate::{Input, InputKind};
+    let input = |kind, k: usize, unit| Input {
+        name: k.to_string(),
+        kind,
+        unit,
+        limit: None,
+    };
+    crate::Description {
+        nq: 6,
+        task: ["x_e", "y_e", "φ_3", "x_c", "y_c", "θ"]
+            .map(String::from)
+            .to_vec(),
+        velocity: ["x_c", "y_c", "θ", "joint 1", "joint 2", "joint 3"]
+            .map(String::from)
+            .to_vec(),
+        inputs: (1..=8)
+            .map(|k| input(InputKind::Thruster, k, "N"))
+            .chain((1..=3).map(|k| input(InputKind::Motor, k, "N m")))
+            .collect(),
+        joint_limits: Vec::new(),
+        force_dim: 2,
+        numbering: crate::Numbering::Paper,
+    }
+}
+
 impl crate::Plant for Model {
     type Nq = C6;
     type Nv = C6;
@@ -720,6 +750,10 @@ impl crate::Plant for Model {
             }
         }
         d
+    }
+
+    fn describe(&self) -> crate::Description {
+        description()
     }
 
     fn drawing(&self, q: &Vec6) -> crate::Drawing {

@@ -169,6 +169,80 @@ pub struct Drawing {
     pub thrusters: Vec<([f64; 3], [f64; 3])>,
 }
 
+/// What kind of actuator an input `u_k` (a column of the actuation map `B`) is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputKind {
+    /// A thruster on the root body: a force `[N]` along its direction.
+    Thruster,
+    /// A motor on a joint: a torque `[N m]` about a revolute joint, a force `[N]` along a
+    /// prismatic one.
+    Motor,
+}
+
+/// One actuator input, as its plant describes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Input {
+    /// Its name: a thruster's (`thruster3`; the paper's `3`) or the motor's joint.
+    pub name: String,
+    /// Thruster or motor.
+    pub kind: InputKind,
+    /// The unit of its value: `N` or `N m`.
+    pub unit: &'static str,
+    /// The largest magnitude it applies (`None`: unlimited).
+    pub limit: Option<f64>,
+}
+
+impl Input {
+    /// What figures, summaries and messages call it: `thruster NAME` or `joint NAME`.
+    pub fn label(&self) -> String {
+        match self.kind {
+            InputKind::Thruster => format!("thruster {}", self.name),
+            InputKind::Motor => format!("joint {}", self.name),
+        }
+    }
+}
+
+/// How a run's columns and figures number a plant's inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Numbering {
+    /// As the paper does: inputs `v1 … v11` by index (columns `v1`, `vcmd1`), its
+    /// Figs. 2–15, the force on the end-effector.
+    Paper,
+    /// By name: columns `v_NAME`, `vcmd_NAME`; figures titled by the inputs' labels.
+    ByName,
+}
+
+/// A plant's description of its coordinates and inputs: what a run's columns, figures,
+/// report and monitor call them and how they read them. Built at set-up
+/// ([`Plant::describe`]); nothing downstream guesses it from column names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Description {
+    /// The dimension of a configuration `q` (`nq`).
+    pub nq: usize,
+    /// What each task entry is (`x_e`, `position(tool0).z`), `nv` of them.
+    pub task: Vec<String>,
+    /// What each velocity coordinate is (`θ`, `base vx`, `joint(elbow)`), `nv` of them.
+    pub velocity: Vec<String>,
+    /// The inputs in the order of `u` (`nu`): the thrusters first, then the motors.
+    pub inputs: Vec<Input>,
+    /// The joints with finite position limits: name, index in `q`, lower and upper limit.
+    pub joint_limits: Vec<(String, usize, f64, f64)>,
+    /// The dimension of the disturbance force (2 planar, 3 otherwise).
+    pub force_dim: usize,
+    /// How runs number the inputs and figures.
+    pub numbering: Numbering,
+}
+
+impl Description {
+    /// How many inputs are thrusters (they come first).
+    pub fn thrusters(&self) -> usize {
+        self.inputs
+            .iter()
+            .take_while(|i| i.kind == InputKind::Thruster)
+            .count()
+    }
+}
+
 /// A robot under control, as the closed loop needs it (see the module documentation).
 ///
 /// The loop calls [`Plant::evaluate`] once per right-hand side and reads everything else
@@ -317,6 +391,10 @@ where
 
     /// The robot at configuration `q`, for drawing.
     fn drawing(&self, q: &OVector<f64, Self::Nq>) -> Drawing;
+
+    /// What the plant's coordinates and inputs are called, their units and limits, and how
+    /// runs number them (set-up only: it allocates).
+    fn describe(&self) -> Description;
 
     // The forms below write into caller-owned buffers of the right size, so that a loop
     // over a plant sized at run time allocates nothing per evaluation. Each defaults to the

@@ -727,6 +727,105 @@ fn joint_limits_and_default_motors_are_the_urdfs() {
     );
 }
 
+/// What a robot tells its runs about itself ([`Plant::describe`]): its inputs in the order of
+/// `u` with their kind, unit and limit — a prismatic joint's motor in newtons — its
+/// coordinates' labels and its joint limits; and the paper robot's, as the paper numbers them.
+#[test]
+fn a_robot_describes_its_inputs_coordinates_and_limits() {
+    use spacemanip_model::{InputKind, Numbering};
+    let mut robot = freeflyer(vec![
+        TaskCoordinate::BasePose,
+        TaskCoordinate::Position { frame: "ee".into() },
+    ]);
+    let d = robot.describe();
+    let names: Vec<&str> = d.inputs.iter().map(|i| i.name.as_str()).collect();
+    assert_eq!(names, robot.input_names());
+    assert_eq!(d.thrusters(), 6);
+    for (k, i) in d.inputs.iter().enumerate() {
+        let thruster = k < 6;
+        assert_eq!(i.kind == InputKind::Thruster, thruster, "{}", i.name);
+        assert_eq!(i.unit, if thruster { "N" } else { "N m" }, "{}", i.name);
+        assert_eq!(i.limit, None, "{}", i.name);
+    }
+    assert_eq!(d.inputs[0].label(), "thruster t0");
+    assert_eq!(d.inputs[8].label(), "joint elbow");
+    assert_eq!((d.nq, d.force_dim, d.numbering), (10, 3, Numbering::ByName));
+    assert_eq!(d.velocity, robot.velocity_labels());
+    assert_eq!(d.velocity.len(), 9);
+    assert_eq!(
+        d.task[..3],
+        ["base-pose.x", "base-pose.y", "base-pose.z"].map(String::from)
+    );
+    assert_eq!(d.task.len(), 9);
+    assert_eq!(d.joint_limits, robot.joint_limits());
+    // Limits are the declared ones.
+    let spec_limited = {
+        let model = robot.model().clone();
+        let mut thrusters = robot.thrusters().to_vec();
+        thrusters[2].max_force = Some(4.0);
+        Robot::new(RobotSpec {
+            model,
+            thrusters,
+            thruster_mode: ThrusterMode::Bidirectional,
+            motors: Some(vec![Motor {
+                joint: "elbow".into(),
+                max_effort: Some(1.5),
+            }]),
+            task: robot.task_coordinates().to_vec(),
+            disturbance_frame: "ee".into(),
+            controller_model: None,
+        })
+        .unwrap()
+    };
+    robot = spec_limited;
+    let d = robot.describe();
+    let limits: Vec<_> = d.inputs.iter().map(|i| i.limit).collect();
+    let mut want = vec![None; 7];
+    want[2] = Some(4.0);
+    want[6] = Some(1.5);
+    assert_eq!(limits, want);
+    // Motors on the tree's sliders act in newtons.
+    let tree =
+        Multibody::from_urdf_file(urdf("tree_mixed.urdf").as_ref(), RootJoint::Fixed).unwrap();
+    let tree = Robot::new(RobotSpec {
+        model: tree,
+        thrusters: Vec::new(),
+        thruster_mode: ThrusterMode::Bidirectional,
+        motors: None,
+        task: [
+            "z_mast",
+            "b_turret",
+            "c_probe",
+            "a_left",
+            "left_elbow",
+            "M_right",
+            "right_slide",
+            "panel_hinge",
+        ]
+        .map(|j| TaskCoordinate::Joint { joint: j.into() })
+        .to_vec(),
+        disturbance_frame: "right_ee".into(),
+        controller_model: None,
+    })
+    .unwrap();
+    let d = tree.describe();
+    assert_eq!(d.thrusters(), 0);
+    for i in &d.inputs {
+        let prismatic = i.name == "z_mast" || i.name == "right_slide";
+        assert_eq!(i.unit, if prismatic { "N" } else { "N m" }, "{}", i.name);
+        assert_eq!(i.kind, InputKind::Motor);
+    }
+    assert_eq!(d.inputs.len(), 8);
+    // The paper's robot: eight thrusters, three motors, numbered.
+    let d = Model::new(Params::default()).unwrap().describe();
+    assert_eq!(d, spacemanip_model::paper_description());
+    assert_eq!((d.nq, d.thrusters(), d.inputs.len()), (6, 8, 11));
+    assert_eq!((d.force_dim, d.numbering), (2, Numbering::Paper));
+    assert_eq!(d.inputs[7].label(), "thruster 8");
+    assert_eq!(d.inputs[8].label(), "joint 1");
+    assert_eq!(d.inputs[10].unit, "N m");
+}
+
 /// [`Plant::actuator_slope`] is the derivative of [`Plant::apply_actuators`] (central
 /// differences, exact on each linear piece), with thrust and torque limits: 0 beyond a limit.
 #[test]

@@ -9,6 +9,7 @@ use plotters::style::FontStyle;
 
 use crate::output::write_atomic;
 use crate::track::{Names, Sample};
+use spacemanip_model::Numbering;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -294,25 +295,22 @@ fn figure_set(
         col(&|r| r.e_norm.max(1e-300).log10()),
         Some(-6.0),
     )?;
-    let paper = names == &Names::paper();
+    let paper = names.numbering == Numbering::Paper;
     let mut fig = 3;
     for (k, v) in names.v.iter().enumerate() {
         let thruster = k < names.thrusters;
+        let (label, unit) = (&names.inputs[k], names.units[k]);
         let title = if paper && thruster {
-            format!(
-                "Fig. {fig}: force v{} of thruster {} (applied)",
-                k + 1,
-                k + 1
-            )
+            format!("Fig. {fig}: force v{} of {label} (applied)", k + 1)
         } else if paper {
-            format!("Fig. {fig}: torque v{} of joint {}", k + 1, k - 7)
+            format!("Fig. {fig}: torque v{} of {label}", k + 1)
         } else {
-            format!("Fig. {fig}: {} (applied)", names.inputs[k])
+            format!("Fig. {fig}: {label} (applied)")
         };
         one(
             format!("fig{fig:02}_{v}"),
             title,
-            if thruster { "v [N]" } else { "v [N m]" },
+            &format!("v [{unit}]"),
             col(&|r| r.v[k]),
             None,
         )?;

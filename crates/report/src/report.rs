@@ -909,21 +909,9 @@ pub fn read_run_names(dir: &Path) -> Result<(Scenario, Value, track::Names, Vec<
             .resolve_robot(Path::new(base))
             .map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    let csv = dir.join("timeseries.csv");
-    let (mut names, rows) = track::read_csv(&csv)?;
-    if let Some(resolved) = scenario.resolved_robot() {
-        // What each input is (thruster or motor, its unit) comes from the robot.
-        let of_robot = track::Names::robot(&resolved.robot);
-        if of_robot.header() != names.header() {
-            return Err(format!(
-                "{}: its columns are not those of the robot of summary.json ({}): was the \
-                 URDF or the scenario changed since the run?",
-                csv.display(),
-                resolved.robot.input_names().join(", ")
-            ));
-        }
-        names = of_robot;
-    }
+    // What each column is (thruster or motor, its unit) comes from the scenario's plant.
+    let names = track::Names::of(&scenario.describe_plant());
+    let rows = track::read_csv(&dir.join("timeseries.csv"), &names)?;
     Ok((scenario, summary, names, rows))
 }
 
@@ -994,7 +982,11 @@ mod tests {
                 force: vec![0.3, 0.5],
             })
             .collect();
-        let plots = figures::run_svgs(&rows, &track::Names::paper()).unwrap();
+        let plots = figures::run_svgs(
+            &rows,
+            &track::Names::of(&spacemanip_model::paper_description()),
+        )
+        .unwrap();
         let summary = serde_json::json!({"status": "ok", "t_final": 0.4, "scenario": {}});
         let page = html(&scenario, &summary, &rows, &plots);
         assert!(!page.contains("{{"), "unfilled placeholder");

@@ -5,8 +5,7 @@
 use std::path::Path;
 
 use nalgebra::{DefaultAllocator, DimMul, U3};
-use spacemanip_model::Plant;
-use spacemanip_model::robot::Robot;
+use spacemanip_model::{Description, Input, Numbering, Plant};
 use spacemanip_sim::{Eval, LoopStorage};
 
 /// One recorded instant.
@@ -78,8 +77,12 @@ pub struct Names {
     pub force: Vec<String>,
     /// What each input is, for figure titles (`thruster 1`, `joint elbow`).
     pub inputs: Vec<String>,
-    /// The first `thrusters` inputs are thrusters `[N]`; the rest motors.
+    /// Each input's unit (`N`, `N m`).
+    pub units: Vec<&'static str>,
+    /// The first `thrusters` inputs are thrusters; the rest motors.
     pub thrusters: usize,
+    /// How the plant numbers its inputs and figures.
+    pub numbering: Numbering,
 }
 
 fn numbered(prefix: &str, n: usize) -> Vec<String> {
@@ -87,60 +90,39 @@ fn numbered(prefix: &str, n: usize) -> Vec<String> {
 }
 
 impl Names {
-    /// The paper's robot: `q1…q6`, `qd1…qd6`, `e1…e6`, `v1…v11`, `vcmd1…vcmd11`, `F1, F2`.
-    pub fn paper() -> Self {
+    /// The names of a plant's runs ([`Plant::describe`]): `q1…q_nq`, `qd1…qd_nv`,
+    /// `e1…e_nv` and `F1…`; the inputs' columns `v1…`, `vcmd1…` where the plant numbers them
+    /// as the paper does (the paper's robot: `v1…v11`), else `v_NAME`, `vcmd_NAME`.
+    ///
+    /// [`Plant::describe`]: spacemanip_model::Plant::describe
+    pub fn of(d: &Description) -> Self {
+        let nv = d.velocity.len();
+        let (v, v_cmd) = match d.numbering {
+            Numbering::Paper => (
+                numbered("v", d.inputs.len()),
+                numbered("vcmd", d.inputs.len()),
+            ),
+            Numbering::ByName => (
+                d.inputs.iter().map(|i| format!("v_{}", i.name)).collect(),
+                d.inputs
+                    .iter()
+                    .map(|i| format!("vcmd_{}", i.name))
+                    .collect(),
+            ),
+        };
         Self {
-            q: numbered("q", 6),
-            qd: numbered("qd", 6),
-            e: numbered("e", 6),
-            task: ["x_e", "y_e", "φ_3", "x_c", "y_c", "θ"]
-                .map(String::from)
-                .to_vec(),
-            velocity: ["x_c", "y_c", "θ", "joint 1", "joint 2", "joint 3"]
-                .map(String::from)
-                .to_vec(),
-            v: numbered("v", 11),
-            v_cmd: numbered("vcmd", 11),
-            force: numbered("F", 2),
-            inputs: (1..=8)
-                .map(|k| format!("thruster {k}"))
-                .chain((1..=3).map(|k| format!("joint {k}")))
-                .collect(),
-            thrusters: 8,
-        }
-    }
-
-    /// A URDF robot: `q1…q_nq`, `qd1…qd_nv`, `e1…e_nv`, the inputs by name (`v_<thruster>`,
-    /// `v_<joint>` and `vcmd_…`), `F1…`.
-    pub fn robot(robot: &Robot) -> Self {
-        let m = robot.model();
-        let inputs = robot.input_names();
-        let n_thr = robot.thrusters().len();
-        Self {
-            q: numbered("q", m.nq()),
-            qd: numbered("qd", m.nv()),
-            e: numbered("e", m.nv()),
-            task: robot
-                .task_coordinates()
-                .iter()
-                .flat_map(|c| c.entry_labels(m.root()))
-                .collect(),
-            velocity: robot.velocity_labels(),
-            v: inputs.iter().map(|n| format!("v_{n}")).collect(),
-            v_cmd: inputs.iter().map(|n| format!("vcmd_{n}")).collect(),
-            force: numbered("F", robot.force_dim()),
-            inputs: inputs
-                .iter()
-                .enumerate()
-                .map(|(k, n)| {
-                    if k < n_thr {
-                        format!("thruster {n}")
-                    } else {
-                        format!("joint {n}")
-                    }
-                })
-                .collect(),
-            thrusters: n_thr,
+            q: numbered("q", d.nq),
+            qd: numbered("qd", nv),
+            e: numbered("e", nv),
+            task: d.task.clone(),
+            velocity: d.velocity.clone(),
+            v,
+            v_cmd,
+            force: numbered("F", d.force_dim),
+            inputs: d.inputs.iter().map(Input::label).collect(),
+            units: d.inputs.iter().map(|i| i.unit).collect(),
+            thrusters: d.thrusters(),
+            numbering: d.numbering,
         }
     }
 
@@ -158,82 +140,49 @@ impl Names {
     }
 }
 
-/// Reads `timeseries.csv` back: its header ([`Names::header`]) gives the layout.
+/// Reads `timeseries.csv` back, the rows of a run whose columns are `names`
+/// ([`Names::header`], the names of the run's plant), followed by any others (a flight
+/// computer's, not read here).
 ///
 /// # Errors
-/// A message naming the file, and the row or the missing column.
-pub fn read_csv(path: &Path) -> Result<(Names, Vec<Sample>), String> {
+/// A message naming the file: a header that is not `names`' (the file is not of this plant,
+/// or the scenario or URDF changed since the run), or the row and column of a bad number.
+pub fn read_csv(path: &Path, names: &Names) -> Result<Vec<Sample>, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut r = csv::Reader::from_reader(text.as_bytes());
     let header = r
         .headers()
         .map_err(|e| format!("{}: {e}", path.display()))?
         .clone();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| format!("{}: no column `{name}`", path.display()))
-    };
-    let numbered_cols = |prefix: &str| -> Vec<usize> {
-        header
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| {
-                h.strip_prefix(prefix).is_some_and(|rest| {
-                    !rest.is_empty() && rest.chars().all(|c| c.is_ascii_digit())
-                })
-            })
-            .map(|(i, _)| i)
-            .collect()
-    };
-    let (t, e_norm, s_norm, w) = (col("t")?, col("e_norm")?, col("s_norm")?, col("W")?);
-    let (q, qd, e, f) = (
-        numbered_cols("q"),
-        numbered_cols("qd"),
-        numbered_cols("e"),
-        numbered_cols("F"),
-    );
-    // The inputs: after W, the applied ones up to the first commanded one.
-    let after_w: Vec<usize> = (w + 1..header.len()).filter(|i| !f.contains(i)).collect();
-    let first_cmd = after_w
-        .iter()
-        .position(|&i| header[i].starts_with("vcmd"))
-        .ok_or_else(|| format!("{}: no `vcmd…` columns", path.display()))?;
-    let (v, v_cmd) = after_w.split_at(first_cmd);
-    if q.is_empty() || v.len() != v_cmd.len() {
+    // The plant's columns first; a flight computer's follow them.
+    let expected = names.header();
+    if header.len() < expected.len() || !header.iter().zip(&expected).all(|(h, e)| h == e) {
         return Err(format!(
-            "{}: not a timeseries.csv header: {:?}",
+            "{}: its columns are not those of the run's plant (inputs {}): was the scenario or \
+             its URDF changed since the run?",
             path.display(),
-            header.iter().collect::<Vec<_>>()
+            names.v.join(", ")
         ));
     }
-    let names_of = |idx: &[usize]| {
-        idx.iter()
-            .map(|&i| header[i].to_string())
-            .collect::<Vec<_>>()
+    // The columns in the order of `Names::header`.
+    let mut next = 1;
+    let mut take = |n: usize| {
+        let range: Vec<usize> = (next..next + n).collect();
+        next += n;
+        range
     };
-    let v_names = names_of(v);
-    let paper = v_names.first().is_some_and(|n| n == "v1");
-    let names = if paper && v.len() == 11 {
-        Names::paper()
-    } else {
-        Names {
-            q: names_of(&q),
-            qd: names_of(&qd),
-            e: names_of(&e),
-            task: names_of(&e),
-            velocity: names_of(&qd),
-            inputs: v_names
-                .iter()
-                .map(|n| n.trim_start_matches("v_").to_string())
-                .collect(),
-            thrusters: 0,
-            v: v_names,
-            v_cmd: names_of(v_cmd),
-            force: names_of(&f),
-        }
-    };
+    let t = 0;
+    let (q, qd, e) = (
+        take(names.q.len()),
+        take(names.qd.len()),
+        take(names.e.len()),
+    );
+    let [e_norm, s_norm, w] = [take(1)[0], take(1)[0], take(1)[0]];
+    let (v, v_cmd, f) = (
+        take(names.v.len()),
+        take(names.v_cmd.len()),
+        take(names.force.len()),
+    );
     let mut out = Vec::new();
     for (k, rec) in r.records().enumerate() {
         let bad = |m: String| format!("{}: row {}: {m}", path.display(), k + 2);
@@ -252,10 +201,92 @@ pub fn read_csv(path: &Path) -> Result<(Names, Vec<Sample>), String> {
             e_norm: num(e_norm)?,
             s_norm: num(s_norm)?,
             w: num(w)?,
-            v: many(v)?,
-            v_cmd: many(v_cmd)?,
+            v: many(&v)?,
+            v_cmd: many(&v_cmd)?,
             force: many(&f)?,
         });
     }
-    Ok((names, out))
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::{timeseries_csv, timeseries_csv_with};
+    use spacemanip_model::{InputKind, paper_description};
+
+    fn sample(t: f64, names: &Names) -> Sample {
+        let n = |len: usize, k: f64| (0..len).map(|i| t + k + i as f64 * 0.125).collect();
+        Sample {
+            t,
+            q: n(names.q.len(), 1.0),
+            qd: n(names.qd.len(), 2.0),
+            e: n(names.e.len(), 3.0),
+            e_norm: t + 0.5,
+            s_norm: t + 0.25,
+            w: -t,
+            v: n(names.v.len(), 4.0),
+            v_cmd: n(names.v_cmd.len(), 5.0),
+            force: n(names.force.len(), 6.0),
+        }
+    }
+
+    /// The paper robot's columns are those its runs have always had; a URDF robot's are
+    /// named by its inputs.
+    #[test]
+    fn names_are_the_plants_description() {
+        let paper = Names::of(&paper_description());
+        let numbered = |p: &'static str, n: usize| (1..=n).map(move |k| format!("{p}{k}"));
+        let want: Vec<String> = std::iter::once("t".to_string())
+            .chain(numbered("q", 6))
+            .chain(numbered("qd", 6))
+            .chain(numbered("e", 6))
+            .chain(["e_norm", "s_norm", "W"].map(String::from))
+            .chain(numbered("v", 11))
+            .chain(numbered("vcmd", 11))
+            .chain(numbered("F", 2))
+            .collect();
+        assert_eq!(paper.header(), want);
+        assert_eq!(paper.thrusters, 8);
+        assert_eq!(paper.inputs[0], "thruster 1");
+        assert_eq!(paper.inputs[10], "joint 3");
+        assert_eq!(paper.units[10], "N m");
+
+        let mut d = paper_description();
+        d.numbering = Numbering::ByName;
+        d.inputs[3].name = "yaw-".into();
+        d.inputs[9].kind = InputKind::Motor;
+        let named = Names::of(&d);
+        assert_eq!(named.v[3], "v_yaw-");
+        assert_eq!(named.v_cmd[9], "vcmd_2");
+        assert_eq!(named.inputs[3], "thruster yaw-");
+    }
+
+    /// `timeseries.csv` reads back bit for bit, with a flight computer's columns after the
+    /// plant's; a file of another plant is refused, naming the file.
+    #[test]
+    fn timeseries_read_back_is_the_written_rows() {
+        let dir = tempfile::tempdir().unwrap();
+        let names = Names::of(&paper_description());
+        let rows: Vec<Sample> = [0.0, 0.01, 1.0 / 3.0]
+            .iter()
+            .map(|&t| sample(t, &names))
+            .collect();
+        let path = dir.path().join("timeseries.csv");
+        std::fs::write(&path, timeseries_csv(&rows, &names)).unwrap();
+        assert_eq!(read_csv(&path, &names).unwrap(), rows);
+
+        let extra: Vec<Vec<f64>> = rows.iter().map(|r| vec![r.t * 7.0]).collect();
+        let flight = timeseries_csv_with(&rows, &names, &["thrust_1".to_string()], &extra);
+        std::fs::write(&path, flight).unwrap();
+        assert_eq!(read_csv(&path, &names).unwrap(), rows);
+
+        let mut other = paper_description();
+        other.numbering = Numbering::ByName;
+        let err = read_csv(&path, &Names::of(&other)).unwrap_err();
+        assert!(
+            err.contains("timeseries.csv") && err.contains("not those of the run's plant"),
+            "{err}"
+        );
+    }
 }

@@ -23,11 +23,12 @@ pub struct FlightRun {
     pub seed: (u64, u64),
 }
 
-/// How many thrusters a scenario's robot has (the paper's: 8).
+/// How many of a scenario's inputs are thrusters: those `[robot]` declares (the scenario is
+/// checked before its robot is resolved), else the paper robot's.
 fn thruster_count(scenario: &Scenario) -> usize {
     match &scenario.robot {
         Some(r) => r.thruster.len(),
-        None => 8,
+        None => spacemanip_model::paper_description().thrusters(),
     }
 }
 

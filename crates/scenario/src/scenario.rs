@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use spacemanip_control::{AnyController, ControllerConfig, Gains};
 use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal};
 use spacemanip_model::robot::{Robot, RobotConfig};
-use spacemanip_model::{Model, Params, Plant, Vec6};
+use spacemanip_model::{Description, Model, Params, Plant, Vec6};
 use spacemanip_sim::{
     ClosedLoop, InitialConfig, IntegratorConfig, InvalidConfig, LoopState, LoopStorage, Method,
     Options, PaperTrajectory, TaskConfig, TaskTrajectory, Trajectory, UncertaintyConfig,
@@ -398,6 +398,21 @@ impl Scenario {
     /// The resolved URDF robot of a robot scenario.
     pub fn resolved_robot(&self) -> Option<&ResolvedRobot> {
         self.resolved.0.as_deref()
+    }
+
+    /// The description of the scenario's plant ([`Plant::describe`]): its coordinates' and
+    /// inputs' names, units and limits and how its runs number them — the paper's robot, or
+    /// the URDF robot of `[robot]`.
+    ///
+    /// # Panics
+    /// For a `[robot]` not resolved against its URDF: every loaded scenario is; one read
+    /// back from a run's `summary.json` is after [`Scenario::resolve_robot`].
+    pub fn describe_plant(&self) -> Description {
+        match (&self.robot, self.resolved_robot()) {
+            (None, _) => spacemanip_model::paper_description(),
+            (Some(_), Some(r)) => r.robot.describe(),
+            (Some(_), None) => panic!("describe_plant: the scenario's [robot] is not resolved"),
+        }
     }
 
     /// Resolves a robot scenario read back from a run's `summary.json` (its `scenario`,

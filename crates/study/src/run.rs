@@ -35,15 +35,12 @@ pub fn steps_at_least(method: &spacemanip_sim::Method, t_end: f64) -> usize {
 /// The summary monitor of a scenario's runs: its checkpoints, the law's boundary layer, the
 /// robot's thrusters and joint limits.
 pub fn monitor_for(scenario: &Scenario) -> Monitor {
-    let (thrusters, joint_limits) = match scenario.resolved_robot() {
-        Some(r) => (r.robot.thrusters().len(), r.robot.joint_limits()),
-        None => (8, Vec::new()),
-    };
+    let plant = scenario.describe_plant();
     Monitor::new(MonitorConfig {
         checkpoints: scenario.checkpoints(),
         eps: scenario.boundary_layer(),
-        thrusters,
-        joint_limits,
+        thrusters: plant.thrusters(),
+        joint_limits: plant.joint_limits,
         runaway: scenario.integrator.runaway,
         ..MonitorConfig::default()
     })
@@ -51,10 +48,7 @@ pub fn monitor_for(scenario: &Scenario) -> Monitor {
 
 /// The column and figure names of a scenario's runs.
 pub fn names_for(scenario: &Scenario) -> Names {
-    match scenario.resolved_robot() {
-        Some(r) => Names::robot(&r.robot),
-        None => Names::paper(),
-    }
+    Names::of(&scenario.describe_plant())
 }
 
 /// What a run produced, successful or not.
@@ -489,7 +483,7 @@ impl Outcome {
                     .map(|(n, i)| (n.clone(), num(*i))).collect::<serde_json::Map<_, _>>(),
                 "total": num(s.impulse.iter().sum()),
             },
-            "joint_limits": if scenario.resolved_robot().is_some_and(|r| !r.robot.joint_limits().is_empty()) {
+            "joint_limits": if !scenario.describe_plant().joint_limits.is_empty() {
                 json!({
                     "steps_outside": s.joint_limits.steps,
                     "first_time": s.joint_limits.first_time,

@@ -45,6 +45,7 @@ use spacemanip_linalg::{cholesky, cholesky_solve, gram_lower, ldl, ldl_solve};
 #[cfg(test)]
 use crate::multibody::spatial::Force as Wrench;
 use crate::multibody::spatial::Vec3;
+use crate::multibody::urdf::UrdfJointType;
 use crate::multibody::{self, Data, Model as Multibody, RootJoint};
 use crate::plant::{Drawing, Force, Plant, RankDeficient, TaskKinematics, TaskReference};
 use crate::{ThrusterMode, so3};
@@ -993,6 +994,42 @@ impl Plant for Robot {
             {
                 d[n_thr + m] = 0.0;
             }
+        }
+    }
+
+    fn describe(&self) -> crate::Description {
+        use crate::{Input, InputKind};
+        let m = &self.model;
+        let thrusters = self.thrusters.iter().map(|t| Input {
+            name: t.name.clone(),
+            kind: InputKind::Thruster,
+            unit: "N",
+            limit: t.max_force,
+        });
+        let motors = self.motors.iter().map(|motor| {
+            let prismatic = m
+                .joints()
+                .iter()
+                .any(|j| j.name == motor.joint && j.kind == UrdfJointType::Prismatic);
+            Input {
+                name: motor.joint.clone(),
+                kind: InputKind::Motor,
+                unit: if prismatic { "N" } else { "N m" },
+                limit: motor.max_effort,
+            }
+        });
+        crate::Description {
+            nq: m.nq(),
+            task: self
+                .task
+                .iter()
+                .flat_map(|c| c.entry_labels(m.root()))
+                .collect(),
+            velocity: self.velocity_labels(),
+            inputs: thrusters.chain(motors).collect(),
+            joint_limits: self.joint_limits(),
+            force_dim: self.force_dim(),
+            numbering: crate::Numbering::ByName,
         }
     }
 
