@@ -97,34 +97,10 @@ impl IntegratorConfig {
     /// [`InvalidConfig`] naming the first offending field.
     pub fn validate(&self) -> Result<(), InvalidConfig> {
         let num = |x: f64| format!("{x:?}");
-        let t_end = self.t_end;
-        if !(t_end.is_finite() && t_end > 0.0) {
-            return Err(invalid("t_end", num(t_end), "a finite time > 0 [s]"));
-        }
-        let within = format!("<= t_end = {t_end:?} [s]");
-        if !(self.dt.is_finite() && self.dt > 0.0 && self.dt <= t_end) {
-            return Err(invalid("dt", num(self.dt), format!("0 < dt {within}")));
-        }
-        if let Some(c) = self.control_dt
-            && !(c.is_finite() && c > 0.0 && c <= t_end)
-        {
-            return Err(invalid(
-                "control_dt",
-                num(c),
-                format!("0 < control_dt {within}"),
-            ));
-        }
-        for (key, v) in [("rtol", self.rtol), ("atol", self.atol)] {
-            if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                return Err(invalid(key, num(v), "a tolerance in (0, 1)"));
-            }
-        }
-        if !(self.h_max.is_finite() && self.h_max > 0.0) {
-            return Err(invalid("h_max", num(self.h_max), "a finite step > 0 [s]"));
-        }
-        if self.jacobian_reuse == 0 {
-            return Err(invalid("jacobian_reuse", "0", "an integer >= 1"));
-        }
+        // The chosen method's settings as a run checks them (`t_end`, its keys, `control_dt`),
+        // then every other method's keys by the method that reads them.
+        self.method().check(self.t_end)?;
+        Method::validate_every(self)?;
         if !(self.guard_interval.is_finite() && self.guard_interval > 0.0) {
             return Err(invalid(
                 "guard_interval",
@@ -512,6 +488,34 @@ mod tests {
             }),
             "jacobian_reuse"
         );
+        // A key is checked whichever method is chosen, by the method that reads it, with the
+        // value as written.
+        for method in [MethodKind::Rosenbrock, MethodKind::Rk4, MethodKind::Dopri5] {
+            let with = |c: IntegratorConfig| IntegratorConfig { method, ..c };
+            let e = with(IntegratorConfig { dt: -2.5, ..d() })
+                .validate()
+                .unwrap_err();
+            assert_eq!(
+                (e.key.as_str(), e.value.as_str()),
+                ("dt", "-2.5"),
+                "{method:?}"
+            );
+            let e = with(IntegratorConfig { rtol: 1.0, ..d() })
+                .validate()
+                .unwrap_err();
+            assert_eq!(
+                (e.key.as_str(), e.value.as_str()),
+                ("rtol", "1.0"),
+                "{method:?}"
+            );
+            let e = with(IntegratorConfig {
+                jacobian_reuse: 0,
+                ..d()
+            })
+            .validate()
+            .unwrap_err();
+            assert_eq!((e.key.as_str(), e.value.as_str()), ("jacobian_reuse", "0"));
+        }
         let e = IntegratorConfig {
             guard_interval: f64::INFINITY,
             ..d()

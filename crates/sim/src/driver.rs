@@ -295,11 +295,11 @@ where
             observer,
             stats,
         ),
-        Some(_) => Err(Error::InvalidSetting {
-            name: "control_dt",
-            value: f64::NAN,
-            expected: "absent with a scheduled controller (the schedule holds the control)".into(),
-        }),
+        Some(c) => Err(Error::InvalidSetting(crate::InvalidConfig::new(
+            "control_dt",
+            format!("{c:?}"),
+            "absent with a scheduled controller (the schedule holds the control)",
+        ))),
     }
 }
 

@@ -1,19 +1,15 @@
 //! Errors of the sim crate: configuration errors and numerical faults with time and state.
 
+use crate::InvalidConfig;
+
 /// What can go wrong in a closed-loop simulation.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A setting is out of range.
-    #[error("simulation setting `{name}` = {value} is invalid: expected {expected}")]
-    InvalidSetting {
-        /// The setting's name, e.g. `dt`.
-        name: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What is admissible.
-        expected: String,
-    },
+    /// A setting is out of range: its key (e.g. `dt`), its value as written and what is
+    /// admissible — the error the configuration reports for the same key.
+    #[error("simulation setting {0}")]
+    InvalidSetting(#[from] InvalidConfig),
     /// A state or derivative became NaN or infinite.
     #[error("non-finite {what} at t = {t} s; state (q, q̇, z) = {state:?}")]
     NonFinite {

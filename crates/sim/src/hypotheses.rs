@@ -649,11 +649,11 @@ where
     P::Nv: nalgebra::DimMin<P::Nv, Output = P::Nv>,
 {
     if times.is_empty() {
-        return Err(Error::InvalidSetting {
-            name: "times",
-            value: 0.0,
-            expected: "at least one sample time".into(),
-        });
+        return Err(Error::InvalidSetting(crate::InvalidConfig::new(
+            "times",
+            "[]",
+            "at least one sample time",
+        )));
     }
     let mut best = AEstimate {
         a: f64::INFINITY,

@@ -10,7 +10,7 @@ use nalgebra::allocator::Allocator;
 
 use crate::stepper::{Dopri5, Rk4, Rosenbrock, Stepper};
 use crate::system::System;
-use crate::{Error, IntegratorConfig, Options};
+use crate::{Error, IntegratorConfig, InvalidConfig, Options};
 
 /// One integrator of the registry: its settings as a value of the implementing type.
 pub trait Integrator: Copy + PartialEq + std::fmt::Debug + Send + Sync {
@@ -31,8 +31,8 @@ pub trait Integrator: Copy + PartialEq + std::fmt::Debug + Send + Sync {
     /// `control_dt` (checked after, for every method alike).
     ///
     /// # Errors
-    /// [`Error::InvalidSetting`] naming the setting.
-    fn validate(&self, t_end: f64) -> Result<(), Error>;
+    /// [`InvalidConfig`] naming the setting (its `[integrator]` key).
+    fn validate(&self, t_end: f64) -> Result<(), InvalidConfig>;
 
     /// The zero-order-hold period of the controller `[s]`, if any.
     fn control_dt(&self) -> Option<f64>;
@@ -71,18 +71,15 @@ where
     fn drive<St: Stepper<S>>(self, stepper: St) -> Result<(), Error>;
 }
 
-/// [`Error::InvalidSetting`] for the setting `name`.
-pub(crate) fn invalid(name: &'static str, value: f64, expected: String) -> Error {
-    Error::InvalidSetting {
-        name,
-        value,
-        expected,
-    }
+/// The refusal of the setting `name` of value `value` (written as the configuration's
+/// errors write numbers, `{:?}`).
+pub(crate) fn invalid(name: &str, value: impl std::fmt::Debug, expected: String) -> InvalidConfig {
+    InvalidConfig::new(name, format!("{value:?}"), expected)
 }
 
 /// The settings of an adaptive method's error control: tolerances in (0, 1), a finite
 /// largest step.
-pub(crate) fn check_error_control(rtol: f64, atol: f64, h_max: f64) -> Result<(), Error> {
+pub(crate) fn check_error_control(rtol: f64, atol: f64, h_max: f64) -> Result<(), InvalidConfig> {
     for (name, v) in [("rtol", rtol), ("atol", atol)] {
         if !(v.is_finite() && v > 0.0 && v < 1.0) {
             return Err(invalid(name, v, "a tolerance in (0, 1)".into()));
@@ -214,10 +211,19 @@ macro_rules! integrators {
             }
 
             /// The method's own checks ([`Integrator::validate`]).
-            fn validate_settings(&self, t_end: f64) -> Result<(), Error> {
+            fn validate_settings(&self, t_end: f64) -> Result<(), InvalidConfig> {
                 match self {
                     $(Self::$variant(m) => m.validate(t_end),)+
                 }
+            }
+
+            /// Every registered method's own checks ([`Integrator::validate`]) of the
+            /// settings the configuration `c` gives it, whichever method `c` names: a bad
+            /// value of any key is refused, not only of the chosen method's keys
+            /// ([`IntegratorConfig::validate`]).
+            pub(crate) fn validate_every(c: &IntegratorConfig) -> Result<(), InvalidConfig> {
+                $(<$settings>::from_config(c).validate(c.t_end)?;)+
+                Ok(())
             }
 
             /// `run` with the method's stepper for `sys`.
@@ -303,13 +309,18 @@ impl Method {
         })
     }
 
-    /// Checks the settings for a run to `t_end` (the ranges of
-    /// [`crate::IntegratorConfig::validate`], which checks every field of a configuration
-    /// whatever its method).
+    /// Checks the settings for a run to `t_end`: `t_end` itself, the method's own
+    /// ([`Integrator::validate`]) and the zero-order hold's `control_dt`.
     ///
     /// # Errors
     /// [`Error::InvalidSetting`] naming the setting.
     pub fn validate(&self, t_end: f64) -> Result<(), Error> {
+        Ok(self.check(t_end)?)
+    }
+
+    /// [`Method::validate`]'s checks, refused as the configuration refuses its keys (what
+    /// [`IntegratorConfig::validate`] reports).
+    pub(crate) fn check(&self, t_end: f64) -> Result<(), InvalidConfig> {
         if !(t_end.is_finite() && t_end > 0.0) {
             return Err(invalid("t_end", t_end, "a finite time > 0 [s]".into()));
         }
@@ -388,7 +399,7 @@ mod tests {
     #[test]
     fn settings_are_validated_by_name() {
         let refused = |m: Method, t_end: f64| match m.validate(t_end) {
-            Err(Error::InvalidSetting { name, .. }) => name,
+            Err(Error::InvalidSetting(e)) => e.key,
             other => panic!("{m:?} at t_end = {t_end}: {other:?}"),
         };
         let rk4 = |dt, control_dt| Method::Rk4(Rk4 { dt, control_dt });

@@ -249,7 +249,7 @@ impl LoopVisitor for Execute<'_> {
 pub fn error_kind(e: &SimError) -> &'static str {
     use spacemanip_control::Error as LawError;
     match e {
-        SimError::InvalidSetting { .. } => "invalid_setting",
+        SimError::InvalidSetting(_) => "invalid_setting",
         SimError::NonFinite { .. } => "non_finite",
         SimError::MassMatrixNotPositiveDefinite { .. } => "mass_matrix_not_positive_definite",
         SimError::Control {

@@ -9,7 +9,7 @@ use super::ros34pw2::Ros34pw2;
 use super::{FdBuffers, Step, Stepper, fd_jacobian};
 use crate::integrator::{Integrator, check_error_control, invalid};
 use crate::system::{Observed, System};
-use crate::{Error, IntegratorConfig, Options, Stats};
+use crate::{Error, IntegratorConfig, InvalidConfig, Options, Stats};
 
 /// A finite-difference linearisation `(∂f/∂x, ∂f/∂t)` of the right-hand side.
 type TimeJacobian<Nx> = (OMatrix<f64, Nx, Nx>, OVector<f64, Nx>);
@@ -117,10 +117,10 @@ impl Integrator for Rosenbrock {
         c.jacobian_reuse = self.jacobian_reuse;
     }
 
-    fn validate(&self, _t_end: f64) -> Result<(), Error> {
+    fn validate(&self, _t_end: f64) -> Result<(), InvalidConfig> {
         check_error_control(self.rtol, self.atol, self.h_max)?;
         if self.jacobian_reuse == 0 {
-            return Err(invalid("jacobian_reuse", 0.0, "an integer >= 1".into()));
+            return Err(invalid("jacobian_reuse", 0, "an integer >= 1".into()));
         }
         Ok(())
     }

@@ -13,7 +13,7 @@ use super::guard::{Guard, Region, warn_once};
 use super::{Step, Stepper};
 use crate::integrator::{Integrator, check_error_control};
 use crate::system::{Observed, System};
-use crate::{Error, IntegratorConfig, OnUnstable, Options, StabilityGuard, Stats};
+use crate::{Error, IntegratorConfig, InvalidConfig, OnUnstable, Options, StabilityGuard, Stats};
 
 /// The nodes `c_2 … c_5` (`c_6 = c_7 = 1`).
 const C: [f64; 4] = [1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0];
@@ -202,7 +202,7 @@ impl Integrator for Dopri5 {
         c.control_dt = self.control_dt;
     }
 
-    fn validate(&self, _t_end: f64) -> Result<(), Error> {
+    fn validate(&self, _t_end: f64) -> Result<(), InvalidConfig> {
         check_error_control(self.rtol, self.atol, self.h_max)
     }
 

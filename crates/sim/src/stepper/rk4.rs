@@ -7,7 +7,7 @@ use super::guard::{Guard, Region, warn_once};
 use super::{Step, Stepper};
 use crate::integrator::{Integrator, invalid, two_digits};
 use crate::system::{Observed, System};
-use crate::{Error, IntegratorConfig, OnUnstable, Options, StabilityGuard, Stats};
+use crate::{Error, IntegratorConfig, InvalidConfig, OnUnstable, Options, StabilityGuard, Stats};
 
 /// Real-axis stability limit of classic RK4: `|R(z)| ≤ 1` for `z ∈ [−2.785, 0]`.
 pub const RK4_REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
@@ -38,7 +38,7 @@ impl Integrator for Rk4 {
         c.control_dt = self.control_dt;
     }
 
-    fn validate(&self, t_end: f64) -> Result<(), Error> {
+    fn validate(&self, t_end: f64) -> Result<(), InvalidConfig> {
         let dt = self.dt;
         if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
             return Err(invalid(
