@@ -659,6 +659,33 @@ fn solve_mass_inverts_the_mass_matrix() {
 /// The limits and the default motors are the URDF's: the finite `<limit lower upper>` of each
 /// joint in chain order after the free-flyer's 7 coordinates (a continuous joint has none),
 /// and a motor, unlimited, on every moving joint.
+/// `tree_mixed.urdf` on a fixed root with a motor on every moving joint (the default) and
+/// the joints' angles as its task.
+fn tree_robot() -> Result<Robot, RobotError> {
+    let tree =
+        Multibody::from_urdf_file(urdf("tree_mixed.urdf").as_ref(), RootJoint::Fixed).unwrap();
+    Robot::new(RobotSpec {
+        model: tree,
+        thrusters: Vec::new(),
+        thruster_mode: ThrusterMode::Bidirectional,
+        motors: None,
+        task: [
+            "z_mast",
+            "b_turret",
+            "c_probe",
+            "a_left",
+            "left_elbow",
+            "M_right",
+            "right_slide",
+            "panel_hinge",
+        ]
+        .map(|j| TaskCoordinate::Joint { joint: j.into() })
+        .to_vec(),
+        disturbance_frame: "right_ee".into(),
+        controller_model: None,
+    })
+}
+
 #[test]
 fn joint_limits_and_default_motors_are_the_urdfs() {
     let robot = freeflyer(vec![
@@ -682,35 +709,14 @@ fn joint_limits_and_default_motors_are_the_urdfs() {
     names.extend(arm.map(String::from));
     assert_eq!(robot.input_names(), names);
     // The tree: every limited joint, whatever its place, and not the continuous `b_turret`.
-    let tree =
-        Multibody::from_urdf_file(urdf("tree_mixed.urdf").as_ref(), RootJoint::Fixed).unwrap();
-    let mut limits: Vec<_> = Robot::new(RobotSpec {
-        model: tree,
-        thrusters: Vec::new(),
-        thruster_mode: ThrusterMode::Bidirectional,
-        motors: None,
-        task: [
-            "z_mast",
-            "b_turret",
-            "c_probe",
-            "a_left",
-            "left_elbow",
-            "M_right",
-            "right_slide",
-            "panel_hinge",
-        ]
-        .map(|j| TaskCoordinate::Joint { joint: j.into() })
-        .to_vec(),
-        disturbance_frame: "right_ee".into(),
-        controller_model: None,
-    })
-    .map(|r| {
-        r.joint_limits()
-            .into_iter()
-            .map(|(name, _, lo, hi)| (name, lo, hi))
-            .collect()
-    })
-    .unwrap_or_else(|e| panic!("{e}"));
+    let mut limits: Vec<_> = tree_robot()
+        .map(|r| {
+            r.joint_limits()
+                .into_iter()
+                .map(|(name, _, lo, hi)| (name, lo, hi))
+                .collect()
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
     limits.sort_by(|a: &(String, f64, f64), b| a.0.cmp(&b.0));
     let want = [
         ("M_right", -3.0, 3.0),
@@ -785,29 +791,7 @@ fn a_robot_describes_its_inputs_coordinates_and_limits() {
     want[6] = Some(1.5);
     assert_eq!(limits, want);
     // Motors on the tree's sliders act in newtons.
-    let tree =
-        Multibody::from_urdf_file(urdf("tree_mixed.urdf").as_ref(), RootJoint::Fixed).unwrap();
-    let tree = Robot::new(RobotSpec {
-        model: tree,
-        thrusters: Vec::new(),
-        thruster_mode: ThrusterMode::Bidirectional,
-        motors: None,
-        task: [
-            "z_mast",
-            "b_turret",
-            "c_probe",
-            "a_left",
-            "left_elbow",
-            "M_right",
-            "right_slide",
-            "panel_hinge",
-        ]
-        .map(|j| TaskCoordinate::Joint { joint: j.into() })
-        .to_vec(),
-        disturbance_frame: "right_ee".into(),
-        controller_model: None,
-    })
-    .unwrap();
+    let tree = tree_robot().unwrap();
     let d = tree.describe();
     assert_eq!(d.thrusters(), 0);
     for i in &d.inputs {

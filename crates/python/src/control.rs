@@ -52,52 +52,38 @@ pub struct Tsm {
 #[pymethods]
 impl Tsm {
     /// Gains by keyword (the `[controller]` keys of a scenario); the others are the paper's.
+    /// The keys are read by the definition a scenario file's are read by (`Gains`' serde).
     #[new]
     #[pyo3(signature = (**gains))]
     fn new(gains: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let mut g = Gains::paper();
-        if let Some(d) = gains {
-            for (k, v) in d.iter() {
-                let key: String = k.extract()?;
-                if key == "law" {
-                    let name: String = v.extract()?;
-                    g.law = match name.as_str() {
-                        "boundary-layer" => Law::BoundaryLayer,
-                        "sign" => Law::Sign,
-                        _ => {
-                            return Err(PyValueError::new_err(format!(
-                                "`law` = \"{name}\" is invalid: expected \"boundary-layer\" (20) or \"sign\" (15)"
-                            )));
-                        }
-                    };
-                    continue;
-                }
-                let x: f64 = v.extract().map_err(|_| {
-                    PyValueError::new_err(format!("`{key}` = {v} is invalid: expected a number"))
-                })?;
-                let slot = match key.as_str() {
-                    "omega0" => &mut g.omega0,
-                    "omega1" => &mut g.omega1,
-                    "alpha1" => &mut g.alpha1,
-                    "eps" => &mut g.eps,
-                    "c_prime" => &mut g.c_prime,
-                    "c0" => &mut g.c0,
-                    "a" => &mut g.a,
-                    "b1" => &mut g.b1,
-                    "b2" => &mut g.b2,
-                    "w1" => &mut g.w1,
-                    "w2" => &mut g.w2,
-                    "f_bound" => &mut g.f_bound,
-                    _ => {
-                        return Err(PyValueError::new_err(format!(
-                            "unknown gain `{key}`: expected one of law, omega0, omega1, alpha1, \
-                             eps, c_prime, c0, a, b1, b2, w1, w2, f_bound"
-                        )));
-                    }
-                };
-                *slot = x;
+        let known = serde_json::to_value(Gains::paper())
+            .ok()
+            .and_then(|v| v.as_object().map(|m| m.keys().cloned().collect::<Vec<_>>()))
+            .unwrap_or_default();
+        let mut keys = serde_json::Map::new();
+        for (k, v) in gains.into_iter().flat_map(|d| d.iter()) {
+            let key: String = k.extract()?;
+            if !known.contains(&key) {
+                return Err(PyValueError::new_err(format!(
+                    "unknown gain `{key}`: expected one of {}",
+                    known.join(", ")
+                )));
             }
+            let value = if let Ok(x) = v.extract::<f64>() {
+                serde_json::json!(x)
+            } else if let Ok(name) = v.extract::<String>() {
+                serde_json::json!(name)
+            } else {
+                return Err(PyValueError::new_err(format!(
+                    "`{key}` = {v} is invalid: expected a number (`law`: a name)"
+                )));
+            };
+            keys.insert(key, value);
         }
+        let g: Gains =
+            serde_path_to_error::deserialize(serde_json::Value::Object(keys)).map_err(|e| {
+                PyValueError::new_err(format!("`{}` is invalid: {}", e.path(), e.inner()))
+            })?;
         let law = RsTsm::new(g).map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(Self { law })
     }
