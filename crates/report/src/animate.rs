@@ -62,8 +62,8 @@ pub fn write_gif(
     opts: &Options,
 ) -> Result<(), String> {
     figures::register();
-    let dirs = robot::flame_directions(model);
-    let (lo, hi) = robot::bounds(frames, &dirs, 0.08);
+    let nozzles = robot::nozzles(model);
+    let (lo, hi) = robot::bounds(frames, &nozzles, 0.08);
     let size = hi - lo;
     let w = opts.width;
     let h = ((f64::from(w) * size.y / size.x).round() as u32).clamp(120, 4 * w);
@@ -115,7 +115,7 @@ pub fn write_gif(
             .draw_series([PathElement::new(outline, RGBColor(51, 68, 85))])
             .map_err(e)?;
         for k in 0..8 {
-            let (base, tip) = f.flame(k, &dirs);
+            let (base, tip) = f.flame(k, &nozzles);
             let d = tip - base;
             if d.norm() > 0.0 {
                 let n = Vec2::new(-d.y, d.x).normalize() * 0.012;

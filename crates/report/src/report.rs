@@ -15,7 +15,7 @@ use spacemanip_model::{Model, Vec2};
 use crate::figures::{self, Plot};
 use crate::mesh::{self, PackagePaths, RobotVisuals, Shape};
 use crate::output::write_atomic;
-use crate::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, THRUSTER_CORNER};
+use crate::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, Nozzle};
 use crate::scene::{P2, Scene, SceneRow, View};
 use crate::track::{self, Sample};
 use spacemanip_scenario::Scenario;
@@ -94,18 +94,19 @@ fn pt(p: &Vec2) -> String {
 }
 
 /// The embedded data: layout, thruster table, scales, and one row per recorded instant.
-fn data_json(frames: &[Frame], dirs: &[[f64; 2]; 8]) -> String {
+fn data_json(frames: &[Frame], nozzles: &[Nozzle; 8]) -> String {
     let mut s = String::from("{\"layout\":{");
     let layout: Vec<String> = LAYOUT.iter().map(|(k, v)| format!("\"{k}\":{v}")).collect();
     s += &layout.join(",");
     s += "},\"thrusters\":[";
-    let th: Vec<String> = (0..8)
-        .map(|k| {
+    let th: Vec<String> = nozzles
+        .iter()
+        .map(|n| {
             format!(
                 "{{\"corner\":{},\"dir\":[{},{}]}}",
-                THRUSTER_CORNER[k],
-                num(dirs[k][0]),
-                num(dirs[k][1])
+                n.corner,
+                num(n.flame[0]),
+                num(n.flame[1])
             )
         })
         .collect();
@@ -142,8 +143,8 @@ fn push_row(s: &mut String, i: usize, row: &[f64]) {
 }
 
 /// The robot at the last frame as static SVG (world frame, y up); the script redraws it.
-fn robot_svg(frames: &[Frame], dirs: &[[f64; 2]; 8]) -> String {
-    let (lo, hi) = robot::bounds(frames, dirs, 0.08);
+fn robot_svg(frames: &[Frame], nozzles: &[Nozzle; 8]) -> String {
+    let (lo, hi) = robot::bounds(frames, nozzles, 0.08);
     let size = hi - lo;
     let height = (640.0 * size.y / size.x).round().clamp(200.0, 900.0);
     let f = frames.last().expect("at least one frame");
@@ -186,7 +187,7 @@ fn robot_svg(frames: &[Frame], dirs: &[[f64; 2]; 8]) -> String {
         poly(&mut f.corners.iter())
     );
     for k in 0..8 {
-        let (base, tip) = f.flame(k, dirs);
+        let (base, tip) = f.flame(k, nozzles);
         let d = tip - base;
         let n = if d.norm() > 0.0 {
             Vec2::new(-d.y, d.x).normalize() * 0.012
@@ -375,13 +376,13 @@ pub fn page(
         )
     } else {
         let model = Model::new(scenario.plant).expect("a validated scenario");
-        let dirs = robot::flame_directions(&model);
+        let nozzles = robot::nozzles(&model);
         let frames = robot::frames(&model, rows);
         (
-            robot_svg(&frames, &dirs),
+            robot_svg(&frames, &nozzles),
             paper_legend(),
             String::new(),
-            data_json(&frames, &dirs),
+            data_json(&frames, &nozzles),
         )
     };
     let scenario_toml = toml::to_string(scenario).unwrap_or_else(|e| e.to_string());

@@ -1,8 +1,8 @@
-//! The robot as the report and the animation draw it: per recorded row, the world-frame
-//! points of [`Model::points`], the desired end-effector position, the thrusters' flames and
-//! the end-effector force.
+//! The paper's robot as the report and the animation draw it in the plane: per recorded row,
+//! what its drawing ([`Plant::drawing`], the plant's own kinematics) puts in the world frame,
+//! the desired end-effector position, the thrusters' flames and the end-effector force.
 
-use spacemanip_model::{Model, Vec2};
+use spacemanip_model::{Drawing, Model, Plant, Vec2, Vec6};
 
 use crate::track::Sample;
 
@@ -11,37 +11,47 @@ pub const FLAME_M_PER_N: f64 = 0.25;
 /// Force arrow length per unit force `[m/N]`.
 pub const ARROW_M_PER_N: f64 = 0.5;
 
-/// Where thruster `k` sits: index into [`spacemanip_model::Points::corners`]
-/// (`(+,+)`, `(−,+)`, `(−,−)`, `(+,−)` in the body frame).
-///
-/// Read off the columns `(f_x, f_y, τ)` of `B_spacecraft` (25): a thruster at corner `r`
-/// pushing along `f` gives the torque `r × f`, whose sign must be that of `τ`, and its
-/// flame `−f` must point out of the body (`−f · r > 0`). Of the two corners a column's torque
-/// sign allows, only one has an outward flame:
-///
-/// | thruster | f      | τ   | corner | flame |
-/// |----------|--------|-----|--------|-------|
-/// | 1        | (−1,0) | +ω  | (+,+)  | +x    |
-/// | 2        | (0,−1) | −ω  | (+,+)  | +y    |
-/// | 3        | (0,−1) | +ω  | (−,+)  | +y    |
-/// | 4        | (+1,0) | −ω  | (−,+)  | −x    |
-/// | 5        | (+1,0) | +ω  | (−,−)  | −x    |
-/// | 6        | (0,+1) | −ω  | (−,−)  | −y    |
-/// | 7        | (0,+1) | +ω  | (+,−)  | −y    |
-/// | 8        | (−1,0) | −ω  | (+,−)  | +x    |
-///
-/// So the thrusters go round the body counter-clockwise, two per corner (checked against
-/// [`Model::thruster_matrix`] by a unit test).
-pub const THRUSTER_CORNER: [usize; 8] = [0, 0, 1, 1, 2, 2, 3, 3];
+/// A thruster as the plane view draws it: the spacecraft corner it sits at and its flame's
+/// body-frame unit direction, minus the force it pushes with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nozzle {
+    /// Index into [`Frame::corners`] (`(+,+)`, `(−,+)`, `(−,−)`, `(+,−)` in the body frame).
+    pub corner: usize,
+    /// The flame's direction in the body frame.
+    pub flame: [f64; 2],
+}
 
-/// Body-frame unit direction of each thruster's flame: minus its force direction, columns
-/// 1–2 of [`Model::thruster_matrix`].
-pub fn flame_directions(model: &Model) -> [[f64; 2]; 8] {
-    let b = model.thruster_matrix();
+/// The spacecraft's corners in the plane: the drawing's base box, `(+,+)`, `(−,+)`, `(−,−)`,
+/// `(+,−)` in the body frame.
+fn corners(d: &Drawing) -> [Vec2; 4] {
+    let (c, r, h) = (d.base_center, d.base_rotation, d.base_half_extents);
+    [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)].map(|(sx, sy): (f64, f64)| {
+        let (x, y) = (sx * h[0], sy * h[1]);
+        Vec2::new(
+            c[0] + (r[0][0] * x + r[0][1] * y),
+            c[1] + (r[1][0] * x + r[1][1] * y),
+        )
+    })
+}
+
+/// The thrusters of the paper's robot, read off its drawing at `q = 0` (body and world axes
+/// then coincide): each at the corner its drawing puts it, its flame opposite to its force.
+pub fn nozzles(model: &Model) -> [Nozzle; 8] {
+    let d = model.drawing(&Vec6::zeros());
+    let at = corners(&d);
     std::array::from_fn(|k| {
-        let (x, y) = (-b[(0, k)], -b[(1, k)]);
-        let n = x.hypot(y);
-        [x / n, y / n]
+        let (p, f) = d.thrusters[k];
+        let corner = (0..4)
+            .min_by(|&a, &b| {
+                let dist = |i: usize| (at[i] - Vec2::new(p[0], p[1])).norm();
+                dist(a).total_cmp(&dist(b))
+            })
+            .unwrap_or(0);
+        let n = f[0].hypot(f[1]);
+        Nozzle {
+            corner,
+            flame: [-f[0] / n, -f[1] / n],
+        }
     })
 }
 
@@ -50,7 +60,7 @@ pub fn flame_directions(model: &Model) -> [[f64; 2]; 8] {
 pub struct Frame {
     /// Time `[s]`.
     pub t: f64,
-    /// Spacecraft corners, as [`spacemanip_model::Points::corners`].
+    /// Spacecraft corners, `(+,+)`, `(−,+)`, `(−,−)`, `(+,−)` in the body frame.
     pub corners: [Vec2; 4],
     /// Joints 1, 2, 3.
     pub joints: [Vec2; 3],
@@ -73,10 +83,11 @@ impl Frame {
 
     /// Thruster `k`'s flame as `(base, tip)`: from its corner along its flame direction,
     /// [`FLAME_M_PER_N`] per newton of applied thrust (none for a non-positive thrust).
-    pub fn flame(&self, k: usize, dirs: &[[f64; 2]; 8]) -> (Vec2, Vec2) {
+    pub fn flame(&self, k: usize, nozzles: &[Nozzle; 8]) -> (Vec2, Vec2) {
         let (ex, ey) = self.body_axes();
-        let base = self.corners[THRUSTER_CORNER[k]];
-        let d = ex * dirs[k][0] + ey * dirs[k][1];
+        let Nozzle { corner, flame } = nozzles[k];
+        let base = self.corners[corner];
+        let d = ex * flame[0] + ey * flame[1];
         (base, base + d * (FLAME_M_PER_N * self.thrust[k].max(0.0)))
     }
 
@@ -89,17 +100,19 @@ impl Frame {
     }
 }
 
-/// The frames of a recorded run.
+/// The frames of a recorded run, from the robot's drawing at each row's `q`.
 pub fn frames(model: &Model, rows: &[Sample]) -> Vec<Frame> {
+    let xy = |p: [f64; 3]| Vec2::new(p[0], p[1]);
     rows.iter()
         .map(|r| {
-            let p = model.points(&spacemanip_model::Vec6::from_column_slice(&r.q));
+            let d = model.drawing(&Vec6::from_column_slice(&r.q));
+            let end_effector = xy(d.end_effectors[0]);
             Frame {
                 t: r.t,
-                corners: p.corners,
-                joints: p.joints,
-                end_effector: p.end_effector,
-                desired: p.end_effector - Vec2::new(r.e[0], r.e[1]),
+                corners: corners(&d),
+                joints: std::array::from_fn(|k| xy(d.joints[k])),
+                end_effector,
+                desired: end_effector - Vec2::new(r.e[0], r.e[1]),
                 thrust: std::array::from_fn(|k| r.v[k]),
                 force: Vec2::new(r.force[0], r.force[1]),
             }
@@ -109,7 +122,7 @@ pub fn frames(model: &Model, rows: &[Sample]) -> Vec<Frame> {
 
 /// An axis-aligned box `(min, max)` around everything drawn over the run, flames and arrows
 /// included, with a margin of `pad` `[m]`; non-finite points are left out.
-pub fn bounds(frames: &[Frame], dirs: &[[f64; 2]; 8], pad: f64) -> (Vec2, Vec2) {
+pub fn bounds(frames: &[Frame], nozzles: &[Nozzle; 8], pad: f64) -> (Vec2, Vec2) {
     let mut lo = Vec2::repeat(f64::INFINITY);
     let mut hi = Vec2::repeat(f64::NEG_INFINITY);
     let mut add = |p: Vec2| {
@@ -123,7 +136,7 @@ pub fn bounds(frames: &[Frame], dirs: &[[f64; 2]; 8], pad: f64) -> (Vec2, Vec2) 
         add(f.end_effector);
         add(f.desired);
         add(f.arrow().1);
-        (0..8).for_each(|k| add(f.flame(k, dirs).1));
+        (0..8).for_each(|k| add(f.flame(k, nozzles).1));
     }
     if !lo.x.is_finite() {
         return (Vec2::repeat(-1.0), Vec2::repeat(1.0));
@@ -134,16 +147,34 @@ pub fn bounds(frames: &[Frame], dirs: &[[f64; 2]; 8], pad: f64) -> (Vec2, Vec2) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use spacemanip_model::{Params, Vec6};
+    use spacemanip_model::Params;
 
+    /// The nozzles read off the drawing are the thrusters of `B_spacecraft` (25): a thruster
+    /// at corner `r` pushing along `f` gives the torque `r × f` of its column's sign, and its
+    /// flame `−f` points out of the body. Of the two corners a column's torque sign allows,
+    /// only one has an outward flame, so they go round the body counter-clockwise, two per
+    /// corner:
+    ///
+    /// | thruster | f      | τ   | corner | flame |
+    /// |----------|--------|-----|--------|-------|
+    /// | 1        | (−1,0) | +ω  | (+,+)  | +x    |
+    /// | 2        | (0,−1) | −ω  | (+,+)  | +y    |
+    /// | 3        | (0,−1) | +ω  | (−,+)  | +y    |
+    /// | 4        | (+1,0) | −ω  | (−,+)  | −x    |
+    /// | 5        | (+1,0) | +ω  | (−,−)  | −x    |
+    /// | 6        | (0,+1) | −ω  | (−,−)  | −y    |
+    /// | 7        | (0,+1) | +ω  | (+,−)  | −y    |
+    /// | 8        | (−1,0) | −ω  | (+,−)  | +x    |
     #[test]
     fn thruster_corners_match_the_torque_signs_and_flames_point_outwards() {
         let model = Model::new(Params::default()).unwrap();
         let b = model.thruster_matrix();
         let p = model.points(&Vec6::zeros());
-        let dirs = flame_directions(&model);
-        for k in 0..8 {
-            let r = p.corners[THRUSTER_CORNER[k]] - p.center;
+        let nozzles = nozzles(&model);
+        let corners: Vec<usize> = nozzles.iter().map(|n| n.corner).collect();
+        assert_eq!(corners, [0, 0, 1, 1, 2, 2, 3, 3]);
+        for (k, n) in nozzles.iter().enumerate() {
+            let r = p.corners[n.corner] - p.center;
             let f = Vec2::new(b[(0, k)], b[(1, k)]);
             let torque = r.x * f.y - r.y * f.x;
             assert!(
@@ -151,7 +182,7 @@ mod tests {
                 "thruster {}: torque {torque}",
                 k + 1
             );
-            let flame = Vec2::new(dirs[k][0], dirs[k][1]);
+            let flame = Vec2::new(n.flame[0], n.flame[1]);
             assert!(
                 flame.dot(&r) > 0.0,
                 "thruster {} flame points inwards",
@@ -161,10 +192,36 @@ mod tests {
         }
     }
 
+    /// A frame's points are the model's, bit for bit, at any configuration.
+    #[test]
+    fn frames_are_the_models_points() {
+        let model = Model::new(Params::default()).unwrap();
+        for (k, theta) in [0.0, 0.7, -2.9, 3.1].into_iter().enumerate() {
+            let q = Vec6::new(0.3 * k as f64, -0.2, theta, 0.4, -1.1, 0.25);
+            let row = Sample {
+                t: 0.0,
+                q: q.as_slice().to_vec(),
+                qd: vec![0.0; 6],
+                e: vec![0.0; 6],
+                e_norm: 0.0,
+                s_norm: 0.0,
+                w: 0.0,
+                v: vec![0.0; 11],
+                v_cmd: vec![0.0; 11],
+                force: vec![0.0; 2],
+            };
+            let f = &frames(&model, &[row])[0];
+            let p = model.points(&q);
+            assert_eq!(f.corners, p.corners, "θ = {theta}");
+            assert_eq!(f.joints, p.joints, "θ = {theta}");
+            assert_eq!(f.end_effector, p.end_effector, "θ = {theta}");
+        }
+    }
+
     #[test]
     fn flames_rotate_with_the_body_and_scale_with_thrust() {
         let model = Model::new(Params::default()).unwrap();
-        let dirs = flame_directions(&model);
+        let nozzles = nozzles(&model);
         let theta = 0.7_f64;
         let mut v = [0.0; 11];
         v[0] = 0.8;
@@ -181,11 +238,11 @@ mod tests {
             force: vec![0.3, 0.5],
         };
         let f = &frames(&model, &[row])[0];
-        let (base, tip) = f.flame(0, &dirs);
+        let (base, tip) = f.flame(0, &nozzles);
         // Thruster 1 pushes along body −x: its flame points along body +x, rotated by θ.
         let expect = Vec2::new(theta.cos(), theta.sin()) * (0.8 * FLAME_M_PER_N);
         assert!((tip - base - expect).norm() < 1e-12);
-        let (b2, t2) = f.flame(1, &dirs);
+        let (b2, t2) = f.flame(1, &nozzles);
         assert_eq!(b2, t2, "zero thrust: no flame");
         assert_eq!(f.end_effector, model.points(&row_q()).end_effector);
     }
