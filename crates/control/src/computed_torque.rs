@@ -3,7 +3,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimMin, OVector};
 
-use crate::{Command, ControlInput, Controller, Error, PdGains};
+use crate::{Command, ControlInput, Controller, Error, PdGains, RegisteredLaw};
 
 /// Computed torque with the law's model `M̂`, `Ĉv` and the estimate `Ĵ`:
 /// `v̇* = Ĵ⁻¹(p̈_d − K_d ė − K_p e − J̇v)`, `y = τ = M̂ v̇* + Ĉv` (then `v = B̂⁺ y`, (9)).
@@ -26,6 +26,19 @@ impl ComputedTorque {
     /// The gains.
     pub fn gains(&self) -> &PdGains {
         &self.gains
+    }
+}
+
+impl RegisteredLaw for ComputedTorque {
+    const KIND: &'static str = "computed-torque";
+    type Settings = PdGains;
+
+    fn validate(settings: &PdGains) -> Result<(), Error> {
+        settings.validate()
+    }
+
+    fn with(settings: PdGains) -> Result<Self, Error> {
+        Self::new(settings)
     }
 }
 

@@ -5,7 +5,6 @@ use nalgebra::{DefaultAllocator, Dim, DimMin, OVector};
 
 use crate::{
     Command, ComputedTorque, ControlInput, Controller, Cusp, Error, Gains, TransposePd, Tsm,
-    TsmStart,
 };
 
 /// Gains of the PD-type baselines ([`TransposePd`], [`ComputedTorque`]).
@@ -50,213 +49,218 @@ impl PdGains {
     }
 }
 
-/// A controller chosen at run time, with its gains: the TSM law of the paper or a baseline.
-/// With the `serde` feature it serialises as a scenario's `[controller]` section (`kind`
-/// and the law's own keys).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(tag = "kind", rename_all = "kebab-case")
-)]
-pub enum ControllerConfig {
-    /// The TSM law (9), (12), (14), (15)/(20).
-    Tsm(Gains),
-    /// [`TransposePd`].
-    TransposePd(PdGains),
-    /// [`ComputedTorque`].
-    ComputedTorque(PdGains),
+/// A law as a scenario chooses it: its `kind` and its settings (the `[controller]` section's
+/// other keys). Registering it in `laws!` below makes it a [`ControllerConfig`] and an
+/// [`AnyController`] variant, readable from a scenario and run by every command.
+pub trait RegisteredLaw: Sized {
+    /// Its `kind` in a scenario's `[controller]` section.
+    const KIND: &'static str;
+    /// Its settings.
+    type Settings;
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidGain`] naming the gain.
+    fn validate(settings: &Self::Settings) -> Result<(), Error>;
+
+    /// The law with these settings.
+    ///
+    /// # Errors
+    /// As [`RegisteredLaw::validate`].
+    fn with(settings: Self::Settings) -> Result<Self, Error>;
+}
+
+/// Generates [`ControllerConfig`], [`AnyController`] and [`AnyStart`] from the registered
+/// laws, and the dispatch of the [`Controller`] methods over them.
+macro_rules! laws {
+    ($($(#[$doc:meta])* $variant:ident($law:ty) = $kind:literal,)+) => {
+        /// A controller chosen at run time, with its settings: one variant per registered
+        /// law. With the `serde` feature it serialises as a scenario's `[controller]`
+        /// section (`kind` and the law's own keys).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        #[cfg_attr(
+            feature = "serde",
+            derive(serde::Serialize, serde::Deserialize),
+            serde(tag = "kind")
+        )]
+        pub enum ControllerConfig {
+            $($(#[$doc])* #[cfg_attr(feature = "serde", serde(rename = $kind))]
+            $variant(<$law as RegisteredLaw>::Settings),)+
+        }
+
+        /// One of the registered laws, chosen at run time ([`ControllerConfig::build`]).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnyController {
+            $($(#[$doc])* $variant($law),)+
+        }
+
+        /// The memory of an [`AnyController`]: its law's [`Controller::Start`].
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum AnyStart<N: Dim + DimMin<N, Output = N>>
+        where
+            DefaultAllocator: Allocator<N> + Allocator<N, N>,
+        {
+            $($(#[$doc])* $variant(<$law as Controller<N>>::Start),)+
+        }
+
+        impl ControllerConfig {
+            /// The kinds, as scenario files name them, in the order of the registry.
+            pub const KINDS: [&'static str; [$($kind),+].len()] = [$($kind),+];
+
+            /// The kind's name.
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => <$law as RegisteredLaw>::KIND,)+
+                }
+            }
+
+            /// Checks the settings.
+            ///
+            /// # Errors
+            /// [`Error::InvalidGain`] naming the gain.
+            pub fn validate(&self) -> Result<(), Error> {
+                match self {
+                    $(Self::$variant(g) => <$law as RegisteredLaw>::validate(g),)+
+                }
+            }
+
+            /// The controller.
+            ///
+            /// # Errors
+            /// As [`ControllerConfig::validate`].
+            pub fn build(&self) -> Result<AnyController, Error> {
+                Ok(match *self {
+                    $(Self::$variant(g) => AnyController::$variant(<$law as RegisteredLaw>::with(g)?),)+
+                })
+            }
+        }
+
+        #[cfg(feature = "serde")]
+        impl ControllerConfig {
+            /// Reads the settings of the law named `kind` (one of
+            /// [`ControllerConfig::KINDS`]) from a section without its `kind` key, so that an
+            /// unknown or mistyped key is reported against the keys of that kind (serde's
+            /// internally tagged form would lose the key's path). `Ok(None)`: no law has that
+            /// name.
+            ///
+            /// # Errors
+            /// The deserializer's error for a key the kind does not have or a mistyped value.
+            pub fn deserialize_kind<'de, D: serde::Deserializer<'de>>(
+                kind: &str,
+                section: D,
+            ) -> Result<Option<Self>, D::Error> {
+                use serde::Deserialize;
+                Ok(Some(match kind {
+                    $($kind => Self::$variant(<$law as RegisteredLaw>::Settings::deserialize(section)?),)+
+                    _ => return Ok(None),
+                }))
+            }
+        }
+
+        impl<N: Dim + DimMin<N, Output = N>> Controller<N> for AnyController
+        where
+            DefaultAllocator: Allocator<N> + Allocator<N, N>,
+        {
+            type Start = AnyStart<N>;
+
+            fn name(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(c) => Controller::<N>::name(c),)+
+                }
+            }
+
+            fn start(&self, input: &ControlInput<'_, N>) -> AnyStart<N> {
+                match self {
+                    $(Self::$variant(c) => AnyStart::$variant(c.start(input)),)+
+                }
+            }
+
+            /// # Panics
+            /// If `start` was not made by this controller's [`Controller::start`].
+            #[inline(always)]
+            fn control(
+                &self,
+                start: &AnyStart<N>,
+                z: &OVector<f64, N>,
+                input: &ControlInput<'_, N>,
+            ) -> Result<Command<N>, Error> {
+                match (self, start) {
+                    $((Self::$variant(c), AnyStart::$variant(s)) => c.control(s, z, input),)+
+                    #[allow(unreachable_patterns)]
+                    _ => unreachable!("a law's start is made by its own `start`"),
+                }
+            }
+
+            /// # Panics
+            /// If `start` was not made by this controller's [`Controller::start`].
+            #[inline(always)]
+            fn control_into(
+                &self,
+                start: &AnyStart<N>,
+                z: &OVector<f64, N>,
+                input: &ControlInput<'_, N>,
+                out: &mut Command<N>,
+            ) -> Result<(), Error> {
+                match (self, start) {
+                    $((Self::$variant(c), AnyStart::$variant(s)) => {
+                        c.control_into(s, z, input, out)
+                    })+
+                    #[allow(unreachable_patterns)]
+                    _ => unreachable!("a law's start is made by its own `start`"),
+                }
+            }
+
+            fn reads_model(&self) -> bool {
+                match self {
+                    $(Self::$variant(c) => Controller::<N>::reads_model(c),)+
+                }
+            }
+
+            fn cusp(
+                &self,
+                input: &ControlInput<'_, N>,
+                s: &OVector<f64, N>,
+                z_dot: &OVector<f64, N>,
+            ) -> Option<Cusp<N>> {
+                match self {
+                    $(Self::$variant(c) => c.cusp(input, s, z_dot),)+
+                }
+            }
+
+            fn cusp_into(
+                &self,
+                input: &ControlInput<'_, N>,
+                s: &OVector<f64, N>,
+                z_dot: &OVector<f64, N>,
+                out: &mut Cusp<N>,
+            ) -> bool {
+                match self {
+                    $(Self::$variant(c) => c.cusp_into(input, s, z_dot, out),)+
+                }
+            }
+
+            fn boundary_layer(&self) -> Option<f64> {
+                match self {
+                    $(Self::$variant(c) => Controller::<N>::boundary_layer(c),)+
+                }
+            }
+        }
+    };
+}
+
+laws! {
+    /// The TSM law (9), (12), (14), (15)/(20) ([`Tsm`]).
+    Tsm(Tsm) = "tsm",
+    /// The transposed-Jacobian PD baseline ([`TransposePd`]).
+    TransposePd(TransposePd) = "transpose-pd",
+    /// The computed-torque baseline ([`ComputedTorque`]).
+    ComputedTorque(ComputedTorque) = "computed-torque",
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self::Tsm(Gains::paper())
-    }
-}
-
-impl ControllerConfig {
-    /// The kinds, as scenario files name them.
-    pub const KINDS: [&'static str; 3] = ["tsm", "transpose-pd", "computed-torque"];
-
-    /// The kind's name.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Tsm(_) => "tsm",
-            Self::TransposePd(_) => "transpose-pd",
-            Self::ComputedTorque(_) => "computed-torque",
-        }
-    }
-
-    /// Checks the gains.
-    ///
-    /// # Errors
-    /// [`Error::InvalidGain`] naming the gain.
-    pub fn validate(&self) -> Result<(), Error> {
-        match self {
-            Self::Tsm(g) => g.validate(),
-            Self::TransposePd(g) | Self::ComputedTorque(g) => g.validate(),
-        }
-    }
-
-    /// The controller.
-    ///
-    /// # Errors
-    /// As [`ControllerConfig::validate`].
-    pub fn build(&self) -> Result<AnyController, Error> {
-        Ok(match *self {
-            Self::Tsm(g) => AnyController::Tsm(Tsm::new(g)?),
-            Self::TransposePd(g) => AnyController::TransposePd(TransposePd::new(g)?),
-            Self::ComputedTorque(g) => AnyController::ComputedTorque(ComputedTorque::new(g)?),
-        })
-    }
-}
-
-#[cfg(feature = "serde")]
-impl ControllerConfig {
-    /// Reads the gains of the controller named `kind` (one of [`ControllerConfig::KINDS`])
-    /// from a section without its `kind` key, so that an unknown or mistyped key is
-    /// reported against the keys of that kind (serde's internally tagged form would lose
-    /// the key's path). `Ok(None)`: no controller has that name.
-    ///
-    /// # Errors
-    /// The deserializer's error for a key the kind does not have or a mistyped value.
-    pub fn deserialize_kind<'de, D: serde::Deserializer<'de>>(
-        kind: &str,
-        section: D,
-    ) -> Result<Option<Self>, D::Error> {
-        use serde::Deserialize;
-        Ok(Some(match kind {
-            "tsm" => Self::Tsm(Gains::deserialize(section)?),
-            "transpose-pd" => Self::TransposePd(PdGains::deserialize(section)?),
-            "computed-torque" => Self::ComputedTorque(PdGains::deserialize(section)?),
-            _ => return Ok(None),
-        }))
-    }
-}
-
-/// One of the controllers of this crate, chosen at run time ([`ControllerConfig::build`]).
-/// Adding a law is a file with its type and `Controller` impl, a variant here and one in
-/// [`ControllerConfig`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum AnyController {
-    /// The paper's law.
-    Tsm(Tsm),
-    /// A baseline.
-    TransposePd(TransposePd),
-    /// A baseline.
-    ComputedTorque(ComputedTorque),
-}
-
-/// The memory of an [`AnyController`].
-#[derive(Debug, Clone, PartialEq)]
-pub enum AnyStart<N: Dim>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    /// The TSM law's `ė(0)`.
-    Tsm(TsmStart<N>),
-    /// A stateless law.
-    None,
-}
-
-impl<N: Dim + DimMin<N, Output = N>> Controller<N> for AnyController
-where
-    DefaultAllocator: Allocator<N> + Allocator<N, N>,
-{
-    type Start = AnyStart<N>;
-
-    fn name(&self) -> &'static str {
-        match self {
-            Self::Tsm(c) => Controller::<N>::name(c),
-            Self::TransposePd(c) => Controller::<N>::name(c),
-            Self::ComputedTorque(c) => Controller::<N>::name(c),
-        }
-    }
-
-    fn start(&self, input: &ControlInput<'_, N>) -> AnyStart<N> {
-        match self {
-            Self::Tsm(c) => AnyStart::Tsm(c.start(input)),
-            Self::TransposePd(_) | Self::ComputedTorque(_) => AnyStart::None,
-        }
-    }
-
-    /// # Panics
-    /// If `start` was not made by this controller's [`Controller::start`].
-    #[inline(always)]
-    fn control(
-        &self,
-        start: &AnyStart<N>,
-        z: &OVector<f64, N>,
-        input: &ControlInput<'_, N>,
-    ) -> Result<Command<N>, Error> {
-        match (self, start) {
-            (Self::Tsm(c), AnyStart::Tsm(s)) => c.control(s, z, input),
-            (Self::TransposePd(c), _) => c.control(&(), z, input),
-            (Self::ComputedTorque(c), _) => c.control(&(), z, input),
-            (Self::Tsm(_), AnyStart::None) => {
-                unreachable!("a TSM law's start is made by its own `start`")
-            }
-        }
-    }
-
-    /// # Panics
-    /// If `start` was not made by this controller's [`Controller::start`].
-    #[inline(always)]
-    fn control_into(
-        &self,
-        start: &AnyStart<N>,
-        z: &OVector<f64, N>,
-        input: &ControlInput<'_, N>,
-        out: &mut Command<N>,
-    ) -> Result<(), Error> {
-        match (self, start) {
-            (Self::Tsm(c), AnyStart::Tsm(s)) => c.control_into(s, z, input, out),
-            (Self::TransposePd(c), _) => c.control_into(&(), z, input, out),
-            (Self::ComputedTorque(c), _) => c.control_into(&(), z, input, out),
-            (Self::Tsm(_), AnyStart::None) => {
-                unreachable!("a TSM law's start is made by its own `start`")
-            }
-        }
-    }
-
-    fn reads_model(&self) -> bool {
-        match self {
-            Self::Tsm(c) => Controller::<N>::reads_model(c),
-            Self::TransposePd(c) => Controller::<N>::reads_model(c),
-            Self::ComputedTorque(c) => Controller::<N>::reads_model(c),
-        }
-    }
-
-    fn cusp(
-        &self,
-        input: &ControlInput<'_, N>,
-        s: &OVector<f64, N>,
-        z_dot: &OVector<f64, N>,
-    ) -> Option<Cusp<N>> {
-        match self {
-            Self::Tsm(c) => c.cusp(input, s, z_dot),
-            Self::TransposePd(_) | Self::ComputedTorque(_) => None,
-        }
-    }
-
-    fn cusp_into(
-        &self,
-        input: &ControlInput<'_, N>,
-        s: &OVector<f64, N>,
-        z_dot: &OVector<f64, N>,
-        out: &mut Cusp<N>,
-    ) -> bool {
-        match self {
-            Self::Tsm(c) => c.cusp_into(input, s, z_dot, out),
-            Self::TransposePd(_) | Self::ComputedTorque(_) => false,
-        }
-    }
-
-    fn boundary_layer(&self) -> Option<f64> {
-        match self {
-            Self::Tsm(c) => Controller::<N>::boundary_layer(c),
-            Self::TransposePd(_) | Self::ComputedTorque(_) => None,
-        }
     }
 }
 

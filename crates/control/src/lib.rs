@@ -60,7 +60,7 @@ mod uncertainty;
 
 pub use allocation::{RANK_TOL, allocate, pseudo_inverse};
 pub use computed_torque::ComputedTorque;
-pub use config::{AnyController, ControllerConfig, PdGains};
+pub use config::{AnyController, AnyStart, ControllerConfig, PdGains, RegisteredLaw};
 pub use error::Error;
 pub use transpose_pd::TransposePd;
 pub use tsm::{Gains, Law, Tsm, TsmStart, sig};

@@ -3,7 +3,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OVector};
 
-use crate::{Command, ControlInput, Controller, Error, PdGains};
+use crate::{Command, ControlInput, Controller, Error, PdGains, RegisteredLaw};
 
 /// Transposed-Jacobian PD: `u = −K_p e − K_d ė`, `y = Ĵᵀ u` (then `v = B̂⁺ y`, (9)).
 /// Stateless; no model of the dynamics.
@@ -25,6 +25,19 @@ impl TransposePd {
     /// The gains.
     pub fn gains(&self) -> &PdGains {
         &self.gains
+    }
+}
+
+impl RegisteredLaw for TransposePd {
+    const KIND: &'static str = "transpose-pd";
+    type Settings = PdGains;
+
+    fn validate(settings: &PdGains) -> Result<(), Error> {
+        settings.validate()
+    }
+
+    fn with(settings: PdGains) -> Result<Self, Error> {
+        Self::new(settings)
     }
 }
 

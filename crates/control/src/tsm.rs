@@ -329,6 +329,19 @@ pub struct Tsm {
     power2: Power,
 }
 
+impl crate::RegisteredLaw for Tsm {
+    const KIND: &'static str = "tsm";
+    type Settings = Gains;
+
+    fn validate(settings: &Gains) -> Result<(), Error> {
+        settings.validate()
+    }
+
+    fn with(settings: Gains) -> Result<Self, Error> {
+        Self::new(settings)
+    }
+}
+
 impl Tsm {
     /// Validates `gains` and derives `c` and `α2`.
     ///

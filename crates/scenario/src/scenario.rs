@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{DVector, DefaultAllocator, Dim, DimMin, DimMul, DimName, Dyn, U3, U6, U11};
 use serde::{Deserialize, Serialize};
-use spacemanip_control::{AnyController, ControllerConfig, Gains};
+use spacemanip_control::{AnyController, Controller, ControllerConfig, Gains};
 use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal};
 use spacemanip_model::robot::{Robot, RobotConfig};
 use spacemanip_model::{Description, Model, Params, Plant, Vec6};
@@ -579,9 +579,14 @@ impl Scenario {
     }
 
     /// The width `ε` of the boundary layer for the monitor's reaching time and chattering
-    /// diagnostics: the TSM law's, else the paper's 0.01.
+    /// diagnostics: the law's own ([`Controller::boundary_layer`], the TSM law's `eps`), else
+    /// the monitor's default (the paper's 0.01).
     pub fn boundary_layer(&self) -> f64 {
-        self.gains().map_or(Gains::paper().eps, |g| g.eps)
+        self.controller
+            .build()
+            .ok()
+            .and_then(|c| Controller::<U6>::boundary_layer(&c))
+            .unwrap_or(spacemanip_sim::MonitorConfig::default().eps)
     }
 
     /// The summary's checkpoints, where `‖e‖` is reported by every command (`summary.json`'s
@@ -1047,4 +1052,24 @@ pub fn key_error(
         },
         source: Box::new(source),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The monitor's boundary layer is the chosen law's own: the TSM law's `eps`, the
+    /// monitor's default for a law without one.
+    #[test]
+    fn the_boundary_layer_is_the_laws() {
+        let read = |text: &str| Scenario::from_text(text, Path::new("s.toml"), &[]).unwrap();
+        let tsm = read("[controller]\nkind = \"tsm\"\neps = 0.037\n");
+        assert_eq!(tsm.boundary_layer(), 0.037);
+        let pd = read("[controller]\nkind = \"transpose-pd\"\nkp = 4.0\n");
+        assert_eq!(
+            pd.boundary_layer(),
+            spacemanip_sim::MonitorConfig::default().eps
+        );
+        assert_eq!(pd.boundary_layer(), 0.01);
+    }
 }
