@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import spacemanip
-from spacemanip.control import Tsm
+from spacemanip.control import Law, Tsm
 
 
 def test_paper_example_writes_the_figure(repo, tmp_path):
@@ -64,6 +64,44 @@ def test_tsm_evaluate_is_the_laws_equations():
         Tsm(omega=1.0)
     with pytest.raises(ValueError, match="`e_dot` has 2 entries"):
         law.evaluate(z, e, ed[:2], ed0, pdd, jh)
+
+
+def test_every_law_evaluates_its_equations():
+    """`control.Law` is any registered law by its kind: the TSM law equals `Tsm` bit for
+    bit, the baselines are their equations by hand; bad kinds, keys and values are named."""
+    rng = np.random.default_rng(2)
+    n = 4
+    z, e, ed, ed0, pdd, nle, bias = (rng.normal(size=n) for _ in range(7))
+    jh = np.eye(n) + 0.1 * rng.normal(size=(n, n))
+    a = rng.normal(size=(n, n))
+    mass = a @ a.T + n * np.eye(n)
+    tsm = Law("tsm", c_prime=3.0, eps=0.02)
+    assert tsm.kind == "tsm" and tsm.settings["c_prime"] == 3.0
+    assert tsm.settings["law"] == "boundary-layer"
+    ours = tsm.evaluate(z, e, ed, ed0, pdd, jh, v_norm_sq=0.3, disturbance_gain=0.5)
+    want = Tsm(c_prime=3.0, eps=0.02).evaluate(z, e, ed, ed0, pdd, jh, v_norm_sq=0.3,
+                                               disturbance_gain=0.5)
+    for k in want:
+        np.testing.assert_array_equal(ours[k], want[k], err_msg=k)
+    kp, kd = 3.0, 4.0
+    pd = Law("transpose-pd", kp=kp, kd=kd)
+    assert pd.settings == {"kind": "transpose-pd", "kp": kp, "kd": kd}
+    out = pd.evaluate(z, e, ed, ed0, pdd, jh)
+    u = -kp * e - kd * ed
+    np.testing.assert_allclose(out["u"], u, rtol=1e-12)
+    np.testing.assert_allclose(out["y"], jh.T @ u, rtol=1e-12)
+    np.testing.assert_array_equal(out["z_dot"], np.zeros(n))
+    ct = Law("computed-torque", kp=kp, kd=kd)
+    out = ct.evaluate(z, e, ed, ed0, pdd, jh, mass=mass, nle=nle, bias=bias)
+    accel = np.linalg.solve(jh, pdd - kd * ed - kp * e - bias)
+    np.testing.assert_allclose(out["y"], mass @ accel + nle, rtol=1e-10)
+    with pytest.raises(ValueError, match="unknown kind `pid`"):
+        Law("pid")
+    with pytest.raises(ValueError, match="kp2"):
+        Law("transpose-pd", kp2=1.0)
+    with pytest.raises(ValueError, match="kd"):
+        Law("transpose-pd", kd=-1.0)
+    assert repr(pd) == "spacemanip.control.Law('transpose-pd', **{'kd': 4.0, 'kp': 3.0})"
 
 
 def test_flight_study_runs_every_cell(repo, tmp_path):

@@ -119,6 +119,17 @@ class PaperRobot:
     def kinetic_energy(self, q: FloatArray, qd: FloatArray) -> float:
         """[J]"""
 
+class Law:
+    def __init__(self, kind: str, **settings: Any) -> None: ...
+    kind: str
+    settings: dict[str, Any]
+    def evaluate(self, z: FloatArray, e: FloatArray, e_dot: FloatArray,
+                 e_dot0: FloatArray, pdd_d: FloatArray, j_hat: FloatArray,
+                 b_hat: Optional[FloatArray] = None, v_norm_sq: float = 0.0,
+                 disturbance_gain: float = 0.0, mass: Optional[FloatArray] = None,
+                 nle: Optional[FloatArray] = None,
+                 bias: Optional[FloatArray] = None) -> dict[str, Any]: ...
+
 class Tsm:
     def __init__(self, **gains: Any) -> None: ...
     gains: dict[str, Any]

@@ -3,6 +3,10 @@
 :class:`Tsm` is the paper's terminal sliding-mode law, eqs (9), (12), (14), (15)/(20), for
 any number ``n`` of task coordinates, with its memory explicit: the integrated state ``z``
 (12) and ``ė(0)``, which the caller keeps and integrates (``ż`` is returned).
+
+:class:`Law` is any registered law by the ``kind`` a scenario names it with (``"tsm"``,
+``"transpose-pd"``, ``"computed-torque"``), with the same evaluation, and the model
+``mass``, ``nle`` and ``bias`` that the model-based ones read.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import numpy as np
 
 from . import _native
 
-__all__ = ["Tsm"]
+__all__ = ["Law", "Tsm"]
 
 
 def _vec(x: Any) -> np.ndarray:
@@ -72,3 +76,53 @@ class Tsm:
 
     def __repr__(self) -> str:
         return f"spacemanip.control.Tsm(**{self.gains!r})"
+
+
+class Law:
+    """A registered law by its ``kind``, with its settings checked.
+
+    ``kind``: a scenario's ``[controller].kind`` (``"tsm"``, ``"transpose-pd"``,
+    ``"computed-torque"``); keyword settings: that section's other keys (for the TSM law
+    those of :class:`Tsm`; for the baselines ``kp`` (25) and ``kd`` (10)). ``ValueError``
+    names an unknown kind, an unknown key or a bad value.
+    """
+
+    def __init__(self, kind: str, **settings: Any) -> None:
+        self._law = _native.Law(kind, **settings)
+
+    @property
+    def kind(self) -> str:
+        """The law's kind."""
+        return self._law.kind
+
+    @property
+    def settings(self) -> dict:
+        """Its settings, ``kind`` among them, as a scenario's ``[controller]`` writes them."""
+        return self._law.settings
+
+    def initial_state(self, n: int) -> np.ndarray:
+        """The integrated state z(0) = 0 for ``n`` task coordinates."""
+        return np.zeros(n)
+
+    def evaluate(self, z: Any, e: Any, e_dot: Any, e_dot0: Any, pdd_d: Any, j_hat: Any,
+                 b_hat: Optional[Any] = None, v_norm_sq: float = 0.0,
+                 disturbance_gain: float = 0.0, mass: Optional[Any] = None,
+                 nle: Optional[Any] = None, bias: Optional[Any] = None) -> dict:
+        """The law at one instant, as :meth:`Tsm.evaluate` (``e_dot0`` = ė(0), the rate the
+        run started with), and for a model-based law its model: ``mass`` M̂ (n × n, the
+        identity if absent), ``nle`` = Ĉ q̇ and ``bias`` = J̇ q̇ (n, zeros if absent).
+
+        Returns a dict: ``s``, ``w_bound`` (zero for a law without them), ``u`` (the law's
+        own control), ``y`` (the generalised force to realise), ``z_dot`` and, with
+        ``b_hat``, ``inputs`` = B̂⁺ y (9).
+        """
+        return self._law.evaluate(
+            _vec(z), _vec(e), _vec(e_dot), _vec(e_dot0), _vec(pdd_d), _mat(j_hat),
+            None if b_hat is None else _mat(b_hat), float(v_norm_sq),
+            float(disturbance_gain), None if mass is None else _mat(mass),
+            None if nle is None else _vec(nle), None if bias is None else _vec(bias))
+
+    def __repr__(self) -> str:
+        s = dict(self.settings)
+        kind = s.pop("kind")
+        return f"spacemanip.control.Law({kind!r}, **{s!r})"
