@@ -47,10 +47,10 @@ pub fn nozzles(model: &Model) -> [Nozzle; 8] {
                 dist(a).total_cmp(&dist(b))
             })
             .unwrap_or(0);
-        let n = f[0].hypot(f[1]);
+        // The drawing's directions are unit vectors, in the plane.
         Nozzle {
             corner,
-            flame: [-f[0] / n, -f[1] / n],
+            flame: [-f[0], -f[1]],
         }
     })
 }
@@ -245,6 +245,36 @@ mod tests {
         let (b2, t2) = f.flame(1, &nozzles);
         assert_eq!(b2, t2, "zero thrust: no flame");
         assert_eq!(f.end_effector, model.points(&row_q()).end_effector);
+    }
+
+    /// A flame off the body axes turns with the body: its tip is the base plus the body
+    /// rotation of its direction, scaled by the thrust.
+    #[test]
+    fn an_oblique_flame_turns_with_the_body() {
+        let model = Model::new(Params::default()).unwrap();
+        let theta = 0.4_f64;
+        let mut v = vec![0.0; 11];
+        v[2] = 0.5;
+        let row = Sample {
+            t: 0.0,
+            q: vec![0.0, 0.0, theta, 0.0, 0.0, 0.0],
+            qd: vec![0.0; 6],
+            e: vec![0.0; 6],
+            e_norm: 0.0,
+            s_norm: 0.0,
+            w: 0.0,
+            v: v.clone(),
+            v_cmd: v,
+            force: vec![0.0; 2],
+        };
+        let f = &frames(&model, &[row])[0];
+        let mut nozzles = nozzles(&model);
+        nozzles[2].flame = [0.6, 0.8];
+        let (base, tip) = f.flame(2, &nozzles);
+        assert_eq!(base, f.corners[nozzles[2].corner]);
+        let (s, c) = theta.sin_cos();
+        let turned = Vec2::new(c * 0.6 - s * 0.8, s * 0.6 + c * 0.8);
+        assert!((tip - base - turned * (0.5 * FLAME_M_PER_N)).norm() < 1e-12);
     }
 
     fn row_q() -> Vec6 {
