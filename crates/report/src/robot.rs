@@ -192,7 +192,8 @@ mod tests {
         }
     }
 
-    /// A frame's points are the model's, bit for bit, at any configuration.
+    /// A frame's points are the model's, bit for bit, at any configuration, and the desired
+    /// end-effector position is `f_xy(q) − e_xy`.
     #[test]
     fn frames_are_the_models_points() {
         let model = Model::new(Params::default()).unwrap();
@@ -202,7 +203,7 @@ mod tests {
                 t: 0.0,
                 q: q.as_slice().to_vec(),
                 qd: vec![0.0; 6],
-                e: vec![0.0; 6],
+                e: vec![0.125, -0.25, 0.5, 0.0, 0.0, 0.0],
                 e_norm: 0.0,
                 s_norm: 0.0,
                 w: 0.0,
@@ -215,6 +216,8 @@ mod tests {
             assert_eq!(f.corners, p.corners, "θ = {theta}");
             assert_eq!(f.joints, p.joints, "θ = {theta}");
             assert_eq!(f.end_effector, p.end_effector, "θ = {theta}");
+            let want = p.end_effector - Vec2::new(0.125, -0.25);
+            assert_eq!(f.desired, want, "θ = {theta}");
         }
     }
 
