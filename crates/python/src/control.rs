@@ -130,38 +130,6 @@ impl Tsm {
         }
         Ok(d)
     }
-
-    /// One evaluation of the law; see `spacemanip.control.Tsm.evaluate`.
-    #[pyo3(signature = (z, e, e_dot, e_dot0, pdd_d, j_hat, b_hat = None, v_norm_sq = 0.0, disturbance_gain = 0.0))]
-    fn evaluate<'py>(
-        &self,
-        py: Python<'py>,
-        z: VectorArg<'_>,
-        e: VectorArg<'_>,
-        e_dot: VectorArg<'_>,
-        e_dot0: VectorArg<'_>,
-        pdd_d: VectorArg<'_>,
-        j_hat: MatrixArg<'_>,
-        b_hat: Option<MatrixArg<'_>>,
-        v_norm_sq: f64,
-        disturbance_gain: f64,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let args = Args {
-            z,
-            e,
-            e_dot,
-            e_dot0,
-            pdd_d,
-            j_hat,
-            b_hat,
-            v_norm_sq,
-            disturbance_gain,
-            mass: None,
-            nle: None,
-            bias: None,
-        };
-        evaluate(py, &self.law, args)
-    }
 }
 
 /// A registered law ([`ControllerConfig`]'s kinds: the TSM law and the baselines) by its

@@ -133,7 +133,3 @@ class Law:
 class Tsm:
     def __init__(self, **gains: Any) -> None: ...
     gains: dict[str, Any]
-    def evaluate(self, z: FloatArray, e: FloatArray, e_dot: FloatArray,
-                 e_dot0: FloatArray, pdd_d: FloatArray, j_hat: FloatArray,
-                 b_hat: Optional[FloatArray] = None, v_norm_sq: float = 0.0,
-                 disturbance_gain: float = 0.0) -> dict[str, Any]: ...

@@ -43,6 +43,8 @@ class Tsm:
 
     def __init__(self, **gains: Any) -> None:
         self._law = _native.Tsm(**gains)
+        # The evaluation is every registered law's (`Law`), with the gains checked above.
+        self._eval = _native.Law("tsm", **gains)
 
     @property
     def gains(self) -> dict:
@@ -69,7 +71,7 @@ class Tsm:
         ``b_hat``, ``inputs`` = B̂⁺ y (9). ``NumericalError`` on non-finite inputs or a
         rank-deficient B̂.
         """
-        return self._law.evaluate(
+        return self._eval.evaluate(
             _vec(z), _vec(e), _vec(e_dot), _vec(e_dot0), _vec(pdd_d), _mat(j_hat),
             None if b_hat is None else _mat(b_hat), float(v_norm_sq),
             float(disturbance_gain))
