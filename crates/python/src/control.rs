@@ -1,7 +1,7 @@
 //! `control.Tsm`: the paper's TSM law ([`spacemanip_control::Tsm`]) for any number of task
 //! coordinates, with its state explicit, so that it can drive a plant written in Python.
 
-use nalgebra::{DMatrix, DVector, Dyn};
+use nalgebra::{DMatrix, DVector};
 use numpy::{PyArray1, ToPyArray};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -205,96 +205,59 @@ impl AnyLaw {
         nle: Option<VectorArg<'_>>,
         bias: Option<VectorArg<'_>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let args = Args {
-            z,
-            e,
+        // Its start is made from an input whose ė is `e_dot0` (a run's first, as
+        // `Controller::start` makes it); the model `M`, `C v` and the bias `J̇ v` are the
+        // identity and zeros where not given.
+        let e = vector(&e, "e", None)?;
+        let n = e.len();
+        let z = vector(&z, "z", Some(n))?;
+        let e_dot = vector(&e_dot, "e_dot", Some(n))?;
+        let e_dot0 = vector(&e_dot0, "e_dot0", Some(n))?;
+        let pdd_d = vector(&pdd_d, "pdd_d", Some(n))?;
+        let j_hat = matrix(&j_hat, "j_hat", n, Some(n))?;
+        let b_hat = b_hat.map(|b| matrix(&b, "b_hat", n, None)).transpose()?;
+        let mass = match mass {
+            Some(m) => matrix(&m, "mass", n, Some(n))?,
+            None => DMatrix::identity(n, n),
+        };
+        let or_zeros = |v: Option<VectorArg<'_>>, what| match v {
+            Some(v) => vector(&v, what, Some(n)),
+            None => Ok(DVector::zeros(n)),
+        };
+        let nle = or_zeros(nle, "nle")?;
+        let bias = or_zeros(bias, "bias")?;
+        let input = |e_dot| ControlInput {
+            e: &e,
             e_dot,
-            e_dot0,
-            pdd_d,
-            j_hat,
-            b_hat,
+            pdd_d: &pdd_d,
+            bias: &bias,
             v_norm_sq,
             disturbance_gain,
-            mass,
-            nle,
-            bias,
+            j_hat: &j_hat,
+            mass: &mass,
+            nle: &nle,
+            bound_rate: None,
         };
-        evaluate(py, &self.law, args)
-    }
-}
-
-/// The arguments of one evaluation (`spacemanip.control.Law.evaluate`).
-struct Args<'a> {
-    z: VectorArg<'a>,
-    e: VectorArg<'a>,
-    e_dot: VectorArg<'a>,
-    e_dot0: VectorArg<'a>,
-    pdd_d: VectorArg<'a>,
-    j_hat: MatrixArg<'a>,
-    b_hat: Option<MatrixArg<'a>>,
-    v_norm_sq: f64,
-    disturbance_gain: f64,
-    mass: Option<MatrixArg<'a>>,
-    nle: Option<VectorArg<'a>>,
-    bias: Option<VectorArg<'a>>,
-}
-
-/// `law` at one instant: its start made from an input whose `ė` is `e_dot0` (a run's first,
-/// as [`Controller::start`] makes it), then its command; the model `M`, `C v` and the bias
-/// `J̇ v` the identity and zeros where not given.
-fn evaluate<'py, C: Controller<Dyn>>(
-    py: Python<'py>,
-    law: &C,
-    a: Args<'_>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let e = vector(&a.e, "e", None)?;
-    let n = e.len();
-    let z = vector(&a.z, "z", Some(n))?;
-    let e_dot = vector(&a.e_dot, "e_dot", Some(n))?;
-    let e_dot0 = vector(&a.e_dot0, "e_dot0", Some(n))?;
-    let pdd_d = vector(&a.pdd_d, "pdd_d", Some(n))?;
-    let j_hat = matrix(&a.j_hat, "j_hat", n, Some(n))?;
-    let b_hat = a.b_hat.map(|b| matrix(&b, "b_hat", n, None)).transpose()?;
-    let mass = match a.mass {
-        Some(m) => matrix(&m, "mass", n, Some(n))?,
-        None => DMatrix::identity(n, n),
-    };
-    let or_zeros = |v: Option<VectorArg<'_>>, what| match v {
-        Some(v) => vector(&v, what, Some(n)),
-        None => Ok(DVector::zeros(n)),
-    };
-    let nle = or_zeros(a.nle, "nle")?;
-    let bias = or_zeros(a.bias, "bias")?;
-    let input = |e_dot| ControlInput {
-        e: &e,
-        e_dot,
-        pdd_d: &pdd_d,
-        bias: &bias,
-        v_norm_sq: a.v_norm_sq,
-        disturbance_gain: a.disturbance_gain,
-        j_hat: &j_hat,
-        mass: &mass,
-        nle: &nle,
-        bound_rate: None,
-    };
-    let start = law.start(&input(&e_dot0));
-    let cmd = law
-        .control(&start, &z, &input(&e_dot))
-        .map_err(|err| NumericalError::new_err(err.to_string()))?;
-    let d = PyDict::new(py);
-    d.set_item("s", cmd.s.as_slice().to_pyarray(py))?;
-    d.set_item("u", cmd.u.as_slice().to_pyarray(py))?;
-    d.set_item("w_bound", cmd.w_bound)?;
-    d.set_item("z_dot", cmd.z_dot.as_slice().to_pyarray(py))?;
-    let y: DVector<f64> = &cmd.y * cmd.scale;
-    d.set_item("y", y.as_slice().to_pyarray(py))?;
-    if let Some(b) = b_hat {
-        let v = cmd
-            .inputs(&b)
+        let start = self.law.start(&input(&e_dot0));
+        let cmd = self
+            .law
+            .control(&start, &z, &input(&e_dot))
             .map_err(|err| NumericalError::new_err(err.to_string()))?;
-        d.set_item("inputs", PyArray1::from_slice(py, v.as_slice()))?;
+        let d = PyDict::new(py);
+        d.set_item("s", cmd.s.as_slice().to_pyarray(py))?;
+        d.set_item("u", cmd.u.as_slice().to_pyarray(py))?;
+        d.set_item("w_bound", cmd.w_bound)?;
+        d.set_item("z_dot", cmd.z_dot.as_slice().to_pyarray(py))?;
+        let y: DVector<f64> = &cmd.y * cmd.scale;
+        d.set_item("y", y.as_slice().to_pyarray(py))?;
+        if let Some(b) = b_hat {
+            let v = cmd
+                .inputs(&b)
+                .map_err(|err| NumericalError::new_err(err.to_string()))?;
+            d.set_item("inputs", PyArray1::from_slice(py, v.as_slice()))?;
+        }
+        Ok(d)
     }
-    Ok(d)
 }
 
 /// Adds the classes.
