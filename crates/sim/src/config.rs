@@ -526,6 +526,29 @@ mod tests {
             (e.key.as_str(), e.value.as_str()),
             ("guard_interval", "inf")
         );
+        // The open ends of the ranges: a period > 0, a factor > 1.
+        let at = |c: IntegratorConfig| c.validate().map_err(|e| e.key);
+        assert_eq!(
+            at(IntegratorConfig {
+                guard_interval: 0.0,
+                ..d()
+            }),
+            Err("guard_interval".into())
+        );
+        assert_eq!(
+            at(IntegratorConfig {
+                runaway: 1.0,
+                ..d()
+            }),
+            Err("runaway".into())
+        );
+        assert_eq!(
+            at(IntegratorConfig {
+                runaway: 1.0 + 1e-9,
+                ..d()
+            }),
+            Ok(())
+        );
         // The library method agrees with the configuration's ranges.
         let c = IntegratorConfig { rtol: 1.0, ..d() };
         assert!(c.method().validate(c.t_end).is_err());
