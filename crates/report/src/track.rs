@@ -213,7 +213,7 @@ pub fn read_csv(path: &Path, names: &Names) -> Result<Vec<Sample>, String> {
 mod tests {
     use super::*;
     use crate::output::{timeseries_csv, timeseries_csv_with};
-    use spacemanip_model::{InputKind, paper_description};
+    use spacemanip_model::paper_description;
 
     fn sample(t: f64, names: &Names) -> Sample {
         let n = |len: usize, k: f64| (0..len).map(|i| t + k + i as f64 * 0.125).collect();
@@ -255,7 +255,6 @@ mod tests {
         let mut d = paper_description();
         d.numbering = Numbering::ByName;
         d.inputs[3].name = "yaw-".into();
-        d.inputs[9].kind = InputKind::Motor;
         let named = Names::of(&d);
         assert_eq!(named.v[3], "v_yaw-");
         assert_eq!(named.v_cmd[9], "vcmd_2");
