@@ -14,6 +14,7 @@ use spacemanip_study::{
 use crate::args::RunArgs;
 use crate::failure::{Failure, input_or_other, urdf_failure};
 use crate::signals::{cancel, install_signal_handlers};
+use crate::terminal::Terminal;
 
 /// `spacemanip model`: the paper's robot (`--q`, `--qd`, optional scenario), or a URDF robot.
 pub(crate) fn cmd_model(
@@ -49,7 +50,8 @@ pub(crate) fn cmd_model(
         };
         let q = q.ok_or_else(|| missing("--q"))?;
         let v = v.ok_or_else(|| missing("--qd"))?;
-        return model_cmd::run(&q, &v, scenario.as_deref()).map_err(Failure::from);
+        return model_cmd::run(&q, &v, scenario.as_deref(), &Terminal::new(true))
+            .map_err(Failure::from);
     };
     if let Some(s) = scenario {
         return Err(InputError::Argument {
@@ -70,7 +72,7 @@ pub(crate) fn cmd_model(
         list,
         derivatives,
     };
-    urdf_cmd::model(&args).map_err(urdf_failure)
+    urdf_cmd::model(&args, &Terminal::new(true)).map_err(urdf_failure)
 }
 
 pub(crate) fn cmd_sim(
@@ -82,6 +84,7 @@ pub(crate) fn cmd_sim(
     packages: &PackagePaths,
 ) -> Result<(), Failure> {
     let (out, set, force) = (io.out.as_deref(), io.set.as_slice(), io.force);
+    let console = Terminal::new(quiet);
     // First: a Ctrl-C during loading then stops the run at its start, with outputs.
     install_signal_handlers();
     let scenario = Scenario::load(path, set)?;
@@ -99,7 +102,7 @@ pub(crate) fn cmd_sim(
         sc,
         &built,
         Some(sc.output.record_interval),
-        !quiet,
+        &console,
         cancel(),
     );
     // The time series up to a fault is kept: write everything that was recorded.
@@ -111,6 +114,7 @@ pub(crate) fn cmd_sim(
         &outcome,
         report,
         packages,
+        &console,
     )
     .map_err(|message| Failure {
         code: EXIT_OTHER,
@@ -204,7 +208,13 @@ pub(crate) fn cmd_mc(
     let dir = command_dir(out, &scenario, "mc");
     prepare_sweep_dir(&dir, force, resume)?;
     install_signal_handlers();
-    mc::run_mc(
+    let console = Terminal::new(quiet);
+    if !quiet {
+        for w in scenario.warnings() {
+            eprintln!("warning: {w}");
+        }
+    }
+    let summary = mc::run_mc(
         &scenario,
         &base_dir(path),
         runs,
@@ -213,10 +223,45 @@ pub(crate) fn cmd_mc(
         redraw,
         resume,
         &dir,
-        quiet,
+        &console,
         cancel(),
-    )
-    .map_err(Failure::from)
+    )?;
+    if !quiet {
+        print_sweep(&summary, &dir);
+    }
+    if cancel().is_cancelled() {
+        return Err(Failure {
+            code: EXIT_OTHER,
+            message: "error: interrupted; runs.csv marks the interrupted runs; the same \
+                      command line with --resume runs them"
+                .into(),
+        });
+    }
+    Ok(())
+}
+
+/// The Monte Carlo's two lines on standard error: runs by status, wall time, the outputs'
+/// directory, and each claim's rate (from the sweep's `summary.json`).
+fn print_sweep(summary: &serde_json::Value, dir: &Path) {
+    // "not evaluated" rather than 0 % when no run could settle a claim.
+    let pct = |claim: &str| {
+        let r = &summary["success"][claim];
+        match r["rate"].as_f64() {
+            Some(p) => format!("{:.1} %", 100.0 * p),
+            None => format!("not evaluated ({} runs)", r["not_evaluated"]),
+        }
+    };
+    eprintln!(
+        "{} runs ({} diverged, {} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {}; 0 <= v <= 1 N: {}; both: {}",
+        summary["runs"],
+        summary["statuses"]["diverged"],
+        summary["statuses"]["failed"],
+        summary["wall_s"].as_f64().unwrap_or(f64::NAN),
+        dir.display(),
+        pct("e_norm_le_1e-6_after_3s"),
+        pct("thrust_in_0_1_N"),
+        pct("both"),
+    );
 }
 
 pub(crate) fn cmd_converge(
@@ -229,22 +274,30 @@ pub(crate) fn cmd_converge(
     let dir = command_dir(out, &scenario, "converge");
     output::prepare_dir(&dir, force)?;
     install_signal_handlers();
-    converge::run(&scenario, &base_dir(path), request, None, &dir, cancel()).map_err(
-        |e| match e {
-            converge::ConvergeError::Input(e) => Failure::from(e),
-            converge::ConvergeError::NoReference(why) => Failure {
-                code: EXIT_NUMERICAL,
-                message: format!(
-                    "error: no valid reference: {why} (converge.json in {} says so)",
-                    dir.display()
-                ),
-            },
-            converge::ConvergeError::Other(m) => Failure {
-                code: EXIT_OTHER,
-                message: format!("error: {m}"),
-            },
+    let console = Terminal::new(false);
+    converge::run(
+        &scenario,
+        &base_dir(path),
+        request,
+        None,
+        &dir,
+        &console,
+        cancel(),
+    )
+    .map_err(|e| match e {
+        converge::ConvergeError::Input(e) => Failure::from(e),
+        converge::ConvergeError::NoReference(why) => Failure {
+            code: EXIT_NUMERICAL,
+            message: format!(
+                "error: no valid reference: {why} (converge.json in {} says so)",
+                dir.display()
+            ),
         },
-    )?;
+        converge::ConvergeError::Other(m) => Failure {
+            code: EXIT_OTHER,
+            message: format!("error: {m}"),
+        },
+    })?;
     interrupted_check(
         &dir,
         "converge.csv and converge.json mark the interrupted settings",
@@ -293,8 +346,17 @@ pub(crate) fn cmd_tune(
     tune::check(&scenario, search)?;
     prepare_sweep_dir(&dir, force, resume)?;
     install_signal_handlers();
-    tune::run(&scenario, &base_dir(path), search, resume, &dir, cancel())
-        .map_err(input_or_other)?;
+    let console = Terminal::new(false);
+    tune::run(
+        &scenario,
+        &base_dir(path),
+        search,
+        resume,
+        &dir,
+        &console,
+        cancel(),
+    )
+    .map_err(input_or_other)?;
     interrupted_check(
         &dir,
         "tune.csv ranks the candidates whose runs all finished",
@@ -319,6 +381,7 @@ pub(crate) fn cmd_check(
         run_index,
         estimate_a,
         &dir,
+        &Terminal::new(false),
         cancel(),
     )
     .map_err(|e| match e {

@@ -36,12 +36,6 @@ impl From<mc::McError> for Failure {
     fn from(e: mc::McError) -> Self {
         match e {
             mc::McError::Input(e) => e.into(),
-            mc::McError::Interrupted => Self {
-                code: EXIT_OTHER,
-                message: "error: interrupted; runs.csv marks the interrupted runs; the same \
-                          command line with --resume runs them"
-                    .into(),
-            },
             mc::McError::Other(m) => Self {
                 code: EXIT_OTHER,
                 message: format!("error: {m}"),

@@ -1,13 +1,14 @@
 //! The `spacemanip` command line over the study, scenario and report crates: clap's parsing
 //! of every subcommand (`args`), the signal handlers (`signals`, the only place that installs
-//! any), each command's run and printing (`commands`), and the exit codes of its failures
-//! (`failure`). The root package's binary is [`main`]; the libraries below never parse a
+//! any), each command's run and printing (`commands`), the terminal that shows the studies'
+//! lines and progress bars (`terminal`), and the exit codes of its failures (`failure`). The root package's binary is [`main`]; the libraries below never parse a
 //! command line or touch signals, so the Python extension links none of this.
 
 mod args;
 mod commands;
 mod failure;
 mod signals;
+mod terminal;
 
 use std::process::ExitCode;
 
@@ -20,6 +21,7 @@ use args::{Cli, Command};
 use commands::{cmd_check, cmd_converge, cmd_mc, cmd_model, cmd_sim, cmd_tune, interrupted_check};
 use failure::{Failure, run_dir_failure, urdf_failure};
 use signals::{cancel, install_signal_handlers};
+use terminal::Terminal;
 
 /// Parses the command line, runs the command and prints its failure, if any: the exit code
 /// says which kind (`spacemanip --help` lists them).
@@ -63,7 +65,8 @@ pub fn main() -> ExitCode {
             output::prepare_dir(&dir, io.force)
                 .map_err(Failure::from)
                 .and_then(|()| {
-                    compare::run(&scenarios, &io.set, &dir, cancel()).map_err(Failure::from)
+                    compare::run(&scenarios, &io.set, &dir, &Terminal::new(false), cancel())
+                        .map_err(Failure::from)
                 })
                 .and_then(|()| {
                     interrupted_check(
@@ -114,6 +117,11 @@ pub fn main() -> ExitCode {
             run_dir,
             package_path,
         } => report::from_run_dir(&run_dir, &PackagePaths::with_environment(&package_path))
+            .map(|warnings| {
+                for w in warnings {
+                    eprintln!("warning: report: {w}");
+                }
+            })
             .map_err(run_dir_failure),
         Command::Animate {
             run_dir,
@@ -149,7 +157,8 @@ pub fn main() -> ExitCode {
             root,
             frame,
             calls,
-        } => urdf_cmd::bench_dynamics(&urdf, &root, &frame, calls).map_err(urdf_failure),
+        } => urdf_cmd::bench_dynamics(&urdf, &root, &frame, calls, &Terminal::new(true))
+            .map_err(urdf_failure),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

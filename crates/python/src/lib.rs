@@ -26,7 +26,7 @@ use spacemanip_report::track::Sample;
 use spacemanip_scenario::Scenario;
 use spacemanip_scenario::error::InputError;
 use spacemanip_sim::{Cancel, Error as SimError};
-use spacemanip_study::{check, compare, mc, run};
+use spacemanip_study::{check, compare, console, mc, run};
 
 create_exception!(
     spacemanip,
@@ -292,6 +292,7 @@ impl RunData {
                 self.method,
                 &self.outcome,
                 report,
+                &console::Standard,
             )
         })
         .map_err(|m| pyo3::exceptions::PyOSError::new_err(format!("writing outputs: {m}")))?;
@@ -317,7 +318,13 @@ fn simulate(
         .map_err(|e| input_err(&e))?;
     let cancel = Cancel::new();
     let outcome = interruptible(py, &cancel, || {
-        run::execute(&sc, &built, Some(sc.output.record_interval), false, &cancel)
+        run::execute(
+            &sc,
+            &built,
+            Some(sc.output.record_interval),
+            &console::Silent,
+            &cancel,
+        )
     })?;
     let method = built.method.name();
     let summary = run::sim_summary(&sc, &scenario_dir, method, &outcome);
@@ -388,14 +395,21 @@ fn monte_carlo(
     let cancel = Cancel::new();
     let result = interruptible(py, &cancel, || {
         mc::run_mc(
-            &sc, &base, runs, threads, shard, redraw, false, &out, true, &cancel,
+            &sc,
+            &base,
+            runs,
+            threads,
+            shard,
+            redraw,
+            false,
+            &out,
+            &console::Silent,
+            &cancel,
         )
     })?;
-    result.map_err(|e| match e {
+    // An interruption is `interruptible`'s KeyboardInterrupt, raised above.
+    result.map(drop).map_err(|e| match e {
         mc::McError::Input(e) => input_err(&e),
-        mc::McError::Interrupted => {
-            pyo3::exceptions::PyKeyboardInterrupt::new_err("Monte Carlo interrupted")
-        }
         mc::McError::Other(m) => pyo3::exceptions::PyOSError::new_err(m),
     })
 }
@@ -407,7 +421,6 @@ fn merge(dirs: Vec<PathBuf>, out: PathBuf, force: bool) -> PyResult<()> {
     output::prepare_dir(&out, force).map_err(|e| input_err(&e))?;
     mc::merge(&dirs, &out).map_err(|e| match e {
         mc::McError::Input(e) => input_err(&e),
-        mc::McError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"),
         mc::McError::Other(m) => pyo3::exceptions::PyOSError::new_err(m),
     })
 }
@@ -425,7 +438,7 @@ fn compare_runs(
     output::prepare_dir(&out, force).map_err(|e| input_err(&e))?;
     let cancel = Cancel::new();
     let result = interruptible(py, &cancel, || {
-        compare::run(&scenarios, &set, &out, &cancel)
+        compare::run(&scenarios, &set, &out, &console::Standard, &cancel)
     })?;
     result.map_err(|e| match e {
         compare::CompareError::Input(e) => input_err(&e),
@@ -451,7 +464,15 @@ fn check_hypotheses(
     output::prepare_dir(&out, force).map_err(|e| input_err(&e))?;
     let cancel = Cancel::new();
     let result = interruptible(py, &cancel, || {
-        check::run(&sc, &base, run_index, estimate_a, &out, &cancel)
+        check::run(
+            &sc,
+            &base,
+            run_index,
+            estimate_a,
+            &out,
+            &console::Standard,
+            &cancel,
+        )
     })?;
     result.map_err(|e| match e {
         check::CheckError::Input(e) => input_err(&e),

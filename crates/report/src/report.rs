@@ -855,8 +855,8 @@ fn scene_svg(scene: &Scene, frame: &Framing) -> String {
     s
 }
 
-/// Writes `dir/report.html`, meshes found through `packages`; prints a warning on standard
-/// error for each mesh not drawn (the page lists them too).
+/// Writes `dir/report.html`, meshes found through `packages`; returns a warning for each
+/// mesh not drawn (the page lists them too), for the caller to show.
 ///
 /// # Errors
 /// I/O errors, with the path.
@@ -867,15 +867,13 @@ pub fn write(
     rows: &[Sample],
     plots: &[Plot],
     packages: &PackagePaths,
-) -> Result<(), String> {
+) -> Result<Vec<String>, String> {
     if rows.is_empty() {
         return Err(format!("{}: no recorded rows to report", dir.display()));
     }
     let (text, warnings) = page(scenario, summary, rows, plots, packages);
-    for w in &warnings {
-        eprintln!("warning: report: {w}");
-    }
-    write_atomic(&dir.join("report.html"), text.as_bytes())
+    write_atomic(&dir.join("report.html"), text.as_bytes())?;
+    Ok(warnings)
 }
 
 /// The scenario and summary of a finished run directory.
@@ -917,11 +915,11 @@ pub fn read_run_names(dir: &Path) -> Result<(Scenario, Value, track::Names, Vec<
 }
 
 /// `spacemanip report RUN_DIR`: re-renders the figures from `timeseries.csv` and writes
-/// `RUN_DIR/report.html`, meshes found through `packages`.
+/// `RUN_DIR/report.html`, meshes found through `packages`; returns [`write()`]'s warnings.
 ///
 /// # Errors
 /// [`RunDirError::Read`] as [`read_run`], [`RunDirError::Write`] as [`write()`].
-pub fn from_run_dir(dir: &Path, packages: &PackagePaths) -> Result<(), RunDirError> {
+pub fn from_run_dir(dir: &Path, packages: &PackagePaths) -> Result<Vec<String>, RunDirError> {
     let (scenario, summary, names, rows) = read_run_names(dir).map_err(RunDirError::Read)?;
     if rows.is_empty() {
         return Err(RunDirError::Read(format!(

@@ -20,6 +20,8 @@
 //! assert!(err.to_string().contains("s.toml:2: `controller.eps` = NaN"), "{err}");
 //! ```
 
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
 pub mod error;
 pub mod flight;
 pub mod overrides;

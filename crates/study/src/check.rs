@@ -17,6 +17,7 @@ use spacemanip_sim::{
     Cancel, ClosedLoop, Eval, LoopState, LoopStorage, Observer, Summary, Trajectory,
 };
 
+use crate::console::Console;
 use crate::run::num;
 use spacemanip_report::figures::{Figure, Series, render};
 use spacemanip_report::output::write_atomic;
@@ -62,6 +63,7 @@ pub fn run(
     run_index: u64,
     estimate: bool,
     out: &Path,
+    console: &dyn Console,
     cancel: &Cancel,
 ) -> Result<(), CheckError> {
     let built = scenario.build(base, run_index).map_err(CheckError::Input)?;
@@ -115,7 +117,7 @@ pub fn run(
     if !samples.is_empty() {
         figure(out, &samples).map_err(CheckError::Other)?;
     }
-    print_table(&report, &g, a_est.as_ref());
+    print_table(&report, &g, a_est.as_ref(), console);
     match failure {
         None => Ok(()),
         Some(m) => Err(CheckError::Numerical(m)),
@@ -298,63 +300,64 @@ fn print_table(
     r: &spacemanip_sim::hypotheses::HypothesisReport,
     g: &spacemanip_control::Gains,
     a: Option<&spacemanip_sim::hypotheses::AEstimate>,
+    console: &dyn Console,
 ) {
     let first = |f: Option<f64>| f.map_or("never".to_string(), |t| format!("t = {t:.4} s"));
     let ff = r.first_failure;
-    println!(
+    console.result(&format!(
         "{:<34} {:>12} {:>12} {:>10}   first failure",
         "hypothesis", "min", "max", "bound"
-    );
-    println!(
+    ));
+    console.result(&format!(
         "{:<34} {:>12.4e} {:>12.4e} {:>10}   {}",
         "(7)  lambda_min(J^ M^-1 J^T) >= a",
         r.lambda_min_range.0,
         r.lambda_min_range.1,
         g.a,
         first(ff.eq7)
-    );
-    println!(
+    ));
+    console.result(&format!(
         "{:<34} {:>12.4e} {:>12.4e} {:>10}   {}",
         "(8)  b1 term <= b1",
         r.b1_range.0,
         r.b1_range.1,
         g.b1,
         first(ff.eq8_b1)
-    );
-    println!(
+    ));
+    console.result(&format!(
         "{:<34} {:>12.4e} {:>12.4e} {:>10}   {}",
         "(8)  b2 term <= b2",
         r.b2_range.0,
         r.b2_range.1,
         g.b2,
         first(ff.eq8_b2)
-    );
-    println!(
+    ));
+    console.result(&format!(
         "{:<34} {:>12} {:>12.4e} {:>10}   {}",
         "(14) ||R|| / W <= 1",
         "",
         r.r_over_w_max,
         1,
         first(ff.eq14)
-    );
-    println!(
+    ));
+    console.result(&format!(
         "{:<34} {:>12} {:>12.4e} {:>10}   {}",
         "(2)  ||d|| / alpha <= 1",
         "",
         r.d_over_alpha_max,
         1,
         first(ff.eq2)
-    );
-    println!(
+    ));
+    console.result(&format!(
         "hypotheses hold along the run: {} ({} samples); min (lambda_min - b1 term - b2 term) = {:.4e}",
         if r.hypotheses_hold { "yes" } else { "NO" },
         r.samples,
         r.tight_margin_min
-    );
+    ));
     if let Some(a) = a {
-        println!(
+        console.result(&format!(
             "estimate of a (nominal J, M on f(q) = p_d(t), {} samples): min {:.4e} at t = {:.3} s, max {:.4e}",
             a.samples, a.a, a.t, a.a_max
-        );
+        ));
     }
 }

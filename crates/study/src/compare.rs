@@ -9,6 +9,7 @@ use serde_json::json;
 
 use spacemanip_sim::Cancel;
 
+use crate::console::{Console, Silent};
 use crate::run::{Outcome, e_norm_at, execute};
 use spacemanip_report::figures::{Figure, Series, render};
 use spacemanip_report::output::write_atomic;
@@ -26,7 +27,7 @@ struct Entry {
 }
 
 /// Runs and compares `paths`, writing `compare.csv`, `compare.json` and the two figures to
-/// `out`; prints the table on standard output.
+/// `out`; the table goes to `console`, a line per scenario.
 ///
 /// # Errors
 /// Bad input (any scenario), or I/O while writing (as a message).
@@ -34,6 +35,7 @@ pub fn run(
     paths: &[PathBuf],
     set: &[String],
     out: &Path,
+    console: &dyn Console,
     cancel: &Cancel,
 ) -> Result<(), CompareError> {
     let mut loaded = Vec::new();
@@ -43,12 +45,18 @@ pub fn run(
         let built = sc.build(&base, 0).map_err(CompareError::Input)?;
         loaded.push((sc, built, base));
     }
-    let mut labels: Vec<String> = loaded.iter().map(|(s, _, _)| s.name.clone()).collect();
-    for (k, l) in labels.clone().iter().enumerate() {
-        if labels.iter().filter(|x| *x == l).count() > 1 {
-            labels[k] = format!("{l} ({})", paths[k].display());
-        }
-    }
+    // A name that two scenarios share is followed by each one's path.
+    let names: Vec<&str> = loaded.iter().map(|(s, _, _)| s.name.as_str()).collect();
+    let labels: Vec<String> = names
+        .iter()
+        .zip(paths)
+        .map(
+            |(name, path)| match names.iter().filter(|n| *n == name).count() {
+                1 => name.to_string(),
+                _ => format!("{name} ({})", path.display()),
+            },
+        )
+        .collect();
     let entries: Vec<Entry> = loaded
         .into_par_iter()
         .zip(labels)
@@ -57,7 +65,7 @@ pub fn run(
                 &scenario,
                 &built,
                 Some(scenario.output.record_interval),
-                false,
+                &Silent,
                 cancel,
             );
             Entry {
@@ -70,7 +78,7 @@ pub fn run(
         })
         .collect();
     write(out, &entries).map_err(CompareError::Other)?;
-    print_table(&entries);
+    print_table(&entries, console);
     Ok(())
 }
 
@@ -93,24 +101,25 @@ fn checkpoint_union(entries: &[Entry]) -> Vec<f64> {
     times
 }
 
-fn print_table(entries: &[Entry]) {
+fn print_table(entries: &[Entry], console: &dyn Console) {
     let times = checkpoint_union(entries);
-    print!("{:<28} {:>9}", "scenario", "status");
+    let mut line = format!("{:<28} {:>9}", "scenario", "status");
     for t in &times {
-        print!(" {:>11}", format!("|e|({t} s)"));
+        line += &format!(" {:>11}", format!("|e|({t} s)"));
     }
-    println!(
+    line += &format!(
         " {:>11} {:>10} {:>10} {:>8}",
         "max|e|>=3s", "v_min [N]", "v_max [N]", "wall [s]"
     );
+    console.result(&line);
     for e in entries {
         let s = &e.outcome.summary;
-        print!("{:<28} {:>9}", e.label, e.outcome.status());
+        let mut line = format!("{:<28} {:>9}", e.label, e.outcome.status());
         for &t in &times {
             let cell = e_norm_at(s, t).map_or("-".to_string(), |v| format!("{v:.3e}"));
-            print!(" {cell:>11}");
+            line += &format!(" {cell:>11}");
         }
-        println!(
+        line += &format!(
             " {:>11} {:>10.4} {:>10.4} {:>8.2}",
             // Undefined for a run that did not reach its end or 3 s.
             match (&e.outcome.error, s.e_norm_max_after_settle) {
@@ -121,6 +130,7 @@ fn print_table(entries: &[Entry]) {
             s.thrust_max,
             e.outcome.wall_s
         );
+        console.result(&line);
     }
 }
 
@@ -237,4 +247,44 @@ fn overlay<'a>(
             colour: k,
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::console::testing::Kept;
+
+    /// The table goes to the console, a header and a line per scenario, and nothing else.
+    #[test]
+    fn the_table_goes_to_the_console() {
+        let dir = tempfile::tempdir().unwrap();
+        let paper = PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/paper.toml"
+        ));
+        let set = [
+            "integrator.t_end=0.05".to_string(),
+            "output.figures=false".to_string(),
+        ];
+        let console = Kept::default();
+        let result = run(
+            &[paper.clone(), paper],
+            &set,
+            dir.path(),
+            &console,
+            &Cancel::new(),
+        );
+        assert!(result.is_ok());
+        let results = console.results.into_inner().unwrap();
+        assert_eq!(results.len(), 3, "{results:?}");
+        assert!(results[0].starts_with("scenario") && results[0].contains("wall [s]"));
+        for line in &results[1..] {
+            assert!(
+                line.starts_with("paper (") && line.contains(" ok "),
+                "{line}"
+            );
+        }
+        assert!(console.notes.into_inner().unwrap().is_empty());
+        assert!(console.progress.into_inner().unwrap().is_empty());
+    }
 }

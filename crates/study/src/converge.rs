@@ -27,6 +27,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
+use crate::console::{Console, Silent};
 use crate::run::{Outcome, e_norm_at, execute, num};
 use spacemanip_report::output::write_atomic;
 use spacemanip_scenario::error::InputError;
@@ -144,7 +145,7 @@ pub fn stable_step_at_start(
     probe.integrator.t_end = 1e-8;
     probe.output.figures = false;
     let built = probe.build(base, 0)?;
-    let o = execute(&probe, &built, None, false, cancel);
+    let o = execute(&probe, &built, None, &Silent, cancel);
     Ok(o.stats.map_or(f64::INFINITY, |s| s.dt_stable))
 }
 
@@ -187,8 +188,8 @@ fn run_pair(
     let scenarios = pair.map(|s| variant(scenario, s, OnUnstable::Error));
     let built = [scenarios[0].build(base, 0)?, scenarios[1].build(base, 0)?];
     let (a, b) = rayon::join(
-        || execute(&scenarios[0], &built[0], None, false, cancel),
-        || execute(&scenarios[1], &built[1], None, false, cancel),
+        || execute(&scenarios[0], &built[0], None, &Silent, cancel),
+        || execute(&scenarios[1], &built[1], None, &Silent, cancel),
     );
     Ok((a, b))
 }
@@ -207,6 +208,7 @@ fn find_reference(
     scenario: &Scenario,
     base: &Path,
     request: ReferenceRequest,
+    console: &dyn Console,
     cancel: &Cancel,
 ) -> Result<Option<Reference>, ConvergeError> {
     let times = scenario.checkpoints();
@@ -227,7 +229,7 @@ fn find_reference(
     };
     let mut rk4 = request.dt.is_some() || t_end / dt <= request.max_steps as f64;
     if !rk4 {
-        eprintln!(
+        console.note(&format!(
             "converge: RK4 at {AUTO_FRACTION} of the stable step ({dt:e} s) would take {:.3e} steps, more \
              than --reference-max-steps {}; the reference is the Rosenbrock method at rtol = \
              {:e}, atol = {:e}",
@@ -235,7 +237,7 @@ fn find_reference(
             request.max_steps,
             ROSENBROCK_REFERENCE[0].0,
             ROSENBROCK_REFERENCE[0].1
-        );
+        ));
     }
     let mut runs = 0;
     loop {
@@ -261,7 +263,7 @@ fn find_reference(
             check = Setting::rk4(scenario, 0.5 * dt);
             let sc = variant(scenario, &check, OnUnstable::Error);
             let b = sc.build(base, 0).map_err(ConvergeError::Input)?;
-            check_outcome = execute(&sc, &b, None, false, cancel);
+            check_outcome = execute(&sc, &b, None, &Silent, cancel);
         }
         if outcome.status() == "interrupted" || check_outcome.status() == "interrupted" {
             return Ok(None);
@@ -375,8 +377,8 @@ fn setting_status(s: &Setting, o: &Outcome) -> &'static str {
     }
 }
 
-/// Runs the reference, its cross-check and the sweep; prints the table and every run's
-/// warnings; writes `converge.csv` and `converge.json` to `out`. Without a valid reference,
+/// Runs the reference, its cross-check and the sweep; gives `console` the table (a line per
+/// setting) and every run's failure and warnings; writes `converge.csv` and `converge.json` to `out`. Without a valid reference,
 /// writes `converge.json` with the reason and returns [`ConvergeError::NoReference`].
 ///
 /// # Errors
@@ -387,6 +389,7 @@ pub fn run(
     request: ReferenceRequest,
     settings: Option<&[Setting]>,
     out: &Path,
+    console: &dyn Console,
     cancel: &Cancel,
 ) -> Result<(), ConvergeError> {
     if let Some(dt) = request.dt
@@ -408,13 +411,13 @@ pub fn run(
     // What the scenario's settings imply holds for every run: said once, not per setting.
     let scenario_warnings = scenario.warnings();
     for message in &scenario_warnings {
-        eprintln!("converge: warning: {message}");
+        console.note(&format!("converge: warning: {message}"));
     }
     let write_json = |doc: &Value| -> Result<(), ConvergeError> {
         let text = serde_json::to_string_pretty(doc).expect("JSON") + "\n";
         write_atomic(&out.join("converge.json"), text.as_bytes()).map_err(ConvergeError::Other)
     };
-    let reference = match find_reference(scenario, base, request, cancel) {
+    let reference = match find_reference(scenario, base, request, console, cancel) {
         Ok(Some(r)) => r,
         Ok(None) => return write_json(&json!({"status": "interrupted", "settings": []})),
         Err(ConvergeError::NoReference(why)) => {
@@ -439,7 +442,7 @@ pub fn run(
     }
     let sweep: Vec<Outcome> = built
         .par_iter()
-        .map(|(sc, b)| execute(sc, b, None, false, cancel))
+        .map(|(sc, b)| execute(sc, b, None, &Silent, cancel))
         .collect();
     let rows: Vec<(&Setting, &Outcome, &str)> = [
         (&reference.setting, &reference.outcome, "reference"),
@@ -472,14 +475,15 @@ pub fn run(
     );
     w.write_record(&header)
         .map_err(|e| ConvergeError::Other(e.to_string()))?;
-    print!("{:<40} {:>11}", "setting", "status");
+    let mut line = format!("{:<40} {:>11}", "setting", "status");
     for t in &times {
-        print!(" {:>11} {:>8}", format!("|e|({t})"), "rel");
+        line += &format!(" {:>11} {:>8}", format!("|e|({t})"), "rel");
     }
-    println!(
+    line += &format!(
         " {:>9} {:>9} {:>10} {:>8}",
         "v_max [N]", "steps", "rhs evals", "wall [s]"
     );
+    console.result(&line);
     let cell = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:e}"));
     let mut docs = Vec::new();
     for (s, o, role) in &rows {
@@ -489,17 +493,17 @@ pub fn run(
             "setting" => s.label.clone(),
             role => format!("{role}: {}", s.label),
         };
-        print!("{label:<40} {status:>11}");
+        let mut line = format!("{label:<40} {status:>11}");
         let mut rec = vec![s.label.clone(), role.to_string(), status.to_string()];
         for &t in &times {
             let e = e_norm_at(&o.summary, t);
             let e_cell = e.map_or("-".to_string(), |v| format!("{v:.4e}"));
             let rel_cell = rel(o, t).map_or("-".to_string(), |v| format!("{:.2}%", 100.0 * v));
-            print!(" {e_cell:>11} {rel_cell:>8}");
+            line += &format!(" {e_cell:>11} {rel_cell:>8}");
             rec.push(cell(e));
         }
         rec.extend(times.iter().map(|&t| cell(rel(o, t))));
-        println!(
+        line += &format!(
             " {:>9.4} {:>9} {:>10} {:>8.2}{}",
             o.summary.thrust_max,
             st.steps,
@@ -511,16 +515,17 @@ pub fn run(
                 ""
             }
         );
+        console.result(&line);
         if let Some(e) = &o.error {
-            eprintln!("converge: {label}: {}", o.failure_message(e));
+            console.note(&format!("converge: {label}: {}", o.failure_message(e)));
         }
         let own =
             |w: &&spacemanip_sim::Warning| !(w.t == 0.0 && scenario_warnings.contains(&w.message));
         for warning in st.warnings.iter().filter(own) {
-            eprintln!(
+            console.note(&format!(
                 "converge: {label}: warning at t = {} s: {}",
                 warning.t, warning.message
-            );
+            ));
         }
         rec.extend([
             format!("{:e}", o.summary.thrust_max),

@@ -159,6 +159,19 @@ pub struct Resumed {
     pub dropped_line: Option<usize>,
 }
 
+impl Resumed {
+    /// What the user is told when a line was dropped from the journal in `dir` (said even
+    /// under `--quiet`: the file was changed).
+    pub fn dropped_note(&self, dir: &Path) -> Option<String> {
+        self.dropped_line.map(|line| {
+            format!(
+                "{}: dropped line {line}, a record the interruption cut short",
+                dir.join(FILE_NAME).display()
+            )
+        })
+    }
+}
+
 struct State {
     file: File,
     unsynced: bool,

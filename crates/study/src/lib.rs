@@ -4,12 +4,16 @@
 //! side-by-side comparison ([`compare`]), integrator accuracy ([`converge`]), the gain
 //! search ([`tune`]), Theorem 1's hypotheses ([`check`]), the flight computer ([`flight`]),
 //! the model at one state ([`model`]) and any URDF robot's dynamics ([`urdf`]). No
-//! command-line parsing and no signal handlers: the `spacemanip` binary and the Python
+//! command-line parsing, no signal handlers and no printing: a study's lines and progress go
+//! to the [`console::Console`] its caller passes. The `spacemanip` binary and the Python
 //! extension drive them.
+
+#![deny(clippy::print_stdout, clippy::print_stderr)]
 
 pub mod check;
 pub mod claims;
 pub mod compare;
+pub mod console;
 pub mod converge;
 pub mod flight;
 pub mod journal;

@@ -6,6 +6,7 @@ use std::path::Path;
 use serde_json::json;
 use spacemanip_model::{Model, Params, Vec6};
 
+use crate::console::Console;
 use spacemanip_scenario::error::InputError;
 use spacemanip_scenario::scenario::Scenario;
 
@@ -32,11 +33,16 @@ fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec
         .collect()
 }
 
-/// Prints the model at `(q, q̇)` as JSON on standard output.
+/// Gives `console` the model at `(q, q̇)` as JSON.
 ///
 /// # Errors
 /// Bad arguments or a bad scenario.
-pub fn run(q: &str, qd: &str, scenario: Option<&Path>) -> Result<(), InputError> {
+pub fn run(
+    q: &str,
+    qd: &str,
+    scenario: Option<&Path>,
+    console: &dyn Console,
+) -> Result<(), InputError> {
     let q = parse6("--q", q)?;
     let qd = parse6("--qd", qd)?;
     let params = match scenario {
@@ -58,6 +64,6 @@ pub fn run(q: &str, qd: &str, scenario: Option<&Path>) -> Result<(), InputError>
         "momentum": { "linear": [mom.linear.x, mom.linear.y], "angular": mom.angular },
         "kinetic_energy": model.kinetic_energy(&q, &qd),
     });
-    println!("{}", serde_json::to_string_pretty(&doc).expect("JSON"));
+    console.result(&serde_json::to_string_pretty(&doc).expect("JSON"));
     Ok(())
 }

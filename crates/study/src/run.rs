@@ -1,5 +1,5 @@
 //! One run of a built scenario, with the observers every command uses: the summary monitor,
-//! an optional recorder and a progress bar; a [`Cancel`] flag (set by the binary's signal
+//! an optional recorder and the run's progress; a [`Cancel`] flag (set by the binary's signal
 //! handlers, or a Python binding) stops it at its next step.
 
 use std::ops::ControlFlow;
@@ -16,6 +16,7 @@ use spacemanip_sim::{
 };
 
 use crate::claims::{Claims, RunEnd};
+use crate::console::{Console, Progress};
 use spacemanip_report::track::{Names, Sample};
 use spacemanip_scenario::scenario::{Built, LoopVisitor, Scenario};
 
@@ -90,52 +91,21 @@ impl Outcome {
     }
 }
 
-/// A progress bar that appears only after one second, on a terminal, unless quiet.
-struct Progress {
-    start: Instant,
-    t_end: f64,
-    bar: Option<indicatif::ProgressBar>,
-    enabled: bool,
-    tick: u32,
-}
-
-impl Progress {
-    fn observe(&mut self, t: f64) {
-        self.tick = self.tick.wrapping_add(1);
-        if !self.tick.is_multiple_of(256) || !self.enabled {
-            return;
-        }
-        if self.bar.is_none() && self.start.elapsed().as_secs_f64() > 1.0 {
-            let bar = indicatif::ProgressBar::new(1000);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {percent:>3}% t = {msg} s, ETA {eta}",
-                )
-                .expect("static template"),
-            );
-            self.bar = Some(bar);
-        }
-        if let Some(bar) = &self.bar {
-            bar.set_position((1000.0 * t / self.t_end) as u64);
-            bar.set_message(format!("{t:.2}"));
-        }
-    }
-}
-
 /// Runs `built`, recording every `record_interval` seconds if given, until its end or until
-/// `cancel` is set.
+/// `cancel` is set; its progress goes to `console` ([`Progress::Time`] every 256 accepted
+/// steps, [`Progress::Finished`] at the end).
 pub fn execute(
     scenario: &Scenario,
     built: &Built,
     record_interval: Option<f64>,
-    progress: bool,
+    console: &dyn Console,
     cancel: &Cancel,
 ) -> Outcome {
     built.closed_loop.visit(Execute {
         scenario,
         built,
         record_interval,
-        progress,
+        console,
         cancel,
     })
 }
@@ -145,7 +115,7 @@ struct Execute<'a> {
     scenario: &'a Scenario,
     built: &'a Built,
     record_interval: Option<f64>,
-    progress: bool,
+    console: &'a dyn Console,
     cancel: &'a Cancel,
 }
 
@@ -163,21 +133,14 @@ impl LoopVisitor for Execute<'_> {
             scenario,
             built,
             record_interval,
-            progress,
+            console,
             cancel,
         } = self;
-        use std::io::IsTerminal;
         let mut monitor = monitor_for(scenario);
         monitor.reserve(steps_at_least(&built.method, built.options.t_end));
         let t_end = built.options.t_end;
         let mut recorder = record_interval.map(|i| Recorder::<P>::with_capacity(i, t_end));
-        let mut bar = Progress {
-            start: Instant::now(),
-            t_end: built.options.t_end,
-            bar: None,
-            enabled: progress && std::io::stderr().is_terminal(),
-            tick: 0,
-        };
+        let mut tick = 0_u32;
         let start = Instant::now();
         let mut stats = Stats::default();
         // The integrators check the state's health (finite, Ĵ non-singular) at every accepted
@@ -187,7 +150,10 @@ impl LoopVisitor for Execute<'_> {
             if let Some(r) = recorder.as_mut() {
                 r.observe(ev)?;
             }
-            bar.observe(ev.t);
+            tick = tick.wrapping_add(1);
+            if tick.is_multiple_of(256) {
+                console.progress(Progress::Time { t: ev.t, t_end });
+            }
             ControlFlow::Continue(())
         };
         let options = spacemanip_sim::Options {
@@ -207,9 +173,7 @@ impl LoopVisitor for Execute<'_> {
         for (k, message) in scenario.warnings().into_iter().enumerate() {
             stats.warnings.insert(k, Warning { t: 0.0, message });
         }
-        if let Some(b) = bar.bar.take() {
-            b.finish_and_clear();
-        }
+        console.progress(Progress::Finished);
         let wall_s = start.elapsed().as_secs_f64();
         let force_dim = cl.plant().force_dim();
         let summary = monitor.summary();
@@ -287,7 +251,8 @@ pub fn sim_summary(
 
 /// Writes what `spacemanip sim` writes to the prepared directory `dir`: `timeseries.csv`
 /// (everything recorded, also up to a fault), the figures if the scenario asks for them,
-/// `summary.json` ([`sim_summary`]) and, with `report`, `report.html`. Returns the summary.
+/// `summary.json` ([`sim_summary`]) and, with `report`, `report.html` (its warnings are
+/// `console`'s notes). Returns the summary.
 ///
 /// # Errors
 /// I/O while writing, as a message naming the file.
@@ -298,6 +263,7 @@ pub fn write_sim_outputs(
     method_name: &str,
     outcome: &Outcome,
     report: bool,
+    console: &dyn Console,
 ) -> Result<Value, String> {
     write_sim_outputs_with(
         dir,
@@ -307,6 +273,7 @@ pub fn write_sim_outputs(
         outcome,
         report,
         &spacemanip_report::mesh::PackagePaths::with_environment(&[]),
+        console,
     )
 }
 
@@ -322,6 +289,7 @@ pub fn write_sim_outputs_with(
     outcome: &Outcome,
     report: bool,
     packages: &spacemanip_report::mesh::PackagePaths,
+    console: &dyn Console,
 ) -> Result<Value, String> {
     use spacemanip_report::{figures, output, report as report_page};
     let csv = match outcome.flight_columns() {
@@ -345,7 +313,9 @@ pub fn write_sim_outputs_with(
         }
         // As `spacemanip report` sees it: numbers as read back from summary.json.
         let summary: Value = serde_json::from_str(&text).expect("JSON just written");
-        report_page::write(dir, scenario, &summary, samples, &plots, packages)?;
+        for w in report_page::write(dir, scenario, &summary, samples, &plots, packages)? {
+            console.note(&format!("warning: report: {w}"));
+        }
     }
     Ok(summary)
 }
@@ -505,5 +475,41 @@ impl Outcome {
             doc["flight"] = f.json(&self.names.inputs, config);
         }
         doc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::console::testing::Kept;
+
+    /// A run tells its console how far it got, in time order, every 256 accepted steps, and
+    /// that it is over; it writes no line of its own.
+    #[test]
+    fn a_run_reports_its_progress_to_the_console() {
+        let mut scenario = Scenario::default();
+        scenario.integrator.t_end = 0.3;
+        let built = scenario.build(Path::new("."), 0).unwrap();
+        let console = Kept::default();
+        let outcome = execute(&scenario, &built, None, &console, &Cancel::new());
+        assert!(outcome.error.is_none());
+        let steps = outcome.stats.unwrap().steps;
+        let progress = console.progress.into_inner().unwrap();
+        let (last, times) = progress.split_last().unwrap();
+        assert_eq!(*last, Progress::Finished);
+        // t = 0 is observed too: one report per 256 observations of `steps + 1`.
+        assert_eq!(times.len() as u64, (steps + 1) / 256);
+        assert!(times.len() >= 2);
+        let mut previous = 0.0;
+        for p in times {
+            let Progress::Time { t, t_end } = *p else {
+                panic!("not a time: {p:?}");
+            };
+            assert_eq!(t_end, 0.3);
+            assert!(t > previous && t <= t_end, "{t} after {previous}");
+            previous = t;
+        }
+        assert!(console.results.into_inner().unwrap().is_empty());
+        assert!(console.notes.into_inner().unwrap().is_empty());
     }
 }

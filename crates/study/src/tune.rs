@@ -25,6 +25,7 @@ use std::collections::BTreeMap;
 use serde_json::{Value, json};
 
 use crate::claims::{Claims, RunEnd, SETTLE_TIME};
+use crate::console::{Console, Silent};
 use crate::journal::{self, Identity, Journal};
 use crate::mc::Redraw;
 use crate::run::execute;
@@ -255,7 +256,7 @@ fn score_run(
     cancel: &Cancel,
 ) -> Result<Option<RunScore>, InputError> {
     let built = sc.build_draws(base, Redraw::parse("all")?.draws(run))?;
-    let o = execute(sc, &built, None, false, cancel);
+    let o = execute(sc, &built, None, &Silent, cancel);
     if matches!(o.end(), RunEnd::Interrupted { .. }) {
         return Ok(None);
     }
@@ -357,8 +358,8 @@ fn identity(scenario: &Scenario, search: &Search) -> Identity {
     )
 }
 
-/// Runs the search and writes `tune.csv` (ranked) and `tune.json` to `out`; prints the top
-/// ten. Each finished (candidate, run) pair is journaled ([`crate::journal`]);
+/// Runs the search and writes `tune.csv` (ranked) and `tune.json` to `out`; gives `console`
+/// the top ten (and the scenario's own gains) as a table. Each finished (candidate, run) pair is journaled ([`crate::journal`]);
 /// with `resume` the journal in `out` is continued and only the missing pairs run. An
 /// interrupted search ranks the candidates whose runs all finished and says so
 /// (`"status": "interrupted"` in tune.json).
@@ -372,6 +373,7 @@ pub fn run(
     search: &Search,
     resume: bool,
     out: &Path,
+    console: &dyn Console,
     cancel: &Cancel,
 ) -> Result<(), Result<InputError, String>> {
     check(scenario, search).map_err(Ok)?;
@@ -386,11 +388,8 @@ pub fn run(
     };
     let (journal, records) = match resumed {
         Some((j, r)) => {
-            if let Some(line) = r.dropped_line {
-                eprintln!(
-                    "{}: dropped line {line}, a record the interruption cut short",
-                    out.join(journal::FILE_NAME).display()
-                );
+            if let Some(note) = r.dropped_note(out) {
+                console.note(&note);
             }
             (j, r.records)
         }
@@ -485,7 +484,7 @@ pub fn run(
         header.push("worst_propellant_kg");
     }
     w.write_record(&header).map_err(|e| Err(e.to_string()))?;
-    println!(
+    console.result(&format!(
         "{:>4} {:>9} {:>7} {:>7} {:>7} {:>7} {:>8} {:>9} {:>9} {:>12} {:>10}",
         "rank",
         "candidate",
@@ -498,7 +497,7 @@ pub fn run(
         "feasible",
         "worst max|e|",
         "worst v_max"
-    );
+    ));
     for (rank, &k) in order.iter().enumerate() {
         let s = &scored[k];
         let c = s.candidate;
@@ -527,7 +526,7 @@ pub fn run(
         }
         w.write_record(&record).map_err(|e| Err(e.to_string()))?;
         if rank < 10 || indices[k] == 0 {
-            println!(
+            console.result(&format!(
                 "{:>4} {:>9} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>8.4} {:>9.3} {:>6}/{:<2} {:>12.3e} {:>10.4}",
                 rank + 1,
                 label,
@@ -541,7 +540,7 @@ pub fn run(
                 seeds,
                 s.worst_e,
                 s.worst_thrust_max
-            );
+            ));
         }
     }
     write_atomic(
@@ -562,11 +561,11 @@ pub fn run(
     let text = serde_json::to_string_pretty(&summary).expect("JSON") + "\n";
     write_atomic(&out.join("tune.json"), text.as_bytes()).map_err(Err)?;
     if interrupted {
-        eprintln!(
+        console.note(&format!(
             "interrupted: {} of {} candidates ranked (those whose runs all finished)",
             scored.len(),
             list.len()
-        );
+        ));
     }
     Ok(())
 }

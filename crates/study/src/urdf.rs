@@ -10,6 +10,7 @@ use rand::{RngExt, SeedableRng};
 use serde_json::json;
 use spacemanip_model::multibody::{self, Data, FrameKind, Model, RootJoint};
 
+use crate::console::Console;
 use spacemanip_scenario::error::InputError;
 
 /// A failed URDF command: the model's own error (with the file) or a bad argument.
@@ -58,7 +59,7 @@ pub struct ModelArgs {
     pub derivatives: bool,
 }
 
-fn load(path: &Path, root: &str) -> Result<Model, UrdfCmdError> {
+fn load(path: &Path, root: &str, console: &dyn Console) -> Result<Model, UrdfCmdError> {
     let root = RootJoint::from_name(root).map_err(|_| InputError::Argument {
         name: "--root".to_string(),
         value: root.to_string(),
@@ -69,7 +70,7 @@ fn load(path: &Path, root: &str) -> Result<Model, UrdfCmdError> {
         source,
     })?;
     for w in model.warnings() {
-        eprintln!("warning: {}: {w}", path.display());
+        console.note(&format!("warning: {}: {w}", path.display()));
     }
     Ok(model)
 }
@@ -120,10 +121,11 @@ fn frame_id(model: &Model, path: &Path, name: &str) -> Result<usize, UrdfCmdErro
 ///
 /// # Errors
 /// A bad URDF, root, frame, or state (wrong length, non-finite, quaternion not unit).
-pub fn model(args: &ModelArgs) -> Result<(), UrdfCmdError> {
-    let model = load(&args.urdf, &args.root)?;
+pub fn model(args: &ModelArgs, console: &dyn Console) -> Result<(), UrdfCmdError> {
+    let model = load(&args.urdf, &args.root, console)?;
     if args.list {
-        print!("{}", listing(&model));
+        let text = listing(&model);
+        console.result(text.strip_suffix('\n').unwrap_or(&text));
         return Ok(());
     }
     let missing = |name: &str, n: usize, layout: String| InputError::Argument {
@@ -205,7 +207,7 @@ pub fn model(args: &ModelArgs) -> Result<(), UrdfCmdError> {
         doc["dtau_dq"] = json!(rows(dq));
         doc["dtau_dv"] = json!(rows(dv));
     }
-    println!("{}", serde_json::to_string_pretty(&doc).expect("JSON"));
+    console.result(&serde_json::to_string_pretty(&doc).expect("JSON"));
     Ok(())
 }
 
@@ -343,8 +345,9 @@ pub fn bench_dynamics(
     root: &str,
     frame: &str,
     calls: usize,
+    console: &dyn Console,
 ) -> Result<(), UrdfCmdError> {
-    let model = load(urdf, root)?;
+    let model = load(urdf, root, console)?;
     let fid = frame_id(&model, urdf, frame)?;
     if calls == 0 {
         return Err(InputError::Argument {
@@ -419,6 +422,6 @@ pub fn bench_dynamics(
         "rnea_derivatives_ns": round(rnea_d_ns),
         "sink": if sink.is_finite() { 1 } else { 0 },
     });
-    println!("{doc}");
+    console.result(&doc.to_string());
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! One run of a sweep, observed on the common grid, and the sweep's progress bar.
+//! One run of a sweep, observed on the common grid.
 
 use std::ops::ControlFlow;
 use std::path::Path;
@@ -156,20 +156,4 @@ pub(super) fn one_run(
         propellant_kg,
         grid: values,
     })
-}
-
-/// The sweep's bar on a terminal (hidden under `--quiet` or when stderr is not one).
-pub(super) fn progress_bar(len: u64, quiet: bool) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if quiet || !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(len);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("static template"),
-    );
-    bar
 }

@@ -20,6 +20,7 @@ pub use rows::RunRow;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -29,8 +30,9 @@ use spacemanip_scenario::error::InputError;
 use spacemanip_scenario::scenario::Scenario;
 use spacemanip_sim::Cancel;
 
+use crate::console::{Console, Progress};
 use crate::journal::{self, Identity, Journal};
-use execution::{one_run, progress_bar};
+use execution::one_run;
 use figures::{band_figure, histogram_figure};
 use plan::grid_times;
 use rows::{RunsLayout, grid_csv, read_shard, runs_csv};
@@ -72,16 +74,13 @@ fn open_journal(
     out: &Path,
     identity: &Identity,
     resume: bool,
+    console: &dyn Console,
 ) -> Result<(Journal, Vec<Value>), McError> {
     if resume
         && let Some((journal, resumed)) = Journal::resume(out, identity).map_err(McError::Input)?
     {
-        // Even under --quiet: the journal was changed.
-        if let Some(line) = resumed.dropped_line {
-            eprintln!(
-                "{}: dropped line {line}, a record the interruption cut short",
-                out.join(journal::FILE_NAME).display()
-            );
+        if let Some(note) = resumed.dropped_note(out) {
+            console.note(&note);
         }
         return Ok((journal, resumed.records));
     }
@@ -91,7 +90,10 @@ fn open_journal(
 
 /// Runs the Monte Carlo and writes its outputs to `out`, journaling each finished run
 /// ([`journal`]); with `resume`, continues the journal `out` holds (only the runs it lacks
-/// are run, and the outputs equal an uninterrupted run's but for wall times).
+/// are run, and the outputs equal an uninterrupted run's but for wall times). Returns the
+/// document written as `summary.json`; a sweep that `cancel` stopped returns it too, with
+/// `"status": "interrupted"` (the caller, who set the flag, says so). The sweep's progress
+/// and the journal's notes go to `console`.
 ///
 /// # Errors
 /// Bad input (a journal of another sweep among it), or I/O while writing (as a message).
@@ -104,9 +106,9 @@ pub fn run_mc(
     redraw: Redraw,
     resume: bool,
     out: &Path,
-    quiet: bool,
+    console: &dyn Console,
     cancel: &Cancel,
-) -> Result<(), McError> {
+) -> Result<Value, McError> {
     if runs == 0 {
         return Err(McError::Input(InputError::Argument {
             name: "--runs".into(),
@@ -120,12 +122,7 @@ pub fn run_mc(
         shard,
         scenario: scenario.clone(),
     };
-    if !quiet {
-        for w in scenario.warnings() {
-            eprintln!("warning: {w}");
-        }
-    }
-    let (journal, records) = open_journal(out, &meta.identity(), resume)?;
+    let (journal, records) = open_journal(out, &meta.identity(), resume, console)?;
     let grid_len = grid_times(scenario.integrator.t_end).len();
     let layout = RunsLayout::of(scenario);
     let journal_path = out.join(journal::FILE_NAME);
@@ -154,8 +151,12 @@ pub fn run_mc(
         .num_threads(threads.unwrap_or(0))
         .build()
         .map_err(|e| McError::Other(e.to_string()))?;
-    let bar = progress_bar((todo.len() + done.len()) as u64, quiet);
-    bar.inc(done.len() as u64);
+    let total = (todo.len() + done.len()) as u64;
+    let finished = AtomicU64::new(done.len() as u64);
+    console.progress(Progress::Runs {
+        done: done.len() as u64,
+        total,
+    });
     let start = std::time::Instant::now();
     let fresh: Result<Vec<RunRow>, InputError> = pool.install(|| {
         todo.par_iter()
@@ -165,59 +166,32 @@ pub fn run_mc(
                 if row.status != "interrupted" {
                     journal.append(&row.journal_record());
                 }
-                bar.inc(1);
+                let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+                console.progress(Progress::Runs { done, total });
                 Ok(row)
             })
             .collect()
     });
-    bar.finish_and_clear();
+    console.progress(Progress::Finished);
     let journaled = journal.finish();
     let fresh = fresh.map_err(McError::Input)?;
     journaled.map_err(McError::Other)?;
     let mut rows: Vec<RunRow> = done.into_values().chain(fresh).collect();
     rows.sort_by_key(|r| r.run);
-    write_outputs(out, &meta, &rows, start.elapsed().as_secs_f64()).map_err(McError::Other)?;
-    if !quiet {
-        let s = aggregate(&meta, &rows);
-        // "not evaluated" rather than 0 % when no run could settle a claim.
-        let pct = |claim: &str| {
-            let r = &s["success"][claim];
-            match r["rate"].as_f64() {
-                Some(p) => format!("{:.1} %", 100.0 * p),
-                None => format!("not evaluated ({} runs)", r["not_evaluated"]),
-            }
-        };
-        eprintln!(
-            "{} runs ({} diverged, {} failed) in {:.1} s -> {}\n  ||e|| <= 1e-6 for t >= 3 s: {}; 0 <= v <= 1 N: {}; both: {}",
-            rows.len(),
-            s["statuses"]["diverged"],
-            s["statuses"]["failed"],
-            start.elapsed().as_secs_f64(),
-            out.display(),
-            pct("e_norm_le_1e-6_after_3s"),
-            pct("thrust_in_0_1_N"),
-            pct("both"),
-        );
-    }
-    if cancel.is_cancelled() {
-        return Err(McError::Interrupted);
-    }
-    Ok(())
+    write_outputs(out, &meta, &rows, start.elapsed().as_secs_f64()).map_err(McError::Other)
 }
 
 /// Errors of `mc` and `merge`.
 pub enum McError {
     /// Bad input (exit 2).
     Input(InputError),
-    /// Interrupted (exit 1; the outputs say which runs were interrupted).
-    Interrupted,
     /// Anything else (exit 1).
     Other(String),
 }
 
 /// Writes the sweep's outputs: `runs.csv`, `enorm_grid.csv`, `mc.json`, `summary.json` and
 /// the figures.
-fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Result<(), String> {
+fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Result<Value, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let times = grid_times(meta.scenario.integrator.t_end);
     write_atomic(
@@ -235,7 +209,7 @@ fn write_outputs(out: &Path, meta: &McMeta, rows: &[RunRow], wall_s: f64) -> Res
         band_figure(out, &times, rows)?;
         histogram_figure(out, rows)?;
     }
-    Ok(())
+    Ok(summary)
 }
 
 /// `spacemanip merge DIR… --out DIR`: joins shards of one Monte Carlo.
@@ -318,5 +292,99 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), McError> {
     }
     meta.shard = Shard { index: 0, count: 1 };
     let wall: f64 = all.iter().map(|r| r.wall_s).sum();
-    write_outputs(out, &meta, &all, wall).map_err(McError::Other)
+    write_outputs(out, &meta, &all, wall)
+        .map(drop)
+        .map_err(McError::Other)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::console::testing::Kept;
+
+    fn short_paper() -> Scenario {
+        let mut scenario = Scenario::default();
+        scenario.integrator.t_end = 0.05;
+        scenario.output.figures = false;
+        scenario
+    }
+
+    fn sweep(scenario: &Scenario, out: &Path, resume: bool, console: &Kept) -> Value {
+        let (shard, redraw) = (Shard::parse("0/1").unwrap(), Redraw::parse("all").unwrap());
+        let result = run_mc(
+            scenario,
+            Path::new("."),
+            3,
+            Some(2),
+            shard,
+            redraw,
+            resume,
+            out,
+            console,
+            &Cancel::new(),
+        );
+        result.unwrap_or_else(|_| panic!("the sweep failed"))
+    }
+
+    /// The sweep tells its console how many runs are done, from its start to its end, and
+    /// writes no line of its own; it returns the summary it wrote.
+    #[test]
+    fn a_sweep_reports_its_runs_to_the_console() {
+        let dir = tempfile::tempdir().unwrap();
+        let console = Kept::default();
+        let summary = sweep(&short_paper(), dir.path(), false, &console);
+        assert_eq!(summary["runs"], 3);
+        let written: Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap())
+                .unwrap();
+        // (serde_json reads some floats back one ulp off: compare the counts.)
+        for key in ["runs", "statuses", "status"] {
+            assert_eq!(written[key], summary[key], "{key}");
+        }
+        let progress = console.progress.into_inner().unwrap();
+        assert_eq!(progress.len(), 5, "{progress:?}");
+        assert_eq!(progress[0], Progress::Runs { done: 0, total: 3 });
+        assert_eq!(progress[4], Progress::Finished);
+        let mut done: Vec<u64> = progress[1..4]
+            .iter()
+            .map(|p| match *p {
+                Progress::Runs { done, total: 3 } => done,
+                _ => panic!("not a run count: {p:?}"),
+            })
+            .collect();
+        done.sort_unstable();
+        assert_eq!(done, vec![1, 2, 3]);
+        assert!(console.results.into_inner().unwrap().is_empty());
+        assert!(console.notes.into_inner().unwrap().is_empty());
+    }
+
+    /// A resumed sweep whose journal ends in a line the interruption cut short says so, as
+    /// a note naming the journal and the line; the resumed runs count as done from the start.
+    #[test]
+    fn a_resumed_sweep_notes_the_dropped_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario = short_paper();
+        sweep(&scenario, dir.path(), false, &Kept::default());
+        let journal = dir.path().join(journal::FILE_NAME);
+        let text = std::fs::read_to_string(&journal).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        // Drop the last run's record and leave half of it, as a kill mid-write would.
+        let last = lines.pop().unwrap();
+        let cut = format!("{}\n{}", lines.join("\n"), &last[..last.len() / 2]);
+        std::fs::write(&journal, cut).unwrap();
+        let console = Kept::default();
+        let summary = sweep(&scenario, dir.path(), true, &console);
+        assert_eq!(summary["runs"], 3);
+        let notes = console.notes.into_inner().unwrap();
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(
+            notes[0].starts_with(&journal.display().to_string())
+                && notes[0].contains(&format!("dropped line {}", lines.len() + 1)),
+            "{}",
+            notes[0]
+        );
+        let progress = console.progress.into_inner().unwrap();
+        assert_eq!(progress[0], Progress::Runs { done: 2, total: 3 });
+        assert_eq!(progress[1], Progress::Runs { done: 3, total: 3 });
+    }
 }
