@@ -14,7 +14,7 @@ use spacemanip_model::multibody::urdf::Visual;
 use spacemanip_model::multibody::{Model as Multibody, RootJoint};
 use spacemanip_model::robot::{Robot, RobotError, RobotSpec, TaskCoordinate};
 use spacemanip_model::{Plant, TaskReference, so3};
-use spacemanip_sim::{BlockShape, TaskTrajectory, TrajectoryConfig, TrajectoryKind};
+use spacemanip_sim::{BlockShape, PlanError, Table, TaskTrajectory, TrajectoryPlan};
 
 use crate::error::{InputError, fmt_num};
 use crate::scenario::Scenario;
@@ -24,15 +24,13 @@ const MAX_TABLE_BYTES: u64 = 64 << 20;
 const MAX_TABLE_ROWS: usize = 1_000_000;
 
 /// A tabulated trajectory: times and one column per value.
-pub type Table = (Vec<f64>, Vec<Vec<f64>>);
-
 /// A robot scenario resolved against its URDF (kept beside the scenario, not serialised).
 #[derive(Debug, Clone)]
 pub struct ResolvedRobot {
     /// The robot (the exact model; model errors are drawn per run).
     pub robot: Robot,
-    /// Each task coordinate's table, for `kind = "csv"`.
-    pub tables: Vec<Option<Table>>,
+    /// Each task coordinate's desired trajectory, checked (with a `csv` kind's table).
+    pub trajectories: Vec<TrajectoryPlan>,
     /// `q(0)` (nq) before the seeded perturbation.
     pub q0: DVector<f64>,
     /// `v(0)` (nv).
@@ -224,19 +222,18 @@ pub fn resolve(
         None => robot,
     };
     // Trajectories and their tables.
-    let mut tables = Vec::new();
+    let mut trajectories = Vec::new();
     for (i, (t, c)) in sc.task.iter().zip(&task).enumerate() {
-        let sh = shape(c, root);
-        t.trajectory
-            .validate(sh)
-            .map_err(|e| (format!("task[{i}].{}", e.key), invalid(&e)))?;
-        tables.push(match (&t.trajectory.kind, &t.trajectory.file) {
-            (TrajectoryKind::Csv, Some(file)) => Some(
-                read_table(&base.join(file), TrajectoryConfig::csv_columns(sh))
-                    .map_err(|source| (format!("task[{i}].trajectory.file"), source))?,
-            ),
-            _ => None,
-        });
+        let plan = t
+            .trajectory
+            .plan(shape(c, root), |file, columns| {
+                read_table(&base.join(file), columns)
+            })
+            .map_err(|e| match e {
+                PlanError::Invalid(e) => (format!("task[{i}].{}", e.key), invalid(&e)),
+                PlanError::Table(source) => (format!("task[{i}].trajectory.file"), source),
+            })?;
+        trajectories.push(plan);
     }
     // The initial state.
     let (nq, nv) = (robot.model().nq(), robot.model().nv());
@@ -285,7 +282,7 @@ pub fn resolve(
     check_at_start(&robot, &q0, &v0)?;
     Ok(ResolvedRobot {
         robot,
-        tables,
+        trajectories,
         q0,
         v0,
         urdf,
@@ -520,25 +517,12 @@ fn read_table(path: &Path, columns: usize) -> Result<Table, InputError> {
 }
 
 /// The desired trajectory of a robot scenario from the initial configuration `q0`.
-pub fn trajectory(sc: &Scenario, r: &ResolvedRobot, q0: &DVector<f64>) -> TaskTrajectory {
+pub fn trajectory(r: &ResolvedRobot, q0: &DVector<f64>) -> TaskTrajectory {
     let robot = &r.robot;
-    let root = robot.model().root();
     let p0 = robot.task_value(q0.as_slice());
     let mut blocks = Vec::new();
-    for ((t, c), ((offset, _), table)) in sc
-        .task
-        .iter()
-        .zip(robot.task_coordinates())
-        .zip(robot.task_layout().into_iter().zip(&r.tables))
-    {
-        let sh = shape(c, root);
-        let table = table
-            .as_ref()
-            .map(|(t, cols)| (t.as_slice(), cols.as_slice()));
-        for (o, b) in t
-            .trajectory
-            .blocks(sh, &p0.as_slice()[offset..offset + sh.dim], table)
-        {
+    for ((offset, dim), plan) in robot.task_layout().into_iter().zip(&r.trajectories) {
+        for (o, b) in plan.blocks(&p0.as_slice()[offset..offset + dim]) {
             blocks.push((offset + o, b));
         }
     }

@@ -724,7 +724,7 @@ impl Scenario {
             });
             q0 = robot.retract(&q0, &delta);
         }
-        let trajectory = crate::robot::trajectory(self, r, &q0);
+        let trajectory = crate::robot::trajectory(r, &q0);
         let (closed_loop, x0) = ClosedLoop::new(
             robot,
             controller,

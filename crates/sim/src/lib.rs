@@ -73,6 +73,9 @@ pub use stepper::{
     RK4_REAL_STABILITY_LIMIT, RefreshOnReject, Rk4, Ros34pw2, RosStep, Rosenbrock,
 };
 pub use system::{Cancel, Observed, Observer, System};
-pub use task_config::{BlockShape, TaskConfig, TaskKind, TrajectoryConfig, TrajectoryKind};
+pub use task_config::{
+    BlockShape, PlanError, Table, TaskConfig, TaskKind, TrajectoryConfig, TrajectoryKind,
+    TrajectoryPlan,
+};
 pub use task_trajectory::{BlockTrajectory, Profile, Spline, TaskTrajectory};
 pub use trajectory::{PaperTrajectory, Trajectory};

@@ -211,6 +211,44 @@ impl TrajectoryConfig {
     /// # Errors
     /// [`InvalidConfig`] for the first offending key.
     pub fn validate(&self, shape: BlockShape) -> Result<(), InvalidConfig> {
+        self.checked(shape).map(drop)
+    }
+
+    /// The coordinate's [`TrajectoryPlan`] for `shape`: the keys checked as
+    /// [`TrajectoryConfig::validate`] does, then, for a `csv` kind, its table read by
+    /// `read_table(file, columns)` ([`TrajectoryConfig::csv_columns`] value columns after
+    /// `t`).
+    ///
+    /// # Errors
+    /// [`PlanError::Invalid`] for the first offending key, [`PlanError::Table`] for the
+    /// table's.
+    pub fn plan<E>(
+        &self,
+        shape: BlockShape,
+        read_table: impl FnOnce(&std::path::Path, usize) -> Result<Table, E>,
+    ) -> Result<TrajectoryPlan, PlanError<E>> {
+        let motion = match self.checked(shape).map_err(PlanError::Invalid)? {
+            Checked::Paper { trajectory, base } => {
+                return Ok(TrajectoryPlan {
+                    shape,
+                    course: Course::Paper { trajectory, base },
+                });
+            }
+            Checked::Ready(motion) => motion,
+            Checked::Table { file, axis } => Motion::Table {
+                axis,
+                table: read_table(file, Self::csv_columns(shape)).map_err(PlanError::Table)?,
+            },
+        };
+        let offset = self.offset.clone().unwrap_or_else(|| vec![0.0; shape.dim]);
+        Ok(TrajectoryPlan {
+            shape,
+            course: Course::Blocks { offset, motion },
+        })
+    }
+
+    /// The checks of [`TrajectoryConfig::validate`], keeping what they found.
+    fn checked(&self, shape: BlockShape) -> Result<Checked<'_>, InvalidConfig> {
         let dim = shape.dim;
         let vec = |key: &str, v: &Option<Vec<f64>>, required: bool| -> Result<(), InvalidConfig> {
             match v {
@@ -283,11 +321,15 @@ impl TrajectoryConfig {
                 "a finite phase [rad]",
             ));
         }
+        let ready = |motion| Ok(Checked::Ready(motion));
         match k {
-            TrajectoryKind::Hold => Ok(()),
-            TrajectoryKind::Constant => vec("value", &self.value, true),
+            TrajectoryKind::Hold => ready(Motion::Hold),
+            TrajectoryKind::Constant => {
+                vec("value", &self.value, true)?;
+                ready(Motion::Constant(self.value.clone().unwrap_or_default()))
+            }
             TrajectoryKind::Quintic => {
-                match (&self.to, &self.by) {
+                let target = match (&self.to, &self.by) {
                     (Some(_), Some(_)) => {
                         return Err(invalid(
                             "trajectory.by",
@@ -302,12 +344,25 @@ impl TrajectoryConfig {
                             "a target: `to` (absolute) or `by` (relative)",
                         ));
                     }
-                    _ => {}
-                }
-                vec("to", &self.to, false)?;
-                vec("by", &self.by, false)?;
+                    (Some(to), None) => {
+                        vec("to", &self.to, false)?;
+                        Target::To(to.clone())
+                    }
+                    (None, Some(by)) => {
+                        vec("by", &self.by, false)?;
+                        Target::By(by.clone())
+                    }
+                };
                 match self.duration {
-                    Some(d) if d.is_finite() && d > 0.0 => Ok(()),
+                    Some(duration) if duration.is_finite() && duration > 0.0 => {
+                        ready(Motion::Quintic {
+                            target,
+                            profile: Profile::Quintic {
+                                start: self.start,
+                                duration,
+                            },
+                        })
+                    }
                     other => Err(invalid(
                         "trajectory.duration",
                         other.map_or("absent".into(), |d| format!("{d}")),
@@ -318,7 +373,15 @@ impl TrajectoryConfig {
             TrajectoryKind::Sinusoid => {
                 vec("amplitude", &self.amplitude, true)?;
                 match self.frequency {
-                    Some(f) if f.is_finite() && f >= 0.0 => Ok(()),
+                    Some(frequency) if frequency.is_finite() && frequency >= 0.0 => {
+                        ready(Motion::Sinusoid {
+                            amplitude: self.amplitude.clone().unwrap_or_default(),
+                            profile: Profile::Sinusoid {
+                                frequency,
+                                phase: self.phase,
+                            },
+                        })
+                    }
                     other => Err(invalid(
                         "trajectory.frequency",
                         other.map_or("absent".into(), |d| format!("{d}")),
@@ -327,38 +390,40 @@ impl TrajectoryConfig {
                 }
             }
             TrajectoryKind::Paper => {
-                if shape.planar_paper.is_none() {
+                let Some(base) = shape.planar_paper else {
                     return Err(invalid(
                         "trajectory.kind",
                         "\"paper\"",
                         "the paper's (26) on a planar robot's end-effector position or base \
                          pose",
                     ));
-                }
-                if let Some(p) = &self.paper
-                    && let Err((name, v)) = p.validate()
-                {
+                };
+                let trajectory = self.paper.unwrap_or_default();
+                if let Err((name, v)) = trajectory.validate() {
                     return Err(invalid(
                         &format!("trajectory.paper.{name}"),
                         format!("{v}"),
                         "a finite number",
                     ));
                 }
-                Ok(())
+                Ok(Checked::Paper { trajectory, base })
             }
             TrajectoryKind::Csv => {
-                if self.file.is_none() {
+                let Some(file) = &self.file else {
                     return Err(invalid(
                         "trajectory.file",
                         "absent",
                         "a CSV file `t,v1,…` (relative to the scenario)",
                     ));
-                }
-                if shape.rotation {
+                };
+                let axis = if shape.rotation {
                     match self.axis {
                         Some(a)
                             if a.iter().all(|x| x.is_finite())
-                                && Vector3::from(a).norm() > 1e-12 => {}
+                                && Vector3::from(a).norm() > 1e-12 =>
+                        {
+                            Vector3::from(a).normalize()
+                        }
                         other => {
                             return Err(invalid(
                                 "trajectory.axis",
@@ -373,8 +438,10 @@ impl TrajectoryConfig {
                         "given",
                         "no `axis`: only a 3-D orientation's table is an angle about an axis",
                     ));
-                }
-                Ok(())
+                } else {
+                    Vector3::zeros()
+                };
+                Ok(Checked::Table { file, axis })
             }
         }
     }
@@ -388,88 +455,142 @@ impl TrajectoryConfig {
             shape.dim
         }
     }
+}
 
-    /// The trajectory blocks of one coordinate, starting from its initial value `p0` (dim
-    /// entries; a rotation as the rotation vector of the initial orientation), with the
-    /// table `(t, columns)` of a `csv` kind. Returns `(offset within the coordinate, block)`.
-    ///
-    /// # Panics
-    /// If [`TrajectoryConfig::validate`] did not pass for `shape`.
-    pub fn blocks(
-        &self,
-        shape: BlockShape,
-        p0: &[f64],
-        table: Option<(&[f64], &[Vec<f64>])>,
-    ) -> Vec<(usize, BlockTrajectory)> {
+/// A tabulated trajectory: the times `[s]` and one column of values per
+/// [`TrajectoryConfig::csv_columns`].
+pub type Table = (Vec<f64>, Vec<Vec<f64>>);
+
+/// Why [`TrajectoryConfig::plan`] refused a trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanError<E> {
+    /// A key's value (its key path `trajectory.<key>`).
+    Invalid(InvalidConfig),
+    /// The `csv` kind's table, as its reader said.
+    Table(E),
+}
+
+/// A coordinate's desired trajectory checked against its shape, with exactly the values its
+/// kind needs (and a `csv` kind's table): what [`TrajectoryPlan::blocks`] builds from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajectoryPlan {
+    shape: BlockShape,
+    course: Course,
+}
+
+/// The paper's trajectory of the whole coordinate, or a block per part of it.
+#[derive(Debug, Clone, PartialEq)]
+enum Course {
+    /// The paper's (26).
+    Paper {
+        trajectory: PaperTrajectory,
+        base: bool,
+    },
+    /// Its position-like part and its rotation, each moving from the held value.
+    Blocks {
+        /// Added to the initial value (`dim` entries; zeros by default).
+        offset: Vec<f64>,
+        motion: Motion,
+    },
+}
+
+/// A trajectory's kind (but the paper's) with its values.
+#[derive(Debug, Clone, PartialEq)]
+enum Motion {
+    /// The held value.
+    Hold,
+    /// A fixed value.
+    Constant(Vec<f64>),
+    /// A quintic from the held value to `target`.
+    Quintic { target: Target, profile: Profile },
+    /// A sinusoid of `amplitude` about the held value.
+    Sinusoid {
+        amplitude: Vec<f64>,
+        profile: Profile,
+    },
+    /// A table; a 3-D rotation's angle turns about the unit `axis`.
+    Table { axis: Vector3<f64>, table: Table },
+}
+
+/// A quintic's target.
+#[derive(Debug, Clone, PartialEq)]
+enum Target {
+    /// Absolute.
+    To(Vec<f64>),
+    /// Relative to the held value.
+    By(Vec<f64>),
+}
+
+/// What [`TrajectoryConfig::checked`] found: the paper's trajectory, a motion, or a table
+/// still to read.
+enum Checked<'a> {
+    Paper {
+        trajectory: PaperTrajectory,
+        base: bool,
+    },
+    Ready(Motion),
+    Table {
+        file: &'a std::path::Path,
+        axis: Vector3<f64>,
+    },
+}
+
+impl TrajectoryPlan {
+    /// The trajectory blocks of the coordinate, starting from its initial value `p0` (dim
+    /// entries; a rotation as the rotation vector of the initial orientation). Returns
+    /// `(offset within the coordinate, block)`.
+    pub fn blocks(&self, p0: &[f64]) -> Vec<(usize, BlockTrajectory)> {
+        let shape = self.shape;
+        let (offset, motion) = match &self.course {
+            Course::Paper { trajectory, base } => {
+                return vec![(
+                    0,
+                    BlockTrajectory::Paper {
+                        trajectory: *trajectory,
+                        base: *base,
+                    },
+                )];
+            }
+            Course::Blocks { offset, motion } => (offset, motion),
+        };
         let n_lin = if shape.rotation {
             shape.dim - 3
         } else {
             shape.dim
         };
-        let zeros = vec![0.0; shape.dim];
-        let offset = self.offset.as_deref().unwrap_or(&zeros);
-        let profile = match self.kind {
-            TrajectoryKind::Quintic => Profile::Quintic {
-                start: self.start,
-                duration: self.duration.expect("validated"),
-            },
-            TrajectoryKind::Sinusoid => Profile::Sinusoid {
-                frequency: self.frequency.expect("validated"),
-                phase: self.phase,
-            },
-            _ => Profile::Hold,
-        };
-        if self.kind == TrajectoryKind::Paper {
-            return vec![(
-                0,
-                BlockTrajectory::Paper {
-                    trajectory: self.paper.unwrap_or_default(),
-                    base: shape.planar_paper.expect("validated"),
-                },
-            )];
-        }
         let mut out = Vec::new();
         // The position-like entries.
         if n_lin > 0 {
             let held: Vec<f64> = (0..n_lin).map(|k| p0[k] + offset[k]).collect();
-            let block = match self.kind {
-                TrajectoryKind::Hold => BlockTrajectory::Linear {
+            let still = |from: Vec<f64>| BlockTrajectory::Linear {
+                from,
+                delta: vec![0.0; n_lin],
+                profile: Profile::Hold,
+            };
+            let block = match motion {
+                Motion::Hold => still(held),
+                Motion::Constant(value) => still(value[..n_lin].to_vec()),
+                Motion::Quintic { target, profile } => BlockTrajectory::Linear {
+                    delta: match target {
+                        Target::To(to) => (0..n_lin).map(|k| to[k] - held[k]).collect(),
+                        Target::By(by) => by[..n_lin].to_vec(),
+                    },
                     from: held,
-                    delta: vec![0.0; n_lin],
-                    profile: Profile::Hold,
+                    profile: *profile,
                 },
-                TrajectoryKind::Constant => BlockTrajectory::Linear {
-                    from: self.value.as_ref().expect("validated")[..n_lin].to_vec(),
-                    delta: vec![0.0; n_lin],
-                    profile: Profile::Hold,
-                },
-                TrajectoryKind::Quintic => {
-                    let delta: Vec<f64> = match (&self.to, &self.by) {
-                        (Some(to), _) => (0..n_lin).map(|k| to[k] - held[k]).collect(),
-                        (None, Some(by)) => by[..n_lin].to_vec(),
-                        _ => unreachable!("validated"),
-                    };
-                    BlockTrajectory::Linear {
-                        from: held,
-                        delta,
-                        profile,
-                    }
-                }
-                TrajectoryKind::Sinusoid => BlockTrajectory::Linear {
+                Motion::Sinusoid { amplitude, profile } => BlockTrajectory::Linear {
                     from: held,
-                    delta: self.amplitude.as_ref().expect("validated")[..n_lin].to_vec(),
-                    profile,
+                    delta: amplitude[..n_lin].to_vec(),
+                    profile: *profile,
                 },
-                TrajectoryKind::Csv => {
-                    let (t, cols) = table.expect("a csv kind has its table");
-                    BlockTrajectory::Table(
-                        cols[..n_lin]
-                            .iter()
-                            .map(|c| Spline::new(t.to_vec(), c.clone()))
-                            .collect(),
-                    )
-                }
-                TrajectoryKind::Paper => unreachable!("handled above"),
+                Motion::Table {
+                    table: (t, cols), ..
+                } => BlockTrajectory::Table(
+                    cols[..n_lin]
+                        .iter()
+                        .map(|c| Spline::new(t.clone(), c.clone()))
+                        .collect(),
+                ),
             };
             out.push((0, block));
         }
@@ -477,51 +598,44 @@ impl TrajectoryConfig {
             let r = |v: &[f64]| Vector3::new(v[n_lin], v[n_lin + 1], v[n_lin + 2]);
             let r0 = so3::exp(&r(p0));
             let held = so3::exp(&r(offset)) * r0;
-            let block = match self.kind {
-                TrajectoryKind::Hold => BlockTrajectory::Rotation {
-                    start: held,
-                    rotation: Vector3::zeros(),
-                    profile: Profile::Hold,
-                },
-                TrajectoryKind::Constant => BlockTrajectory::Rotation {
-                    start: so3::exp(&r(self.value.as_ref().expect("validated"))),
-                    rotation: Vector3::zeros(),
-                    profile: Profile::Hold,
-                },
-                TrajectoryKind::Quintic => {
-                    let target = match (&self.to, &self.by) {
-                        (Some(to), _) => so3::exp(&r(to)),
-                        (None, Some(by)) => so3::exp(&r(by)) * held,
-                        _ => unreachable!("validated"),
+            let still = |start| BlockTrajectory::Rotation {
+                start,
+                rotation: Vector3::zeros(),
+                profile: Profile::Hold,
+            };
+            let block = match motion {
+                Motion::Hold => still(held),
+                Motion::Constant(value) => still(so3::exp(&r(value))),
+                Motion::Quintic { target, profile } => {
+                    let target = match target {
+                        Target::To(to) => so3::exp(&r(to)),
+                        Target::By(by) => so3::exp(&r(by)) * held,
                     };
                     BlockTrajectory::Rotation {
                         start: held,
                         rotation: so3::log(&(target * held.inverse())),
-                        profile,
+                        profile: *profile,
                     }
                 }
-                TrajectoryKind::Sinusoid => BlockTrajectory::Rotation {
+                Motion::Sinusoid { amplitude, profile } => BlockTrajectory::Rotation {
                     start: held,
-                    rotation: r(self.amplitude.as_ref().expect("validated")),
-                    profile,
+                    rotation: r(amplitude),
+                    profile: *profile,
                 },
-                TrajectoryKind::Csv => {
-                    let (t, cols) = table.expect("a csv kind has its table");
-                    let a = Vector3::from(self.axis.expect("validated")).normalize();
-                    BlockTrajectory::RotationTable {
-                        start: held,
-                        axis: a,
-                        angle: Spline::new(t.to_vec(), cols[n_lin].clone()),
-                    }
-                }
-                TrajectoryKind::Paper => unreachable!("handled above"),
+                Motion::Table {
+                    axis,
+                    table: (t, cols),
+                } => BlockTrajectory::RotationTable {
+                    start: held,
+                    axis: *axis,
+                    angle: Spline::new(t.clone(), cols[n_lin].clone()),
+                },
             };
             out.push((n_lin, block));
         }
         out
     }
 }
-
 /// The scenario name of a kind.
 fn kind_name(k: TrajectoryKind) -> &'static str {
     match k {
@@ -565,13 +679,29 @@ mod tests {
         }
     }
 
+    /// The blocks of a trajectory without a table.
     fn blocks(
         c: &TrajectoryConfig,
         shape: BlockShape,
         p0: &[f64],
     ) -> Vec<(usize, BlockTrajectory)> {
-        c.validate(shape).unwrap();
-        c.blocks(shape, p0, None)
+        let no_table = |_: &std::path::Path, _| -> Result<Table, ()> { panic!("no table") };
+        c.plan(shape, no_table).unwrap().blocks(p0)
+    }
+
+    /// The blocks of a `csv` trajectory with `table`, whose reader is asked for `columns`.
+    fn table_blocks(
+        c: &TrajectoryConfig,
+        shape: BlockShape,
+        p0: &[f64],
+        table: Table,
+        columns: usize,
+    ) -> Vec<(usize, BlockTrajectory)> {
+        let read = |file: &std::path::Path, n| -> Result<Table, ()> {
+            assert_eq!((file, n), (c.file.as_deref().unwrap(), columns));
+            Ok(table)
+        };
+        c.plan(shape, read).unwrap().blocks(p0)
     }
 
     fn linear(from: &[f64], delta: &[f64], profile: Profile) -> Vec<(usize, BlockTrajectory)> {
@@ -647,10 +777,10 @@ mod tests {
             file: Some("path.csv".into()),
             ..of(TrajectoryKind::Csv)
         };
-        csv.validate(POSITION).unwrap();
         let t = [0.0, 1.0, 3.0];
         let cols = [vec![1.0, 2.0, 0.0], vec![0.0; 3], vec![-1.0, 1.0, 4.0]];
-        let trajectory = TaskTrajectory::new(3, csv.blocks(POSITION, &p0, Some((&t, &cols))));
+        let table = (t.to_vec(), cols.to_vec());
+        let trajectory = TaskTrajectory::new(3, table_blocks(&csv, POSITION, &p0, table, 3));
         for (k, &tk) in t.iter().enumerate() {
             let p = trajectory.sample(tk).p;
             assert_eq!(p.as_slice(), [cols[0][k], cols[1][k], cols[2][k]]);
@@ -727,10 +857,10 @@ mod tests {
             axis: Some([0.0, 0.0, 2.0]),
             ..of(TrajectoryKind::Csv)
         };
-        csv.validate(POSE).unwrap();
         let t = [0.0, 1.0];
         let cols = [vec![0.0; 2], vec![0.0; 2], vec![0.0; 2], vec![0.0, 0.4]];
-        let trajectory = TaskTrajectory::new(6, csv.blocks(POSE, &p0, Some((&t, &cols))));
+        let table = (t.to_vec(), cols.to_vec());
+        let trajectory = TaskTrajectory::new(6, table_blocks(&csv, POSE, &p0, table, 4));
         let end = trajectory.sample(1.0).p;
         assert!((end.fixed_rows::<3>(3) - z(0.9)).amax() < 1e-12, "{end}");
         // A constant orientation is absolute; a sinusoid's amplitude is its rotation.
@@ -1035,5 +1165,37 @@ mod tests {
             }),
             1
         );
+    }
+
+    /// A `csv` trajectory's table is read only once its keys passed, and its reader's error
+    /// comes back as [`PlanError::Table`].
+    #[test]
+    fn a_table_is_read_after_the_keys_pass() {
+        let csv = TrajectoryConfig {
+            file: Some("t.csv".into()),
+            ..of(TrajectoryKind::Csv)
+        };
+        let refuse = |_: &std::path::Path, _| -> Result<Table, &str> { Err("unreadable") };
+        assert_eq!(
+            csv.plan(POSITION, refuse),
+            Err(PlanError::Table("unreadable"))
+        );
+        // A bad key first: the reader is not asked.
+        let bad = TrajectoryConfig {
+            phase: f64::NAN,
+            ..csv.clone()
+        };
+        let never = |_: &std::path::Path, _| -> Result<Table, &str> { panic!("read") };
+        match bad.plan(POSITION, never) {
+            Err(PlanError::Invalid(e)) => assert_eq!(e.key, "trajectory.phase"),
+            other => panic!("{other:?}"),
+        }
+        // On a 3-D rotation the table has one angle column for the rotation's three entries.
+        let turning = TrajectoryConfig {
+            axis: Some([0.0, 1.0, 0.0]),
+            ..csv
+        };
+        let columns = |_: &std::path::Path, n| -> Result<Table, usize> { Err(n) };
+        assert_eq!(turning.plan(POSE, columns), Err(PlanError::Table(4)));
     }
 }
