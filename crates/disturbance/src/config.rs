@@ -1,6 +1,6 @@
 //! A force process described as data: the `[disturbance]` section of a scenario file.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::{Error, ForceProcess, Increment};
 
@@ -148,20 +148,54 @@ impl ForceConfig {
         }
     }
 
-    /// The process of a `brownian` or `constant` kind (`None` for a replay, whose series the
-    /// caller reads from [`ForceConfig::file`]).
+    /// Where the run's force comes from: the process of a `brownian` or `constant` kind, or
+    /// the file a `replay` reads (relative to the scenario).
     ///
     /// # Errors
-    /// As the constructors of [`ForceProcess`].
-    pub fn process(&self) -> Result<Option<ForceProcess>, Error> {
-        match self.kind {
-            ForceKind::Brownian => {
-                ForceProcess::brownian(&self.mean, self.increment, self.h_f).map(Some)
+    /// [`InvalidConfig`] (keys as [`ForceConfig::validate`]'s) for a process its
+    /// constructors refuse or a replay without a file.
+    pub fn source(&self) -> Result<ForceSource<'_>, InvalidConfig> {
+        let refused = |e: Error| match e {
+            Error::InvalidParameter {
+                name,
+                value,
+                expected,
+            } => InvalidConfig::new(name, format!("{value:?}"), expected),
+            Error::InvalidDimension { name, dim } => InvalidConfig::new(
+                name,
+                format!("{dim} numbers"),
+                "1 to 3 force components [N]",
+            ),
+            Error::InvalidSeries { row, reason } => {
+                InvalidConfig::new("file", format!("row {row}"), reason)
             }
-            ForceKind::Constant => ForceProcess::constant(&self.f0).map(Some),
-            ForceKind::Replay => Ok(None),
+        };
+        match self.kind {
+            ForceKind::Brownian => ForceProcess::brownian(&self.mean, self.increment, self.h_f)
+                .map(ForceSource::Process)
+                .map_err(refused),
+            ForceKind::Constant => ForceProcess::constant(&self.f0)
+                .map(ForceSource::Process)
+                .map_err(refused),
+            ForceKind::Replay => match &self.file {
+                Some(file) if !file.as_os_str().is_empty() => Ok(ForceSource::Replay(file)),
+                _ => Err(InvalidConfig::new(
+                    "file",
+                    "(absent)",
+                    "a CSV file of t,F1,F2 when kind = \"replay\"",
+                )),
+            },
         }
     }
+}
+
+/// Where a run's force comes from ([`ForceConfig::source`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ForceSource<'a> {
+    /// A process to realise over the run.
+    Process(ForceProcess),
+    /// A recorded series to read: the CSV file, relative to the scenario.
+    Replay(&'a Path),
 }
 
 #[cfg(test)]
@@ -201,7 +235,7 @@ mod tests {
             ..ForceConfig::default()
         };
         assert_eq!(c.validate(2).unwrap_err().value, "(absent)");
-        assert!(c.process().unwrap().is_none());
+        assert_eq!(c.source().unwrap_err().key, "file");
         // An empty file name is refused by any kind (it would name the scenario's directory).
         let c = ForceConfig {
             file: Some(std::path::PathBuf::new()),
@@ -215,6 +249,7 @@ mod tests {
             ..ForceConfig::default()
         };
         assert_eq!(c.validate(2), Ok(()));
+        assert_eq!(c.source(), Ok(ForceSource::Replay(Path::new("force.csv"))));
         let c = ForceConfig {
             f0: vec![1.0, 2.0, 3.0],
             mean: vec![0.0; 3],
@@ -235,8 +270,21 @@ mod tests {
         };
         assert_eq!(key(constant_2, 3), "f0");
         assert_eq!(
-            c.process().unwrap(),
-            Some(ForceProcess::Constant([1.0, 2.0, 3.0]))
+            c.source(),
+            Ok(ForceSource::Process(ForceProcess::Constant([
+                1.0, 2.0, 3.0
+            ])))
         );
+        // What the process constructors refuse comes back at the key they name.
+        let wide = ForceConfig {
+            f0: vec![0.0; 4],
+            ..c
+        };
+        assert_eq!(wide.source().unwrap_err().key, "f0");
+        let coarse = ForceConfig {
+            h_f: -1.0,
+            ..ForceConfig::default()
+        };
+        assert_eq!(coarse.source().unwrap_err().key, "h_f");
     }
 }

@@ -28,7 +28,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 mod config;
 
-pub use config::{ForceConfig, ForceKind, InvalidConfig};
+pub use config::{ForceConfig, ForceKind, ForceSource, InvalidConfig};
 
 /// A world-frame force `[N]`: `(x, y, z)`; a planar process leaves `z = 0`.
 pub type Force = [f64; 3];

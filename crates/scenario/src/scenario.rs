@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DVector, DefaultAllocator, Dim, DimMin, DimMul, DimName, Dyn, U3, U6, U11};
 use serde::{Deserialize, Serialize};
 use spacemanip_control::{AnyController, Controller, ControllerConfig, Gains};
-use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal};
+use spacemanip_disturbance::{ForceConfig, ForceKind, ForceSignal, ForceSource};
 use spacemanip_model::robot::{Robot, RobotConfig};
 use spacemanip_model::{Description, Model, Params, Plant, Vec6};
 use spacemanip_sim::{
@@ -387,9 +387,8 @@ impl Scenario {
             }
             Model::FORCE_DIM
         };
-        if scenario.disturbance.kind == ForceKind::Replay {
-            let file = scenario.replay_path(&base_dir(path)).expect("validated");
-            crate::replay::read_force_csv(&file, force_dim)
+        if let Ok(ForceSource::Replay(file)) = scenario.disturbance.source() {
+            crate::replay::read_force_csv(&base_dir(path).join(file), force_dim)
                 .map_err(|source| key_error(path, text, overrides, "disturbance.file", source))?;
         }
         Ok(scenario)
@@ -442,11 +441,6 @@ impl Scenario {
     ) -> InputError {
         let text = std::fs::read_to_string(path).unwrap_or_default();
         key_error(path, &text, overrides, key, source)
-    }
-
-    /// The replay file, resolved against `base` (the scenario file's directory).
-    pub fn replay_path(&self, base: &Path) -> Option<PathBuf> {
-        self.disturbance.file.as_ref().map(|f| base.join(f))
     }
 
     /// Every section through its library's validation, with the keys prefixed by the
@@ -603,10 +597,13 @@ impl Scenario {
     }
 
     /// Builds run `run` (0 for a single simulation): draws the model error, the force and
-    /// the initial perturbation from streams seeded by `(seed, run, purpose)`.
+    /// the initial perturbation from streams seeded by `(seed, run, purpose)`. The scenario's
+    /// settings are checked first, as [`Scenario::load`] checks them: a scenario made or
+    /// changed in code gets the same refusals, without a file's line.
     ///
     /// # Errors
-    /// Replay files that cannot be read or parsed.
+    /// A setting out of range, a `[robot]` not resolved, replay files that cannot be read or
+    /// parsed.
     pub fn build(&self, base: &Path, run: u64) -> Result<Built, InputError> {
         self.build_draws(base, Draws::all(run))
     }
@@ -617,27 +614,34 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::build`].
     pub fn build_draws(&self, base: &Path, draws: Draws) -> Result<Built, InputError> {
-        if let Some(r) = self.resolved_robot() {
-            return self.build_robot(base, draws, r);
+        self.validate()
+            .map_err(|(key, value, expected)| InputError::Invalid {
+                path: PathBuf::from(BUILT_IN_CODE),
+                key,
+                line: None,
+                value,
+                expected,
+            })?;
+        match (&self.robot, self.resolved_robot()) {
+            (Some(_), Some(r)) => return self.build_robot(base, draws, r),
+            (Some(_), None) => {
+                return Err(refused(
+                    "robot",
+                    "not resolved against its URDF: load the scenario with Scenario::load, \
+                     or call Scenario::resolve_robot",
+                ));
+            }
+            (None, _) => {}
         }
-        let model = Model::new(self.plant).expect("validated");
-        let controller = self.controller.build().expect("validated");
+        let model = Model::new(self.plant).map_err(|e| refused("plant", e))?;
+        let controller = self.controller()?;
         let uncertainty = self.uncertainty.uncertainty(
             U6::name(),
             U11::name(),
-            self.uncertainty_factors(),
+            self.uncertainty_factors()?,
             &mut rng_for(self.seed, draws.uncertainty, Stream::Uncertainty),
         );
-        let t_end = self.integrator.t_end;
-        let force: ForceSignal = match self.disturbance.process().expect("validated") {
-            Some(process) => {
-                process.realise(t_end, &mut rng_for(self.seed, draws.force, Stream::Force))
-            }
-            None => crate::replay::read_force_csv(
-                &self.replay_path(base).expect("validated"),
-                Model::FORCE_DIM,
-            )?,
-        };
+        let force = self.force(base, draws, Model::FORCE_DIM)?;
         let mut q0 = Vec6::from_column_slice(&self.initial.q);
         if self.initial.q_sigma > 0.0 {
             use rand_distr::Distribution;
@@ -667,15 +671,24 @@ impl Scenario {
 
     /// The force realisation of a build (`dim` components).
     fn force(&self, base: &Path, draws: Draws, dim: usize) -> Result<ForceSignal, InputError> {
-        Ok(match self.disturbance.process().expect("validated") {
-            Some(process) => process.realise(
+        let source = self.disturbance.source().map_err(|e| {
+            let key = format!("disturbance.{}", e.key);
+            refused(&key, e)
+        })?;
+        Ok(match source {
+            ForceSource::Process(process) => process.realise(
                 self.integrator.t_end,
                 &mut rng_for(self.seed, draws.force, Stream::Force),
             ),
-            None => {
-                crate::replay::read_force_csv(&self.replay_path(base).expect("validated"), dim)?
-            }
+            ForceSource::Replay(file) => crate::replay::read_force_csv(&base.join(file), dim)?,
         })
+    }
+
+    /// The law of `[controller]`.
+    fn controller(&self) -> Result<AnyController, InputError> {
+        self.controller
+            .build()
+            .map_err(|e| refused("controller", e))
     }
 
     /// [`Scenario::build_draws`] for a URDF robot: `ΔJ`, `ΔB` then the link inertia errors
@@ -689,11 +702,11 @@ impl Scenario {
         r: &ResolvedRobot,
     ) -> Result<Built, InputError> {
         use rand_distr::Distribution;
-        let controller = self.controller.build().expect("validated");
+        let controller = self.controller()?;
         let mut robot = r.robot.clone();
         let (nv, nu) = (robot.model().nv(), robot.nu().value());
         let mut rng = rng_for(self.seed, draws.uncertainty, Stream::Uncertainty);
-        let factors = self.uncertainty_factors();
+        let factors = self.uncertainty_factors()?;
         let uncertainty = self
             .uncertainty
             .uncertainty(Dyn(nv), Dyn(nu), factors, &mut rng);
@@ -745,8 +758,13 @@ impl Scenario {
     /// The true task Jacobian `J(q0)` (nv × nv) and actuation matrix `B(q0)` (nv × nu) at
     /// the initial configuration (before its seeded perturbation): what a relative `sigma`
     /// is relative to.
-    pub fn model_at_start(&self) -> (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>) {
-        match self.resolved_robot() {
+    ///
+    /// # Errors
+    /// The paper robot's parameters refused ([`InputError::Schema`] at `plant`).
+    pub fn model_at_start(
+        &self,
+    ) -> Result<(nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>), InputError> {
+        Ok(match self.resolved_robot() {
             Some(r) => {
                 let robot = &r.robot;
                 let nv = robot.model().nv();
@@ -763,7 +781,7 @@ impl Scenario {
                 )
             }
             None => {
-                let model = Model::new(self.plant).expect("validated");
+                let model = Model::new(self.plant).map_err(|e| refused("plant", e))?;
                 let q0 = Vec6::from_column_slice(&self.initial.q);
                 let (j, b) = (model.jacobian(&q0), model.control_matrix(&q0));
                 (
@@ -771,29 +789,32 @@ impl Scenario {
                     nalgebra::DMatrix::from_fn(6, 11, |i, k| b[(i, k)]),
                 )
             }
-        }
+        })
     }
 
     /// The factors of `ΔJ`, `ΔB` ([`UncertaintyConfig::factors`]); the plant is evaluated at
     /// `q(0)` only for a relative `sigma`, not on every build of an absolute one.
-    fn uncertainty_factors(&self) -> (f64, f64) {
+    fn uncertainty_factors(&self) -> Result<(f64, f64), InputError> {
         if self.uncertainty.scale.is_absolute() {
-            return (1.0, 1.0);
+            return Ok((1.0, 1.0));
         }
-        let (j0, b0) = self.model_at_start();
-        self.uncertainty.factors(&j0, &b0)
+        let (j0, b0) = self.model_at_start()?;
+        Ok(self.uncertainty.factors(&j0, &b0))
     }
 
     /// What the scenario's settings imply that a user should hear before the run: an
     /// absolute `sigma` above 10 % of the root mean square of `J(q0)`'s or `B(q0)`'s elements
     /// (a model error that large makes the loop diverge on many draws; `scale = "relative"`
-    /// gives `sigma` the same meaning on every robot).
+    /// gives `sigma` the same meaning on every robot). None for a scenario whose plant
+    /// cannot be built (its build says why).
     pub fn warnings(&self) -> Vec<String> {
         let u = &self.uncertainty;
         if !u.scale.is_absolute() || u.sigma == 0.0 {
             return Vec::new();
         }
-        let (j0, b0) = self.model_at_start();
+        let Ok((j0, b0)) = self.model_at_start() else {
+            return Vec::new();
+        };
         let mut out = Vec::new();
         for (name, m, explicit) in [("ΔJ", &j0, u.dj.is_some()), ("ΔB", &b0, u.db.is_some())] {
             let rms = spacemanip_sim::rms(m);
@@ -916,6 +937,20 @@ const SECTIONS: [&str; 10] = [
 pub const MAX_FORCE_CELLS: f64 = 1e7;
 /// Most rows `timeseries.csv` may have (`t_end / record_interval`): about 750 MB in memory.
 pub const MAX_RECORDED_ROWS: f64 = 1e6;
+
+/// The file name an error of a scenario made in code (not loaded from a file) carries.
+const BUILT_IN_CODE: &str = "(scenario built in code)";
+
+/// What a library refused of a scenario made in code, which [`Scenario::load`]'s checks
+/// would have located in its file: the library's message at `key`.
+fn refused(key: &str, message: impl std::fmt::Display) -> InputError {
+    InputError::Schema {
+        path: PathBuf::from(BUILT_IN_CODE),
+        key: key.to_string(),
+        line: None,
+        message: message.to_string(),
+    }
+}
 
 type Invalid = Result<(), (String, String, String)>;
 
@@ -1071,5 +1106,54 @@ mod tests {
             spacemanip_sim::MonitorConfig::default().eps
         );
         assert_eq!(pd.boundary_layer(), 0.01);
+    }
+
+    /// A scenario made or changed in code is checked when it is built, as a loaded one is:
+    /// an error naming the key (no file, no line), never a panic.
+    #[test]
+    fn a_scenario_made_in_code_is_checked_when_built() {
+        let message = |sc: &Scenario| match sc.build(Path::new("."), 0) {
+            Ok(_) => panic!("built"),
+            Err(e) => e.to_string(),
+        };
+        let bad_law = Scenario {
+            controller: ControllerConfig::Tsm(Gains {
+                eps: f64::NAN,
+                ..Gains::paper()
+            }),
+            ..Scenario::default()
+        };
+        let m = message(&bad_law);
+        assert!(
+            m.starts_with(BUILT_IN_CODE) && m.contains("`controller.eps` = NaN"),
+            "{m}"
+        );
+        let mut bad_plant = Scenario::default();
+        bad_plant.plant.m0 = -1.0;
+        assert!(
+            message(&bad_plant).contains("`plant.m0`"),
+            "{}",
+            message(&bad_plant)
+        );
+        let mut no_file = Scenario::default();
+        no_file.disturbance.kind = ForceKind::Replay;
+        assert!(
+            message(&no_file).contains("`disturbance.file`"),
+            "{}",
+            message(&no_file)
+        );
+        // A [robot] that was never resolved against its URDF: not the paper's robot instead.
+        let file = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/freeflyer-arm3.toml"
+        );
+        let mut unresolved = Scenario::load(Path::new(file), &[]).unwrap();
+        unresolved.resolved = Cache(None);
+        assert!(
+            message(&unresolved).contains("not resolved"),
+            "{}",
+            message(&unresolved)
+        );
+        assert!(Scenario::default().build(Path::new("."), 0).is_ok());
     }
 }

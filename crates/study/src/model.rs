@@ -49,7 +49,13 @@ pub fn run(
         Some(p) => Scenario::load(p, &[])?.plant,
         None => Params::default(),
     };
-    let model = Model::new(params).expect("validated by the scenario loader");
+    // The default parameters, or a loaded (checked) scenario's: refused only by a bug.
+    let model = Model::new(params).map_err(|e| InputError::Schema {
+        path: scenario.map(Path::to_path_buf).unwrap_or_default(),
+        key: "plant".into(),
+        line: None,
+        message: e.to_string(),
+    })?;
     let dy = model.evaluate(&q, &qd);
     let mom = model.momentum(&q, &qd);
     let doc = json!({
