@@ -11,6 +11,7 @@ use crate::figures;
 use crate::report;
 use crate::robot::{self, Frame};
 use crate::scene::{P2, Scene, View};
+use spacemanip_scenario::PlantModel;
 use spacemanip_scenario::error::RunDirError;
 
 /// How to animate.
@@ -220,14 +221,18 @@ pub fn from_run_dir(dir: &Path, gif: &Path, opts: &Options) -> Result<(), RunDir
             dir.display()
         )));
     }
-    if let Some(resolved) = scenario.resolved_robot() {
-        let scene = Scene::new(&resolved.robot, &rows);
-        let view = opts.view.unwrap_or(scene.default_view);
-        return write_scene_gif(gif, &scene, view, opts).map_err(RunDirError::Write);
+    match scenario
+        .plant_model()
+        .map_err(|e| RunDirError::Read(e.to_string()))?
+    {
+        PlantModel::Robot(resolved) => {
+            let scene = Scene::new(&resolved.robot, &rows);
+            let view = opts.view.unwrap_or(scene.default_view);
+            write_scene_gif(gif, &scene, view, opts)
+        }
+        PlantModel::Paper(model) => write_gif(gif, &robot::frames(&model, &rows), &model, opts),
     }
-    let model = Model::new(scenario.plant).map_err(|e| RunDirError::Read(e.to_string()))?;
-    let frames = robot::frames(&model, &rows);
-    write_gif(gif, &frames, &model, opts).map_err(RunDirError::Write)
+    .map_err(RunDirError::Write)
 }
 
 /// Writes the GIF of a URDF robot's `scene` in `view` to `path`: the root body's faces, the

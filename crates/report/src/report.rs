@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use serde_json::Value;
-use spacemanip_model::{Model, Vec2};
+use spacemanip_model::Vec2;
 
 use crate::figures::{self, Plot};
 use crate::mesh::{self, PackagePaths, RobotVisuals, Shape};
@@ -18,6 +18,7 @@ use crate::output::write_atomic;
 use crate::robot::{self, ARROW_M_PER_N, FLAME_M_PER_N, Frame, Nozzle};
 use crate::scene::{P2, Scene, SceneRow, View};
 use crate::track::{self, Sample};
+use spacemanip_scenario::PlantModel;
 use spacemanip_scenario::Scenario;
 use spacemanip_scenario::error::RunDirError;
 
@@ -329,9 +330,17 @@ fn summary_table(summary: &Value) -> String {
 /// The page: the paper's robot in its plane, a URDF robot as a 3-D scene (its meshes found
 /// through `ROS_PACKAGE_PATH` and the URDF's folder only).
 ///
+/// # Errors
+/// As [`page`].
+///
 /// # Panics
-/// If `rows` is empty, or the scenario is a robot's that was not resolved.
-pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot]) -> String {
+/// If `rows` is empty.
+pub fn html(
+    scenario: &Scenario,
+    summary: &Value,
+    rows: &[Sample],
+    plots: &[Plot],
+) -> Result<String, String> {
     page(
         scenario,
         summary,
@@ -339,10 +348,13 @@ pub fn html(scenario: &Scenario, summary: &Value, rows: &[Sample], plots: &[Plot
         plots,
         &PackagePaths::with_environment(&[]),
     )
-    .0
+    .map(|(text, _)| text)
 }
 
 /// The page and the warnings about what it does not draw (meshes not found or refused).
+///
+/// # Errors
+/// The scenario's plant cannot be modelled ([`Scenario::plant_model`]), as a message.
 ///
 /// # Panics
 /// As [`html`].
@@ -352,38 +364,38 @@ pub fn page(
     rows: &[Sample],
     plots: &[Plot],
     packages: &PackagePaths,
-) -> (String, Vec<String>) {
+) -> Result<(String, Vec<String>), String> {
     let last = rows.last().expect("at least one row");
     let mut warnings = Vec::new();
     let mut three = String::new();
-    let (robot, legend, views, data) = if scenario.robot.is_some() {
-        let resolved = scenario
-            .resolved_robot()
-            .expect("a resolved robot scenario");
-        let robot = &resolved.robot;
-        let scene = Scene::new(robot, rows);
-        let frame = Framing::of(&scene);
-        let urdf_dir = resolved.urdf.parent().unwrap_or(Path::new("."));
-        let visuals = mesh::robot_visuals(&resolved.visuals, urdf_dir, packages);
-        warnings.clone_from(&visuals.warnings);
-        let poses = link_poses(robot, rows, &visuals.links);
-        three = THREE.to_string();
-        (
-            scene_svg(&scene, &frame),
-            scene_legend(&scene, &visuals),
-            views_html(scene.default_view),
-            scene_data_json(&scene, &frame, &visuals, &poses),
-        )
-    } else {
-        let model = Model::new(scenario.plant).expect("a validated scenario");
-        let nozzles = robot::nozzles(&model);
-        let frames = robot::frames(&model, rows);
-        (
-            robot_svg(&frames, &nozzles),
-            paper_legend(),
-            String::new(),
-            data_json(&frames, &nozzles),
-        )
+    let plant = scenario.plant_model().map_err(|e| e.to_string())?;
+    let (robot, legend, views, data) = match plant {
+        PlantModel::Robot(resolved) => {
+            let robot = &resolved.robot;
+            let scene = Scene::new(robot, rows);
+            let frame = Framing::of(&scene);
+            let urdf_dir = resolved.urdf.parent().unwrap_or(Path::new("."));
+            let visuals = mesh::robot_visuals(&resolved.visuals, urdf_dir, packages);
+            warnings.clone_from(&visuals.warnings);
+            let poses = link_poses(robot, rows, &visuals.links);
+            three = THREE.to_string();
+            (
+                scene_svg(&scene, &frame),
+                scene_legend(&scene, &visuals),
+                views_html(scene.default_view),
+                scene_data_json(&scene, &frame, &visuals, &poses),
+            )
+        }
+        PlantModel::Paper(model) => {
+            let nozzles = robot::nozzles(&model);
+            let frames = robot::frames(&model, rows);
+            (
+                robot_svg(&frames, &nozzles),
+                paper_legend(),
+                String::new(),
+                data_json(&frames, &nozzles),
+            )
+        }
     };
     let scenario_toml = toml::to_string(scenario).unwrap_or_else(|e| e.to_string());
     let status = summary["status"].as_str().unwrap_or("unknown");
@@ -417,7 +429,7 @@ pub fn page(
         out += value;
         rest = &rest[i + key.len()..];
     }
-    (out + rest, warnings)
+    Ok((out + rest, warnings))
 }
 
 /// Each link of `links` in the world frame at each row: rotation rows (9), then position
@@ -871,7 +883,7 @@ pub fn write(
     if rows.is_empty() {
         return Err(format!("{}: no recorded rows to report", dir.display()));
     }
-    let (text, warnings) = page(scenario, summary, rows, plots, packages);
+    let (text, warnings) = page(scenario, summary, rows, plots, packages)?;
     write_atomic(&dir.join("report.html"), text.as_bytes())?;
     Ok(warnings)
 }
@@ -987,7 +999,7 @@ mod tests {
         )
         .unwrap();
         let summary = serde_json::json!({"status": "ok", "t_final": 0.4, "scenario": {}});
-        let page = html(&scenario, &summary, &rows, &plots);
+        let page = html(&scenario, &summary, &rows, &plots).unwrap();
         assert!(!page.contains("{{"), "unfilled placeholder");
         for external in ["src=", "href=\"http", "@import", "url(http"] {
             assert!(!page.contains(external), "external reference {external}");
@@ -999,7 +1011,7 @@ mod tests {
         let r = data["rows"].as_array().unwrap();
         assert_eq!(r.len(), 5);
         assert!(r.iter().all(|row| row.as_array().unwrap().len() == 29));
-        let model = Model::new(scenario.plant).unwrap();
+        let model = spacemanip_model::Model::new(scenario.plant).unwrap();
         let ee = model
             .points(&spacemanip_model::Vec6::from_column_slice(&rows[3].q))
             .end_effector;

@@ -32,6 +32,6 @@ pub mod seeds;
 
 pub use error::{EXIT_BAD_INPUT, EXIT_NUMERICAL, EXIT_OTHER, InputError, RunDirError};
 pub use scenario::{
-    AnyLoop, Built, Draws, LoopVisitor, OutputCfg, PaperEval, PaperLoop, RobotEval, RobotLoop,
-    Scenario,
+    AnyLoop, Built, Draws, LoopVisitor, OutputCfg, PaperEval, PaperLoop, PlantModel, RobotEval,
+    RobotLoop, Scenario,
 };

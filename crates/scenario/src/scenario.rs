@@ -414,6 +414,28 @@ impl Scenario {
         }
     }
 
+    /// The scenario's plant as a model: the paper's closed-form robot, or the URDF robot of
+    /// `[robot]` resolved against its file. The one place that tells the two apart: a run
+    /// ([`Scenario::build`]), the report's view and the animation each start from it.
+    ///
+    /// # Errors
+    /// The paper robot's parameters refused, or a `[robot]` not resolved (every loaded
+    /// scenario's is; one read back from a run's `summary.json` after
+    /// [`Scenario::resolve_robot`]).
+    pub fn plant_model(&self) -> Result<PlantModel<'_>, InputError> {
+        match (&self.robot, self.resolved_robot()) {
+            (Some(_), Some(r)) => Ok(PlantModel::Robot(r)),
+            (Some(_), None) => Err(refused(
+                "robot",
+                "not resolved against its URDF: load the scenario with Scenario::load, or \
+                 call Scenario::resolve_robot",
+            )),
+            (None, _) => Model::new(self.plant)
+                .map(PlantModel::Paper)
+                .map_err(|e| refused("plant", e)),
+        }
+    }
+
     /// Resolves a robot scenario read back from a run's `summary.json` (its `scenario`,
     /// whose `initial.q`, `initial.qd` are explicit) against its URDF, with relative files
     /// under `base` (the original scenario file's directory, `scenario_dir` of the
@@ -622,18 +644,10 @@ impl Scenario {
                 value,
                 expected,
             })?;
-        match (&self.robot, self.resolved_robot()) {
-            (Some(_), Some(r)) => return self.build_robot(base, draws, r),
-            (Some(_), None) => {
-                return Err(refused(
-                    "robot",
-                    "not resolved against its URDF: load the scenario with Scenario::load, \
-                     or call Scenario::resolve_robot",
-                ));
-            }
-            (None, _) => {}
-        }
-        let model = Model::new(self.plant).map_err(|e| refused("plant", e))?;
+        let model = match self.plant_model()? {
+            PlantModel::Robot(r) => return self.build_robot(base, draws, r),
+            PlantModel::Paper(model) => model,
+        };
         let controller = self.controller()?;
         let uncertainty = self.uncertainty.uncertainty(
             U6::name(),
@@ -764,8 +778,8 @@ impl Scenario {
     pub fn model_at_start(
         &self,
     ) -> Result<(nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>), InputError> {
-        Ok(match self.resolved_robot() {
-            Some(r) => {
+        Ok(match self.plant_model()? {
+            PlantModel::Robot(r) => {
                 let robot = &r.robot;
                 let nv = robot.model().nv();
                 let mut ws = robot.workspace();
@@ -780,8 +794,7 @@ impl Scenario {
                     robot.actuation_matrix(&ws),
                 )
             }
-            None => {
-                let model = Model::new(self.plant).map_err(|e| refused("plant", e))?;
+            PlantModel::Paper(model) => {
                 let q0 = Vec6::from_column_slice(&self.initial.q);
                 let (j, b) = (model.jacobian(&q0), model.control_matrix(&q0));
                 (
@@ -937,6 +950,15 @@ const SECTIONS: [&str; 10] = [
 pub const MAX_FORCE_CELLS: f64 = 1e7;
 /// Most rows `timeseries.csv` may have (`t_end / record_interval`): about 750 MB in memory.
 pub const MAX_RECORDED_ROWS: f64 = 1e6;
+
+/// A scenario's plant as a model ([`Scenario::plant_model`]).
+#[derive(Debug, Clone)]
+pub enum PlantModel<'a> {
+    /// The paper's planar robot in closed form (drawn in its plane).
+    Paper(Model),
+    /// A URDF robot with its trajectories, initial state and visuals (drawn in 3-D).
+    Robot(&'a ResolvedRobot),
+}
 
 /// The file name an error of a scenario made in code (not loaded from a file) carries.
 const BUILT_IN_CODE: &str = "(scenario built in code)";
