@@ -42,8 +42,10 @@ const GUARD_CHECKS: u64 = 4;
 /// Heap allocations and reallocations over the window of one run, and the steps and guard
 /// checks it took;
 /// with `record`, a recorder reserved as the runner reserves it also observes, every `record`
-/// seconds, and only the reallocations count (each recorded row is a fresh allocation, its
-/// buffer must not grow).
+/// seconds: each row it records inside the window is a copy of the observation (its
+/// run-time-sized vectors allocated, as many as one copy of it takes, counted before the
+/// window), and nothing else may allocate — its row buffer must not grow, its copy of the
+/// last state reuses its vectors.
 struct Window<'a> {
     scenario: &'a Scenario,
     built: &'a spacemanip::config::scenario::Built,
@@ -88,6 +90,8 @@ where
     let mut recorder = record.map(|i| Recorder::<P>::with_capacity(i, t_end));
     let (mut seen, mut at_start, mut at_end) = (0u64, None, None);
     let mut span = (0.0, 0.0);
+    // Allocations of one copy of an observation; rows recorded at the window's ends.
+    let (mut per_copy, mut rows) = (0, (0, 0));
     let mut observer = |ev: &Eval<P>| -> ControlFlow<()> {
         monitor.observe(ev)?;
         if let Some(r) = recorder.as_mut() {
@@ -95,11 +99,16 @@ where
         }
         seen += 1;
         if seen == WARM_UP {
+            let before = GLOBAL.stats();
+            drop(std::hint::black_box(ev.clone()));
+            per_copy = GLOBAL.stats().allocations - before.allocations;
+            rows.0 = recorder.as_ref().map_or(0, |r| r.decimated().len());
             at_start = Some(GLOBAL.stats());
             span.0 = ev.t;
         }
         if seen == WARM_UP + WINDOW {
             at_end = Some(GLOBAL.stats());
+            rows.1 = recorder.as_ref().map_or(0, |r| r.decimated().len());
             span.1 = ev.t;
             return ControlFlow::Break(());
         }
@@ -147,7 +156,9 @@ where
                 scenario.name,
                 r.decimated().len()
             );
-            b.reallocations - a.reallocations
+            let copies = (rows.1 - rows.0) * per_copy;
+            ((b.allocations - a.allocations) + (b.reallocations - a.reallocations))
+                .saturating_sub(copies + 2 * warnings)
         }
         (Some(_), None) => unreachable!(),
     };
@@ -199,10 +210,11 @@ fn main() {
     // Computed torque (its LU of Ĵ) on the run-time sized robots, and the recorder.
     let computed_torque: &[&str] =
         &["controller={ kind = \"computed-torque\", kp = 100.0, kd = 20.0 }"];
-    let extra: [(&str, &str, &[&str], Option<f64>); 3] = [
+    let extra: [(&str, &str, &[&str], Option<f64>); 4] = [
         ("paper-urdf", "computed torque", computed_torque, None),
         ("freeflyer-arm3", "computed torque", computed_torque, None),
         ("paper-urdf", "recorder", &[], Some(2e-6)),
+        ("freeflyer-arm3", "recorder", &[], Some(2e-6)),
     ];
     let cases = ["paper", "paper-urdf", "freeflyer-arm3", "two-arm-hub"]
         .into_iter()

@@ -1,6 +1,7 @@
 //! What an accepted state's observation holds ([`Eval`]), for the observers and the
 //! steppers.
 
+use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimMul, OVector, U1, U3};
 use spacemanip_disturbance::Force;
 use spacemanip_model::Plant;
@@ -53,6 +54,18 @@ where
 
 // Written out: a derive would ask `P: Clone` (and `Debug`, `PartialEq`) of the plant,
 // which an evaluation does not hold.
+/// `dst = src` in `dst`'s buffer when the two have the same length (always, within a run).
+fn copy_into<D: Dim>(dst: &mut OVector<f64, D>, src: &OVector<f64, D>)
+where
+    DefaultAllocator: Allocator<D>,
+{
+    if dst.len() == src.len() {
+        dst.copy_from(src);
+    } else {
+        dst.clone_from(src);
+    }
+}
+
 impl<P: Plant> Clone for Eval<P>
 where
     P::Nv: DimMul<U3>,
@@ -77,22 +90,24 @@ where
         }
     }
 
-    /// Reuses the buffers of run-time sized vectors.
+    /// Reuses the buffers of run-time sized vectors (nalgebra's own `clone_from` is
+    /// `*self = source.clone()`, an allocation per vector: the recorder's copy of each
+    /// accepted state would allocate a dozen times a step).
     fn clone_from(&mut self, source: &Self) {
-        self.t.clone_from(&source.t);
-        self.q.clone_from(&source.q);
-        self.x.clone_from(&source.x);
-        self.x_dot.clone_from(&source.x_dot);
-        self.e.clone_from(&source.e);
-        self.e_dot.clone_from(&source.e_dot);
-        self.s.clone_from(&source.s);
-        self.w_bound.clone_from(&source.w_bound);
-        self.u.clone_from(&source.u);
-        self.v_cmd.clone_from(&source.v_cmd);
-        self.v_applied.clone_from(&source.v_applied);
-        self.force.clone_from(&source.force);
-        self.wrench_mismatch.clone_from(&source.wrench_mismatch);
-        self.z_rate.clone_from(&source.z_rate);
+        self.t = source.t;
+        copy_into(&mut self.q, &source.q);
+        copy_into(&mut self.x, &source.x);
+        copy_into(&mut self.x_dot, &source.x_dot);
+        copy_into(&mut self.e, &source.e);
+        copy_into(&mut self.e_dot, &source.e_dot);
+        copy_into(&mut self.s, &source.s);
+        self.w_bound = source.w_bound;
+        copy_into(&mut self.u, &source.u);
+        copy_into(&mut self.v_cmd, &source.v_cmd);
+        copy_into(&mut self.v_applied, &source.v_applied);
+        self.force = source.force;
+        self.wrench_mismatch = source.wrench_mismatch;
+        copy_into(&mut self.z_rate, &source.z_rate);
     }
 }
 
