@@ -1,6 +1,7 @@
 //! Writing results: atomic files (temporary file, then rename), the output directory
 //! policy, `timeseries.csv`.
 
+use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -121,24 +122,32 @@ pub fn timeseries_csv_with(
     let mut h = names.header();
     h.extend(header.iter().cloned());
     w.write_record(h).expect("in-memory CSV");
-    let mut rec: Vec<String> = Vec::with_capacity(100);
-    let sci = |x: &f64| format!("{x:e}");
+    // Each number formatted into one reused cell: no string per field.
+    let mut cell = String::with_capacity(32);
+    let mut field = |w: &mut csv::Writer<Vec<u8>>, x: f64| {
+        cell.clear();
+        write!(cell, "{x:e}").expect("a String takes any text");
+        w.write_field(&cell).expect("in-memory CSV");
+    };
     for (k, r) in rows.iter().enumerate() {
-        rec.clear();
-        rec.push(r.t.to_string());
-        rec.extend(r.q.iter().map(sci));
-        rec.extend(r.qd.iter().map(sci));
-        rec.extend(r.e.iter().map(sci));
-        rec.push(sci(&r.e_norm));
-        rec.push(sci(&r.s_norm));
-        rec.push(sci(&r.w));
-        rec.extend(r.v.iter().map(sci));
-        rec.extend(r.v_cmd.iter().map(sci));
-        rec.extend(r.force.iter().map(sci));
-        if let Some(x) = extra.get(k) {
-            rec.extend(x.iter().map(sci));
+        w.write_field(r.t.to_string()).expect("in-memory CSV");
+        let scalars = [r.e_norm, r.s_norm, r.w];
+        let columns = [
+            r.q.as_slice(),
+            r.qd.as_slice(),
+            r.e.as_slice(),
+            &scalars,
+            r.v.as_slice(),
+            r.v_cmd.as_slice(),
+            r.force.as_slice(),
+            extra.get(k).map_or(&[][..], Vec::as_slice),
+        ];
+        for &x in columns.iter().flat_map(|c| c.iter()) {
+            field(&mut w, x);
         }
-        w.write_record(&rec).expect("in-memory CSV");
+        // An empty record ends the one the fields began.
+        w.write_record(std::iter::empty::<&[u8]>())
+            .expect("in-memory CSV");
     }
     w.into_inner().expect("in-memory CSV")
 }
