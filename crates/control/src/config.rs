@@ -2,6 +2,7 @@
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimMin, OVector};
+use spacemanip_settings::InvalidConfig;
 
 use crate::{
     Command, ComputedTorque, ControlInput, Controller, Cusp, Error, Gains, TransposePd, Tsm,
@@ -38,11 +39,11 @@ impl PdGains {
     pub fn validate(&self) -> Result<(), Error> {
         for (name, value) in [("kp", self.kp), ("kd", self.kd)] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(Error::InvalidGain {
+                return Err(Error::InvalidGain(InvalidConfig::number(
                     name,
                     value,
-                    expected: "a finite gain >= 0".into(),
-                });
+                    "a finite gain >= 0",
+                )));
             }
         }
         Ok(())
@@ -295,7 +296,7 @@ mod tests {
         ] {
             let err = c.validate().unwrap_err();
             assert!(
-                matches!(err, Error::InvalidGain { name: n, .. } if n == name),
+                matches!(&err, Error::InvalidGain(e) if e.key == name),
                 "{err}"
             );
             assert!(c.build().is_err());

@@ -1,19 +1,15 @@
 //! Errors of the control crate.
 
+use spacemanip_settings::InvalidConfig;
+
 /// What can go wrong when building or evaluating a law.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A gain is non-finite or outside the range Theorem 1 requires.
-    #[error("gain `{name}` = {value} is invalid: expected {expected}")]
-    InvalidGain {
-        /// The gain's name, e.g. `c_prime`.
-        name: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What Theorem 1 (or the law) requires.
-        expected: String,
-    },
+    /// A gain is non-finite or outside the range Theorem 1 (or the law) requires, named by
+    /// its key in the law's settings, e.g. `c_prime`.
+    #[error(transparent)]
+    InvalidGain(#[from] InvalidConfig),
     /// `B̂ B̂ᵀ` is singular or too ill-conditioned for the pseudo-inverse of (9).
     #[error(
         "estimated control matrix B̂ is rank deficient: λ_min/λ_max of B̂B̂ᵀ = {ratio:e} (need > {tol:e})"

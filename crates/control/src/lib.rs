@@ -62,6 +62,7 @@ pub use allocation::{RANK_TOL, allocate, pseudo_inverse};
 pub use computed_torque::ComputedTorque;
 pub use config::{AnyController, AnyStart, ControllerConfig, PdGains, RegisteredLaw};
 pub use error::Error;
+pub use spacemanip_settings::InvalidConfig;
 pub use transpose_pd::TransposePd;
 pub use tsm::{Gains, Law, Tsm, TsmStart, sig};
 pub use uncertainty::Uncertainty;

@@ -5,6 +5,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OVector};
 
 use crate::{Command, ControlInput, Controller, Cusp, Error};
+use spacemanip_settings::InvalidConfig;
 
 /// Which law of the paper turns `s` into `u`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -94,11 +95,9 @@ impl Gains {
             if value.is_finite() && ok {
                 Ok(())
             } else {
-                Err(Error::InvalidGain {
-                    name,
-                    value,
-                    expected: expected.to_string(),
-                })
+                Err(Error::InvalidGain(InvalidConfig::number(
+                    name, value, expected,
+                )))
             }
         };
         check("omega0", self.omega0, self.omega0 > 0.0, "> 0")?;
@@ -117,11 +116,11 @@ impl Gains {
         check("b2", self.b2, self.b2 >= 0.0, ">= 0")?;
         let sum = self.b1 + self.b2;
         if !(sum.is_finite() && sum < self.a) {
-            return Err(Error::InvalidGain {
-                name: "b2",
-                value: self.b2,
-                expected: format!("0 <= b1 + b2 < a (b1 + b2 = {sum:?}, a = {:?})", self.a),
-            });
+            return Err(Error::InvalidGain(InvalidConfig::number(
+                "b2",
+                self.b2,
+                format!("0 <= b1 + b2 < a (b1 + b2 = {sum:?}, a = {:?})", self.a),
+            )));
         }
         check("w1", self.w1, self.w1 >= 0.0, ">= 0")?;
         check("w2", self.w2, self.w2 >= 0.0, ">= 0")?;
@@ -1075,7 +1074,7 @@ mod tests {
         bad(Gains { c0: f64::NAN, ..p }, "c0");
         // Each bound at its edge: the strict ones refuse it, the `>= 0` ones accept 0.
         let named = |g: Gains| match g.validate() {
-            Err(Error::InvalidGain { name, .. }) => name,
+            Err(Error::InvalidGain(e)) => e.key,
             other => panic!("{other:?}"),
         };
         assert_eq!(named(Gains { a: 0.0, ..p }), "a");

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::{Error, ForceProcess, Increment};
+pub use spacemanip_settings::InvalidConfig;
 
 /// Which force process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -68,31 +69,6 @@ impl Default for ForceConfig {
     }
 }
 
-/// A field of a configuration (a [`ForceConfig`], and the sections of the crates built on
-/// this one) out of range: its key, its value as written, and what an admissible value
-/// looks like.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("`{key}` = {value} is invalid: expected {expected}")]
-pub struct InvalidConfig {
-    /// The key, e.g. `mean[1]`.
-    pub key: String,
-    /// The value (numbers in their shortest round-trip form).
-    pub value: String,
-    /// What is admissible.
-    pub expected: String,
-}
-
-impl InvalidConfig {
-    /// The error for `key`.
-    pub fn new(key: &str, value: impl Into<String>, expected: impl Into<String>) -> Self {
-        Self {
-            key: key.into(),
-            value: value.into(),
-            expected: expected.into(),
-        }
-    }
-}
-
 impl ForceConfig {
     /// Checks every field for a plant whose force has `dim` components: `h_F` finite and
     /// positive, `mean` and `f0` finite numbers — `dim` of them for the one the kind uses (`mean`
@@ -103,11 +79,7 @@ impl ForceConfig {
     /// [`InvalidConfig`] naming the first offending field.
     pub fn validate(&self, dim: usize) -> Result<(), InvalidConfig> {
         let bad = |key: String, value: String, expected: String| {
-            Err(InvalidConfig {
-                key,
-                value,
-                expected,
-            })
+            Err(InvalidConfig::new(&key, value, expected))
         };
         if !(self.h_f.is_finite() && self.h_f > 0.0) {
             return bad(
@@ -156,16 +128,7 @@ impl ForceConfig {
     /// constructors refuse or a replay without a file.
     pub fn source(&self) -> Result<ForceSource<'_>, InvalidConfig> {
         let refused = |e: Error| match e {
-            Error::InvalidParameter {
-                name,
-                value,
-                expected,
-            } => InvalidConfig::new(name, format!("{value:?}"), expected),
-            Error::InvalidDimension { name, dim } => InvalidConfig::new(
-                name,
-                format!("{dim} numbers"),
-                "1 to 3 force components [N]",
-            ),
+            Error::InvalidSetting(e) => e,
             Error::InvalidSeries { row, reason } => {
                 InvalidConfig::new("file", format!("row {row}"), reason)
             }

@@ -54,24 +54,10 @@ pub fn force(components: &[f64]) -> Force {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A parameter is non-finite or out of range.
-    #[error("disturbance parameter `{name}` = {value} is invalid: expected {expected}")]
-    InvalidParameter {
-        /// The parameter's name.
-        name: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What is admissible.
-        expected: &'static str,
-    },
-    /// A force with no or more than three components.
-    #[error("force `{name}` has {dim} components: expected 1 to 3")]
-    InvalidDimension {
-        /// The parameter's name.
-        name: &'static str,
-        /// Its number of components.
-        dim: usize,
-    },
+    /// A parameter is non-finite or out of range, or a force has no or more than three
+    /// components (keys as [`ForceConfig`]'s).
+    #[error(transparent)]
+    InvalidSetting(#[from] InvalidConfig),
     /// A replayed series is empty, unordered or non-finite.
     #[error("replayed force series is invalid at row {row}: {reason}")]
     InvalidSeries {
@@ -139,11 +125,7 @@ impl ForceProcess {
         let dim = mean.len();
         check_force("mean", mean)?;
         if !(h.is_finite() && h > 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "h_f",
-                value: h,
-                expected: "a finite grid step > 0 [s]",
-            });
+            return Err(InvalidConfig::number("h_f", h, "a finite grid step > 0 [s]").into());
         }
         Ok(Self::Brownian {
             mean: force(mean),
@@ -228,16 +210,12 @@ impl ForceProcess {
 
 fn check_force(name: &'static str, f: &[f64]) -> Result<(), Error> {
     if f.is_empty() || f.len() > MAX_DIM {
-        return Err(Error::InvalidDimension { name, dim: f.len() });
+        let value = format!("{} numbers", f.len());
+        return Err(InvalidConfig::new(name, value, "1 to 3 force components [N]").into());
     }
-    for &v in f {
-        if !v.is_finite() {
-            return Err(Error::InvalidParameter {
-                name,
-                value: v,
-                expected: "a finite force [N]",
-            });
-        }
+    if let Some(k) = f.iter().position(|v| !v.is_finite()) {
+        let key = format!("{name}[{k}]");
+        return Err(InvalidConfig::number(&key, f[k], "a finite force [N]").into());
     }
     Ok(())
 }
@@ -407,6 +385,7 @@ mod tests {
         for bad in [&[][..], &[0.0; 4]] {
             let err = ForceProcess::brownian(bad, Increment::Paper, 1e-3).unwrap_err();
             assert!(err.to_string().contains("expected 1 to 3"), "{err}");
+            assert!(err.to_string().starts_with("`mean` = "), "{err}");
         }
         assert!(ForceProcess::constant(&[0.0, f64::INFINITY]).is_err());
     }

@@ -1,21 +1,17 @@
 //! Errors of the model crate.
 
+use spacemanip_settings::InvalidConfig;
+
 /// What can go wrong when building a [`crate::Model`] or a [`crate::multibody::Model`]
 /// from a URDF file, or when checking a state against a model. Every variant that comes
 /// from a file names the element and its 1-based line.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A parameter is non-finite or outside its admissible range.
-    #[error("model parameter `{name}` = {value} is invalid: expected {expected}")]
-    InvalidParameter {
-        /// Name of the field, e.g. `l[1]` or `m0`.
-        name: String,
-        /// The offending value.
-        value: f64,
-        /// What an admissible value looks like.
-        expected: &'static str,
-    },
+    /// A parameter of the paper's robot is non-finite or outside its admissible range,
+    /// named by its key in [`crate::Params`], e.g. `l[1]` or `m0`.
+    #[error(transparent)]
+    InvalidParameter(#[from] InvalidConfig),
     /// The URDF file cannot be read.
     #[error("{path}: cannot read: {message}")]
     Io {

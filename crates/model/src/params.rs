@@ -1,6 +1,7 @@
 //! Physical parameters of the space manipulator (paper, Section 4).
 
 use crate::{Error, ThrusterMode};
+use spacemanip_settings::InvalidConfig;
 
 /// Kinematic and dynamic parameters of the planar free-flying manipulator of the paper's
 /// Section 4 (Fig. 1): a spacecraft (body 0) carrying a three-link revolute arm.
@@ -68,11 +69,9 @@ impl Params {
     /// [`Error::InvalidParameter`] naming the first offending field and its value.
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |name: String, value: f64, expected: &'static str| {
-            Err(Error::InvalidParameter {
-                name,
-                value,
-                expected,
-            })
+            Err(Error::InvalidParameter(InvalidConfig::number(
+                &name, value, expected,
+            )))
         };
         for (k, &v) in self.mount.iter().enumerate() {
             if !v.is_finite() {
@@ -130,7 +129,7 @@ mod tests {
     #[test]
     fn ranges_are_checked_at_their_edges() {
         let name = |p: Params| match p.validate() {
-            Err(Error::InvalidParameter { name, .. }) => name,
+            Err(Error::InvalidParameter(e)) => e.key,
             other => panic!("{other:?}"),
         };
         let d = Params::default();

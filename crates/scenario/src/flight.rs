@@ -6,8 +6,8 @@
 use spacemanip_model::ThrusterMode as PlantThrusters;
 use spacemanip_sim::flight::{FlightConfig, Layout, ThrusterMode};
 
-use crate::error::fmt_num;
 use crate::scenario::Scenario;
+use spacemanip_sim::InvalidConfig;
 
 /// The flight computer of one run: its settings, how many inputs are thrusters, where the
 /// base sits in the tangent coordinates, and the seed of its sensor stream.
@@ -61,36 +61,36 @@ impl FlightRun {
 
 /// The checks of `[flight]` with the rest of the scenario: its own ranges, on-off thrusters
 /// only with one-sided (clip-and-double) thrusters, no `integrator.control_dt` beside it,
-/// and an RK4 step that lands on every instant of the computer. `(key, value, expected)`.
-pub fn validate(scenario: &Scenario, f: &FlightConfig) -> Result<(), (String, String, String)> {
+/// and an RK4 step that lands on every instant of the computer.
+///
+/// # Errors
+/// The first refusal, its key within the scenario (`flight.…`, `integrator.…`).
+pub fn validate(scenario: &Scenario, f: &FlightConfig) -> Result<(), InvalidConfig> {
     let thrusters = thruster_count(scenario);
-    f.validate(thrusters)
-        .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
+    f.validate(thrusters).map_err(|e| e.within("flight"))?;
     if f.thrusters.mode == ThrusterMode::OnOff {
         let bidirectional = match &scenario.robot {
             Some(r) => r.thrusters == PlantThrusters::Bidirectional,
             None => scenario.plant.thrusters == PlantThrusters::Bidirectional,
         };
         if bidirectional {
-            return Err((
-                "flight.thrusters.mode".into(),
-                "\"on-off\"".into(),
+            return Err(InvalidConfig::new(
+                "flight.thrusters.mode",
+                "\"on-off\"",
                 "\"continuous\" with bidirectional thrusters: an on/off valve pushes one way \
-                 (use thrusters = \"clip-and-double\")"
-                    .into(),
+                 (use thrusters = \"clip-and-double\")",
             ));
         }
     }
     if let Some(c) = scenario.integrator.control_dt {
-        return Err((
-            "integrator.control_dt".into(),
-            fmt_num(c),
-            "absent with [flight]: the flight computer holds the command at its rate".into(),
+        return Err(InvalidConfig::number(
+            "integrator.control_dt",
+            c,
+            "absent with [flight]: the flight computer holds the command at its rate",
         ));
     }
     if let Some(dt) = scenario.integrator.method().fixed_step() {
-        f.check_grid(dt)
-            .map_err(|e| (format!("flight.{}", e.key), e.value, e.expected))?;
+        f.check_grid(dt).map_err(|e| e.within("flight"))?;
     }
     Ok(())
 }

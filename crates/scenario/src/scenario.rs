@@ -317,17 +317,23 @@ impl Scenario {
         if let Some(toml::Value::Table(c)) = controller {
             scenario.controller = controller_section(c, path, text, overrides)?;
         }
-        scenario.validate().map_err(|(key, value, expected)| {
-            located(overrides, &key, |from_file| {
-                InputError::invalid(
-                    path,
-                    if from_file { text } else { "" },
-                    &key,
-                    &value,
-                    &expected,
-                )
-            })
-        })?;
+        scenario.validate().map_err(
+            |InvalidConfig {
+                 key,
+                 value,
+                 expected,
+             }| {
+                located(overrides, &key, |from_file| {
+                    InputError::invalid(
+                        path,
+                        if from_file { text } else { "" },
+                        &key,
+                        &value,
+                        &expected,
+                    )
+                })
+            },
+        )?;
         let place = |(key, e): Located| place_error(path, text, overrides, &key, e);
         let force_dim = if is_robot {
             let resolved = crate::robot::resolve(&scenario, &base_dir(path), q_given, qd_given)
@@ -466,7 +472,7 @@ impl Scenario {
     }
 
     /// Every section through its library's validation, with the keys prefixed by the
-    /// section, then the checks across sections. Returns `(key, value, expected)`.
+    /// section, then the checks across sections.
     fn validate(&self) -> Invalid {
         if self.name.is_empty()
             || self.name.contains(['/', '\\'])
@@ -480,22 +486,11 @@ impl Scenario {
             );
         }
         let paper = self.robot.is_none();
-        if paper
-            && let Err(spacemanip_model::Error::InvalidParameter {
-                name,
-                value,
-                expected,
-            }) = self.plant.validate()
-        {
-            return fail(format!("plant.{name}"), fmt_num(value), expected);
+        if paper && let Err(spacemanip_model::Error::InvalidParameter(e)) = self.plant.validate() {
+            return refuse(e.within("plant"));
         }
-        if let Err(spacemanip_control::Error::InvalidGain {
-            name,
-            value,
-            expected,
-        }) = self.controller.validate()
-        {
-            return fail(format!("controller.{name}"), fmt_num(value), expected);
+        if let Err(spacemanip_control::Error::InvalidGain(e)) = self.controller.validate() {
+            return refuse(e.within("controller"));
         }
         let d = &self.disturbance;
         if paper {
@@ -503,13 +498,11 @@ impl Scenario {
             let (nv, nu) = (U6::DIM, U11::DIM);
             section("uncertainty", self.uncertainty.validate(nv, nu))?;
             if let Err(e) = d.validate(Model::FORCE_DIM) {
-                return fail(format!("disturbance.{}", e.key), e.value, e.expected);
+                return refuse(e.within("disturbance"));
             }
             if let Err((name, value)) = self.trajectory.validate() {
-                return fail(
-                    format!("trajectory.{name}"),
-                    fmt_num(value),
-                    "a finite number",
+                return refuse(
+                    InvalidConfig::number(name, value, "a finite number").within("trajectory"),
                 );
             }
             section("initial", self.initial.validate(COORDINATES, COORDINATES))?;
@@ -636,14 +629,19 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::build`].
     pub fn build_draws(&self, base: &Path, draws: Draws) -> Result<Built, InputError> {
-        self.validate()
-            .map_err(|(key, value, expected)| InputError::Invalid {
+        self.validate().map_err(
+            |InvalidConfig {
+                 key,
+                 value,
+                 expected,
+             }| InputError::Invalid {
                 path: PathBuf::from(BUILT_IN_CODE),
                 key,
                 line: None,
                 value,
                 expected,
-            })?;
+            },
+        )?;
         let model = match self.plant_model()? {
             PlantModel::Robot(r) => return self.build_robot(base, draws, r),
             PlantModel::Paper(model) => model,
@@ -929,7 +927,7 @@ fn controller_section(
 
 /// A section's [`InvalidConfig`] with its key prefixed by the section.
 fn section(name: &str, r: Result<(), InvalidConfig>) -> Invalid {
-    r.map_err(|e| (format!("{name}.{}", e.key), e.value, e.expected))
+    r.map_err(|e| e.within(name))
 }
 
 /// The tables of a scenario.
@@ -974,10 +972,14 @@ fn refused(key: &str, message: impl std::fmt::Display) -> InputError {
     }
 }
 
-type Invalid = Result<(), (String, String, String)>;
+type Invalid = Result<(), InvalidConfig>;
 
-fn fail(key: impl Into<String>, value: impl Into<String>, expected: impl Into<String>) -> Invalid {
-    Err((key.into(), value.into(), expected.into()))
+fn fail(key: &str, value: impl Into<String>, expected: impl Into<String>) -> Invalid {
+    Err(InvalidConfig::new(key, value, expected))
+}
+
+fn refuse(e: InvalidConfig) -> Invalid {
+    Err(e)
 }
 
 /// `key = value` must be finite and satisfy `ok`.
