@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spacemanip_control::{
-    AnyController, ControlInput, Controller, ControllerConfig, Gains, Law, Tsm as RsTsm,
+    AnyController, ControlInput, Controller, ControllerConfig, Gains, Tsm as RsTsm,
 };
 
 use crate::NumericalError;
@@ -100,36 +100,32 @@ impl Tsm {
         Ok(Self { law })
     }
 
-    /// The gains as a dict, with the derived `c` and `alpha2`.
+    /// The gains as a dict (the `[controller]` keys, by the serde definition a scenario is
+    /// read with), with the derived `c` and `alpha2`.
     #[getter]
     fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let g = self.law.gains();
-        let d = PyDict::new(py);
-        let law = match g.law {
-            Law::Sign => "sign",
-            Law::BoundaryLayer => "boundary-layer",
-        };
-        d.set_item("law", law)?;
-        for (k, v) in [
-            ("omega0", g.omega0),
-            ("omega1", g.omega1),
-            ("alpha1", g.alpha1),
-            ("eps", g.eps),
-            ("c_prime", g.c_prime),
-            ("c0", g.c0),
-            ("a", g.a),
-            ("b1", g.b1),
-            ("b2", g.b2),
-            ("w1", g.w1),
-            ("w2", g.w2),
-            ("f_bound", g.f_bound),
-            ("c", self.law.c()),
-            ("alpha2", self.law.alpha2()),
-        ] {
-            d.set_item(k, v)?;
-        }
+        let d = settings_dict(py, serde_json::to_value(self.law.gains()))?;
+        d.set_item("c", self.law.c())?;
+        d.set_item("alpha2", self.law.alpha2())?;
         Ok(d)
     }
+}
+
+/// A law's settings as a dict: what serde writes of them (names as strings, numbers as
+/// floats), the keys of a scenario's section.
+fn settings_dict<'py>(
+    py: Python<'py>,
+    settings: serde_json::Result<serde_json::Value>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let value = settings.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    for (k, v) in value.as_object().into_iter().flatten() {
+        match v {
+            serde_json::Value::String(s) => d.set_item(k, s)?,
+            other => d.set_item(k, other.as_f64().unwrap_or(f64::NAN))?,
+        }
+    }
+    Ok(d)
 }
 
 /// A registered law ([`ControllerConfig`]'s kinds: the TSM law and the baselines) by its
@@ -175,16 +171,7 @@ impl AnyLaw {
     /// them.
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        let value =
-            serde_json::to_value(self.config).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        for (k, v) in value.as_object().into_iter().flatten() {
-            match v {
-                serde_json::Value::String(s) => d.set_item(k, s)?,
-                other => d.set_item(k, other.as_f64().unwrap_or(f64::NAN))?,
-            }
-        }
-        Ok(d)
+        settings_dict(py, serde_json::to_value(self.config))
     }
 
     /// One evaluation of the law; see `spacemanip.control.Law.evaluate`.
