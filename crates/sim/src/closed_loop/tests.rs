@@ -169,6 +169,15 @@ fn the_analytic_pieces_complete_the_smooth_jacobian() {
         let smooth = jac;
         let mut f_t = State::zeros();
         cl.analytic_jacobian(&ws, &obs, &mut jac, &mut f_t);
+        // The rows of ż are the cusp Jacobian's, its ∂ż/∂z block zero (ż does not read z).
+        let c = ws.cusp().unwrap();
+        assert_eq!(jac.fixed_view::<6, 6>(12, 0), c.z_q);
+        assert_eq!(jac.fixed_view::<6, 6>(12, 6), c.z_qd);
+        assert_eq!(
+            jac.fixed_view::<6, 6>(12, 12),
+            nalgebra::SMatrix::<f64, 6, 6>::zeros()
+        );
+        assert_eq!(f_t.fixed_rows::<6>(12), c.z_t);
         let scale = full.amax();
         for k in columns {
             let (got, want) = (jac.column(k), full.column(k));
