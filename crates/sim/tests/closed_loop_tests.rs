@@ -352,6 +352,41 @@ fn an_unstable_step_is_warned_about_once() {
     );
 }
 
+/// A run let go on with a fixed step far outside the stability region (50 times the stable
+/// step; at 4 times it the paper loop still reached 0.05 s) fails, and its diagnosis
+/// names that step and the guard's stable one as the cause (not the state it blew up to).
+#[test]
+fn a_fault_after_an_unstable_step_is_blamed_on_the_step() {
+    let (cl, x0) = paper_loop(Uncertainty::default());
+    let options = Options {
+        t_end: 0.05,
+        guard: StabilityGuard {
+            on_unstable: OnUnstable::Warn,
+            interval: 2e-4,
+        },
+        ..Options::default()
+    };
+    let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
+    let mut stats = Stats::default();
+    let probe = Method::Rk4(Rk4 {
+        dt: 1e-6,
+        control_dt: None,
+    });
+    let _ = simulate_counting(&cl, &x0, &probe, &options, &mut keep, &mut stats);
+    let dt = 50.0 * stats.dt_stable;
+    let rk4 = Method::Rk4(Rk4 {
+        dt,
+        control_dt: None,
+    });
+    let mut stats = Stats::default();
+    let result = simulate_counting(&cl, &x0, &rk4, &options, &mut keep, &mut stats);
+    assert!(result.is_err(), "{stats:?}");
+    let d = stats.diagnosis.as_ref().expect("a diagnosis of the fault");
+    let (step, stable) = d.unstable_step.expect("the step is named");
+    assert_eq!(step, dt);
+    assert!(stable > 0.0 && stable < dt, "{stable} vs {dt}");
+}
+
 /// An adaptive run steps exactly onto the stop times inside the run (checkpoints), and not
 /// onto those outside it.
 #[test]
