@@ -459,3 +459,46 @@ fn issue_24_jacobian_policies_factorise_as_documented() {
         "{e_default:e} vs {e_former:e}"
     );
 }
+
+/// The recorder keeps `t = 0` and the first accepted state at or after each multiple of its
+/// interval, in its reserved buffer, and its rows end with the last state observed.
+#[test]
+fn the_recorder_keeps_one_row_per_interval_and_the_last_state() {
+    let (cl, x0) = paper_loop(Uncertainty::default());
+    let (interval, t_end) = (0.01, 0.045);
+    let options = Options {
+        t_end,
+        ..Options::default()
+    };
+    let mut recorder = Recorder::<Model>::with_capacity(interval, t_end);
+    let reserved = recorder.capacity();
+    assert!(reserved >= 6, "{reserved}");
+    let mut steps = 0;
+    let mut observer = |ev: &Eval<Model>| {
+        steps += 1;
+        recorder.observe(ev)
+    };
+    simulate(
+        &cl,
+        &x0,
+        &Method::rosenbrock_default(),
+        &options,
+        &mut observer,
+    )
+    .unwrap();
+    let rows = recorder.decimated();
+    assert!(steps > 2 * rows.len(), "{steps} steps, {} rows", rows.len());
+    let times: Vec<f64> = rows.iter().map(|r| r.t).collect();
+    assert_eq!(times.len(), 5, "{times:?}");
+    assert_eq!(times[0], 0.0);
+    let h_max = Method::ROSENBROCK_H_MAX;
+    for (k, &t) in times.iter().enumerate() {
+        let due = k as f64 * interval;
+        assert!(t >= due - 1e-12 && t < due + h_max, "row {k} at {t}");
+    }
+    assert_eq!(recorder.capacity(), reserved);
+    let all = recorder.rows();
+    assert_eq!(all.len(), 6);
+    assert_eq!(all[5].t, t_end);
+    assert_eq!(&all[..5].iter().map(|r| r.t).collect::<Vec<_>>(), &times);
+}
