@@ -354,6 +354,21 @@ mod tests {
         );
     }
 
+    /// Only RK4 has a fixed step; the adaptive methods say they have none.
+    #[test]
+    fn only_rk4_has_a_fixed_step() {
+        assert_eq!(Method::rk4(4e-6).fixed_step(), Some(4e-6));
+        assert_eq!(Method::rosenbrock_default().fixed_step(), None);
+        assert_eq!(Method::rosenbrock(1e-7, 1e-11).fixed_step(), None);
+        let dopri5 = IntegratorConfig {
+            method: MethodKind::Dopri5,
+            ..IntegratorConfig::default()
+        }
+        .method();
+        assert_eq!(dopri5.kind(), MethodKind::Dopri5);
+        assert_eq!(dopri5.fixed_step(), None);
+    }
+
     /// Every kind reads its settings from a configuration and writes them back unchanged;
     /// the keys it does not use keep their values.
     #[test]
