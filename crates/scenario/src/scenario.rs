@@ -629,19 +629,7 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::build`].
     pub fn build_draws(&self, base: &Path, draws: Draws) -> Result<Built, InputError> {
-        self.validate().map_err(
-            |InvalidConfig {
-                 key,
-                 value,
-                 expected,
-             }| InputError::Invalid {
-                path: PathBuf::from(BUILT_IN_CODE),
-                key,
-                line: None,
-                value,
-                expected,
-            },
-        )?;
+        self.validate().map_err(unlocated)?;
         let model = match self.plant_model()? {
             PlantModel::Robot(r) => return self.build_robot(base, draws, r),
             PlantModel::Paper(model) => model,
@@ -683,10 +671,10 @@ impl Scenario {
 
     /// The force realisation of a build (`dim` components).
     fn force(&self, base: &Path, draws: Draws, dim: usize) -> Result<ForceSignal, InputError> {
-        let source = self.disturbance.source().map_err(|e| {
-            let key = format!("disturbance.{}", e.key);
-            refused(&key, e)
-        })?;
+        let source = self
+            .disturbance
+            .source()
+            .map_err(|e| unlocated(e.within("disturbance")))?;
         Ok(match source {
             ForceSource::Process(process) => process.realise(
                 self.integrator.t_end,
@@ -960,6 +948,18 @@ pub enum PlantModel<'a> {
 
 /// The file name an error of a scenario made in code (not loaded from a file) carries.
 const BUILT_IN_CODE: &str = "(scenario built in code)";
+
+/// A setting of a scenario made in code refused, as [`Scenario::load`] would have refused it
+/// but without a file's line.
+fn unlocated(e: InvalidConfig) -> InputError {
+    InputError::Invalid {
+        path: PathBuf::from(BUILT_IN_CODE),
+        key: e.key,
+        line: None,
+        value: e.value,
+        expected: e.expected,
+    }
+}
 
 /// What a library refused of a scenario made in code, which [`Scenario::load`]'s checks
 /// would have located in its file: the library's message at `key`.
