@@ -316,6 +316,18 @@ fn only_explicit_runs_report_a_stable_step() {
     assert!((z - 2.785_293_563_405).abs() < 1e-6, "{z}");
 }
 
+/// The smallest stable RK4 step the guard finds over a run of 1 µs steps under `options`.
+fn guarded_stable_step(cl: &PaperLoop, x0: &State, options: &Options) -> f64 {
+    let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
+    let mut stats = Stats::default();
+    let probe = Method::Rk4(Rk4 {
+        dt: 1e-6,
+        control_dt: None,
+    });
+    let _ = simulate_counting(cl, x0, &probe, options, &mut keep, &mut stats);
+    stats.dt_stable
+}
+
 /// Under `on_unstable = warn` a step outside the stability region is recorded once, however
 /// many guard checks find it.
 #[test]
@@ -331,14 +343,8 @@ fn an_unstable_step_is_warned_about_once() {
     };
     let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
     // Just outside the stable step the guard finds here: the run may or may not survive.
-    let mut stats = Stats::default();
-    let probe = Method::Rk4(Rk4 {
-        dt: 1e-6,
-        control_dt: None,
-    });
-    let _ = simulate_counting(&cl, &x0, &probe, &options, &mut keep, &mut stats);
     let rk4 = Method::Rk4(Rk4 {
-        dt: 1.02 * stats.dt_stable,
+        dt: 1.02 * guarded_stable_step(&cl, &x0, &options),
         control_dt: None,
     });
     let mut stats = Stats::default();
@@ -367,13 +373,7 @@ fn a_fault_after_an_unstable_step_is_blamed_on_the_step() {
         ..Options::default()
     };
     let mut keep = |_: &Eval<Model>| std::ops::ControlFlow::Continue(());
-    let mut stats = Stats::default();
-    let probe = Method::Rk4(Rk4 {
-        dt: 1e-6,
-        control_dt: None,
-    });
-    let _ = simulate_counting(&cl, &x0, &probe, &options, &mut keep, &mut stats);
-    let dt = 50.0 * stats.dt_stable;
+    let dt = 50.0 * guarded_stable_step(&cl, &x0, &options);
     let rk4 = Method::Rk4(Rk4 {
         dt,
         control_dt: None,
